@@ -1,0 +1,146 @@
+//! Reading files of a bundle safely: every path stays inside the bundle (no `..`, no absolute
+//! paths, no symlink pointing outside), directories and oversized or binary files become
+//! diagnostics, never panics or hangs.
+
+use crate::diag::{Diagnostic, Pos, codes};
+use std::fs;
+use std::path::{Component, Path, PathBuf};
+
+/// Largest config or template file bumble reads (a 50 MB YAML is a mistake, not a config).
+pub const MAX_TEXT_BYTES: u64 = 4 * 1024 * 1024;
+
+/// The bundle root, canonicalised once.
+#[derive(Debug, Clone)]
+pub struct Root {
+    /// As given.
+    pub path: PathBuf,
+    /// Canonical form, for containment checks.
+    pub canonical: PathBuf,
+}
+
+impl Root {
+    /// Opens a bundle root.
+    pub fn open(path: &Path) -> Result<Root, String> {
+        let canonical = fs::canonicalize(path).map_err(|e| format!("cannot open bundle `{}`: {e}", path.display()))?;
+        if !canonical.is_dir() {
+            return Err(format!("bundle `{}` is not a directory", path.display()));
+        }
+        Ok(Root { path: path.to_path_buf(), canonical })
+    }
+
+    /// `rel` as a display string with `/` separators.
+    pub fn display(rel: &Path) -> String {
+        rel.components().map(|c| c.as_os_str().to_string_lossy().into_owned()).collect::<Vec<_>>().join("/")
+    }
+
+    /// Checks that `rel` (relative to the root) stays inside the bundle, following symlinks.
+    /// Returns the absolute path, or why not.
+    pub fn contain(&self, rel: &Path) -> Result<PathBuf, String> {
+        let abs = self.canonical.join(rel);
+        match fs::symlink_metadata(&abs) {
+            Ok(_) => match fs::canonicalize(&abs) {
+                Ok(c) if c.starts_with(&self.canonical) => Ok(abs),
+                Ok(c) => Err(format!("resolves to `{}`, outside the bundle", c.display())),
+                Err(e) => Err(format!("cannot be resolved ({e}); a symlink loop or a dangling link?")),
+            },
+            Err(e) => Err(format!("cannot be read: {e}")),
+        }
+    }
+}
+
+/// Joins a path written in a config file to the folder of that file, refusing absolute paths
+/// and `..` that leaves the bundle. Returns the path relative to the bundle root.
+pub fn join_config_path(base_rel: &Path, written: &str) -> Result<PathBuf, String> {
+    let p = Path::new(written);
+    if written.is_empty() {
+        return Err("the path is empty".into());
+    }
+    if p.is_absolute() || written.starts_with('/') || written.starts_with('\\') {
+        return Err(format!("`{written}` is an absolute path; bundle paths must be relative"));
+    }
+    let mut out = PathBuf::new();
+    for c in base_rel.join(p).components() {
+        match c {
+            Component::Normal(s) => out.push(s),
+            Component::CurDir => {}
+            Component::ParentDir => {
+                if !out.pop() {
+                    return Err(format!("`{written}` leaves the bundle through `..`"));
+                }
+            }
+            Component::RootDir | Component::Prefix(_) => {
+                return Err(format!("`{written}` is an absolute path; bundle paths must be relative"));
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// Reads a text file of the bundle, or says why it cannot be read.
+pub fn read_text(root: &Root, rel: &Path) -> Result<String, Diagnostic> {
+    let shown = Root::display(rel);
+    let err = |msg: String, hint: &str| Diagnostic::error(codes::UNREADABLE, shown.clone(), Pos::FILE, msg).hint(hint.to_string());
+    let abs = root.contain(rel).map_err(|m| {
+        if m.contains("outside the bundle") {
+            Diagnostic::error(codes::PATH_ESCAPES, shown.clone(), Pos::FILE, format!("`{shown}` {m}"))
+                .hint("copy the file into the bundle instead of linking to it")
+        } else {
+            err(format!("`{shown}` {m}"), "fix or remove the link")
+        }
+    })?;
+    let meta = fs::metadata(&abs).map_err(|e| err(format!("cannot read `{shown}`: {e}"), "check the file's permissions"))?;
+    if meta.is_dir() {
+        return Err(err(format!("`{shown}` is a directory, but a file is expected here"), "rename or move the directory"));
+    }
+    if meta.len() > MAX_TEXT_BYTES {
+        return Err(err(
+            format!("`{shown}` is {} bytes, larger than the {} byte limit for config files", meta.len(), MAX_TEXT_BYTES),
+            "config files are small text files; is this the right file?",
+        ));
+    }
+    let bytes = fs::read(&abs).map_err(|e| err(format!("cannot read `{shown}`: {e}"), "check the file's permissions"))?;
+    if bytes.contains(&0) {
+        return Err(err(format!("`{shown}` contains NUL bytes: it is binary, not YAML or Jinja text"), "replace it with a text file"));
+    }
+    String::from_utf8(bytes).map_err(|e| {
+        err(format!("`{shown}` is not UTF-8 text (invalid byte at offset {})", e.utf8_error().valid_up_to()), "save the file as UTF-8")
+    })
+}
+
+/// Lists the entries of a bundle folder (sorted), with diagnostics for entries that cannot be
+/// read. Returns relative paths.
+pub fn list_dir(root: &Root, rel: &Path, diags: &mut Vec<Diagnostic>) -> Vec<PathBuf> {
+    let shown = Root::display(rel);
+    let abs = match root.contain(rel) {
+        Ok(a) => a,
+        Err(m) => {
+            diags.push(Diagnostic::error(
+                if m.contains("outside") { codes::PATH_ESCAPES } else { codes::UNREADABLE },
+                shown.clone(),
+                Pos::FILE,
+                format!("folder `{shown}` {m}"),
+            ));
+            return Vec::new();
+        }
+    };
+    let rd = match fs::read_dir(&abs) {
+        Ok(rd) => rd,
+        Err(e) => {
+            diags.push(Diagnostic::error(codes::UNREADABLE, shown.clone(), Pos::FILE, format!("cannot list `{shown}`: {e}")));
+            return Vec::new();
+        }
+    };
+    let mut out: Vec<PathBuf> = rd.filter_map(|e| e.ok()).map(|e| rel.join(e.file_name())).collect();
+    out.sort();
+    out
+}
+
+/// Whether a bundle path exists and is a directory (after containment).
+pub fn is_dir(root: &Root, rel: &Path) -> bool {
+    root.contain(rel).map(|a| a.is_dir()).unwrap_or(false)
+}
+
+/// Whether a bundle path exists (as anything, even a broken link).
+pub fn exists(root: &Root, rel: &Path) -> bool {
+    fs::symlink_metadata(root.canonical.join(rel)).is_ok()
+}

@@ -1,0 +1,170 @@
+//! The bundle: typed config (skills, prompts, buildings, scenes, tasks, memory, manifest), the
+//! two-phase loader that reports every problem with file:line:col, and the linter.
+//!
+//! Phase 1 ([`load`]) parses every file and collects all parse errors; phase 2 ([`check`])
+//! checks references across files. A [`Bundle`] that loaded without errors is valid: the
+//! engine never re-checks it.
+
+pub mod check;
+pub mod diag;
+pub mod fsio;
+pub mod load;
+pub mod model;
+pub mod registry;
+pub mod schema;
+
+pub use diag::{Diagnostic, Severity, Sources};
+pub use load::FromFile;
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// What linting a bundle found.
+#[derive(Debug, Clone, Default)]
+pub struct LintReport {
+    /// Every problem, sorted by file, line, column.
+    pub diagnostics: Vec<Diagnostic>,
+    /// The texts of the files read (for snippets).
+    pub sources: Sources,
+}
+
+impl LintReport {
+    /// Whether any error (not just warnings) was found.
+    pub fn has_errors(&self) -> bool {
+        self.diagnostics.iter().any(|d| d.severity == Severity::Error)
+    }
+
+    /// Human (rustc-like) rendering.
+    pub fn human(&self) -> String {
+        diag::render_human(&self.diagnostics, &self.sources)
+    }
+
+    /// JSON rendering.
+    pub fn json(&self) -> String {
+        diag::render_json(&self.diagnostics)
+    }
+}
+
+/// One building with its scenes and tasks, validated.
+#[derive(Debug, Clone)]
+pub struct BuildingBundle {
+    /// The building folder, absolute.
+    pub dir: PathBuf,
+    /// The building config.
+    pub config: model::Building,
+    /// Scenes by name.
+    pub scenes: BTreeMap<String, model::Scene>,
+    /// Tasks in file order.
+    pub tasks: Vec<model::Task>,
+}
+
+/// A loaded, validated bundle.
+#[derive(Debug, Clone)]
+pub struct Bundle {
+    /// The bundle root (canonical).
+    pub root: PathBuf,
+    /// `bumble.yaml` (defaults when absent).
+    pub manifest: model::Manifest,
+    /// Skills in file-name order.
+    pub skills: Vec<model::Skill>,
+    /// Templates: name relative to `prompts.d/` → source.
+    pub templates: BTreeMap<String, String>,
+    /// Buildings by name.
+    pub buildings: BTreeMap<String, BuildingBundle>,
+    /// Long-term memory entries with the folder they live in (for images).
+    pub memory: Vec<(PathBuf, model::MemoryEntry)>,
+    /// Warnings found while loading (errors make loading fail).
+    pub warnings: Vec<Diagnostic>,
+}
+
+/// Lints a bundle: both phases, every problem.
+pub fn lint(root: &Path) -> LintReport {
+    let mut report = LintReport::default();
+    let (_, report2) = load_parsed(root, &mut report);
+    report2
+}
+
+fn load_parsed(root_path: &Path, report: &mut LintReport) -> (Option<(fsio::Root, load::Parsed)>, LintReport) {
+    let root = match fsio::Root::open(root_path) {
+        Ok(r) => r,
+        Err(m) => {
+            report.diagnostics.push(
+                Diagnostic::error(diag::codes::UNREADABLE, root_path.display().to_string(), diag::Pos::FILE, m)
+                    .hint("pass the folder that holds skills.d/, prompts.d/ and buildings.d/"),
+            );
+            return (None, std::mem::take(report));
+        }
+    };
+    let parsed = load::parse_bundle(&root, &mut report.sources, &mut report.diagnostics);
+    check::check(&root, &parsed, &mut report.sources, &mut report.diagnostics);
+    diag::sort(&mut report.diagnostics);
+    (Some((root, parsed)), std::mem::take(report))
+}
+
+impl Bundle {
+    /// Loads and validates a bundle; on any error returns the whole report.
+    pub fn load(root: &Path) -> Result<Bundle, LintReport> {
+        let mut report = LintReport::default();
+        let (parsed, report) = load_parsed(root, &mut report);
+        let Some((root, parsed)) = parsed else { return Err(report) };
+        if report.has_errors() {
+            return Err(report);
+        }
+        let mut buildings = BTreeMap::new();
+        for bf in parsed.buildings {
+            let Some(b) = bf.building else { continue };
+            buildings.insert(
+                b.value.name.value.clone(),
+                BuildingBundle {
+                    dir: root.canonical.join(&bf.dir_rel),
+                    config: b.value,
+                    scenes: bf.scenes.into_iter().map(|s| (s.value.name.value.clone(), s.value)).collect(),
+                    tasks: bf.tasks.into_iter().map(|t| t.value).collect(),
+                },
+            );
+        }
+        Ok(Bundle {
+            manifest: parsed.manifest.map(|m| m.value).unwrap_or_default(),
+            skills: parsed.skills.into_iter().map(|s| s.value).collect(),
+            templates: parsed.templates,
+            buildings,
+            memory: parsed
+                .memory
+                .into_iter()
+                .map(|m| (root.canonical.join(Path::new(&m.file).parent().unwrap_or(Path::new(""))), m.value))
+                .collect(),
+            warnings: report.diagnostics,
+            root: root.canonical,
+        })
+    }
+
+    /// The skill of that name.
+    pub fn skill(&self, name: &str) -> Option<&model::Skill> {
+        self.skills.iter().find(|s| s.name.value == name)
+    }
+
+    /// The template used for a parameter: the parameter's `prompt`, the skill's, or the
+    /// generator's default.
+    pub fn parameter_template(&self, skill: &model::Skill, param: &model::Parameter) -> String {
+        param
+            .prompt
+            .as_ref()
+            .or(skill.prompt.as_ref())
+            .map(|p| p.value.clone())
+            .or_else(|| registry::generator(&param.generator.value).map(|g| g.default_template.to_string()))
+            .unwrap_or_default()
+    }
+
+    /// A task by id, with its building.
+    pub fn task(&self, id: &str) -> Option<(&BuildingBundle, &model::Task)> {
+        self.buildings.values().find_map(|b| b.tasks.iter().find(|t| t.id.value == id).map(|t| (b, t)))
+    }
+
+    /// The variant overlay of that name (built-in `bumble` when the manifest has none).
+    pub fn variant(&self, name: &str) -> Option<model::Variant> {
+        if self.manifest.variants.is_empty() && name == "bumble" {
+            return Some(model::Variant::default());
+        }
+        self.manifest.variants.get(name).cloned()
+    }
+}

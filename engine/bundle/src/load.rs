@@ -1,0 +1,265 @@
+//! Phase 1 of loading: find every config file of the bundle, read it safely, parse it into
+//! the typed model, and collect every problem instead of stopping at the first.
+
+use crate::diag::{Diagnostic, Pos, Sources, codes};
+use crate::fsio::{self, Root};
+use crate::model::{Building, Manifest, MemoryEntry, Scene, Skill, Task, TaskFile};
+use serde::de::DeserializeOwned;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// A parsed value with the file it came from (relative to the bundle root, `/` separators).
+#[derive(Debug, Clone)]
+pub struct FromFile<T> {
+    /// The file.
+    pub file: String,
+    /// The value.
+    pub value: T,
+}
+
+/// One building folder: its `building.yaml`, scenes and tasks.
+#[derive(Debug, Clone)]
+pub struct BuildingFiles {
+    /// The folder name under `buildings.d/`.
+    pub folder: String,
+    /// Folder relative to the bundle root.
+    pub dir_rel: PathBuf,
+    /// `building.yaml`.
+    pub building: Option<FromFile<Building>>,
+    /// `scenes/*.yaml`.
+    pub scenes: Vec<FromFile<Scene>>,
+    /// `tasks/*.yaml`, one [`FromFile`] per task.
+    pub tasks: Vec<FromFile<Task>>,
+}
+
+/// Everything phase 1 parsed, whether or not it is valid yet.
+#[derive(Debug, Clone, Default)]
+pub struct Parsed {
+    /// Manifest, if present and parsable (defaults otherwise).
+    pub manifest: Option<FromFile<Manifest>>,
+    /// Skills, in file-name order.
+    pub skills: Vec<FromFile<Skill>>,
+    /// Template name (path relative to `prompts.d/`) → source.
+    pub templates: BTreeMap<String, String>,
+    /// Buildings by folder name.
+    pub buildings: Vec<BuildingFiles>,
+    /// Memory entries with their file.
+    pub memory: Vec<FromFile<MemoryEntry>>,
+}
+
+/// Parses a YAML text into `T`, turning parse errors into a located diagnostic.
+pub fn parse_yaml<T: DeserializeOwned>(file: &str, text: &str, what: &str) -> Result<T, Diagnostic> {
+    if text.lines().all(|l| {
+        let t = l.trim();
+        t.is_empty() || t.starts_with('#') || t == "---"
+    }) {
+        return Err(Diagnostic::error(codes::EMPTY_FILE, file, Pos::FILE, format!("`{file}` is empty"))
+            .hint(format!("write a {what} here, or delete the file")));
+    }
+    serde_saphyr::from_str::<T>(text).map_err(|e| yaml_error(file, &e, what))
+}
+
+/// Classifies a serde-saphyr error into one of the YAML diagnostic codes.
+fn yaml_error(file: &str, e: &serde_saphyr::Error, what: &str) -> Diagnostic {
+    let at = e.location().map(Pos::from).unwrap_or(Pos::FILE);
+    let raw = e.without_snippet().to_string();
+    // serde-saphyr may append " at line X column Y"; the location is shown separately.
+    let msg = strip_location(&raw);
+    let lower = msg.to_lowercase();
+    let (code, hint) = if lower.contains("unknown field") {
+        (codes::UNKNOWN_KEY, format!("remove the key or fix its spelling; `bumble schema` lists the keys of a {what}"))
+    } else if lower.contains("missing field") {
+        (codes::MISSING_FIELD, format!("add the field; `bumble schema` shows what a {what} needs"))
+    } else if lower.contains("invalid type") || lower.contains("invalid value") || lower.contains("invalid length") || lower.contains("unknown variant") {
+        (codes::WRONG_TYPE, format!("give a value of the type the {what} schema expects"))
+    } else {
+        (codes::YAML_SYNTAX, "fix the YAML syntax at this place (indentation, a missing `:` or quote)".to_string())
+    };
+    Diagnostic::error(code, file, at, msg).hint(hint)
+}
+
+fn strip_location(s: &str) -> String {
+    let first = s.lines().next().unwrap_or(s).trim();
+    match first.rfind(" at line ") {
+        Some(i) => first[..i].to_string(),
+        None => first.to_string(),
+    }
+}
+
+fn is_yaml(p: &Path) -> bool {
+    matches!(p.extension().and_then(|e| e.to_str()), Some("yaml") | Some("yml"))
+}
+
+/// Reads and parses one YAML file, recording the source for snippets.
+fn load_one<T: DeserializeOwned>(root: &Root, rel: &Path, what: &str, sources: &mut Sources, diags: &mut Vec<Diagnostic>) -> Option<FromFile<T>> {
+    let file = Root::display(rel);
+    match fsio::read_text(root, rel) {
+        Ok(text) => {
+            let r = parse_yaml::<T>(&file, &text, what);
+            sources.insert(file.clone(), text);
+            match r {
+                Ok(value) => Some(FromFile { file, value }),
+                Err(d) => {
+                    diags.push(d);
+                    None
+                }
+            }
+        }
+        Err(d) => {
+            diags.push(d);
+            None
+        }
+    }
+}
+
+/// Lists YAML files of a folder, warning about files bumble does not read there.
+fn yaml_files(root: &Root, rel: &Path, diags: &mut Vec<Diagnostic>) -> Vec<PathBuf> {
+    let mut out = Vec::new();
+    for p in fsio::list_dir(root, rel, diags) {
+        let name = p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+        if name.starts_with('.') {
+            continue;
+        }
+        if is_yaml(&p) {
+            out.push(p);
+        } else if !name.ends_with(".md") {
+            diags.push(
+                Diagnostic::warning(codes::IGNORED_FILE, Root::display(&p), Pos::FILE, format!("`{}` is not a .yaml file and is ignored", Root::display(&p)))
+                    .hint("config files in this folder end in .yaml"),
+            );
+        }
+    }
+    out
+}
+
+/// Phase 1: parse the whole bundle.
+pub fn parse_bundle(root: &Root, sources: &mut Sources, diags: &mut Vec<Diagnostic>) -> Parsed {
+    let mut parsed = Parsed::default();
+    let manifest_rel = Path::new("bumble.yaml");
+    if fsio::exists(root, manifest_rel) {
+        parsed.manifest = load_one::<Manifest>(root, manifest_rel, "bundle manifest", sources, diags);
+    }
+
+    let skills_rel = Path::new("skills.d");
+    if fsio::exists(root, skills_rel) {
+        for p in yaml_files(root, skills_rel, diags) {
+            if let Some(s) = load_one::<Skill>(root, &p, "skill", sources, diags) {
+                parsed.skills.push(s);
+            }
+        }
+    } else {
+        diags.push(
+            Diagnostic::error(codes::UNREADABLE, "skills.d", Pos::FILE, "the bundle has no `skills.d/` folder")
+                .hint("a bundle needs skills.d/, prompts.d/ and buildings.d/ (see README)"),
+        );
+    }
+
+    let prompts_rel = Path::new("prompts.d");
+    if fsio::exists(root, prompts_rel) {
+        collect_templates(root, prompts_rel, prompts_rel, &mut parsed.templates, sources, diags, 0);
+    } else {
+        diags.push(
+            Diagnostic::error(codes::UNREADABLE, "prompts.d", Pos::FILE, "the bundle has no `prompts.d/` folder")
+                .hint("a bundle needs prompts.d/ with stage1.j2 and the parameter templates"),
+        );
+    }
+
+    let buildings_rel = Path::new("buildings.d");
+    if fsio::exists(root, buildings_rel) {
+        for dir in fsio::list_dir(root, buildings_rel, diags) {
+            let folder = dir.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+            if folder.starts_with('.') {
+                continue;
+            }
+            if !fsio::is_dir(root, &dir) {
+                if let Err(m) = root.contain(&dir) {
+                    diags.push(Diagnostic::error(codes::PATH_ESCAPES, Root::display(&dir), Pos::FILE, format!("`{}` {m}", Root::display(&dir))));
+                } else if !folder.ends_with(".md") {
+                    diags.push(Diagnostic::warning(codes::IGNORED_FILE, Root::display(&dir), Pos::FILE, format!("`{}` is not a building folder and is ignored", Root::display(&dir))).hint("each building is a folder buildings.d/<name>/ with a building.yaml"));
+                }
+                continue;
+            }
+            let mut bf = BuildingFiles { folder: folder.clone(), dir_rel: dir.clone(), building: None, scenes: Vec::new(), tasks: Vec::new() };
+            let byaml = dir.join("building.yaml");
+            if fsio::exists(root, &byaml) {
+                bf.building = load_one::<Building>(root, &byaml, "building", sources, diags);
+            } else {
+                diags.push(
+                    Diagnostic::error(codes::UNREADABLE, Root::display(&dir), Pos::FILE, format!("building folder `{}` has no building.yaml", Root::display(&dir)))
+                        .hint("add building.yaml (floors, landmarks, edges, elevators)"),
+                );
+            }
+            let scenes = dir.join("scenes");
+            if fsio::exists(root, &scenes) {
+                for p in yaml_files(root, &scenes, diags) {
+                    if let Some(s) = load_one::<Scene>(root, &p, "scene", sources, diags) {
+                        bf.scenes.push(s);
+                    }
+                }
+            }
+            let tasks = dir.join("tasks");
+            if fsio::exists(root, &tasks) {
+                for p in yaml_files(root, &tasks, diags) {
+                    if let Some(tf) = load_one::<TaskFile>(root, &p, "task file", sources, diags) {
+                        for t in tf.value.tasks {
+                            bf.tasks.push(FromFile { file: tf.file.clone(), value: t });
+                        }
+                    }
+                }
+            }
+            parsed.buildings.push(bf);
+        }
+    } else {
+        diags.push(
+            Diagnostic::error(codes::UNREADABLE, "buildings.d", Pos::FILE, "the bundle has no `buildings.d/` folder")
+                .hint("a bundle needs buildings.d/<name>/building.yaml for at least one building"),
+        );
+    }
+
+    let memory_dir = parsed.manifest.as_ref().map(|m| m.value.memory.dir.clone()).unwrap_or_else(|| "memory.d".into());
+    match fsio::join_config_path(Path::new(""), &memory_dir) {
+        Ok(mem_rel) => {
+            if fsio::exists(root, &mem_rel) {
+                for p in yaml_files(root, &mem_rel, diags) {
+                    if let Some(e) = load_one::<MemoryEntry>(root, &p, "memory entry", sources, diags) {
+                        parsed.memory.push(e);
+                    }
+                }
+            }
+        }
+        Err(m) => diags.push(Diagnostic::error(codes::PATH_ESCAPES, "bumble.yaml", Pos::FILE, format!("memory.dir: {m}"))),
+    }
+    parsed
+}
+
+/// Templates nest at most this deep under prompts.d (guards against link loops).
+const MAX_TEMPLATE_DEPTH: usize = 8;
+
+fn collect_templates(root: &Root, base: &Path, rel: &Path, out: &mut BTreeMap<String, String>, sources: &mut Sources, diags: &mut Vec<Diagnostic>, depth: usize) {
+    if depth > MAX_TEMPLATE_DEPTH {
+        diags.push(Diagnostic::error(codes::UNREADABLE, Root::display(rel), Pos::FILE, format!("`{}` nests deeper than {MAX_TEMPLATE_DEPTH} folders", Root::display(rel))).hint("flatten prompts.d, or remove a link loop"));
+        return;
+    }
+    for p in fsio::list_dir(root, rel, diags) {
+        let name = p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+        if name.starts_with('.') {
+            continue;
+        }
+        if fsio::is_dir(root, &p) {
+            collect_templates(root, base, &p, out, sources, diags, depth + 1);
+        } else if name.ends_with(".j2") {
+            match fsio::read_text(root, &p) {
+                Ok(text) => {
+                    let key = p.strip_prefix(base).map(Root::display).unwrap_or_else(|_| Root::display(&p));
+                    sources.insert(Root::display(&p), text.clone());
+                    out.insert(key, text);
+                }
+                Err(d) => diags.push(d),
+            }
+        } else if let Err(m) = root.contain(&p) {
+            diags.push(Diagnostic::error(if m.contains("outside") { codes::PATH_ESCAPES } else { codes::UNREADABLE }, Root::display(&p), Pos::FILE, format!("`{}` {m}", Root::display(&p))));
+        } else if !name.ends_with(".md") {
+            diags.push(Diagnostic::warning(codes::IGNORED_FILE, Root::display(&p), Pos::FILE, format!("`{}` is not a .j2 template and is ignored", Root::display(&p))).hint("templates in prompts.d end in .j2"));
+        }
+    }
+}

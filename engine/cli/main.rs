@@ -1,0 +1,2 @@
+//! The `bumble` command-line tool.
+fn main() {}

@@ -1,0 +1,36 @@
+//! The perception interface: a frame and a text query in, segments (mask, box, score) out —
+//! what Grounded-SAM returns. The simulator's ground truth and the GSAM HTTP client implement
+//! [`Perception`]; neither leaks privileged labels (a segment's label is the query phrase it
+//! matched, as GroundingDINO's is).
+
+use crate::robot::Frame;
+use bumble_geom::Mask;
+use bumble_geom::camera::PixelBox;
+use std::sync::Arc;
+
+/// One segment.
+#[derive(Debug, Clone)]
+pub struct Segment {
+    /// The query phrase it matched (`objects`, `button`, `door`).
+    pub label: String,
+    /// Detection score in [0, 1].
+    pub score: f32,
+    /// Bounding box.
+    pub bbox: PixelBox,
+    /// Pixels.
+    pub mask: Arc<Mask>,
+}
+
+/// Perception failed for this query (server down, bad response).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("perception: {0}")]
+pub struct PerceptionError(pub String);
+
+/// Segments a frame for a text query.
+pub trait Perception: Send {
+    /// A label for journals (`sim ground truth`, `gsam@http://…`).
+    fn label(&self) -> String;
+
+    /// The segments matching `query` in `frame`, best first.
+    fn segments(&mut self, frame: &Frame, query: &str) -> Result<Vec<Segment>, PerceptionError>;
+}

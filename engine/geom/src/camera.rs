@@ -1,0 +1,541 @@
+//! Camera geometry: the robot's [`Pose2`] in the map, a pinhole [`Intrinsics`] model (OpenCV
+//! convention: x right, y down, z forward), a pan/tilt [`HeadMount`], depth back-projection under
+//! a pixel [`Mask`] into camera, base and map frames ([`BackProjection`]), projection of 3-D points
+//! back to pixels, and the free ground pose next to an object ([`approach_pose`]).
+//!
+//! Invalid depth (NaN, ±inf, ≤ 0) is counted in [`BackProjection::invalid`], never silently
+//! dropped: the decision loop reports "distance unknown" when nothing valid is left.
+
+use nalgebra::{
+    Isometry3, Matrix3, Point2, Point3, Rotation3, Translation3, UnitQuaternion, Vector3,
+};
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, Result};
+use crate::map::Cell;
+use crate::plan::{InflatedMap, Planner};
+use crate::shape::Overlay;
+
+/// A planar pose: the base in the map frame, or any 2-D placement.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Pose2 {
+    /// x in metres.
+    pub x_m: f64,
+    /// y in metres.
+    pub y_m: f64,
+    /// Heading in radians, counter-clockwise from +x.
+    pub yaw_rad: f64,
+}
+
+impl Pose2 {
+    /// A pose from its parts.
+    pub fn new(x_m: f64, y_m: f64, yaw_rad: f64) -> Self {
+        Pose2 { x_m, y_m, yaw_rad }
+    }
+
+    /// Whether all three numbers are finite.
+    pub fn is_finite(&self) -> bool {
+        self.x_m.is_finite() && self.y_m.is_finite() && self.yaw_rad.is_finite()
+    }
+
+    /// The position as a point.
+    pub fn position(&self) -> Point2<f64> {
+        Point2::new(self.x_m, self.y_m)
+    }
+
+    /// Maps a point from this pose's frame to the parent frame.
+    pub fn transform_point(&self, p: Point2<f64>) -> Point2<f64> {
+        let (s, c) = self.yaw_rad.sin_cos();
+        Point2::new(self.x_m + c * p.x - s * p.y, self.y_m + s * p.x + c * p.y)
+    }
+
+    /// Maps a point from the parent frame into this pose's frame.
+    pub fn inverse_transform_point(&self, p: Point2<f64>) -> Point2<f64> {
+        let (s, c) = self.yaw_rad.sin_cos();
+        let (dx, dy) = (p.x - self.x_m, p.y - self.y_m);
+        Point2::new(c * dx + s * dy, -s * dx + c * dy)
+    }
+
+    /// The pose `d_m` metres further along heading `yaw_rad + heading_offset_rad`, same yaw.
+    pub fn moved(&self, heading_offset_rad: f64, d_m: f64) -> Pose2 {
+        let a = self.yaw_rad + heading_offset_rad;
+        Pose2::new(
+            self.x_m + d_m * a.cos(),
+            self.y_m + d_m * a.sin(),
+            self.yaw_rad,
+        )
+    }
+
+    /// As a 3-D isometry (z = 0, rotation about z).
+    pub fn to_isometry3(&self) -> Isometry3<f64> {
+        Isometry3::from_parts(
+            Translation3::new(self.x_m, self.y_m, 0.0),
+            UnitQuaternion::from_axis_angle(&Vector3::z_axis(), self.yaw_rad),
+        )
+    }
+}
+
+/// Pinhole intrinsics in pixels (OpenCV: u right, v down, principal point `cx, cy`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Intrinsics {
+    /// Image width in pixels.
+    pub width: u32,
+    /// Image height in pixels.
+    pub height: u32,
+    /// Focal length along u, pixels.
+    pub fx: f64,
+    /// Focal length along v, pixels.
+    pub fy: f64,
+    /// Principal point u, pixels.
+    pub cx: f64,
+    /// Principal point v, pixels.
+    pub cy: f64,
+}
+
+impl Intrinsics {
+    /// Intrinsics from a horizontal field of view, square pixels, centred principal point.
+    pub fn from_hfov(width: u32, height: u32, hfov_rad: f64) -> Self {
+        let fx = f64::from(width) / 2.0 / (hfov_rad / 2.0).tan();
+        Intrinsics {
+            width,
+            height,
+            fx,
+            fy: fx,
+            cx: f64::from(width) / 2.0,
+            cy: f64::from(height) / 2.0,
+        }
+    }
+
+    /// Fails unless the size is non-zero and focal lengths positive and finite.
+    pub fn validate(&self) -> Result<()> {
+        if self.width == 0 || self.height == 0 {
+            return Err(Error::input(format!(
+                "camera image is {}x{}",
+                self.width, self.height
+            )));
+        }
+        let ok = [self.fx, self.fy].iter().all(|f| f.is_finite() && *f > 0.0)
+            && self.cx.is_finite()
+            && self.cy.is_finite();
+        if !ok {
+            return Err(Error::input(format!(
+                "camera intrinsics not usable: {self:?}"
+            )));
+        }
+        Ok(())
+    }
+
+    /// Projects a camera-frame point to pixel coordinates (u, v); None when it is not in front of
+    /// the camera (z ≤ 0) or not finite. Points outside the image still project (for clipping).
+    pub fn project(&self, p: Point3<f64>) -> Option<Point2<f64>> {
+        if !(p.z > 0.0 && p.x.is_finite() && p.y.is_finite() && p.z.is_finite()) {
+            return None;
+        }
+        Some(Point2::new(
+            self.fx * p.x / p.z + self.cx,
+            self.fy * p.y / p.z + self.cy,
+        ))
+    }
+
+    /// The camera-frame point at pixel (u, v) with depth `z_m` along the optical axis.
+    pub fn back_project(&self, u: f64, v: f64, z_m: f64) -> Point3<f64> {
+        Point3::new(
+            (u - self.cx) / self.fx * z_m,
+            (v - self.cy) / self.fy * z_m,
+            z_m,
+        )
+    }
+}
+
+/// Where the camera sits on the robot: a head at `height_m` above the floor on the base's z
+/// axis, turned by `pan_rad` (positive to the left) and `tilt_rad` (positive looking down).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HeadMount {
+    /// Optical centre height above the floor, metres.
+    pub height_m: f64,
+    /// Pan about the base z axis, radians, counter-clockwise (left) positive.
+    pub pan_rad: f64,
+    /// Tilt, radians, positive looking down.
+    pub tilt_rad: f64,
+}
+
+impl HeadMount {
+    /// The camera (optical) frame's pose in the base frame.
+    pub fn camera_in_base(&self) -> Isometry3<f64> {
+        // optical axes expressed in the base frame at pan = tilt = 0:
+        // x_opt = -y_base, y_opt = -z_base, z_opt = +x_base
+        let r0 = Rotation3::from_matrix_unchecked(Matrix3::new(
+            0.0, 0.0, 1.0, -1.0, 0.0, 0.0, 0.0, -1.0, 0.0,
+        ));
+        let pan = Rotation3::from_axis_angle(&Vector3::z_axis(), self.pan_rad);
+        let tilt = Rotation3::from_axis_angle(&Vector3::y_axis(), self.tilt_rad);
+        let r = pan * tilt * r0;
+        Isometry3::from_parts(
+            Translation3::new(0.0, 0.0, self.height_m),
+            UnitQuaternion::from_rotation_matrix(&r),
+        )
+    }
+}
+
+/// A camera: intrinsics plus head mount.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Camera {
+    /// Pinhole model.
+    pub intrinsics: Intrinsics,
+    /// Pose on the robot.
+    pub mount: HeadMount,
+}
+
+/// A binary pixel mask (bitset), e.g. one segment.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Mask {
+    width: u32,
+    height: u32,
+    bits: Vec<u64>,
+    count: usize,
+}
+
+/// An inclusive pixel bounding box.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct PixelBox {
+    /// Leftmost column.
+    pub x_min: u32,
+    /// Topmost row.
+    pub y_min: u32,
+    /// Rightmost column (inclusive).
+    pub x_max: u32,
+    /// Bottom row (inclusive).
+    pub y_max: u32,
+}
+
+impl Mask {
+    /// An empty mask.
+    pub fn new(width: u32, height: u32) -> Self {
+        let n = width as usize * height as usize;
+        Mask {
+            width,
+            height,
+            bits: vec![0; n.div_ceil(64)],
+            count: 0,
+        }
+    }
+
+    /// A mask from row-major booleans; fails when `values.len() != width * height`.
+    pub fn from_bools(width: u32, height: u32, values: &[bool]) -> Result<Self> {
+        if values.len() != width as usize * height as usize {
+            return Err(Error::input(format!(
+                "mask has {} values, expected {width}x{height}",
+                values.len()
+            )));
+        }
+        let mut m = Mask::new(width, height);
+        for (i, _) in values.iter().enumerate().filter(|(_, v)| **v) {
+            m.bits[i >> 6] |= 1 << (i & 63);
+            m.count += 1;
+        }
+        Ok(m)
+    }
+
+    /// A mask with every pixel of the inclusive box set (clipped to the image).
+    pub fn from_box(width: u32, height: u32, b: PixelBox) -> Self {
+        let mut m = Mask::new(width, height);
+        for y in b.y_min..=b.y_max.min(height.saturating_sub(1)) {
+            for x in b.x_min..=b.x_max.min(width.saturating_sub(1)) {
+                m.set(x, y, true);
+            }
+        }
+        m
+    }
+
+    /// Width in pixels.
+    pub fn width(&self) -> u32 {
+        self.width
+    }
+    /// Height in pixels.
+    pub fn height(&self) -> u32 {
+        self.height
+    }
+    /// Number of set pixels.
+    pub fn count(&self) -> usize {
+        self.count
+    }
+    /// Whether no pixel is set.
+    pub fn is_empty(&self) -> bool {
+        self.count == 0
+    }
+
+    /// Whether (x, y) is set; false outside the image.
+    pub fn get(&self, x: u32, y: u32) -> bool {
+        if x >= self.width || y >= self.height {
+            return false;
+        }
+        let i = y as usize * self.width as usize + x as usize;
+        (self.bits[i >> 6] >> (i & 63)) & 1 == 1
+    }
+
+    /// Sets or clears (x, y); ignored outside the image.
+    pub fn set(&mut self, x: u32, y: u32, value: bool) {
+        if x >= self.width || y >= self.height {
+            return;
+        }
+        let i = y as usize * self.width as usize + x as usize;
+        let was = (self.bits[i >> 6] >> (i & 63)) & 1 == 1;
+        if value && !was {
+            self.bits[i >> 6] |= 1 << (i & 63);
+            self.count += 1;
+        } else if !value && was {
+            self.bits[i >> 6] &= !(1 << (i & 63));
+            self.count -= 1;
+        }
+    }
+
+    /// The set pixels as (x, y), row by row.
+    pub fn iter(&self) -> impl Iterator<Item = (u32, u32)> + '_ {
+        let w = self.width as usize;
+        self.bits.iter().enumerate().flat_map(move |(wi, &word)| {
+            let mut word = word;
+            std::iter::from_fn(move || {
+                if word == 0 {
+                    return None;
+                }
+                let b = word.trailing_zeros() as usize;
+                word &= word - 1;
+                let i = wi * 64 + b;
+                Some(((i % w) as u32, (i / w) as u32))
+            })
+        })
+    }
+
+    /// Bounding box of the set pixels, None when empty.
+    pub fn bbox(&self) -> Option<PixelBox> {
+        let mut it = self.iter();
+        let (x, y) = it.next()?;
+        let mut b = PixelBox {
+            x_min: x,
+            y_min: y,
+            x_max: x,
+            y_max: y,
+        };
+        for (x, y) in it {
+            b.x_min = b.x_min.min(x);
+            b.x_max = b.x_max.max(x);
+            b.y_max = y;
+        }
+        Some(b)
+    }
+}
+
+/// Points recovered from a depth image under a mask.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct BackProjection {
+    /// Points in the camera's optical frame.
+    pub points_camera: Vec<Point3<f64>>,
+    /// The same points in the base frame.
+    pub points_base: Vec<Point3<f64>>,
+    /// The same points in the map frame.
+    pub points_map: Vec<Point3<f64>>,
+    /// Masked pixels whose depth was NaN, infinite or ≤ 0.
+    pub invalid: usize,
+    /// Masked pixels in total (`points.len() + invalid`).
+    pub total: usize,
+}
+
+fn centroid(points: &[Point3<f64>]) -> Option<Point3<f64>> {
+    if points.is_empty() {
+        return None;
+    }
+    let sum = points.iter().fold(Vector3::zeros(), |a, p| a + p.coords);
+    Some(Point3::from(sum / points.len() as f64))
+}
+
+impl BackProjection {
+    /// Centroid in the base frame; None when no pixel had valid depth.
+    pub fn centroid_base(&self) -> Option<Point3<f64>> {
+        centroid(&self.points_base)
+    }
+    /// Centroid in the map frame; None when no pixel had valid depth.
+    pub fn centroid_map(&self) -> Option<Point3<f64>> {
+        centroid(&self.points_map)
+    }
+    /// Horizontal distance from the base origin to the nearest point, metres.
+    pub fn nearest_distance_m(&self) -> Option<f64> {
+        self.points_base
+            .iter()
+            .map(|p| p.x.hypot(p.y))
+            .min_by(f64::total_cmp)
+    }
+    /// Horizontal distance from the base origin to the centroid, metres.
+    pub fn centroid_distance_m(&self) -> Option<f64> {
+        self.centroid_base().map(|c| c.x.hypot(c.y))
+    }
+}
+
+impl Camera {
+    /// The camera frame's pose in the map frame for a base at `base`.
+    pub fn camera_in_map(&self, base: Pose2) -> Isometry3<f64> {
+        base.to_isometry3() * self.mount.camera_in_base()
+    }
+
+    /// Back-projects `depth_m` (row-major, metres along the optical axis, `width * height`
+    /// values) under `mask` (same size). Fails on size mismatches, unusable intrinsics or a
+    /// non-finite pose.
+    pub fn back_project(
+        &self,
+        base: Pose2,
+        depth_m: &[f32],
+        mask: &Mask,
+    ) -> Result<BackProjection> {
+        let k = &self.intrinsics;
+        k.validate()?;
+        let (w, h) = (k.width, k.height);
+        if depth_m.len() != w as usize * h as usize {
+            return Err(Error::input(format!(
+                "depth image has {} values, expected {w}x{h}",
+                depth_m.len()
+            )));
+        }
+        if mask.width() != w || mask.height() != h {
+            return Err(Error::input(format!(
+                "mask is {}x{}, depth image {w}x{h}",
+                mask.width(),
+                mask.height()
+            )));
+        }
+        if !base.is_finite() {
+            return Err(Error::input(format!("base pose is not finite: {base:?}")));
+        }
+        let cam_base = self.mount.camera_in_base();
+        let base_map = base.to_isometry3();
+        let mut out = BackProjection::default();
+        for (x, y) in mask.iter() {
+            out.total += 1;
+            let z = f64::from(depth_m[y as usize * w as usize + x as usize]);
+            if !(z.is_finite() && z > 0.0) {
+                out.invalid += 1;
+                continue;
+            }
+            let pc = k.back_project(f64::from(x) + 0.5, f64::from(y) + 0.5, z);
+            let pb = cam_base * pc;
+            out.points_camera.push(pc);
+            out.points_base.push(pb);
+            out.points_map.push(base_map * pb);
+        }
+        Ok(out)
+    }
+
+    /// Projects a base-frame point to pixel coordinates; None behind the camera.
+    pub fn project_base(&self, p_base: Point3<f64>) -> Option<Point2<f64>> {
+        self.intrinsics
+            .project(self.mount.camera_in_base().inverse_transform_point(&p_base))
+    }
+
+    /// Projects a map-frame point to pixel coordinates for a base at `base`; None behind the camera.
+    pub fn project_map(&self, base: Pose2, p_map: Point3<f64>) -> Option<Point2<f64>> {
+        if !base.is_finite() {
+            return None;
+        }
+        self.intrinsics
+            .project(self.camera_in_map(base).inverse_transform_point(&p_map))
+    }
+}
+
+/// The free ground pose next to an object, facing it: among the cells the robot may stand on
+/// (`map` inflated by the robot radius, plus `overlays`) whose centre lies in the ring between the
+/// robot radius ([`InflatedMap::radius_m`], so the robot does not overlap the object) and
+/// `max_standoff_m` from the object's footprint (its map-frame points projected to the floor), the one closest to the
+/// footprint, ties within one cell broken by closeness to `robot` (the approach side). The yaw
+/// faces the footprint's centroid. None when no such cell exists or the input is empty/non-finite.
+pub fn approach_pose(
+    map: &InflatedMap,
+    overlays: &[Overlay],
+    object_points_map: &[Point3<f64>],
+    robot: Point2<f64>,
+    max_standoff_m: f64,
+) -> Option<Pose2> {
+    let grid = map.grid();
+    if !(max_standoff_m.is_finite() && max_standoff_m > 0.0)
+        || grid.width() == 0
+        || grid.height() == 0
+    {
+        return None;
+    }
+    // footprint as a deduplicated set of grid cells (points off the grid are kept as points)
+    let mut foot: Vec<Point2<f64>> = Vec::new();
+    let mut seen = std::collections::HashSet::new();
+    for p in object_points_map
+        .iter()
+        .filter(|p| p.x.is_finite() && p.y.is_finite())
+    {
+        let key = grid.world_to_cell(p.x, p.y).map(|c| (c.x, c.y));
+        match key {
+            Some(k) if !seen.insert(k) => {}
+            Some(k) => foot.push(grid.cell_to_world(Cell { x: k.0, y: k.1 })),
+            None => foot.push(Point2::new(p.x, p.y)),
+        }
+    }
+    if foot.is_empty() {
+        return None;
+    }
+    let c = foot
+        .iter()
+        .fold(nalgebra::Vector2::zeros(), |a, p| a + p.coords)
+        / foot.len() as f64;
+    let (lo, hi) = crate::shape::bounds_of(&foot);
+    let res = grid.resolution_m();
+    let mut planner = Planner::new();
+    planner.set_overlays(map, overlays);
+    let reach = max_standoff_m + res;
+    let corners = [
+        (lo.x - reach, lo.y - reach),
+        (hi.x + reach, lo.y - reach),
+        (lo.x - reach, hi.y + reach),
+        (hi.x + reach, hi.y + reach),
+    ];
+    let (mut gx0, mut gy0, mut gx1, mut gy1) = (
+        f64::INFINITY,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::NEG_INFINITY,
+    );
+    for (x, y) in corners {
+        let (gx, gy) = grid.world_to_grid(x, y);
+        gx0 = gx0.min(gx);
+        gy0 = gy0.min(gy);
+        gx1 = gx1.max(gx);
+        gy1 = gy1.max(gy);
+    }
+    let clamp = |v: f64, hi: u32| v.floor().clamp(0.0, f64::from(hi)) as u32;
+    let mut candidates: Vec<(f64, f64, Cell)> = Vec::new();
+    for y in clamp(gy0, grid.height())..clamp(gy1 + 1.0, grid.height()) {
+        for x in clamp(gx0, grid.width())..clamp(gx1 + 1.0, grid.width()) {
+            let cell = Cell { x, y };
+            let p = grid.cell_to_world(cell);
+            let d = foot
+                .iter()
+                .map(|f| (p - f).norm())
+                .fold(f64::INFINITY, f64::min);
+            if d > max_standoff_m || d < map.radius_m() || planner.blocked_with_overlays(map, cell)
+            {
+                continue;
+            }
+            let dr = (p - robot).norm();
+            candidates.push((d, if dr.is_finite() { dr } else { 0.0 }, cell));
+        }
+    }
+    let d_min = candidates.iter().map(|c| c.0).fold(f64::INFINITY, f64::min);
+    let best = candidates
+        .into_iter()
+        .filter(|c| c.0 <= d_min + res)
+        .min_by(|a, b| {
+            a.1.total_cmp(&b.1)
+                .then(a.0.total_cmp(&b.0))
+                .then(a.2.cmp(&b.2))
+        });
+    let (_, _, cell) = best?;
+    let p = grid.cell_to_world(cell);
+    Some(Pose2::new(p.x, p.y, (c.y - p.y).atan2(c.x - p.x)))
+}

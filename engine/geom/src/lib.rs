@@ -1,0 +1,24 @@
+//! Pure geometry shared by the simulator, the ROS 2 backend, the config linter and the decision
+//! loop: ROS map_server occupancy maps ([`map`]), grid A* with dynamic overlays ([`plan`]), the
+//! pinhole camera and depth back-projection ([`camera`]), and footprint collision and push sweeps
+//! ([`collision`]). No dependency on other bumble crates.
+//!
+//! Frames: the map frame is the occupancy grid's (x, y in metres, yaw about z); the base frame is
+//! the robot's (x forward, y left, z up, REP-103); the camera frame is OpenCV's optical frame
+//! (x right, y down, z forward).
+#![deny(missing_docs)]
+
+pub mod camera;
+pub mod collision;
+pub mod error;
+pub mod map;
+pub mod plan;
+pub mod shape;
+
+pub use camera::{BackProjection, Camera, HeadMount, Intrinsics, Mask, Pose2};
+pub use collision::{Collision, Obstacle, PushOutcome};
+pub use error::{Error, ErrorKind, Result};
+pub use map::{Cell, MapInfo, MapMode, MapProblem, OccupancyGrid};
+pub use nalgebra;
+pub use plan::{Endpoint, InflatedMap, Path, PlanError, Planner};
+pub use shape::{Footprint, Overlay, OverlayShape};

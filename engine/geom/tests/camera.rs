@@ -1,0 +1,238 @@
+//! Camera geometry tests: frames, projection round trips, masks, back-projection, approach poses.
+use bumble_geom::camera::{PixelBox, approach_pose};
+use bumble_geom::map::{FREE, OCCUPIED};
+use bumble_geom::nalgebra::{Point2, Point3};
+use bumble_geom::{
+    Camera, HeadMount, InflatedMap, Intrinsics, Mask, OccupancyGrid, Overlay, Pose2,
+};
+
+fn cam(tilt_rad: f64, pan_rad: f64) -> Camera {
+    Camera {
+        intrinsics: Intrinsics {
+            width: 64,
+            height: 48,
+            fx: 50.0,
+            fy: 52.0,
+            cx: 31.5,
+            cy: 24.25,
+        },
+        mount: HeadMount {
+            height_m: 1.2,
+            pan_rad,
+            tilt_rad,
+        },
+    }
+}
+
+#[test]
+fn level_camera_looks_along_base_x() {
+    let c = cam(0.0, 0.0);
+    let p = c
+        .project_base(Point3::new(3.0, 0.0, 1.2))
+        .expect("in front");
+    assert!((p.x - 31.5).abs() < 1e-9 && (p.y - 24.25).abs() < 1e-9);
+    let left = c.project_base(Point3::new(3.0, 0.5, 1.2)).expect("left");
+    assert!(left.x < 31.5, "base +y is image left");
+    let low = c.project_base(Point3::new(3.0, 0.0, 0.0)).expect("low");
+    assert!(low.y > 24.25, "floor is image down");
+    assert_eq!(c.project_base(Point3::new(-1.0, 0.0, 1.2)), None, "behind");
+    // tilt down 90°: optical axis points at the floor
+    let down = cam(std::f64::consts::FRAC_PI_2, 0.0);
+    let p = down
+        .project_base(Point3::new(0.0, 0.0, 0.0))
+        .expect("below");
+    assert!((p.x - 31.5).abs() < 1e-6 && (p.y - 24.25).abs() < 1e-6);
+    // pan left 90°: base +y straight ahead
+    let panned = cam(0.0, std::f64::consts::FRAC_PI_2);
+    let p = panned
+        .project_base(Point3::new(0.0, 2.0, 1.2))
+        .expect("left ahead");
+    assert!((p.x - 31.5).abs() < 1e-6);
+}
+
+#[test]
+fn project_then_back_project_recovers_points() {
+    let c = cam(0.4, -0.3);
+    let base = Pose2::new(4.0, -2.0, 2.1);
+    let (w, h) = (c.intrinsics.width, c.intrinsics.height);
+    // render a depth image of a sloped plane in front of the robot
+    let mut depth = vec![f32::NAN; (w * h) as usize];
+    let cam_map = c.camera_in_map(base);
+    let mut truth = Vec::new();
+    for v in 0..h {
+        for u in 0..w {
+            let z = 2.0 + 0.01 * f64::from(u) + 0.02 * f64::from(v);
+            let pc = c
+                .intrinsics
+                .back_project(f64::from(u) + 0.5, f64::from(v) + 0.5, z);
+            depth[(v * w + u) as usize] = z as f32;
+            truth.push(cam_map * pc);
+        }
+    }
+    depth[5] = 0.0;
+    depth[6] = f32::INFINITY;
+    let mask = Mask::from_box(
+        w,
+        h,
+        PixelBox {
+            x_min: 0,
+            y_min: 0,
+            x_max: 20,
+            y_max: 10,
+        },
+    );
+    let bp = c.back_project(base, &depth, &mask).expect("bp");
+    assert_eq!(
+        (bp.total, bp.invalid, bp.points_map.len()),
+        (21 * 11, 2, 21 * 11 - 2)
+    );
+    for p in &bp.points_map {
+        let px = c.project_map(base, *p).expect("visible");
+        let (u, v) = (px.x.floor() as u32, px.y.floor() as u32);
+        assert!(
+            (px.x - (f64::from(u) + 0.5)).abs() < 1e-4
+                && (px.y - (f64::from(v) + 0.5)).abs() < 1e-4
+        );
+        let t = truth[(v * w + u) as usize];
+        assert!((t - p).norm() < 1e-5, "{t} vs {p}");
+    }
+    for (pb, pm) in bp.points_base.iter().zip(&bp.points_map) {
+        let back = base.to_isometry3() * pb;
+        assert!((back - pm).norm() < 1e-9);
+    }
+    let cb = bp.centroid_base().expect("centroid");
+    assert!((bp.centroid_distance_m().expect("d") - cb.x.hypot(cb.y)).abs() < 1e-12);
+    assert!(bp.nearest_distance_m().expect("near") <= bp.centroid_distance_m().expect("d") + 1e-9);
+    assert!(bp.centroid_map().is_some());
+}
+
+#[test]
+fn back_projection_counts_all_invalid_and_rejects_bad_input() {
+    let c = cam(0.0, 0.0);
+    let n = (64 * 48) as usize;
+    let depth = vec![f32::NAN; n];
+    let mut mask = Mask::new(64, 48);
+    mask.set(3, 4, true);
+    mask.set(63, 47, true);
+    let bp = c.back_project(Pose2::default(), &depth, &mask).expect("bp");
+    assert_eq!((bp.total, bp.invalid), (2, 2));
+    assert_eq!(bp.centroid_map(), None);
+    assert_eq!(bp.nearest_distance_m(), None);
+    assert!(
+        c.back_project(Pose2::default(), &depth[1..], &mask)
+            .is_err()
+    );
+    assert!(
+        c.back_project(Pose2::new(f64::NAN, 0.0, 0.0), &depth, &mask)
+            .is_err()
+    );
+    assert!(
+        c.back_project(Pose2::default(), &depth, &Mask::new(3, 3))
+            .is_err()
+    );
+    let mut bad = c;
+    bad.intrinsics.width = 0;
+    assert!(
+        bad.back_project(Pose2::default(), &[], &Mask::new(0, 48))
+            .is_err()
+    );
+    assert_eq!(
+        c.project_map(Pose2::new(0.0, f64::NAN, 0.0), Point3::new(1.0, 0.0, 0.0)),
+        None
+    );
+}
+
+#[test]
+fn mask_bitset_basics() {
+    let mut m = Mask::new(70, 3);
+    assert!(m.is_empty() && m.bbox().is_none());
+    m.set(69, 0, true);
+    m.set(2, 2, true);
+    m.set(2, 2, true);
+    m.set(100, 1, true); // ignored
+    assert_eq!(m.count(), 2);
+    assert_eq!(m.iter().collect::<Vec<_>>(), vec![(69, 0), (2, 2)]);
+    assert_eq!(
+        m.bbox(),
+        Some(PixelBox {
+            x_min: 2,
+            y_min: 0,
+            x_max: 69,
+            y_max: 2
+        })
+    );
+    m.set(69, 0, false);
+    assert_eq!(m.count(), 1);
+    assert!(Mask::from_bools(2, 2, &[true, false, true]).is_err());
+    let b = Mask::from_bools(2, 2, &[true, false, false, true]).expect("mask");
+    assert!(b.get(0, 0) && b.get(1, 1) && !b.get(1, 0) && !b.get(5, 5));
+}
+
+#[test]
+fn approach_pose_is_free_near_the_object_and_faces_it() {
+    let mut g = OccupancyGrid::filled(60, 60, 0.05, Pose2::default(), FREE).expect("g");
+    // a wall along x = 2.0 m
+    for y in 0..60 {
+        g.set(bumble_geom::Cell { x: 40, y }, OCCUPIED);
+    }
+    let m = InflatedMap::new(&g, 0.25).expect("m");
+    // object: a 0.2 m box against the wall at (1.85, 1.5)
+    let pts: Vec<Point3<f64>> = (0..10)
+        .flat_map(|i| {
+            (0..10).map(move |j| {
+                Point3::new(1.75 + 0.02 * f64::from(i), 1.4 + 0.02 * f64::from(j), 0.3)
+            })
+        })
+        .collect();
+    let pose = approach_pose(&m, &[], &pts, Point2::new(0.3, 1.5), 0.8).expect("pose");
+    let cell = g.world_to_cell(pose.x_m, pose.y_m).expect("on map");
+    assert!(!m.is_blocked(cell));
+    assert!(
+        pose.x_m < 1.75,
+        "on the robot's side of the object, not behind the wall: {pose:?}"
+    );
+    let d = pts
+        .iter()
+        .map(|p| (p.x - pose.x_m).hypot(p.y - pose.y_m))
+        .fold(f64::INFINITY, f64::min);
+    assert!(
+        (0.25 - 0.05..=0.8).contains(&d),
+        "keeps the robot radius (to within a cell): {d}"
+    );
+    let to_obj = (1.5 - pose.y_m).atan2(1.84 - pose.x_m);
+    assert!((pose.yaw_rad - to_obj).abs() < 0.2, "faces the object");
+    // blocked by an overlay all around → None
+    let ring = Overlay::disc("crowd", Point2::new(1.5, 1.5), 1.2);
+    assert_eq!(
+        approach_pose(&m, &[ring], &pts, Point2::new(0.3, 1.5), 0.8),
+        None
+    );
+    assert_eq!(
+        approach_pose(&m, &[], &[], Point2::new(0.3, 1.5), 0.8),
+        None
+    );
+    assert_eq!(
+        approach_pose(&m, &[], &pts, Point2::new(0.3, 1.5), f64::NAN),
+        None
+    );
+}
+
+#[test]
+fn pose2_transforms_and_serde() {
+    let p = Pose2::new(1.0, 2.0, std::f64::consts::FRAC_PI_2);
+    let q = p.transform_point(Point2::new(1.0, 0.0));
+    assert!((q.x - 1.0).abs() < 1e-12 && (q.y - 3.0).abs() < 1e-12);
+    let back = p.inverse_transform_point(q);
+    assert!((back.x - 1.0).abs() < 1e-12 && back.y.abs() < 1e-12);
+    let m = p.moved(0.0, 2.0);
+    assert!((m.y_m - 4.0).abs() < 1e-12);
+    let json = serde_json::to_string(&p).expect("ser");
+    assert_eq!(
+        json,
+        r#"{"x_m":1.0,"y_m":2.0,"yaw_rad":1.5707963267948966}"#
+    );
+    assert_eq!(serde_json::from_str::<Pose2>(&json).expect("de"), p);
+    assert!(serde_json::from_str::<Pose2>(r#"{"x":1,"y_m":2,"yaw_rad":0}"#).is_err());
+    let k = Intrinsics::from_hfov(640, 480, 1.2);
+    assert!(k.validate().is_ok() && (k.cx - 320.0).abs() < 1e-12);
+}

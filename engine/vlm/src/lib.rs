@@ -1,0 +1,35 @@
+//! VLM providers for bumble, all behind [`bumble_core::vlm::VlmProvider`].
+//!
+//! A [`VlmSpec`] (`openai:gpt-4o`, `openai:qwen2-vl@http://127.0.0.1:8000/v1`,
+//! `anthropic:claude-sonnet-4-5`, `gemini:gemini-2.5-flash`, `replay:runs/t1`, `oracle`) names
+//! the decider; [`build_provider`] turns it plus the `vlm:` settings of `bumble.yaml` into a
+//! provider. The HTTP providers share one machinery ([`http`]): images re-encoded with the
+//! right MIME type, the answer's JSON schema sent as each API takes it (with a remembered
+//! fallback to JSON-in-text when a server rejects schemas), timeouts, retries with backoff
+//! and `Retry-After`, a process-wide concurrency limit and Ctrl-C cancellation. Keys come only
+//! from environment variables and never appear in errors, logs or `Debug` output.
+//! [`Ledger`] turns the responses of a run into a cost/latency summary.
+
+#![deny(missing_docs)]
+
+mod anthropic;
+mod cancel;
+mod context;
+mod gemini;
+pub mod http;
+mod images;
+mod json;
+mod ledger;
+mod openai;
+mod replay;
+mod spec;
+#[cfg(feature = "test-server")]
+pub mod test_server;
+
+pub use cancel::Cancel;
+pub use context::{EnvLookup, ProviderContext, build_provider};
+pub use gemini::to_gemini_schema;
+pub use json::extract_json;
+pub use ledger::{Ledger, LedgerSummary, ModelSummary};
+pub use replay::ReplayProvider;
+pub use spec::VlmSpec;
