@@ -29,6 +29,18 @@ fn key_pos(text: Option<&String>, key: &str) -> Pos {
             }
         }
     }
+    // inline mappings (`defaults: { variant: x }`): the key anywhere on a line
+    if let Some(t) = text {
+        for (i, line) in t.lines().enumerate() {
+            for (j, _) in line.match_indices(key) {
+                let before = line[..j].chars().last();
+                let after = line[j + key.len()..].trim_start();
+                if matches!(before, Some(' ') | Some('{') | Some(',')) && after.starts_with(':') {
+                    return Pos::new(i as u64 + 1, line[..j].chars().count() as u64 + 1);
+                }
+            }
+        }
+    }
     Pos::FILE
 }
 

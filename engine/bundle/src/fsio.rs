@@ -92,6 +92,9 @@ pub fn read_text(root: &Root, rel: &Path) -> Result<String, Diagnostic> {
     if meta.is_dir() {
         return Err(err(format!("`{shown}` is a directory, but a file is expected here"), "rename or move the directory"));
     }
+    if !meta.is_file() {
+        return Err(err(format!("`{shown}` is not a regular file (a device, socket or pipe)"), "replace it with a text file"));
+    }
     if meta.len() > MAX_TEXT_BYTES {
         return Err(err(
             format!("`{shown}` is {} bytes, larger than the {} byte limit for config files", meta.len(), MAX_TEXT_BYTES),

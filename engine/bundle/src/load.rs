@@ -65,16 +65,39 @@ fn yaml_error(file: &str, e: &serde_saphyr::Error, what: &str) -> Diagnostic {
     let raw = e.without_snippet().to_string();
     // serde-saphyr may append " at line X column Y"; the location is shown separately.
     let msg = strip_location(&raw);
-    let lower = msg.to_lowercase();
-    let (code, hint) = if lower.contains("unknown field") {
-        (codes::UNKNOWN_KEY, format!("remove the key or fix its spelling; `bumble schema` lists the keys of a {what}"))
-    } else if lower.contains("missing field") {
-        (codes::MISSING_FIELD, format!("add the field; `bumble schema` shows what a {what} needs"))
-    } else if lower.contains("invalid type") || lower.contains("invalid value") || lower.contains("invalid length") || lower.contains("unknown variant") {
-        (codes::WRONG_TYPE, format!("give a value of the type the {what} schema expects"))
-    } else {
-        (codes::YAML_SYNTAX, "fix the YAML syntax at this place (indentation, a missing `:` or quote)".to_string())
+    use serde_saphyr::Error as E;
+    let kind = match e.without_snippet() {
+        E::SerdeUnknownField { .. } => codes::UNKNOWN_KEY,
+        E::SerdeMissingField { .. } => codes::MISSING_FIELD,
+        E::SerdeInvalidType { .. }
+        | E::SerdeInvalidValue { .. }
+        | E::SerdeInvalidLength { .. }
+        | E::SerdeUnknownVariant { .. }
+        | E::InvalidScalar { .. }
+        | E::InvalidBooleanStrict { .. }
+        | E::NullIntoString { .. }
+        | E::NonFiniteFloat { .. }
+        | E::Unexpected { .. } => codes::WRONG_TYPE,
+        _ => {
+            let lower = msg.to_lowercase();
+            if lower.contains("unknown field") {
+                codes::UNKNOWN_KEY
+            } else if lower.contains("missing field") {
+                codes::MISSING_FIELD
+            } else if lower.starts_with("invalid ") || lower.contains("invalid type") || lower.contains("unknown variant") {
+                codes::WRONG_TYPE
+            } else {
+                codes::YAML_SYNTAX
+            }
+        }
     };
+    let hint = match kind {
+        codes::UNKNOWN_KEY => format!("remove the key or fix its spelling; `bumble schema` lists the keys of a {what}"),
+        codes::MISSING_FIELD => format!("add the field; `bumble schema` shows what a {what} needs"),
+        codes::WRONG_TYPE => format!("give a value of the type the {what} schema expects (`bumble schema`)"),
+        _ => "fix the YAML syntax at this place (indentation, a missing `:` or an unclosed quote or bracket)".to_string(),
+    };
+    let code = kind;
     Diagnostic::error(code, file, at, msg).hint(hint)
 }
 

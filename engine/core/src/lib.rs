@@ -11,6 +11,6 @@ pub mod vlm;
 pub use perception::{Perception, PerceptionError, Segment};
 pub use robot::{
     BackendError, ButtonAction, FailureKind, Frame, Observation, Outcome, PrimitiveCall, RobotBackend, RobotState,
-    Side, Target,
+    Side, SuccessJudge, Judgement, Target,
 };
 pub use vlm::{VlmError, VlmProvider, VlmRequest, VlmResponse};

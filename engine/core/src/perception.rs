@@ -19,6 +19,10 @@ pub struct Segment {
     pub bbox: PixelBox,
     /// Pixels.
     pub mask: Arc<Mask>,
+    /// Safety tags a detector attaches (`fragile`, `person`, `wet_floor_sign`); guards veto on
+    /// them. The simulator's ground truth fills only these safety tags, never categories or
+    /// ids; Grounded-SAM leaves them empty.
+    pub tags: Vec<String>,
 }
 
 /// Perception failed for this query (server down, bad response).

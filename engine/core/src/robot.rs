@@ -264,3 +264,19 @@ pub trait RobotBackend: Send {
     /// Executes one primitive call; failures are outcomes, never panics.
     fn execute(&mut self, call: &PrimitiveCall) -> Outcome;
 }
+
+/// The verdict on a finished trial, from the task's success predicate.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Judgement {
+    /// Whether the predicate holds.
+    pub success: bool,
+    /// What was checked and what was found ("holding diet_cola_2 (soda_can, diet=true)").
+    pub detail: String,
+}
+
+/// Evaluates a task's success predicate on the backend's state (the simulator's ground truth;
+/// on a real robot, a check the operator configures). Never asks a person.
+pub trait SuccessJudge: Send {
+    /// Evaluates the predicate now.
+    fn judge(&mut self) -> Judgement;
+}
