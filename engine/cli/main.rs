@@ -1,2 +1,5 @@
-//! The `bumble` command-line tool.
-fn main() {}
+//! The `bumble` command-line tool: see `bumble --help`.
+
+fn main() -> std::process::ExitCode {
+    bumble::cli::main()
+}

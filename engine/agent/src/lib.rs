@@ -1,1 +1,29 @@
-//! bumble-agent.
+//! bumble's decision loop (paper §III-B): one generic, bundle-driven loop that observes,
+//! perceives, asks the VLM for a subtask and a skill (stage 1), then for each of the skill's
+//! parameters (stage 2, candidates from a [`generators`] generator), guards the call, executes
+//! it through the robot backend and remembers the outcome before the next step.
+//!
+//! Nothing here knows a skill by name: skills, their parameter generators, guards and executor
+//! bindings come from `skills.d/`, prompts from `prompts.d/`. Adding a skill that reuses the
+//! built-in generators and primitives is a YAML file.
+//!
+//! Module map: [`settings`] (variants resolved), [`prompt`] (templates and their contexts),
+//! [`answer`] (answer schemas, extraction, validation), [`generators`] (candidates + overlays),
+//! [`guards`], [`executor`] (primitive calls from bindings), [`memory`] (short-term memory),
+//! [`journal`] (the trace folder), [`images`] (encode once), [`trial`] (the loop itself).
+#![deny(missing_docs)]
+
+pub mod answer;
+pub mod executor;
+pub mod generators;
+pub mod guards;
+pub mod images;
+pub mod journal;
+pub mod memory;
+pub mod prompt;
+pub mod settings;
+pub mod trial;
+
+pub use journal::compare_decisions;
+pub use settings::Settings;
+pub use trial::{EndReason, StepEvent, TrialResult, TrialSpec, run_trial};

@@ -342,6 +342,12 @@ pub fn template_stages(parsed: &Parsed) -> BTreeMap<String, BTreeSet<Stage>> {
         sys.insert(Stage::SkillSelection);
         sys.insert(Stage::Parameter);
     }
+    // every generator's default template is in use: any skill may rely on it
+    for g in registry::GENERATORS {
+        if parsed.templates.contains_key(g.default_template) {
+            stages.entry(g.default_template.into()).or_default().insert(Stage::Parameter);
+        }
+    }
     for s in &parsed.skills {
         for p in s.value.parameters.values() {
             let name = p

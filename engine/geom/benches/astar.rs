@@ -74,23 +74,59 @@ fn willow() -> Case {
     let g = OccupancyGrid::load_yaml(&yaml)
         .unwrap_or_else(|e| panic!("willow map (shared/ beside the repo?): {e}"));
     let map = InflatedMap::new(&g, 0.3).expect("m");
-    let mut free: Vec<Cell> = (0..g.height())
-        .flat_map(|y| (0..g.width()).map(move |x| Cell { x, y }))
-        .filter(|&c| !map.is_blocked(c))
-        .collect();
-    free.sort_by_key(|c| c.x + c.y);
-    // the farthest-apart pair (by x + y) that is connected
-    let mut planner = Planner::new();
-    let start = free[0];
-    let goal = *free
-        .iter()
-        .rev()
-        .find(|&&c| {
-            planner
-                .plan(&map, &[], g.cell_to_world(start), g.cell_to_world(c))
-                .is_ok()
+    // the largest 4-connected free component, then its two cells farthest apart by x + y
+    let (w, h) = (g.width() as usize, g.height() as usize);
+    let mut seen = vec![false; w * h];
+    let mut best: Vec<usize> = Vec::new();
+    let blocked = |i: usize| {
+        map.is_blocked(Cell {
+            x: (i % w) as u32,
+            y: (i / w) as u32,
         })
-        .expect("connected pair");
+    };
+    for seed in 0..w * h {
+        if seen[seed] || blocked(seed) {
+            continue;
+        }
+        let mut members = vec![seed];
+        seen[seed] = true;
+        let mut k = 0;
+        while k < members.len() {
+            let c = members[k];
+            k += 1;
+            let (x, y) = (c % w, c / w);
+            for (nx, ny) in [
+                (x + 1, y),
+                (x.wrapping_sub(1), y),
+                (x, y + 1),
+                (x, y.wrapping_sub(1)),
+            ] {
+                if nx < w && ny < h && !seen[ny * w + nx] && !blocked(ny * w + nx) {
+                    seen[ny * w + nx] = true;
+                    members.push(ny * w + nx);
+                }
+            }
+        }
+        if members.len() > best.len() {
+            best = members;
+        }
+    }
+    let cell = |i: usize| Cell {
+        x: (i % w) as u32,
+        y: (i / w) as u32,
+    };
+    let start = cell(
+        *best
+            .iter()
+            .min_by_key(|&&i| i % w + i / w)
+            .expect("free cells"),
+    );
+    let goal = cell(
+        *best
+            .iter()
+            .max_by_key(|&&i| i % w + i / w)
+            .expect("free cells"),
+    );
     Case {
         name: "willow",
         map,

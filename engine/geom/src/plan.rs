@@ -8,8 +8,6 @@
 //! the goal unreachable, the planner re-plans without them and reports the overlays on that path as
 //! the blockers ([`PlanError::Blocked`]), distinct from a static map with no path at all.
 
-use std::cmp::Reverse;
-use std::collections::BinaryHeap;
 use std::fmt;
 
 use nalgebra::Point2;
@@ -17,8 +15,6 @@ use nalgebra::Point2;
 use crate::error::{Error, Result};
 use crate::map::{Cell, OccupancyGrid};
 use crate::shape::Overlay;
-
-const SQRT2: f64 = std::f64::consts::SQRT_2;
 
 /// A fixed-size bitset.
 #[derive(Debug, Clone, PartialEq, Eq, Default)]
@@ -56,7 +52,47 @@ impl BitSet {
 pub struct InflatedMap {
     grid: OccupancyGrid,
     radius_m: f64,
+    /// Blocked cells of the grid padded by a one-cell blocked border: cell (x, y) is bit
+    /// `(y + 1) * pw + x + 1`, so every neighbour of an in-grid cell is a valid index.
     blocked: BitSet,
+    /// Padded width, `width + 2`.
+    pw: usize,
+    /// Integer move costs (see [`MoveCosts`]).
+    costs: MoveCosts,
+}
+
+/// Integer costs of a straight and a diagonal move: `diag / straight` is a convergent of the
+/// continued fraction of √2 (a ratio of Pell numbers) with `straight` larger than the number of
+/// cells plus width and height of the map. By the best-approximation property of convergents,
+/// `|q√2 − p| ≥ |straight·√2 − diag| = ε` for every integer `p` and `0 < q < straight`, so two
+/// move mixes (a straight, b diagonal) and (a', b') with `|b − b'| < straight` (always true for
+/// the costs A* compares: a simple path has fewer diagonal moves than there are cells) satisfy
+/// `|straight·Δreal| ≥ straight·ε > |Δb|·ε ≥ |Δinteger − straight·Δreal|`: the integer costs order
+/// and tie exactly as the real costs `a + b√2` do, so integer A* is exactly optimal.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct MoveCosts {
+    straight: u64,
+    diag: u64,
+}
+
+impl MoveCosts {
+    /// The smallest Pell convergent whose denominator exceeds `bound`, capped where the largest
+    /// f-value, at most `bound` diagonal moves, would overflow u64 (only for grids above ~2·10⁹
+    /// cells, where exactness then holds for paths with fewer than ~10⁹ diagonal moves).
+    fn for_bound(bound: u64) -> Self {
+        let (mut q0, mut p0, mut q, mut p) = (0u64, 1u64, 1u64, 1u64);
+        while q <= bound {
+            let (q1, p1) = (2 * q + q0, 2 * p + p0);
+            if p1.checked_mul(bound.max(1)).is_none() {
+                break;
+            }
+            (q0, p0, q, p) = (q, p, q1, p1);
+        }
+        MoveCosts {
+            straight: q,
+            diag: p,
+        }
+    }
 }
 
 impl InflatedMap {
@@ -68,7 +104,22 @@ impl InflatedMap {
             )));
         }
         let (w, h) = (map.width() as usize, map.height() as usize);
-        let mut blocked = BitSet::new(w * h);
+        let (pw, ph) = (w + 2, h + 2);
+        if pw * ph > u32::MAX as usize {
+            return Err(Error::input(format!(
+                "grid of {w}x{h} cells is too large to plan on (max 2^32 cells)"
+            )));
+        }
+        let mut blocked = BitSet::new(pw * ph);
+        for x in 0..pw {
+            blocked.set(x);
+            blocked.set((ph - 1) * pw + x);
+        }
+        for y in 0..ph {
+            blocked.set(y * pw);
+            blocked.set(y * pw + pw - 1);
+        }
+        let pad = |i: usize| (i / w.max(1) + 1) * pw + i % w.max(1) + 1;
         let r_cells = radius_m / map.resolution_m();
         let data = map.data();
         if r_cells < 1.0 {
@@ -78,7 +129,7 @@ impl InflatedMap {
                 .enumerate()
                 .filter(|(_, v)| !(0..=crate::map::FREE_MAX).contains(*v))
             {
-                blocked.set(i);
+                blocked.set(pad(i));
             }
         } else {
             let d2 = squared_distance_transform(w, h, |i| {
@@ -87,7 +138,7 @@ impl InflatedMap {
             let lim = r_cells * r_cells + 1e-9;
             for (i, d) in d2.iter().enumerate() {
                 if f64::from(*d) <= lim {
-                    blocked.set(i);
+                    blocked.set(pad(i));
                 }
             }
         }
@@ -95,6 +146,8 @@ impl InflatedMap {
             grid: map.clone(),
             radius_m,
             blocked,
+            pw,
+            costs: MoveCosts::for_bound((w * h + w + h) as u64),
         })
     }
 
@@ -111,17 +164,19 @@ impl InflatedMap {
     /// Whether the robot centre may not be in `cell` (outside the grid is blocked). Overlays are not
     /// considered: see [`Planner::is_blocked`].
     pub fn is_blocked(&self, cell: Cell) -> bool {
-        self.grid.index(cell).is_none_or(|i| self.blocked.get(i))
+        self.grid.index(cell).is_none() || self.blocked.get(self.padded(cell))
     }
 
     /// Number of blocked cells (for diagnostics).
     pub fn blocked_count(&self) -> usize {
-        self.blocked.count_ones()
+        let (w, h) = (self.grid.width() as usize, self.grid.height() as usize);
+        self.blocked.count_ones() - (2 * (w + 2) + 2 * h)
     }
 
+    /// Index of an in-grid cell in the padded arrays.
     #[inline]
-    fn blocked_idx(&self, i: usize) -> bool {
-        self.blocked.get(i)
+    fn padded(&self, cell: Cell) -> usize {
+        (cell.y as usize + 1) * self.pw + cell.x as usize + 1
     }
 }
 
@@ -268,6 +323,102 @@ pub struct Path {
     pub length_m: f64,
 }
 
+/// Node value of a cell no search has reached (every node is this between searches).
+const UNSEEN: u64 = u64::MAX;
+/// Node value of a cell closed by an overlay in this search. Nodes reached by the search hold
+/// `g + 1` (the integer cost so far, plus one), so a relaxation `g' + 1 < value` never enters a
+/// wall, and a closed node (whose `g` is final) never improves either.
+const WALL: u64 = 0;
+
+/// A monotone radix heap over u64 keys (A* f-values, never below the last key popped, since the
+/// heuristic is consistent) with last-in-first-out order among equal keys: among equal f, the
+/// node pushed last, the deepest one, comes first, so open grids expand little more than the path.
+#[derive(Default)]
+struct RadixQueue {
+    last: u64,
+    /// Bucket 0 holds keys equal to `last`, bucket i keys whose highest bit differing from
+    /// `last` is bit i − 1.
+    buckets: Vec<Vec<(u64, u32)>>,
+    /// Bit i set when bucket i is not empty.
+    nonempty: u128,
+}
+
+impl RadixQueue {
+    fn clear(&mut self) {
+        self.buckets.resize_with(65, Vec::new);
+        for b in &mut self.buckets {
+            b.clear();
+        }
+        self.last = 0;
+        self.nonempty = 0;
+    }
+
+    #[inline]
+    fn bucket(last: u64, key: u64) -> usize {
+        (64 - (key ^ last).leading_zeros()) as usize
+    }
+
+    #[inline]
+    fn push(&mut self, key: u64, value: u32) {
+        debug_assert!(key >= self.last, "radix heap keys must be monotone");
+        let b = Self::bucket(self.last, key);
+        if let Some(v) = self.buckets.get_mut(b) {
+            v.push((key, value));
+            self.nonempty |= 1 << b;
+        }
+    }
+
+    #[inline]
+    fn pop(&mut self) -> Option<(u64, u32)> {
+        if self.nonempty & 1 == 0 {
+            if self.nonempty == 0 {
+                return None;
+            }
+            let i = self.nonempty.trailing_zeros() as usize;
+            let moved = std::mem::take(self.buckets.get_mut(i)?);
+            let last = moved.iter().map(|e| e.0).min()?;
+            self.last = last;
+            self.nonempty &= !(1 << i);
+            for &(k, v) in &moved {
+                let b = Self::bucket(last, k);
+                if let Some(dst) = self.buckets.get_mut(b) {
+                    dst.push((k, v));
+                    self.nonempty |= 1 << b;
+                }
+            }
+            let mut moved = moved;
+            moved.clear();
+            self.buckets[i] = moved;
+        }
+        let b0 = self.buckets.first_mut()?;
+        let e = b0.pop();
+        if b0.is_empty() {
+            self.nonempty &= !1;
+        }
+        e
+    }
+}
+
+/// Exact division by a fixed divisor (Lemire, Kaser & Kurz, "Faster remainder by direct
+/// computation", 2019): exact for every 32-bit numerator and divisor.
+#[derive(Clone, Copy)]
+struct FastDiv {
+    m: u64,
+}
+
+impl FastDiv {
+    fn new(d: u32) -> Self {
+        FastDiv {
+            m: (u64::MAX / u64::from(d.max(1))).wrapping_add(1),
+        }
+    }
+
+    #[inline]
+    fn div(self, n: u32) -> u32 {
+        ((u128::from(self.m) * u128::from(n)) >> 64) as u32
+    }
+}
+
 struct Raster {
     x0: u32,
     y0: u32,
@@ -287,11 +438,11 @@ impl Raster {
 /// A* planner owning reusable scratch buffers. One per thread; reuse it across queries and maps.
 #[derive(Default)]
 pub struct Planner {
-    g: Vec<f64>,
-    parent: Vec<u32>,
-    state: Vec<u32>,
-    generation: u32,
-    heap: BinaryHeap<Reverse<(u64, u64, u32)>>,
+    /// Per padded cell: [`UNSEEN`], [`WALL`] or `g + 1`.
+    nodes: Vec<u64>,
+    /// Indices of the nodes the last search changed, to reset before the next.
+    touched: Vec<u32>,
+    queue: RadixQueue,
     rasters: Vec<Raster>,
     // union bounding box of rasters: x0, y0, x1 (excl), y1 (excl)
     ubox: (u32, u32, u32, u32),
@@ -301,7 +452,7 @@ pub struct Planner {
 impl fmt::Debug for Planner {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.debug_struct("Planner")
-            .field("capacity_cells", &self.g.len())
+            .field("capacity_cells", &self.nodes.len())
             .finish()
     }
 }
@@ -432,7 +583,7 @@ impl Planner {
         overlays: &[Overlay],
         which: Endpoint,
         p: Point2<f64>,
-    ) -> std::result::Result<usize, PlanError> {
+    ) -> std::result::Result<Cell, PlanError> {
         let (x_m, y_m) = (p.x, p.y);
         if !(x_m.is_finite() && y_m.is_finite()) {
             return Err(PlanError::NotFinite { which, x_m, y_m });
@@ -458,7 +609,7 @@ impl Planner {
                 by,
             });
         }
-        Ok(cell.y as usize * map.grid.width() as usize + cell.x as usize)
+        Ok(cell)
     }
 
     #[inline]
@@ -537,122 +688,193 @@ impl Planner {
         }
     }
 
+    /// Resets the nodes the last search touched (all of them when that is cheaper) and makes room.
     fn prepare(&mut self, n: usize) {
-        if self.g.len() < n {
-            self.g.resize(n, 0.0);
-            self.parent.resize(n, 0);
-            self.state.resize(n, 0);
+        if self.touched.len() > self.nodes.len() / 8 {
+            self.nodes.fill(UNSEEN);
+        } else {
+            for &i in &self.touched {
+                if let Some(v) = self.nodes.get_mut(i as usize) {
+                    *v = UNSEEN;
+                }
+            }
         }
-        self.generation = self.generation.wrapping_add(1);
-        if self.generation >= (u32::MAX >> 1) || self.generation == 0 {
-            self.state.iter_mut().for_each(|s| *s = 0);
-            self.generation = 1;
+        self.touched.clear();
+        if self.nodes.len() < n {
+            self.nodes.resize(n, UNSEEN);
         }
-        self.heap.clear();
+        self.queue.clear();
         self.expanded = 0;
     }
 
-    /// A* from flat index `s` to `t`; true when `t` was reached. Fills g/parent.
-    fn search(&mut self, map: &InflatedMap, s: usize, t: usize, use_overlays: bool) -> bool {
-        let (w, h) = (map.grid.width() as usize, map.grid.height() as usize);
-        self.prepare(w * h);
-        let open = self.generation << 1;
-        let closed = open | 1;
-        let (tx, ty) = ((t % w) as i64, (t / w) as i64);
-        let heur = |i: usize| {
-            let dx = ((i % w) as i64 - tx).unsigned_abs() as f64;
-            let dy = ((i / w) as i64 - ty).unsigned_abs() as f64;
-            let (lo, hi) = if dx < dy { (dx, dy) } else { (dy, dx) };
-            hi + (SQRT2 - 1.0) * lo
-        };
-        let overlays = use_overlays && !self.rasters.is_empty();
-        let free = |this: &Self, x: usize, y: usize| -> bool {
-            let i = y * w + x;
-            !(map.blocked_idx(i) || overlays && this.overlay_at(x as u32, y as u32).is_some())
-        };
-        self.g[s] = 0.0;
-        self.state[s] = open;
-        self.parent[s] = s as u32;
-        let h0 = heur(s);
-        self.heap
-            .push(Reverse((h0.to_bits(), h0.to_bits(), s as u32)));
-        while let Some(Reverse((_, _, ci))) = self.heap.pop() {
-            let c = ci as usize;
-            if self.state[c] == closed {
-                continue;
+    /// A* from `s` to `t`; true when `t` was reached. Leaves `g + 1` in the nodes it reached
+    /// (and overlay cells as [`WALL`] when `use_overlays`), for [`Self::reconstruct`].
+    fn search(&mut self, map: &InflatedMap, s: Cell, t: Cell, use_overlays: bool) -> bool {
+        let pw = map.pw;
+        let ph = map.grid.height() as usize + 2;
+        self.prepare(pw * ph);
+        let Planner {
+            nodes,
+            touched,
+            queue,
+            rasters,
+            expanded,
+            ..
+        } = self;
+        if use_overlays {
+            for r in rasters.iter() {
+                for dy in 0..r.h {
+                    for dx in 0..r.w {
+                        if r.bits.get((dy * r.w + dx) as usize) {
+                            let i = (r.y0 + dy + 1) as usize * pw + (r.x0 + dx + 1) as usize;
+                            if let Some(v) = nodes.get_mut(i) {
+                                if *v == UNSEEN {
+                                    touched.push(i as u32);
+                                }
+                                *v = WALL;
+                            }
+                        }
+                    }
+                }
             }
-            self.state[c] = closed;
-            self.expanded += 1;
-            if c == t {
+        }
+        let nodes = &mut nodes[..pw * ph];
+        let blocked = &map.blocked;
+        let MoveCosts {
+            straight: cs,
+            diag: cd,
+        } = map.costs;
+        let (tx, ty) = (u64::from(t.x) + 1, u64::from(t.y) + 1);
+        // octile distance in integer costs: consistent, and exact on an empty grid
+        let heur = |x: u64, y: u64| -> u64 {
+            let (dx, dy) = (x.abs_diff(tx), y.abs_diff(ty));
+            let (lo, hi) = if dx < dy { (dx, dy) } else { (dy, dx) };
+            hi * cs + lo * (cd - cs)
+        };
+        let div = FastDiv::new(pw as u32);
+        let si = map.padded(s);
+        let ti = map.padded(t) as u32;
+        nodes[si] = 1;
+        touched.push(si as u32);
+        queue.push(heur(u64::from(s.x) + 1, u64::from(s.y) + 1), si as u32);
+        let pw32 = pw as u32;
+        while let Some((f, c)) = queue.pop() {
+            let ci = c as usize;
+            let vc = nodes[ci];
+            let y = div.div(c);
+            let x = c - y * pw32;
+            let (x, y) = (u64::from(x), u64::from(y));
+            if vc.wrapping_sub(1).wrapping_add(heur(x, y)) != f {
+                continue; // stale: the node was reached more cheaply since
+            }
+            *expanded += 1;
+            if c == ti {
                 return true;
             }
-            let (x, y) = (c % w, c / w);
-            let gc = self.g[c];
-            // orthogonal neighbours: E, W, N, S
-            let e = x + 1 < w && free(self, x + 1, y);
-            let wv = x > 0 && free(self, x - 1, y);
-            let n = y + 1 < h && free(self, x, y + 1);
-            let sv = y > 0 && free(self, x, y - 1);
-            let relax = |this: &mut Self, ni: usize, cost: f64| {
-                let st = this.state[ni];
-                if st == closed {
-                    return;
-                }
-                let ng = gc + cost;
-                if st != open || ng < this.g[ni] {
-                    this.g[ni] = ng;
-                    this.parent[ni] = ci;
-                    this.state[ni] = open;
-                    let hh = heur(ni);
-                    this.heap
-                        .push(Reverse(((ng + hh).to_bits(), hh.to_bits(), ni as u32)));
-                }
-            };
+            let free = |nodes: &[u64], i: usize| !blocked.get(i) && nodes[i] != WALL;
+            let e = free(nodes, ci + 1);
+            let wv = free(nodes, ci - 1);
+            let n = free(nodes, ci + pw);
+            let sv = free(nodes, ci - pw);
+            macro_rules! relax {
+                ($i:expr, $step:expr, $nx:expr, $ny:expr) => {{
+                    let i = $i;
+                    let ng = vc + $step;
+                    let old = nodes[i];
+                    if ng < old {
+                        if old == UNSEEN {
+                            touched.push(i as u32);
+                        }
+                        nodes[i] = ng;
+                        queue.push(ng - 1 + heur($nx, $ny), i as u32);
+                    }
+                }};
+            }
             if e {
-                relax(self, c + 1, 1.0);
+                relax!(ci + 1, cs, x + 1, y);
             }
             if wv {
-                relax(self, c - 1, 1.0);
+                relax!(ci - 1, cs, x - 1, y);
             }
             if n {
-                relax(self, c + w, 1.0);
+                relax!(ci + pw, cs, x, y + 1);
             }
             if sv {
-                relax(self, c - w, 1.0);
+                relax!(ci - pw, cs, x, y - 1);
             }
-            if e && n && free(self, x + 1, y + 1) {
-                relax(self, c + w + 1, SQRT2);
+            if e && n && !blocked.get(ci + pw + 1) {
+                relax!(ci + pw + 1, cd, x + 1, y + 1);
             }
-            if wv && n && free(self, x - 1, y + 1) {
-                relax(self, c + w - 1, SQRT2);
+            if wv && n && !blocked.get(ci + pw - 1) {
+                relax!(ci + pw - 1, cd, x - 1, y + 1);
             }
-            if e && sv && free(self, x + 1, y - 1) {
-                relax(self, c - w + 1, SQRT2);
+            if e && sv && !blocked.get(ci - pw + 1) {
+                relax!(ci - pw + 1, cd, x + 1, y - 1);
             }
-            if wv && sv && free(self, x - 1, y - 1) {
-                relax(self, c - w - 1, SQRT2);
+            if wv && sv && !blocked.get(ci - pw - 1) {
+                relax!(ci - pw - 1, cd, x - 1, y - 1);
             }
         }
         false
     }
 
-    fn reconstruct(&self, map: &InflatedMap, s: usize, t: usize) -> Path {
-        let w = map.grid.width() as usize;
-        let mut idx = vec![t];
-        let mut c = t;
-        while c != s {
-            c = self.parent[c] as usize;
+    /// The path the last (successful) search found, walking back from `t` through neighbours
+    /// whose cost plus the move equals the cell's: no parent pointers are stored. Every such
+    /// neighbour holds its optimal cost (its cost plus the move is optimal for the cell, and no
+    /// cost is below optimal), and the node that set the cell's cost is one, so the walk always
+    /// continues, strictly down in cost, to `s`.
+    fn reconstruct(&self, map: &InflatedMap, s: Cell, t: Cell) -> Path {
+        let pw = map.pw;
+        let nodes = &self.nodes;
+        let blocked = &map.blocked;
+        let MoveCosts {
+            straight: cs,
+            diag: cd,
+        } = map.costs;
+        let si = map.padded(s);
+        let free = |i: usize| !blocked.get(i) && nodes.get(i).is_some_and(|&v| v != WALL);
+        // a reached, non-wall, unblocked neighbour whose cost plus `step` is `vc`
+        let pred = |i: usize, step: u64, vc: u64| {
+            nodes
+                .get(i)
+                .is_some_and(|&v| v != WALL && v != UNSEEN && v + step == vc)
+                && !blocked.get(i)
+        };
+        let mut c = map.padded(t);
+        let mut idx = vec![c];
+        while c != si {
+            let Some(&vc) = nodes.get(c) else { break };
+            let straight = [c + 1, c - 1, c + pw, c - pw];
+            let diagonal = [
+                (c + pw + 1, c + 1, c + pw),
+                (c + pw - 1, c - 1, c + pw),
+                (c - pw + 1, c + 1, c - pw),
+                (c - pw - 1, c - 1, c - pw),
+            ];
+            let prev = straight
+                .into_iter()
+                .find(|&i| pred(i, cs, vc))
+                .or_else(|| {
+                    diagonal
+                        .into_iter()
+                        .find(|&(i, a, b)| pred(i, cd, vc) && free(a) && free(b))
+                        .map(|(i, _, _)| i)
+                });
+            let Some(p) = prev else {
+                break; // defensive: cannot happen after a successful search
+            };
+            c = p;
             idx.push(c);
-            if idx.len() > self.g.len() {
-                break; // defensive: a corrupt parent chain must not loop forever
+            if idx.len() > nodes.len() {
+                break;
             }
         }
         idx.reverse();
         let cells = idx
             .into_iter()
             .map(|i| Cell {
-                x: (i % w) as u32,
-                y: (i / w) as u32,
+                x: (i % pw - 1) as u32,
+                y: (i / pw - 1) as u32,
             })
             .collect();
         make_path(&map.grid, cells)

@@ -1,1 +1,184 @@
-//! bumble-sim.
+//! The building simulator and the privileged oracle: the embedded default robot and decider, so
+//! `bumble run` does the whole job with no robot and no network.
+//!
+//! One [`world::Sim`] holds a building's floors and a scene instantiated from a seed; four roles
+//! share it through a [`SimHandle`]: [`SimBackend`] (the robot: observe and execute primitives
+//! with the paper's failure modes), [`SimPerception`] (ground-truth segments from the instance
+//! buffer, no privileged labels), [`SimJudge`] (a task's success predicate on sim state) and
+//! [`Oracle`] (a [`bumble_core::VlmProvider`] that answers stage-1 and stage-2 questions from
+//! ground truth, labelled privileged everywhere). [`build`] and [`SimSet::for_task`] make all four.
+//!
+//! Rendering ([`render`]) is column-binned ray casting for the walls plus z-buffered boxes and
+//! cylinders for everything else; [`views`] renders the `bumble sim view` frame and landmark goal
+//! images.
+#![deny(missing_docs)]
+
+pub mod backend;
+pub mod color;
+pub mod judge;
+pub mod oracle;
+pub mod perception;
+mod primitives;
+pub mod render;
+pub mod views;
+pub mod world;
+
+pub use backend::{SimBackend, SimJudge, SimPerception};
+pub use oracle::Oracle;
+pub use views::{render_landmark_images, render_view};
+pub use world::Sim;
+
+use bumble_bundle::Bundle;
+use std::sync::{Arc, Mutex, MutexGuard};
+
+/// Why a simulator could not be built.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SimError {
+    /// No such building in the bundle.
+    #[error("building `{building}` is not in the bundle (buildings: {known})")]
+    UnknownBuilding {
+        /// The name asked for.
+        building: String,
+        /// The names there are.
+        known: String,
+    },
+    /// No such scene in the building.
+    #[error("building `{building}` has no scene `{scene}` (scenes: {known})")]
+    UnknownScene {
+        /// Building.
+        building: String,
+        /// The scene asked for.
+        scene: String,
+        /// The scenes there are.
+        known: String,
+    },
+    /// No such task.
+    #[error("no task `{0}` in the bundle (list them with `bumble tasks`)")]
+    UnknownTask(String),
+    /// No such floor.
+    #[error("the building has no floor {0}")]
+    UnknownFloor(i32),
+    /// No such landmark.
+    #[error("no landmark `{0}` in this building")]
+    UnknownLandmark(String),
+    /// A floor map could not be loaded.
+    #[error("floor {floor}: {message}")]
+    Map {
+        /// Floor.
+        floor: i32,
+        /// What went wrong.
+        message: String,
+    },
+    /// The scene cannot be instantiated.
+    #[error("scene: {0}")]
+    Scene(String),
+    /// Writing an image failed.
+    #[error("writing {path}: {message}")]
+    Io {
+        /// The file.
+        path: String,
+        /// What went wrong.
+        message: String,
+    },
+}
+
+/// How many distractors to place (the paper's clutter levels), overriding the scene's count.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Clutter {
+    /// 5–10 distractors.
+    Few,
+    /// 20–25 distractors.
+    Many,
+}
+
+impl std::str::FromStr for Clutter {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "few" => Ok(Clutter::Few),
+            "many" => Ok(Clutter::Many),
+            other => Err(format!("clutter `{other}`: use `few` (5–10 distractors) or `many` (20–25)")),
+        }
+    }
+}
+
+/// Knobs a run may set on top of the scene.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SimOptions {
+    /// Distractor count override.
+    pub clutter: Option<Clutter>,
+    /// NaN-depth fault probability per observation (overrides the scene).
+    pub nan_depth_prob: Option<f64>,
+    /// Lidar-dropout probability per navigation (overrides the scene).
+    pub lidar_dropout_prob: Option<f64>,
+    /// Start at this landmark instead of one drawn from the scene's `start` list.
+    pub start_landmark: Option<String>,
+    /// Place the scene's random obstacles and close its random doors (`false` for landmark images).
+    pub random_obstacles: bool,
+}
+
+impl Default for SimOptions {
+    fn default() -> Self {
+        SimOptions { clutter: None, nan_depth_prob: None, lidar_dropout_prob: None, start_landmark: None, random_obstacles: true }
+    }
+}
+
+/// The shared simulator state.
+#[derive(Debug, Clone)]
+pub struct SimHandle(Arc<Mutex<Sim>>);
+
+impl SimHandle {
+    /// Wraps a simulator.
+    pub fn new(sim: Sim) -> Self {
+        SimHandle(Arc::new(Mutex::new(sim)))
+    }
+
+    /// Locks the state. A panic elsewhere while it was held leaves the state as it was; the
+    /// simulator keeps going with it rather than propagating the poison.
+    pub fn lock(&self) -> MutexGuard<'_, Sim> {
+        self.0.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
+    }
+}
+
+/// The four roles of one simulator, sharing its state.
+#[derive(Debug)]
+pub struct SimSet {
+    /// The robot.
+    pub backend: SimBackend,
+    /// Ground-truth perception.
+    pub perception: SimPerception,
+    /// The success judge (no predicate for a free instruction).
+    pub judge: SimJudge,
+    /// The privileged oracle decider.
+    pub oracle: Oracle,
+    /// The shared state.
+    pub handle: SimHandle,
+}
+
+/// Builds a simulator of `building` with `scene` from `seed`, and its four roles. Without a
+/// task the judge has no predicate and the oracle can only say `done`.
+pub fn build(bundle: &Bundle, building: &str, scene: &str, seed: u64, options: SimOptions) -> Result<SimSet, SimError> {
+    let sim = Sim::new(bundle, building, scene, seed, &options)?;
+    Ok(assemble(bundle, sim, None))
+}
+
+fn assemble(bundle: &Bundle, sim: Sim, predicate: Option<bumble_bundle::model::Predicate>) -> SimSet {
+    let handle = SimHandle::new(sim);
+    SimSet {
+        backend: SimBackend::new(handle.clone()),
+        perception: SimPerception::new(handle.clone()),
+        judge: SimJudge::new(handle.clone(), predicate.clone()),
+        oracle: Oracle::new(handle.clone(), bundle, predicate),
+        handle,
+    }
+}
+
+impl SimSet {
+    /// A simulator for a task of the bundle: its building and scene, its predicate for the judge
+    /// and the oracle.
+    pub fn for_task(bundle: &Bundle, task_id: &str, seed: u64, options: SimOptions) -> Result<SimSet, SimError> {
+        let (bb, task) = bundle.task(task_id).ok_or_else(|| SimError::UnknownTask(task_id.to_string()))?;
+        let sim = Sim::new(bundle, &bb.config.name.value, &task.scene.value, seed, &options)?;
+        Ok(assemble(bundle, sim, Some(task.success.clone())))
+    }
+}

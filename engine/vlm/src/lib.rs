@@ -16,7 +16,7 @@ mod anthropic;
 mod cancel;
 mod context;
 mod gemini;
-pub mod http;
+mod http;
 mod images;
 mod json;
 mod ledger;

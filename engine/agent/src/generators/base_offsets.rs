@@ -1,0 +1,92 @@
+//! `base_offsets {step_m, directions}` (MoveBase): the base pose after moving `step_m` in each
+//! direction of the base frame, drawn as arrows. A move whose end pose puts the robot's
+//! footprint into a wall or off the map (geom's parry2d collision against the floor map) is
+//! still listed but flagged `feasible: false`, drawn crossed out and explained "blocked".
+//!
+//! Arrows end at the projected end pose when that ground point is in view; the head camera
+//! rarely sees the ground within 0.3 m of the base, so otherwise the arrow points the same way
+//! from a fixed origin near the bottom of the image.
+
+use super::{Binding, Candidate, GenContext, Generated, direction_vector, directions_of};
+use bumble_bundle::model::Parameter;
+use bumble_geom::collision::{Obstacle, footprint_collision};
+use bumble_geom::nalgebra::{Point2, Point3};
+use bumble_geom::{Footprint, Pose2};
+use bumble_perception::{ArrowStyle, draw_arrow};
+use serde_json::json;
+
+/// The arrow origin, as fractions of the image size.
+pub const ORIGIN_FRAC: (f32, f32) = (0.5, 0.78);
+
+fn fallback_end(direction: &str, w: f32, h: f32) -> (f32, f32) {
+    match direction {
+        "forward" => (0.5 * w, 0.52 * h),
+        "backward" => (0.5 * w, 0.97 * h),
+        "left" => (0.22 * w, ORIGIN_FRAC.1 * h),
+        _ => (0.78 * w, ORIGIN_FRAC.1 * h),
+    }
+}
+
+/// Whether the footprint fits at `pose` on the robot's floor, with the reason when it does not.
+pub fn feasibility(ctx: &GenContext<'_>, pose: Pose2) -> Result<(), String> {
+    let floor = ctx.obs.state.floor;
+    let Some(f) = ctx.world.floor(floor) else {
+        return Err(format!("blocked: floor {floor} has no map"));
+    };
+    let footprint = Footprint::Circle { radius_m: ctx.settings.robot.footprint_radius_m };
+    match footprint_collision(&f.grid, &[], &footprint, pose) {
+        Ok(None) => Ok(()),
+        Ok(Some(c)) => Err(match c.with {
+            Obstacle::Map => format!("blocked: the base would hit a wall or leave the map near ({:.2}, {:.2})", c.point.x, c.point.y),
+            Obstacle::Overlay(id) => format!("blocked: the base would hit {id}"),
+        }),
+        Err(e) => Err(format!("blocked: {e}")),
+    }
+}
+
+/// Runs the generator.
+pub fn generate(param: &Parameter, ctx: &mut GenContext<'_>) -> Result<Generated, String> {
+    let step_m = param.step_m.unwrap_or(0.3);
+    let base = ctx.obs.state.pose;
+    let camera = ctx.obs.frame.camera;
+    let mut image = ctx.image.clone();
+    let (w, h) = (image.width() as f32, image.height() as f32);
+    let origin = (ORIGIN_FRAC.0 * w, ORIGIN_FRAC.1 * h);
+    let mut candidates = Vec::new();
+    for direction in directions_of(param) {
+        let Some((ux, uy)) = direction_vector(&direction) else {
+            return Err(format!("base_offsets does not know direction `{direction}`"));
+        };
+        let (dx_m, dy_m) = (ux * step_m, uy * step_m);
+        let end = base.transform_point(Point2::new(dx_m, dy_m));
+        let end_pose = Pose2::new(end.x, end.y, base.yaw_rad);
+        let blocked = feasibility(ctx, end_pose).err();
+        let feasible = blocked.is_none();
+        let to = camera
+            .project_base(Point3::new(dx_m, dy_m, 0.0))
+            .map(|p| (p.x as f32, p.y as f32))
+            .filter(|p| p.0 >= 0.0 && p.1 >= 0.0 && p.0 < w && p.1 < h)
+            .unwrap_or_else(|| fallback_end(&direction, w, h));
+        draw_arrow(
+            &mut image,
+            origin,
+            to,
+            Some(&direction),
+            if feasible { ArrowStyle::Feasible } else { ArrowStyle::Infeasible },
+        );
+        let mut explanation = format!("move the base {step_m:.2} m {direction}");
+        if let Some(b) = &blocked {
+            explanation.push_str(&format!(" — {b}"));
+        }
+        candidates.push(Candidate {
+            payload: json!({"direction": direction, "dx_m": dx_m, "dy_m": dy_m,
+                "end_pose": [end_pose.x_m, end_pose.y_m, end_pose.yaw_rad], "feasible": feasible}),
+            id: direction.clone(),
+            explanation,
+            distance_m: None,
+            feasible,
+            binding: Binding::Offset { direction, dx_m, dy_m },
+        });
+    }
+    Ok(Generated { candidates, image, free_text: false })
+}

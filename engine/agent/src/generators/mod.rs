@@ -1,0 +1,187 @@
+//! Parameter generators (the paper's appendix): each turns the current observation into
+//! candidates (id, explanation, payload per contracts.md, and a typed [`Binding`] the executor
+//! uses) and draws them on a copy of the image. One file per generator; [`generate`] is the one
+//! place they are registered (names as in `bumble_bundle::registry::GENERATORS`).
+
+pub mod base_offsets;
+pub mod fixed_marks;
+pub mod floors;
+pub mod landmarks;
+pub mod push_directions;
+pub mod segments;
+
+use crate::settings::Settings;
+use bumble_bundle::model::Parameter;
+use bumble_core::{Observation, Perception, Target};
+use bumble_geom::Pose2;
+use bumble_perception::Perceived;
+use bumble_world::BuildingWorld;
+use image::RgbImage;
+use serde_json::Value;
+use std::collections::{BTreeMap, HashMap};
+
+/// What choosing a candidate means to the executor.
+#[derive(Debug, Clone)]
+pub enum Binding {
+    /// A segmented object (with its safety tags, for guards).
+    Object {
+        /// The target the primitive acts on.
+        target: Target,
+        /// Safety tags the detector attached.
+        tags: Vec<String>,
+    },
+    /// A landmark pose.
+    Landmark {
+        /// Landmark id.
+        id: String,
+        /// Floor.
+        floor: i32,
+        /// Pose in the floor's map frame.
+        pose: Pose2,
+    },
+    /// A short base move.
+    Offset {
+        /// Direction name.
+        direction: String,
+        /// Forward motion, base frame.
+        dx_m: f64,
+        /// Leftward motion, base frame.
+        dy_m: f64,
+    },
+    /// A push of an earlier chosen object.
+    Push {
+        /// Direction name.
+        direction: String,
+        /// Unit direction in the map frame.
+        direction_map: [f64; 2],
+        /// Push distance.
+        distance_m: f64,
+    },
+    /// A fixed mark (its id: `left`, `right`).
+    Mark(String),
+    /// A floor number.
+    Floor(i32),
+}
+
+impl Binding {
+    /// The binding as a plain string (for arguments that are strings: side, key, value).
+    pub fn as_text(&self) -> String {
+        match self {
+            Binding::Object { target, .. } => format!("object in frame {}", target.frame_seq),
+            Binding::Landmark { id, .. } => id.clone(),
+            Binding::Offset { direction, .. } | Binding::Push { direction, .. } => direction.clone(),
+            Binding::Mark(id) => id.clone(),
+            Binding::Floor(f) => f.to_string(),
+        }
+    }
+}
+
+/// One candidate value of a parameter.
+#[derive(Debug, Clone)]
+pub struct Candidate {
+    /// The id the answer uses (`3`, `B`, `left`, `2`).
+    pub id: String,
+    /// What choosing it means, shown to the VLM.
+    pub explanation: String,
+    /// The payload per contracts.md (what the oracle reads).
+    pub payload: Value,
+    /// Distance to the robot, for object candidates.
+    pub distance_m: Option<f64>,
+    /// False for a move the map says is blocked (still listed, drawn crossed).
+    pub feasible: bool,
+    /// What the executor gets.
+    pub binding: Binding,
+}
+
+/// A generator's result.
+#[derive(Debug, Clone)]
+pub struct Generated {
+    /// The candidates, in id order.
+    pub candidates: Vec<Candidate>,
+    /// The annotated image (marks, arrows, tiles).
+    pub image: RgbImage,
+    /// True when the answer is a free-text description instead of an id (no Set-of-Mark:
+    /// [`resolve_free_text`] turns it into a candidate).
+    pub free_text: bool,
+}
+
+/// Perception results of one step, by query, so stage 1 and every `segments` parameter with
+/// the same query see the same segments and mark ids.
+#[derive(Debug, Default)]
+pub struct StepCache {
+    /// Post-processed segments by query.
+    pub perceived: BTreeMap<String, Vec<Perceived>>,
+}
+
+/// What lives for the whole trial (decoded landmark images, tile grids per floor).
+#[derive(Debug, Default)]
+pub struct TrialCache {
+    /// The landmark tile grid per floor, with the tile ids.
+    pub tiles: HashMap<i32, RgbImage>,
+}
+
+/// Everything a generator may look at.
+pub struct GenContext<'a> {
+    /// The building.
+    pub world: &'a BuildingWorld,
+    /// This step's observation.
+    pub obs: &'a Observation,
+    /// The raw camera image of this step.
+    pub image: &'a RgbImage,
+    /// Perception, for `segments` queries.
+    pub perception: &'a mut dyn Perception,
+    /// Resolved settings.
+    pub settings: &'a Settings,
+    /// Candidates chosen for the earlier parameters of this call.
+    pub chosen: &'a BTreeMap<String, Candidate>,
+    /// This step's perception cache.
+    pub step: &'a mut StepCache,
+    /// The trial's cache.
+    pub trial: &'a mut TrialCache,
+}
+
+impl std::fmt::Debug for GenContext<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("GenContext").field("frame", &self.obs.frame.seq).finish_non_exhaustive()
+    }
+}
+
+/// Runs the generator of parameter `param` (named `name`).
+pub fn generate(name: &str, param: &Parameter, ctx: &mut GenContext<'_>) -> Result<Generated, String> {
+    match param.generator.value.as_str() {
+        "landmarks" => landmarks::generate(ctx),
+        "segments" => segments::generate(param, ctx),
+        "base_offsets" => base_offsets::generate(param, ctx),
+        "push_directions" => push_directions::generate(param, ctx),
+        "fixed_marks" => fixed_marks::generate(param, ctx),
+        "floors" => floors::generate(ctx),
+        other => Err(format!("parameter `{name}` uses generator `{other}`, which this engine does not have")),
+    }
+}
+
+/// Turns a free-text answer (no Set-of-Mark) into a candidate by re-querying perception.
+pub fn resolve_free_text(param: &Parameter, text: &str, ctx: &mut GenContext<'_>) -> Result<Candidate, String> {
+    match param.generator.value.as_str() {
+        "segments" => segments::resolve_description(text, ctx),
+        other => Err(format!("generator `{other}` does not take a free-text answer")),
+    }
+}
+
+/// The generator's own direction vector in the base frame (x forward, y left), unit length.
+pub fn direction_vector(name: &str) -> Option<(f64, f64)> {
+    match name {
+        "forward" => Some((1.0, 0.0)),
+        "backward" => Some((-1.0, 0.0)),
+        "left" => Some((0.0, 1.0)),
+        "right" => Some((0.0, -1.0)),
+        _ => None,
+    }
+}
+
+/// The directions a parameter offers (its `directions`, else every known direction).
+pub fn directions_of(param: &Parameter) -> Vec<String> {
+    param
+        .directions
+        .clone()
+        .unwrap_or_else(|| bumble_bundle::registry::DIRECTIONS.iter().map(|d| d.to_string()).collect())
+}

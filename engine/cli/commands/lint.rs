@@ -1,0 +1,21 @@
+//! `bumble lint`: both loader phases over a bundle, every diagnostic printed.
+
+use crate::cli::Format;
+use std::path::Path;
+use std::process::ExitCode;
+
+/// Lints `bundle` and prints the report; exit 1 when any error was found.
+pub fn run(bundle: &Path, format: Format) -> anyhow::Result<ExitCode> {
+    let report = bumble_bundle::lint(bundle);
+    match format {
+        Format::Human => {
+            if report.diagnostics.is_empty() {
+                println!("{}: no problems found", bundle.display());
+            } else {
+                print!("{}", report.human());
+            }
+        }
+        Format::Json => println!("{}", report.json()),
+    }
+    Ok(if report.has_errors() { ExitCode::from(1) } else { ExitCode::SUCCESS })
+}

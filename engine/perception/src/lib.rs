@@ -1,0 +1,15 @@
+//! Perception for the decision loop: segment post-processing (mask → points → distance, see
+//! [`post`]), Set-of-Mark drawing (marks, arrows, fixed marks, landmark tiles, see [`overlay`])
+//! and the Grounded-SAM HTTP client ([`gsam`], protocol in `docs/gsam-protocol.md`).
+#![deny(missing_docs)]
+
+pub mod gsam;
+pub mod overlay;
+pub mod post;
+
+pub use gsam::{GsamClient, GsamOptions};
+pub use overlay::{
+    ArrowStyle, MarkOptions, MarkRect, MarkRequest, PlacedMark, draw_arrow, draw_segment_marks, fixed_mark, letters,
+    tile_grid,
+};
+pub use post::{Ground, Perceived, postprocess, postprocess_on};

@@ -1,0 +1,638 @@
+//! Set-of-Mark overlays: the numbered or lettered marks the VLM answers with, drawn on the
+//! camera image ([`draw_segment_marks`]), MoveBase and push arrows ([`draw_arrow`]), fixed marks
+//! such as a door's `left`/`right` ([`fixed_mark`]) and the lettered grid of landmark goal images
+//! ([`tile_grid`]).
+//!
+//! Marks are placed greedily in request order: each label tries positions at its segment's
+//! interior point and then spirals outward until it finds one inside the image that overlaps no
+//! label placed before it and covers no small segment. Small segments (buttons) get their label
+//! *beside* the segment with a leader line, never on it. Colours come from a fixed palette by
+//! mark order, so the same request always draws the same picture. Glyphs are rasterised once per
+//! size from the bundled DejaVu Sans Bold and then blitted, which keeps 25 marks well under a
+//! millisecond.
+
+use ab_glyph::{Font, FontRef, PxScale, ScaleFont};
+use bumble_geom::Mask;
+use image::{Rgb, RgbImage};
+use imageproc::drawing::{draw_filled_circle_mut, draw_line_segment_mut, draw_polygon_mut};
+use imageproc::point::Point;
+use std::collections::BTreeMap;
+use std::sync::{Arc, Mutex, OnceLock};
+
+/// The fixed mark palette (high-saturation colours that stay distinct on indoor scenes).
+pub const PALETTE: [[u8; 3]; 12] = [
+    [230, 25, 75],
+    [60, 180, 75],
+    [255, 225, 25],
+    [0, 130, 200],
+    [245, 130, 48],
+    [145, 30, 180],
+    [70, 240, 240],
+    [240, 50, 230],
+    [210, 245, 60],
+    [250, 190, 212],
+    [0, 128, 128],
+    [255, 255, 255],
+];
+
+/// The palette colour of the `i`-th mark.
+pub fn palette_colour(i: usize) -> Rgb<u8> {
+    Rgb(PALETTE[i % PALETTE.len()])
+}
+
+/// Black or white, whichever contrasts more with `bg`.
+pub fn contrasting(bg: Rgb<u8>) -> Rgb<u8> {
+    let [r, g, b] = bg.0;
+    let lum = 0.299 * f64::from(r) + 0.587 * f64::from(g) + 0.114 * f64::from(b);
+    if lum > 140.0 { Rgb([0, 0, 0]) } else { Rgb([255, 255, 255]) }
+}
+
+/// Landmark-style mark ids: `0 → "A"`, `25 → "Z"`, `26 → "AA"`, `27 → "AB"`, … (bijective base 26).
+pub fn letters(i: usize) -> String {
+    let mut n = i + 1;
+    let mut out = Vec::new();
+    while n > 0 {
+        n -= 1;
+        out.push(b'A' + (n % 26) as u8);
+        n /= 26;
+    }
+    out.reverse();
+    String::from_utf8_lossy(&out).into_owned()
+}
+
+/// An axis-aligned pixel rectangle (top-left corner and size).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+pub struct MarkRect {
+    /// Left column.
+    pub x_px: u32,
+    /// Top row.
+    pub y_px: u32,
+    /// Width.
+    pub width_px: u32,
+    /// Height.
+    pub height_px: u32,
+}
+
+impl MarkRect {
+    /// One past the right column.
+    pub fn right_px(&self) -> u32 {
+        self.x_px + self.width_px
+    }
+    /// One past the bottom row.
+    pub fn bottom_px(&self) -> u32 {
+        self.y_px + self.height_px
+    }
+    /// Whether the two rectangles share a pixel.
+    pub fn intersects(&self, o: &MarkRect) -> bool {
+        self.x_px < o.right_px() && o.x_px < self.right_px() && self.y_px < o.bottom_px() && o.y_px < self.bottom_px()
+    }
+    /// Whether pixel (x, y) is inside.
+    pub fn contains(&self, x: u32, y: u32) -> bool {
+        x >= self.x_px && x < self.right_px() && y >= self.y_px && y < self.bottom_px()
+    }
+    /// Whether the rectangle lies entirely inside a `width × height` image.
+    pub fn inside(&self, width: u32, height: u32) -> bool {
+        self.right_px() <= width && self.bottom_px() <= height
+    }
+}
+
+/// A mark to draw on a segment.
+#[derive(Debug, Clone)]
+pub struct MarkRequest<'a> {
+    /// The id shown (`1`, `2`, … or `A`, `B`, …).
+    pub id: String,
+    /// The segment's pixels (same size as the image).
+    pub mask: &'a Mask,
+    /// A small segment (button): the label goes beside it with a leader line.
+    pub small: bool,
+}
+
+/// Where a mark was drawn.
+#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize)]
+pub struct PlacedMark {
+    /// The mark id.
+    pub id: String,
+    /// The label's rectangle.
+    pub rect: MarkRect,
+    /// The point of the segment the mark refers to (an interior pixel).
+    pub anchor: (u32, u32),
+    /// True when no free position existed and the label had to overlap another (crowded image).
+    pub forced: bool,
+}
+
+/// Drawing options for [`draw_segment_marks`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MarkOptions {
+    /// Label text height in pixels.
+    pub font_px: f32,
+    /// Label text height for small segments.
+    pub small_font_px: f32,
+    /// Padding around the text inside the label.
+    pub padding_px: u32,
+    /// Draw each mask's outline in its mark colour.
+    pub outlines: bool,
+}
+
+impl Default for MarkOptions {
+    fn default() -> Self {
+        MarkOptions { font_px: 18.0, small_font_px: 15.0, padding_px: 2, outlines: false }
+    }
+}
+
+// ───────────────────────────── glyphs ─────────────────────────────
+
+struct GlyphBitmap {
+    /// Offset of the bitmap from the pen position (x) and the line top (y).
+    left: i32,
+    top: i32,
+    width: u32,
+    height: u32,
+    coverage: Vec<u8>,
+    advance: f32,
+}
+
+struct Fonts {
+    font: Option<FontRef<'static>>,
+    cache: Mutex<BTreeMap<(u32, char), Arc<GlyphBitmap>>>,
+}
+
+fn fonts() -> &'static Fonts {
+    static FONTS: OnceLock<Fonts> = OnceLock::new();
+    FONTS.get_or_init(|| Fonts {
+        font: FontRef::try_from_slice(dejavu::sans::bold()).ok(),
+        cache: Mutex::new(BTreeMap::new()),
+    })
+}
+
+fn size_key(px: f32) -> u32 {
+    if px.is_finite() { px.clamp(4.0, 512.0).round() as u32 } else { 18 }
+}
+
+fn glyph(px: u32, c: char) -> Option<Arc<GlyphBitmap>> {
+    let f = fonts();
+    let font = f.font.as_ref()?;
+    if let Ok(cache) = f.cache.lock()
+        && let Some(g) = cache.get(&(px, c))
+    {
+        return Some(g.clone());
+    }
+    let scale = PxScale::from(px as f32);
+    let scaled = font.as_scaled(scale);
+    let id = scaled.glyph_id(c);
+    let advance = scaled.h_advance(id);
+    let g = id.with_scale_and_position(scale, ab_glyph::point(0.0, scaled.ascent()));
+    let bm = match font.outline_glyph(g) {
+        Some(og) => {
+            let b = og.px_bounds();
+            let (w, h) = ((b.max.x - b.min.x).max(0.0) as u32, (b.max.y - b.min.y).max(0.0) as u32);
+            let mut coverage = vec![0u8; (w * h) as usize];
+            og.draw(|x, y, v| {
+                if x < w && y < h {
+                    coverage[(y * w + x) as usize] = (v.clamp(0.0, 1.0) * 255.0) as u8;
+                }
+            });
+            GlyphBitmap { left: b.min.x as i32, top: b.min.y as i32, width: w, height: h, coverage, advance }
+        }
+        None => GlyphBitmap { left: 0, top: 0, width: 0, height: 0, coverage: Vec::new(), advance },
+    };
+    let bm = Arc::new(bm);
+    if let Ok(mut cache) = f.cache.lock() {
+        cache.insert((px, c), bm.clone());
+    }
+    Some(bm)
+}
+
+/// Width and height of `text` at `font_px`, in pixels.
+pub fn text_size(text: &str, font_px: f32) -> (u32, u32) {
+    let px = size_key(font_px);
+    let (ascent, descent) = match fonts().font.as_ref() {
+        Some(font) => {
+            let s = font.as_scaled(PxScale::from(px as f32));
+            (s.ascent(), s.descent())
+        }
+        None => (px as f32 * 0.8, -(px as f32) * 0.2),
+    };
+    let w: f32 = text.chars().filter_map(|c| glyph(px, c)).map(|g| g.advance.round()).sum();
+    (w.max(1.0) as u32, (ascent - descent).ceil().max(1.0) as u32)
+}
+
+fn blend(p: &mut Rgb<u8>, c: Rgb<u8>, a: u8) {
+    let a16 = u16::from(a);
+    for i in 0..3 {
+        p.0[i] = ((u16::from(c.0[i]) * a16 + u16::from(p.0[i]) * (255 - a16)) / 255) as u8;
+    }
+}
+
+/// Draws `text` with its line top-left at (x, y).
+fn draw_text(img: &mut RgbImage, text: &str, x: i64, y: i64, font_px: f32, colour: Rgb<u8>) {
+    let px = size_key(font_px);
+    let (w, h) = (i64::from(img.width()), i64::from(img.height()));
+    let mut pen = x;
+    for c in text.chars() {
+        let Some(g) = glyph(px, c) else { continue };
+        let (gx, gy) = (pen + i64::from(g.left), y + i64::from(g.top));
+        for row in 0..g.height {
+            let yy = gy + i64::from(row);
+            if yy < 0 || yy >= h {
+                continue;
+            }
+            for col in 0..g.width {
+                let xx = gx + i64::from(col);
+                if xx < 0 || xx >= w {
+                    continue;
+                }
+                let a = g.coverage[(row * g.width + col) as usize];
+                if a > 0 {
+                    blend(img.get_pixel_mut(xx as u32, yy as u32), colour, a);
+                }
+            }
+        }
+        pen += g.advance.round() as i64;
+    }
+}
+
+fn fill_rect(img: &mut RgbImage, r: MarkRect, c: Rgb<u8>) {
+    let (w, h) = img.dimensions();
+    for y in r.y_px..r.bottom_px().min(h) {
+        for x in r.x_px..r.right_px().min(w) {
+            img.put_pixel(x, y, c);
+        }
+    }
+}
+
+fn stroke_rect(img: &mut RgbImage, r: MarkRect, c: Rgb<u8>) {
+    if r.width_px == 0 || r.height_px == 0 {
+        return;
+    }
+    let (w, h) = img.dimensions();
+    let (x1, y1) = (r.right_px() - 1, r.bottom_px() - 1);
+    for x in r.x_px..=x1.min(w.saturating_sub(1)) {
+        for y in [r.y_px, y1] {
+            if y < h {
+                img.put_pixel(x, y, c);
+            }
+        }
+    }
+    for y in r.y_px..=y1.min(h.saturating_sub(1)) {
+        for x in [r.x_px, x1] {
+            if x < w {
+                img.put_pixel(x, y, c);
+            }
+        }
+    }
+}
+
+/// Draws a label (filled box, contrasting border and text) in `rect`.
+fn draw_label(img: &mut RgbImage, rect: MarkRect, text: &str, font_px: f32, padding_px: u32, bg: Rgb<u8>) {
+    let fg = contrasting(bg);
+    fill_rect(img, rect, bg);
+    stroke_rect(img, rect, fg);
+    draw_text(img, text, i64::from(rect.x_px + padding_px), i64::from(rect.y_px + padding_px), font_px, fg);
+}
+
+fn label_size(text: &str, font_px: f32, padding_px: u32) -> (u32, u32) {
+    let (w, h) = text_size(text, font_px);
+    (w + 2 * padding_px, h + 2 * padding_px)
+}
+
+/// A rect of `size` centred on (cx, cy), shifted to lie inside the image where it fits.
+fn rect_centred(cx: f64, cy: f64, size: (u32, u32), img: (u32, u32)) -> MarkRect {
+    let clamp = |c: f64, len: u32, lim: u32| -> u32 {
+        let max = f64::from(lim.saturating_sub(len));
+        let v = c - f64::from(len) / 2.0;
+        if v.is_finite() { v.round().clamp(0.0, max) as u32 } else { 0 }
+    };
+    MarkRect { x_px: clamp(cx, size.0, img.0), y_px: clamp(cy, size.1, img.1), width_px: size.0, height_px: size.1 }
+}
+
+// ───────────────────────────── segment marks ─────────────────────────────
+
+struct MaskInfo {
+    anchor: (u32, u32),
+    bbox: Option<MarkRect>,
+}
+
+fn mask_info(mask: &Mask) -> MaskInfo {
+    let n = mask.count();
+    let Some(b) = mask.bbox() else {
+        return MaskInfo { anchor: (mask.width() / 2, mask.height() / 2), bbox: None };
+    };
+    let (mut sx, mut sy) = (0u64, 0u64);
+    for (x, y) in mask.iter() {
+        sx += u64::from(x);
+        sy += u64::from(y);
+    }
+    let (cx, cy) = (sx as f64 / n as f64, sy as f64 / n as f64);
+    let (cxi, cyi) = (cx.round() as u32, cy.round() as u32);
+    // the centroid itself when it is on the mask (cheap, the common case); else the nearest pixel
+    let anchor = if mask.get(cxi, cyi) {
+        (cxi, cyi)
+    } else {
+        let mut best = (b.x_min, b.y_min);
+        let mut best_d = f64::INFINITY;
+        for (x, y) in mask.iter() {
+            let d = (f64::from(x) - cx).powi(2) + (f64::from(y) - cy).powi(2);
+            if d < best_d {
+                best_d = d;
+                best = (x, y);
+            }
+        }
+        best
+    };
+    let bbox = MarkRect { x_px: b.x_min, y_px: b.y_min, width_px: b.x_max - b.x_min + 1, height_px: b.y_max - b.y_min + 1 };
+    MaskInfo { anchor, bbox: Some(bbox) }
+}
+
+fn inflate(r: MarkRect, by: u32) -> MarkRect {
+    let x = r.x_px.saturating_sub(by);
+    let y = r.y_px.saturating_sub(by);
+    MarkRect { x_px: x, y_px: y, width_px: r.right_px() + by - x, height_px: r.bottom_px() + by - y }
+}
+
+/// Candidate centres, best first: for an ordinary segment its anchor and then rings around it;
+/// for a small one the eight places beside its box and then rings around those.
+fn candidates(anchor: (u32, u32), small_box: Option<MarkRect>, size: (u32, u32), img: (u32, u32), out: &mut Vec<(f64, f64)>) {
+    out.clear();
+    let (ax, ay) = (f64::from(anchor.0), f64::from(anchor.1));
+    let (lw, lh) = (f64::from(size.0), f64::from(size.1));
+    if let Some(b) = small_box {
+        let gap = 3.0;
+        let (x0, y0, x1, y1) = (f64::from(b.x_px), f64::from(b.y_px), f64::from(b.right_px()), f64::from(b.bottom_px()));
+        let (mx, my) = ((x0 + x1) / 2.0, (y0 + y1) / 2.0);
+        for k in 0..4 {
+            let g = gap + f64::from(k) * lh / 2.0;
+            let (dx, dy) = (lw / 2.0 + g, lh / 2.0 + g);
+            out.extend_from_slice(&[
+                (x1 + dx, my),
+                (x0 - dx, my),
+                (mx, y0 - dy),
+                (mx, y1 + dy),
+                (x1 + dx, y0 - dy),
+                (x0 - dx, y0 - dy),
+                (x1 + dx, y1 + dy),
+                (x0 - dx, y1 + dy),
+            ]);
+        }
+    } else {
+        out.push((ax, ay));
+    }
+    let step = (lh / 2.0).max(4.0);
+    let max_r = f64::from(img.0.max(img.1));
+    let mut k = 1u32;
+    while f64::from(k) * step <= max_r {
+        let r = f64::from(k) * step;
+        let n = 8 * k;
+        for j in 0..n {
+            let a = std::f64::consts::TAU * f64::from(j) / f64::from(n);
+            out.push((ax + r * a.cos(), ay + r * a.sin()));
+        }
+        k += 1;
+    }
+}
+
+fn free(r: &MarkRect, placed: &[MarkRect], avoid: &[MarkRect]) -> bool {
+    !placed.iter().any(|p| p.intersects(r)) && !avoid.iter().any(|p| p.intersects(r))
+}
+
+/// Draws `marks` on `img` and returns where each went, in request order. Labels never overlap
+/// each other and stay inside the image (unless the image cannot hold them, then `forced`);
+/// small segments are never covered by any label.
+pub fn draw_segment_marks(img: &mut RgbImage, marks: &[MarkRequest<'_>], opts: MarkOptions) -> Vec<PlacedMark> {
+    let dims = img.dimensions();
+    let infos: Vec<MaskInfo> = marks.iter().map(|m| mask_info(m.mask)).collect();
+    if opts.outlines {
+        for (i, m) in marks.iter().enumerate() {
+            draw_outline(img, m.mask, palette_colour(i));
+        }
+    }
+    // small segments' boxes are kept clear of every label
+    let avoid: Vec<MarkRect> =
+        marks.iter().zip(&infos).filter(|(m, _)| m.small).filter_map(|(_, i)| i.bbox.map(|b| inflate(b, 1))).collect();
+    let mut placed_rects: Vec<MarkRect> = Vec::with_capacity(marks.len());
+    let mut out = Vec::with_capacity(marks.len());
+    let mut cands = Vec::new();
+    for (m, info) in marks.iter().zip(&infos) {
+        let font_px = if m.small { opts.small_font_px } else { opts.font_px };
+        let size = label_size(&m.id, font_px, opts.padding_px);
+        let small_box = if m.small { info.bbox } else { None };
+        candidates(info.anchor, small_box, size, dims, &mut cands);
+        let fits = size.0 <= dims.0 && size.1 <= dims.1;
+        let mut found = None;
+        if fits {
+            found = cands.iter().map(|&(cx, cy)| rect_centred(cx, cy, size, dims)).find(|r| free(r, &placed_rects, &avoid));
+            if found.is_none() {
+                found = raster_search(info.anchor, size, dims, &placed_rects, &avoid);
+            }
+        }
+        let (rect, forced) = match found {
+            Some(r) => (r, false),
+            None => (rect_centred(f64::from(info.anchor.0), f64::from(info.anchor.1), size, dims), true),
+        };
+        placed_rects.push(rect);
+        out.push(PlacedMark { id: m.id.clone(), rect, anchor: info.anchor, forced });
+    }
+    // leader lines first, so labels sit on top of them
+    for (i, (m, p)) in marks.iter().zip(&out).enumerate() {
+        if m.small || !p.rect.contains(p.anchor.0, p.anchor.1) {
+            draw_leader(img, p, palette_colour(i));
+        }
+    }
+    for (i, (m, p)) in marks.iter().zip(&out).enumerate() {
+        let font_px = if m.small { opts.small_font_px } else { opts.font_px };
+        draw_label(img, p.rect, &m.id, font_px, opts.padding_px, palette_colour(i));
+    }
+    out
+}
+
+/// Every position on a coarse raster, nearest to the anchor first (the last resort in crowded
+/// images).
+fn raster_search(anchor: (u32, u32), size: (u32, u32), dims: (u32, u32), placed: &[MarkRect], avoid: &[MarkRect]) -> Option<MarkRect> {
+    let step = 2u32;
+    let mut best: Option<(u64, MarkRect)> = None;
+    let mut y = 0;
+    while y + size.1 <= dims.1 {
+        let mut x = 0;
+        while x + size.0 <= dims.0 {
+            let r = MarkRect { x_px: x, y_px: y, width_px: size.0, height_px: size.1 };
+            if free(&r, placed, avoid) {
+                let dx = i64::from(x + size.0 / 2) - i64::from(anchor.0);
+                let dy = i64::from(y + size.1 / 2) - i64::from(anchor.1);
+                let d = (dx * dx + dy * dy) as u64;
+                if best.is_none_or(|(bd, _)| d < bd) {
+                    best = Some((d, r));
+                }
+            }
+            x += step;
+        }
+        y += step;
+    }
+    best.map(|(_, r)| r)
+}
+
+fn draw_leader(img: &mut RgbImage, p: &PlacedMark, colour: Rgb<u8>) {
+    let r = p.rect;
+    let (ax, ay) = (p.anchor.0 as f32, p.anchor.1 as f32);
+    let nx = ax.clamp(r.x_px as f32, (r.right_px().saturating_sub(1)) as f32);
+    let ny = ay.clamp(r.y_px as f32, (r.bottom_px().saturating_sub(1)) as f32);
+    let shadow = contrasting(colour);
+    draw_line_segment_mut(img, (ax + 1.0, ay), (nx + 1.0, ny), shadow);
+    draw_line_segment_mut(img, (ax, ay), (nx, ny), colour);
+    draw_filled_circle_mut(img, (p.anchor.0 as i32, p.anchor.1 as i32), 2, colour);
+}
+
+/// Draws the outline of `mask` (pixels with a 4-neighbour outside the mask) in `colour`.
+pub fn draw_outline(img: &mut RgbImage, mask: &Mask, colour: Rgb<u8>) {
+    let (w, h) = img.dimensions();
+    for (x, y) in mask.iter() {
+        if x >= w || y >= h {
+            continue;
+        }
+        let edge = x == 0
+            || y == 0
+            || !mask.get(x - 1, y)
+            || !mask.get(x + 1, y)
+            || !mask.get(x, y - 1)
+            || !mask.get(x, y + 1);
+        if edge {
+            img.put_pixel(x, y, colour);
+        }
+    }
+}
+
+// ───────────────────────────── arrows, fixed marks, tiles ─────────────────────────────
+
+/// How an arrow is drawn.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ArrowStyle {
+    /// A reachable end pose: a solid arrow.
+    Feasible,
+    /// An end pose the robot cannot reach: a grey arrow crossed out in red.
+    Infeasible,
+}
+
+const ARROW_COLOUR: Rgb<u8> = Rgb([255, 210, 0]);
+const INFEASIBLE_COLOUR: Rgb<u8> = Rgb([150, 150, 150]);
+const CROSS_COLOUR: Rgb<u8> = Rgb([230, 20, 20]);
+const OUTLINE_COLOUR: Rgb<u8> = Rgb([0, 0, 0]);
+
+fn clamp_px(v: f32) -> f32 {
+    if v.is_finite() { v.clamp(-100_000.0, 100_000.0) } else { 0.0 }
+}
+
+fn thick_line(img: &mut RgbImage, a: (f32, f32), b: (f32, f32), half_w: f32, colour: Rgb<u8>) {
+    let (dx, dy) = (b.0 - a.0, b.1 - a.1);
+    let len = dx.hypot(dy);
+    if len < 0.5 {
+        draw_filled_circle_mut(img, (a.0 as i32, a.1 as i32), half_w.ceil() as i32, colour);
+        return;
+    }
+    let (nx, ny) = (-dy / len * half_w, dx / len * half_w);
+    let pts = [
+        Point::new((a.0 + nx).round() as i32, (a.1 + ny).round() as i32),
+        Point::new((b.0 + nx).round() as i32, (b.1 + ny).round() as i32),
+        Point::new((b.0 - nx).round() as i32, (b.1 - ny).round() as i32),
+        Point::new((a.0 - nx).round() as i32, (a.1 - ny).round() as i32),
+    ];
+    if pts[0] != pts[3] && pts[0] != pts[1] {
+        draw_polygon_mut(img, &pts, colour);
+    } else {
+        draw_line_segment_mut(img, a, b, colour);
+    }
+}
+
+fn arrow_shape(img: &mut RgbImage, from: (f32, f32), to: (f32, f32), half_w: f32, head: f32, colour: Rgb<u8>) {
+    let (dx, dy) = (to.0 - from.0, to.1 - from.1);
+    let len = dx.hypot(dy);
+    if len < 1.0 {
+        draw_filled_circle_mut(img, (to.0 as i32, to.1 as i32), (half_w + head / 3.0) as i32, colour);
+        return;
+    }
+    let (ux, uy) = (dx / len, dy / len);
+    let head_len = head.min(len);
+    let base = (to.0 - ux * head_len, to.1 - uy * head_len);
+    thick_line(img, from, base, half_w, colour);
+    let (nx, ny) = (-uy * head * 0.6, ux * head * 0.6);
+    let tri = [
+        Point::new(to.0.round() as i32, to.1.round() as i32),
+        Point::new((base.0 + nx).round() as i32, (base.1 + ny).round() as i32),
+        Point::new((base.0 - nx).round() as i32, (base.1 - ny).round() as i32),
+    ];
+    if tri[0] != tri[1] && tri[1] != tri[2] && tri[0] != tri[2] {
+        draw_polygon_mut(img, &tri, colour);
+    }
+    draw_filled_circle_mut(img, (from.0 as i32, from.1 as i32), (half_w + 2.0) as i32, colour);
+}
+
+/// Draws an arrow from `from_px` to `to_px` (pixel coordinates; ends may lie outside the
+/// image), with a dot at the start, a head at the end and `label` beside the head. Infeasible
+/// arrows are grey and crossed out in red. Returns the label's rectangle.
+pub fn draw_arrow(img: &mut RgbImage, from_px: (f32, f32), to_px: (f32, f32), label: Option<&str>, style: ArrowStyle) -> Option<MarkRect> {
+    let from = (clamp_px(from_px.0), clamp_px(from_px.1));
+    let to = (clamp_px(to_px.0), clamp_px(to_px.1));
+    let colour = match style {
+        ArrowStyle::Feasible => ARROW_COLOUR,
+        ArrowStyle::Infeasible => INFEASIBLE_COLOUR,
+    };
+    arrow_shape(img, from, to, 5.0, 18.0, OUTLINE_COLOUR);
+    arrow_shape(img, from, to, 3.0, 15.0, colour);
+    if style == ArrowStyle::Infeasible {
+        let m = ((from.0 + to.0) / 2.0, (from.1 + to.1) / 2.0);
+        let s = 10.0;
+        thick_line(img, (m.0 - s, m.1 - s), (m.0 + s, m.1 + s), 2.5, CROSS_COLOUR);
+        thick_line(img, (m.0 - s, m.1 + s), (m.0 + s, m.1 - s), 2.5, CROSS_COLOUR);
+    }
+    let text = label?;
+    let font_px = 18.0;
+    let size = label_size(text, font_px, 2);
+    let (dx, dy) = (to.0 - from.0, to.1 - from.1);
+    let len = dx.hypot(dy).max(1e-3);
+    let off = size.0.max(size.1) as f32 * 0.7 + 6.0;
+    let (cx, cy) = (to.0 + dx / len * off, to.1 + dy / len * off);
+    let rect = rect_centred(f64::from(cx), f64::from(cy), size, img.dimensions());
+    let bg = match style {
+        ArrowStyle::Feasible => ARROW_COLOUR,
+        ArrowStyle::Infeasible => CROSS_COLOUR,
+    };
+    draw_label(img, rect, text, font_px, 2, bg);
+    Some(rect)
+}
+
+/// Draws `label` centred at a fixed place given as fractions of the image size (a door's
+/// `left`/`right`, clamped inside the image). Returns the label's rectangle.
+pub fn fixed_mark(img: &mut RgbImage, x_frac: f64, y_frac: f64, label: &str) -> MarkRect {
+    let fx = if x_frac.is_finite() { x_frac.clamp(0.0, 1.0) } else { 0.5 };
+    let fy = if y_frac.is_finite() { y_frac.clamp(0.0, 1.0) } else { 0.5 };
+    let (w, h) = img.dimensions();
+    let size = label_size(label, 22.0, 3);
+    let rect = rect_centred(fx * f64::from(w), fy * f64::from(h), size, (w, h));
+    draw_label(img, rect, label, 22.0, 3, Rgb([255, 225, 25]));
+    rect
+}
+
+/// A grid of labelled tiles (the lettered landmark goal images): `cols` per row, each image
+/// scaled to fit `tile_size` (width, height) keeping its aspect, its label in the top-left
+/// corner. An empty list gives one blank tile.
+pub fn tile_grid(tiles: &[(String, RgbImage)], cols: u32, tile_size: (u32, u32)) -> RgbImage {
+    let gap = 6u32;
+    let (tw, th) = (tile_size.0.max(8), tile_size.1.max(8));
+    let cols = cols.max(1).min(u32::try_from(tiles.len()).unwrap_or(u32::MAX).max(1));
+    let rows = u32::try_from(tiles.len()).unwrap_or(u32::MAX).div_ceil(cols).max(1);
+    let (w, h) = (cols * tw + (cols + 1) * gap, rows * th + (rows + 1) * gap);
+    let mut out = RgbImage::from_pixel(w, h, Rgb([40, 40, 40]));
+    for (i, (label, tile)) in tiles.iter().enumerate() {
+        let i = u32::try_from(i).unwrap_or(u32::MAX);
+        let (cx, cy) = (gap + (i % cols) * (tw + gap), gap + (i / cols) * (th + gap));
+        if tile.width() > 0 && tile.height() > 0 {
+            let s = (f64::from(tw) / f64::from(tile.width())).min(f64::from(th) / f64::from(tile.height()));
+            let (sw, sh) =
+                (((f64::from(tile.width()) * s).round() as u32).clamp(1, tw), ((f64::from(tile.height()) * s).round() as u32).clamp(1, th));
+            let scaled = image::imageops::resize(tile, sw, sh, image::imageops::FilterType::Triangle);
+            image::imageops::replace(&mut out, &scaled, i64::from(cx + (tw - sw) / 2), i64::from(cy + (th - sh) / 2));
+        }
+        let font_px = (th as f32 / 8.0).clamp(14.0, 32.0);
+        let size = label_size(label, font_px, 3);
+        let rect = MarkRect { x_px: cx, y_px: cy, width_px: size.0.min(tw), height_px: size.1.min(th) };
+        draw_label(&mut out, rect, label, font_px, 3, palette_colour(i as usize));
+    }
+    out
+}

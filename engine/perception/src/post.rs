@@ -1,0 +1,167 @@
+//! Segment post-processing: a segment's mask is back-projected through the frame's depth into
+//! map-frame points, from which come the centroid, the distance to the robot ("unknown" when no
+//! masked pixel has valid depth), a mask pixel near the middle of the mask (where a mark goes and
+//! where the oracle looks), and optionally the free ground pose next to the object.
+//!
+//! Nothing here fails: a segment whose mask does not fit the frame is kept with all its pixels
+//! counted invalid and the reason in [`Perceived::problem`], so one bad segment never hides the
+//! others.
+
+use bumble_core::{Frame, Segment, Target};
+use bumble_geom::nalgebra::{Point2, Point3};
+use bumble_geom::{InflatedMap, OccupancyGrid, Overlay, Pose2};
+
+/// Robot radius used by [`postprocess`] when it inflates a plain occupancy grid.
+pub const DEFAULT_ROBOT_RADIUS_M: f64 = 0.3;
+/// Furthest the ground pose may be from the object's footprint in [`postprocess`].
+pub const DEFAULT_MAX_STANDOFF_M: f64 = 1.0;
+
+/// A segment with its back-projected geometry.
+#[derive(Debug, Clone)]
+pub struct Perceived {
+    /// The segment as perception returned it.
+    pub segment: Segment,
+    /// Mask pixels with valid depth.
+    pub valid_points: usize,
+    /// Mask pixels with NaN, infinite or non-positive depth.
+    pub invalid_points: usize,
+    /// Centroid of the valid points in the map frame `[x, y, z]`; None when none was valid.
+    pub centroid_map: Option<[f64; 3]>,
+    /// Horizontal distance from the base to the nearest valid point; None means "distance
+    /// unknown" (all depth invalid) and prompts must say so.
+    pub distance_m: Option<f64>,
+    /// The free ground pose next to the object, facing it (None without a map, or when no free
+    /// cell lies within the standoff).
+    pub nearest_ground: Option<Pose2>,
+    /// A mask pixel nearest the mask's centroid `(u, v)` (for an empty mask, the bbox centre).
+    pub pixel: (u32, u32),
+    /// Safety tags copied from [`Segment::tags`].
+    pub tags: Vec<String>,
+    /// Why back-projection could not run (mask or depth of the wrong size), if it could not.
+    pub problem: Option<String>,
+}
+
+impl Perceived {
+    /// Fraction of the mask's pixels with invalid depth, in [0, 1] (1 for an empty mask).
+    pub fn invalid_fraction(&self) -> f64 {
+        let total = self.valid_points + self.invalid_points;
+        if total == 0 { 1.0 } else { self.invalid_points as f64 / total as f64 }
+    }
+
+    /// The segment as a primitive's [`Target`] in frame `frame_seq`.
+    pub fn to_target(&self, frame_seq: u64) -> Target {
+        Target {
+            frame_seq,
+            bbox: self.segment.bbox,
+            mask: self.segment.mask.clone(),
+            centroid_map: self.centroid_map,
+            distance_m: self.distance_m,
+            valid_points: self.valid_points,
+            invalid_points: self.invalid_points,
+        }
+    }
+
+    /// The `segments` generator's candidate payload (docs/contracts.md): `segment` is the
+    /// segment's index in the perception result, `frame_seq` the frame it came from.
+    pub fn payload(&self, frame_seq: u64, segment: usize) -> serde_json::Value {
+        let b = self.segment.bbox;
+        serde_json::json!({
+            "frame_seq": frame_seq,
+            "segment": segment,
+            "bbox": [b.x_min, b.y_min, b.x_max, b.y_max],
+            "pixel": [self.pixel.0, self.pixel.1],
+            "centroid_map": self.centroid_map,
+            "distance_m": self.distance_m,
+            "label": self.segment.label,
+        })
+    }
+}
+
+/// The map the ground pose is searched on, built once per floor and shared between steps.
+#[derive(Debug, Clone, Copy)]
+pub struct Ground<'a> {
+    /// The floor map inflated by the robot radius.
+    pub map: &'a InflatedMap,
+    /// Dynamic obstacles (closed doors, chairs) the robot may not stand on.
+    pub overlays: &'a [Overlay],
+    /// Furthest the pose may be from the object's footprint.
+    pub max_standoff_m: f64,
+}
+
+/// Post-processes `segments` of `frame`; with `grid`, also finds each object's nearest ground
+/// pose (the grid is inflated by [`DEFAULT_ROBOT_RADIUS_M`] once per call; callers on a hot path
+/// build an [`InflatedMap`] once and use [`postprocess_on`]).
+pub fn postprocess(frame: &Frame, segments: Vec<Segment>, grid: Option<&OccupancyGrid>) -> Vec<Perceived> {
+    let inflated = grid.and_then(|g| InflatedMap::new(g, DEFAULT_ROBOT_RADIUS_M).ok());
+    let ground =
+        inflated.as_ref().map(|map| Ground { map, overlays: &[], max_standoff_m: DEFAULT_MAX_STANDOFF_M });
+    postprocess_on(frame, segments, ground)
+}
+
+/// [`postprocess`] against a prepared [`Ground`] (or none).
+pub fn postprocess_on(frame: &Frame, segments: Vec<Segment>, ground: Option<Ground<'_>>) -> Vec<Perceived> {
+    segments.into_iter().map(|s| one(frame, s, ground)).collect()
+}
+
+fn one(frame: &Frame, segment: Segment, ground: Option<Ground<'_>>) -> Perceived {
+    let pixel = central_pixel(&segment);
+    let tags = segment.tags.clone();
+    let mut out = Perceived {
+        valid_points: 0,
+        invalid_points: segment.mask.count(),
+        centroid_map: None,
+        distance_m: None,
+        nearest_ground: None,
+        pixel,
+        tags,
+        problem: None,
+        segment,
+    };
+    match frame.camera.back_project(frame.base_pose, &frame.depth_m, &out.segment.mask) {
+        Ok(bp) => {
+            out.valid_points = bp.points_map.len();
+            out.invalid_points = bp.invalid;
+            out.centroid_map = bp.centroid_map().map(|c| [c.x, c.y, c.z]);
+            out.distance_m = bp.nearest_distance_m();
+            if let Some(g) = ground {
+                out.nearest_ground = nearest_ground(g, &bp.points_map, frame.base_pose);
+            }
+        }
+        Err(e) => out.problem = Some(e.to_string()),
+    }
+    out
+}
+
+fn nearest_ground(g: Ground<'_>, points_map: &[Point3<f64>], base: Pose2) -> Option<Pose2> {
+    if points_map.is_empty() {
+        return None;
+    }
+    bumble_geom::camera::approach_pose(g.map, g.overlays, points_map, Point2::new(base.x_m, base.y_m), g.max_standoff_m)
+}
+
+/// The mask pixel nearest the mask's centroid (ties: the first in row order); the bbox centre
+/// for an empty mask.
+pub fn central_pixel(segment: &Segment) -> (u32, u32) {
+    let mask = &segment.mask;
+    let n = mask.count();
+    if n == 0 {
+        let b = segment.bbox;
+        return (b.x_min + (b.x_max.saturating_sub(b.x_min)) / 2, b.y_min + (b.y_max.saturating_sub(b.y_min)) / 2);
+    }
+    let (mut sx, mut sy) = (0u64, 0u64);
+    for (x, y) in mask.iter() {
+        sx += u64::from(x);
+        sy += u64::from(y);
+    }
+    let (cx, cy) = (sx as f64 / n as f64, sy as f64 / n as f64);
+    let mut best = (0u32, 0u32);
+    let mut best_d = f64::INFINITY;
+    for (x, y) in mask.iter() {
+        let d = (f64::from(x) - cx).powi(2) + (f64::from(y) - cy).powi(2);
+        if d < best_d {
+            best_d = d;
+            best = (x, y);
+        }
+    }
+    best
+}

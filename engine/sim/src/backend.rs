@@ -1,0 +1,85 @@
+//! The simulator's faces to the decision loop: [`SimBackend`] (the robot), [`SimPerception`]
+//! (ground-truth segments) and [`SimJudge`] (the task's success predicate).
+
+use crate::SimHandle;
+use bumble_bundle::model::Predicate;
+use bumble_core::{BackendError, Frame, Judgement, Observation, Outcome, Perception, PerceptionError, PrimitiveCall, RobotBackend, Segment, SuccessJudge};
+
+/// The simulated robot.
+#[derive(Debug, Clone)]
+pub struct SimBackend {
+    handle: SimHandle,
+}
+
+impl SimBackend {
+    /// The robot of a shared simulator.
+    pub fn new(handle: SimHandle) -> Self {
+        SimBackend { handle }
+    }
+}
+
+impl RobotBackend for SimBackend {
+    fn label(&self) -> String {
+        let sim = self.handle.lock();
+        format!("sim {} scene {} seed {}", sim.building, sim.scene, sim.seed)
+    }
+
+    fn observe(&mut self) -> Result<Observation, BackendError> {
+        self.handle.lock().observe()
+    }
+
+    fn execute(&mut self, call: &PrimitiveCall) -> Outcome {
+        self.handle.lock().execute(call)
+    }
+}
+
+/// Ground-truth perception of a shared simulator.
+#[derive(Debug, Clone)]
+pub struct SimPerception {
+    handle: SimHandle,
+}
+
+impl SimPerception {
+    /// Perception of a shared simulator.
+    pub fn new(handle: SimHandle) -> Self {
+        SimPerception { handle }
+    }
+}
+
+impl Perception for SimPerception {
+    fn label(&self) -> String {
+        "sim ground truth".into()
+    }
+
+    fn segments(&mut self, frame: &Frame, query: &str) -> Result<Vec<Segment>, PerceptionError> {
+        self.handle.lock().segments(frame, query)
+    }
+}
+
+/// Judges a task's success predicate on the simulator's state.
+#[derive(Debug, Clone)]
+pub struct SimJudge {
+    handle: SimHandle,
+    predicate: Option<Predicate>,
+}
+
+impl SimJudge {
+    /// A judge of `predicate` (None: a free instruction, never a success).
+    pub fn new(handle: SimHandle, predicate: Option<Predicate>) -> Self {
+        SimJudge { handle, predicate }
+    }
+
+    /// The predicate judged.
+    pub fn predicate(&self) -> Option<&Predicate> {
+        self.predicate.as_ref()
+    }
+}
+
+impl SuccessJudge for SimJudge {
+    fn judge(&mut self) -> Judgement {
+        match &self.predicate {
+            Some(p) => crate::judge::evaluate(p, &self.handle.lock()),
+            None => Judgement { success: false, detail: "no success predicate (free instruction)".into() },
+        }
+    }
+}

@@ -1,0 +1,582 @@
+//! The privileged oracle: a [`VlmProvider`] that answers the same stage-1 (skill selection) and
+//! stage-2 (parameter) questions a VLM gets, from the simulator's ground truth and the task's
+//! success predicate. It finds skills by their executor primitive and generators (never by
+//! name), reads candidates through their payloads (a segment's `pixel` is looked up in the
+//! instance buffer of its frame), and is labelled privileged in every answer.
+//!
+//! Each stage-1 answer is planned afresh from the state (where the target is, what blocks the
+//! way, what the last outcome was), so it reacts to failures; the intent is kept for the
+//! stage-2 questions of the same step. It is deterministic.
+
+use crate::SimHandle;
+use crate::judge::{self, matches};
+use crate::world::{ButtonKind, Sim, Thing};
+use bumble_bundle::Bundle;
+use bumble_bundle::model::{ObjectFilter, Predicate};
+use bumble_core::vlm::{CandidateInfo, Query, Usage, VlmRequest};
+use bumble_core::{FailureKind, Side, VlmError, VlmProvider, VlmResponse};
+use bumble_geom::collision::{footprint_collision, sweep_push};
+use bumble_geom::plan::PlanError;
+use bumble_geom::{Footprint, Overlay, Pose2, PushOutcome};
+use nalgebra::{Point2, Vector2};
+use serde_json::{Value, json};
+use std::collections::{BTreeMap, BTreeSet};
+use std::sync::Mutex;
+
+/// The oracle's label.
+pub const LABEL: &str = "oracle (privileged)";
+/// Pixels an instance needs in the latest frame to count as visible (as perception does).
+const VISIBLE_PX: usize = 30;
+/// How close the robot must be to a blocker to deal with it rather than drive up to it.
+const CLEAR_RANGE_M: f64 = 1.8;
+
+/// What a skill is, found from its executor and generators.
+#[derive(Debug, Clone, PartialEq)]
+struct SkillInfo {
+    name: String,
+    primitive: String,
+    action: Option<String>,
+    generators: Vec<String>,
+    push_step_m: f64,
+    push_directions: Vec<String>,
+}
+
+/// What the oracle means to do this step.
+#[derive(Debug, Clone, PartialEq)]
+enum Intent {
+    GoTo(String),
+    Call { up: bool },
+    Ride(i32),
+    Near(u32),
+    Pick(u32),
+    MoveToward(u32),
+    Push { instance: u32, mode: PushMode },
+    Open(Side),
+    Done,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+enum PushMode {
+    /// Clear the way to this goal.
+    Clear(Point2<f64>),
+    /// Move into the row.
+    Row,
+}
+
+/// The row the chairs are pushed into: points `p` with `normal · p = offset_m`.
+#[derive(Debug, Clone, PartialEq)]
+struct Row {
+    normal: Vector2<f64>,
+    offset_m: f64,
+}
+
+#[derive(Debug, Default)]
+struct Memo {
+    intent: Option<Intent>,
+    row: Option<Row>,
+    stuck: BTreeSet<u32>,
+}
+
+/// The privileged oracle decider.
+#[derive(Debug)]
+pub struct Oracle {
+    handle: SimHandle,
+    skills: Vec<SkillInfo>,
+    predicate: Option<Predicate>,
+    memo: Mutex<Memo>,
+}
+
+fn skill_infos(bundle: &Bundle) -> Vec<SkillInfo> {
+    bundle
+        .skills
+        .iter()
+        .map(|s| {
+            let push = s.parameters.values().find(|p| p.generator.value == "push_directions");
+            SkillInfo {
+                name: s.name.value.clone(),
+                primitive: s.executor.primitive.value.clone(),
+                action: s.executor.args.get("action").map(|a| a.value.trim().to_string()),
+                generators: s.parameters.values().map(|p| p.generator.value.clone()).collect(),
+                push_step_m: push.and_then(|p| p.step_m).unwrap_or(0.5),
+                push_directions: push.and_then(|p| p.directions.clone()).unwrap_or_else(|| vec!["forward".into(), "left".into(), "right".into()]),
+            }
+        })
+        .collect()
+}
+
+/// The map direction of a direction name for a robot heading.
+fn direction_vector(name: &str, yaw: f64) -> Option<Vector2<f64>> {
+    let off = match name {
+        "forward" => 0.0,
+        "left" => std::f64::consts::FRAC_PI_2,
+        "backward" => std::f64::consts::PI,
+        "right" => -std::f64::consts::FRAC_PI_2,
+        _ => return None,
+    };
+    Some(Vector2::new((yaw + off).cos(), (yaw + off).sin()))
+}
+
+fn visible_counts(sim: &Sim) -> BTreeMap<u32, usize> {
+    let mut counts = BTreeMap::new();
+    if let Some(f) = sim.latest_frame() {
+        for &id in f.instance.iter() {
+            *counts.entry(id).or_insert(0usize) += 1;
+        }
+    }
+    counts
+}
+
+impl Oracle {
+    /// An oracle over a shared simulator, for a task's predicate (None: it answers `done`).
+    pub fn new(handle: SimHandle, bundle: &Bundle, predicate: Option<Predicate>) -> Self {
+        Oracle { handle, skills: skill_infos(bundle), predicate, memo: Mutex::new(Memo::default()) }
+    }
+
+    fn skill_for(&self, intent: &Intent) -> Option<&SkillInfo> {
+        let has = |s: &SkillInfo, g: &str| s.generators.iter().any(|x| x == g);
+        self.skills.iter().find(|s| match intent {
+            Intent::GoTo(_) => s.primitive == "navigate_to_pose" && has(s, "landmarks"),
+            Intent::Call { .. } => s.primitive == "press_button" && s.action.as_deref().is_none_or(|a| a == "call"),
+            Intent::Ride(_) => s.primitive == "press_button" && s.action.as_deref() == Some("ride"),
+            Intent::Near(_) => s.primitive == "navigate_near",
+            Intent::Pick(_) => s.primitive == "pick",
+            Intent::MoveToward(_) => s.primitive == "move_base_relative",
+            Intent::Push { .. } => s.primitive == "push",
+            Intent::Open(_) => s.primitive == "open_door",
+            Intent::Done => s.primitive == "done",
+        })
+    }
+
+    fn push_skill(&self) -> Option<&SkillInfo> {
+        self.skills.iter().find(|s| s.primitive == "push")
+    }
+
+    // ───────────────────────── planning ─────────────────────────
+
+    /// The next intent, a subtask and the reasoning.
+    fn decide(&self, sim: &Sim, memo: &mut Memo) -> (Intent, String, String) {
+        let Some(pred) = &self.predicate else {
+            return (Intent::Done, "nothing to do".into(), "no success predicate: a free instruction the oracle cannot judge".into());
+        };
+        if judge::evaluate(pred, sim).success {
+            return (Intent::Done, "report completion".into(), "the task's success predicate holds".into());
+        }
+        match self.goal_step(pred, sim, memo) {
+            Some(step) => step,
+            None => (Intent::Done, "give up".into(), "no skill of the bundle can make progress on the predicate".into()),
+        }
+    }
+
+    fn goal_step(&self, pred: &Predicate, sim: &Sim, memo: &mut Memo) -> Option<(Intent, String, String)> {
+        match pred {
+            Predicate::AllOf(ps) => ps.iter().filter(|p| !judge::evaluate(p, sim).success).find_map(|p| self.goal_step(p, sim, memo)),
+            Predicate::AnyOf(ps) => ps.iter().find_map(|p| self.goal_step(p, sim, memo)),
+            Predicate::Holding(filter) => self.hold_step(filter, sim),
+            Predicate::RobotAt { landmark, .. } => {
+                let l = sim.landmark(landmark)?;
+                self.reach_landmark(sim, &l.id.clone(), l.floor)
+            }
+            Predicate::Aligned { filter, .. } => self.row_step(filter, sim, memo),
+            Predicate::ObjectsNear { filter, .. } => self.row_step(filter, sim, memo),
+            Predicate::State { .. } => None,
+        }
+    }
+
+    /// Route to a landmark: elevator if on another floor, then walk (clearing the way).
+    fn reach_landmark(&self, sim: &Sim, landmark: &str, floor: i32) -> Option<(Intent, String, String)> {
+        if let Some(step) = self.change_floor(sim, floor) {
+            return Some(step);
+        }
+        let l = sim.landmark(landmark)?;
+        if (l.pose.position() - sim.robot.pose.position()).norm() < 0.3 {
+            return None;
+        }
+        Some(self.walk_to(sim, l.pose.position(), Intent::GoTo(l.id.clone()), format!("go to {}", l.room.clone().unwrap_or_else(|| l.id.clone())), format!("landmark {} is on this floor", l.id)))
+    }
+
+    /// Steps that bring the robot to `floor` (None when it is there and outside the cab).
+    fn change_floor(&self, sim: &Sim, floor: i32) -> Option<(Intent, String, String)> {
+        let here = sim.robot.floor;
+        if let Some(e) = &sim.robot.in_elevator {
+            return Some((Intent::Ride(floor), format!("ride the elevator to floor {floor}"), format!("the robot is inside elevator {e} on floor {here}; the goal is on floor {floor}")));
+        }
+        if here == floor {
+            return None;
+        }
+        let up = floor > here;
+        let counts = visible_counts(sim);
+        let p = sim.robot.pose.position();
+        let call = sim.buttons.iter().find(|b| b.floor == here && b.kind == ButtonKind::Call { up } && counts.get(&b.instance).copied().unwrap_or(0) >= 12);
+        if let Some(b) = call {
+            let d = (Point2::new(b.center.x, b.center.y) - p).norm();
+            if d <= 1.4 {
+                return Some((Intent::Call { up }, format!("go to floor {floor} from floor {here}"), format!("the {} call button is {d:.2} m away", if up { "up" } else { "down" })));
+            }
+            return Some((Intent::Near(b.instance), "get close to the elevator call buttons".into(), format!("the call button is {d:.2} m away, too far to press")));
+        }
+        let lm = sim.landmarks.iter().find(|l| l.floor == here && l.elevator.is_some())?;
+        if (lm.pose.position() - p).norm() < 0.3 {
+            return None;
+        }
+        Some(self.walk_to(sim, lm.pose.position(), Intent::GoTo(lm.id.clone()), format!("go to the elevator on floor {here}"), format!("the goal is on floor {floor}; the robot is on floor {here}")))
+    }
+
+    /// Either the navigation itself, or clearing what blocks it when the robot stands before it.
+    fn walk_to(&self, sim: &Sim, goal: Point2<f64>, nav: Intent, subtask: String, why: String) -> (Intent, String, String) {
+        if let Some(step) = self.clear_step(sim, goal) {
+            return step;
+        }
+        (nav, subtask, why)
+    }
+
+    /// The first overlay blocking the way to `goal`, along the static path.
+    fn first_blocker(sim: &Sim, goal: Point2<f64>) -> Option<(String, f64)> {
+        let fl = sim.floors.get(&sim.robot.floor)?;
+        let overlays = sim.overlays(sim.robot.floor, None);
+        let mut planner = bumble_geom::Planner::new();
+        let start = sim.robot.pose.position();
+        let by = match planner.plan(&fl.inflated, &overlays, start, goal) {
+            Ok(_) => return None,
+            Err(PlanError::Blocked { by }) => by,
+            Err(PlanError::InCollision { which: bumble_geom::plan::Endpoint::Goal, by: Some(b), .. }) => vec![b],
+            Err(_) => return None,
+        };
+        let path = planner.plan(&fl.inflated, &[], start, goal).ok()?;
+        let r = fl.inflated.radius_m() + 0.05;
+        let blocking: Vec<&Overlay> = overlays.iter().filter(|o| by.contains(&o.id)).collect();
+        for p in &path.points {
+            if let Some(o) = blocking.iter().find(|o| o.distance_m(*p) < r) {
+                return Some((o.id.clone(), o.distance_m(start)));
+            }
+        }
+        blocking.first().map(|o| (o.id.clone(), o.distance_m(start)))
+    }
+
+    fn clear_step(&self, sim: &Sim, goal: Point2<f64>) -> Option<(Intent, String, String)> {
+        let (id, dist) = Self::first_blocker(sim, goal)?;
+        if dist > CLEAR_RANGE_M {
+            return None;
+        }
+        if let Some(di) = sim.doors.iter().position(|d| d.id == id) {
+            if sim.door_in_front() == Some(di) {
+                let side = sim.doors[di].opens_with;
+                return Some((Intent::Open(side), "open the closed door in front".into(), format!("a closed door blocks the way; it opens with the {side:?} arm")));
+            }
+            return None;
+        }
+        let obj = sim.object(&id)?;
+        let counts = visible_counts(sim);
+        let visible = counts.get(&obj.instance).copied().unwrap_or(0) >= VISIBLE_PX;
+        if !obj.has_tag("pushable") || !visible || obj.distance_from(sim.robot.pose.position()) > sim.robot.push_range_m {
+            return None;
+        }
+        Some((
+            Intent::Push { instance: obj.instance, mode: PushMode::Clear(goal) },
+            format!("push the {} out of the way", obj.category.replace('_', " ")),
+            format!("{} ({}) blocks the path {dist:.2} m ahead", obj.id, obj.category),
+        ))
+    }
+
+    fn hold_step(&self, filter: &ObjectFilter, sim: &Sim) -> Option<(Intent, String, String)> {
+        if sim.robot.holding.is_some() {
+            return None;
+        }
+        let here = sim.robot.floor;
+        let mut cands: Vec<&crate::world::SimObject> = sim.objects.iter().filter(|o| !o.held && matches(filter, o) && o.has_tag("graspable")).collect();
+        let p = sim.robot.pose.position();
+        cands.sort_by(|a, b| (a.floor != here).cmp(&(b.floor != here)).then((a.pose.position() - p).norm().total_cmp(&(b.pose.position() - p).norm())).then(a.id.cmp(&b.id)));
+        let target = *cands.first()?;
+        let what = format!("{} ({})", target.id, target.label.clone().unwrap_or_else(|| target.category.clone()));
+        if let Some(step) = self.change_floor(sim, target.floor) {
+            return Some((step.0, step.1, format!("{}; the target {what} is on floor {}", step.2, target.floor)));
+        }
+        let counts = visible_counts(sim);
+        let visible = counts.get(&target.instance).copied().unwrap_or(0) >= VISIBLE_PX;
+        let d = target.distance_from(p);
+        if visible && d <= sim.robot.arm_reach_m {
+            let nan_before = matches!(&sim.last, Some((prim, o)) if prim == "pick" && o.failure == Some(FailureKind::DepthInvalid));
+            if nan_before && self.best_move(sim, target.instance, true).is_some() {
+                return Some((Intent::MoveToward(target.instance), "reposition the base to see the object again".into(), "the last grasp failed on NaN depth; move the base and look again".into()));
+            }
+            return Some((Intent::Pick(target.instance), format!("pick up the {}", target.label.clone().unwrap_or_else(|| target.category.clone()).to_lowercase()), format!("{what} is {d:.2} m away, within reach")));
+        }
+        if visible && d <= 1.3 && self.best_move(sim, target.instance, false).is_some() {
+            return Some((Intent::MoveToward(target.instance), "move the base closer to the object".into(), format!("{what} is {d:.2} m away, beyond the arm's reach")));
+        }
+        let room = sim.nearest_landmark(target.floor, target.pose.position())?;
+        let at_room = (room.pose.position() - p).norm() < 0.3;
+        if visible && (at_room || d <= 4.0) {
+            if let Some(goal) = self.approach_goal(sim, target.instance) {
+                return Some(self.walk_to(sim, goal, Intent::Near(target.instance), "go next to the object".into(), format!("{what} is visible {d:.2} m away")));
+            }
+        }
+        if !at_room {
+            return Some(self.walk_to(sim, room.pose.position(), Intent::GoTo(room.id.clone()), format!("go to the {}", room.room.clone().unwrap_or_else(|| room.id.clone())), format!("{what} is near landmark {}", room.id)));
+        }
+        None
+    }
+
+    fn approach_goal(&self, sim: &Sim, instance: u32) -> Option<Point2<f64>> {
+        let fl = sim.floors.get(&sim.robot.floor)?;
+        let overlays = sim.overlays(sim.robot.floor, None);
+        let points: Vec<nalgebra::Point3<f64>> = match sim.thing(instance)? {
+            Thing::Object(i) => sim.objects[i].footprint().vertices(sim.objects[i].pose).into_iter().map(|p| nalgebra::Point3::new(p.x, p.y, 0.0)).collect(),
+            Thing::Button(i) => vec![nalgebra::Point3::new(sim.buttons[i].center.x, sim.buttons[i].center.y, 0.0)],
+            _ => return None,
+        };
+        bumble_geom::camera::approach_pose(&fl.inflated, &overlays, &points, sim.robot.pose.position(), 1.0).map(|p| p.position())
+    }
+
+    /// The best feasible 0.3 m base move toward an object (or, with `any`, any feasible move
+    /// that keeps it within reach).
+    fn best_move(&self, sim: &Sim, instance: u32, any: bool) -> Option<(String, f64)> {
+        let Some(Thing::Object(i)) = sim.thing(instance) else { return None };
+        let obj = &sim.objects[i];
+        let fl = sim.floors.get(&sim.robot.floor)?;
+        let overlays = sim.overlays(sim.robot.floor, None);
+        let foot = Footprint::Circle { radius_m: sim.robot.footprint_radius_m };
+        let now = obj.distance_from(sim.robot.pose.position());
+        let mut best: Option<(String, f64)> = None;
+        for name in ["forward", "left", "right", "backward"] {
+            let v = direction_vector(name, sim.robot.pose.yaw_rad)?;
+            let p = sim.robot.pose.position() + v * 0.3;
+            let free = [0.5, 1.0].iter().all(|f| {
+                let q = sim.robot.pose.position() + v * (0.3 * f);
+                matches!(footprint_collision(&fl.grid, &overlays, &foot, Pose2::new(q.x, q.y, sim.robot.pose.yaw_rad)), Ok(None))
+            });
+            if !free {
+                continue;
+            }
+            let d = obj.distance_from(p);
+            let ok = if any { d <= sim.robot.arm_reach_m } else { d < now - 0.1 };
+            if ok && best.as_ref().is_none_or(|b| d < b.1) {
+                best = Some((name.to_string(), d));
+            }
+        }
+        best
+    }
+
+    /// Where an object would end after a push in a map direction: (end, travelled, hit).
+    fn simulate_push(sim: &Sim, instance: u32, dir: Vector2<f64>, distance_m: f64) -> Option<(Pose2, bool)> {
+        let Some(Thing::Object(i)) = sim.thing(instance) else { return None };
+        let obj = &sim.objects[i];
+        let fl = sim.floors.get(&sim.robot.floor)?;
+        let mut obstacles = sim.overlays(sim.robot.floor, Some(&obj.id));
+        obstacles.push(Overlay::disc("robot", sim.robot.pose.position(), sim.robot.footprint_radius_m));
+        let angle = dir.y.atan2(dir.x);
+        match sweep_push(&fl.grid, &obstacles, &obj.footprint(), obj.pose, angle, distance_m).ok()? {
+            PushOutcome::Free { travelled_m } => Some((obj.pose.moved(angle - obj.pose.yaw_rad, travelled_m), false)),
+            PushOutcome::Hit { travelled_m, .. } => Some((obj.pose.moved(angle - obj.pose.yaw_rad, (travelled_m - 0.01).max(0.0)), true)),
+            PushOutcome::StartsInCollision(_) => None,
+        }
+    }
+
+    /// Scores a push for its mode (higher is better; None: not worth doing).
+    fn push_score(&self, sim: &Sim, instance: u32, mode: &PushMode, row: Option<&Row>, dir: Vector2<f64>, distance_m: f64) -> Option<f64> {
+        let (end, hit) = Self::simulate_push(sim, instance, dir, distance_m)?;
+        let Some(Thing::Object(i)) = sim.thing(instance) else { return None };
+        match mode {
+            PushMode::Clear(goal) => {
+                if hit {
+                    return None;
+                }
+                let fl = sim.floors.get(&sim.robot.floor)?;
+                let mut overlays = sim.overlays(sim.robot.floor, Some(&sim.objects[i].id));
+                let mut moved = sim.objects[i].clone();
+                moved.pose = end;
+                overlays.push(moved.overlay());
+                let mut planner = bumble_geom::Planner::new();
+                let start = sim.robot.pose.position();
+                let clear = match planner.plan(&fl.inflated, &overlays, start, *goal) {
+                    Ok(_) => true,
+                    Err(PlanError::Blocked { by }) => !by.contains(&moved.id),
+                    Err(_) => false,
+                };
+                let path = planner.plan(&fl.inflated, &[], start, *goal).ok()?;
+                let off = path.points.iter().map(|p| moved.overlay().distance_m(*p)).fold(f64::INFINITY, f64::min);
+                Some(if clear { 100.0 + off } else { off })
+            }
+            PushMode::Row => {
+                let row = row?;
+                let before = (row.normal.dot(&sim.objects[i].pose.position().coords) - row.offset_m).abs();
+                let after = (row.normal.dot(&end.position().coords) - row.offset_m).abs();
+                (after < before - 0.1).then_some(before - after)
+            }
+        }
+    }
+
+    fn row_step(&self, filter: &ObjectFilter, sim: &Sim, memo: &mut Memo) -> Option<(Intent, String, String)> {
+        let chairs: Vec<&crate::world::SimObject> = sim.objects.iter().filter(|o| matches(filter, o) && o.on_floor()).collect();
+        let first = chairs.first()?;
+        let floor = first.floor;
+        let n = chairs.len() as f64;
+        let c = chairs.iter().fold(Vector2::zeros(), |a, o| a + o.pose.position().coords / n);
+        let room = sim.nearest_landmark(floor, Point2::from(c))?;
+        if sim.robot.floor != floor || sim.robot.in_elevator.is_some() || (memo.row.is_none() && (room.pose.position() - sim.robot.pose.position()).norm() >= 0.3) {
+            return self.reach_landmark(sim, &room.id.clone(), floor);
+        }
+        let step = self.push_skill()?.push_step_m;
+        if memo.row.is_none() {
+            // A row along the robot's view: left/right pushes move chairs across it both ways.
+            let yaw = sim.robot.pose.yaw_rad;
+            let normal = Vector2::new(-yaw.sin(), yaw.cos());
+            let lat: Vec<f64> = chairs.iter().map(|o| normal.dot(&o.pose.position().coords)).collect();
+            let resid = |c: f64| lat.iter().map(|l| {
+                let r = (l - c).rem_euclid(step);
+                r.min(step - r)
+            }).fold(0.0, f64::max);
+            let offset_m = lat.iter().copied().min_by(|a, b| resid(*a).total_cmp(&resid(*b)).then(a.total_cmp(b))).unwrap_or(0.0);
+            memo.row = Some(Row { normal, offset_m });
+        }
+        let row = memo.row.clone()?;
+        let counts = visible_counts(sim);
+        let skill = self.push_skill()?;
+        for o in &chairs {
+            let off = row.normal.dot(&o.pose.position().coords) - row.offset_m;
+            if off.abs() <= step / 2.0 + 0.01 || memo.stuck.contains(&o.instance) {
+                continue;
+            }
+            let visible = counts.get(&o.instance).copied().unwrap_or(0) >= VISIBLE_PX;
+            let in_range = o.distance_from(sim.robot.pose.position()) <= sim.robot.push_range_m;
+            let feasible = visible
+                && in_range
+                && skill.push_directions.iter().filter_map(|d| direction_vector(d, sim.robot.pose.yaw_rad)).any(|v| self.push_score(sim, o.instance, &PushMode::Row, Some(&row), v, step).is_some());
+            if !feasible {
+                memo.stuck.insert(o.instance);
+                continue;
+            }
+            return Some((Intent::Push { instance: o.instance, mode: PushMode::Row }, "push a chair into the row".into(), format!("{} is {off:+.2} m off the row", o.id)));
+        }
+        None
+    }
+
+    // ───────────────────────── answering ─────────────────────────
+
+    fn skill_selection(&self, sim: &Sim, skills: &[String]) -> Value {
+        let mut memo = self.memo.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+        let (mut intent, mut subtask, mut reasoning) = self.decide(sim, &mut memo);
+        let mut name = self.skill_for(&intent).map(|s| s.name.clone());
+        if name.as_ref().is_none_or(|n| !skills.contains(n)) {
+            reasoning = format!("{reasoning}; no offered skill does that, so stop");
+            intent = Intent::Done;
+            subtask = "stop".into();
+            name = self.skill_for(&Intent::Done).map(|s| s.name.clone()).filter(|n| skills.contains(n)).or_else(|| skills.first().cloned());
+        }
+        memo.intent = Some(intent);
+        json!({"reasoning": format!("[privileged oracle] {reasoning}"), "subtask": subtask, "skill_name": name.unwrap_or_default()})
+    }
+
+    fn instance_at(sim: &Sim, payload: &Value) -> Option<u32> {
+        let seq = payload.get("frame_seq")?.as_u64()?;
+        let px = payload.get("pixel")?.as_array()?;
+        let (u, v) = (px.first()?.as_u64()?, px.get(1)?.as_u64()?);
+        let f = sim.stored_frame(seq)?;
+        f.instance.get(v as usize * f.width as usize + u as usize).copied()
+    }
+
+    fn choose(&self, sim: &Sim, generator: &str, candidates: &[CandidateInfo], intent: &Intent, memo: &Memo) -> (Option<usize>, String) {
+        let find = |f: &dyn Fn(&CandidateInfo) -> bool| candidates.iter().position(f);
+        match generator {
+            "landmarks" => {
+                let Intent::GoTo(l) = intent else { return (None, "no landmark was intended".into()) };
+                (find(&|c| c.payload.get("landmark").and_then(Value::as_str) == Some(l.as_str())), format!("landmark {l}"))
+            }
+            "segments" => {
+                let want = |id: u32| -> bool {
+                    match intent {
+                        Intent::Near(i) | Intent::Pick(i) | Intent::MoveToward(i) | Intent::Push { instance: i, .. } => id == *i,
+                        Intent::Call { up } => matches!(sim.thing(id), Some(Thing::Button(b)) if sim.buttons[b].kind == ButtonKind::Call { up: *up }),
+                        Intent::Ride(f) => matches!(sim.thing(id), Some(Thing::Button(b)) if sim.buttons[b].kind == ButtonKind::Cab { floor: *f }),
+                        _ => false,
+                    }
+                };
+                (find(&|c| Self::instance_at(sim, &c.payload).is_some_and(want)), "the segment showing the intended thing".into())
+            }
+            "fixed_marks" => {
+                let Intent::Open(side) = intent else { return (None, "no door side was intended".into()) };
+                let id = match side {
+                    Side::Left => "left",
+                    Side::Right => "right",
+                };
+                (find(&|c| c.id == id || c.payload.get("id").and_then(Value::as_str) == Some(id)), format!("the door opens with the {id} arm"))
+            }
+            "floors" => {
+                let Intent::Ride(f) = intent else { return (None, "no floor was intended".into()) };
+                (find(&|c| c.payload.get("floor").and_then(Value::as_i64) == Some(i64::from(*f))), format!("floor {f}"))
+            }
+            "base_offsets" => {
+                let Intent::MoveToward(i) = intent else { return (None, "no base move was intended".into()) };
+                match self.best_move(sim, *i, matches!(&sim.last, Some((p, o)) if p == "pick" && o.failure == Some(FailureKind::DepthInvalid))) {
+                    Some((dir, d)) => (find(&|c| c.payload.get("direction").and_then(Value::as_str) == Some(dir.as_str()) || c.id == dir), format!("moving {dir} leaves the object {d:.2} m away")),
+                    None => (None, "no feasible move helps".into()),
+                }
+            }
+            "push_directions" => {
+                let Intent::Push { instance, mode } = intent else { return (None, "no push was intended".into()) };
+                let mut best: Option<(f64, usize)> = None;
+                for (k, c) in candidates.iter().enumerate() {
+                    let dir = c.payload.get("direction_map").and_then(Value::as_array).and_then(|a| Some(Vector2::new(a.first()?.as_f64()?, a.get(1)?.as_f64()?)));
+                    let dist = c.payload.get("distance_m").and_then(Value::as_f64).unwrap_or(0.5);
+                    let Some(dir) = dir.filter(|d| d.norm() > 1e-9) else { continue };
+                    if let Some(s) = self.push_score(sim, *instance, mode, memo.row.as_ref(), dir.normalize(), dist)
+                        && best.is_none_or(|b| s > b.0)
+                    {
+                        best = Some((s, k));
+                    }
+                }
+                (best.map(|b| b.1), "the push that ends collision-free and clears the way (or moves it into the row)".into())
+            }
+            _ => (None, format!("generator `{generator}` is not known to the oracle")),
+        }
+    }
+
+    fn parameter(&self, sim: &Sim, parameter: &str, generator: &str, candidates: &[CandidateInfo]) -> Value {
+        let mut memo = self.memo.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+        if memo.intent.is_none() {
+            let (intent, _, _) = self.decide(sim, &mut memo);
+            memo.intent = Some(intent);
+        }
+        let intent = memo.intent.clone().unwrap_or(Intent::Done);
+        let (pick, why) = self.choose(sim, generator, candidates, &intent, &memo);
+        let (id, reasoning) = match pick.and_then(|k| candidates.get(k)) {
+            Some(c) => (c.id.clone(), format!("[privileged oracle] {why}: candidate {}", c.id)),
+            None => {
+                if let Intent::Push { instance, mode: PushMode::Row } = &intent {
+                    memo.stuck.insert(*instance);
+                }
+                (candidates.first().map(|c| c.id.clone()).unwrap_or_default(), format!("[privileged oracle] {why}; none of the candidates matches, taking the first"))
+            }
+        };
+        let mut out = serde_json::Map::new();
+        out.insert("reasoning".into(), Value::String(reasoning));
+        out.insert(parameter.to_string(), Value::String(id));
+        Value::Object(out)
+    }
+}
+
+#[async_trait::async_trait]
+impl VlmProvider for Oracle {
+    fn label(&self) -> String {
+        LABEL.into()
+    }
+
+    fn privileged(&self) -> bool {
+        true
+    }
+
+    async fn complete(&self, request: &VlmRequest) -> Result<VlmResponse, VlmError> {
+        let answer = {
+            let sim = self.handle.lock();
+            match &request.query {
+                Query::SkillSelection { skills, .. } => self.skill_selection(&sim, skills),
+                Query::Parameter { parameter, generator, candidates, .. } => self.parameter(&sim, parameter, generator, candidates),
+                Query::Lesson => json!({"lesson": "[privileged oracle] the oracle draws no lessons; it reads ground truth"}),
+                Query::Other => return Err(VlmError::Config("the oracle answers only skill-selection, parameter and lesson questions".into())),
+            }
+        };
+        let text = answer.to_string();
+        let mut meta = BTreeMap::new();
+        meta.insert("privileged".to_string(), "true".to_string());
+        Ok(VlmResponse { text, json: Some(answer), model: LABEL.into(), usage: Usage::default(), latency_ms: 0, retries: 0, meta })
+    }
+}

@@ -1,0 +1,1004 @@
+//! The simulator's state: a building's floors, the scene instantiated from the seed (objects,
+//! doors, furniture, elevators and their buttons), the robot, sensor faults and the frames
+//! observed so far. Everything here is ground truth; the decider only ever sees it through
+//! rendered frames, perception segments and outcomes (the privileged oracle excepted).
+
+use crate::color;
+use crate::render::{FIRST_DYNAMIC_INSTANCE, FloorRaster, Marking, Prim, PrimShape, RenderOutput, Renderer};
+use crate::{Clutter, SimError, SimOptions};
+use bumble_bundle::Bundle;
+use bumble_bundle::model::{ObjectSpec, Scene};
+use bumble_core::Side;
+use bumble_geom::{Camera, Footprint, HeadMount, InflatedMap, Intrinsics, OccupancyGrid, Overlay, Planner, Pose2};
+use nalgebra::{Point2, Point3, Vector2};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use std::collections::{BTreeMap, VecDeque};
+use std::path::PathBuf;
+use std::sync::Arc;
+
+/// How many recent frames keep their instance and depth buffers (targets name their frame).
+pub const KEPT_FRAMES: usize = 8;
+
+/// The shape of an object.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ShapeKind {
+    /// A box.
+    Box,
+    /// An upright cylinder.
+    Cylinder,
+}
+
+/// An object of the scene (graspable things, distractors, obstacles, chairs).
+#[derive(Debug, Clone, PartialEq)]
+pub struct SimObject {
+    /// Unique id (pool ids get a numeric suffix).
+    pub id: String,
+    /// Category (`soda_can`, `chair`, …).
+    pub category: String,
+    /// Printed label.
+    pub label: Option<String>,
+    /// Shape.
+    pub shape: ShapeKind,
+    /// `[width, depth, height]`.
+    pub size_m: [f64; 3],
+    /// Colour.
+    pub color: [u8; 3],
+    /// Floor number.
+    pub floor: i32,
+    /// Pose of the centre on the floor (or on the furniture top).
+    pub pose: Pose2,
+    /// Height of its bottom (the furniture top it stands on, or 0).
+    pub base_z_m: f64,
+    /// Furniture it stands on.
+    pub on: Option<String>,
+    /// Attributes (`brand`, `diet`, `colour`).
+    pub attributes: BTreeMap<String, String>,
+    /// Tags (`graspable`, `pushable`, `fragile`, …).
+    pub tags: Vec<String>,
+    /// The placement role it came from (`fixed`, `target`, `distractors`, `obstacle`).
+    pub role: String,
+    /// Instance id in rendered frames.
+    pub instance: u32,
+    /// Whether the robot carries it (it is then not in the scene).
+    pub held: bool,
+}
+
+impl SimObject {
+    /// Whether it has the tag.
+    pub fn has_tag(&self, tag: &str) -> bool {
+        self.tags.iter().any(|t| t == tag)
+    }
+
+    /// Its footprint in its own frame.
+    pub fn footprint(&self) -> Footprint {
+        match self.shape {
+            ShapeKind::Cylinder => Footprint::Circle { radius_m: (self.size_m[0] / 2.0).max(0.005) },
+            ShapeKind::Box => Footprint::Rectangle { half_x_m: (self.size_m[0] / 2.0).max(0.005), half_y_m: (self.size_m[1] / 2.0).max(0.005) },
+        }
+    }
+
+    /// Its footprint at its pose, as an overlay.
+    pub fn overlay(&self) -> Overlay {
+        Overlay::from_footprint(self.id.clone(), &self.footprint(), self.pose)
+    }
+
+    /// Whether it stands on the floor (not on furniture, not carried).
+    pub fn on_floor(&self) -> bool {
+        self.on.is_none() && !self.held
+    }
+
+    /// Horizontal distance from a point to its footprint.
+    pub fn distance_from(&self, p: Point2<f64>) -> f64 {
+        self.overlay().distance_m(p)
+    }
+}
+
+/// A push door.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SimDoor {
+    /// Id.
+    pub id: String,
+    /// Floor.
+    pub floor: i32,
+    /// One end of the leaf.
+    pub a: Point2<f64>,
+    /// The other end.
+    pub b: Point2<f64>,
+    /// Closed?
+    pub closed: bool,
+    /// The arm that opens it.
+    pub opens_with: Side,
+    /// Instance id.
+    pub instance: u32,
+    /// When open: the leaf swung about its hinge `(hinge, free end)`.
+    pub open_leaf: Option<(Point2<f64>, Point2<f64>)>,
+}
+
+impl SimDoor {
+    /// The closed leaf as an overlay (for planning and collisions).
+    pub fn overlay(&self) -> Overlay {
+        Overlay::segment(self.id.clone(), self.a, self.b)
+    }
+
+    /// The end of the leaf on the robot's `side` when the robot at `from` faces the door.
+    pub fn end_on_side(&self, from: Point2<f64>, side: Side) -> (Point2<f64>, Point2<f64>) {
+        let mid = nalgebra::center(&self.a, &self.b);
+        let to_mid = mid - from;
+        // cross > 0: a is to the left of the robot looking at the door
+        let cross = to_mid.perp(&(self.a - mid));
+        let (left, right) = if cross > 0.0 { (self.a, self.b) } else { (self.b, self.a) };
+        match side {
+            Side::Left => (left, right),
+            Side::Right => (right, left),
+        }
+    }
+}
+
+/// Furniture: a static box objects stand on.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SimFurniture {
+    /// Id.
+    pub id: String,
+    /// Kind (`table`, `counter`, …).
+    pub kind: String,
+    /// Floor.
+    pub floor: i32,
+    /// Centre.
+    pub center: [f64; 2],
+    /// `[width, depth, height]`.
+    pub size_m: [f64; 3],
+    /// Rotation.
+    pub yaw_rad: f64,
+    /// Colour.
+    pub color: [u8; 3],
+    /// Instance id.
+    pub instance: u32,
+}
+
+impl SimFurniture {
+    /// Its footprint as an overlay.
+    pub fn overlay(&self) -> Overlay {
+        let f = Footprint::Rectangle { half_x_m: self.size_m[0] / 2.0, half_y_m: self.size_m[1] / 2.0 };
+        Overlay::from_footprint(self.id.clone(), &f, Pose2::new(self.center[0], self.center[1], self.yaw_rad))
+    }
+}
+
+/// One stop of an elevator.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SimStop {
+    /// The floor.
+    pub floor: i32,
+    /// Pose inside the cab, facing the doors.
+    pub cab: Pose2,
+    /// Centre of the doors.
+    pub door: Point2<f64>,
+    /// Unit vector from the cab through the doors into the corridor.
+    pub normal: Vector2<f64>,
+    /// Half the width of the door opening.
+    pub half_width_m: f64,
+    /// Instance of the doors on this floor.
+    pub door_instance: u32,
+}
+
+/// An elevator.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SimElevator {
+    /// Id.
+    pub id: String,
+    /// Stops by floor.
+    pub stops: BTreeMap<i32, SimStop>,
+    /// Where the cab is now.
+    pub current_floor: i32,
+}
+
+/// What a button does.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ButtonKind {
+    /// A call button on a floor (`up` or down).
+    Call {
+        /// Up (true) or down.
+        up: bool,
+    },
+    /// A floor button on the cab panel.
+    Cab {
+        /// The floor it sends the cab to.
+        floor: i32,
+    },
+}
+
+/// A button, where it is drawn.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SimButton {
+    /// Instance id.
+    pub instance: u32,
+    /// Its elevator.
+    pub elevator: String,
+    /// The floor whose map it is on.
+    pub floor: i32,
+    /// What it does.
+    pub kind: ButtonKind,
+    /// Centre, map frame.
+    pub center: Point3<f64>,
+    /// Unit vector it faces.
+    pub normal: Vector2<f64>,
+}
+
+/// A plate buttons sit on.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SimPlate {
+    /// Instance id.
+    pub instance: u32,
+    /// Floor.
+    pub floor: i32,
+    /// Centre of the plate's back, on the wall face.
+    pub center: Point3<f64>,
+    /// Width and height.
+    pub size_m: [f64; 2],
+    /// Unit vector it faces.
+    pub normal: Vector2<f64>,
+}
+
+/// A landmark.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SimLandmark {
+    /// Id.
+    pub id: String,
+    /// Floor.
+    pub floor: i32,
+    /// Pose.
+    pub pose: Pose2,
+    /// Goal image, absolute.
+    pub image: PathBuf,
+    /// Room.
+    pub room: Option<String>,
+    /// Elevator it stands in front of.
+    pub elevator: Option<String>,
+}
+
+/// The robot.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SimRobot {
+    /// Floor.
+    pub floor: i32,
+    /// Base pose.
+    pub pose: Pose2,
+    /// The head camera.
+    pub camera: Camera,
+    /// Footprint radius.
+    pub footprint_radius_m: f64,
+    /// Arm reach from the base centre.
+    pub arm_reach_m: f64,
+    /// Push range.
+    pub push_range_m: f64,
+    /// The object it holds.
+    pub holding: Option<String>,
+    /// The elevator it is inside.
+    pub in_elevator: Option<String>,
+}
+
+/// One floor.
+#[derive(Debug, Clone)]
+pub struct SimFloor {
+    /// Number.
+    pub id: i32,
+    /// Name.
+    pub name: Option<String>,
+    /// The map.
+    pub grid: OccupancyGrid,
+    /// The map inflated by the robot radius.
+    pub inflated: InflatedMap,
+    /// Walls for the renderer.
+    pub walls: FloorRaster,
+}
+
+/// What an instance id shows.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Thing {
+    /// A push door (index into `doors`).
+    Door(usize),
+    /// Furniture (index).
+    Furniture(usize),
+    /// An object (index).
+    Object(usize),
+    /// A button (index).
+    Button(usize),
+    /// Elevator doors, a sign or a plate.
+    Fixture,
+}
+
+/// A frame kept for looking up what a target's pixels showed.
+#[derive(Debug, Clone)]
+pub struct StoredFrame {
+    /// Sequence number.
+    pub seq: u64,
+    /// Floor at capture time.
+    pub floor: i32,
+    /// Base pose at capture time.
+    pub base_pose: Pose2,
+    /// Instance ids.
+    pub instance: Arc<Vec<u32>>,
+    /// Depth with faults applied.
+    pub depth_m: Arc<Vec<f32>>,
+    /// Width.
+    pub width: u32,
+}
+
+/// The whole simulator state.
+#[derive(Debug)]
+pub struct Sim {
+    /// Building name.
+    pub building: String,
+    /// Scene name.
+    pub scene: String,
+    /// The seed.
+    pub seed: u64,
+    /// Floors by number.
+    pub floors: BTreeMap<i32, SimFloor>,
+    /// Landmarks in building order.
+    pub landmarks: Vec<SimLandmark>,
+    /// Doors.
+    pub doors: Vec<SimDoor>,
+    /// Furniture.
+    pub furniture: Vec<SimFurniture>,
+    /// Objects.
+    pub objects: Vec<SimObject>,
+    /// Elevators.
+    pub elevators: Vec<SimElevator>,
+    /// Buttons.
+    pub buttons: Vec<SimButton>,
+    /// Button plates.
+    pub plates: Vec<SimPlate>,
+    /// The robot.
+    pub robot: SimRobot,
+    /// Probability of a NaN depth region per observation.
+    pub nan_depth_prob: f64,
+    /// Probability of a lidar dropout per navigation.
+    pub lidar_dropout_prob: f64,
+    /// Scene state (`set_state`).
+    pub state: BTreeMap<String, String>,
+    /// What each instance id shows.
+    pub things: BTreeMap<u32, Thing>,
+    /// Set when `done` ran, with its answer.
+    pub finished: Option<Option<String>>,
+    /// The last primitive run and its outcome.
+    pub last: Option<(String, bumble_core::Outcome)>,
+    /// Recent frames.
+    pub frames: VecDeque<StoredFrame>,
+    pub(crate) next_seq: u64,
+    pub(crate) fault_rng: ChaCha8Rng,
+    pub(crate) renderer: Renderer,
+    pub(crate) planner: Planner,
+}
+
+fn pt(a: [f64; 2]) -> Point2<f64> {
+    Point2::new(a[0], a[1])
+}
+
+fn parse_shape(spec: &ObjectSpec) -> Result<ShapeKind, SimError> {
+    match spec.shape.as_str() {
+        "box" => Ok(ShapeKind::Box),
+        "cylinder" => Ok(ShapeKind::Cylinder),
+        other => Err(SimError::Scene(format!("object `{}` has shape `{other}`; use `box` or `cylinder`", spec.id.value))),
+    }
+}
+
+fn default_color(category: &str) -> [u8; 3] {
+    match category {
+        "chair" => [70, 90, 140],
+        "wet_floor_sign" => [245, 205, 20],
+        "box" | "cardboard_box" => [190, 150, 100],
+        _ => [150, 150, 150],
+    }
+}
+
+/// Default label when the scene gives none: a marker's colour, else the brand.
+fn default_label(spec: &ObjectSpec) -> Option<String> {
+    if let Some(l) = &spec.label {
+        return Some(l.clone());
+    }
+    if spec.category == "wet_floor_sign" {
+        return Some("CAUTION WET FLOOR".into());
+    }
+    spec.attributes
+        .get("colour")
+        .or_else(|| spec.attributes.get("color"))
+        .filter(|_| spec.category == "marker")
+        .or_else(|| spec.attributes.get("brand"))
+        .map(|s| s.to_uppercase())
+}
+
+/// Walks from `p` along `dir` until the cell is free (at most `max_m`): the face of a wall.
+fn wall_face(grid: &OccupancyGrid, p: Point2<f64>, dir: Vector2<f64>, max_m: f64) -> Option<Point2<f64>> {
+    let step = grid.resolution_m() / 4.0;
+    let mut d = 0.0;
+    let mut seen_wall = false;
+    while d <= max_m {
+        let q = p + dir * d;
+        let free = grid.world_to_cell(q.x, q.y).is_some_and(|c| grid.is_free(c));
+        if !free {
+            seen_wall = true;
+        } else if seen_wall || d > 0.0 {
+            return Some(q);
+        }
+        d += step;
+    }
+    None
+}
+
+/// Half the width of the free opening through `door` across `normal` (capped at 1.2 m).
+fn opening_half_width(grid: &OccupancyGrid, door: Point2<f64>, normal: Vector2<f64>) -> f64 {
+    let across = Vector2::new(-normal.y, normal.x);
+    let step = grid.resolution_m() / 2.0;
+    let free_at = |q: Point2<f64>| grid.world_to_cell(q.x, q.y).is_some_and(|c| grid.is_free(c));
+    let mut half = [0.0f64; 2];
+    for (k, sign) in [1.0, -1.0].into_iter().enumerate() {
+        let mut d = 0.0;
+        while d < 1.2 && free_at(door + across * sign * d) {
+            d += step;
+        }
+        half[k] = d;
+    }
+    let h = (half[0] + half[1]) / 2.0;
+    if h < 0.2 { 0.5 } else { h }
+}
+
+struct Ids(u32);
+impl Ids {
+    fn next(&mut self) -> u32 {
+        let id = self.0;
+        self.0 += 1;
+        id
+    }
+}
+
+impl Sim {
+    /// Loads the building's floors and instantiates `scene` from `seed`.
+    pub fn new(bundle: &Bundle, building: &str, scene_name: &str, seed: u64, options: &SimOptions) -> Result<Sim, SimError> {
+        let bb = bundle.buildings.get(building).ok_or_else(|| SimError::UnknownBuilding {
+            building: building.to_string(),
+            known: bundle.buildings.keys().cloned().collect::<Vec<_>>().join(", "),
+        })?;
+        let scene: &Scene = bb.scenes.get(scene_name).ok_or_else(|| SimError::UnknownScene {
+            building: building.to_string(),
+            scene: scene_name.to_string(),
+            known: bb.scenes.keys().cloned().collect::<Vec<_>>().join(", "),
+        })?;
+        let robot_cfg = &bundle.manifest.robot;
+        let mut floors = BTreeMap::new();
+        for f in &bb.config.floors {
+            let path = bb.dir.join(&f.map.value);
+            let grid = OccupancyGrid::load_yaml(&path).map_err(|e| SimError::Map { floor: f.id.value, message: e.to_string() })?;
+            let inflated = InflatedMap::new(&grid, robot_cfg.footprint_radius_m).map_err(|e| SimError::Map { floor: f.id.value, message: e.to_string() })?;
+            let walls = FloorRaster::new(&grid);
+            floors.insert(f.id.value, SimFloor { id: f.id.value, name: f.name.clone(), grid, inflated, walls });
+        }
+        let landmarks: Vec<SimLandmark> = bb
+            .config
+            .landmarks
+            .iter()
+            .map(|l| SimLandmark {
+                id: l.id.value.clone(),
+                floor: l.floor.value,
+                pose: Pose2::new(l.pose.value[0], l.pose.value[1], l.pose.value[2]),
+                image: bb.dir.join(&l.image.value),
+                room: l.room.clone(),
+                elevator: l.elevator.as_ref().map(|e| e.value.clone()),
+            })
+            .collect();
+        let mut ids = Ids(FIRST_DYNAMIC_INSTANCE);
+        let mut things = BTreeMap::new();
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+
+        let mut doors = Vec::new();
+        for d in &scene.doors {
+            let opens_with = match d.opens_with.as_str() {
+                "left" => Side::Left,
+                "right" => Side::Right,
+                other => return Err(SimError::Scene(format!("door `{}` opens_with `{other}`; use `left` or `right`", d.id.value))),
+            };
+            let instance = ids.next();
+            things.insert(instance, Thing::Door(doors.len()));
+            doors.push(SimDoor { id: d.id.value.clone(), floor: d.floor.value, a: pt(d.from), b: pt(d.to), closed: d.closed, opens_with, instance, open_leaf: None });
+        }
+        let mut furniture = Vec::new();
+        for f in &scene.furniture {
+            let instance = ids.next();
+            things.insert(instance, Thing::Furniture(furniture.len()));
+            furniture.push(SimFurniture {
+                id: f.id.value.clone(),
+                kind: f.kind.clone(),
+                floor: f.floor.value,
+                center: f.center.value,
+                size_m: f.size_m,
+                yaw_rad: f.yaw_rad,
+                color: color::or(f.color.as_deref(), [160, 115, 70]),
+                instance,
+            });
+        }
+        let mut objects: Vec<SimObject> = Vec::new();
+        for spec in &scene.objects {
+            let obj = place_fixed(spec, &furniture, "fixed")?;
+            objects.push(obj);
+        }
+        // Randomised placements, in file order, from the seed.
+        let mut suffix: BTreeMap<String, u32> = BTreeMap::new();
+        for placement in &scene.random {
+            let role = placement.role.as_str();
+            let is_obstacle = matches!(role, "obstacle" | "obstacles" | "door" | "doors");
+            if is_obstacle && !options.random_obstacles {
+                continue;
+            }
+            let [lo, hi] = placement.count;
+            let (lo, hi) = match (role, options.clutter) {
+                ("distractors" | "distractor", Some(Clutter::Few)) => (5, 10),
+                ("distractors" | "distractor", Some(Clutter::Many)) => (20, 25),
+                _ => (lo.min(hi), hi.max(lo)),
+            };
+            let count = rng.random_range(lo..=hi) as usize;
+            if matches!(role, "door" | "doors") {
+                let mut pool: Vec<&String> = placement.doors.iter().collect();
+                for _ in 0..count.min(pool.len()) {
+                    let i = rng.random_range(0..pool.len());
+                    let id = pool.remove(i);
+                    match doors.iter_mut().find(|d| &d.id == id) {
+                        Some(d) => d.closed = true,
+                        None => return Err(SimError::Scene(format!("random door placement names unknown door `{id}`"))),
+                    }
+                }
+                continue;
+            }
+            if placement.pool.is_empty() || placement.slots.is_empty() {
+                continue;
+            }
+            let mut floor_slots: Vec<usize> = (0..placement.slots.len()).filter(|&i| placement.slots[i].on.is_none()).collect();
+            let furniture_slots: Vec<usize> = (0..placement.slots.len()).filter(|&i| placement.slots[i].on.is_some()).collect();
+            for _ in 0..count {
+                let spec = &placement.pool[rng.random_range(0..placement.pool.len())];
+                let base = spec.id.value.clone();
+                let n = suffix.entry(base.clone()).or_insert(0);
+                *n += 1;
+                let id = format!("{base}_{n}");
+                // floor slots are used once each; furniture tops take many
+                let use_floor = !floor_slots.is_empty() && (furniture_slots.is_empty() || rng.random_bool(floor_slots.len() as f64 / (floor_slots.len() + furniture_slots.len()) as f64));
+                let mut obj = place_fixed(spec, &furniture, role).or_else(|_| blank_object(spec, role))?;
+                obj.id = id;
+                if use_floor {
+                    let k = rng.random_range(0..floor_slots.len());
+                    let slot = &placement.slots[floor_slots.remove(k)];
+                    let (Some(floor), Some(at)) = (slot.floor, slot.at) else {
+                        return Err(SimError::Scene(format!("a `{role}` slot needs `on`, or `floor` and `at`")));
+                    };
+                    obj.floor = floor;
+                    obj.pose = Pose2::new(at[0], at[1], spec.yaw_rad);
+                    obj.base_z_m = 0.0;
+                    obj.on = None;
+                } else if !furniture_slots.is_empty() {
+                    let slot = &placement.slots[furniture_slots[rng.random_range(0..furniture_slots.len())]];
+                    let fid = slot.on.as_deref().unwrap_or_default();
+                    let f = furniture.iter().find(|f| f.id == fid).ok_or_else(|| SimError::Scene(format!("slot names unknown furniture `{fid}`")))?;
+                    let Some(pose) = spot_on_top(f, &obj, &objects, &mut rng) else { continue };
+                    obj.floor = f.floor;
+                    obj.pose = pose;
+                    obj.base_z_m = f.size_m[2];
+                    obj.on = Some(f.id.clone());
+                } else {
+                    break;
+                }
+                objects.push(obj);
+            }
+        }
+        for o in objects.iter_mut() {
+            o.instance = ids.next();
+        }
+        for (i, o) in objects.iter().enumerate() {
+            things.insert(o.instance, Thing::Object(i));
+        }
+
+        // Elevators, their doors, call panels and cab panels.
+        let mut elevators = Vec::new();
+        let mut buttons = Vec::new();
+        let mut plates = Vec::new();
+        for e in &bb.config.elevators {
+            let mut stops = BTreeMap::new();
+            for s in &e.stops {
+                let cab = Pose2::new(s.cab.value[0], s.cab.value[1], s.cab.value[2]);
+                let door = pt(s.door);
+                let v = door - cab.position();
+                let normal = if v.norm() > 1e-6 { v.normalize() } else { Vector2::new(cab.yaw_rad.cos(), cab.yaw_rad.sin()) };
+                let half = floors.get(&s.floor.value).map_or(0.5, |f: &SimFloor| opening_half_width(&f.grid, door, normal));
+                let door_instance = ids.next();
+                things.insert(door_instance, Thing::Fixture);
+                stops.insert(s.floor.value, SimStop { floor: s.floor.value, cab, door, normal, half_width_m: half, door_instance });
+            }
+            let floor_ids: Vec<i32> = stops.keys().copied().collect();
+            for stop in stops.values() {
+                let Some(fl) = floors.get(&stop.floor) else { continue };
+                // cab panel: inside, on the door wall, to the right of the doors seen from the cab
+                let right = Vector2::new(stop.normal.y, -stop.normal.x);
+                let on_wall = stop.door + right * (stop.half_width_m + 0.12);
+                let face = wall_face(&fl.grid, on_wall, -stop.normal, 0.6).unwrap_or(on_wall - stop.normal * 0.06);
+                let n = floor_ids.len();
+                let rows = n.div_ceil(2);
+                let cols = if n > 3 { 2 } else { 1 };
+                let plate_h = rows as f64 * 0.1 + 0.06;
+                let plate_w = cols as f64 * 0.09 + 0.04;
+                let pinst = ids.next();
+                things.insert(pinst, Thing::Fixture);
+                plates.push(SimPlate { instance: pinst, floor: stop.floor, center: Point3::new(face.x, face.y, 1.0 + plate_h / 2.0), size_m: [plate_w, plate_h], normal: -stop.normal });
+                for (i, &target) in floor_ids.iter().enumerate() {
+                    let (row, col) = if cols == 2 { (i / 2, i % 2) } else { (i, 0) };
+                    let lateral = if cols == 2 { (col as f64 - 0.5) * 0.09 } else { 0.0 };
+                    let c = face + (-stop.normal) * 0.02 + right * lateral;
+                    let instance = ids.next();
+                    things.insert(instance, Thing::Button(buttons.len()));
+                    buttons.push(SimButton {
+                        instance,
+                        elevator: e.id.value.clone(),
+                        floor: stop.floor,
+                        kind: ButtonKind::Cab { floor: target },
+                        center: Point3::new(c.x, c.y, 1.03 + 0.05 + row as f64 * 0.1),
+                        normal: -stop.normal,
+                    });
+                }
+            }
+            let current_floor = floor_ids.first().copied().unwrap_or(1);
+            elevators.push(SimElevator { id: e.id.value.clone(), stops, current_floor });
+        }
+        for panel in &scene.elevator_panels {
+            let Some(elev) = elevators.iter().find(|e| e.id == panel.elevator.value) else {
+                return Err(SimError::Scene(format!("elevator panel names unknown elevator `{}`", panel.elevator.value)));
+            };
+            let Some(stop) = elev.stops.get(&panel.floor) else { continue };
+            let Some(fl) = floors.get(&panel.floor) else { continue };
+            let at = pt(panel.at);
+            let face = wall_face(&fl.grid, at, stop.normal, 0.6).unwrap_or(at + stop.normal * 0.06);
+            let pinst = ids.next();
+            things.insert(pinst, Thing::Fixture);
+            plates.push(SimPlate { instance: pinst, floor: panel.floor, center: Point3::new(face.x, face.y, 1.1), size_m: [0.12, 0.26], normal: stop.normal });
+            let above = elev.stops.keys().any(|&f| f > panel.floor);
+            let below = elev.stops.keys().any(|&f| f < panel.floor);
+            let c = face + stop.normal * 0.02;
+            for (up, present, z) in [(true, above, 1.16), (false, below, 1.04)] {
+                if !present {
+                    continue;
+                }
+                let instance = ids.next();
+                things.insert(instance, Thing::Button(buttons.len()));
+                buttons.push(SimButton { instance, elevator: elev.id.clone(), floor: panel.floor, kind: ButtonKind::Call { up }, center: Point3::new(c.x, c.y, z), normal: stop.normal });
+            }
+        }
+
+        // The robot.
+        let cam = &robot_cfg.camera;
+        let camera = Camera {
+            intrinsics: Intrinsics::from_hfov(cam.width_px, cam.height_px, cam.hfov_deg.to_radians()),
+            mount: HeadMount { height_m: cam.height_m, pan_rad: cam.pan_deg.to_radians(), tilt_rad: cam.tilt_deg.to_radians() },
+        };
+        camera.intrinsics.validate().map_err(|e| SimError::Scene(format!("robot camera: {e}")))?;
+        let start = match &options.start_landmark {
+            Some(id) => landmarks.iter().find(|l| &l.id == id).ok_or_else(|| SimError::Scene(format!("start landmark `{id}` is not a landmark of `{building}`")))?,
+            None if !scene.start.is_empty() => {
+                let s = &scene.start[rng.random_range(0..scene.start.len())];
+                landmarks.iter().find(|l| l.id == s.landmark.value).ok_or_else(|| SimError::Scene(format!("start landmark `{}` is unknown", s.landmark.value)))?
+            }
+            None => landmarks.first().ok_or_else(|| SimError::Scene(format!("building `{building}` has no landmarks to start at")))?,
+        };
+        let robot = SimRobot {
+            floor: start.floor,
+            pose: start.pose,
+            camera,
+            footprint_radius_m: robot_cfg.footprint_radius_m,
+            arm_reach_m: robot_cfg.arm_reach_m,
+            push_range_m: robot_cfg.push_range_m,
+            holding: None,
+            in_elevator: None,
+        };
+        let prob = |p: f64, what: &str| -> Result<f64, SimError> {
+            if (0.0..=1.0).contains(&p) { Ok(p) } else { Err(SimError::Scene(format!("{what} must be a probability in [0, 1], got {p}"))) }
+        };
+        let nan_depth_prob = prob(options.nan_depth_prob.unwrap_or(scene.faults.nan_depth_prob), "nan_depth_prob")?;
+        let lidar_dropout_prob = prob(options.lidar_dropout_prob.unwrap_or(scene.faults.lidar_dropout_prob), "lidar_dropout_prob")?;
+        Ok(Sim {
+            building: building.to_string(),
+            scene: scene_name.to_string(),
+            seed,
+            floors,
+            landmarks,
+            doors,
+            furniture,
+            objects,
+            elevators,
+            buttons,
+            plates,
+            robot,
+            nan_depth_prob,
+            lidar_dropout_prob,
+            state: scene.state.clone(),
+            things,
+            finished: None,
+            last: None,
+            frames: VecDeque::new(),
+            next_seq: 1,
+            fault_rng: ChaCha8Rng::seed_from_u64(seed ^ 0x5eed_fa17_0bad_cafe),
+            renderer: Renderer::new(),
+            planner: Planner::new(),
+        })
+    }
+
+    /// The landmark with that id.
+    pub fn landmark(&self, id: &str) -> Option<&SimLandmark> {
+        self.landmarks.iter().find(|l| l.id == id)
+    }
+
+    /// The object with that id.
+    pub fn object(&self, id: &str) -> Option<&SimObject> {
+        self.objects.iter().find(|o| o.id == id)
+    }
+
+    /// What an instance id shows.
+    pub fn thing(&self, instance: u32) -> Option<Thing> {
+        self.things.get(&instance).copied()
+    }
+
+    /// The nearest landmark on a floor to a point.
+    pub fn nearest_landmark(&self, floor: i32, p: Point2<f64>) -> Option<&SimLandmark> {
+        self.landmarks.iter().filter(|l| l.floor == floor).min_by(|a, b| (a.pose.position() - p).norm().total_cmp(&(b.pose.position() - p).norm()))
+    }
+
+    /// Overlays on a floor for planning: furniture, objects on the floor, closed doors and the
+    /// elevator doors (the cab is boarded with the buttons, never driven into). `except` is left out.
+    pub fn overlays(&self, floor: i32, except: Option<&str>) -> Vec<Overlay> {
+        let mut out = Vec::new();
+        for f in self.furniture.iter().filter(|f| f.floor == floor) {
+            out.push(f.overlay());
+        }
+        for o in self.objects.iter().filter(|o| o.floor == floor && o.on_floor() && Some(o.id.as_str()) != except) {
+            out.push(o.overlay());
+        }
+        for d in self.doors.iter().filter(|d| d.floor == floor && d.closed && Some(d.id.as_str()) != except) {
+            out.push(d.overlay());
+        }
+        for e in &self.elevators {
+            if let Some(s) = e.stops.get(&floor) {
+                let across = Vector2::new(-s.normal.y, s.normal.x) * s.half_width_m;
+                out.push(Overlay::segment(format!("elevator {} doors", e.id), s.door - across, s.door + across));
+            }
+        }
+        out
+    }
+
+    /// The renderable parts of a floor.
+    pub fn prims(&self, floor: i32, viewer: Point2<f64>) -> Vec<Prim> {
+        let mut out = Vec::new();
+        for f in self.furniture.iter().filter(|f| f.floor == floor) {
+            furniture_prims(f, &mut out);
+        }
+        for o in self.objects.iter().filter(|o| o.floor == floor && !o.held) {
+            object_prims(o, &mut out);
+        }
+        for d in self.doors.iter().filter(|d| d.floor == floor) {
+            door_prims(d, viewer, &mut out);
+        }
+        for e in &self.elevators {
+            if let Some(s) = e.stops.get(&floor) {
+                elevator_prims(s, &mut out);
+            }
+        }
+        for p in self.plates.iter().filter(|p| p.floor == floor) {
+            let yaw = p.normal.y.atan2(p.normal.x);
+            let c = Point2::new(p.center.x, p.center.y) + p.normal * 0.01;
+            out.push(Prim {
+                instance: p.instance,
+                shape: PrimShape::Box { center: [c.x, c.y], yaw_rad: yaw, size_m: [0.02, p.size_m[0], p.size_m[1]], z0_m: p.center.z - p.size_m[1] / 2.0 },
+                color: [70, 72, 78],
+                marking: None,
+            });
+        }
+        for b in self.buttons.iter().filter(|b| b.floor == floor) {
+            let yaw = b.normal.y.atan2(b.normal.x);
+            let (marking, color) = match b.kind {
+                ButtonKind::Call { up: true } => (Marking::ArrowUp, [235, 235, 225]),
+                ButtonKind::Call { up: false } => (Marking::ArrowDown, [235, 235, 225]),
+                ButtonKind::Cab { floor } => (Marking::Text(floor.to_string()), [235, 235, 225]),
+            };
+            let c = Point2::new(b.center.x, b.center.y);
+            out.push(Prim {
+                instance: b.instance,
+                shape: PrimShape::Box { center: [c.x, c.y], yaw_rad: yaw, size_m: [0.02, 0.07, 0.07], z0_m: b.center.z - 0.035 },
+                color,
+                marking: Some(marking),
+            });
+        }
+        out
+    }
+
+    /// Renders the view from a base pose on a floor (no faults applied).
+    pub fn render_at(&mut self, floor: i32, pose: Pose2) -> Result<RenderOutput, SimError> {
+        let prims = self.prims(floor, pose.position());
+        let camera = self.robot.camera;
+        let fl = self.floors.get(&floor).ok_or(SimError::UnknownFloor(floor))?;
+        Ok(self.renderer.render(&camera, pose, &fl.walls, &prims))
+    }
+
+    /// The frame kept under `seq`.
+    pub fn stored_frame(&self, seq: u64) -> Option<&StoredFrame> {
+        self.frames.iter().find(|f| f.seq == seq)
+    }
+
+    /// The most recent frame.
+    pub fn latest_frame(&self) -> Option<&StoredFrame> {
+        self.frames.back()
+    }
+}
+
+fn place_fixed(spec: &ObjectSpec, furniture: &[SimFurniture], role: &str) -> Result<SimObject, SimError> {
+    let mut o = blank_object(spec, role)?;
+    if let Some(on) = &spec.on {
+        let f = furniture.iter().find(|f| f.id == on.value).ok_or_else(|| SimError::Scene(format!("object `{}` stands on unknown furniture `{}`", spec.id.value, on.value)))?;
+        let off = spec.at.unwrap_or([0.0, 0.0]);
+        let p = Pose2::new(f.center[0], f.center[1], f.yaw_rad).transform_point(Point2::new(off[0], off[1]));
+        o.floor = f.floor;
+        o.pose = Pose2::new(p.x, p.y, f.yaw_rad + spec.yaw_rad);
+        o.base_z_m = f.size_m[2];
+        o.on = Some(f.id.clone());
+        return Ok(o);
+    }
+    match (spec.floor, spec.at) {
+        (Some(floor), Some(at)) => {
+            o.floor = floor;
+            o.pose = Pose2::new(at[0], at[1], spec.yaw_rad);
+            Ok(o)
+        }
+        _ => Err(SimError::Scene(format!("object `{}` needs `on`, or `floor` and `at`", spec.id.value))),
+    }
+}
+
+fn blank_object(spec: &ObjectSpec, role: &str) -> Result<SimObject, SimError> {
+    if !spec.size_m.iter().all(|v| v.is_finite() && *v > 0.0) {
+        return Err(SimError::Scene(format!("object `{}` needs a positive size, got {:?}", spec.id.value, spec.size_m)));
+    }
+    Ok(SimObject {
+        id: spec.id.value.clone(),
+        category: spec.category.clone(),
+        label: default_label(spec),
+        shape: parse_shape(spec)?,
+        size_m: spec.size_m,
+        color: color::or(spec.color.as_deref(), default_color(&spec.category)),
+        floor: spec.floor.unwrap_or(1),
+        pose: Pose2::new(0.0, 0.0, spec.yaw_rad),
+        base_z_m: 0.0,
+        on: None,
+        attributes: spec.attributes.clone(),
+        tags: spec.tags.clone(),
+        role: role.to_string(),
+        instance: 0,
+        held: false,
+    })
+}
+
+/// A free spot on a furniture top near its edge (so the arm can reach it from the side),
+/// not overlapping objects already there.
+fn spot_on_top(f: &SimFurniture, obj: &SimObject, placed: &[SimObject], rng: &mut ChaCha8Rng) -> Option<Pose2> {
+    let r = obj.size_m[0].max(obj.size_m[1]) / 2.0;
+    let (hx, hy) = (f.size_m[0] / 2.0 - r - 0.03, f.size_m[1] / 2.0 - r - 0.03);
+    if hx < 0.0 || hy < 0.0 {
+        return None;
+    }
+    let band = 0.22;
+    let frame = Pose2::new(f.center[0], f.center[1], f.yaw_rad);
+    for _ in 0..40 {
+        let lx = rng.random_range(-hx..=hx);
+        let ly = rng.random_range(-hy..=hy);
+        // keep within `band` of the nearest long edge
+        let ly = if hy > band { ly.signum() * (hy - (hy - ly.abs()).min(band)) } else { ly };
+        let p = frame.transform_point(Point2::new(lx, ly));
+        let clear = placed.iter().filter(|o| o.on.as_deref() == Some(f.id.as_str())).all(|o| {
+            let ro = o.size_m[0].max(o.size_m[1]) / 2.0;
+            (o.pose.position() - p).norm() > r + ro + 0.03
+        });
+        if clear {
+            return Some(Pose2::new(p.x, p.y, f.yaw_rad));
+        }
+    }
+    None
+}
+
+fn furniture_prims(f: &SimFurniture, out: &mut Vec<Prim>) {
+    let [w, d, h] = f.size_m;
+    if f.kind == "table" || f.kind == "desk" {
+        let top = 0.04_f64.min(h);
+        out.push(Prim { instance: f.instance, shape: PrimShape::Box { center: f.center, yaw_rad: f.yaw_rad, size_m: [w, d, top], z0_m: h - top }, color: f.color, marking: None });
+        let frame = Pose2::new(f.center[0], f.center[1], f.yaw_rad);
+        for (sx, sy) in [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)] {
+            let p = frame.transform_point(Point2::new(sx * (w / 2.0 - 0.05), sy * (d / 2.0 - 0.05)));
+            out.push(Prim { instance: f.instance, shape: PrimShape::Box { center: [p.x, p.y], yaw_rad: f.yaw_rad, size_m: [0.05, 0.05, h - top], z0_m: 0.0 }, color: scale(f.color, 0.7), marking: None });
+        }
+    } else {
+        out.push(Prim { instance: f.instance, shape: PrimShape::Box { center: f.center, yaw_rad: f.yaw_rad, size_m: f.size_m, z0_m: 0.0 }, color: f.color, marking: None });
+    }
+}
+
+fn scale(c: [u8; 3], k: f64) -> [u8; 3] {
+    [(f64::from(c[0]) * k) as u8, (f64::from(c[1]) * k) as u8, (f64::from(c[2]) * k) as u8]
+}
+
+fn object_prims(o: &SimObject, out: &mut Vec<Prim>) {
+    let [w, d, h] = o.size_m;
+    let c = [o.pose.x_m, o.pose.y_m];
+    let marking = o.label.clone().map(Marking::Text);
+    if o.category == "chair" && h > 0.3 {
+        let frame = o.pose;
+        let seat_z = (h * 0.5).min(0.48);
+        out.push(Prim { instance: o.instance, shape: PrimShape::Box { center: c, yaw_rad: o.pose.yaw_rad, size_m: [w, d, 0.06], z0_m: seat_z - 0.06 }, color: o.color, marking: None });
+        for (sx, sy) in [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)] {
+            let p = frame.transform_point(Point2::new(sx * (w / 2.0 - 0.03), sy * (d / 2.0 - 0.03)));
+            out.push(Prim { instance: o.instance, shape: PrimShape::Box { center: [p.x, p.y], yaw_rad: o.pose.yaw_rad, size_m: [0.04, 0.04, seat_z - 0.06], z0_m: 0.0 }, color: [60, 60, 60], marking: None });
+        }
+        let back = frame.transform_point(Point2::new(-w / 2.0 + 0.03, 0.0));
+        out.push(Prim { instance: o.instance, shape: PrimShape::Box { center: [back.x, back.y], yaw_rad: o.pose.yaw_rad, size_m: [0.05, d, h - seat_z], z0_m: seat_z }, color: scale(o.color, 0.85), marking: None });
+        return;
+    }
+    let shape = match o.shape {
+        ShapeKind::Box => PrimShape::Box { center: c, yaw_rad: o.pose.yaw_rad, size_m: [w, d, h], z0_m: o.base_z_m },
+        ShapeKind::Cylinder => PrimShape::Cylinder { center: c, radius_m: w / 2.0, z0_m: o.base_z_m, height_m: h },
+    };
+    out.push(Prim { instance: o.instance, shape, color: o.color, marking });
+    if o.category == "marker" && o.shape == ShapeKind::Cylinder {
+        // a cap in the ink's colour on a white barrel reads as a marker
+        out.push(Prim { instance: o.instance, shape: PrimShape::Cylinder { center: c, radius_m: w / 2.0 + 0.002, z0_m: o.base_z_m + h * 0.72, height_m: h * 0.28 }, color: scale(o.color, 0.8), marking: None });
+    }
+}
+
+fn door_prims(d: &SimDoor, viewer: Point2<f64>, out: &mut Vec<Prim>) {
+    let wood = [150, 100, 60];
+    let (a, b) = match d.open_leaf {
+        Some((h, e)) if !d.closed => (h, e),
+        _ => (d.a, d.b),
+    };
+    let v = b - a;
+    let len = v.norm();
+    if len < 1e-3 {
+        return;
+    }
+    let yaw = v.y.atan2(v.x);
+    let mid = nalgebra::center(&a, &b);
+    out.push(Prim { instance: d.instance, shape: PrimShape::Box { center: [mid.x, mid.y], yaw_rad: yaw, size_m: [len, 0.045, 2.05], z0_m: 0.0 }, color: wood, marking: None });
+    // lintel over the opening (the map is free there, the wall above the door is not)
+    let dm = nalgebra::center(&d.a, &d.b);
+    let dv = d.b - d.a;
+    out.push(Prim {
+        instance: crate::render::INSTANCE_WALL,
+        shape: PrimShape::Box { center: [dm.x, dm.y], yaw_rad: dv.y.atan2(dv.x), size_m: [dv.norm(), 0.1, 2.5 - 2.1], z0_m: 2.1 },
+        color: [220, 215, 200],
+        marking: None,
+    });
+    if d.closed {
+        // the push plate sits on the side the correct arm pushes, seen from the viewer
+        let (side_end, _) = d.end_on_side(viewer, d.opens_with);
+        let p = side_end + (mid - side_end).normalize() * 0.12;
+        let n = Vector2::new(-v.y, v.x).normalize();
+        let towards = if n.dot(&(viewer - mid)) > 0.0 { n } else { -n };
+        let h = p + towards * 0.04;
+        out.push(Prim { instance: d.instance, shape: PrimShape::Box { center: [h.x, h.y], yaw_rad: yaw, size_m: [0.05, 0.05, 0.3], z0_m: 0.9 }, color: [200, 200, 205], marking: None });
+    }
+}
+
+fn elevator_prims(s: &SimStop, out: &mut Vec<Prim>) {
+    let across = Vector2::new(-s.normal.y, s.normal.x);
+    let yaw = across.y.atan2(across.x);
+    let hw = s.half_width_m;
+    for sign in [-1.0, 1.0] {
+        let c = s.door + across * (sign * (hw / 2.0 + 0.005));
+        out.push(Prim { instance: s.door_instance, shape: PrimShape::Box { center: [c.x, c.y], yaw_rad: yaw, size_m: [hw - 0.01, 0.06, 2.1], z0_m: 0.0 }, color: [182, 188, 196], marking: None });
+    }
+    out.push(Prim { instance: crate::render::INSTANCE_WALL, shape: PrimShape::Box { center: [s.door.x, s.door.y], yaw_rad: yaw, size_m: [2.0 * hw, 0.1, 0.4], z0_m: 2.1 }, color: [220, 215, 200], marking: None });
+    // the sign sits on the doors at camera height: a head tilted down never sees above them
+    let sign = s.door + s.normal * 0.045;
+    out.push(Prim {
+        instance: s.door_instance,
+        shape: PrimShape::Box { center: [sign.x, sign.y], yaw_rad: yaw, size_m: [(2.0 * hw).min(1.0) * 0.9, 0.02, 0.16], z0_m: 1.12 },
+        color: [25, 45, 110],
+        marking: Some(Marking::Text("ELEVATOR".into())),
+    });
+}

@@ -1,0 +1,298 @@
+//! Turning a [`VlmSpec`] and the `vlm:` settings into a provider.
+
+use crate::cancel::Cancel;
+use crate::http::{Dialect, HttpProvider, Overrides, RetryPolicy, Secret};
+use crate::images::ImageOptions;
+use crate::replay::ReplayProvider;
+use crate::spec::VlmSpec;
+use bumble_bundle::model::{ProviderSettings, VlmSettings};
+use bumble_core::vlm::{VlmError, VlmProvider};
+use reqwest::header::{HeaderName, HeaderValue};
+use std::fmt;
+use std::sync::Arc;
+use std::time::Duration;
+use tokio::sync::Semaphore;
+
+/// Reads an environment variable (injectable so tests never touch the process environment).
+pub type EnvLookup = Arc<dyn Fn(&str) -> Option<String> + Send + Sync>;
+
+/// What every provider of one process shares: the concurrency limit, the cancellation
+/// handle and the way to read key variables.
+#[derive(Clone)]
+pub struct ProviderContext {
+    /// Limits requests in flight across every provider built with this context.
+    pub semaphore: Arc<Semaphore>,
+    /// Cancels every call in flight (Ctrl-C).
+    pub cancel: Cancel,
+    /// Reads environment variables (API keys).
+    pub env: EnvLookup,
+}
+
+impl ProviderContext {
+    /// A context with `settings.concurrency` permits (at least 1), a fresh [`Cancel`] and the
+    /// process environment.
+    pub fn new(settings: &VlmSettings) -> Self {
+        Self {
+            semaphore: Arc::new(Semaphore::new(settings.concurrency.max(1))),
+            cancel: Cancel::new(),
+            env: Arc::new(|name| std::env::var(name).ok()),
+        }
+    }
+
+    /// Replaces the environment lookup.
+    pub fn with_env(mut self, env: impl Fn(&str) -> Option<String> + Send + Sync + 'static) -> Self {
+        self.env = Arc::new(env);
+        self
+    }
+
+    /// Replaces the cancellation handle.
+    pub fn with_cancel(mut self, cancel: Cancel) -> Self {
+        self.cancel = cancel;
+        self
+    }
+
+    /// Replaces the concurrency limiter (to share one between several contexts).
+    pub fn with_semaphore(mut self, semaphore: Arc<Semaphore>) -> Self {
+        self.semaphore = semaphore;
+        self
+    }
+
+    fn var(&self, name: &str) -> Option<String> {
+        (self.env)(name).filter(|v| !v.trim().is_empty())
+    }
+}
+
+impl fmt::Debug for ProviderContext {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_struct("ProviderContext")
+            .field("available_permits", &self.semaphore.available_permits())
+            .field("cancel", &self.cancel)
+            .finish_non_exhaustive()
+    }
+}
+
+/// True for URLs of this machine (`127.x`, `localhost`, `::1`): those servers need no key.
+pub(crate) fn is_local(url: &str) -> bool {
+    let Ok(u) = reqwest::Url::parse(url) else {
+        return false;
+    };
+    let Some(host) = u.host_str() else {
+        return false;
+    };
+    let host = host.trim_start_matches('[').trim_end_matches(']');
+    host.eq_ignore_ascii_case("localhost")
+        || host.parse::<std::net::IpAddr>().is_ok_and(|ip| ip.is_loopback())
+}
+
+/// Builds the provider a spec names.
+///
+/// `oracle` is an error here: the simulator's privileged decider is built by the caller
+/// (it needs the world). HTTP providers read their key from the variable named in
+/// `vlm.providers.NAME.api_key_env` (defaults `OPENAI_API_KEY`, `ANTHROPIC_API_KEY`,
+/// `GEMINI_API_KEY` then `GOOGLE_API_KEY`); OpenAI-compatible servers on this machine need none.
+pub fn build_provider(
+    spec: &VlmSpec,
+    settings: &VlmSettings,
+    ctx: &ProviderContext,
+) -> Result<Arc<dyn VlmProvider>, VlmError> {
+    match spec {
+        VlmSpec::Replay { trace_dir } => Ok(Arc::new(ReplayProvider::open(trace_dir)?)),
+        _ => Ok(Arc::new(build_http(spec, settings, ctx)?)),
+    }
+}
+
+fn build_http(spec: &VlmSpec, settings: &VlmSettings, ctx: &ProviderContext) -> Result<HttpProvider, VlmError> {
+    let (dialect, model, spec_url) = match spec {
+        VlmSpec::Oracle => {
+            return Err(VlmError::Config(
+                "the `oracle` VLM is the simulator's privileged decider: the caller supplies it \
+                 (bumble-sim builds it from the world); build_provider only builds openai, \
+                 anthropic, gemini and replay providers"
+                    .into(),
+            ));
+        }
+        VlmSpec::Replay { .. } => {
+            return Err(VlmError::Config("replay is not an HTTP provider".into()));
+        }
+        VlmSpec::OpenAi { model, base_url } => (Dialect::OpenAi, model, base_url.clone()),
+        VlmSpec::Anthropic { model } => (Dialect::Anthropic, model, None),
+        VlmSpec::Gemini { model } => (Dialect::Gemini, model, None),
+    };
+    let key_name = spec.provider_key();
+    let empty = ProviderSettings::default();
+    let ps = settings.providers.get(key_name).unwrap_or(&empty);
+
+    let base = spec_url
+        .or_else(|| ps.base_url.clone())
+        .map(|u| u.trim_end_matches('/').to_string());
+    let url = match dialect {
+        Dialect::OpenAi => {
+            let base = base.clone().unwrap_or_else(|| "https://api.openai.com/v1".into());
+            if base.ends_with("/chat/completions") { base } else { format!("{base}/chat/completions") }
+        }
+        Dialect::Anthropic => {
+            let base = base.clone().unwrap_or_else(|| "https://api.anthropic.com".into());
+            if base.ends_with("/v1") { format!("{base}/messages") } else { format!("{base}/v1/messages") }
+        }
+        Dialect::Gemini => {
+            let base = base.clone().unwrap_or_else(|| "https://generativelanguage.googleapis.com".into());
+            let versioned = base.ends_with("/v1beta") || base.ends_with("/v1");
+            let prefix = if versioned { base } else { format!("{base}/v1beta") };
+            format!("{prefix}/models/{model}:generateContent")
+        }
+    };
+    let parsed_url = reqwest::Url::parse(&url)
+        .map_err(|e| VlmError::Config(format!("{spec}: bad base URL `{url}`: {e}")))?;
+    let local = is_local(&url);
+
+    let default_envs: &[&str] = match dialect {
+        Dialect::OpenAi => &["OPENAI_API_KEY"],
+        Dialect::Anthropic => &["ANTHROPIC_API_KEY"],
+        Dialect::Gemini => &["GEMINI_API_KEY", "GOOGLE_API_KEY"],
+    };
+    let (key_env, key) = match &ps.api_key_env {
+        Some(name) => (name.clone(), ctx.var(name)),
+        None => default_envs
+            .iter()
+            .find_map(|n| ctx.var(n).map(|k| (n.to_string(), Some(k))))
+            .unwrap_or_else(|| (default_envs.join(" or "), None)),
+    };
+    if key.is_none() && !(dialect == Dialect::OpenAi && local) {
+        return Err(VlmError::Config(format!(
+            "{spec} needs an API key: set the environment variable {key_env} (or name another \
+             variable in vlm.providers.{key_name}.api_key_env in bumble.yaml)"
+        )));
+    }
+
+    let mut extra_headers = Vec::new();
+    for (name, value) in &ps.headers {
+        let n = HeaderName::from_bytes(name.as_bytes()).map_err(|_| {
+            VlmError::Config(format!("vlm.providers.{key_name}.headers: `{name}` is not a valid header name"))
+        })?;
+        let v = HeaderValue::from_str(value).map_err(|_| {
+            VlmError::Config(format!("vlm.providers.{key_name}.headers.{name}: not a valid header value"))
+        })?;
+        extra_headers.push((n, v));
+    }
+
+    let detail = settings.image_detail.trim().to_ascii_lowercase();
+    if !matches!(detail.as_str(), "low" | "high" | "auto") {
+        return Err(VlmError::Config(format!(
+            "vlm.image_detail `{}` is not supported: expected low, high or auto",
+            settings.image_detail
+        )));
+    }
+    let request_timeout_secs = ps.request_timeout_secs.unwrap_or(settings.request_timeout_secs);
+    let secs = |what: &str, s: f64| -> Result<Duration, VlmError> {
+        Duration::try_from_secs_f64(s)
+            .ok()
+            .filter(|d| !d.is_zero())
+            .ok_or_else(|| VlmError::Config(format!("vlm.{what} must be a positive number of seconds, not {s}")))
+    };
+    let mut client = reqwest::Client::builder()
+        .connect_timeout(secs("connect_timeout_secs", settings.connect_timeout_secs)?)
+        .timeout(secs("request_timeout_secs", request_timeout_secs)?)
+        .user_agent(concat!("bumble/", env!("CARGO_PKG_VERSION")));
+    if local {
+        // Traffic for this machine never goes through a proxy from the environment.
+        client = client.no_proxy();
+    }
+    let client = client
+        .build()
+        .map_err(|e| VlmError::Config(format!("cannot build the HTTP client: {e}")))?;
+
+    let provider_name = match (dialect, &base) {
+        (Dialect::OpenAi, Some(b)) if parsed_url.host_str() != Some("api.openai.com") => {
+            format!("openai-compatible server {b}")
+        }
+        (Dialect::OpenAi, _) => "openai".into(),
+        (Dialect::Anthropic, _) => "anthropic".into(),
+        (Dialect::Gemini, _) => "gemini".into(),
+    };
+    Ok(HttpProvider {
+        dialect,
+        provider_name,
+        label: spec.to_string(),
+        model: model.clone(),
+        url,
+        key: key.map(Secret),
+        key_env,
+        extra_headers,
+        client,
+        retry: RetryPolicy {
+            max_retries: settings.max_retries,
+            backoff_initial_secs: settings.backoff_initial_secs,
+            backoff_max_secs: settings.backoff_max_secs,
+            request_timeout_secs,
+        },
+        structured: ps.structured_output.unwrap_or(true),
+        send_query_header: ps.send_query_header.unwrap_or(false),
+        images: ImageOptions::from_settings(settings.image_max_side_px, &settings.image_format)?,
+        detail,
+        overrides: Overrides { temperature: ps.temperature, max_tokens: ps.max_tokens, seed: ps.seed },
+        max_completion_tokens: parsed_url.host_str() == Some("api.openai.com"),
+        semaphore: ctx.semaphore.clone(),
+        cancel: ctx.cancel.clone(),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn provider_debug_never_shows_the_key() {
+        const KEY: &str = "sk-debug-SECRET-42";
+        let settings = VlmSettings::default();
+        let ctx = ProviderContext::new(&settings).with_env(|_| Some(KEY.to_string()));
+        for spec in ["openai:gpt-4o", "anthropic:claude-sonnet-4-5", "gemini:gemini-2.5-flash"] {
+            let spec = VlmSpec::parse(spec).expect("spec");
+            let p = build_http(&spec, &settings, &ctx).expect("build");
+            let debug = format!("{p:?}");
+            assert!(!debug.contains(KEY), "{debug}");
+            assert!(debug.contains("[redacted]"), "{debug}");
+            assert!(p.key.is_some());
+        }
+        assert!(!format!("{ctx:?}").contains(KEY));
+    }
+
+    #[test]
+    fn gemini_accepts_google_api_key_and_names_both_when_missing() {
+        let settings = VlmSettings::default();
+        let spec = VlmSpec::parse("gemini:gemini-2.5-flash").expect("spec");
+        let ctx = ProviderContext::new(&settings)
+            .with_env(|n| (n == "GOOGLE_API_KEY").then(|| "g-key".to_string()));
+        let p = build_http(&spec, &settings, &ctx).expect("GOOGLE_API_KEY is accepted");
+        assert_eq!(p.key_env, "GOOGLE_API_KEY");
+        let ctx = ProviderContext::new(&settings).with_env(|_| None);
+        let err = build_http(&spec, &settings, &ctx).expect_err("missing").to_string();
+        assert!(err.contains("GEMINI_API_KEY or GOOGLE_API_KEY"), "{err}");
+    }
+
+    #[test]
+    fn official_openai_uses_max_completion_tokens() {
+        let settings = VlmSettings::default();
+        let ctx = ProviderContext::new(&settings).with_env(|_| Some("k".into()));
+        let official = build_http(&VlmSpec::parse("openai:gpt-4o").expect("spec"), &settings, &ctx).expect("build");
+        assert!(official.max_completion_tokens);
+        assert_eq!(official.url, "https://api.openai.com/v1/chat/completions");
+        let local = build_http(&VlmSpec::parse("openai:m@http://localhost:11434/v1").expect("spec"), &settings, &ctx)
+            .expect("build");
+        assert!(!local.max_completion_tokens);
+        assert_eq!(local.url, "http://localhost:11434/v1/chat/completions");
+        let gemini = build_http(&VlmSpec::parse("gemini:gemini-2.5-flash").expect("spec"), &settings, &ctx).expect("build");
+        assert_eq!(
+            gemini.url,
+            "https://generativelanguage.googleapis.com/v1beta/models/gemini-2.5-flash:generateContent"
+        );
+    }
+
+    #[test]
+    fn local_urls() {
+        assert!(is_local("http://127.0.0.1:8000/v1"));
+        assert!(is_local("http://localhost:11434/v1"));
+        assert!(is_local("http://[::1]:8080/v1"));
+        assert!(!is_local("https://openrouter.ai/api/v1"));
+        assert!(!is_local("http://10.0.0.5:8000/v1"));
+    }
+}
