@@ -34,7 +34,7 @@ landmarks:
 edges:
   - { from: hall_w_1, to: hall_c_1 }
   - { from: hall_c_1, to: hall_e_1 }
-  - { from: hall_e_1, to: wing_1 }
+  - { from: hall_c_1, to: wing_1 }
   - { from: hall_w_1, to: reception_1 }
   - { from: hall_c_1, to: kitchen_1, door: door_kitchen_1 }
   - { from: hall_e_1, to: lounge_1, door: door_lounge_1 }
@@ -46,7 +46,7 @@ edges:
   - { from: wing_1, to: elevator_1 }
   - { from: hall_w_2, to: hall_c_2 }
   - { from: hall_c_2, to: hall_e_2 }
-  - { from: hall_e_2, to: wing_2 }
+  - { from: hall_c_2, to: wing_2 }
   - { from: hall_w_2, to: office_201, door: door_office_201 }
   - { from: hall_c_2, to: kitchen_2, door: door_kitchen_2 }
   - { from: hall_e_2, to: lounge_2, door: door_lounge_2 }

@@ -107,6 +107,157 @@ pub enum Command {
         #[arg(long, conflicts_with_all = ["floor", "out", "route"])]
         generate: bool,
     },
+    /// Run one trial: prints each step as it happens, writes the trace folder (journal.jsonl,
+    /// prompts, images, report.html). Exit 0 on task success, 1 on failure.
+    ///
+    /// With the defaults (`--robot sim --vlm oracle`) it needs no robot, no keys and no network.
+    Run(RunFlags),
+    /// Re-run a recorded trial from its answers (`replay:DIR`) and check that every decision and
+    /// outcome is identical. Exit 0 when identical.
+    Replay {
+        /// The trace folder of the recorded trial.
+        dir: PathBuf,
+        /// Where the replay's own trace goes (default: DIR-replay).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+    /// The built-in simulator: render views and landmark goal images.
+    #[command(subcommand)]
+    Sim(SimCommand),
+    /// Long-term memory (memory.d/): lessons from flagged mistakes.
+    #[command(subcommand)]
+    Memory(MemoryCommand),
+}
+
+/// `bumble run` flags.
+#[derive(Debug, clap::Args)]
+pub struct RunFlags {
+    /// The bundle folder.
+    #[arg(long, default_value = ".")]
+    pub bundle: PathBuf,
+    /// Building name (implied by --task-id).
+    #[arg(long)]
+    pub building: Option<String>,
+    /// A free instruction (the trial ends on `done` or the step budget; no success predicate).
+    #[arg(long, conflicts_with = "task_id")]
+    pub task: Option<String>,
+    /// A task of the bundle (`bumble tasks` lists them).
+    #[arg(long)]
+    pub task_id: Option<String>,
+    /// Which of the task's instruction variants.
+    #[arg(long, default_value_t = 0)]
+    pub variant_index: usize,
+    /// Scene of the building (default: the task's, else `default`).
+    #[arg(long)]
+    pub scene: Option<String>,
+    /// Robot backend: sim (default from bumble.yaml).
+    #[arg(long)]
+    pub robot: Option<String>,
+    /// VLM: oracle, openai:MODEL, openai:MODEL@BASE_URL, anthropic:MODEL, gemini:MODEL, replay:TRACE_DIR.
+    #[arg(long)]
+    pub vlm: Option<String>,
+    /// Perception: sim (ground truth) or gsam@URL (a Grounded-SAM server, docs/gsam-protocol.md).
+    #[arg(long)]
+    pub perception: Option<String>,
+    /// Seed of the scenario randomisation and sensor faults.
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Step budget.
+    #[arg(long)]
+    pub max_steps: Option<u32>,
+    /// Trace folder (default: out/<task>-seed<N>-<variant>, never overwritten).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Variant from bumble.yaml: bumble, come, inner_monologue, no_cot, no_som.
+    #[arg(long)]
+    pub variant: Option<String>,
+    /// Distractor clutter: few (5–10) or many (20–25).
+    #[arg(long)]
+    pub clutter: Option<String>,
+    /// Probability that a depth frame has a NaN region (sensor fault).
+    #[arg(long)]
+    pub nan_depth_prob: Option<f64>,
+    /// Probability that a navigation fails with a lidar dropout (sensor fault).
+    #[arg(long)]
+    pub lidar_dropout_prob: Option<f64>,
+    /// Start landmark (default: drawn from the seed among the scene's starts).
+    #[arg(long)]
+    pub start: Option<String>,
+}
+
+/// `bumble sim …`
+#[derive(Debug, Subcommand)]
+pub enum SimCommand {
+    /// Render what the robot's head camera sees to a PNG.
+    View {
+        /// The bundle folder.
+        #[arg(long, default_value = ".")]
+        bundle: PathBuf,
+        /// Building.
+        #[arg(long)]
+        building: String,
+        /// Scene (default: `default`).
+        #[arg(long)]
+        scene: Option<String>,
+        /// Seed of the scene randomisation.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Stand at this landmark (default: the start drawn from the seed).
+        #[arg(long)]
+        at: Option<String>,
+        /// Output PNG (RGB).
+        #[arg(long)]
+        out: PathBuf,
+        /// Also write the depth image (16-bit PNG, millimetres, 0 = invalid).
+        #[arg(long)]
+        depth: Option<PathBuf>,
+        /// Also write the instance buffer (false colour PNG).
+        #[arg(long)]
+        instances: Option<PathBuf>,
+    },
+    /// Render every landmark's goal image from its pose and write it where building.yaml says.
+    RenderLandmarks {
+        /// The bundle folder.
+        #[arg(long, default_value = ".")]
+        bundle: PathBuf,
+        /// Building.
+        #[arg(long)]
+        building: String,
+    },
+}
+
+/// `bumble memory …`
+#[derive(Debug, Subcommand)]
+pub enum MemoryCommand {
+    /// Turn a flagged mistake of a trace into a memory.d/ entry (YAML + PNG).
+    ///
+    /// Without --lesson the VLM writes the lesson from prompts.d/lesson.j2.
+    Add {
+        /// The bundle folder.
+        #[arg(long, default_value = ".")]
+        bundle: PathBuf,
+        /// The trace folder.
+        #[arg(long)]
+        trace: PathBuf,
+        /// The step of the mistake.
+        #[arg(long)]
+        step: u32,
+        /// The correct answer: a skill name (skill selection) or a candidate id (parameter).
+        #[arg(long)]
+        correct: String,
+        /// The lesson text (otherwise the VLM is asked).
+        #[arg(long)]
+        lesson: Option<String>,
+        /// skill_selection or parameter (default: the step's failed parameter, else the skill).
+        #[arg(long)]
+        stage: Option<String>,
+        /// The parameter (implies --stage parameter).
+        #[arg(long)]
+        parameter: Option<String>,
+        /// VLM that writes the lesson (default from bumble.yaml).
+        #[arg(long)]
+        vlm: Option<String>,
+    },
 }
 
 /// Parses the command line and runs the command; returns the process exit code.

@@ -35,6 +35,7 @@ impl Prompts {
         let syntax = minijinja::syntax::SyntaxConfig::builder()
             .trim_blocks(true)
             .lstrip_blocks(true)
+            .keep_trailing_newline(true)
             .build()
             .map_err(|e| format!("internal: template syntax: {e}"))?;
         env.set_syntax(syntax);

@@ -1,11 +1,14 @@
 //! One module per command; `dispatch` routes a parsed command to it.
 
 pub mod lint;
+pub mod memory;
+pub mod run;
+pub mod sim;
 pub mod route;
 pub mod schema;
 pub mod tasks;
 
-use crate::cli::Command;
+use crate::cli::{Command, MemoryCommand, SimCommand};
 use std::process::ExitCode;
 
 /// Runs a parsed command.
@@ -15,6 +18,33 @@ pub fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
         Command::Schema { kind, write } => schema::run(kind.as_deref(), write.as_deref()),
         Command::Tasks { bundle, building, format } => tasks::run(&bundle, building.as_deref(), format),
         Command::Route { bundle, building, from, to, format } => route::route(&bundle, &building, &from, &to, format),
+        Command::Run(f) => run::run(run::RunArgs {
+            bundle: f.bundle,
+            building: f.building,
+            task: f.task,
+            task_id: f.task_id,
+            variant_index: f.variant_index,
+            scene: f.scene,
+            robot: f.robot,
+            vlm: f.vlm,
+            perception: f.perception,
+            seed: f.seed,
+            max_steps: f.max_steps,
+            out: f.out,
+            variant: f.variant,
+            clutter: f.clutter,
+            nan_depth_prob: f.nan_depth_prob,
+            lidar_dropout_prob: f.lidar_dropout_prob,
+            start: f.start,
+        }),
+        Command::Replay { dir, out } => run::replay(&dir, out),
+        Command::Sim(SimCommand::View { bundle, building, scene, seed, at, out, depth, instances }) => {
+            sim::view(&bundle, &building, scene.as_deref(), seed, at.as_deref(), &out, depth.as_deref(), instances.as_deref())
+        }
+        Command::Sim(SimCommand::RenderLandmarks { bundle, building }) => sim::render_landmarks(&bundle, &building),
+        Command::Memory(MemoryCommand::Add { bundle, trace, step, correct, lesson, stage, parameter, vlm }) => {
+            memory::add(&bundle, &trace, step, &correct, lesson, stage, parameter, vlm)
+        }
         Command::Map { bundle, building, floor, out, route, generate } => {
             if generate {
                 route::generate(&bundle, &building)

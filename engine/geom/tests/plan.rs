@@ -32,13 +32,18 @@ fn centre(x: u32, y: u32) -> Point2<f64> {
 
 /// Reference Dijkstra with the same moves (8-connected, no corner cutting), f64 costs.
 fn dijkstra(m: &InflatedMap, s: Cell, t: Cell) -> Option<f64> {
+    dijkstra_with(m, s, t, |c| m.is_blocked(c))
+}
+
+/// [`dijkstra`] where `blocked` says which in-grid cells are closed.
+fn dijkstra_with(m: &InflatedMap, s: Cell, t: Cell, blocked: impl Fn(Cell) -> bool) -> Option<f64> {
     let (w, h) = (m.grid().width() as i64, m.grid().height() as i64);
     let free = |x: i64, y: i64| {
         x >= 0
             && y >= 0
             && x < w
             && y < h
-            && !m.is_blocked(Cell {
+            && !blocked(Cell {
                 x: x as u32,
                 y: y as u32,
             })
@@ -111,7 +116,7 @@ fn assert_valid(m: &InflatedMap, p: &bumble_geom::Path) {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(96))]
+    #![proptest_config(ProptestConfig::with_cases(3000))]
     #[test]
     fn astar_cost_equals_dijkstra(w in 2u32..28, h in 2u32..28, density in 0.0f64..0.45, seed in any::<u64>(), radius in prop_oneof![Just(0.0), Just(1.0), Just(1.5)]) {
         use rand::{Rng, SeedableRng};
@@ -143,6 +148,67 @@ proptest! {
             }
         }
     }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(3000))]
+    /// Overlays (closed lazily, never copied into the map) give the Dijkstra cost over the cells
+    /// the map or an overlay closes; when only the overlays close the way, they are reported. One
+    /// planner serves every query and map, so no state leaks between searches.
+    #[test]
+    fn overlays_match_dijkstra_and_blockers_are_reported(w in 3u32..30, h in 3u32..30, density in 0.0f64..0.3, seed in any::<u64>(), n_overlays in 0usize..5) {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let data: Vec<i8> = (0..w * h).map(|_| if rng.random::<f64>() < density { OCCUPIED } else { FREE }).collect();
+        let g = OccupancyGrid::new(w, h, 0.5, Pose2::new(1.0, -2.0, 0.0), data).expect("grid");
+        let m = InflatedMap::new(&g, 0.0).expect("inflate");
+        let at = |rng: &mut rand_chacha::ChaCha8Rng| Point2::new(1.0 + rng.random::<f64>() * f64::from(w) * 0.5, -2.0 + rng.random::<f64>() * f64::from(h) * 0.5);
+        let overlays: Vec<Overlay> = (0..n_overlays).map(|k| match k % 3 {
+            0 => Overlay::disc(format!("disc_{k}"), at(&mut rng), rng.random::<f64>() * 1.5),
+            1 => Overlay::segment(format!("door_{k}"), at(&mut rng), at(&mut rng)),
+            _ => { let c = at(&mut rng); Overlay::polygon(format!("box_{k}"), vec![c, c + nalgebra_v(1.0, 0.0), c + nalgebra_v(1.0, 1.5), c + nalgebra_v(0.0, 1.5)]) }
+        }).collect();
+        let mut planner = Planner::new();
+        for _ in 0..3 {
+            let s = Cell { x: rng.random_range(0..w), y: rng.random_range(0..h) };
+            let t = Cell { x: rng.random_range(0..w), y: rng.random_range(0..h) };
+            let closed: Vec<bool> = (0..h).flat_map(|y| (0..w).map(move |x| Cell { x, y })).map(|c| planner.is_blocked(&m, &overlays, c)).collect();
+            let by_overlay = |c: Cell| closed[(c.y * w + c.x) as usize];
+            let res = planner.plan(&m, &overlays, g.cell_to_world(s), g.cell_to_world(t));
+            // the start is checked first, the map before the overlays
+            if let Some((which, c)) = [(Endpoint::Start, s), (Endpoint::Goal, t)].into_iter().find(|&(_, c)| m.is_blocked(c) || by_overlay(c)) {
+                let on_map = m.is_blocked(c);
+                prop_assert!(matches!(res, Err(PlanError::InCollision { which: wh, ref by, .. }) if wh == which && by.is_none() == on_map), "{:?}", res);
+                continue;
+            }
+            match (res, dijkstra_with(&m, s, t, by_overlay), dijkstra(&m, s, t)) {
+                (Ok(p), Some(d), _) => {
+                    prop_assert!((p.length_m - d * 0.5).abs() < 1e-9, "astar {} dijkstra {}", p.length_m, d * 0.5);
+                    prop_assert!(p.cells.iter().all(|&c| !by_overlay(c)));
+                    prop_assert_eq!(p.cells[0], s);
+                    prop_assert_eq!(*p.cells.last().expect("cells"), t);
+                    assert_valid(&m, &p);
+                    for w2 in p.cells.windows(2) {
+                        if w2[0].x != w2[1].x && w2[0].y != w2[1].y {
+                            prop_assert!(!by_overlay(Cell { x: w2[1].x, y: w2[0].y }) && !by_overlay(Cell { x: w2[0].x, y: w2[1].y }), "no corner cutting past overlays");
+                        }
+                    }
+                }
+                (Err(PlanError::Blocked { by }), None, Some(_)) => {
+                    // `by` lists the overlays on the cells of the static-map path; it can be empty
+                    // when that path only cuts an overlay's corner diagonally
+                    let ids: Vec<&str> = overlays.iter().map(|o| o.id.as_str()).filter(|id| by.iter().any(|b| b == id)).collect();
+                    prop_assert_eq!(ids.len(), by.len(), "blockers in overlay order: {:?}", by);
+                }
+                (Err(PlanError::NoPath), None, None) => {}
+                (r, d, d0) => prop_assert!(false, "astar {:?} vs dijkstra {:?} / static {:?}", r.map(|p| p.length_m), d, d0),
+            }
+        }
+    }
+}
+
+fn nalgebra_v(x: f64, y: f64) -> bumble_geom::nalgebra::Vector2<f64> {
+    bumble_geom::nalgebra::Vector2::new(x, y)
 }
 
 #[test]

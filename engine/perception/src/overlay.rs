@@ -586,8 +586,10 @@ pub fn draw_arrow(img: &mut RgbImage, from_px: (f32, f32), to_px: (f32, f32), la
     let size = label_size(text, font_px, 2);
     let (dx, dy) = (to.0 - from.0, to.1 - from.1);
     let len = dx.hypot(dy).max(1e-3);
-    let off = size.0.max(size.1) as f32 * 0.7 + 6.0;
-    let (cx, cy) = (to.0 + dx / len * off, to.1 + dy / len * off);
+    let (ux, uy) = (dx / len, dy / len);
+    // just past the tip: half the label's extent along the arrow, plus a gap
+    let off = ux.abs() * size.0 as f32 / 2.0 + uy.abs() * size.1 as f32 / 2.0 + 4.0;
+    let (cx, cy) = (to.0 + ux * off, to.1 + uy * off);
     let rect = rect_centred(f64::from(cx), f64::from(cy), size, img.dimensions());
     let bg = match style {
         ArrowStyle::Feasible => ARROW_COLOUR,

@@ -31,7 +31,11 @@ pub(crate) fn body(p: &Prepared<'_>) -> Value {
         .iter()
         .filter(|m| m.role != Role::System)
         .map(|m| {
-            let role = if m.role == Role::Assistant { "assistant" } else { "user" };
+            let role = if m.role == Role::Assistant {
+                "assistant"
+            } else {
+                "user"
+            };
             json!({"role": role, "content": content(m)})
         })
         .collect();
@@ -57,7 +61,10 @@ pub(crate) fn body(p: &Prepared<'_>) -> Value {
 
 pub(crate) fn parse(body: &str, max_tokens: u32) -> Result<Parsed, String> {
     let v: Value = serde_json::from_str(body).map_err(|e| {
-        format!("the body is not valid JSON ({e}); it starts {}", excerpt(body))
+        format!(
+            "the body is not valid JSON ({e}); it starts {}",
+            excerpt(body)
+        )
     })?;
     if v.get("type").and_then(Value::as_str) == Some("error") {
         let err = error_text(body).unwrap_or_else(|| excerpt(body));
@@ -86,7 +93,10 @@ pub(crate) fn parse(body: &str, max_tokens: u32) -> Result<Parsed, String> {
         ));
     }
     if stop == "refusal" {
-        return Err(format!("the model refused to answer (stop_reason `refusal`): {}", excerpt(&text)));
+        return Err(format!(
+            "the model refused to answer (stop_reason `refusal`): {}",
+            excerpt(&text)
+        ));
     }
     let (text, json) = match tool_input {
         Some(input @ Value::Object(_)) => (input.to_string(), Some(input)),
@@ -100,12 +110,20 @@ pub(crate) fn parse(body: &str, max_tokens: u32) -> Result<Parsed, String> {
         _ => (text, None),
     };
     let usage = v.get("usage");
-    let count = |k: &str| usage.and_then(|u| u.get(k)).and_then(Value::as_u64).unwrap_or(0);
+    let count = |k: &str| {
+        usage
+            .and_then(|u| u.get(k))
+            .and_then(Value::as_u64)
+            .unwrap_or(0)
+    };
     let mut parsed = Parsed {
         text,
         json,
         model: v.get("model").and_then(Value::as_str).map(str::to_string),
-        usage: Usage { input_tokens: count("input_tokens"), output_tokens: count("output_tokens") },
+        usage: Usage {
+            input_tokens: count("input_tokens"),
+            output_tokens: count("output_tokens"),
+        },
         meta: Default::default(),
     };
     if !stop.is_empty() {

@@ -40,7 +40,10 @@ impl ProviderContext {
     }
 
     /// Replaces the environment lookup.
-    pub fn with_env(mut self, env: impl Fn(&str) -> Option<String> + Send + Sync + 'static) -> Self {
+    pub fn with_env(
+        mut self,
+        env: impl Fn(&str) -> Option<String> + Send + Sync + 'static,
+    ) -> Self {
         self.env = Arc::new(env);
         self
     }
@@ -81,7 +84,9 @@ pub(crate) fn is_local(url: &str) -> bool {
     };
     let host = host.trim_start_matches('[').trim_end_matches(']');
     host.eq_ignore_ascii_case("localhost")
-        || host.parse::<std::net::IpAddr>().is_ok_and(|ip| ip.is_loopback())
+        || host
+            .parse::<std::net::IpAddr>()
+            .is_ok_and(|ip| ip.is_loopback())
 }
 
 /// Builds the provider a spec names.
@@ -101,7 +106,11 @@ pub fn build_provider(
     }
 }
 
-fn build_http(spec: &VlmSpec, settings: &VlmSettings, ctx: &ProviderContext) -> Result<HttpProvider, VlmError> {
+fn build_http(
+    spec: &VlmSpec,
+    settings: &VlmSettings,
+    ctx: &ProviderContext,
+) -> Result<HttpProvider, VlmError> {
     let (dialect, model, spec_url) = match spec {
         VlmSpec::Oracle => {
             return Err(VlmError::Config(
@@ -127,17 +136,35 @@ fn build_http(spec: &VlmSpec, settings: &VlmSettings, ctx: &ProviderContext) -> 
         .map(|u| u.trim_end_matches('/').to_string());
     let url = match dialect {
         Dialect::OpenAi => {
-            let base = base.clone().unwrap_or_else(|| "https://api.openai.com/v1".into());
-            if base.ends_with("/chat/completions") { base } else { format!("{base}/chat/completions") }
+            let base = base
+                .clone()
+                .unwrap_or_else(|| "https://api.openai.com/v1".into());
+            if base.ends_with("/chat/completions") {
+                base
+            } else {
+                format!("{base}/chat/completions")
+            }
         }
         Dialect::Anthropic => {
-            let base = base.clone().unwrap_or_else(|| "https://api.anthropic.com".into());
-            if base.ends_with("/v1") { format!("{base}/messages") } else { format!("{base}/v1/messages") }
+            let base = base
+                .clone()
+                .unwrap_or_else(|| "https://api.anthropic.com".into());
+            if base.ends_with("/v1") {
+                format!("{base}/messages")
+            } else {
+                format!("{base}/v1/messages")
+            }
         }
         Dialect::Gemini => {
-            let base = base.clone().unwrap_or_else(|| "https://generativelanguage.googleapis.com".into());
+            let base = base
+                .clone()
+                .unwrap_or_else(|| "https://generativelanguage.googleapis.com".into());
             let versioned = base.ends_with("/v1beta") || base.ends_with("/v1");
-            let prefix = if versioned { base } else { format!("{base}/v1beta") };
+            let prefix = if versioned {
+                base
+            } else {
+                format!("{base}/v1beta")
+            };
             format!("{prefix}/models/{model}:generateContent")
         }
     };
@@ -167,10 +194,14 @@ fn build_http(spec: &VlmSpec, settings: &VlmSettings, ctx: &ProviderContext) -> 
     let mut extra_headers = Vec::new();
     for (name, value) in &ps.headers {
         let n = HeaderName::from_bytes(name.as_bytes()).map_err(|_| {
-            VlmError::Config(format!("vlm.providers.{key_name}.headers: `{name}` is not a valid header name"))
+            VlmError::Config(format!(
+                "vlm.providers.{key_name}.headers: `{name}` is not a valid header name"
+            ))
         })?;
         let v = HeaderValue::from_str(value).map_err(|_| {
-            VlmError::Config(format!("vlm.providers.{key_name}.headers.{name}: not a valid header value"))
+            VlmError::Config(format!(
+                "vlm.providers.{key_name}.headers.{name}: not a valid header value"
+            ))
         })?;
         extra_headers.push((n, v));
     }
@@ -182,12 +213,18 @@ fn build_http(spec: &VlmSpec, settings: &VlmSettings, ctx: &ProviderContext) -> 
             settings.image_detail
         )));
     }
-    let request_timeout_secs = ps.request_timeout_secs.unwrap_or(settings.request_timeout_secs);
+    let request_timeout_secs = ps
+        .request_timeout_secs
+        .unwrap_or(settings.request_timeout_secs);
     let secs = |what: &str, s: f64| -> Result<Duration, VlmError> {
         Duration::try_from_secs_f64(s)
             .ok()
             .filter(|d| !d.is_zero())
-            .ok_or_else(|| VlmError::Config(format!("vlm.{what} must be a positive number of seconds, not {s}")))
+            .ok_or_else(|| {
+                VlmError::Config(format!(
+                    "vlm.{what} must be a positive number of seconds, not {s}"
+                ))
+            })
     };
     let mut client = reqwest::Client::builder()
         .connect_timeout(secs("connect_timeout_secs", settings.connect_timeout_secs)?)
@@ -229,7 +266,11 @@ fn build_http(spec: &VlmSpec, settings: &VlmSettings, ctx: &ProviderContext) -> 
         send_query_header: ps.send_query_header.unwrap_or(false),
         images: ImageOptions::from_settings(settings.image_max_side_px, &settings.image_format)?,
         detail,
-        overrides: Overrides { temperature: ps.temperature, max_tokens: ps.max_tokens, seed: ps.seed },
+        overrides: Overrides {
+            temperature: ps.temperature,
+            max_tokens: ps.max_tokens,
+            seed: ps.seed,
+        },
         max_completion_tokens: parsed_url.host_str() == Some("api.openai.com"),
         semaphore: ctx.semaphore.clone(),
         cancel: ctx.cancel.clone(),
@@ -245,7 +286,11 @@ mod tests {
         const KEY: &str = "sk-debug-SECRET-42";
         let settings = VlmSettings::default();
         let ctx = ProviderContext::new(&settings).with_env(|_| Some(KEY.to_string()));
-        for spec in ["openai:gpt-4o", "anthropic:claude-sonnet-4-5", "gemini:gemini-2.5-flash"] {
+        for spec in [
+            "openai:gpt-4o",
+            "anthropic:claude-sonnet-4-5",
+            "gemini:gemini-2.5-flash",
+        ] {
             let spec = VlmSpec::parse(spec).expect("spec");
             let p = build_http(&spec, &settings, &ctx).expect("build");
             let debug = format!("{p:?}");
@@ -265,7 +310,9 @@ mod tests {
         let p = build_http(&spec, &settings, &ctx).expect("GOOGLE_API_KEY is accepted");
         assert_eq!(p.key_env, "GOOGLE_API_KEY");
         let ctx = ProviderContext::new(&settings).with_env(|_| None);
-        let err = build_http(&spec, &settings, &ctx).expect_err("missing").to_string();
+        let err = build_http(&spec, &settings, &ctx)
+            .expect_err("missing")
+            .to_string();
         assert!(err.contains("GEMINI_API_KEY or GOOGLE_API_KEY"), "{err}");
     }
 
@@ -273,14 +320,28 @@ mod tests {
     fn official_openai_uses_max_completion_tokens() {
         let settings = VlmSettings::default();
         let ctx = ProviderContext::new(&settings).with_env(|_| Some("k".into()));
-        let official = build_http(&VlmSpec::parse("openai:gpt-4o").expect("spec"), &settings, &ctx).expect("build");
+        let official = build_http(
+            &VlmSpec::parse("openai:gpt-4o").expect("spec"),
+            &settings,
+            &ctx,
+        )
+        .expect("build");
         assert!(official.max_completion_tokens);
         assert_eq!(official.url, "https://api.openai.com/v1/chat/completions");
-        let local = build_http(&VlmSpec::parse("openai:m@http://localhost:11434/v1").expect("spec"), &settings, &ctx)
-            .expect("build");
+        let local = build_http(
+            &VlmSpec::parse("openai:m@http://localhost:11434/v1").expect("spec"),
+            &settings,
+            &ctx,
+        )
+        .expect("build");
         assert!(!local.max_completion_tokens);
         assert_eq!(local.url, "http://localhost:11434/v1/chat/completions");
-        let gemini = build_http(&VlmSpec::parse("gemini:gemini-2.5-flash").expect("spec"), &settings, &ctx).expect("build");
+        let gemini = build_http(
+            &VlmSpec::parse("gemini:gemini-2.5-flash").expect("spec"),
+            &settings,
+            &ctx,
+        )
+        .expect("build");
         assert_eq!(
             gemini.url,
             "https://generativelanguage.googleapis.com/v1beta/models/gemini-2.5-flash:generateContent"

@@ -17,14 +17,29 @@ pub fn to_gemini_schema(schema: &Value) -> Value {
 }
 
 const KEEP: &[&str] = &[
-    "format", "title", "description", "nullable", "minItems", "maxItems", "minProperties",
-    "maxProperties", "minLength", "maxLength", "pattern", "minimum", "maximum", "default",
-    "example", "propertyOrdering",
+    "format",
+    "title",
+    "description",
+    "nullable",
+    "minItems",
+    "maxItems",
+    "minProperties",
+    "maxProperties",
+    "minLength",
+    "maxLength",
+    "pattern",
+    "minimum",
+    "maximum",
+    "default",
+    "example",
+    "propertyOrdering",
 ];
 
 fn resolve<'a>(root: &'a Value, reference: &str) -> Option<&'a Value> {
     let path = reference.strip_prefix("#/")?;
-    path.split('/').try_fold(root, |node, key| node.get(key.replace("~1", "/").replace("~0", "~")))
+    path.split('/').try_fold(root, |node, key| {
+        node.get(key.replace("~1", "/").replace("~0", "~"))
+    })
 }
 
 fn convert(node: &Value, root: &Value, depth: usize) -> Value {
@@ -34,7 +49,11 @@ fn convert(node: &Value, root: &Value, depth: usize) -> Value {
     if depth > 32 {
         return json!({});
     }
-    if let Some(target) = o.get("$ref").and_then(Value::as_str).and_then(|r| resolve(root, r)) {
+    if let Some(target) = o
+        .get("$ref")
+        .and_then(Value::as_str)
+        .and_then(|r| resolve(root, r))
+    {
         return convert(target, root, depth + 1);
     }
     let mut out = Map::new();
@@ -63,9 +82,16 @@ fn convert(node: &Value, root: &Value, depth: usize) -> Value {
         }
     }
     let string_enum = |values: &[Value]| -> Option<Value> {
-        values.iter().all(Value::is_string).then(|| Value::Array(values.to_vec()))
+        values
+            .iter()
+            .all(Value::is_string)
+            .then(|| Value::Array(values.to_vec()))
     };
-    if let Some(e) = o.get("enum").and_then(Value::as_array).and_then(|e| string_enum(e)) {
+    if let Some(e) = o
+        .get("enum")
+        .and_then(Value::as_array)
+        .and_then(|e| string_enum(e))
+    {
         out.insert("enum".into(), e);
     } else if let Some(c @ Value::String(_)) = o.get("const") {
         out.insert("enum".into(), json!([c]));
@@ -74,11 +100,16 @@ fn convert(node: &Value, root: &Value, depth: usize) -> Value {
         out.insert("type".into(), json!("STRING"));
     }
     if let Some(Value::Object(props)) = o.get("properties") {
-        let converted: Map<String, Value> =
-            props.iter().map(|(k, v)| (k.clone(), convert(v, root, depth + 1))).collect();
+        let converted: Map<String, Value> = props
+            .iter()
+            .map(|(k, v)| (k.clone(), convert(v, root, depth + 1)))
+            .collect();
         if let Some(Value::Array(required)) = o.get("required") {
-            let required: Vec<Value> =
-                required.iter().filter(|r| r.as_str().is_some_and(|r| props.contains_key(r))).cloned().collect();
+            let required: Vec<Value> = required
+                .iter()
+                .filter(|r| r.as_str().is_some_and(|r| props.contains_key(r)))
+                .cloned()
+                .collect();
             out.insert("required".into(), Value::Array(required));
         }
         out.insert("properties".into(), Value::Object(converted));
@@ -88,7 +119,10 @@ fn convert(node: &Value, root: &Value, depth: usize) -> Value {
         out.insert("items".into(), convert(items, root, depth + 1));
         out.entry("type").or_insert(json!("ARRAY"));
     }
-    let alternatives = o.get("anyOf").or_else(|| o.get("oneOf")).and_then(Value::as_array);
+    let alternatives = o
+        .get("anyOf")
+        .or_else(|| o.get("oneOf"))
+        .and_then(Value::as_array);
     if let Some(alts) = alternatives {
         let alts: Vec<Value> = alts.iter().map(|a| convert(a, root, depth + 1)).collect();
         out.insert("anyOf".into(), Value::Array(alts));
@@ -120,7 +154,11 @@ pub(crate) fn body(p: &Prepared<'_>) -> Value {
         .iter()
         .filter(|m| m.role != Role::System)
         .map(|m| {
-            let role = if m.role == Role::Assistant { "model" } else { "user" };
+            let role = if m.role == Role::Assistant {
+                "model"
+            } else {
+                "user"
+            };
             json!({"role": role, "parts": parts(m)})
         })
         .collect();
@@ -142,20 +180,30 @@ pub(crate) fn body(p: &Prepared<'_>) -> Value {
 
 pub(crate) fn parse(body: &str, max_tokens: u32) -> Result<Parsed, String> {
     let v: Value = serde_json::from_str(body).map_err(|e| {
-        format!("the body is not valid JSON ({e}); it starts {}", excerpt(body))
+        format!(
+            "the body is not valid JSON ({e}); it starts {}",
+            excerpt(body)
+        )
     })?;
     if let Some(err) = v.get("error").and_then(|_| error_text(body)) {
         return Err(format!("the server answered HTTP 200 with an error: {err}"));
     }
     let candidates = v.get("candidates").and_then(Value::as_array);
     let Some(candidate) = candidates.and_then(|c| c.first()) else {
-        let block = v.pointer("/promptFeedback/blockReason").and_then(Value::as_str);
+        let block = v
+            .pointer("/promptFeedback/blockReason")
+            .and_then(Value::as_str);
         return Err(match block {
-            Some(reason) => format!("Gemini blocked the prompt (blockReason `{reason}`): no candidates"),
+            Some(reason) => {
+                format!("Gemini blocked the prompt (blockReason `{reason}`): no candidates")
+            }
             None => "the response has no candidates: the server returned no answer".into(),
         });
     };
-    let finish = candidate.get("finishReason").and_then(Value::as_str).unwrap_or("");
+    let finish = candidate
+        .get("finishReason")
+        .and_then(Value::as_str)
+        .unwrap_or("");
     let texts: Vec<&str> = candidate
         .pointer("/content/parts")
         .and_then(Value::as_array)
@@ -184,11 +232,19 @@ pub(crate) fn parse(body: &str, max_tokens: u32) -> Result<Parsed, String> {
         });
     }
     let usage = v.get("usageMetadata");
-    let count = |k: &str| usage.and_then(|u| u.get(k)).and_then(Value::as_u64).unwrap_or(0);
+    let count = |k: &str| {
+        usage
+            .and_then(|u| u.get(k))
+            .and_then(Value::as_u64)
+            .unwrap_or(0)
+    };
     let mut parsed = Parsed {
         text,
         json: None,
-        model: v.get("modelVersion").and_then(Value::as_str).map(str::to_string),
+        model: v
+            .get("modelVersion")
+            .and_then(Value::as_str)
+            .map(str::to_string),
         usage: Usage {
             input_tokens: count("promptTokenCount"),
             // Thinking tokens are billed as output.
@@ -258,9 +314,16 @@ mod tests {
 
     #[test]
     fn error_body_variants() {
-        let body = r#"{"error":{"code":400,"message":"API key not valid.","status":"INVALID_ARGUMENT"}}"#;
-        assert_eq!(error_text(body).as_deref(), Some("API key not valid. (status: INVALID_ARGUMENT)"));
+        let body =
+            r#"{"error":{"code":400,"message":"API key not valid.","status":"INVALID_ARGUMENT"}}"#;
+        assert_eq!(
+            error_text(body).as_deref(),
+            Some("API key not valid. (status: INVALID_ARGUMENT)")
+        );
         let wrapped = format!("[{body}]");
-        assert_eq!(error_text(&wrapped).as_deref(), Some("API key not valid. (status: INVALID_ARGUMENT)"));
+        assert_eq!(
+            error_text(&wrapped).as_deref(),
+            Some("API key not valid. (status: INVALID_ARGUMENT)")
+        );
     }
 }

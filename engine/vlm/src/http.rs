@@ -54,7 +54,8 @@ impl RetryPolicy {
     /// [50 %, 100 %] so that parallel trials do not retry in lockstep.
     fn backoff(&self, retry: u32) -> Duration {
         use rand::Rng as _;
-        let exp = self.backoff_initial_secs.max(0.0) * 2f64.powi(retry.saturating_sub(1).min(30) as i32);
+        let exp =
+            self.backoff_initial_secs.max(0.0) * 2f64.powi(retry.saturating_sub(1).min(30) as i32);
         let capped = exp.min(self.backoff_max_secs.max(0.0));
         let jitter: f64 = rand::rng().random_range(0.5..=1.0);
         Duration::from_secs_f64(capped * jitter)
@@ -107,7 +108,9 @@ impl PreparedMessage {
 
     /// True when the message has images.
     pub fn has_images(&self) -> bool {
-        self.parts.iter().any(|p| matches!(p, PreparedPart::Image(_)))
+        self.parts
+            .iter()
+            .any(|p| matches!(p, PreparedPart::Image(_)))
     }
 }
 
@@ -160,10 +163,20 @@ pub(crate) fn schema_instruction(schema: &Value) -> String {
 pub(crate) fn api_name(name: &str) -> String {
     let cleaned: String = name
         .chars()
-        .map(|c| if c.is_ascii_alphanumeric() || c == '_' || c == '-' { c } else { '_' })
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '_' || c == '-' {
+                c
+            } else {
+                '_'
+            }
+        })
         .take(64)
         .collect();
-    if cleaned.is_empty() { "answer".into() } else { cleaned }
+    if cleaned.is_empty() {
+        "answer".into()
+    } else {
+        cleaned
+    }
 }
 
 /// Providers whose server rejected native schemas once; they send JSON instructions for the
@@ -172,7 +185,10 @@ static SCHEMA_FALLBACK: LazyLock<Mutex<BTreeSet<String>>> =
     LazyLock::new(|| Mutex::new(BTreeSet::new()));
 
 fn fallback_active(key: &str) -> bool {
-    SCHEMA_FALLBACK.lock().map(|s| s.contains(key)).unwrap_or(false)
+    SCHEMA_FALLBACK
+        .lock()
+        .map(|s| s.contains(key))
+        .unwrap_or(false)
 }
 
 fn remember_fallback(key: &str) {
@@ -228,12 +244,18 @@ impl HttpProvider {
     }
 
     fn bad_response(&self, message: &str) -> VlmError {
-        VlmError::BadResponse { provider: self.provider_name.clone(), message: self.redact(message) }
+        VlmError::BadResponse {
+            provider: self.provider_name.clone(),
+            message: self.redact(message),
+        }
     }
 
     fn headers(&self, request: &VlmRequest) -> Result<HeaderMap, VlmError> {
         let mut h = HeaderMap::new();
-        h.insert(reqwest::header::CONTENT_TYPE, HeaderValue::from_static("application/json"));
+        h.insert(
+            reqwest::header::CONTENT_TYPE,
+            HeaderValue::from_static("application/json"),
+        );
         let secret = |value: String| -> Result<HeaderValue, VlmError> {
             let mut v = HeaderValue::from_str(&value).map_err(|_| {
                 VlmError::Config(format!(
@@ -247,7 +269,10 @@ impl HttpProvider {
         if let Some(Secret(key)) = &self.key {
             match self.dialect {
                 Dialect::OpenAi => {
-                    h.insert(reqwest::header::AUTHORIZATION, secret(format!("Bearer {key}"))?);
+                    h.insert(
+                        reqwest::header::AUTHORIZATION,
+                        secret(format!("Bearer {key}"))?,
+                    );
                 }
                 Dialect::Anthropic => {
                     h.insert("x-api-key", secret(key.clone())?);
@@ -275,7 +300,11 @@ impl HttpProvider {
         Ok(h)
     }
 
-    fn prepare<'a>(&'a self, request: &'a VlmRequest, structured: bool) -> Result<Prepared<'a>, VlmError> {
+    fn prepare<'a>(
+        &'a self,
+        request: &'a VlmRequest,
+        structured: bool,
+    ) -> Result<Prepared<'a>, VlmError> {
         let mut messages = Vec::with_capacity(request.messages.len() + 1);
         for m in &request.messages {
             let mut parts = Vec::with_capacity(m.parts.len());
@@ -285,13 +314,19 @@ impl HttpProvider {
                     Part::Image(img) => PreparedPart::Image(images::prepare(img, self.images)?),
                 });
             }
-            messages.push(PreparedMessage { role: m.role, parts });
+            messages.push(PreparedMessage {
+                role: m.role,
+                parts,
+            });
         }
         if !structured {
             let instruction = PreparedPart::Text(schema_instruction(&request.schema));
             match messages.iter_mut().rev().find(|m| m.role == Role::User) {
                 Some(last_user) => last_user.parts.push(instruction),
-                None => messages.push(PreparedMessage { role: Role::User, parts: vec![instruction] }),
+                None => messages.push(PreparedMessage {
+                    role: Role::User,
+                    parts: vec![instruction],
+                }),
             }
         }
         Ok(Prepared {
@@ -314,7 +349,8 @@ impl HttpProvider {
             Dialect::Anthropic => anthropic::body(p),
             Dialect::Gemini => gemini::body(p),
         };
-        serde_json::to_vec(&body).map_err(|e| VlmError::Config(format!("cannot serialise the request: {e}")))
+        serde_json::to_vec(&body)
+            .map_err(|e| VlmError::Config(format!("cannot serialise the request: {e}")))
     }
 
     fn parse(&self, body: &str, max_tokens: u32) -> Result<Parsed, String> {
@@ -332,7 +368,11 @@ impl HttpProvider {
             Dialect::Gemini => gemini::error_text(body),
         };
         text.unwrap_or_else(|| {
-            if body.trim().is_empty() { "(empty body)".into() } else { excerpt(body.trim()) }
+            if body.trim().is_empty() {
+                "(empty body)".into()
+            } else {
+                excerpt(body.trim())
+            }
         })
     }
 
@@ -343,12 +383,18 @@ impl HttpProvider {
                 "; no API key was sent: set the environment variable `{}`",
                 self.key_env
             ),
-            401 => format!("; check the API key in the environment variable `{}`", self.key_env),
+            401 => format!(
+                "; check the API key in the environment variable `{}`",
+                self.key_env
+            ),
             403 => format!(
                 "; the key in `{}` may not have access to model `{}`",
                 self.key_env, self.model
             ),
-            404 => format!("; check the model name `{}` and the URL {}", self.model, self.url),
+            404 => format!(
+                "; check the model name `{}` and the URL {}",
+                self.model, self.url
+            ),
             _ => String::new(),
         }
     }
@@ -361,15 +407,30 @@ impl HttpProvider {
                 .map_err(|_| AttemptError::Transport("the concurrency limiter was closed".into()))?,
         };
         let send = async {
-            let response = self.client.post(&self.url).headers(headers).body(body.to_vec()).send().await?;
+            let response = self
+                .client
+                .post(&self.url)
+                .headers(headers)
+                .body(body.to_vec())
+                .send()
+                .await?;
             let status = response.status().as_u16();
             let header = |name: &str| {
-                response.headers().get(name).and_then(|v| v.to_str().ok()).map(str::to_string)
+                response
+                    .headers()
+                    .get(name)
+                    .and_then(|v| v.to_str().ok())
+                    .map(str::to_string)
             };
             let retry_after = header("retry-after");
             let request_id = header("x-request-id").or_else(|| header("request-id"));
             let body = response.text().await?;
-            Ok::<_, reqwest::Error>(Reply { status, retry_after, request_id, body })
+            Ok::<_, reqwest::Error>(Reply {
+                status,
+                retry_after,
+                request_id,
+                body,
+            })
         };
         tokio::select! {
             biased;
@@ -502,7 +563,9 @@ impl HttpProvider {
         start: Instant,
         retries: u32,
     ) -> Result<VlmResponse, VlmError> {
-        let parsed = self.parse(&reply.body, prepared.max_tokens).map_err(|m| self.bad_response(&m))?;
+        let parsed = self
+            .parse(&reply.body, prepared.max_tokens)
+            .map_err(|m| self.bad_response(&m))?;
         let mut meta = parsed.meta;
         meta.insert("structured_output".into(), mode.into());
         if let Some(id) = reply.request_id {
@@ -560,7 +623,10 @@ mod tests {
     fn retry_after_seconds_and_http_date() {
         let now = SystemTime::UNIX_EPOCH + Duration::from_secs(1_700_000_000);
         assert_eq!(parse_retry_after("2", now), Some(Duration::from_secs(2)));
-        assert_eq!(parse_retry_after(" 0.5 ", now), Some(Duration::from_millis(500)));
+        assert_eq!(
+            parse_retry_after(" 0.5 ", now),
+            Some(Duration::from_millis(500))
+        );
         let later = httpdate::fmt_http_date(now + Duration::from_secs(7));
         assert_eq!(parse_retry_after(&later, now), Some(Duration::from_secs(7)));
         let past = httpdate::fmt_http_date(now - Duration::from_secs(7));
@@ -595,14 +661,21 @@ mod tests {
         for s in [400, 401, 403, 404, 422] {
             assert!(!retryable(s), "{s}");
         }
-        assert!(mentions_schema(r#"{"error":{"message":"Invalid schema for response_format"}}"#));
-        assert!(!mentions_schema(r#"{"error":{"message":"context length exceeded"}}"#));
+        assert!(mentions_schema(
+            r#"{"error":{"message":"Invalid schema for response_format"}}"#
+        ));
+        assert!(!mentions_schema(
+            r#"{"error":{"message":"context length exceeded"}}"#
+        ));
         assert_eq!(api_name("param object/1"), "param_object_1");
         assert_eq!(api_name(""), "answer");
     }
 
     #[test]
     fn secret_debug_hides_the_key() {
-        assert_eq!(format!("{:?}", Secret("sk-abc".into())), "Secret([redacted])");
+        assert_eq!(
+            format!("{:?}", Secret("sk-abc".into())),
+            "Secret([redacted])"
+        );
     }
 }

@@ -29,7 +29,10 @@ impl ImageOptions {
                 )));
             }
         };
-        Ok(Self { max_side_px, format })
+        Ok(Self {
+            max_side_px,
+            format,
+        })
     }
 }
 
@@ -47,7 +50,10 @@ pub(crate) struct EncodedImage {
 }
 
 fn image_error(part: &ImagePart, what: impl std::fmt::Display) -> VlmError {
-    let name = part.trace_path.as_deref().unwrap_or("an image of the request");
+    let name = part
+        .trace_path
+        .as_deref()
+        .unwrap_or("an image of the request");
     VlmError::Config(format!("cannot prepare {name} for the VLM: {what}"))
 }
 
@@ -77,14 +83,19 @@ pub(crate) fn prepare(part: &ImagePart, opts: ImageOptions) -> Result<EncodedIma
     let mut img = image::load_from_memory_with_format(bytes, to_format(actual))
         .map_err(|e| image_error(part, e))?;
     if too_big {
-        img = img.resize(opts.max_side_px, opts.max_side_px, image::imageops::FilterType::Triangle);
+        img = img.resize(
+            opts.max_side_px,
+            opts.max_side_px,
+            image::imageops::FilterType::Triangle,
+        );
     }
     let mut out = Vec::new();
     match target {
         ImageMime::Png => img.write_to(&mut Cursor::new(&mut out), ImageFormat::Png),
         // JPEG has no alpha channel: flatten to RGB first.
-        ImageMime::Jpeg => image::DynamicImage::ImageRgb8(img.to_rgb8())
-            .write_with_encoder(image::codecs::jpeg::JpegEncoder::new_with_quality(&mut out, 90)),
+        ImageMime::Jpeg => image::DynamicImage::ImageRgb8(img.to_rgb8()).write_with_encoder(
+            image::codecs::jpeg::JpegEncoder::new_with_quality(&mut out, 90),
+        ),
     }
     .map_err(|e| image_error(part, e))?;
     let mime = ImageMime::sniff(&out).ok_or_else(|| image_error(part, "re-encoding failed"))?;
@@ -110,29 +121,46 @@ pub(crate) mod tests {
 
     /// A small test image encoded as `mime`.
     pub(crate) fn image_part(mime: ImageMime, w: u32, h: u32) -> ImagePart {
-        let img = image::RgbImage::from_fn(w, h, |x, y| image::Rgb([(x * 7) as u8, (y * 5) as u8, 90]));
+        let img =
+            image::RgbImage::from_fn(w, h, |x, y| image::Rgb([(x * 7) as u8, (y * 5) as u8, 90]));
         let mut out = Vec::new();
         let format = to_format(mime);
         image::DynamicImage::ImageRgb8(img)
             .write_to(&mut Cursor::new(&mut out), format)
             .expect("encode");
-        ImagePart { mime, data: Arc::new(out), width_px: w, height_px: h, trace_path: None }
+        ImagePart {
+            mime,
+            data: Arc::new(out),
+            width_px: w,
+            height_px: h,
+            trace_path: None,
+        }
     }
 
     fn decode(e: &EncodedImage) -> image::DynamicImage {
-        let bytes = base64::engine::general_purpose::STANDARD.decode(&e.base64).expect("b64");
+        let bytes = base64::engine::general_purpose::STANDARD
+            .decode(&e.base64)
+            .expect("b64");
         image::load_from_memory(&bytes).expect("decode")
     }
 
     #[test]
     fn small_png_passes_through_labelled_png() {
         let part = image_part(ImageMime::Png, 20, 10);
-        let e = prepare(&part, ImageOptions { max_side_px: 64, format: Some(ImageMime::Png) })
-            .expect("prepare");
+        let e = prepare(
+            &part,
+            ImageOptions {
+                max_side_px: 64,
+                format: Some(ImageMime::Png),
+            },
+        )
+        .expect("prepare");
         assert_eq!(e.mime, ImageMime::Png);
         assert_eq!((e.width_px, e.height_px), (20, 10));
         assert_eq!(
-            base64::engine::general_purpose::STANDARD.decode(&e.base64).expect("b64"),
+            base64::engine::general_purpose::STANDARD
+                .decode(&e.base64)
+                .expect("b64"),
             *part.data
         );
     }
@@ -141,14 +169,28 @@ pub(crate) mod tests {
     fn mislabelled_part_is_sent_with_the_sniffed_mime() {
         let mut part = image_part(ImageMime::Png, 8, 8);
         part.mime = ImageMime::Jpeg; // lies, as the reference code did
-        let e = prepare(&part, ImageOptions { max_side_px: 0, format: None }).expect("prepare");
+        let e = prepare(
+            &part,
+            ImageOptions {
+                max_side_px: 0,
+                format: None,
+            },
+        )
+        .expect("prepare");
         assert_eq!(e.mime, ImageMime::Png);
     }
 
     #[test]
     fn large_image_is_downscaled_keeping_aspect_and_format() {
         let part = image_part(ImageMime::Jpeg, 200, 100);
-        let e = prepare(&part, ImageOptions { max_side_px: 50, format: None }).expect("prepare");
+        let e = prepare(
+            &part,
+            ImageOptions {
+                max_side_px: 50,
+                format: None,
+            },
+        )
+        .expect("prepare");
         assert_eq!(e.mime, ImageMime::Jpeg);
         assert_eq!((e.width_px, e.height_px), (50, 25));
         let img = decode(&e);
@@ -158,8 +200,11 @@ pub(crate) mod tests {
     #[test]
     fn reencodes_to_the_configured_format() {
         let part = image_part(ImageMime::Png, 16, 16);
-        let e = prepare(&part, ImageOptions::from_settings(1024, "jpeg").expect("opts"))
-            .expect("prepare");
+        let e = prepare(
+            &part,
+            ImageOptions::from_settings(1024, "jpeg").expect("opts"),
+        )
+        .expect("prepare");
         assert_eq!(e.mime, ImageMime::Jpeg);
         assert_eq!(decode(&e).width(), 16);
         assert!(ImageOptions::from_settings(1024, "webp").is_err());
@@ -174,9 +219,18 @@ pub(crate) mod tests {
             height_px: 1,
             trace_path: Some("images/step3.png".into()),
         };
-        let err = prepare(&part, ImageOptions { max_side_px: 0, format: None })
-            .expect_err("gif")
-            .to_string();
-        assert!(err.contains("images/step3.png") && err.contains("neither PNG nor JPEG"), "{err}");
+        let err = prepare(
+            &part,
+            ImageOptions {
+                max_side_px: 0,
+                format: None,
+            },
+        )
+        .expect_err("gif")
+        .to_string();
+        assert!(
+            err.contains("images/step3.png") && err.contains("neither PNG nor JPEG"),
+            "{err}"
+        );
     }
 }

@@ -121,12 +121,16 @@ mod tests {
     #[test]
     fn fenced_with_prose_around() {
         let text = "Sure! Here is my answer:\n```json\n{\"subtask\": \"go\", \"skill_name\": \"goto\"}\n```\nHope that helps.";
-        assert_eq!(extract_json(text), Ok(json!({"subtask": "go", "skill_name": "goto"})));
+        assert_eq!(
+            extract_json(text),
+            Ok(json!({"subtask": "go", "skill_name": "goto"}))
+        );
     }
 
     #[test]
     fn braces_and_escaped_quotes_inside_strings() {
-        let text = r#"{"reasoning": "the set {a, b} and a \"quoted }\" brace", "skill_name": "pick"}"#;
+        let text =
+            r#"{"reasoning": "the set {a, b} and a \"quoted }\" brace", "skill_name": "pick"}"#;
         let v = extract_json(&format!("Answer: {text} done")).expect("parse");
         assert_eq!(v["skill_name"], "pick");
         assert_eq!(v["reasoning"], "the set {a, b} and a \"quoted }\" brace");
@@ -147,7 +151,11 @@ mod tests {
     #[test]
     fn clear_errors() {
         assert!(extract_json("").expect_err("empty").contains("empty"));
-        assert!(extract_json("no json here").expect_err("none").contains("no JSON object"));
+        assert!(
+            extract_json("no json here")
+                .expect_err("none")
+                .contains("no JSON object")
+        );
         let e = extract_json(r#"{"reasoning": "I will"#).expect_err("truncated");
         assert!(e.contains("never closed"), "{e}");
         let e = extract_json("{not json}").expect_err("invalid");

@@ -61,7 +61,10 @@ pub struct LedgerSummary {
 impl Ledger {
     /// A ledger with the price table of `vlm.prices`.
     pub fn new(prices: BTreeMap<String, Price>) -> Self {
-        Self { prices, models: Mutex::new(BTreeMap::new()) }
+        Self {
+            prices,
+            models: Mutex::new(BTreeMap::new()),
+        }
     }
 
     /// Records one answered call.
@@ -96,7 +99,11 @@ impl Ledger {
                 .map(|(model, e)| {
                     let mut lat = e.latencies_ms.clone();
                     lat.sort_unstable();
-                    let p50 = if lat.is_empty() { 0 } else { lat[(lat.len() - 1) / 2] };
+                    let p50 = if lat.is_empty() {
+                        0
+                    } else {
+                        lat[(lat.len() - 1) / 2]
+                    };
                     let cost = self.price(model).map(|p| {
                         (e.input_tokens as f64 * p.input_per_mtok_usd
                             + e.output_tokens as f64 * p.output_per_mtok_usd)
@@ -127,7 +134,16 @@ impl Ledger {
 
 impl fmt::Display for LedgerSummary {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        let header = ["model", "calls", "tokens in", "tokens out", "retries", "p50 ms", "max ms", "cost USD"];
+        let header = [
+            "model",
+            "calls",
+            "tokens in",
+            "tokens out",
+            "retries",
+            "p50 ms",
+            "max ms",
+            "cost USD",
+        ];
         let mut rows: Vec<[String; 8]> = self
             .models
             .iter()
@@ -140,7 +156,8 @@ impl fmt::Display for LedgerSummary {
                     m.retries.to_string(),
                     m.p50_latency_ms.to_string(),
                     m.max_latency_ms.to_string(),
-                    m.cost_usd.map_or_else(|| "no price".into(), |c| format!("{c:.4}")),
+                    m.cost_usd
+                        .map_or_else(|| "no price".into(), |c| format!("{c:.4}")),
                 ]
             })
             .collect();
@@ -154,9 +171,21 @@ impl fmt::Display for LedgerSummary {
         rows.push([
             "total".into(),
             self.total_calls.to_string(),
-            self.models.iter().map(|m| m.input_tokens).sum::<u64>().to_string(),
-            self.models.iter().map(|m| m.output_tokens).sum::<u64>().to_string(),
-            self.models.iter().map(|m| m.retries).sum::<u64>().to_string(),
+            self.models
+                .iter()
+                .map(|m| m.input_tokens)
+                .sum::<u64>()
+                .to_string(),
+            self.models
+                .iter()
+                .map(|m| m.output_tokens)
+                .sum::<u64>()
+                .to_string(),
+            self.models
+                .iter()
+                .map(|m| m.retries)
+                .sum::<u64>()
+                .to_string(),
             String::new(),
             String::new(),
             total_cost,
@@ -191,12 +220,21 @@ mod tests {
     use super::*;
     use bumble_core::vlm::Usage;
 
-    fn response(model: &str, input: u64, output: u64, latency_ms: u64, retries: u32) -> VlmResponse {
+    fn response(
+        model: &str,
+        input: u64,
+        output: u64,
+        latency_ms: u64,
+        retries: u32,
+    ) -> VlmResponse {
         VlmResponse {
             text: String::new(),
             json: None,
             model: model.into(),
-            usage: Usage { input_tokens: input, output_tokens: output },
+            usage: Usage {
+                input_tokens: input,
+                output_tokens: output,
+            },
             latency_ms,
             retries,
             meta: Default::default(),
@@ -206,7 +244,13 @@ mod tests {
     #[test]
     fn sums_prices_and_prints_a_table() {
         let mut prices = BTreeMap::new();
-        prices.insert("gpt-4o".to_string(), Price { input_per_mtok_usd: 2.5, output_per_mtok_usd: 10.0 });
+        prices.insert(
+            "gpt-4o".to_string(),
+            Price {
+                input_per_mtok_usd: 2.5,
+                output_per_mtok_usd: 10.0,
+            },
+        );
         let ledger = Ledger::new(prices);
         ledger.record(&response("gpt-4o-2024-08-06", 1_000_000, 100_000, 300, 0));
         ledger.record(&response("gpt-4o-2024-08-06", 0, 0, 100, 2));
@@ -215,14 +259,25 @@ mod tests {
         let s = ledger.summary();
         assert_eq!(s.total_calls, 4);
         let gpt = &s.models[0];
-        assert_eq!((gpt.calls, gpt.retries, gpt.p50_latency_ms, gpt.max_latency_ms), (3, 2, 300, 900));
+        assert_eq!(
+            (
+                gpt.calls,
+                gpt.retries,
+                gpt.p50_latency_ms,
+                gpt.max_latency_ms
+            ),
+            (3, 2, 300, 900)
+        );
         assert_eq!(gpt.cost_usd, Some(3.5));
         assert_eq!(s.models[1].cost_usd, None);
         assert!(s.unpriced);
         let table = s.to_string();
         assert!(table.contains("no price"), "{table}");
         assert!(table.contains("3.5000 + unpriced"), "{table}");
-        assert!(table.lines().next().is_some_and(|l| l.starts_with("model")), "{table}");
+        assert!(
+            table.lines().next().is_some_and(|l| l.starts_with("model")),
+            "{table}"
+        );
         let json = serde_json::to_value(&s).expect("serialise");
         assert_eq!(json["models"][0]["cost_usd"], 3.5);
     }

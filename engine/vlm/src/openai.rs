@@ -31,10 +31,10 @@ pub(crate) fn strict_compatible(schema: &Value) -> bool {
                     .and_then(Value::as_array)
                     .map(|r| r.iter().filter_map(Value::as_str).collect())
                     .unwrap_or_default();
-                if let Some(props) = props {
-                    if props.keys().any(|k| !required.contains(&k.as_str())) {
-                        return false;
-                    }
+                if let Some(props) = props
+                    && props.keys().any(|k| !required.contains(&k.as_str()))
+                {
+                    return false;
                 }
             }
             o.iter()
@@ -77,7 +77,11 @@ pub(crate) fn body(p: &Prepared<'_>) -> Value {
         "messages": messages,
         "temperature": p.temperature,
     });
-    let limit = if p.max_completion_tokens { "max_completion_tokens" } else { "max_tokens" };
+    let limit = if p.max_completion_tokens {
+        "max_completion_tokens"
+    } else {
+        "max_tokens"
+    };
     body[limit] = json!(p.max_tokens);
     if let Some(seed) = p.seed {
         body["seed"] = json!(seed);
@@ -97,7 +101,10 @@ pub(crate) fn body(p: &Prepared<'_>) -> Value {
 
 pub(crate) fn parse(body: &str, max_tokens: u32) -> Result<Parsed, String> {
     let v: Value = serde_json::from_str(body).map_err(|e| {
-        format!("the body is not valid JSON ({e}); it starts {}", excerpt(body))
+        format!(
+            "the body is not valid JSON ({e}); it starts {}",
+            excerpt(body)
+        )
     })?;
     let Some(choices) = v.get("choices").and_then(Value::as_array) else {
         if let Some(err) = error_text(body) {
@@ -106,9 +113,14 @@ pub(crate) fn parse(body: &str, max_tokens: u32) -> Result<Parsed, String> {
         return Err(format!("the response has no `choices`: {}", excerpt(body)));
     };
     let Some(choice) = choices.first() else {
-        return Err("the response has an empty `choices` list: the server returned no answer".into());
+        return Err(
+            "the response has an empty `choices` list: the server returned no answer".into(),
+        );
     };
-    let finish = choice.get("finish_reason").and_then(Value::as_str).unwrap_or("");
+    let finish = choice
+        .get("finish_reason")
+        .and_then(Value::as_str)
+        .unwrap_or("");
     let message = choice.get("message").unwrap_or(&Value::Null);
     if let Some(refusal) = message.get("refusal").and_then(Value::as_str) {
         return Err(format!("the model refused to answer: {refusal}"));
@@ -137,12 +149,20 @@ pub(crate) fn parse(body: &str, max_tokens: u32) -> Result<Parsed, String> {
         ));
     }
     let usage = v.get("usage");
-    let count = |k: &str| usage.and_then(|u| u.get(k)).and_then(Value::as_u64).unwrap_or(0);
+    let count = |k: &str| {
+        usage
+            .and_then(|u| u.get(k))
+            .and_then(Value::as_u64)
+            .unwrap_or(0)
+    };
     let mut parsed = Parsed {
         text,
         json: None,
         model: v.get("model").and_then(Value::as_str).map(str::to_string),
-        usage: Usage { input_tokens: count("prompt_tokens"), output_tokens: count("completion_tokens") },
+        usage: Usage {
+            input_tokens: count("prompt_tokens"),
+            output_tokens: count("completion_tokens"),
+        },
         meta: Default::default(),
     };
     if !finish.is_empty() {
@@ -178,7 +198,11 @@ pub(crate) fn error_text(body: &str) -> Option<String> {
             _ => {}
         }
     }
-    Some(if extra.is_empty() { message.to_string() } else { format!("{message} ({})", extra.join(", ")) })
+    Some(if extra.is_empty() {
+        message.to_string()
+    } else {
+        format!("{message} ({})", extra.join(", "))
+    })
 }
 
 #[cfg(test)]
@@ -193,7 +217,8 @@ mod tests {
         let optional = json!({"type": "object", "additionalProperties": false,
             "properties": {"a": {"type": "string"}, "b": {"type": "string"}}, "required": ["a"]});
         assert!(!strict_compatible(&optional));
-        let open = json!({"type": "object", "properties": {"a": {"type": "string"}}, "required": ["a"]});
+        let open =
+            json!({"type": "object", "properties": {"a": {"type": "string"}}, "required": ["a"]});
         assert!(!strict_compatible(&open));
     }
 
@@ -207,7 +232,10 @@ mod tests {
             error_text(r#"{"object":"error","message":"model not found","type":"NotFoundError","param":null,"code":404}"#).as_deref(),
             Some("model not found (type: NotFoundError, code: 404)")
         );
-        assert_eq!(error_text(r#"{"error":"model 'llava' not found"}"#).as_deref(), Some("model 'llava' not found"));
+        assert_eq!(
+            error_text(r#"{"error":"model 'llava' not found"}"#).as_deref(),
+            Some("model 'llava' not found")
+        );
         assert_eq!(error_text("<html>502</html>"), None);
     }
 }

@@ -57,7 +57,12 @@ impl ReplayProvider {
         if skipped_lines > 0 {
             tracing::warn!(journal = %journal.display(), skipped_lines, "replay skipped unreadable journal lines");
         }
-        Self { journal, recorded, skipped_lines, next: Mutex::new(0) }
+        Self {
+            journal,
+            recorded,
+            skipped_lines,
+            next: Mutex::new(0),
+        }
     }
 
     /// How many recorded answers the trace holds.
@@ -80,7 +85,12 @@ impl ReplayProvider {
 fn describe(q: &Query) -> String {
     match q {
         Query::SkillSelection { step, .. } => format!("skill selection at step {step}"),
-        Query::Parameter { skill, parameter, step, .. } => {
+        Query::Parameter {
+            skill,
+            parameter,
+            step,
+            ..
+        } => {
             format!("parameter `{parameter}` of skill `{skill}` at step {step}")
         }
         Query::Lesson => "a lesson".into(),
@@ -90,10 +100,22 @@ fn describe(q: &Query) -> String {
 
 fn same_question(a: &Query, b: &Query) -> bool {
     match (a, b) {
-        (Query::SkillSelection { step: s1, .. }, Query::SkillSelection { step: s2, .. }) => s1 == s2,
+        (Query::SkillSelection { step: s1, .. }, Query::SkillSelection { step: s2, .. }) => {
+            s1 == s2
+        }
         (
-            Query::Parameter { skill: k1, parameter: p1, step: s1, .. },
-            Query::Parameter { skill: k2, parameter: p2, step: s2, .. },
+            Query::Parameter {
+                skill: k1,
+                parameter: p1,
+                step: s1,
+                ..
+            },
+            Query::Parameter {
+                skill: k2,
+                parameter: p2,
+                step: s2,
+                ..
+            },
         ) => k1 == k2 && p1 == p2 && s1 == s2,
         (Query::Lesson, Query::Lesson) | (Query::Other, Query::Other) => true,
         _ => false,
@@ -103,11 +125,17 @@ fn same_question(a: &Query, b: &Query) -> bool {
 #[async_trait]
 impl VlmProvider for ReplayProvider {
     fn label(&self) -> String {
-        format!("replay:{}", self.journal.parent().unwrap_or(&self.journal).display())
+        format!(
+            "replay:{}",
+            self.journal.parent().unwrap_or(&self.journal).display()
+        )
     }
 
     async fn complete(&self, request: &VlmRequest) -> Result<VlmResponse, VlmError> {
-        let mut next = self.next.lock().map_err(|_| VlmError::Replay("replay state poisoned".into()))?;
+        let mut next = self
+            .next
+            .lock()
+            .map_err(|_| VlmError::Replay("replay state poisoned".into()))?;
         let call = *next + 1;
         let Some((query, response)) = self.recorded.get(*next) else {
             return Err(VlmError::Replay(format!(
@@ -130,7 +158,10 @@ impl VlmProvider for ReplayProvider {
         let mut response = response.clone();
         response.meta.insert("replayed".into(), "true".into());
         if self.skipped_lines > 0 {
-            response.meta.insert("replay_skipped_lines".into(), self.skipped_lines.to_string());
+            response.meta.insert(
+                "replay_skipped_lines".into(),
+                self.skipped_lines.to_string(),
+            );
         }
         Ok(response)
     }

@@ -72,27 +72,33 @@ impl VlmSpec {
                         "VLM spec `{spec}` names no model: write openai:MODEL or openai:MODEL@URL"
                     )));
                 }
-                if let Some(url) = base_url {
-                    if !(url.starts_with("http://") || url.starts_with("https://")) {
-                        return Err(VlmError::Config(format!(
-                            "VLM spec `{spec}`: base URL `{url}` must start with http:// or https:// \
-                             (e.g. openai:{model}@http://127.0.0.1:8000/v1)"
-                        )));
-                    }
+                if let Some(url) = base_url
+                    && !(url.starts_with("http://") || url.starts_with("https://"))
+                {
+                    return Err(VlmError::Config(format!(
+                        "VLM spec `{spec}`: base URL `{url}` must start with http:// or https:// \
+                         (e.g. openai:{model}@http://127.0.0.1:8000/v1)"
+                    )));
                 }
                 Ok(VlmSpec::OpenAi {
                     model: model.to_string(),
                     base_url: base_url.map(|u| u.trim_end_matches('/').to_string()),
                 })
             }
-            "anthropic" => Ok(VlmSpec::Anthropic { model: need("model")? }),
+            "anthropic" => Ok(VlmSpec::Anthropic {
+                model: need("model")?,
+            }),
             "gemini" => {
                 let model = need("model")?;
                 let model = model.strip_prefix("models/").unwrap_or(&model).to_string();
                 Ok(VlmSpec::Gemini { model })
             }
-            "replay" => Ok(VlmSpec::Replay { trace_dir: PathBuf::from(need("trace dir")?) }),
-            other => Err(VlmError::Config(format!("unknown provider `{other}`: {EXPECTED}"))),
+            "replay" => Ok(VlmSpec::Replay {
+                trace_dir: PathBuf::from(need("trace dir")?),
+            }),
+            other => Err(VlmError::Config(format!(
+                "unknown provider `{other}`: {EXPECTED}"
+            ))),
         }
     }
 
@@ -119,8 +125,14 @@ impl fmt::Display for VlmSpec {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             VlmSpec::Oracle => write!(f, "oracle"),
-            VlmSpec::OpenAi { model, base_url: None } => write!(f, "openai:{model}"),
-            VlmSpec::OpenAi { model, base_url: Some(url) } => write!(f, "openai:{model}@{url}"),
+            VlmSpec::OpenAi {
+                model,
+                base_url: None,
+            } => write!(f, "openai:{model}"),
+            VlmSpec::OpenAi {
+                model,
+                base_url: Some(url),
+            } => write!(f, "openai:{model}@{url}"),
             VlmSpec::Anthropic { model } => write!(f, "anthropic:{model}"),
             VlmSpec::Gemini { model } => write!(f, "gemini:{model}"),
             VlmSpec::Replay { trace_dir } => write!(f, "replay:{}", trace_dir.display()),
@@ -154,7 +166,9 @@ mod tests {
         );
         assert_eq!(
             VlmSpec::parse("gemini:models/gemini-2.0-flash").expect("parse"),
-            VlmSpec::Gemini { model: "gemini-2.0-flash".into() }
+            VlmSpec::Gemini {
+                model: "gemini-2.0-flash".into()
+            }
         );
     }
 
@@ -166,15 +180,35 @@ mod tests {
             "unknown provider `foo`: expected oracle, openai:MODEL[@URL], anthropic:MODEL, \
              gemini:MODEL, replay:TRACE_DIR"
         );
-        assert!(VlmSpec::parse("gpt-4o").expect_err("no colon").to_string().contains("expected"));
-        assert!(VlmSpec::parse("openai:").expect_err("no model").to_string().contains("no model"));
-        assert!(VlmSpec::parse("anthropic: ").expect_err("no model").to_string().contains("MODEL"));
+        assert!(
+            VlmSpec::parse("gpt-4o")
+                .expect_err("no colon")
+                .to_string()
+                .contains("expected")
+        );
+        assert!(
+            VlmSpec::parse("openai:")
+                .expect_err("no model")
+                .to_string()
+                .contains("no model")
+        );
+        assert!(
+            VlmSpec::parse("anthropic: ")
+                .expect_err("no model")
+                .to_string()
+                .contains("MODEL")
+        );
         assert!(
             VlmSpec::parse("openai:m@localhost:8000")
                 .expect_err("no scheme")
                 .to_string()
                 .contains("http://")
         );
-        assert!(VlmSpec::parse("replay:").expect_err("no dir").to_string().contains("TRACE_DIR"));
+        assert!(
+            VlmSpec::parse("replay:")
+                .expect_err("no dir")
+                .to_string()
+                .contains("TRACE_DIR")
+        );
     }
 }

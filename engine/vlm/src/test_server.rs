@@ -29,7 +29,10 @@ struct ServerState {
 /// answering each request with `answer.complete`. Returns the address and the server task
 /// (abort it to stop the server).
 pub async fn serve_openai_compatible(answer: Arc<dyn VlmProvider>) -> (SocketAddr, JoinHandle<()>) {
-    let state = Arc::new(ServerState { answer, counter: AtomicU64::new(0) });
+    let state = Arc::new(ServerState {
+        answer,
+        counter: AtomicU64::new(0),
+    });
     let app = Router::new()
         .route("/v1/chat/completions", post(chat))
         .route("/chat/completions", post(chat))
@@ -37,7 +40,9 @@ pub async fn serve_openai_compatible(answer: Arc<dyn VlmProvider>) -> (SocketAdd
     // Binding the loopback interface cannot fail for lack of a free port in practice; if it
     // does, there is nothing a test could do but stop.
     #[allow(clippy::expect_used)]
-    let listener = tokio::net::TcpListener::bind(("127.0.0.1", 0)).await.expect("bind 127.0.0.1:0");
+    let listener = tokio::net::TcpListener::bind(("127.0.0.1", 0))
+        .await
+        .expect("bind 127.0.0.1:0");
     #[allow(clippy::expect_used)]
     let addr = listener.local_addr().expect("local address");
     let task = tokio::spawn(async move {
@@ -57,7 +62,9 @@ fn decode_query(headers: &HeaderMap) -> Result<Query, String> {
     let Some(value) = headers.get("x-bumble-query") else {
         return Ok(Query::Other);
     };
-    let text = value.to_str().map_err(|e| format!("X-Bumble-Query is not ASCII: {e}"))?;
+    let text = value
+        .to_str()
+        .map_err(|e| format!("X-Bumble-Query is not ASCII: {e}"))?;
     let bytes = base64::engine::general_purpose::STANDARD
         .decode(text.trim())
         .map_err(|e| format!("X-Bumble-Query is not base64: {e}"))?;
@@ -65,8 +72,12 @@ fn decode_query(headers: &HeaderMap) -> Result<Query, String> {
 }
 
 fn image_from_data_url(url: &str) -> Result<ImagePart, String> {
-    let rest = url.strip_prefix("data:").ok_or("image_url is not a data: URL")?;
-    let (_mime, data) = rest.split_once(";base64,").ok_or("image_url is not base64")?;
+    let rest = url
+        .strip_prefix("data:")
+        .ok_or("image_url is not a data: URL")?;
+    let (_mime, data) = rest
+        .split_once(";base64,")
+        .ok_or("image_url is not base64")?;
     let bytes = base64::engine::general_purpose::STANDARD
         .decode(data)
         .map_err(|e| format!("image is not base64: {e}"))?;
@@ -76,11 +87,20 @@ fn image_from_data_url(url: &str) -> Result<ImagePart, String> {
         .map_err(|e| e.to_string())?
         .into_dimensions()
         .map_err(|e| format!("cannot read the image: {e}"))?;
-    Ok(ImagePart { mime, data: Arc::new(bytes), width_px, height_px, trace_path: None })
+    Ok(ImagePart {
+        mime,
+        data: Arc::new(bytes),
+        width_px,
+        height_px,
+        trace_path: None,
+    })
 }
 
 fn messages(body: &Value) -> Result<Vec<Message>, String> {
-    let list = body.get("messages").and_then(Value::as_array).ok_or("`messages` is missing")?;
+    let list = body
+        .get("messages")
+        .and_then(Value::as_array)
+        .ok_or("`messages` is missing")?;
     list.iter()
         .map(|m| {
             let role = match m.get("role").and_then(Value::as_str) {
@@ -98,7 +118,10 @@ fn messages(body: &Value) -> Result<Vec<Message>, String> {
                             text: p.get("text").and_then(Value::as_str).unwrap_or("").into(),
                         }),
                         Some("image_url") => {
-                            let url = p.pointer("/image_url/url").and_then(Value::as_str).unwrap_or("");
+                            let url = p
+                                .pointer("/image_url/url")
+                                .and_then(Value::as_str)
+                                .unwrap_or("");
                             image_from_data_url(url).map(Part::Image)
                         }
                         other => Err(format!("unknown content part {other:?}")),
@@ -114,7 +137,13 @@ fn messages(body: &Value) -> Result<Vec<Message>, String> {
 async fn chat(State(state): State<Arc<ServerState>>, headers: HeaderMap, body: Bytes) -> Response {
     let body: Value = match serde_json::from_slice(&body) {
         Ok(v) => v,
-        Err(e) => return error(StatusCode::BAD_REQUEST, format!("body is not JSON: {e}"), "invalid_request_error"),
+        Err(e) => {
+            return error(
+                StatusCode::BAD_REQUEST,
+                format!("body is not JSON: {e}"),
+                "invalid_request_error",
+            );
+        }
     };
     let query = match decode_query(&headers) {
         Ok(q) => q,
@@ -127,13 +156,19 @@ async fn chat(State(state): State<Arc<ServerState>>, headers: HeaderMap, body: B
     let schema_spec = body.pointer("/response_format/json_schema");
     let request = VlmRequest {
         messages,
-        schema: schema_spec.and_then(|s| s.get("schema")).cloned().unwrap_or(Value::Null),
+        schema: schema_spec
+            .and_then(|s| s.get("schema"))
+            .cloned()
+            .unwrap_or(Value::Null),
         schema_name: schema_spec
             .and_then(|s| s.get("name"))
             .and_then(Value::as_str)
             .unwrap_or("answer")
             .to_string(),
-        temperature: body.get("temperature").and_then(Value::as_f64).unwrap_or(0.0),
+        temperature: body
+            .get("temperature")
+            .and_then(Value::as_f64)
+            .unwrap_or(0.0),
         max_tokens: body
             .get("max_completion_tokens")
             .or_else(|| body.get("max_tokens"))
@@ -142,7 +177,11 @@ async fn chat(State(state): State<Arc<ServerState>>, headers: HeaderMap, body: B
         seed: body.get("seed").and_then(Value::as_u64),
         query,
     };
-    let model = body.get("model").and_then(Value::as_str).unwrap_or("test-server").to_string();
+    let model = body
+        .get("model")
+        .and_then(Value::as_str)
+        .unwrap_or("test-server")
+        .to_string();
     match state.answer.complete(&request).await {
         Ok(answer) => {
             let n = state.counter.fetch_add(1, Ordering::Relaxed) + 1;
@@ -170,9 +209,15 @@ async fn chat(State(state): State<Arc<ServerState>>, headers: HeaderMap, body: B
             .into_response()
         }
         // Transient failures stay transient (the client retries); the rest are final.
-        Err(e @ VlmError::Exhausted { .. }) | Err(e @ VlmError::Cancelled) => {
-            error(StatusCode::SERVICE_UNAVAILABLE, e.to_string(), "server_error")
-        }
-        Err(e) => error(StatusCode::UNPROCESSABLE_ENTITY, e.to_string(), "bumble_error"),
+        Err(e @ VlmError::Exhausted { .. }) | Err(e @ VlmError::Cancelled) => error(
+            StatusCode::SERVICE_UNAVAILABLE,
+            e.to_string(),
+            "server_error",
+        ),
+        Err(e) => error(
+            StatusCode::UNPROCESSABLE_ENTITY,
+            e.to_string(),
+            "bumble_error",
+        ),
     }
 }

@@ -24,19 +24,31 @@ fn message(content: Value, stop_reason: &str) -> Value {
 }
 
 fn tool_answer() -> Value {
-    message(json!([{"type": "tool_use", "id": "toolu_01A", "name": "stage1", "input": answer()}]), "tool_use")
+    message(
+        json!([{"type": "tool_use", "id": "toolu_01A", "name": "stage1", "input": answer()}]),
+        "tool_use",
+    )
 }
 
 async fn server_with(template: ResponseTemplate) -> MockServer {
     let server = MockServer::start().await;
-    Mock::given(method("POST")).and(path("/v1/messages")).respond_with(template).mount(&server).await;
+    Mock::given(method("POST"))
+        .and(path("/v1/messages"))
+        .respond_with(template)
+        .mount(&server)
+        .await;
     server
 }
 
 fn build(server: &MockServer) -> std::sync::Arc<dyn bumble_core::vlm::VlmProvider> {
     let mut s = settings_for("anthropic", &server.uri());
     s.image_format = "keep".into();
-    provider("anthropic:claude-sonnet-4-5", &s, &ctx_with(&s, &[("ANTHROPIC_API_KEY", KEY)])).expect("build")
+    provider(
+        "anthropic:claude-sonnet-4-5",
+        &s,
+        &ctx_with(&s, &[("ANTHROPIC_API_KEY", KEY)]),
+    )
+    .expect("build")
 }
 
 #[tokio::test]
@@ -51,7 +63,10 @@ async fn request_shape_and_tool_answer() {
         .await;
     let r = build(&server).complete(&request()).await.expect("complete");
     assert_eq!(r.json, Some(answer()));
-    assert_eq!(serde_json::from_str::<Value>(&r.text).expect("text is the JSON"), answer());
+    assert_eq!(
+        serde_json::from_str::<Value>(&r.text).expect("text is the JSON"),
+        answer()
+    );
     assert_eq!(r.model, "claude-sonnet-4-5-20250929");
     assert_eq!((r.usage.input_tokens, r.usage.output_tokens), (1520, 64));
     assert_eq!(r.meta["finish_reason"], "tool_use");
@@ -62,7 +77,10 @@ async fn request_shape_and_tool_answer() {
     assert_eq!(body["system"], "You control a mobile robot.");
     assert!(body.get("seed").is_none(), "Anthropic has no seed");
     let m = body["messages"].as_array().expect("messages");
-    let roles: Vec<&str> = m.iter().map(|m| m["role"].as_str().expect("role")).collect();
+    let roles: Vec<&str> = m
+        .iter()
+        .map(|m| m["role"].as_str().expect("role"))
+        .collect();
     assert_eq!(roles, ["user", "assistant", "user"], "system is top-level");
     let content = m[0]["content"].as_array().expect("blocks");
     assert_eq!(content[0], json!({"type": "text", "text": "Current view:"}));
@@ -70,11 +88,26 @@ async fn request_shape_and_tool_answer() {
     assert_eq!(content[1]["source"]["type"], "base64");
     assert_eq!(content[1]["source"]["media_type"], "image/png");
     assert_eq!(content[2]["source"]["media_type"], "image/jpeg");
-    assert!(content[1]["source"]["data"].as_str().expect("data").starts_with("iVBORw0KGgo"), "PNG bytes");
-    assert!(content[2]["source"]["data"].as_str().expect("data").starts_with("/9j/"), "JPEG bytes");
+    assert!(
+        content[1]["source"]["data"]
+            .as_str()
+            .expect("data")
+            .starts_with("iVBORw0KGgo"),
+        "PNG bytes"
+    );
+    assert!(
+        content[2]["source"]["data"]
+            .as_str()
+            .expect("data")
+            .starts_with("/9j/"),
+        "JPEG bytes"
+    );
     assert_eq!(body["tools"][0]["name"], "stage1");
     assert_eq!(body["tools"][0]["input_schema"], schema());
-    assert_eq!(body["tool_choice"], json!({"type": "tool", "name": "stage1"}));
+    assert_eq!(
+        body["tool_choice"],
+        json!({"type": "tool", "name": "stage1"})
+    );
 }
 
 #[tokio::test]
@@ -88,13 +121,23 @@ async fn json_instruction_mode_reads_text_blocks() {
     if let Some(p) = s.providers.get_mut("anthropic") {
         p.structured_output = Some(false);
     }
-    let p = provider("anthropic:claude-sonnet-4-5", &s, &ctx_with(&s, &[("ANTHROPIC_API_KEY", KEY)])).expect("build");
+    let p = provider(
+        "anthropic:claude-sonnet-4-5",
+        &s,
+        &ctx_with(&s, &[("ANTHROPIC_API_KEY", KEY)]),
+    )
+    .expect("build");
     let r = p.complete(&request()).await.expect("complete");
     assert_eq!(r.json, Some(answer()));
     let body = body_of(&server, 0).await;
     assert!(body.get("tools").is_none() && body.get("tool_choice").is_none());
     let last = body["messages"][2]["content"].as_array().expect("blocks");
-    assert!(last.last().expect("instruction")["text"].as_str().expect("text").contains("JSON schema"));
+    assert!(
+        last.last().expect("instruction")["text"]
+            .as_str()
+            .expect("text")
+            .contains("JSON schema")
+    );
 }
 
 #[tokio::test]
@@ -102,14 +145,33 @@ async fn error_bodies_carry_the_server_text() {
     let body = json!({"type": "error", "error": {"type": "invalid_request_error", "message": "messages.0.content.1.image.source.base64.media_type: Input should be 'image/jpeg', 'image/png', 'image/gif' or 'image/webp'"}});
     let server = server_with(ResponseTemplate::new(400).set_body_json(body)).await;
     let err = build(&server).complete(&request()).await.expect_err("400");
-    let VlmError::Rejected { provider, status, message, .. } = &err else { panic!("{err:?}") };
+    let VlmError::Rejected {
+        provider,
+        status,
+        message,
+        ..
+    } = &err
+    else {
+        panic!("{err:?}")
+    };
     assert_eq!((provider.as_str(), *status), ("anthropic", 400));
-    assert!(message.contains("media_type: Input should be") && message.contains("invalid_request_error"), "{message}");
+    assert!(
+        message.contains("media_type: Input should be")
+            && message.contains("invalid_request_error"),
+        "{message}"
+    );
 
     let auth = json!({"type": "error", "error": {"type": "authentication_error", "message": "invalid x-api-key"}});
     let server = server_with(ResponseTemplate::new(401).set_body_json(auth)).await;
-    let err = build(&server).complete(&request()).await.expect_err("401").to_string();
-    assert!(err.contains("invalid x-api-key") && err.contains("ANTHROPIC_API_KEY"), "{err}");
+    let err = build(&server)
+        .complete(&request())
+        .await
+        .expect_err("401")
+        .to_string();
+    assert!(
+        err.contains("invalid x-api-key") && err.contains("ANTHROPIC_API_KEY"),
+        "{err}"
+    );
     assert!(err.contains("claude-sonnet-4-5"), "{err}");
     assert_no_key(&[err]);
 }
@@ -117,15 +179,22 @@ async fn error_bodies_carry_the_server_text() {
 #[tokio::test]
 async fn overloaded_then_ok() {
     let server = MockServer::start().await;
-    let overloaded = json!({"type": "error", "error": {"type": "overloaded_error", "message": "Overloaded"}});
+    let overloaded =
+        json!({"type": "error", "error": {"type": "overloaded_error", "message": "Overloaded"}});
     Mock::given(method("POST"))
         .respond_with(ResponseTemplate::new(529).set_body_json(overloaded))
         .up_to_n_times(2)
         .with_priority(1)
         .mount(&server)
         .await;
-    Mock::given(method("POST")).respond_with(ResponseTemplate::new(200).set_body_json(tool_answer())).mount(&server).await;
-    let r = build(&server).complete(&request()).await.expect("third attempt");
+    Mock::given(method("POST"))
+        .respond_with(ResponseTemplate::new(200).set_body_json(tool_answer()))
+        .mount(&server)
+        .await;
+    let r = build(&server)
+        .complete(&request())
+        .await
+        .expect("third attempt");
     assert_eq!(r.retries, 2);
     assert_eq!(count(&server).await, 3);
 }
@@ -133,36 +202,90 @@ async fn overloaded_then_ok() {
 #[tokio::test]
 async fn storm_timeout_and_bad_bodies() {
     let server = server_with(ResponseTemplate::new(503)).await;
-    let err = build(&server).complete(&request()).await.expect_err("storm");
-    assert!(matches!(err, VlmError::Exhausted { attempts: 3, .. }), "{err:?}");
+    let err = build(&server)
+        .complete(&request())
+        .await
+        .expect_err("storm");
+    assert!(
+        matches!(err, VlmError::Exhausted { attempts: 3, .. }),
+        "{err:?}"
+    );
 
-    let server = server_with(ResponseTemplate::new(200).set_body_json(tool_answer()).set_delay(Duration::from_secs(3))).await;
+    let server = server_with(
+        ResponseTemplate::new(200)
+            .set_body_json(tool_answer())
+            .set_delay(Duration::from_secs(3)),
+    )
+    .await;
     let mut s = settings_for("anthropic", &server.uri());
     s.request_timeout_secs = 0.2;
     s.max_retries = 0;
-    let p = provider("anthropic:claude-sonnet-4-5", &s, &ctx_with(&s, &[("ANTHROPIC_API_KEY", KEY)])).expect("build");
+    let p = provider(
+        "anthropic:claude-sonnet-4-5",
+        &s,
+        &ctx_with(&s, &[("ANTHROPIC_API_KEY", KEY)]),
+    )
+    .expect("build");
     let err = p.complete(&request()).await.expect_err("timeout");
-    assert!(matches!(&err, VlmError::Exhausted { attempts: 1, last, .. } if last.contains("0.2 s")), "{err:?}");
+    assert!(
+        matches!(&err, VlmError::Exhausted { attempts: 1, last, .. } if last.contains("0.2 s")),
+        "{err:?}"
+    );
 
-    let truncated = message(json!([{"type": "text", "text": "{\"reasoning\": \"The mug"}]), "max_tokens");
+    let truncated = message(
+        json!([{"type": "text", "text": "{\"reasoning\": \"The mug"}]),
+        "max_tokens",
+    );
     for (template, needle) in [
-        (ResponseTemplate::new(200).set_body_json(truncated), "cut off at max_tokens = 256"),
-        (ResponseTemplate::new(200).set_body_string(r#"{"id":"msg_1","type":"message","content":[{"type":"tool_use","in"#), "not valid JSON"),
-        (ResponseTemplate::new(200).set_body_json(message(json!([]), "end_turn")), "no text and no tool input"),
-        (ResponseTemplate::new(200).set_body_json(json!({"type": "error", "error": {"type": "api_error", "message": "Internal"}})), "Internal"),
+        (
+            ResponseTemplate::new(200).set_body_json(truncated),
+            "cut off at max_tokens = 256",
+        ),
+        (
+            ResponseTemplate::new(200).set_body_string(
+                r#"{"id":"msg_1","type":"message","content":[{"type":"tool_use","in"#,
+            ),
+            "not valid JSON",
+        ),
+        (
+            ResponseTemplate::new(200).set_body_json(message(json!([]), "end_turn")),
+            "no text and no tool input",
+        ),
+        (
+            ResponseTemplate::new(200).set_body_json(
+                json!({"type": "error", "error": {"type": "api_error", "message": "Internal"}}),
+            ),
+            "Internal",
+        ),
     ] {
         let server = server_with(template).await;
         let err = build(&server).complete(&request()).await.expect_err(needle);
-        assert!(matches!(&err, VlmError::BadResponse { message, .. } if message.contains(needle)), "{needle}: {err}");
+        assert!(
+            matches!(&err, VlmError::BadResponse { message, .. } if message.contains(needle)),
+            "{needle}: {err}"
+        );
     }
 }
 
 #[tokio::test]
 async fn missing_key_names_the_variable() {
     let mut s = settings();
-    s.providers.insert("anthropic".into(), ProviderSettings { api_key_env: Some("CLAUDE_KEY".into()), ..Default::default() });
-    let err = build_err("anthropic:claude-sonnet-4-5", &s, &ctx_with(&s, &[("ANTHROPIC_API_KEY", KEY)]));
-    assert!(matches!(&err, VlmError::Config(m) if m.contains("CLAUDE_KEY")), "{err}");
+    s.providers.insert(
+        "anthropic".into(),
+        ProviderSettings {
+            api_key_env: Some("CLAUDE_KEY".into()),
+            ..Default::default()
+        },
+    );
+    let err = build_err(
+        "anthropic:claude-sonnet-4-5",
+        &s,
+        &ctx_with(&s, &[("ANTHROPIC_API_KEY", KEY)]),
+    );
+    assert!(
+        matches!(&err, VlmError::Config(m) if m.contains("CLAUDE_KEY")),
+        "{err}"
+    );
     let s = settings();
     let err = build_err("anthropic:claude-sonnet-4-5", &s, &ctx_with(&s, &[]));
     assert!(err.to_string().contains("ANTHROPIC_API_KEY"), "{err}");

@@ -34,7 +34,11 @@ fn ok(content: &str) -> ResponseTemplate {
 
 async fn server_with(template: ResponseTemplate) -> MockServer {
     let server = MockServer::start().await;
-    Mock::given(method("POST")).and(path("/v1/chat/completions")).respond_with(template).mount(&server).await;
+    Mock::given(method("POST"))
+        .and(path("/v1/chat/completions"))
+        .respond_with(template)
+        .mount(&server)
+        .await;
     server
 }
 
@@ -47,7 +51,12 @@ async fn request_shape_and_response_parsing() {
     let server = server_with(ok(&answer().to_string())).await;
     let mut s = settings();
     s.image_format = "keep".into(); // send each image as it is (the default re-encodes to PNG)
-    let p = provider(&spec(&server), &s, &ctx_with(&s, &[("OPENAI_API_KEY", KEY)])).expect("build");
+    let p = provider(
+        &spec(&server),
+        &s,
+        &ctx_with(&s, &[("OPENAI_API_KEY", KEY)]),
+    )
+    .expect("build");
     let r = p.complete(&request()).await.expect("complete");
 
     assert_eq!(r.json, Some(answer()));
@@ -60,36 +69,70 @@ async fn request_shape_and_response_parsing() {
 
     let reqs = server.received_requests().await.expect("recorded");
     assert_eq!(reqs.len(), 1);
-    assert_eq!(reqs[0].headers.get("authorization").expect("auth").to_str().expect("ascii"), format!("Bearer {KEY}"));
-    assert!(reqs[0].headers.get("x-bumble-query").is_none(), "query header is opt-in");
+    assert_eq!(
+        reqs[0]
+            .headers
+            .get("authorization")
+            .expect("auth")
+            .to_str()
+            .expect("ascii"),
+        format!("Bearer {KEY}")
+    );
+    assert!(
+        reqs[0].headers.get("x-bumble-query").is_none(),
+        "query header is opt-in"
+    );
     let body = body_of(&server, 0).await;
     assert_eq!(body["model"], "gpt-4o");
     assert_eq!(body["temperature"], 0.0);
     assert_eq!(body["max_tokens"], 256, "compatible servers get max_tokens");
     assert_eq!(body["seed"], 7);
     let m = body["messages"].as_array().expect("messages");
-    let roles: Vec<&str> = m.iter().map(|m| m["role"].as_str().expect("role")).collect();
+    let roles: Vec<&str> = m
+        .iter()
+        .map(|m| m["role"].as_str().expect("role"))
+        .collect();
     assert_eq!(roles, ["system", "user", "assistant", "user"]);
     assert_eq!(m[0]["content"], "You control a mobile robot.");
     assert_eq!(m[2]["content"], r#"{"skill_name": "fly"}"#);
     assert_eq!(m[3]["content"], "`fly` is not a skill. Answer again.");
     let parts = m[1]["content"].as_array().expect("parts");
     assert_eq!(parts[0], json!({"type": "text", "text": "Current view:"}));
-    assert_eq!(parts[3], json!({"type": "text", "text": "Pick the next skill."}));
+    assert_eq!(
+        parts[3],
+        json!({"type": "text", "text": "Pick the next skill."})
+    );
     // The PNG is labelled PNG and the JPEG JPEG, each with its own bytes.
     let req = request();
-    for (part, original) in [(&parts[1], &req.messages[1].parts[1]), (&parts[2], &req.messages[1].parts[2])] {
-        let Part::Image(img) = original else { panic!("image part") };
+    for (part, original) in [
+        (&parts[1], &req.messages[1].parts[1]),
+        (&parts[2], &req.messages[1].parts[2]),
+    ] {
+        let Part::Image(img) = original else {
+            panic!("image part")
+        };
         assert_eq!(part["type"], "image_url");
         assert_eq!(part["image_url"]["detail"], "auto");
         let url = part["image_url"]["url"].as_str().expect("url");
         let expected_prefix = format!("data:{};base64,", img.mime.as_str());
         assert!(url.starts_with(&expected_prefix), "{}", &url[..40]);
-        let bytes = base64::engine::general_purpose::STANDARD.decode(&url[expected_prefix.len()..]).expect("b64");
+        let bytes = base64::engine::general_purpose::STANDARD
+            .decode(&url[expected_prefix.len()..])
+            .expect("b64");
         assert_eq!(bytes, *img.data);
     }
-    assert!(parts[1]["image_url"]["url"].as_str().expect("url").starts_with("data:image/png;base64,"));
-    assert!(parts[2]["image_url"]["url"].as_str().expect("url").starts_with("data:image/jpeg;base64,"));
+    assert!(
+        parts[1]["image_url"]["url"]
+            .as_str()
+            .expect("url")
+            .starts_with("data:image/png;base64,")
+    );
+    assert!(
+        parts[2]["image_url"]["url"]
+            .as_str()
+            .expect("url")
+            .starts_with("data:image/jpeg;base64,")
+    );
     assert_eq!(
         body["response_format"],
         json!({"type": "json_schema", "json_schema": {"name": "stage1", "schema": schema(), "strict": false}})
@@ -105,7 +148,10 @@ async fn strict_flag_is_set_only_for_closed_fully_required_schemas() {
     req.schema = json!({"type": "object", "additionalProperties": false,
         "properties": {"a": {"type": "string"}}, "required": ["a"]});
     p.complete(&req).await.expect("complete");
-    assert_eq!(body_of(&server, 0).await["response_format"]["json_schema"]["strict"], true);
+    assert_eq!(
+        body_of(&server, 0).await["response_format"]["json_schema"]["strict"],
+        true
+    );
 }
 
 #[tokio::test]
@@ -122,10 +168,23 @@ async fn local_server_needs_no_key_and_sends_no_authorization() {
 async fn missing_key_names_the_variable() {
     let s = settings();
     let err = build_err("openai:gpt-4o", &s, &ctx_with(&s, &[]));
-    assert!(matches!(&err, VlmError::Config(m) if m.contains("OPENAI_API_KEY")), "{err}");
+    assert!(
+        matches!(&err, VlmError::Config(m) if m.contains("OPENAI_API_KEY")),
+        "{err}"
+    );
     let mut s = settings();
-    s.providers.insert("openai".into(), ProviderSettings { api_key_env: Some("MY_OPENROUTER_KEY".into()), ..Default::default() });
-    let err = build_err("openai:qwen@https://openrouter.ai/api/v1", &s, &ctx_with(&s, &[("OPENAI_API_KEY", KEY)]));
+    s.providers.insert(
+        "openai".into(),
+        ProviderSettings {
+            api_key_env: Some("MY_OPENROUTER_KEY".into()),
+            ..Default::default()
+        },
+    );
+    let err = build_err(
+        "openai:qwen@https://openrouter.ai/api/v1",
+        &s,
+        &ctx_with(&s, &[("OPENAI_API_KEY", KEY)]),
+    );
     assert!(err.to_string().contains("MY_OPENROUTER_KEY"), "{err}");
 }
 
@@ -133,7 +192,10 @@ async fn missing_key_names_the_variable() {
 async fn oracle_is_supplied_by_the_caller() {
     let s = settings();
     let err = build_err("oracle", &s, &ctx_with(&s, &[]));
-    assert!(matches!(&err, VlmError::Config(m) if m.contains("caller supplies it")), "{err}");
+    assert!(
+        matches!(&err, VlmError::Config(m) if m.contains("caller supplies it")),
+        "{err}"
+    );
 }
 
 #[tokio::test]
@@ -149,11 +211,17 @@ async fn too_many_requests_then_ok_honours_retry_after() {
         .with_priority(1)
         .mount(&server)
         .await;
-    Mock::given(method("POST")).respond_with(ok(&answer().to_string())).mount(&server).await;
+    Mock::given(method("POST"))
+        .respond_with(ok(&answer().to_string()))
+        .mount(&server)
+        .await;
     let s = settings(); // backoff 0.01 s: only Retry-After explains a 1 s wait
     let p = provider(&spec(&server), &s, &ctx_with(&s, &[])).expect("build");
     let start = Instant::now();
-    let r = p.complete(&request()).await.expect("second attempt succeeds");
+    let r = p
+        .complete(&request())
+        .await
+        .expect("second attempt succeeds");
     let waited = start.elapsed();
     assert!(waited >= Duration::from_millis(950), "waited {waited:?}");
     assert!(waited < Duration::from_secs(3), "waited {waited:?}");
@@ -174,7 +242,10 @@ async fn server_error_storm_exhausts_retries() {
     match &err {
         VlmError::Exhausted { attempts, last, .. } => {
             assert_eq!(*attempts, 3);
-            assert!(last.contains("HTTP 500") && last.contains("The server had an error"), "{last}");
+            assert!(
+                last.contains("HTTP 500") && last.contains("The server had an error"),
+                "{last}"
+            );
             assert!(last.contains("gpt-4o"), "{last}");
         }
         other => panic!("expected Exhausted, got {other:?}"),
@@ -191,9 +262,15 @@ async fn timeout_is_retried_then_reported() {
     let p = provider(&spec(&server), &s, &ctx_with(&s, &[])).expect("build");
     let start = Instant::now();
     let err = p.complete(&request()).await.expect_err("timeout");
-    assert!(start.elapsed() < Duration::from_secs(2), "{:?}", start.elapsed());
+    assert!(
+        start.elapsed() < Duration::from_secs(2),
+        "{:?}",
+        start.elapsed()
+    );
     match &err {
-        VlmError::Exhausted { attempts: 2, last, .. } => {
+        VlmError::Exhausted {
+            attempts: 2, last, ..
+        } => {
             assert!(last.contains("no complete answer within 0.2 s"), "{last}")
         }
         other => panic!("expected Exhausted after 2 attempts, got {other:?}"),
@@ -206,9 +283,17 @@ async fn connection_refused_is_retried_then_reported() {
     let addr = listener.local_addr().expect("addr");
     drop(listener); // nothing listens there now
     let s = settings();
-    let p = provider(&format!("openai:m@http://{addr}/v1"), &s, &ctx_with(&s, &[])).expect("build");
+    let p = provider(
+        &format!("openai:m@http://{addr}/v1"),
+        &s,
+        &ctx_with(&s, &[]),
+    )
+    .expect("build");
     let err = p.complete(&request()).await.expect_err("refused");
-    assert!(matches!(&err, VlmError::Exhausted { attempts: 3, last, .. } if last.contains("cannot connect")), "{err}");
+    assert!(
+        matches!(&err, VlmError::Exhausted { attempts: 3, last, .. } if last.contains("cannot connect")),
+        "{err}"
+    );
 }
 
 #[tokio::test]
@@ -218,13 +303,38 @@ async fn unauthorized_is_not_retried_and_names_model_variable_and_server_text() 
         "type": "invalid_request_error", "param": null, "code": "invalid_api_key"}})))
     .await;
     let mut s = settings();
-    s.providers.insert("openai".into(), ProviderSettings { api_key_env: Some("BUMBLE_TEST_KEY".into()), ..Default::default() });
-    let p = provider(&spec(&server), &s, &ctx_with(&s, &[("BUMBLE_TEST_KEY", KEY)])).expect("build");
+    s.providers.insert(
+        "openai".into(),
+        ProviderSettings {
+            api_key_env: Some("BUMBLE_TEST_KEY".into()),
+            ..Default::default()
+        },
+    );
+    let p = provider(
+        &spec(&server),
+        &s,
+        &ctx_with(&s, &[("BUMBLE_TEST_KEY", KEY)]),
+    )
+    .expect("build");
     let err = p.complete(&request()).await.expect_err("401");
-    let VlmError::Rejected { status, model, message, .. } = &err else { panic!("{err:?}") };
+    let VlmError::Rejected {
+        status,
+        model,
+        message,
+        ..
+    } = &err
+    else {
+        panic!("{err:?}")
+    };
     assert_eq!((*status, model.as_str()), (401, "gpt-4o"));
-    assert!(message.contains("Incorrect API key provided: [redacted]"), "{message}");
-    assert!(message.contains("invalid_api_key") && message.contains("BUMBLE_TEST_KEY"), "{message}");
+    assert!(
+        message.contains("Incorrect API key provided: [redacted]"),
+        "{message}"
+    );
+    assert!(
+        message.contains("invalid_api_key") && message.contains("BUMBLE_TEST_KEY"),
+        "{message}"
+    );
     assert_no_key(&[err.to_string(), format!("{err:?}")]);
     assert_eq!(count(&server).await, 1, "no retry on 401");
 }
@@ -232,16 +342,31 @@ async fn unauthorized_is_not_retried_and_names_model_variable_and_server_text() 
 #[tokio::test]
 async fn not_found_and_bad_request_are_final() {
     for (status, body, needle) in [
-        (404, json!({"error": {"message": "The model `gpt-5o` does not exist or you do not have access to it.", "type": "invalid_request_error", "code": "model_not_found"}}), "check the model name"),
+        (
+            404,
+            json!({"error": {"message": "The model `gpt-5o` does not exist or you do not have access to it.", "type": "invalid_request_error", "code": "model_not_found"}}),
+            "check the model name",
+        ),
         // vLLM's error body.
-        (400, json!({"object": "error", "message": "This model's maximum context length is 4096 tokens.", "type": "BadRequestError", "param": null, "code": 400}), "maximum context length"),
-        (403, json!({"error": {"message": "Project does not have access to model", "type": "invalid_request_error"}}), "may not have access"),
+        (
+            400,
+            json!({"object": "error", "message": "This model's maximum context length is 4096 tokens.", "type": "BadRequestError", "param": null, "code": 400}),
+            "maximum context length",
+        ),
+        (
+            403,
+            json!({"error": {"message": "Project does not have access to model", "type": "invalid_request_error"}}),
+            "may not have access",
+        ),
     ] {
         let server = server_with(ResponseTemplate::new(status).set_body_json(body)).await;
         let s = settings();
         let p = provider(&spec(&server), &s, &ctx_with(&s, &[])).expect("build");
         let err = p.complete(&request()).await.expect_err("final");
-        assert!(matches!(&err, VlmError::Rejected { status: st, .. } if *st == status), "{err:?}");
+        assert!(
+            matches!(&err, VlmError::Rejected { status: st, .. } if *st == status),
+            "{err:?}"
+        );
         assert!(err.to_string().contains(needle), "{err}");
         assert_eq!(count(&server).await, 1);
     }
@@ -261,7 +386,10 @@ async fn schema_rejection_falls_back_to_json_in_text_and_is_remembered() {
         .mount(&server)
         .await;
     let fenced = format!("Here you go:\n```json\n{}\n```", answer());
-    Mock::given(method("POST")).respond_with(ok(&fenced)).mount(&server).await;
+    Mock::given(method("POST"))
+        .respond_with(ok(&fenced))
+        .mount(&server)
+        .await;
     let s = settings();
     let p = provider(&spec(&server), &s, &ctx_with(&s, &[])).expect("build");
 
@@ -273,8 +401,14 @@ async fn schema_rejection_falls_back_to_json_in_text_and_is_remembered() {
     assert!(retry.get("response_format").is_none());
     let last_user = &retry["messages"][3]["content"];
     let text = last_user.as_str().expect("text-only message");
-    assert!(text.starts_with("`fly` is not a skill. Answer again."), "{text}");
-    assert!(text.contains("JSON schema") && text.contains("\"skill_name\""), "{text}");
+    assert!(
+        text.starts_with("`fly` is not a skill. Answer again."),
+        "{text}"
+    );
+    assert!(
+        text.contains("JSON schema") && text.contains("\"skill_name\""),
+        "{text}"
+    );
 
     // Remembered: the next call goes straight to JSON-in-text.
     let r = p.complete(&request()).await.expect("second call");
@@ -287,24 +421,42 @@ async fn schema_rejection_falls_back_to_json_in_text_and_is_remembered() {
 async fn structured_output_off_sends_the_schema_as_an_instruction() {
     let server = server_with(ok(&format!("I think {{so}}. {}", answer()))).await;
     let mut s = settings();
-    s.providers.insert("openai".into(), ProviderSettings {
-        structured_output: Some(false),
-        temperature: Some(0.7),
-        max_tokens: Some(99),
-        seed: Some(42),
-        headers: [("X-Title".to_string(), "bumble".to_string())].into(),
-        ..Default::default()
-    });
+    s.providers.insert(
+        "openai".into(),
+        ProviderSettings {
+            structured_output: Some(false),
+            temperature: Some(0.7),
+            max_tokens: Some(99),
+            seed: Some(42),
+            headers: [("X-Title".to_string(), "bumble".to_string())].into(),
+            ..Default::default()
+        },
+    );
     let p = provider(&spec(&server), &s, &ctx_with(&s, &[])).expect("build");
     let r = p.complete(&request()).await.expect("complete");
     assert_eq!(r.json, Some(answer()));
     assert_eq!(r.meta["structured_output"], "instruction");
     let body = body_of(&server, 0).await;
     assert!(body.get("response_format").is_none());
-    assert_eq!((body["temperature"].clone(), body["max_tokens"].clone(), body["seed"].clone()), (json!(0.7), json!(99), json!(42)));
-    assert!(body["messages"][3]["content"].as_str().expect("text").contains("JSON schema"));
+    assert_eq!(
+        (
+            body["temperature"].clone(),
+            body["max_tokens"].clone(),
+            body["seed"].clone()
+        ),
+        (json!(0.7), json!(99), json!(42))
+    );
+    assert!(
+        body["messages"][3]["content"]
+            .as_str()
+            .expect("text")
+            .contains("JSON schema")
+    );
     let reqs = server.received_requests().await.expect("recorded");
-    assert_eq!(reqs[0].headers.get("x-title").expect("extra header"), "bumble");
+    assert_eq!(
+        reqs[0].headers.get("x-title").expect("extra header"),
+        "bumble"
+    );
 }
 
 #[tokio::test]
@@ -318,11 +470,26 @@ async fn malformed_truncated_and_empty_bodies_are_bad_responses() {
     let mut empty = completion("");
     empty["choices"] = json!([]);
     let cases = [
-        (ResponseTemplate::new(200).set_body_string("<html>Bad gateway</html>"), "not valid JSON"),
-        (ResponseTemplate::new(200).set_body_string(truncated), "not valid JSON"),
-        (ResponseTemplate::new(200).set_body_json(empty), "empty `choices`"),
-        (ResponseTemplate::new(200).set_body_json(json!({"object": "list"})), "no `choices`"),
-        (ResponseTemplate::new(200).set_body_json(length), "cut off at max_tokens = 256"),
+        (
+            ResponseTemplate::new(200).set_body_string("<html>Bad gateway</html>"),
+            "not valid JSON",
+        ),
+        (
+            ResponseTemplate::new(200).set_body_string(truncated),
+            "not valid JSON",
+        ),
+        (
+            ResponseTemplate::new(200).set_body_json(empty),
+            "empty `choices`",
+        ),
+        (
+            ResponseTemplate::new(200).set_body_json(json!({"object": "list"})),
+            "no `choices`",
+        ),
+        (
+            ResponseTemplate::new(200).set_body_json(length),
+            "cut off at max_tokens = 256",
+        ),
         (ResponseTemplate::new(200).set_body_json(refusal), "refused"),
     ];
     for (template, needle) in cases {
@@ -330,7 +497,10 @@ async fn malformed_truncated_and_empty_bodies_are_bad_responses() {
         let s = settings();
         let p = provider(&spec(&server), &s, &ctx_with(&s, &[])).expect("build");
         let err = p.complete(&request()).await.expect_err(needle);
-        assert!(matches!(&err, VlmError::BadResponse { message, .. } if message.contains(needle)), "{needle}: {err}");
+        assert!(
+            matches!(&err, VlmError::BadResponse { message, .. } if message.contains(needle)),
+            "{needle}: {err}"
+        );
         assert_eq!(count(&server).await, 1, "bad bodies are not retried");
     }
 }
@@ -343,19 +513,36 @@ async fn unparseable_answer_text_is_returned_without_json() {
     let r = p.complete(&request()).await.expect("complete");
     assert_eq!(r.json, None);
     assert_eq!(r.text, "I would go to the kitchen.");
-    assert!(r.meta["json_error"].contains("no JSON object"), "{:?}", r.meta);
+    assert!(
+        r.meta["json_error"].contains("no JSON object"),
+        "{:?}",
+        r.meta
+    );
 }
 
 #[tokio::test]
 async fn query_header_carries_the_structured_question() {
     let server = server_with(ok(&answer().to_string())).await;
     let mut s = settings();
-    s.providers.insert("openai".into(), ProviderSettings { send_query_header: Some(true), ..Default::default() });
+    s.providers.insert(
+        "openai".into(),
+        ProviderSettings {
+            send_query_header: Some(true),
+            ..Default::default()
+        },
+    );
     let p = provider(&spec(&server), &s, &ctx_with(&s, &[])).expect("build");
     p.complete(&request()).await.expect("complete");
     let reqs = server.received_requests().await.expect("recorded");
-    let header = reqs[0].headers.get("x-bumble-query").expect("header").to_str().expect("ascii");
-    let json = base64::engine::general_purpose::STANDARD.decode(header).expect("b64");
+    let header = reqs[0]
+        .headers
+        .get("x-bumble-query")
+        .expect("header")
+        .to_str()
+        .expect("ascii");
+    let json = base64::engine::general_purpose::STANDARD
+        .decode(header)
+        .expect("b64");
     let query: bumble_core::vlm::Query = serde_json::from_slice(&json).expect("query");
     assert_eq!(query, request().query);
 }
@@ -375,8 +562,15 @@ async fn images_are_downscaled_to_the_max_side_keeping_their_type() {
     let part = &body["messages"][1]["content"][0]["image_url"];
     assert_eq!(part["detail"], "low");
     let url = part["url"].as_str().expect("url");
-    let b64 = url.strip_prefix("data:image/jpeg;base64,").expect("jpeg data url");
-    let img = image::load_from_memory(&base64::engine::general_purpose::STANDARD.decode(b64).expect("b64")).expect("decode");
+    let b64 = url
+        .strip_prefix("data:image/jpeg;base64,")
+        .expect("jpeg data url");
+    let img = image::load_from_memory(
+        &base64::engine::general_purpose::STANDARD
+            .decode(b64)
+            .expect("b64"),
+    )
+    .expect("decode");
     assert_eq!((img.width(), img.height()), (16, 8));
 }
 
@@ -393,7 +587,11 @@ async fn cancel_returns_promptly() {
     cancel.cancel();
     let result = call.await.expect("join");
     assert_eq!(result, Err(VlmError::Cancelled));
-    assert!(start.elapsed() < Duration::from_secs(1), "{:?}", start.elapsed());
+    assert!(
+        start.elapsed() < Duration::from_secs(1),
+        "{:?}",
+        start.elapsed()
+    );
 }
 
 #[tokio::test]
@@ -435,7 +633,11 @@ async fn concurrency_limit_is_shared_by_every_provider_of_a_context() {
     let (ra, rb) = tokio::join!(a.complete(&req), b.complete(&req));
     ra.expect("a");
     rb.expect("b");
-    assert!(start.elapsed() >= Duration::from_millis(600), "{:?}: calls overlapped", start.elapsed());
+    assert!(
+        start.elapsed() >= Duration::from_millis(600),
+        "{:?}: calls overlapped",
+        start.elapsed()
+    );
 }
 
 #[tokio::test]
@@ -444,7 +646,8 @@ async fn the_key_never_appears_in_any_output() {
     let mut outputs = Vec::new();
     let echo = format!("bad key {KEY}");
     let templates = [
-        ResponseTemplate::new(401).set_body_json(json!({"error": {"message": echo, "type": "invalid_request_error"}})),
+        ResponseTemplate::new(401)
+            .set_body_json(json!({"error": {"message": echo, "type": "invalid_request_error"}})),
         ResponseTemplate::new(400).set_body_string(format!("plain text error mentioning {KEY}")),
         ResponseTemplate::new(500).set_body_json(json!({"error": {"message": echo}})),
         ResponseTemplate::new(200).set_body_string(format!("not json {KEY}")),
@@ -456,9 +659,20 @@ async fn the_key_never_appears_in_any_output() {
         let mut s = s.clone();
         s.request_timeout_secs = 0.3;
         s.max_retries = 1;
-        s.providers.insert("openai".into(), ProviderSettings { base_url: Some(format!("{}/v1", server.uri())), ..Default::default() });
+        s.providers.insert(
+            "openai".into(),
+            ProviderSettings {
+                base_url: Some(format!("{}/v1", server.uri())),
+                ..Default::default()
+            },
+        );
         // Official-looking spec without URL, so the key is required and sent.
-        let p = provider("openai:gpt-4o", &s, &ctx_with(&s, &[("OPENAI_API_KEY", KEY)])).expect("build");
+        let p = provider(
+            "openai:gpt-4o",
+            &s,
+            &ctx_with(&s, &[("OPENAI_API_KEY", KEY)]),
+        )
+        .expect("build");
         outputs.push(p.label());
         match p.complete(&request()).await {
             Ok(r) => outputs.push(format!("{:?}", r.meta)),
@@ -470,6 +684,9 @@ async fn the_key_never_appears_in_any_output() {
     outputs.extend([err.to_string(), format!("{err:?}")]);
     let ctx = ctx_with(&s, &[("OPENAI_API_KEY", KEY)]);
     outputs.push(format!("{ctx:?}"));
-    assert!(outputs.iter().any(|o| o.contains("[redacted]")), "redaction happened somewhere");
+    assert!(
+        outputs.iter().any(|o| o.contains("[redacted]")),
+        "redaction happened somewhere"
+    );
     assert_no_key(&outputs);
 }

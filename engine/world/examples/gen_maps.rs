@@ -31,7 +31,9 @@ fn main() -> ExitCode {
                 force = true;
             }
             "-h" | "--help" => {
-                println!("usage: gen_maps BUILDING_DIR… [--landmarks] [--force-landmarks] [--render DIR]");
+                println!(
+                    "usage: gen_maps BUILDING_DIR… [--landmarks] [--force-landmarks] [--render DIR]"
+                );
                 return ExitCode::SUCCESS;
             }
             _ => dirs.push(PathBuf::from(a)),

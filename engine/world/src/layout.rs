@@ -128,10 +128,16 @@ impl FloorLayout {
     pub fn validate(&self) -> Result<(), String> {
         let pos = |v: f64| v.is_finite() && v > 0.0;
         if !(pos(self.size_m[0]) && pos(self.size_m[1])) {
-            return Err(format!("size_m {:?} must be two positive numbers", self.size_m));
+            return Err(format!(
+                "size_m {:?} must be two positive numbers",
+                self.size_m
+            ));
         }
         if !pos(self.resolution_m) {
-            return Err(format!("resolution_m {} must be positive", self.resolution_m));
+            return Err(format!(
+                "resolution_m {} must be positive",
+                self.resolution_m
+            ));
         }
         if !(self.wall_thickness_m.is_finite() && self.wall_thickness_m >= 0.0) {
             return Err(format!(
@@ -234,10 +240,38 @@ pub fn generate_floor(layout: &FloorLayout) -> OccupancyGrid {
     for r in &layout.rooms {
         let (x0, y0, x1, y1) = r.bounds();
         // the outline as four bands, corners included
-        fill(x0 - half, y0 - half, x1 + half, y0 + half, bumble_geom::map::OCCUPIED, &any);
-        fill(x0 - half, y1 - half, x1 + half, y1 + half, bumble_geom::map::OCCUPIED, &any);
-        fill(x0 - half, y0 - half, x0 + half, y1 + half, bumble_geom::map::OCCUPIED, &any);
-        fill(x1 - half, y0 - half, x1 + half, y1 + half, bumble_geom::map::OCCUPIED, &any);
+        fill(
+            x0 - half,
+            y0 - half,
+            x1 + half,
+            y0 + half,
+            bumble_geom::map::OCCUPIED,
+            &any,
+        );
+        fill(
+            x0 - half,
+            y1 - half,
+            x1 + half,
+            y1 + half,
+            bumble_geom::map::OCCUPIED,
+            &any,
+        );
+        fill(
+            x0 - half,
+            y0 - half,
+            x0 + half,
+            y1 + half,
+            bumble_geom::map::OCCUPIED,
+            &any,
+        );
+        fill(
+            x1 - half,
+            y0 - half,
+            x1 + half,
+            y1 + half,
+            bumble_geom::map::OCCUPIED,
+            &any,
+        );
     }
     let reach = half + res;
     for o in &layout.openings {

@@ -16,6 +16,6 @@ pub use layout::{BuildingLayout, FloorLayout, generate_building_maps, generate_f
 pub use render::{render_landmark_placeholder, render_map, write_placeholder_landmark_images};
 pub use route::{Leg, Route, RouteReport, route_report};
 pub use world::{
-    BuildingWorld, ELEVATOR_EDGE_COST_M, EdgeInfo, EdgeKind, ElevatorInfo, ElevatorStopInfo,
-    Floor, LandmarkNode,
+    BuildingWorld, ELEVATOR_EDGE_COST_M, EdgeInfo, EdgeKind, ElevatorInfo, ElevatorStopInfo, Floor,
+    LandmarkNode,
 };

@@ -10,8 +10,7 @@ use std::path::PathBuf;
 use ab_glyph::{FontRef, PxScale};
 use image::{Rgb, RgbImage};
 use imageproc::drawing::{
-    draw_filled_circle_mut, draw_filled_rect_mut, draw_hollow_rect_mut,
-    draw_text_mut, text_size,
+    draw_filled_circle_mut, draw_filled_rect_mut, draw_hollow_rect_mut, draw_text_mut, text_size,
 };
 use imageproc::rect::Rect;
 
@@ -178,7 +177,10 @@ pub fn render_map(world: &BuildingWorld, floor: i32, route: Option<&Route>) -> R
     // the route
     if let Some(r) = route {
         for leg in &r.legs {
-            if let Leg::Walk { floor: lf, path, .. } = leg {
+            if let Leg::Walk {
+                floor: lf, path, ..
+            } = leg
+            {
                 if *lf != floor {
                     continue;
                 }
@@ -228,10 +230,21 @@ pub fn render_map(world: &BuildingWorld, floor: i32, route: Option<&Route>) -> R
         thick_line(&mut img, (x, y), (tx, ty), 3, LANDMARK_COLOUR);
         draw_filled_circle_mut(&mut img, (x as i32, y as i32), 6, LANDMARK_COLOUR);
         draw_filled_circle_mut(&mut img, (x as i32, y as i32), 2, Rgb([255, 255, 255]));
-        label(&mut img, font.as_ref(), x as i32 + 8, y as i32 + 4, 14.0, &l.id);
+        label(
+            &mut img,
+            font.as_ref(),
+            x as i32 + 8,
+            y as i32 + 4,
+            14.0,
+            &l.id,
+        );
     }
     // header: title and legend
-    draw_filled_rect_mut(&mut img, Rect::at(0, 0).of_size(iw, HEADER_PX), Rgb([235, 238, 245]));
+    draw_filled_rect_mut(
+        &mut img,
+        Rect::at(0, 0).of_size(iw, HEADER_PX),
+        Rgb([235, 238, 245]),
+    );
     if let Some(fo) = font.as_ref() {
         let title = match &f.name {
             Some(n) => format!("{} — floor {floor} ({n})", world.name()),
@@ -260,7 +273,11 @@ pub fn render_map(world: &BuildingWorld, floor: i32, route: Option<&Route>) -> R
         .unwrap_or(100.0);
     let bar_px = (bar_m * px_per_m).round().min(f64::from(iw - 20)) as u32;
     let y0 = ih - FOOTER_PX + 14;
-    draw_filled_rect_mut(&mut img, Rect::at(10, y0 as i32).of_size(bar_px.max(1), 8), TEXT);
+    draw_filled_rect_mut(
+        &mut img,
+        Rect::at(10, y0 as i32).of_size(bar_px.max(1), 8),
+        TEXT,
+    );
     if let Some(fo) = font.as_ref() {
         draw_text_mut(
             &mut img,
@@ -309,10 +326,18 @@ pub fn render_landmark_placeholder(world: &BuildingWorld, landmark: &LandmarkNod
         thick_line(&mut img, at, tip, 4, ROUTE_COLOUR);
         draw_filled_circle_mut(&mut img, (at.0 as i32, at.1 as i32), 7, LANDMARK_COLOUR);
     }
-    draw_filled_rect_mut(&mut img, Rect::at(0, 0).of_size(w, header), Rgb([40, 50, 70]));
+    draw_filled_rect_mut(
+        &mut img,
+        Rect::at(0, 0).of_size(w, header),
+        Rgb([40, 50, 70]),
+    );
     draw_hollow_rect_mut(&mut img, Rect::at(0, 0).of_size(w, h), Rgb([40, 50, 70]));
     if let Some(fo) = font.as_ref() {
-        let room = landmark.room.as_deref().unwrap_or(&landmark.id).replace('_', " ");
+        let room = landmark
+            .room
+            .as_deref()
+            .unwrap_or(&landmark.id)
+            .replace('_', " ");
         draw_text_mut(
             &mut img,
             Rgb([255, 255, 255]),

@@ -15,7 +15,7 @@ use petgraph::visit::EdgeRef;
 use serde::Serialize;
 
 use crate::error::RouteError;
-use crate::world::{BuildingWorld, EdgeKind, ELEVATOR_EDGE_COST_M};
+use crate::world::{BuildingWorld, ELEVATOR_EDGE_COST_M, EdgeKind};
 
 /// A route between two landmarks.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -167,7 +167,9 @@ impl BuildingWorld {
             let mut out: Vec<_> = self.graph.edges(NodeIndex::new(node)).collect();
             out.sort_by_key(|e| e.id());
             for e in out {
-                let Some(c) = e.weight().cost_m() else { continue };
+                let Some(c) = e.weight().cost_m() else {
+                    continue;
+                };
                 let other = if e.source().index() == node {
                     e.target()
                 } else {
@@ -208,7 +210,11 @@ impl BuildingWorld {
                 if usable_only && !e.weight().is_usable() {
                     continue;
                 }
-                let other = if e.source() == n { e.target() } else { e.source() };
+                let other = if e.source() == n {
+                    e.target()
+                } else {
+                    e.source()
+                };
                 if seen.insert(other.index()) {
                     stack.push(other);
                 }
@@ -275,7 +281,9 @@ impl BuildingWorld {
         let mut cur = start;
         for &e in edges {
             let info = self.edge(e);
-            let Some((s, t)) = self.graph.edge_endpoints(e) else { continue };
+            let Some((s, t)) = self.graph.edge_endpoints(e) else {
+                continue;
+            };
             let forward = s == cur;
             let next = if forward { t } else { s };
             let from_id = self.landmarks[cur.index()].id.clone();
@@ -300,15 +308,14 @@ impl BuildingWorld {
                         path,
                         ..
                     }) = legs.last_mut()
+                        && f == floor
                     {
-                        if f == floor {
-                            via.push(std::mem::replace(to, to_id));
-                            *length_m += len;
-                            let skip = usize::from(path.last() == p.first());
-                            path.extend(p.into_iter().skip(skip));
-                            cur = next;
-                            continue;
-                        }
+                        via.push(std::mem::replace(to, to_id));
+                        *length_m += len;
+                        let skip = usize::from(path.last() == p.first());
+                        path.extend(p.into_iter().skip(skip));
+                        cur = next;
+                        continue;
                     }
                     legs.push(Leg::Walk {
                         floor: *floor,
@@ -328,13 +335,12 @@ impl BuildingWorld {
                         to,
                         ..
                     }) = legs.last_mut()
+                        && el == elevator
                     {
-                        if el == elevator {
-                            *tf = to_floor;
-                            *to = to_id;
-                            cur = next;
-                            continue;
-                        }
+                        *tf = to_floor;
+                        *to = to_id;
+                        cur = next;
+                        continue;
                     }
                     legs.push(Leg::Elevator {
                         elevator: elevator.clone(),
@@ -348,7 +354,9 @@ impl BuildingWorld {
             cur = next;
         }
         // A ride that went up and came back down to the same floor is not a ride.
-        legs.retain(|l| !matches!(l, Leg::Elevator { from_floor, to_floor, .. } if from_floor == to_floor));
+        legs.retain(
+            |l| !matches!(l, Leg::Elevator { from_floor, to_floor, .. } if from_floor == to_floor),
+        );
         let total_walk_m = legs
             .iter()
             .map(|l| match l {
@@ -386,14 +394,20 @@ pub struct RouteReport {
 }
 
 /// Routes between two landmarks and summarises the route for printing.
-pub fn route_report(world: &BuildingWorld, from: &str, to: &str) -> Result<RouteReport, RouteError> {
+pub fn route_report(
+    world: &BuildingWorld,
+    from: &str,
+    to: &str,
+) -> Result<RouteReport, RouteError> {
     let a = world.node(from).ok_or_else(|| world.unknown(from))?;
     let b = world.node(to).ok_or_else(|| world.unknown(to))?;
-    let edges = world.shortest(a, b).ok_or_else(|| RouteError::Unreachable {
-        from: from.to_string(),
-        to: to.to_string(),
-        reason: world.why_unreachable(a, b),
-    })?;
+    let edges = world
+        .shortest(a, b)
+        .ok_or_else(|| RouteError::Unreachable {
+            from: from.to_string(),
+            to: to.to_string(),
+            reason: world.why_unreachable(a, b),
+        })?;
     let elevator_edges = edges
         .iter()
         .filter(|&&e| matches!(world.edge(e).kind, EdgeKind::Elevator { .. }))

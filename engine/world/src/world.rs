@@ -11,7 +11,9 @@ use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 
 use bumble_bundle::model::Building;
-use bumble_geom::{InflatedMap, OccupancyGrid, Overlay, Path as GeomPath, PlanError, Planner, Pose2};
+use bumble_geom::{
+    InflatedMap, OccupancyGrid, Overlay, Path as GeomPath, PlanError, Planner, Pose2,
+};
 use petgraph::graph::{EdgeIndex, NodeIndex, UnGraph};
 use serde::Serialize;
 
@@ -128,7 +130,11 @@ impl EdgeInfo {
     /// Search cost in metres (walking length, or [`ELEVATOR_EDGE_COST_M`]); None when unusable.
     pub fn cost_m(&self) -> Option<f64> {
         match &self.kind {
-            EdgeKind::Walk { length_m, unusable: None, .. } => *length_m,
+            EdgeKind::Walk {
+                length_m,
+                unusable: None,
+                ..
+            } => *length_m,
             EdgeKind::Walk { .. } => None,
             EdgeKind::Elevator { .. } => Some(ELEVATOR_EDGE_COST_M),
         }
@@ -285,13 +291,13 @@ impl BuildingWorld {
             elevators.push(ElevatorInfo { id, stops });
         }
         for l in &landmarks {
-            if let Some(e) = &l.elevator {
-                if !elevators.iter().any(|x| &x.id == e) {
-                    return Err(cfg_err(format!(
-                        "landmark `{}` names unknown elevator `{e}`",
-                        l.id
-                    )));
-                }
+            if let Some(e) = &l.elevator
+                && !elevators.iter().any(|x| &x.id == e)
+            {
+                return Err(cfg_err(format!(
+                    "landmark `{}` names unknown elevator `{e}`",
+                    l.id
+                )));
             }
         }
 
@@ -310,7 +316,10 @@ impl BuildingWorld {
             let kind = match &e.via {
                 Some(v) => {
                     let Some(el) = elevators.iter().find(|x| x.id == v.value) else {
-                        return Err(cfg_err(format!("edge rides unknown elevator `{}`", v.value)));
+                        return Err(cfg_err(format!(
+                            "edge rides unknown elevator `{}`",
+                            v.value
+                        )));
                     };
                     if la.floor == lb.floor {
                         return Err(cfg_err(format!(

@@ -31,15 +31,20 @@ pub fn settings_for(provider: &str, base_url: &str) -> VlmSettings {
     let mut s = settings();
     s.providers.insert(
         provider.into(),
-        ProviderSettings { base_url: Some(base_url.into()), ..Default::default() },
+        ProviderSettings {
+            base_url: Some(base_url.into()),
+            ..Default::default()
+        },
     );
     s
 }
 
 /// A context whose environment holds only `vars`.
 pub fn ctx_with(settings: &VlmSettings, vars: &[(&str, &str)]) -> ProviderContext {
-    let vars: BTreeMap<String, String> =
-        vars.iter().map(|(k, v)| (k.to_string(), v.to_string())).collect();
+    let vars: BTreeMap<String, String> = vars
+        .iter()
+        .map(|(k, v)| (k.to_string(), v.to_string()))
+        .collect();
     ProviderContext::new(settings).with_env(move |name| vars.get(name).cloned())
 }
 
@@ -60,8 +65,16 @@ pub fn image(mime: ImageMime, w: u32, h: u32) -> ImagePart {
         ImageMime::Jpeg => image::ImageFormat::Jpeg,
     };
     let mut out = Vec::new();
-    image::DynamicImage::ImageRgb8(img).write_to(&mut Cursor::new(&mut out), format).expect("encode");
-    ImagePart { mime, data: Arc::new(out), width_px: w, height_px: h, trace_path: None }
+    image::DynamicImage::ImageRgb8(img)
+        .write_to(&mut Cursor::new(&mut out), format)
+        .expect("encode");
+    ImagePart {
+        mime,
+        data: Arc::new(out),
+        width_px: w,
+        height_px: h,
+        trace_path: None,
+    }
 }
 
 /// The stage-1 answer schema.
@@ -87,10 +100,14 @@ pub fn request() -> VlmRequest {
             Message {
                 role: Role::User,
                 parts: vec![
-                    Part::Text { text: "Current view:".into() },
+                    Part::Text {
+                        text: "Current view:".into(),
+                    },
                     Part::Image(image(ImageMime::Png, 8, 6)),
                     Part::Image(image(ImageMime::Jpeg, 8, 6)),
-                    Part::Text { text: "Pick the next skill.".into() },
+                    Part::Text {
+                        text: "Pick the next skill.".into(),
+                    },
                 ],
             },
             Message::text(Role::Assistant, r#"{"skill_name": "fly"}"#),
@@ -122,7 +139,11 @@ pub async fn body_of(server: &wiremock::MockServer, n: usize) -> Value {
 
 /// How many requests the mock server received.
 pub async fn count(server: &wiremock::MockServer) -> usize {
-    server.received_requests().await.expect("recording on").len()
+    server
+        .received_requests()
+        .await
+        .expect("recording on")
+        .len()
 }
 
 /// Asserts the key appears in none of the strings.
