@@ -22,10 +22,10 @@ fn key_pos(text: Option<&String>, key: &str) -> Pos {
     if let Some(t) = text {
         for (i, line) in t.lines().enumerate() {
             let trimmed = line.trim_start();
-            if let Some(rest) = trimmed.strip_prefix(key) {
-                if rest.trim_start().starts_with(':') {
-                    return Pos::new(i as u64 + 1, (line.len() - trimmed.len()) as u64 + 1);
-                }
+            if let Some(rest) = trimmed.strip_prefix(key)
+                && rest.trim_start().starts_with(':')
+            {
+                return Pos::new(i as u64 + 1, (line.len() - trimmed.len()) as u64 + 1);
             }
         }
     }
@@ -55,8 +55,16 @@ pub fn check(root: &Root, parsed: &Parsed, sources: &mut Sources, diags: &mut Ve
             let name = &b.value.name;
             if let Some((f, p)) = seen_buildings.get(&name.value) {
                 diags.push(
-                    Diagnostic::error(codes::DUPLICATE_BUILDING, &b.file, pos(name), format!("building name `{}` is used twice", name.value))
-                        .hint(format!("first used at {f}:{}:{}; building names must be unique", p.line, p.column)),
+                    Diagnostic::error(
+                        codes::DUPLICATE_BUILDING,
+                        &b.file,
+                        pos(name),
+                        format!("building name `{}` is used twice", name.value),
+                    )
+                    .hint(format!(
+                        "first used at {f}:{}:{}; building names must be unique",
+                        p.line, p.column
+                    )),
                 );
             } else {
                 seen_buildings.insert(name.value.clone(), (b.file.clone(), pos(name)));
@@ -67,8 +75,16 @@ pub fn check(root: &Root, parsed: &Parsed, sources: &mut Sources, diags: &mut Ve
             let id = &t.value.id;
             if let Some((f, p)) = seen_tasks.get(&id.value) {
                 diags.push(
-                    Diagnostic::error(codes::DUPLICATE_TASK, &t.file, pos(id), format!("task id `{}` is used twice", id.value))
-                        .hint(format!("first used at {f}:{}:{}; task ids must be unique in the bundle", p.line, p.column)),
+                    Diagnostic::error(
+                        codes::DUPLICATE_TASK,
+                        &t.file,
+                        pos(id),
+                        format!("task id `{}` is used twice", id.value),
+                    )
+                    .hint(format!(
+                        "first used at {f}:{}:{}; task ids must be unique in the bundle",
+                        p.line, p.column
+                    )),
                 );
             } else {
                 seen_tasks.insert(id.value.clone(), (t.file.clone(), pos(id)));
@@ -89,16 +105,29 @@ fn check_skills(parsed: &Parsed, diags: &mut Vec<Diagnostic>) {
         let name = &skill.name;
         if let Some((f, p)) = seen.get(name.value.as_str()) {
             diags.push(
-                Diagnostic::error(codes::DUPLICATE_SKILL, &s.file, pos(name), format!("skill name `{}` is used twice", name.value))
-                    .hint(format!("first used at {f}:{}:{}; rename one of them", p.line, p.column)),
+                Diagnostic::error(
+                    codes::DUPLICATE_SKILL,
+                    &s.file,
+                    pos(name),
+                    format!("skill name `{}` is used twice", name.value),
+                )
+                .hint(format!(
+                    "first used at {f}:{}:{}; rename one of them",
+                    p.line, p.column
+                )),
             );
         } else {
             seen.insert(&name.value, (&s.file, pos(name)));
         }
         if !is_identifier(&name.value) {
             diags.push(
-                Diagnostic::error(codes::WRONG_TYPE, &s.file, pos(name), format!("skill name `{}` is not an identifier", name.value))
-                    .hint("use lower_snake_case letters, digits and `_`"),
+                Diagnostic::error(
+                    codes::WRONG_TYPE,
+                    &s.file,
+                    pos(name),
+                    format!("skill name `{}` is not an identifier", name.value),
+                )
+                .hint("use lower_snake_case letters, digits and `_`"),
             );
         }
         check_skill(s, parsed, diags);
@@ -107,15 +136,35 @@ fn check_skills(parsed: &Parsed, diags: &mut Vec<Diagnostic>) {
 
 fn is_identifier(s: &str) -> bool {
     let mut chars = s.chars();
-    matches!(chars.next(), Some(c) if c.is_ascii_alphabetic() || c == '_') && chars.all(|c| c.is_ascii_alphanumeric() || c == '_')
+    matches!(chars.next(), Some(c) if c.is_ascii_alphabetic() || c == '_')
+        && chars.all(|c| c.is_ascii_alphanumeric() || c == '_')
 }
 
-fn check_template_ref(file: &str, at: Pos, name: &str, parsed: &Parsed, diags: &mut Vec<Diagnostic>) {
+fn check_template_ref(
+    file: &str,
+    at: Pos,
+    name: &str,
+    parsed: &Parsed,
+    diags: &mut Vec<Diagnostic>,
+) {
     if !parsed.templates.contains_key(name) {
-        let known: Vec<&str> = parsed.templates.keys().map(String::as_str).filter(|k| k.starts_with("params/")).collect();
+        let known: Vec<&str> = parsed
+            .templates
+            .keys()
+            .map(String::as_str)
+            .filter(|k| k.starts_with("params/"))
+            .collect();
         diags.push(
-            Diagnostic::error(codes::UNKNOWN_TEMPLATE, file, at, format!("prompt template `{name}` is not in prompts.d/"))
-                .hint(format!("create prompts.d/{name}, or use one of: {}", known.join(", "))),
+            Diagnostic::error(
+                codes::UNKNOWN_TEMPLATE,
+                file,
+                at,
+                format!("prompt template `{name}` is not in prompts.d/"),
+            )
+            .hint(format!(
+                "create prompts.d/{name}, or use one of: {}",
+                known.join(", ")
+            )),
         );
     }
 }
@@ -130,13 +179,29 @@ fn check_skill(s: &FromFile<Skill>, parsed: &Parsed, diags: &mut Vec<Diagnostic>
     for (idx, (pname, param)) in skill.parameters.iter().enumerate() {
         let gpos = pos(&param.generator);
         if !is_identifier(pname) {
-            diags.push(Diagnostic::error(codes::WRONG_TYPE, file, gpos, format!("parameter name `{pname}` is not an identifier")).hint("use lower_snake_case"));
+            diags.push(
+                Diagnostic::error(
+                    codes::WRONG_TYPE,
+                    file,
+                    gpos,
+                    format!("parameter name `{pname}` is not an identifier"),
+                )
+                .hint("use lower_snake_case"),
+            );
         }
         let Some(info) = registry::generator(&param.generator.value) else {
             let known: Vec<&str> = registry::GENERATORS.iter().map(|g| g.name).collect();
             diags.push(
-                Diagnostic::error(codes::UNKNOWN_GENERATOR, file, gpos, format!("parameter `{pname}` names unknown generator `{}`", param.generator.value))
-                    .hint(format!("use one of: {}", known.join(", "))),
+                Diagnostic::error(
+                    codes::UNKNOWN_GENERATOR,
+                    file,
+                    gpos,
+                    format!(
+                        "parameter `{pname}` names unknown generator `{}`",
+                        param.generator.value
+                    ),
+                )
+                .hint(format!("use one of: {}", known.join(", "))),
             );
             continue;
         };
@@ -148,69 +213,182 @@ fn check_skill(s: &FromFile<Skill>, parsed: &Parsed, diags: &mut Vec<Diagnostic>
             ("marks", param.marks.is_some()),
         ];
         for (opt, present) in given {
-            let need = info.options.iter().find(|(o, _)| *o == opt).map(|(_, n)| *n);
+            let need = info
+                .options
+                .iter()
+                .find(|(o, _)| *o == opt)
+                .map(|(_, n)| *n);
             match (need, present) {
                 (Some(Need::Required), false) => diags.push(
-                    Diagnostic::error(codes::GENERATOR_OPTION, file, gpos, format!("generator `{}` of parameter `{pname}` needs `{opt}`", info.name))
-                        .hint(format!("add `{opt}:` to parameter `{pname}`")),
+                    Diagnostic::error(
+                        codes::GENERATOR_OPTION,
+                        file,
+                        gpos,
+                        format!(
+                            "generator `{}` of parameter `{pname}` needs `{opt}`",
+                            info.name
+                        ),
+                    )
+                    .hint(format!("add `{opt}:` to parameter `{pname}`")),
                 ),
                 (None, true) => diags.push(
-                    Diagnostic::error(codes::GENERATOR_OPTION, file, gpos, format!("generator `{}` does not take `{opt}` (parameter `{pname}`)", info.name))
-                        .hint(format!("remove `{opt}:`; `{}` takes: {}", info.name, option_list(info))),
+                    Diagnostic::error(
+                        codes::GENERATOR_OPTION,
+                        file,
+                        gpos,
+                        format!(
+                            "generator `{}` does not take `{opt}` (parameter `{pname}`)",
+                            info.name
+                        ),
+                    )
+                    .hint(format!(
+                        "remove `{opt}:`; `{}` takes: {}",
+                        info.name,
+                        option_list(info)
+                    )),
                 ),
                 _ => {}
             }
         }
-        if let Some(step) = param.step_m {
-            if !(step.is_finite() && step > 0.0) {
-                diags.push(Diagnostic::error(codes::GENERATOR_OPTION, file, gpos, format!("parameter `{pname}`: step_m must be positive, got {step}")).hint("e.g. step_m: 0.3"));
-            }
+        if let Some(step) = param.step_m
+            && !(step.is_finite() && step > 0.0)
+        {
+            diags.push(
+                Diagnostic::error(
+                    codes::GENERATOR_OPTION,
+                    file,
+                    gpos,
+                    format!("parameter `{pname}`: step_m must be positive, got {step}"),
+                )
+                .hint("e.g. step_m: 0.3"),
+            );
         }
         if let Some(dirs) = &param.directions {
             if dirs.is_empty() {
-                diags.push(Diagnostic::error(codes::GENERATOR_OPTION, file, gpos, format!("parameter `{pname}`: directions is empty")).hint("list at least one of forward, backward, left, right"));
+                diags.push(
+                    Diagnostic::error(
+                        codes::GENERATOR_OPTION,
+                        file,
+                        gpos,
+                        format!("parameter `{pname}`: directions is empty"),
+                    )
+                    .hint("list at least one of forward, backward, left, right"),
+                );
             }
             for d in dirs {
                 if !registry::DIRECTIONS.contains(&d.as_str()) {
-                    diags.push(Diagnostic::error(codes::GENERATOR_OPTION, file, gpos, format!("parameter `{pname}`: unknown direction `{d}`")).hint("directions are forward, backward, left, right"));
+                    diags.push(
+                        Diagnostic::error(
+                            codes::GENERATOR_OPTION,
+                            file,
+                            gpos,
+                            format!("parameter `{pname}`: unknown direction `{d}`"),
+                        )
+                        .hint("directions are forward, backward, left, right"),
+                    );
                 }
             }
         }
         if let Some(marks) = &param.marks {
             if marks.is_empty() {
-                diags.push(Diagnostic::error(codes::GENERATOR_OPTION, file, gpos, format!("parameter `{pname}`: marks is empty")).hint("give at least one mark"));
+                diags.push(
+                    Diagnostic::error(
+                        codes::GENERATOR_OPTION,
+                        file,
+                        gpos,
+                        format!("parameter `{pname}`: marks is empty"),
+                    )
+                    .hint("give at least one mark"),
+                );
             }
             let mut ids = BTreeSet::new();
             for m in marks {
                 if !ids.insert(m.id.as_str()) {
-                    diags.push(Diagnostic::error(codes::GENERATOR_OPTION, file, gpos, format!("parameter `{pname}`: mark id `{}` is used twice", m.id)).hint("mark ids must be unique"));
+                    diags.push(
+                        Diagnostic::error(
+                            codes::GENERATOR_OPTION,
+                            file,
+                            gpos,
+                            format!("parameter `{pname}`: mark id `{}` is used twice", m.id),
+                        )
+                        .hint("mark ids must be unique"),
+                    );
                 }
                 if !(0.0..=1.0).contains(&m.x_frac) || !(0.0..=1.0).contains(&m.y_frac) {
-                    diags.push(Diagnostic::error(codes::GENERATOR_OPTION, file, gpos, format!("parameter `{pname}`: mark `{}` lies outside the image", m.id)).hint("x_frac and y_frac are fractions between 0 and 1"));
+                    diags.push(
+                        Diagnostic::error(
+                            codes::GENERATOR_OPTION,
+                            file,
+                            gpos,
+                            format!(
+                                "parameter `{pname}`: mark `{}` lies outside the image",
+                                m.id
+                            ),
+                        )
+                        .hint("x_frac and y_frac are fractions between 0 and 1"),
+                    );
                 }
             }
         }
-        if let Some(q) = &param.query {
-            if q.trim().is_empty() {
-                diags.push(Diagnostic::error(codes::GENERATOR_OPTION, file, gpos, format!("parameter `{pname}`: query is empty")).hint("e.g. query: all objects"));
-            }
+        if let Some(q) = &param.query
+            && q.trim().is_empty()
+        {
+            diags.push(
+                Diagnostic::error(
+                    codes::GENERATOR_OPTION,
+                    file,
+                    gpos,
+                    format!("parameter `{pname}`: query is empty"),
+                )
+                .hint("e.g. query: all objects"),
+            );
         }
         if let Some(of) = &param.of {
             match names.iter().position(|n| *n == of.value) {
                 None => diags.push(
-                    Diagnostic::error(codes::BAD_OF_REFERENCE, file, pos(of), format!("parameter `{pname}` has `of: {}`, but the skill has no such parameter", of.value))
-                        .hint(format!("name an earlier parameter: {}", names[..idx].join(", "))),
+                    Diagnostic::error(
+                        codes::BAD_OF_REFERENCE,
+                        file,
+                        pos(of),
+                        format!(
+                            "parameter `{pname}` has `of: {}`, but the skill has no such parameter",
+                            of.value
+                        ),
+                    )
+                    .hint(format!(
+                        "name an earlier parameter: {}",
+                        names[..idx].join(", ")
+                    )),
                 ),
                 Some(j) if j >= idx => diags.push(
-                    Diagnostic::error(codes::BAD_OF_REFERENCE, file, pos(of), format!("parameter `{pname}` has `of: {}`, which is declared after it", of.value))
-                        .hint(format!("move `{}` before `{pname}`: parameters are asked in order", of.value)),
+                    Diagnostic::error(
+                        codes::BAD_OF_REFERENCE,
+                        file,
+                        pos(of),
+                        format!(
+                            "parameter `{pname}` has `of: {}`, which is declared after it",
+                            of.value
+                        ),
+                    )
+                    .hint(format!(
+                        "move `{}` before `{pname}`: parameters are asked in order",
+                        of.value
+                    )),
                 ),
                 Some(j) => {
                     let target = &skill.parameters[j];
                     if target.generator.value != "segments" {
                         diags.push(
-                            Diagnostic::error(codes::BAD_OF_REFERENCE, file, pos(of), format!("`of: {}` must name a `segments` parameter, but it uses `{}`", of.value, target.generator.value))
-                                .hint("push directions are drawn from a selected object"),
+                            Diagnostic::error(
+                                codes::BAD_OF_REFERENCE,
+                                file,
+                                pos(of),
+                                format!(
+                                    "`of: {}` must name a `segments` parameter, but it uses `{}`",
+                                    of.value, target.generator.value
+                                ),
+                            )
+                            .hint("push directions are drawn from a selected object"),
                         );
                     }
                 }
@@ -230,21 +408,60 @@ fn check_skill(s: &FromFile<Skill>, parsed: &Parsed, diags: &mut Vec<Diagnostic>
     // guards
     let g = &skill.guards;
     let gpos_guard = Pos::from(skill.name.referenced);
-    for (label, v) in [("max_distance_m", g.max_distance_m), ("min_distance_m", g.min_distance_m)] {
-        if let Some(v) = v {
-            if !(v.is_finite() && v >= 0.0) {
-                diags.push(Diagnostic::error(codes::BAD_GUARD, file, gpos_guard, format!("guard {label} must be a non-negative number, got {v}")).hint("distances are metres"));
-            }
+    for (label, v) in [
+        ("max_distance_m", g.max_distance_m),
+        ("min_distance_m", g.min_distance_m),
+    ] {
+        if let Some(v) = v
+            && !(v.is_finite() && v >= 0.0)
+        {
+            diags.push(
+                Diagnostic::error(
+                    codes::BAD_GUARD,
+                    file,
+                    gpos_guard,
+                    format!("guard {label} must be a non-negative number, got {v}"),
+                )
+                .hint("distances are metres"),
+            );
         }
     }
     if let Some(t) = &g.target {
         if !skill.parameters.contains_key(t) {
-            diags.push(Diagnostic::error(codes::BAD_GUARD, file, gpos_guard, format!("guards.target names `{t}`, which is not a parameter of `{}`", skill.name.value)).hint(format!("use one of: {}", names.join(", "))));
+            diags.push(
+                Diagnostic::error(
+                    codes::BAD_GUARD,
+                    file,
+                    gpos_guard,
+                    format!(
+                        "guards.target names `{t}`, which is not a parameter of `{}`",
+                        skill.name.value
+                    ),
+                )
+                .hint(format!("use one of: {}", names.join(", "))),
+            );
         }
-    } else if (g.max_distance_m.is_some() || g.min_distance_m.is_some() || !g.forbid_tags.is_empty() || !g.require_tags.is_empty())
-        && !skill.parameters.values().any(|p| p.generator.value == "segments")
+    } else if (g.max_distance_m.is_some()
+        || g.min_distance_m.is_some()
+        || !g.forbid_tags.is_empty()
+        || !g.require_tags.is_empty())
+        && !skill
+            .parameters
+            .values()
+            .any(|p| p.generator.value == "segments")
     {
-        diags.push(Diagnostic::error(codes::BAD_GUARD, file, gpos_guard, format!("skill `{}` has guards but no `segments` parameter for them to look at", skill.name.value)).hint("set guards.target, or remove the guards"));
+        diags.push(
+            Diagnostic::error(
+                codes::BAD_GUARD,
+                file,
+                gpos_guard,
+                format!(
+                    "skill `{}` has guards but no `segments` parameter for them to look at",
+                    skill.name.value
+                ),
+            )
+            .hint("set guards.target, or remove the guards"),
+        );
     }
 
     // executor
@@ -253,16 +470,28 @@ fn check_skill(s: &FromFile<Skill>, parsed: &Parsed, diags: &mut Vec<Diagnostic>
         None => {
             let known: Vec<&str> = registry::PRIMITIVES.iter().map(|p| p.name).collect();
             diags.push(
-                Diagnostic::error(codes::UNKNOWN_PRIMITIVE, file, pos(prim), format!("executor names unknown primitive `{}`", prim.value))
-                    .hint(format!("use one of: {}", known.join(", "))),
+                Diagnostic::error(
+                    codes::UNKNOWN_PRIMITIVE,
+                    file,
+                    pos(prim),
+                    format!("executor names unknown primitive `{}`", prim.value),
+                )
+                .hint(format!("use one of: {}", known.join(", "))),
             );
         }
         Some(info) => {
             for (arg, need) in info.args {
                 if *need == Need::Required && !skill.executor.args.contains_key(*arg) {
                     diags.push(
-                        Diagnostic::error(codes::PRIMITIVE_ARGUMENT, file, pos(prim), format!("primitive `{}` needs argument `{arg}`", info.name))
-                            .hint(format!("add `{arg}: \"{{{{ <parameter> }}}}\"` under executor.args")),
+                        Diagnostic::error(
+                            codes::PRIMITIVE_ARGUMENT,
+                            file,
+                            pos(prim),
+                            format!("primitive `{}` needs argument `{arg}`", info.name),
+                        )
+                        .hint(format!(
+                            "add `{arg}: \"{{{{ <parameter> }}}}\"` under executor.args"
+                        )),
                     );
                 }
             }
@@ -270,8 +499,20 @@ fn check_skill(s: &FromFile<Skill>, parsed: &Parsed, diags: &mut Vec<Diagnostic>
                 if !info.args.iter().any(|(a, _)| a == arg) {
                     let known: Vec<&str> = info.args.iter().map(|(a, _)| *a).collect();
                     diags.push(
-                        Diagnostic::error(codes::PRIMITIVE_ARGUMENT, file, pos(tmpl), format!("primitive `{}` has no argument `{arg}`", info.name))
-                            .hint(format!("its arguments are: {}", if known.is_empty() { "none".into() } else { known.join(", ") })),
+                        Diagnostic::error(
+                            codes::PRIMITIVE_ARGUMENT,
+                            file,
+                            pos(tmpl),
+                            format!("primitive `{}` has no argument `{arg}`", info.name),
+                        )
+                        .hint(format!(
+                            "its arguments are: {}",
+                            if known.is_empty() {
+                                "none".into()
+                            } else {
+                                known.join(", ")
+                            }
+                        )),
                     );
                 }
                 check_arg_template(file, tmpl, &names, diags);
@@ -281,22 +522,45 @@ fn check_skill(s: &FromFile<Skill>, parsed: &Parsed, diags: &mut Vec<Diagnostic>
 }
 
 fn option_list(info: &registry::GeneratorInfo) -> String {
-    if info.options.is_empty() { "no options".into() } else { info.options.iter().map(|(o, _)| *o).collect::<Vec<_>>().join(", ") }
+    if info.options.is_empty() {
+        "no options".into()
+    } else {
+        info.options
+            .iter()
+            .map(|(o, _)| *o)
+            .collect::<Vec<_>>()
+            .join(", ")
+    }
 }
 
-fn check_arg_template(file: &str, tmpl: &Spanned<String>, params: &[&str], diags: &mut Vec<Diagnostic>) {
+fn check_arg_template(
+    file: &str,
+    tmpl: &Spanned<String>,
+    params: &[&str],
+    diags: &mut Vec<Diagnostic>,
+) {
     let mut env = minijinja::Environment::new();
     env.set_undefined_behavior(minijinja::UndefinedBehavior::Strict);
     match env.template_from_str(&tmpl.value) {
         Err(e) => diags.push(
-            Diagnostic::error(codes::TEMPLATE_SYNTAX, file, pos(tmpl), format!("executor argument template does not compile: {}", e.detail().unwrap_or("syntax error")))
-                .hint("argument templates look like \"{{ parameter }}\""),
+            Diagnostic::error(
+                codes::TEMPLATE_SYNTAX,
+                file,
+                pos(tmpl),
+                format!(
+                    "executor argument template does not compile: {}",
+                    e.detail().unwrap_or("syntax error")
+                ),
+            )
+            .hint("argument templates look like \"{{ parameter }}\""),
         ),
         Ok(t) => {
             let mut vars: Vec<String> = t.undeclared_variables(false).into_iter().collect();
             vars.sort();
             for v in vars {
-                if !params.contains(&v.as_str()) && !registry::TEMPLATE_GLOBALS.contains(&v.as_str()) {
+                if !params.contains(&v.as_str())
+                    && !registry::TEMPLATE_GLOBALS.contains(&v.as_str())
+                {
                     diags.push(
                         Diagnostic::error(codes::UNKNOWN_PARAMETER, file, pos(tmpl), format!("executor argument uses `{v}`, which is not a parameter of this skill"))
                             .hint(if params.is_empty() { "this skill declares no parameters".to_string() } else { format!("declared parameters: {}", params.join(", ")) }),
@@ -317,10 +581,10 @@ pub fn included_templates(source: &str) -> Vec<String> {
         while let Some(i) = rest.find(kw) {
             let after = &rest[i + kw.len()..];
             let trimmed = after.trim_start();
-            if let Some(q) = trimmed.chars().next().filter(|c| *c == '"' || *c == '\'') {
-                if let Some(end) = trimmed[1..].find(q) {
-                    out.push(trimmed[1..1 + end].to_string());
-                }
+            if let Some(q) = trimmed.chars().next().filter(|c| *c == '"' || *c == '\'')
+                && let Some(end) = trimmed[1..].find(q)
+            {
+                out.push(trimmed[1..1 + end].to_string());
             }
             rest = after;
         }
@@ -335,8 +599,14 @@ pub fn included_templates(source: &str) -> Vec<String> {
 /// includer's stages).
 pub fn template_stages(parsed: &Parsed) -> BTreeMap<String, BTreeSet<Stage>> {
     let mut stages: BTreeMap<String, BTreeSet<Stage>> = BTreeMap::new();
-    stages.entry(registry::STAGE1_TEMPLATE.into()).or_default().insert(Stage::SkillSelection);
-    stages.entry(registry::LESSON_TEMPLATE.into()).or_default().insert(Stage::Lesson);
+    stages
+        .entry(registry::STAGE1_TEMPLATE.into())
+        .or_default()
+        .insert(Stage::SkillSelection);
+    stages
+        .entry(registry::LESSON_TEMPLATE.into())
+        .or_default()
+        .insert(Stage::Lesson);
     {
         let sys = stages.entry(registry::SYSTEM_TEMPLATE.into()).or_default();
         sys.insert(Stage::SkillSelection);
@@ -345,7 +615,10 @@ pub fn template_stages(parsed: &Parsed) -> BTreeMap<String, BTreeSet<Stage>> {
     // every generator's default template is in use: any skill may rely on it
     for g in registry::GENERATORS {
         if parsed.templates.contains_key(g.default_template) {
-            stages.entry(g.default_template.into()).or_default().insert(Stage::Parameter);
+            stages
+                .entry(g.default_template.into())
+                .or_default()
+                .insert(Stage::Parameter);
         }
     }
     for s in &parsed.skills {
@@ -355,7 +628,9 @@ pub fn template_stages(parsed: &Parsed) -> BTreeMap<String, BTreeSet<Stage>> {
                 .as_ref()
                 .or(s.value.prompt.as_ref())
                 .map(|p| p.value.clone())
-                .or_else(|| registry::generator(&p.generator.value).map(|g| g.default_template.to_string()));
+                .or_else(|| {
+                    registry::generator(&p.generator.value).map(|g| g.default_template.to_string())
+                });
             if let Some(n) = name {
                 stages.entry(n).or_default().insert(Stage::Parameter);
             }
@@ -396,19 +671,45 @@ fn check_templates(parsed: &Parsed, diags: &mut Vec<Diagnostic>) {
                 let line = e.line().unwrap_or(0) as u64;
                 let col = e
                     .range()
-                    .and_then(|r| src.get(..r.start).map(|before| before.rsplit('\n').next().map(|l| l.chars().count() as u64 + 1).unwrap_or(1)))
+                    .and_then(|r| {
+                        src.get(..r.start).map(|before| {
+                            before
+                                .rsplit('\n')
+                                .next()
+                                .map(|l| l.chars().count() as u64 + 1)
+                                .unwrap_or(1)
+                        })
+                    })
                     .unwrap_or(if line > 0 { 1 } else { 0 });
                 diags.push(
-                    Diagnostic::error(codes::TEMPLATE_SYNTAX, file, Pos::new(line, col), format!("template does not compile: {}", e.detail().unwrap_or("syntax error")))
-                        .hint("see the minijinja (Jinja2) syntax; every {% block %} needs its {% end… %}"),
+                    Diagnostic::error(
+                        codes::TEMPLATE_SYNTAX,
+                        file,
+                        Pos::new(line, col),
+                        format!(
+                            "template does not compile: {}",
+                            e.detail().unwrap_or("syntax error")
+                        ),
+                    )
+                    .hint(
+                        "see the minijinja (Jinja2) syntax; every {% block %} needs its {% end… %}",
+                    ),
                 );
             }
         }
     }
     if !parsed.templates.contains_key(registry::STAGE1_TEMPLATE) {
         diags.push(
-            Diagnostic::error(codes::UNKNOWN_TEMPLATE, "prompts.d", Pos::FILE, format!("the stage-1 template prompts.d/{} is missing", registry::STAGE1_TEMPLATE))
-                .hint("every bundle needs a stage-1 (subtask + skill) template"),
+            Diagnostic::error(
+                codes::UNKNOWN_TEMPLATE,
+                "prompts.d",
+                Pos::FILE,
+                format!(
+                    "the stage-1 template prompts.d/{} is missing",
+                    registry::STAGE1_TEMPLATE
+                ),
+            )
+            .hint("every bundle needs a stage-1 (subtask + skill) template"),
         );
     }
     let stages = template_stages(parsed);
@@ -416,7 +717,15 @@ fn check_templates(parsed: &Parsed, diags: &mut Vec<Diagnostic>) {
         let file = format!("prompts.d/{name}");
         for inc in included_templates(src) {
             if !parsed.templates.contains_key(&inc) {
-                diags.push(Diagnostic::error(codes::UNKNOWN_TEMPLATE, &file, find_pos(src, &inc), format!("template includes `{inc}`, which is not in prompts.d/")).hint(format!("create prompts.d/{inc}")));
+                diags.push(
+                    Diagnostic::error(
+                        codes::UNKNOWN_TEMPLATE,
+                        &file,
+                        find_pos(src, &inc),
+                        format!("template includes `{inc}`, which is not in prompts.d/"),
+                    )
+                    .hint(format!("create prompts.d/{inc}")),
+                );
             }
         }
         let Some(st) = stages.get(name) else {
@@ -429,7 +738,9 @@ fn check_templates(parsed: &Parsed, diags: &mut Vec<Diagnostic>) {
         if !compiled.contains(name) {
             continue;
         }
-        let Ok(t) = env.get_template(name) else { continue };
+        let Ok(t) = env.get_template(name) else {
+            continue;
+        };
         let mut vars: Vec<String> = t.undeclared_variables(true).into_iter().collect();
         vars.sort();
         for stage in st {
@@ -449,13 +760,19 @@ fn check_templates(parsed: &Parsed, diags: &mut Vec<Diagnostic>) {
                         );
                     }
                     Some(c) => {
-                        if let Some(field) = parts.next() {
-                            if !c.fields.is_empty() && !c.fields.contains(&field) {
-                                diags.push(
-                                    Diagnostic::error(codes::UNDECLARED_VARIABLE, &file, find_pos(src, &format!("{top}.{field}")), format!("`{top}` has no field `{field}`"))
-                                        .hint(format!("fields of `{top}`: {}", c.fields.join(", "))),
-                                );
-                            }
+                        if let Some(field) = parts.next()
+                            && !c.fields.is_empty()
+                            && !c.fields.contains(&field)
+                        {
+                            diags.push(
+                                Diagnostic::error(
+                                    codes::UNDECLARED_VARIABLE,
+                                    &file,
+                                    find_pos(src, &format!("{top}.{field}")),
+                                    format!("`{top}` has no field `{field}`"),
+                                )
+                                .hint(format!("fields of `{top}`: {}", c.fields.join(", "))),
+                            );
                         }
                     }
                 }
@@ -470,9 +787,17 @@ fn find_pos(src: &str, needle: &str) -> Pos {
         let mut start = 0;
         while let Some(j) = line[start..].find(needle) {
             let at = start + j;
-            let before_ok = at == 0 || !line[..at].chars().last().is_some_and(|c| c.is_alphanumeric() || c == '_' || c == '.');
+            let before_ok = at == 0
+                || !line[..at]
+                    .chars()
+                    .last()
+                    .is_some_and(|c| c.is_alphanumeric() || c == '_' || c == '.');
             let end = at + needle.len();
-            let after_ok = end >= line.len() || !line[end..].chars().next().is_some_and(|c| c.is_alphanumeric() || c == '_');
+            let after_ok = end >= line.len()
+                || !line[end..]
+                    .chars()
+                    .next()
+                    .is_some_and(|c| c.is_alphanumeric() || c == '_');
             if before_ok && after_ok {
                 return Pos::new(i as u64 + 1, line[..at].chars().count() as u64 + 1);
             }
@@ -484,36 +809,74 @@ fn find_pos(src: &str, needle: &str) -> Pos {
 
 // ───────────────────────────── buildings ─────────────────────────────
 
-fn resolve(root: &Root, file: &str, at: Pos, base_rel: &Path, written: &str, diags: &mut Vec<Diagnostic>) -> Option<std::path::PathBuf> {
+fn resolve(
+    root: &Root,
+    file: &str,
+    at: Pos,
+    base_rel: &Path,
+    written: &str,
+    diags: &mut Vec<Diagnostic>,
+) -> Option<std::path::PathBuf> {
     match fsio::join_config_path(base_rel, written) {
         Err(m) => {
-            diags.push(Diagnostic::error(codes::PATH_ESCAPES, file, at, m).hint("paths are relative to the file's folder and stay inside the bundle"));
+            diags.push(
+                Diagnostic::error(codes::PATH_ESCAPES, file, at, m)
+                    .hint("paths are relative to the file's folder and stay inside the bundle"),
+            );
             None
         }
         Ok(rel) => {
-            if fsio::exists(root, &rel) {
-                if let Err(m) = root.contain(&rel) {
-                    let code = if m.contains("outside") { codes::PATH_ESCAPES } else { codes::UNREADABLE };
-                    diags.push(Diagnostic::error(code, file, at, format!("`{written}` {m}")).hint("copy the file into the bundle instead of linking to it"));
-                    return None;
-                }
+            if fsio::exists(root, &rel)
+                && let Err(m) = root.contain(&rel)
+            {
+                let code = if m.contains("outside") {
+                    codes::PATH_ESCAPES
+                } else {
+                    codes::UNREADABLE
+                };
+                diags.push(
+                    Diagnostic::error(code, file, at, format!("`{written}` {m}"))
+                        .hint("copy the file into the bundle instead of linking to it"),
+                );
+                return None;
             }
             Some(rel)
         }
     }
 }
 
-fn check_building(root: &Root, bf: &BuildingFiles, sources: &mut Sources, diags: &mut Vec<Diagnostic>) {
+fn check_building(
+    root: &Root,
+    bf: &BuildingFiles,
+    sources: &mut Sources,
+    diags: &mut Vec<Diagnostic>,
+) {
     let Some(b) = &bf.building else { return };
     let file = b.file.as_str();
     let bld = &b.value;
     if bld.floors.is_empty() {
-        diags.push(Diagnostic::error(codes::MISSING_FIELD, file, pos(&bld.name), format!("building `{}` has no floors", bld.name.value)).hint("add floors: [{ id: 1, map: maps/floor1.yaml }]"));
+        diags.push(
+            Diagnostic::error(
+                codes::MISSING_FIELD,
+                file,
+                pos(&bld.name),
+                format!("building `{}` has no floors", bld.name.value),
+            )
+            .hint("add floors: [{ id: 1, map: maps/floor1.yaml }]"),
+        );
     }
     let mut floors: BTreeMap<i32, Option<OccupancyGrid>> = BTreeMap::new();
     for f in &bld.floors {
         if floors.contains_key(&f.id.value) {
-            diags.push(Diagnostic::error(codes::DUPLICATE_ID, file, pos(&f.id), format!("floor {} is listed twice", f.id.value)).hint("floor ids must be unique"));
+            diags.push(
+                Diagnostic::error(
+                    codes::DUPLICATE_ID,
+                    file,
+                    pos(&f.id),
+                    format!("floor {} is listed twice", f.id.value),
+                )
+                .hint("floor ids must be unique"),
+            );
             continue;
         }
         let grid = load_floor_map(root, file, &bf.dir_rel, &f.map, sources, diags);
@@ -523,25 +886,74 @@ fn check_building(root: &Root, bf: &BuildingFiles, sources: &mut Sources, diags:
     let mut elevators: BTreeMap<&str, BTreeSet<i32>> = BTreeMap::new();
     for e in &bld.elevators {
         if elevators.contains_key(e.id.value.as_str()) {
-            diags.push(Diagnostic::error(codes::DUPLICATE_ID, file, pos(&e.id), format!("elevator `{}` is listed twice", e.id.value)).hint("elevator ids must be unique"));
+            diags.push(
+                Diagnostic::error(
+                    codes::DUPLICATE_ID,
+                    file,
+                    pos(&e.id),
+                    format!("elevator `{}` is listed twice", e.id.value),
+                )
+                .hint("elevator ids must be unique"),
+            );
             continue;
         }
         let mut served = BTreeSet::new();
         for s in &e.stops {
             if !floors.contains_key(&s.floor.value) {
-                diags.push(Diagnostic::error(codes::UNKNOWN_FLOOR, file, pos(&s.floor), format!("elevator `{}` stops at floor {}, which the building does not have", e.id.value, s.floor.value)).hint(floor_hint(&floors)));
+                diags.push(
+                    Diagnostic::error(
+                        codes::UNKNOWN_FLOOR,
+                        file,
+                        pos(&s.floor),
+                        format!(
+                            "elevator `{}` stops at floor {}, which the building does not have",
+                            e.id.value, s.floor.value
+                        ),
+                    )
+                    .hint(floor_hint(&floors)),
+                );
             } else if let Some(Some(grid)) = floors.get(&s.floor.value) {
                 let [x, y, _] = s.cab.value;
                 if !grid.contains_world(x, y) {
-                    diags.push(Diagnostic::error(codes::LANDMARK_OUTSIDE, file, pos(&s.cab), format!("elevator `{}` cab pose ({x}, {y}) lies outside floor {}'s map", e.id.value, s.floor.value)).hint("cab poses are in the floor map's frame (metres)"));
+                    diags.push(
+                        Diagnostic::error(
+                            codes::LANDMARK_OUTSIDE,
+                            file,
+                            pos(&s.cab),
+                            format!(
+                                "elevator `{}` cab pose ({x}, {y}) lies outside floor {}'s map",
+                                e.id.value, s.floor.value
+                            ),
+                        )
+                        .hint("cab poses are in the floor map's frame (metres)"),
+                    );
                 }
             }
             if !served.insert(s.floor.value) {
-                diags.push(Diagnostic::error(codes::DUPLICATE_ID, file, pos(&s.floor), format!("elevator `{}` lists floor {} twice", e.id.value, s.floor.value)).hint("one stop per floor"));
+                diags.push(
+                    Diagnostic::error(
+                        codes::DUPLICATE_ID,
+                        file,
+                        pos(&s.floor),
+                        format!(
+                            "elevator `{}` lists floor {} twice",
+                            e.id.value, s.floor.value
+                        ),
+                    )
+                    .hint("one stop per floor"),
+                );
             }
         }
         if served.len() < 2 {
-            diags.push(Diagnostic::error(codes::ELEVATOR_FLOORS, file, pos(&e.id), format!("elevator `{}` serves fewer than two floors", e.id.value)).hint("an elevator needs stops on at least two floors"));
+            diags.push(
+                Diagnostic::error(
+                    codes::ELEVATOR_FLOORS,
+                    file,
+                    pos(&e.id),
+                    format!("elevator `{}` serves fewer than two floors", e.id.value),
+                )
+                .hint("an elevator needs stops on at least two floors"),
+            );
         }
         elevators.insert(&e.id.value, served);
     }
@@ -551,36 +963,109 @@ fn check_building(root: &Root, bf: &BuildingFiles, sources: &mut Sources, diags:
         let id = &l.id;
         if let Some((_, p)) = landmarks.get(id.value.as_str()) {
             diags.push(
-                Diagnostic::error(codes::DUPLICATE_LANDMARK, file, pos(id), format!("landmark id `{}` is used twice", id.value))
-                    .hint(format!("first used at line {}; landmark ids must be unique in a building", p.line)),
+                Diagnostic::error(
+                    codes::DUPLICATE_LANDMARK,
+                    file,
+                    pos(id),
+                    format!("landmark id `{}` is used twice", id.value),
+                )
+                .hint(format!(
+                    "first used at line {}; landmark ids must be unique in a building",
+                    p.line
+                )),
             );
             continue;
         }
         landmarks.insert(&id.value, (l.floor.value, pos(id)));
         match floors.get(&l.floor.value) {
-            None => diags.push(Diagnostic::error(codes::UNKNOWN_FLOOR, file, pos(&l.floor), format!("landmark `{}` is on floor {}, which the building does not have", id.value, l.floor.value)).hint(floor_hint(&floors))),
+            None => diags.push(
+                Diagnostic::error(
+                    codes::UNKNOWN_FLOOR,
+                    file,
+                    pos(&l.floor),
+                    format!(
+                        "landmark `{}` is on floor {}, which the building does not have",
+                        id.value, l.floor.value
+                    ),
+                )
+                .hint(floor_hint(&floors)),
+            ),
             Some(Some(grid)) => {
                 let [x, y, yaw] = l.pose.value;
                 if !(x.is_finite() && y.is_finite() && yaw.is_finite()) {
-                    diags.push(Diagnostic::error(codes::WRONG_TYPE, file, pos(&l.pose), format!("landmark `{}` has a non-finite pose", id.value)).hint("pose is [x_m, y_m, yaw_rad]"));
+                    diags.push(
+                        Diagnostic::error(
+                            codes::WRONG_TYPE,
+                            file,
+                            pos(&l.pose),
+                            format!("landmark `{}` has a non-finite pose", id.value),
+                        )
+                        .hint("pose is [x_m, y_m, yaw_rad]"),
+                    );
                 } else if !grid.contains_world(x, y) {
                     diags.push(
-                        Diagnostic::error(codes::LANDMARK_OUTSIDE, file, pos(&l.pose), format!("landmark `{}` at ({x}, {y}) lies outside floor {}'s map", id.value, l.floor.value))
-                            .hint(format!("the map covers x {:.2}..{:.2}, y {:.2}..{:.2}", grid.origin().x_m, grid.origin().x_m + f64::from(grid.width()) * grid.resolution_m(), grid.origin().y_m, grid.origin().y_m + f64::from(grid.height()) * grid.resolution_m())),
+                        Diagnostic::error(
+                            codes::LANDMARK_OUTSIDE,
+                            file,
+                            pos(&l.pose),
+                            format!(
+                                "landmark `{}` at ({x}, {y}) lies outside floor {}'s map",
+                                id.value, l.floor.value
+                            ),
+                        )
+                        .hint(format!(
+                            "the map covers x {:.2}..{:.2}, y {:.2}..{:.2}",
+                            grid.origin().x_m,
+                            grid.origin().x_m + f64::from(grid.width()) * grid.resolution_m(),
+                            grid.origin().y_m,
+                            grid.origin().y_m + f64::from(grid.height()) * grid.resolution_m()
+                        )),
                     );
-                } else if grid.world_to_cell(x, y).is_some_and(|c| grid.is_occupied(c)) {
+                } else if grid
+                    .world_to_cell(x, y)
+                    .is_some_and(|c| grid.is_occupied(c))
+                {
                     diags.push(Diagnostic::error(codes::LANDMARK_OCCUPIED, file, pos(&l.pose), format!("landmark `{}` at ({x}, {y}) lies in an occupied cell of floor {}'s map", id.value, l.floor.value)).hint("move the pose into free space (check it with `bumble map`)"));
                 }
             }
             Some(None) => {}
         }
-        if let Some(rel) = resolve(root, file, pos(&l.image), &bf.dir_rel, &l.image.value, diags) {
-            check_image(root, file, pos(&l.image), &rel, &format!("landmark `{}` image", id.value), codes::LANDMARK_IMAGE, diags);
+        if let Some(rel) = resolve(
+            root,
+            file,
+            pos(&l.image),
+            &bf.dir_rel,
+            &l.image.value,
+            diags,
+        ) {
+            check_image(
+                root,
+                file,
+                pos(&l.image),
+                &rel,
+                &format!("landmark `{}` image", id.value),
+                codes::LANDMARK_IMAGE,
+                diags,
+            );
         }
-        if let Some(e) = &l.elevator {
-            if !elevators.contains_key(e.value.as_str()) {
-                diags.push(Diagnostic::error(codes::BAD_EDGE, file, pos(e), format!("landmark `{}` names unknown elevator `{}`", id.value, e.value)).hint(format!("elevators: {}", elevators.keys().copied().collect::<Vec<_>>().join(", "))));
-            }
+        if let Some(e) = &l.elevator
+            && !elevators.contains_key(e.value.as_str())
+        {
+            diags.push(
+                Diagnostic::error(
+                    codes::BAD_EDGE,
+                    file,
+                    pos(e),
+                    format!(
+                        "landmark `{}` names unknown elevator `{}`",
+                        id.value, e.value
+                    ),
+                )
+                .hint(format!(
+                    "elevators: {}",
+                    elevators.keys().copied().collect::<Vec<_>>().join(", ")
+                )),
+            );
         }
     }
 
@@ -602,22 +1087,65 @@ fn check_building(root: &Root, bf: &BuildingFiles, sources: &mut Sources, diags:
         for (end, found) in [(&e.from, a), (&e.to, bb)] {
             if found.is_none() {
                 diags.push(
-                    Diagnostic::error(codes::EDGE_UNKNOWN_LANDMARK, file, pos(end), format!("edge names unknown landmark `{}`", end.value))
-                        .hint(suggest(&end.value, &ids).map(|s| format!("did you mean `{s}`?")).unwrap_or_else(|| "edges connect landmark ids of this building".into())),
+                    Diagnostic::error(
+                        codes::EDGE_UNKNOWN_LANDMARK,
+                        file,
+                        pos(end),
+                        format!("edge names unknown landmark `{}`", end.value),
+                    )
+                    .hint(
+                        suggest(&end.value, &ids)
+                            .map(|s| format!("did you mean `{s}`?"))
+                            .unwrap_or_else(|| {
+                                "edges connect landmark ids of this building".into()
+                            }),
+                    ),
                 );
             }
         }
-        let (Some((fa, _)), Some((fb, _))) = (a, bb) else { continue };
+        let (Some((fa, _)), Some((fb, _))) = (a, bb) else {
+            continue;
+        };
         match &e.via {
             None if fa != fb => diags.push(
-                Diagnostic::error(codes::BAD_EDGE, file, pos(&e.from), format!("walking edge `{}` → `{}` joins floors {fa} and {fb}", e.from.value, e.to.value))
-                    .hint("edges between floors ride an elevator: add `via: <elevator id>`"),
+                Diagnostic::error(
+                    codes::BAD_EDGE,
+                    file,
+                    pos(&e.from),
+                    format!(
+                        "walking edge `{}` → `{}` joins floors {fa} and {fb}",
+                        e.from.value, e.to.value
+                    ),
+                )
+                .hint("edges between floors ride an elevator: add `via: <elevator id>`"),
             ),
             Some(v) => match elevators.get(v.value.as_str()) {
-                None => diags.push(Diagnostic::error(codes::BAD_EDGE, file, pos(v), format!("edge rides unknown elevator `{}`", v.value)).hint(format!("elevators: {}", elevators.keys().copied().collect::<Vec<_>>().join(", ")))),
+                None => diags.push(
+                    Diagnostic::error(
+                        codes::BAD_EDGE,
+                        file,
+                        pos(v),
+                        format!("edge rides unknown elevator `{}`", v.value),
+                    )
+                    .hint(format!(
+                        "elevators: {}",
+                        elevators.keys().copied().collect::<Vec<_>>().join(", ")
+                    )),
+                ),
                 Some(served) => {
                     if fa == fb {
-                        diags.push(Diagnostic::error(codes::BAD_EDGE, file, pos(v), format!("elevator edge `{}` → `{}` stays on floor {fa}", e.from.value, e.to.value)).hint("an elevator edge joins landmarks on two floors"));
+                        diags.push(
+                            Diagnostic::error(
+                                codes::BAD_EDGE,
+                                file,
+                                pos(v),
+                                format!(
+                                    "elevator edge `{}` → `{}` stays on floor {fa}",
+                                    e.from.value, e.to.value
+                                ),
+                            )
+                            .hint("an elevator edge joins landmarks on two floors"),
+                        );
                     }
                     for f in [fa, fb] {
                         if !served.contains(&f) {
@@ -631,7 +1159,10 @@ fn check_building(root: &Root, bf: &BuildingFiles, sources: &mut Sources, diags:
             },
             None => {}
         }
-        if let (Some(&ia), Some(&ib)) = (index.get(e.from.value.as_str()), index.get(e.to.value.as_str())) {
+        if let (Some(&ia), Some(&ib)) = (
+            index.get(e.from.value.as_str()),
+            index.get(e.to.value.as_str()),
+        ) {
             has_edge[ia] = true;
             has_edge[ib] = true;
             let (ra, rb) = (find(&mut parent, ia), find(&mut parent, ib));
@@ -641,7 +1172,15 @@ fn check_building(root: &Root, bf: &BuildingFiles, sources: &mut Sources, diags:
     for (i, id) in ids.iter().enumerate() {
         if !has_edge[i] {
             let (_, p) = landmarks[id];
-            diags.push(Diagnostic::warning(codes::LANDMARK_WITHOUT_EDGES, file, p, format!("landmark `{id}` has no edges")).hint("connect it with an edge, or routes can never reach it"));
+            diags.push(
+                Diagnostic::warning(
+                    codes::LANDMARK_WITHOUT_EDGES,
+                    file,
+                    p,
+                    format!("landmark `{id}` has no edges"),
+                )
+                .hint("connect it with an edge, or routes can never reach it"),
+            );
         }
     }
     // floor reachability: every floor must share a component with the first floor
@@ -659,7 +1198,12 @@ fn check_building(root: &Root, bf: &BuildingFiles, sources: &mut Sources, diags:
                 None => first = Some((f, roots)),
                 Some((f0, r0)) => {
                     if r0.is_disjoint(&roots) {
-                        let at = bld.floors.iter().find(|x| x.id.value == f).map(|x| pos(&x.id)).unwrap_or(Pos::FILE);
+                        let at = bld
+                            .floors
+                            .iter()
+                            .find(|x| x.id.value == f)
+                            .map(|x| pos(&x.id))
+                            .unwrap_or(Pos::FILE);
                         diags.push(
                             Diagnostic::error(codes::FLOOR_UNREACHABLE, file, at, format!("floor {f} cannot be reached from floor {f0}"))
                                 .hint("add an elevator edge (`via: <elevator>`) between a landmark of each floor"),
@@ -674,7 +1218,18 @@ fn check_building(root: &Root, bf: &BuildingFiles, sources: &mut Sources, diags:
     let mut scene_names: BTreeMap<&str, &FromFile<crate::model::Scene>> = BTreeMap::new();
     for s in &bf.scenes {
         if scene_names.insert(&s.value.name.value, s).is_some() {
-            diags.push(Diagnostic::error(codes::DUPLICATE_ID, &s.file, pos(&s.value.name), format!("scene `{}` is defined twice in building `{}`", s.value.name.value, bld.name.value)).hint("scene names must be unique in a building"));
+            diags.push(
+                Diagnostic::error(
+                    codes::DUPLICATE_ID,
+                    &s.file,
+                    pos(&s.value.name),
+                    format!(
+                        "scene `{}` is defined twice in building `{}`",
+                        s.value.name.value, bld.name.value
+                    ),
+                )
+                .hint("scene names must be unique in a building"),
+            );
         }
         check_scene(s, &floors, &landmarks, &elevators, diags);
     }
@@ -682,25 +1237,66 @@ fn check_building(root: &Root, bf: &BuildingFiles, sources: &mut Sources, diags:
         let task = &t.value;
         let Some(scene) = scene_names.get(task.scene.value.as_str()) else {
             diags.push(
-                Diagnostic::error(codes::TASK_REFERENCE, &t.file, pos(&task.scene), format!("task `{}` runs in unknown scene `{}`", task.id.value, task.scene.value))
-                    .hint(format!("scenes of `{}`: {}", bld.name.value, scene_names.keys().copied().collect::<Vec<_>>().join(", "))),
+                Diagnostic::error(
+                    codes::TASK_REFERENCE,
+                    &t.file,
+                    pos(&task.scene),
+                    format!(
+                        "task `{}` runs in unknown scene `{}`",
+                        task.id.value, task.scene.value
+                    ),
+                )
+                .hint(format!(
+                    "scenes of `{}`: {}",
+                    bld.name.value,
+                    scene_names.keys().copied().collect::<Vec<_>>().join(", ")
+                )),
             );
             continue;
         };
         if task.instructions.is_empty() || task.instructions.iter().any(|i| i.trim().is_empty()) {
-            diags.push(Diagnostic::error(codes::MISSING_FIELD, &t.file, pos(&task.id), format!("task `{}` needs non-empty instructions", task.id.value)).hint("give the instruction variants as a list of strings"));
+            diags.push(
+                Diagnostic::error(
+                    codes::MISSING_FIELD,
+                    &t.file,
+                    pos(&task.id),
+                    format!("task `{}` needs non-empty instructions", task.id.value),
+                )
+                .hint("give the instruction variants as a list of strings"),
+            );
         }
         let at = key_pos(sources.get(&t.file), "success");
-        check_predicate(&t.file, at, &task.id.value, &task.success, &scene.value, &landmarks, diags);
+        check_predicate(
+            &t.file,
+            at,
+            &task.id.value,
+            &task.success,
+            &scene.value,
+            &landmarks,
+            diags,
+        );
     }
 }
 
 fn floor_hint(floors: &BTreeMap<i32, Option<OccupancyGrid>>) -> String {
-    format!("the building's floors: {}", floors.keys().map(|f| f.to_string()).collect::<Vec<_>>().join(", "))
+    format!(
+        "the building's floors: {}",
+        floors
+            .keys()
+            .map(|f| f.to_string())
+            .collect::<Vec<_>>()
+            .join(", ")
+    )
 }
 
 fn suggest<'a>(word: &str, options: &[&'a str]) -> Option<&'a str> {
-    options.iter().copied().map(|o| (strsim(word, o), o)).filter(|(d, _)| *d <= 2).min_by_key(|(d, _)| *d).map(|(_, o)| o)
+    options
+        .iter()
+        .copied()
+        .map(|o| (strsim(word, o), o))
+        .filter(|(d, _)| *d <= 2)
+        .min_by_key(|(d, _)| *d)
+        .map(|(_, o)| o)
 }
 
 /// Levenshtein distance (small strings).
@@ -710,18 +1306,35 @@ fn strsim(a: &str, b: &str) -> usize {
     for (i, ca) in a.chars().enumerate() {
         let mut cur = vec![i + 1; b.len() + 1];
         for (j, cb) in b.iter().enumerate() {
-            cur[j + 1] = (prev[j] + usize::from(ca != *cb)).min(prev[j + 1] + 1).min(cur[j] + 1);
+            cur[j + 1] = (prev[j] + usize::from(ca != *cb))
+                .min(prev[j + 1] + 1)
+                .min(cur[j] + 1);
         }
         prev = cur;
     }
     prev[b.len()]
 }
 
-fn load_floor_map(root: &Root, file: &str, dir_rel: &Path, map: &Spanned<String>, sources: &mut Sources, diags: &mut Vec<Diagnostic>) -> Option<OccupancyGrid> {
+fn load_floor_map(
+    root: &Root,
+    file: &str,
+    dir_rel: &Path,
+    map: &Spanned<String>,
+    sources: &mut Sources,
+    diags: &mut Vec<Diagnostic>,
+) -> Option<OccupancyGrid> {
     let rel = resolve(root, file, pos(map), dir_rel, &map.value, diags)?;
     let shown = Root::display(&rel);
     if !fsio::exists(root, &rel) {
-        diags.push(Diagnostic::error(codes::MAP_INVALID, file, pos(map), format!("map `{}` does not exist", map.value)).hint("floors name a ROS map_server YAML relative to the building folder"));
+        diags.push(
+            Diagnostic::error(
+                codes::MAP_INVALID,
+                file,
+                pos(map),
+                format!("map `{}` does not exist", map.value),
+            )
+            .hint("floors name a ROS map_server YAML relative to the building folder"),
+        );
         return None;
     }
     let text = match fsio::read_text(root, &rel) {
@@ -745,7 +1358,15 @@ fn load_floor_map(root: &Root, file: &str, dir_rel: &Path, map: &Spanned<String>
     let problems = info.problems();
     if !problems.is_empty() {
         for p in problems {
-            diags.push(Diagnostic::error(codes::MAP_INVALID, &shown, key_pos(Some(&text), p.field), p.message).hint(p.hint));
+            diags.push(
+                Diagnostic::error(
+                    codes::MAP_INVALID,
+                    &shown,
+                    key_pos(Some(&text), p.field),
+                    p.message,
+                )
+                .hint(p.hint),
+            );
         }
         return None;
     }
@@ -754,29 +1375,71 @@ fn load_floor_map(root: &Root, file: &str, dir_rel: &Path, map: &Spanned<String>
     let img_at = key_pos(Some(&text), "image");
     let img_rel = resolve(root, &shown, img_at, &yaml_dir, &img_written, diags)?;
     if !fsio::exists(root, &img_rel) {
-        diags.push(Diagnostic::error(codes::MAP_IMAGE, &shown, img_at, format!("map image `{img_written}` does not exist")).hint("the image path is relative to the map YAML's folder"));
+        diags.push(
+            Diagnostic::error(
+                codes::MAP_IMAGE,
+                &shown,
+                img_at,
+                format!("map image `{img_written}` does not exist"),
+            )
+            .hint("the image path is relative to the map YAML's folder"),
+        );
         return None;
     }
-    match OccupancyGrid::from_info(&info, &root.canonical.join(&yaml_dir), Some(&root.canonical.join(&rel))) {
+    match OccupancyGrid::from_info(
+        &info,
+        &root.canonical.join(&yaml_dir),
+        Some(&root.canonical.join(&rel)),
+    ) {
         Ok(g) => Some(g),
         Err(e) => {
-            diags.push(Diagnostic::error(codes::MAP_IMAGE, &shown, img_at, format!("map image `{img_written}` cannot be loaded: {}", e.detail())).hint("map images are PGM, PNG or BMP"));
+            diags.push(
+                Diagnostic::error(
+                    codes::MAP_IMAGE,
+                    &shown,
+                    img_at,
+                    format!("map image `{img_written}` cannot be loaded: {}", e.detail()),
+                )
+                .hint("map images are PGM, PNG or BMP"),
+            );
             None
         }
     }
 }
 
-fn check_image(root: &Root, file: &str, at: Pos, rel: &Path, what: &str, code: &'static str, diags: &mut Vec<Diagnostic>) {
+fn check_image(
+    root: &Root,
+    file: &str,
+    at: Pos,
+    rel: &Path,
+    what: &str,
+    code: &'static str,
+    diags: &mut Vec<Diagnostic>,
+) {
     let shown = Root::display(rel);
     if !fsio::exists(root, rel) {
-        diags.push(Diagnostic::error(code, file, at, format!("{what} `{shown}` does not exist")).hint("render landmark images with `bumble sim render-landmarks`, or add the file"));
+        diags.push(
+            Diagnostic::error(code, file, at, format!("{what} `{shown}` does not exist"))
+                .hint("render landmark images with `bumble sim render-landmarks`, or add the file"),
+        );
         return;
     }
     let abs = root.canonical.join(rel);
-    let ok = image::ImageReader::open(&abs).and_then(|r| r.with_guessed_format()).ok().and_then(|r| r.into_dimensions().ok());
+    let ok = image::ImageReader::open(&abs)
+        .and_then(|r| r.with_guessed_format())
+        .ok()
+        .and_then(|r| r.into_dimensions().ok());
     match ok {
         Some((w, h)) if w > 0 && h > 0 => {}
-        _ => diags.push(Diagnostic::error(code, file, at, format!("{what} `{shown}` is not a readable image")).hint("use a PNG or JPEG file")),
+        _ => diags.push(
+            Diagnostic::error(
+                code,
+                file,
+                at,
+                format!("{what} `{shown}` is not a readable image"),
+            )
+            .hint("use a PNG or JPEG file"),
+        ),
     }
 }
 
@@ -791,93 +1454,292 @@ fn check_scene(
     let scene = &s.value;
     for st in &scene.start {
         if !landmarks.contains_key(st.landmark.value.as_str()) {
-            diags.push(Diagnostic::error(codes::SCENE_INVALID, file, pos(&st.landmark), format!("start landmark `{}` is not a landmark of this building", st.landmark.value)).hint("use a landmark id from building.yaml"));
+            diags.push(
+                Diagnostic::error(
+                    codes::SCENE_INVALID,
+                    file,
+                    pos(&st.landmark),
+                    format!(
+                        "start landmark `{}` is not a landmark of this building",
+                        st.landmark.value
+                    ),
+                )
+                .hint("use a landmark id from building.yaml"),
+            );
         }
     }
     let mut furniture = BTreeSet::new();
     for f in &scene.furniture {
         if !furniture.insert(f.id.value.as_str()) {
-            diags.push(Diagnostic::error(codes::DUPLICATE_ID, file, pos(&f.id), format!("furniture id `{}` is used twice", f.id.value)).hint("ids must be unique in a scene"));
+            diags.push(
+                Diagnostic::error(
+                    codes::DUPLICATE_ID,
+                    file,
+                    pos(&f.id),
+                    format!("furniture id `{}` is used twice", f.id.value),
+                )
+                .hint("ids must be unique in a scene"),
+            );
         }
-        check_on_floor(file, pos(&f.center), &format!("furniture `{}`", f.id.value), f.floor.value, f.center.value, floors, diags);
+        check_on_floor(
+            file,
+            pos(&f.center),
+            &format!("furniture `{}`", f.id.value),
+            f.floor.value,
+            f.center.value,
+            floors,
+            diags,
+        );
     }
     let mut doors = BTreeSet::new();
     for d in &scene.doors {
         if !doors.insert(d.id.value.as_str()) {
-            diags.push(Diagnostic::error(codes::DUPLICATE_ID, file, pos(&d.id), format!("door id `{}` is used twice", d.id.value)).hint("ids must be unique in a scene"));
+            diags.push(
+                Diagnostic::error(
+                    codes::DUPLICATE_ID,
+                    file,
+                    pos(&d.id),
+                    format!("door id `{}` is used twice", d.id.value),
+                )
+                .hint("ids must be unique in a scene"),
+            );
         }
         if !floors.contains_key(&d.floor.value) {
-            diags.push(Diagnostic::error(codes::UNKNOWN_FLOOR, file, pos(&d.floor), format!("door `{}` is on floor {}, which the building does not have", d.id.value, d.floor.value)).hint(floor_hint(floors)));
+            diags.push(
+                Diagnostic::error(
+                    codes::UNKNOWN_FLOOR,
+                    file,
+                    pos(&d.floor),
+                    format!(
+                        "door `{}` is on floor {}, which the building does not have",
+                        d.id.value, d.floor.value
+                    ),
+                )
+                .hint(floor_hint(floors)),
+            );
         }
         if d.opens_with != "left" && d.opens_with != "right" {
-            diags.push(Diagnostic::error(codes::WRONG_TYPE, file, pos(&d.id), format!("door `{}`: opens_with must be `left` or `right`, not `{}`", d.id.value, d.opens_with)).hint("which arm pushes it open"));
+            diags.push(
+                Diagnostic::error(
+                    codes::WRONG_TYPE,
+                    file,
+                    pos(&d.id),
+                    format!(
+                        "door `{}`: opens_with must be `left` or `right`, not `{}`",
+                        d.id.value, d.opens_with
+                    ),
+                )
+                .hint("which arm pushes it open"),
+            );
         }
     }
     let mut objects = BTreeSet::new();
     let check_object = |o: &crate::model::ObjectSpec, diags: &mut Vec<Diagnostic>| {
         if o.shape != "box" && o.shape != "cylinder" {
-            diags.push(Diagnostic::error(codes::WRONG_TYPE, file, pos(&o.id), format!("object `{}`: shape must be `box` or `cylinder`, not `{}`", o.id.value, o.shape)).hint("shape: box | cylinder"));
+            diags.push(
+                Diagnostic::error(
+                    codes::WRONG_TYPE,
+                    file,
+                    pos(&o.id),
+                    format!(
+                        "object `{}`: shape must be `box` or `cylinder`, not `{}`",
+                        o.id.value, o.shape
+                    ),
+                )
+                .hint("shape: box | cylinder"),
+            );
         }
         if o.size_m.iter().any(|v| !(v.is_finite() && *v > 0.0)) {
-            diags.push(Diagnostic::error(codes::WRONG_TYPE, file, pos(&o.id), format!("object `{}`: every size must be positive", o.id.value)).hint("size_m is [width, depth, height] in metres"));
+            diags.push(
+                Diagnostic::error(
+                    codes::WRONG_TYPE,
+                    file,
+                    pos(&o.id),
+                    format!("object `{}`: every size must be positive", o.id.value),
+                )
+                .hint("size_m is [width, depth, height] in metres"),
+            );
         }
         if let Some(on) = &o.on {
             if !furniture.contains(on.value.as_str()) {
-                diags.push(Diagnostic::error(codes::SCENE_INVALID, file, pos(on), format!("object `{}` stands on unknown furniture `{}`", o.id.value, on.value)).hint("name a furniture id of this scene"));
+                diags.push(
+                    Diagnostic::error(
+                        codes::SCENE_INVALID,
+                        file,
+                        pos(on),
+                        format!(
+                            "object `{}` stands on unknown furniture `{}`",
+                            o.id.value, on.value
+                        ),
+                    )
+                    .hint("name a furniture id of this scene"),
+                );
             }
         } else if let (Some(fl), Some(at)) = (o.floor, o.at) {
-            check_on_floor(file, pos(&o.id), &format!("object `{}`", o.id.value), fl, at, floors, diags);
+            check_on_floor(
+                file,
+                pos(&o.id),
+                &format!("object `{}`", o.id.value),
+                fl,
+                at,
+                floors,
+                diags,
+            );
         }
     };
     for o in &scene.objects {
         if !objects.insert(o.id.value.clone()) {
-            diags.push(Diagnostic::error(codes::DUPLICATE_ID, file, pos(&o.id), format!("object id `{}` is used twice", o.id.value)).hint("ids must be unique in a scene"));
+            diags.push(
+                Diagnostic::error(
+                    codes::DUPLICATE_ID,
+                    file,
+                    pos(&o.id),
+                    format!("object id `{}` is used twice", o.id.value),
+                )
+                .hint("ids must be unique in a scene"),
+            );
         }
         if o.on.is_none() && (o.floor.is_none() || o.at.is_none()) {
-            diags.push(Diagnostic::error(codes::MISSING_FIELD, file, pos(&o.id), format!("object `{}` needs `on: <furniture>` or both `floor:` and `at:`", o.id.value)).hint("say where the object is"));
+            diags.push(
+                Diagnostic::error(
+                    codes::MISSING_FIELD,
+                    file,
+                    pos(&o.id),
+                    format!(
+                        "object `{}` needs `on: <furniture>` or both `floor:` and `at:`",
+                        o.id.value
+                    ),
+                )
+                .hint("say where the object is"),
+            );
         }
         check_object(o, diags);
     }
     for r in &scene.random {
         if r.count[0] > r.count[1] {
-            diags.push(Diagnostic::error(codes::SCENE_INVALID, file, Pos::FILE, format!("random `{}`: count [{}, {}] has min > max", r.role, r.count[0], r.count[1])).hint("count is [min, max]"));
+            diags.push(
+                Diagnostic::error(
+                    codes::SCENE_INVALID,
+                    file,
+                    Pos::FILE,
+                    format!(
+                        "random `{}`: count [{}, {}] has min > max",
+                        r.role, r.count[0], r.count[1]
+                    ),
+                )
+                .hint("count is [min, max]"),
+            );
         }
         for o in &r.pool {
             check_object(o, diags);
         }
         for sl in &r.slots {
-            if let Some(on) = &sl.on {
-                if !furniture.contains(on.as_str()) {
-                    diags.push(Diagnostic::error(codes::SCENE_INVALID, file, Pos::FILE, format!("random `{}`: slot on unknown furniture `{on}`", r.role)).hint("name a furniture id of this scene"));
-                }
+            if let Some(on) = &sl.on
+                && !furniture.contains(on.as_str())
+            {
+                diags.push(
+                    Diagnostic::error(
+                        codes::SCENE_INVALID,
+                        file,
+                        Pos::FILE,
+                        format!("random `{}`: slot on unknown furniture `{on}`", r.role),
+                    )
+                    .hint("name a furniture id of this scene"),
+                );
             }
         }
         for d in &r.doors {
             if !doors.contains(d.as_str()) {
-                diags.push(Diagnostic::error(codes::SCENE_INVALID, file, Pos::FILE, format!("random `{}`: unknown door `{d}`", r.role)).hint("name a door id of this scene"));
+                diags.push(
+                    Diagnostic::error(
+                        codes::SCENE_INVALID,
+                        file,
+                        Pos::FILE,
+                        format!("random `{}`: unknown door `{d}`", r.role),
+                    )
+                    .hint("name a door id of this scene"),
+                );
             }
         }
     }
     for p in &scene.elevator_panels {
         match elevators.get(p.elevator.value.as_str()) {
-            None => diags.push(Diagnostic::error(codes::SCENE_INVALID, file, pos(&p.elevator), format!("elevator panel names unknown elevator `{}`", p.elevator.value)).hint("use an elevator id from building.yaml")),
-            Some(served) if !served.contains(&p.floor) => diags.push(Diagnostic::error(codes::ELEVATOR_FLOORS, file, pos(&p.elevator), format!("elevator `{}` does not stop at floor {}", p.elevator.value, p.floor)).hint("panels belong on floors the elevator serves")),
+            None => diags.push(
+                Diagnostic::error(
+                    codes::SCENE_INVALID,
+                    file,
+                    pos(&p.elevator),
+                    format!(
+                        "elevator panel names unknown elevator `{}`",
+                        p.elevator.value
+                    ),
+                )
+                .hint("use an elevator id from building.yaml"),
+            ),
+            Some(served) if !served.contains(&p.floor) => diags.push(
+                Diagnostic::error(
+                    codes::ELEVATOR_FLOORS,
+                    file,
+                    pos(&p.elevator),
+                    format!(
+                        "elevator `{}` does not stop at floor {}",
+                        p.elevator.value, p.floor
+                    ),
+                )
+                .hint("panels belong on floors the elevator serves"),
+            ),
             _ => {}
         }
     }
-    for (k, v) in [("nan_depth_prob", scene.faults.nan_depth_prob), ("lidar_dropout_prob", scene.faults.lidar_dropout_prob)] {
+    for (k, v) in [
+        ("nan_depth_prob", scene.faults.nan_depth_prob),
+        ("lidar_dropout_prob", scene.faults.lidar_dropout_prob),
+    ] {
         if !(0.0..=1.0).contains(&v) {
-            diags.push(Diagnostic::error(codes::SCENE_INVALID, file, Pos::FILE, format!("faults.{k} = {v} is not a probability")).hint("use a number between 0 and 1"));
+            diags.push(
+                Diagnostic::error(
+                    codes::SCENE_INVALID,
+                    file,
+                    Pos::FILE,
+                    format!("faults.{k} = {v} is not a probability"),
+                )
+                .hint("use a number between 0 and 1"),
+            );
         }
     }
 }
 
-fn check_on_floor(file: &str, at: Pos, what: &str, floor: i32, xy: [f64; 2], floors: &BTreeMap<i32, Option<OccupancyGrid>>, diags: &mut Vec<Diagnostic>) {
+fn check_on_floor(
+    file: &str,
+    at: Pos,
+    what: &str,
+    floor: i32,
+    xy: [f64; 2],
+    floors: &BTreeMap<i32, Option<OccupancyGrid>>,
+    diags: &mut Vec<Diagnostic>,
+) {
     match floors.get(&floor) {
-        None => diags.push(Diagnostic::error(codes::UNKNOWN_FLOOR, file, at, format!("{what} is on floor {floor}, which the building does not have")).hint(floor_hint(floors))),
-        Some(Some(g)) if !g.contains_world(xy[0], xy[1]) => {
-            diags.push(Diagnostic::error(codes::SCENE_INVALID, file, at, format!("{what} at ({}, {}) lies outside floor {floor}'s map", xy[0], xy[1])).hint("positions are in the floor map's frame (metres)"))
-        }
+        None => diags.push(
+            Diagnostic::error(
+                codes::UNKNOWN_FLOOR,
+                file,
+                at,
+                format!("{what} is on floor {floor}, which the building does not have"),
+            )
+            .hint(floor_hint(floors)),
+        ),
+        Some(Some(g)) if !g.contains_world(xy[0], xy[1]) => diags.push(
+            Diagnostic::error(
+                codes::SCENE_INVALID,
+                file,
+                at,
+                format!(
+                    "{what} at ({}, {}) lies outside floor {floor}'s map",
+                    xy[0], xy[1]
+                ),
+            )
+            .hint("positions are in the floor map's frame (metres)"),
+        ),
         _ => {}
     }
 }
@@ -898,7 +1760,15 @@ fn scene_object_ids(scene: &crate::model::Scene) -> BTreeSet<String> {
     out
 }
 
-fn check_predicate(file: &str, at: Pos, task: &str, p: &Predicate, scene: &crate::model::Scene, landmarks: &BTreeMap<&str, (i32, Pos)>, diags: &mut Vec<Diagnostic>) {
+fn check_predicate(
+    file: &str,
+    at: Pos,
+    task: &str,
+    p: &Predicate,
+    scene: &crate::model::Scene,
+    landmarks: &BTreeMap<&str, (i32, Pos)>,
+    diags: &mut Vec<Diagnostic>,
+) {
     let check_filter = |f: &ObjectFilter, diags: &mut Vec<Diagnostic>| {
         if let Some(c) = &f.category {
             let cats = scene_categories(scene);
@@ -909,25 +1779,47 @@ fn check_predicate(file: &str, at: Pos, task: &str, p: &Predicate, scene: &crate
                 );
             }
         }
-        if let Some(o) = &f.object {
-            if !scene_object_ids(scene).contains(o) {
-                diags.push(Diagnostic::error(codes::TASK_REFERENCE, file, at, format!("task `{task}`: success names object `{o}`, which scene `{}` does not have", scene.name.value)).hint("use an object id of the scene"));
-            }
+        if let Some(o) = &f.object
+            && !scene_object_ids(scene).contains(o)
+        {
+            diags.push(
+                Diagnostic::error(
+                    codes::TASK_REFERENCE,
+                    file,
+                    at,
+                    format!(
+                        "task `{task}`: success names object `{o}`, which scene `{}` does not have",
+                        scene.name.value
+                    ),
+                )
+                .hint("use an object id of the scene"),
+            );
         }
     };
     let check_landmark = |l: &str, diags: &mut Vec<Diagnostic>| {
         if !landmarks.contains_key(l) {
             let ids: Vec<&str> = landmarks.keys().copied().collect();
             diags.push(
-                Diagnostic::error(codes::TASK_REFERENCE, file, at, format!("task `{task}`: success names unknown landmark `{l}`"))
-                    .hint(suggest(l, &ids).map(|s| format!("did you mean `{s}`?")).unwrap_or_else(|| "use a landmark id of the building".into())),
+                Diagnostic::error(
+                    codes::TASK_REFERENCE,
+                    file,
+                    at,
+                    format!("task `{task}`: success names unknown landmark `{l}`"),
+                )
+                .hint(
+                    suggest(l, &ids)
+                        .map(|s| format!("did you mean `{s}`?"))
+                        .unwrap_or_else(|| "use a landmark id of the building".into()),
+                ),
             );
         }
     };
     match p {
         Predicate::Holding(f) => check_filter(f, diags),
         Predicate::RobotAt { landmark, .. } => check_landmark(landmark, diags),
-        Predicate::ObjectsNear { filter, landmark, .. } => {
+        Predicate::ObjectsNear {
+            filter, landmark, ..
+        } => {
             check_filter(filter, diags);
             check_landmark(landmark, diags);
         }
@@ -948,29 +1840,71 @@ fn check_predicate(file: &str, at: Pos, task: &str, p: &Predicate, scene: &crate
 // ───────────────────────────── memory, manifest, usability ─────────────────────────────
 
 fn check_memory(root: &Root, parsed: &Parsed, diags: &mut Vec<Diagnostic>) {
-    let skills: BTreeMap<&str, &Skill> = parsed.skills.iter().map(|s| (s.value.name.value.as_str(), &s.value)).collect();
+    let skills: BTreeMap<&str, &Skill> = parsed
+        .skills
+        .iter()
+        .map(|s| (s.value.name.value.as_str(), &s.value))
+        .collect();
     for m in &parsed.memory {
         let e = &m.value;
         let file = m.file.as_str();
         if e.stage != "skill_selection" && e.stage != "parameter" {
-            diags.push(Diagnostic::error(codes::MEMORY_INVALID, file, Pos::FILE, format!("memory stage `{}` is neither `skill_selection` nor `parameter`", e.stage)).hint("stage: skill_selection | parameter"));
+            diags.push(
+                Diagnostic::error(
+                    codes::MEMORY_INVALID,
+                    file,
+                    Pos::FILE,
+                    format!(
+                        "memory stage `{}` is neither `skill_selection` nor `parameter`",
+                        e.stage
+                    ),
+                )
+                .hint("stage: skill_selection | parameter"),
+            );
         }
         match e.skill.as_deref().map(|s| (s, skills.get(s))) {
-            Some((s, None)) => diags.push(Diagnostic::error(codes::MEMORY_INVALID, file, Pos::FILE, format!("memory entry names unknown skill `{s}`")).hint("use a skill name from skills.d")),
+            Some((s, None)) => diags.push(
+                Diagnostic::error(
+                    codes::MEMORY_INVALID,
+                    file,
+                    Pos::FILE,
+                    format!("memory entry names unknown skill `{s}`"),
+                )
+                .hint("use a skill name from skills.d"),
+            ),
             Some((_, Some(skill))) => {
-                if let Some(p) = &e.parameter {
-                    if !skill.parameters.contains_key(p) {
-                        diags.push(Diagnostic::error(codes::MEMORY_INVALID, file, Pos::FILE, format!("memory entry names parameter `{p}`, which skill `{}` does not have", skill.name.value)).hint("use a parameter of the skill"));
-                    }
+                if let Some(p) = &e.parameter
+                    && !skill.parameters.contains_key(p)
+                {
+                    diags.push(Diagnostic::error(codes::MEMORY_INVALID, file, Pos::FILE, format!("memory entry names parameter `{p}`, which skill `{}` does not have", skill.name.value)).hint("use a parameter of the skill"));
                 }
             }
-            None if e.stage == "parameter" => diags.push(Diagnostic::error(codes::MEMORY_INVALID, file, Pos::FILE, "a parameter memory entry needs `skill:` and `parameter:`").hint("say which skill's parameter the lesson is for")),
+            None if e.stage == "parameter" => diags.push(
+                Diagnostic::error(
+                    codes::MEMORY_INVALID,
+                    file,
+                    Pos::FILE,
+                    "a parameter memory entry needs `skill:` and `parameter:`",
+                )
+                .hint("say which skill's parameter the lesson is for"),
+            ),
             None => {}
         }
         if let Some(img) = &e.image {
-            let base = Path::new(file).parent().map(Path::to_path_buf).unwrap_or_default();
+            let base = Path::new(file)
+                .parent()
+                .map(Path::to_path_buf)
+                .unwrap_or_default();
             if let Some(rel) = resolve(root, file, Pos::FILE, &base, img, diags) {
-                check_image(root, file, Pos::FILE, &rel, "memory image", codes::MEMORY_INVALID, diags);
+                check_image(
+                    root,
+                    file,
+                    Pos::FILE,
+                    &rel,
+                    "memory image",
+                    codes::MEMORY_INVALID,
+                    diags,
+                );
             }
         }
     }
@@ -982,55 +1916,149 @@ fn check_manifest(parsed: &Parsed, sources: &Sources, diags: &mut Vec<Diagnostic
     let v = &m.value;
     if !v.variants.is_empty() && !v.variants.contains_key(&v.defaults.variant) {
         diags.push(
-            Diagnostic::error(codes::MANIFEST_REFERENCE, &m.file, key_pos(text, "variant"), format!("defaults.variant `{}` is not one of the variants", v.defaults.variant))
-                .hint(format!("variants: {}", v.variants.keys().cloned().collect::<Vec<_>>().join(", "))),
+            Diagnostic::error(
+                codes::MANIFEST_REFERENCE,
+                &m.file,
+                key_pos(text, "variant"),
+                format!(
+                    "defaults.variant `{}` is not one of the variants",
+                    v.defaults.variant
+                ),
+            )
+            .hint(format!(
+                "variants: {}",
+                v.variants.keys().cloned().collect::<Vec<_>>().join(", ")
+            )),
         );
     }
     if v.defaults.robot != "sim" && v.defaults.robot != "ros2" {
-        diags.push(Diagnostic::error(codes::MANIFEST_REFERENCE, &m.file, key_pos(text, "robot"), format!("defaults.robot `{}` is not a backend", v.defaults.robot)).hint("robot: sim | ros2"));
+        diags.push(
+            Diagnostic::error(
+                codes::MANIFEST_REFERENCE,
+                &m.file,
+                key_pos(text, "robot"),
+                format!("defaults.robot `{}` is not a backend", v.defaults.robot),
+            )
+            .hint("robot: sim | ros2"),
+        );
     }
     if v.defaults.max_steps == 0 {
-        diags.push(Diagnostic::error(codes::WRONG_TYPE, &m.file, key_pos(text, "max_steps"), "defaults.max_steps must be at least 1").hint("e.g. max_steps: 40"));
+        diags.push(
+            Diagnostic::error(
+                codes::WRONG_TYPE,
+                &m.file,
+                key_pos(text, "max_steps"),
+                "defaults.max_steps must be at least 1",
+            )
+            .hint("e.g. max_steps: 40"),
+        );
     }
     if v.vlm.max_attempts == 0 {
-        diags.push(Diagnostic::error(codes::WRONG_TYPE, &m.file, key_pos(text, "max_attempts"), "vlm.max_attempts must be at least 1").hint("how often an invalid answer is asked again; e.g. 3"));
+        diags.push(
+            Diagnostic::error(
+                codes::WRONG_TYPE,
+                &m.file,
+                key_pos(text, "max_attempts"),
+                "vlm.max_attempts must be at least 1",
+            )
+            .hint("how often an invalid answer is asked again; e.g. 3"),
+        );
     }
     if v.vlm.image_format != "png" && v.vlm.image_format != "jpeg" {
-        diags.push(Diagnostic::error(codes::WRONG_TYPE, &m.file, key_pos(text, "image_format"), format!("vlm.image_format `{}` is neither png nor jpeg", v.vlm.image_format)).hint("image_format: png | jpeg"));
+        diags.push(
+            Diagnostic::error(
+                codes::WRONG_TYPE,
+                &m.file,
+                key_pos(text, "image_format"),
+                format!(
+                    "vlm.image_format `{}` is neither png nor jpeg",
+                    v.vlm.image_format
+                ),
+            )
+            .hint("image_format: png | jpeg"),
+        );
     }
     for (name, p) in &v.vlm.prices {
         if !(p.input_per_mtok_usd >= 0.0 && p.output_per_mtok_usd >= 0.0) {
-            diags.push(Diagnostic::error(codes::WRONG_TYPE, &m.file, key_pos(text, name), format!("price of `{name}` must be non-negative")).hint("USD per million tokens"));
+            diags.push(
+                Diagnostic::error(
+                    codes::WRONG_TYPE,
+                    &m.file,
+                    key_pos(text, name),
+                    format!("price of `{name}` must be non-negative"),
+                )
+                .hint("USD per million tokens"),
+            );
         }
     }
 }
 
 fn check_skill_usability(parsed: &Parsed, diags: &mut Vec<Diagnostic>) {
-    let buildings: Vec<&crate::model::Building> = parsed.buildings.iter().filter_map(|b| b.building.as_ref().map(|f| &f.value)).collect();
+    let buildings: Vec<&crate::model::Building> = parsed
+        .buildings
+        .iter()
+        .filter_map(|b| b.building.as_ref().map(|f| &f.value))
+        .collect();
     if buildings.is_empty() {
         return;
     }
     let any_elevator = buildings.iter().any(|b| !b.elevators.is_empty());
     let any_landmark = buildings.iter().any(|b| !b.landmarks.is_empty());
-    let any_door = parsed.buildings.iter().any(|b| b.scenes.iter().any(|s| !s.value.doors.is_empty()));
-    let states: BTreeSet<&str> = parsed.buildings.iter().flat_map(|b| b.scenes.iter().flat_map(|s| s.value.state.keys().map(String::as_str))).collect();
+    let any_door = parsed
+        .buildings
+        .iter()
+        .any(|b| b.scenes.iter().any(|s| !s.value.doors.is_empty()));
+    let states: BTreeSet<&str> = parsed
+        .buildings
+        .iter()
+        .flat_map(|b| {
+            b.scenes
+                .iter()
+                .flat_map(|s| s.value.state.keys().map(String::as_str))
+        })
+        .collect();
     for s in &parsed.skills {
         let sk = &s.value;
         let prim = sk.executor.primitive.value.as_str();
-        let why = if (prim == "press_button" || sk.parameters.values().any(|p| p.generator.value == "floors")) && !any_elevator {
+        let why = if (prim == "press_button"
+            || sk
+                .parameters
+                .values()
+                .any(|p| p.generator.value == "floors"))
+            && !any_elevator
+        {
             Some("it presses elevator buttons, but no building has an elevator")
-        } else if sk.parameters.values().any(|p| p.generator.value == "landmarks") && !any_landmark {
+        } else if sk
+            .parameters
+            .values()
+            .any(|p| p.generator.value == "landmarks")
+            && !any_landmark
+        {
             Some("it chooses landmarks, but no building has any")
         } else if prim == "open_door" && !any_door {
             Some("it opens doors, but no scene has a door")
         } else if prim == "set_state" {
-            let key = sk.executor.args.get("key").map(|k| k.value.as_str()).unwrap_or_default();
-            (!key.contains("{{") && !states.contains(key)).then_some("its set_state key is declared by no scene")
+            let key = sk
+                .executor
+                .args
+                .get("key")
+                .map(|k| k.value.as_str())
+                .unwrap_or_default();
+            (!key.contains("{{") && !states.contains(key))
+                .then_some("its set_state key is declared by no scene")
         } else {
             None
         };
         if let Some(why) = why {
-            diags.push(Diagnostic::warning(codes::SKILL_UNUSABLE, &s.file, pos(&sk.name), format!("no task could use skill `{}`: {why}", sk.name.value)).hint("add what it needs to a building or scene, or remove the skill"));
+            diags.push(
+                Diagnostic::warning(
+                    codes::SKILL_UNUSABLE,
+                    &s.file,
+                    pos(&sk.name),
+                    format!("no task could use skill `{}`: {why}", sk.name.value),
+                )
+                .hint("add what it needs to a building or scene, or remove the skill"),
+            );
         }
     }
 }

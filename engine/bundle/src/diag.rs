@@ -39,7 +39,12 @@ pub struct Diagnostic {
 
 impl Diagnostic {
     /// An error at a location.
-    pub fn error(code: &'static str, file: impl Into<String>, at: Pos, message: impl Into<String>) -> Self {
+    pub fn error(
+        code: &'static str,
+        file: impl Into<String>,
+        at: Pos,
+        message: impl Into<String>,
+    ) -> Self {
         Self {
             severity: Severity::Error,
             code,
@@ -52,8 +57,16 @@ impl Diagnostic {
     }
 
     /// A warning at a location.
-    pub fn warning(code: &'static str, file: impl Into<String>, at: Pos, message: impl Into<String>) -> Self {
-        Self { severity: Severity::Warning, ..Self::error(code, file, at, message) }
+    pub fn warning(
+        code: &'static str,
+        file: impl Into<String>,
+        at: Pos,
+        message: impl Into<String>,
+    ) -> Self {
+        Self {
+            severity: Severity::Warning,
+            ..Self::error(code, file, at, message)
+        }
     }
 
     /// Attach a hint that says how to fix the problem.
@@ -85,7 +98,10 @@ impl Pos {
 
 impl From<serde_saphyr::Location> for Pos {
     fn from(loc: serde_saphyr::Location) -> Self {
-        Pos { line: loc.line(), column: loc.column() }
+        Pos {
+            line: loc.line(),
+            column: loc.column(),
+        }
     }
 }
 
@@ -179,7 +195,8 @@ pub type Sources = BTreeMap<String, String>;
 /// Sorts diagnostics by file, line, column, code (deterministic output).
 pub fn sort(diags: &mut [Diagnostic]) {
     diags.sort_by(|a, b| {
-        (&a.file, a.line, a.column, a.code, &a.message).cmp(&(&b.file, b.line, b.column, b.code, &b.message))
+        (&a.file, a.line, a.column, a.code, &a.message)
+            .cmp(&(&b.file, b.line, b.column, b.code, &b.message))
     });
 }
 
@@ -196,12 +213,19 @@ pub fn render_human(diags: &[Diagnostic], sources: &Sources) -> String {
             let _ = writeln!(out, "  --> {}", d.file);
         } else {
             let _ = writeln!(out, "  --> {}:{}:{}", d.file, d.line, d.column);
-            if let Some(text) = sources.get(&d.file).and_then(|s| s.lines().nth((d.line - 1) as usize)) {
+            if let Some(text) = sources
+                .get(&d.file)
+                .and_then(|s| s.lines().nth((d.line - 1) as usize))
+            {
                 let num = d.line.to_string();
                 let pad = " ".repeat(num.len());
                 let shown: String = text.chars().take(160).collect();
                 let caret_at = (d.column.max(1) - 1) as usize;
-                let lead: String = shown.chars().take(caret_at).map(|c| if c == '\t' { '\t' } else { ' ' }).collect();
+                let lead: String = shown
+                    .chars()
+                    .take(caret_at)
+                    .map(|c| if c == '\t' { '\t' } else { ' ' })
+                    .collect();
                 let _ = writeln!(out, " {pad} |");
                 let _ = writeln!(out, " {num} | {shown}");
                 let _ = writeln!(out, " {pad} | {lead}^");
@@ -212,7 +236,10 @@ pub fn render_human(diags: &[Diagnostic], sources: &Sources) -> String {
         }
         out.push('\n');
     }
-    let errors = diags.iter().filter(|d| d.severity == Severity::Error).count();
+    let errors = diags
+        .iter()
+        .filter(|d| d.severity == Severity::Error)
+        .count();
     let warnings = diags.len() - errors;
     let _ = writeln!(out, "{errors} error(s), {warnings} warning(s)");
     out
@@ -220,5 +247,10 @@ pub fn render_human(diags: &[Diagnostic], sources: &Sources) -> String {
 
 /// Renders diagnostics as a JSON array of objects (severity, code, file, line, column, message, hint).
 pub fn render_json(diags: &[Diagnostic]) -> String {
-    serde_json::to_string_pretty(diags).unwrap_or_else(|e| format!("[{{\"severity\":\"error\",\"code\":\"E999\",\"message\":{:?}}}]", e.to_string()))
+    serde_json::to_string_pretty(diags).unwrap_or_else(|e| {
+        format!(
+            "[{{\"severity\":\"error\",\"code\":\"E999\",\"message\":{:?}}}]",
+            e.to_string()
+        )
+    })
 }

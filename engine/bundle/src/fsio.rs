@@ -21,16 +21,23 @@ pub struct Root {
 impl Root {
     /// Opens a bundle root.
     pub fn open(path: &Path) -> Result<Root, String> {
-        let canonical = fs::canonicalize(path).map_err(|e| format!("cannot open bundle `{}`: {e}", path.display()))?;
+        let canonical = fs::canonicalize(path)
+            .map_err(|e| format!("cannot open bundle `{}`: {e}", path.display()))?;
         if !canonical.is_dir() {
             return Err(format!("bundle `{}` is not a directory", path.display()));
         }
-        Ok(Root { path: path.to_path_buf(), canonical })
+        Ok(Root {
+            path: path.to_path_buf(),
+            canonical,
+        })
     }
 
     /// `rel` as a display string with `/` separators.
     pub fn display(rel: &Path) -> String {
-        rel.components().map(|c| c.as_os_str().to_string_lossy().into_owned()).collect::<Vec<_>>().join("/")
+        rel.components()
+            .map(|c| c.as_os_str().to_string_lossy().into_owned())
+            .collect::<Vec<_>>()
+            .join("/")
     }
 
     /// Checks that `rel` (relative to the root) stays inside the bundle, following symlinks.
@@ -41,7 +48,9 @@ impl Root {
             Ok(_) => match fs::canonicalize(&abs) {
                 Ok(c) if c.starts_with(&self.canonical) => Ok(abs),
                 Ok(c) => Err(format!("resolves to `{}`, outside the bundle", c.display())),
-                Err(e) => Err(format!("cannot be resolved ({e}); a symlink loop or a dangling link?")),
+                Err(e) => Err(format!(
+                    "cannot be resolved ({e}); a symlink loop or a dangling link?"
+                )),
             },
             Err(e) => Err(format!("cannot be read: {e}")),
         }
@@ -56,7 +65,9 @@ pub fn join_config_path(base_rel: &Path, written: &str) -> Result<PathBuf, Strin
         return Err("the path is empty".into());
     }
     if p.is_absolute() || written.starts_with('/') || written.starts_with('\\') {
-        return Err(format!("`{written}` is an absolute path; bundle paths must be relative"));
+        return Err(format!(
+            "`{written}` is an absolute path; bundle paths must be relative"
+        ));
     }
     let mut out = PathBuf::new();
     for c in base_rel.join(p).components() {
@@ -69,7 +80,9 @@ pub fn join_config_path(base_rel: &Path, written: &str) -> Result<PathBuf, Strin
                 }
             }
             Component::RootDir | Component::Prefix(_) => {
-                return Err(format!("`{written}` is an absolute path; bundle paths must be relative"));
+                return Err(format!(
+                    "`{written}` is an absolute path; bundle paths must be relative"
+                ));
             }
         }
     }
@@ -79,34 +92,70 @@ pub fn join_config_path(base_rel: &Path, written: &str) -> Result<PathBuf, Strin
 /// Reads a text file of the bundle, or says why it cannot be read.
 pub fn read_text(root: &Root, rel: &Path) -> Result<String, Diagnostic> {
     let shown = Root::display(rel);
-    let err = |msg: String, hint: &str| Diagnostic::error(codes::UNREADABLE, shown.clone(), Pos::FILE, msg).hint(hint.to_string());
+    let err = |msg: String, hint: &str| {
+        Diagnostic::error(codes::UNREADABLE, shown.clone(), Pos::FILE, msg).hint(hint.to_string())
+    };
     let abs = root.contain(rel).map_err(|m| {
         if m.contains("outside the bundle") {
-            Diagnostic::error(codes::PATH_ESCAPES, shown.clone(), Pos::FILE, format!("`{shown}` {m}"))
-                .hint("copy the file into the bundle instead of linking to it")
+            Diagnostic::error(
+                codes::PATH_ESCAPES,
+                shown.clone(),
+                Pos::FILE,
+                format!("`{shown}` {m}"),
+            )
+            .hint("copy the file into the bundle instead of linking to it")
         } else {
             err(format!("`{shown}` {m}"), "fix or remove the link")
         }
     })?;
-    let meta = fs::metadata(&abs).map_err(|e| err(format!("cannot read `{shown}`: {e}"), "check the file's permissions"))?;
+    let meta = fs::metadata(&abs).map_err(|e| {
+        err(
+            format!("cannot read `{shown}`: {e}"),
+            "check the file's permissions",
+        )
+    })?;
     if meta.is_dir() {
-        return Err(err(format!("`{shown}` is a directory, but a file is expected here"), "rename or move the directory"));
+        return Err(err(
+            format!("`{shown}` is a directory, but a file is expected here"),
+            "rename or move the directory",
+        ));
     }
     if !meta.is_file() {
-        return Err(err(format!("`{shown}` is not a regular file (a device, socket or pipe)"), "replace it with a text file"));
+        return Err(err(
+            format!("`{shown}` is not a regular file (a device, socket or pipe)"),
+            "replace it with a text file",
+        ));
     }
     if meta.len() > MAX_TEXT_BYTES {
         return Err(err(
-            format!("`{shown}` is {} bytes, larger than the {} byte limit for config files", meta.len(), MAX_TEXT_BYTES),
+            format!(
+                "`{shown}` is {} bytes, larger than the {} byte limit for config files",
+                meta.len(),
+                MAX_TEXT_BYTES
+            ),
             "config files are small text files; is this the right file?",
         ));
     }
-    let bytes = fs::read(&abs).map_err(|e| err(format!("cannot read `{shown}`: {e}"), "check the file's permissions"))?;
+    let bytes = fs::read(&abs).map_err(|e| {
+        err(
+            format!("cannot read `{shown}`: {e}"),
+            "check the file's permissions",
+        )
+    })?;
     if bytes.contains(&0) {
-        return Err(err(format!("`{shown}` contains NUL bytes: it is binary, not YAML or Jinja text"), "replace it with a text file"));
+        return Err(err(
+            format!("`{shown}` contains NUL bytes: it is binary, not YAML or Jinja text"),
+            "replace it with a text file",
+        ));
     }
     String::from_utf8(bytes).map_err(|e| {
-        err(format!("`{shown}` is not UTF-8 text (invalid byte at offset {})", e.utf8_error().valid_up_to()), "save the file as UTF-8")
+        err(
+            format!(
+                "`{shown}` is not UTF-8 text (invalid byte at offset {})",
+                e.utf8_error().valid_up_to()
+            ),
+            "save the file as UTF-8",
+        )
     })
 }
 
@@ -118,7 +167,11 @@ pub fn list_dir(root: &Root, rel: &Path, diags: &mut Vec<Diagnostic>) -> Vec<Pat
         Ok(a) => a,
         Err(m) => {
             diags.push(Diagnostic::error(
-                if m.contains("outside") { codes::PATH_ESCAPES } else { codes::UNREADABLE },
+                if m.contains("outside") {
+                    codes::PATH_ESCAPES
+                } else {
+                    codes::UNREADABLE
+                },
                 shown.clone(),
                 Pos::FILE,
                 format!("folder `{shown}` {m}"),
@@ -129,11 +182,19 @@ pub fn list_dir(root: &Root, rel: &Path, diags: &mut Vec<Diagnostic>) -> Vec<Pat
     let rd = match fs::read_dir(&abs) {
         Ok(rd) => rd,
         Err(e) => {
-            diags.push(Diagnostic::error(codes::UNREADABLE, shown.clone(), Pos::FILE, format!("cannot list `{shown}`: {e}")));
+            diags.push(Diagnostic::error(
+                codes::UNREADABLE,
+                shown.clone(),
+                Pos::FILE,
+                format!("cannot list `{shown}`: {e}"),
+            ));
             return Vec::new();
         }
     };
-    let mut out: Vec<PathBuf> = rd.filter_map(|e| e.ok()).map(|e| rel.join(e.file_name())).collect();
+    let mut out: Vec<PathBuf> = rd
+        .filter_map(|e| e.ok())
+        .map(|e| rel.join(e.file_name()))
+        .collect();
     out.sort();
     out
 }

@@ -31,7 +31,9 @@ pub struct LintReport {
 impl LintReport {
     /// Whether any error (not just warnings) was found.
     pub fn has_errors(&self) -> bool {
-        self.diagnostics.iter().any(|d| d.severity == Severity::Error)
+        self.diagnostics
+            .iter()
+            .any(|d| d.severity == Severity::Error)
     }
 
     /// Human (rustc-like) rendering.
@@ -84,13 +86,21 @@ pub fn lint(root: &Path) -> LintReport {
     report2
 }
 
-fn load_parsed(root_path: &Path, report: &mut LintReport) -> (Option<(fsio::Root, load::Parsed)>, LintReport) {
+fn load_parsed(
+    root_path: &Path,
+    report: &mut LintReport,
+) -> (Option<(fsio::Root, load::Parsed)>, LintReport) {
     let root = match fsio::Root::open(root_path) {
         Ok(r) => r,
         Err(m) => {
             report.diagnostics.push(
-                Diagnostic::error(diag::codes::UNREADABLE, root_path.display().to_string(), diag::Pos::FILE, m)
-                    .hint("pass the folder that holds skills.d/, prompts.d/ and buildings.d/"),
+                Diagnostic::error(
+                    diag::codes::UNREADABLE,
+                    root_path.display().to_string(),
+                    diag::Pos::FILE,
+                    m,
+                )
+                .hint("pass the folder that holds skills.d/, prompts.d/ and buildings.d/"),
             );
             return (None, std::mem::take(report));
         }
@@ -106,7 +116,9 @@ impl Bundle {
     pub fn load(root: &Path) -> Result<Bundle, LintReport> {
         let mut report = LintReport::default();
         let (parsed, report) = load_parsed(root, &mut report);
-        let Some((root, parsed)) = parsed else { return Err(report) };
+        let Some((root, parsed)) = parsed else {
+            return Err(report);
+        };
         if report.has_errors() {
             return Err(report);
         }
@@ -118,7 +130,11 @@ impl Bundle {
                 BuildingBundle {
                     dir: root.canonical.join(&bf.dir_rel),
                     config: b.value,
-                    scenes: bf.scenes.into_iter().map(|s| (s.value.name.value.clone(), s.value)).collect(),
+                    scenes: bf
+                        .scenes
+                        .into_iter()
+                        .map(|s| (s.value.name.value.clone(), s.value))
+                        .collect(),
                     tasks: bf.tasks.into_iter().map(|t| t.value).collect(),
                 },
             );
@@ -131,7 +147,13 @@ impl Bundle {
             memory: parsed
                 .memory
                 .into_iter()
-                .map(|m| (root.canonical.join(Path::new(&m.file).parent().unwrap_or(Path::new(""))), m.value))
+                .map(|m| {
+                    (
+                        root.canonical
+                            .join(Path::new(&m.file).parent().unwrap_or(Path::new(""))),
+                        m.value,
+                    )
+                })
                 .collect(),
             warnings: report.diagnostics,
             root: root.canonical,
@@ -151,13 +173,17 @@ impl Bundle {
             .as_ref()
             .or(skill.prompt.as_ref())
             .map(|p| p.value.clone())
-            .or_else(|| registry::generator(&param.generator.value).map(|g| g.default_template.to_string()))
+            .or_else(|| {
+                registry::generator(&param.generator.value).map(|g| g.default_template.to_string())
+            })
             .unwrap_or_default()
     }
 
     /// A task by id, with its building.
     pub fn task(&self, id: &str) -> Option<(&BuildingBundle, &model::Task)> {
-        self.buildings.values().find_map(|b| b.tasks.iter().find(|t| t.id.value == id).map(|t| (b, t)))
+        self.buildings
+            .values()
+            .find_map(|b| b.tasks.iter().find(|t| t.id.value == id).map(|t| (b, t)))
     }
 
     /// The variant overlay of that name (built-in `bumble` when the manifest has none).

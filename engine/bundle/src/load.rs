@@ -48,13 +48,22 @@ pub struct Parsed {
 }
 
 /// Parses a YAML text into `T`, turning parse errors into a located diagnostic.
-pub fn parse_yaml<T: DeserializeOwned>(file: &str, text: &str, what: &str) -> Result<T, Diagnostic> {
+pub fn parse_yaml<T: DeserializeOwned>(
+    file: &str,
+    text: &str,
+    what: &str,
+) -> Result<T, Diagnostic> {
     if text.lines().all(|l| {
         let t = l.trim();
         t.is_empty() || t.starts_with('#') || t == "---"
     }) {
-        return Err(Diagnostic::error(codes::EMPTY_FILE, file, Pos::FILE, format!("`{file}` is empty"))
-            .hint(format!("write a {what} here, or delete the file")));
+        return Err(Diagnostic::error(
+            codes::EMPTY_FILE,
+            file,
+            Pos::FILE,
+            format!("`{file}` is empty"),
+        )
+        .hint(format!("write a {what} here, or delete the file")));
     }
     serde_saphyr::from_str::<T>(text).map_err(|e| yaml_error(file, &e, what))
 }
@@ -84,7 +93,10 @@ fn yaml_error(file: &str, e: &serde_saphyr::Error, what: &str) -> Diagnostic {
                 codes::UNKNOWN_KEY
             } else if lower.contains("missing field") {
                 codes::MISSING_FIELD
-            } else if lower.starts_with("invalid ") || lower.contains("invalid type") || lower.contains("unknown variant") {
+            } else if lower.starts_with("invalid ")
+                || lower.contains("invalid type")
+                || lower.contains("unknown variant")
+            {
                 codes::WRONG_TYPE
             } else {
                 codes::YAML_SYNTAX
@@ -110,11 +122,20 @@ fn strip_location(s: &str) -> String {
 }
 
 fn is_yaml(p: &Path) -> bool {
-    matches!(p.extension().and_then(|e| e.to_str()), Some("yaml") | Some("yml"))
+    matches!(
+        p.extension().and_then(|e| e.to_str()),
+        Some("yaml") | Some("yml")
+    )
 }
 
 /// Reads and parses one YAML file, recording the source for snippets.
-fn load_one<T: DeserializeOwned>(root: &Root, rel: &Path, what: &str, sources: &mut Sources, diags: &mut Vec<Diagnostic>) -> Option<FromFile<T>> {
+fn load_one<T: DeserializeOwned>(
+    root: &Root,
+    rel: &Path,
+    what: &str,
+    sources: &mut Sources,
+    diags: &mut Vec<Diagnostic>,
+) -> Option<FromFile<T>> {
     let file = Root::display(rel);
     match fsio::read_text(root, rel) {
         Ok(text) => {
@@ -139,7 +160,10 @@ fn load_one<T: DeserializeOwned>(root: &Root, rel: &Path, what: &str, sources: &
 fn yaml_files(root: &Root, rel: &Path, diags: &mut Vec<Diagnostic>) -> Vec<PathBuf> {
     let mut out = Vec::new();
     for p in fsio::list_dir(root, rel, diags) {
-        let name = p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+        let name = p
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
         if name.starts_with('.') {
             continue;
         }
@@ -147,8 +171,13 @@ fn yaml_files(root: &Root, rel: &Path, diags: &mut Vec<Diagnostic>) -> Vec<PathB
             out.push(p);
         } else if !name.ends_with(".md") {
             diags.push(
-                Diagnostic::warning(codes::IGNORED_FILE, Root::display(&p), Pos::FILE, format!("`{}` is not a .yaml file and is ignored", Root::display(&p)))
-                    .hint("config files in this folder end in .yaml"),
+                Diagnostic::warning(
+                    codes::IGNORED_FILE,
+                    Root::display(&p),
+                    Pos::FILE,
+                    format!("`{}` is not a .yaml file and is ignored", Root::display(&p)),
+                )
+                .hint("config files in this folder end in .yaml"),
             );
         }
     }
@@ -160,7 +189,8 @@ pub fn parse_bundle(root: &Root, sources: &mut Sources, diags: &mut Vec<Diagnost
     let mut parsed = Parsed::default();
     let manifest_rel = Path::new("bumble.yaml");
     if fsio::exists(root, manifest_rel) {
-        parsed.manifest = load_one::<Manifest>(root, manifest_rel, "bundle manifest", sources, diags);
+        parsed.manifest =
+            load_one::<Manifest>(root, manifest_rel, "bundle manifest", sources, diags);
     }
 
     let skills_rel = Path::new("skills.d");
@@ -172,44 +202,95 @@ pub fn parse_bundle(root: &Root, sources: &mut Sources, diags: &mut Vec<Diagnost
         }
     } else {
         diags.push(
-            Diagnostic::error(codes::UNREADABLE, "skills.d", Pos::FILE, "the bundle has no `skills.d/` folder")
-                .hint("a bundle needs skills.d/, prompts.d/ and buildings.d/ (see README)"),
+            Diagnostic::error(
+                codes::UNREADABLE,
+                "skills.d",
+                Pos::FILE,
+                "the bundle has no `skills.d/` folder",
+            )
+            .hint("a bundle needs skills.d/, prompts.d/ and buildings.d/ (see README)"),
         );
     }
 
     let prompts_rel = Path::new("prompts.d");
     if fsio::exists(root, prompts_rel) {
-        collect_templates(root, prompts_rel, prompts_rel, &mut parsed.templates, sources, diags, 0);
+        collect_templates(
+            root,
+            prompts_rel,
+            prompts_rel,
+            &mut parsed.templates,
+            sources,
+            diags,
+            0,
+        );
     } else {
         diags.push(
-            Diagnostic::error(codes::UNREADABLE, "prompts.d", Pos::FILE, "the bundle has no `prompts.d/` folder")
-                .hint("a bundle needs prompts.d/ with stage1.j2 and the parameter templates"),
+            Diagnostic::error(
+                codes::UNREADABLE,
+                "prompts.d",
+                Pos::FILE,
+                "the bundle has no `prompts.d/` folder",
+            )
+            .hint("a bundle needs prompts.d/ with stage1.j2 and the parameter templates"),
         );
     }
 
     let buildings_rel = Path::new("buildings.d");
     if fsio::exists(root, buildings_rel) {
         for dir in fsio::list_dir(root, buildings_rel, diags) {
-            let folder = dir.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+            let folder = dir
+                .file_name()
+                .map(|n| n.to_string_lossy().into_owned())
+                .unwrap_or_default();
             if folder.starts_with('.') {
                 continue;
             }
             if !fsio::is_dir(root, &dir) {
                 if let Err(m) = root.contain(&dir) {
-                    diags.push(Diagnostic::error(codes::PATH_ESCAPES, Root::display(&dir), Pos::FILE, format!("`{}` {m}", Root::display(&dir))));
+                    diags.push(Diagnostic::error(
+                        codes::PATH_ESCAPES,
+                        Root::display(&dir),
+                        Pos::FILE,
+                        format!("`{}` {m}", Root::display(&dir)),
+                    ));
                 } else if !folder.ends_with(".md") {
-                    diags.push(Diagnostic::warning(codes::IGNORED_FILE, Root::display(&dir), Pos::FILE, format!("`{}` is not a building folder and is ignored", Root::display(&dir))).hint("each building is a folder buildings.d/<name>/ with a building.yaml"));
+                    diags.push(
+                        Diagnostic::warning(
+                            codes::IGNORED_FILE,
+                            Root::display(&dir),
+                            Pos::FILE,
+                            format!(
+                                "`{}` is not a building folder and is ignored",
+                                Root::display(&dir)
+                            ),
+                        )
+                        .hint("each building is a folder buildings.d/<name>/ with a building.yaml"),
+                    );
                 }
                 continue;
             }
-            let mut bf = BuildingFiles { folder: folder.clone(), dir_rel: dir.clone(), building: None, scenes: Vec::new(), tasks: Vec::new() };
+            let mut bf = BuildingFiles {
+                folder: folder.clone(),
+                dir_rel: dir.clone(),
+                building: None,
+                scenes: Vec::new(),
+                tasks: Vec::new(),
+            };
             let byaml = dir.join("building.yaml");
             if fsio::exists(root, &byaml) {
                 bf.building = load_one::<Building>(root, &byaml, "building", sources, diags);
             } else {
                 diags.push(
-                    Diagnostic::error(codes::UNREADABLE, Root::display(&dir), Pos::FILE, format!("building folder `{}` has no building.yaml", Root::display(&dir)))
-                        .hint("add building.yaml (floors, landmarks, edges, elevators)"),
+                    Diagnostic::error(
+                        codes::UNREADABLE,
+                        Root::display(&dir),
+                        Pos::FILE,
+                        format!(
+                            "building folder `{}` has no building.yaml",
+                            Root::display(&dir)
+                        ),
+                    )
+                    .hint("add building.yaml (floors, landmarks, edges, elevators)"),
                 );
             }
             let scenes = dir.join("scenes");
@@ -225,7 +306,10 @@ pub fn parse_bundle(root: &Root, sources: &mut Sources, diags: &mut Vec<Diagnost
                 for p in yaml_files(root, &tasks, diags) {
                     if let Some(tf) = load_one::<TaskFile>(root, &p, "task file", sources, diags) {
                         for t in tf.value.tasks {
-                            bf.tasks.push(FromFile { file: tf.file.clone(), value: t });
+                            bf.tasks.push(FromFile {
+                                file: tf.file.clone(),
+                                value: t,
+                            });
                         }
                     }
                 }
@@ -234,23 +318,39 @@ pub fn parse_bundle(root: &Root, sources: &mut Sources, diags: &mut Vec<Diagnost
         }
     } else {
         diags.push(
-            Diagnostic::error(codes::UNREADABLE, "buildings.d", Pos::FILE, "the bundle has no `buildings.d/` folder")
-                .hint("a bundle needs buildings.d/<name>/building.yaml for at least one building"),
+            Diagnostic::error(
+                codes::UNREADABLE,
+                "buildings.d",
+                Pos::FILE,
+                "the bundle has no `buildings.d/` folder",
+            )
+            .hint("a bundle needs buildings.d/<name>/building.yaml for at least one building"),
         );
     }
 
-    let memory_dir = parsed.manifest.as_ref().map(|m| m.value.memory.dir.clone()).unwrap_or_else(|| "memory.d".into());
+    let memory_dir = parsed
+        .manifest
+        .as_ref()
+        .map(|m| m.value.memory.dir.clone())
+        .unwrap_or_else(|| "memory.d".into());
     match fsio::join_config_path(Path::new(""), &memory_dir) {
         Ok(mem_rel) => {
             if fsio::exists(root, &mem_rel) {
                 for p in yaml_files(root, &mem_rel, diags) {
-                    if let Some(e) = load_one::<MemoryEntry>(root, &p, "memory entry", sources, diags) {
+                    if let Some(e) =
+                        load_one::<MemoryEntry>(root, &p, "memory entry", sources, diags)
+                    {
                         parsed.memory.push(e);
                     }
                 }
             }
         }
-        Err(m) => diags.push(Diagnostic::error(codes::PATH_ESCAPES, "bumble.yaml", Pos::FILE, format!("memory.dir: {m}"))),
+        Err(m) => diags.push(Diagnostic::error(
+            codes::PATH_ESCAPES,
+            "bumble.yaml",
+            Pos::FILE,
+            format!("memory.dir: {m}"),
+        )),
     }
     parsed
 }
@@ -258,13 +358,35 @@ pub fn parse_bundle(root: &Root, sources: &mut Sources, diags: &mut Vec<Diagnost
 /// Templates nest at most this deep under prompts.d (guards against link loops).
 const MAX_TEMPLATE_DEPTH: usize = 8;
 
-fn collect_templates(root: &Root, base: &Path, rel: &Path, out: &mut BTreeMap<String, String>, sources: &mut Sources, diags: &mut Vec<Diagnostic>, depth: usize) {
+fn collect_templates(
+    root: &Root,
+    base: &Path,
+    rel: &Path,
+    out: &mut BTreeMap<String, String>,
+    sources: &mut Sources,
+    diags: &mut Vec<Diagnostic>,
+    depth: usize,
+) {
     if depth > MAX_TEMPLATE_DEPTH {
-        diags.push(Diagnostic::error(codes::UNREADABLE, Root::display(rel), Pos::FILE, format!("`{}` nests deeper than {MAX_TEMPLATE_DEPTH} folders", Root::display(rel))).hint("flatten prompts.d, or remove a link loop"));
+        diags.push(
+            Diagnostic::error(
+                codes::UNREADABLE,
+                Root::display(rel),
+                Pos::FILE,
+                format!(
+                    "`{}` nests deeper than {MAX_TEMPLATE_DEPTH} folders",
+                    Root::display(rel)
+                ),
+            )
+            .hint("flatten prompts.d, or remove a link loop"),
+        );
         return;
     }
     for p in fsio::list_dir(root, rel, diags) {
-        let name = p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+        let name = p
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
         if name.starts_with('.') {
             continue;
         }
@@ -273,16 +395,39 @@ fn collect_templates(root: &Root, base: &Path, rel: &Path, out: &mut BTreeMap<St
         } else if name.ends_with(".j2") {
             match fsio::read_text(root, &p) {
                 Ok(text) => {
-                    let key = p.strip_prefix(base).map(Root::display).unwrap_or_else(|_| Root::display(&p));
+                    let key = p
+                        .strip_prefix(base)
+                        .map(Root::display)
+                        .unwrap_or_else(|_| Root::display(&p));
                     sources.insert(Root::display(&p), text.clone());
                     out.insert(key, text);
                 }
                 Err(d) => diags.push(d),
             }
         } else if let Err(m) = root.contain(&p) {
-            diags.push(Diagnostic::error(if m.contains("outside") { codes::PATH_ESCAPES } else { codes::UNREADABLE }, Root::display(&p), Pos::FILE, format!("`{}` {m}", Root::display(&p))));
+            diags.push(Diagnostic::error(
+                if m.contains("outside") {
+                    codes::PATH_ESCAPES
+                } else {
+                    codes::UNREADABLE
+                },
+                Root::display(&p),
+                Pos::FILE,
+                format!("`{}` {m}", Root::display(&p)),
+            ));
         } else if !name.ends_with(".md") {
-            diags.push(Diagnostic::warning(codes::IGNORED_FILE, Root::display(&p), Pos::FILE, format!("`{}` is not a .j2 template and is ignored", Root::display(&p))).hint("templates in prompts.d end in .j2"));
+            diags.push(
+                Diagnostic::warning(
+                    codes::IGNORED_FILE,
+                    Root::display(&p),
+                    Pos::FILE,
+                    format!(
+                        "`{}` is not a .j2 template and is ignored",
+                        Root::display(&p)
+                    ),
+                )
+                .hint("templates in prompts.d end in .j2"),
+            );
         }
     }
 }

@@ -49,7 +49,11 @@ pub const GENERATORS: &[GeneratorInfo] = &[
     GeneratorInfo {
         name: "push_directions",
         summary: "where the object of an earlier parameter ends up after a push, drawn as arrows",
-        options: &[("of", Need::Required), ("step_m", Need::Required), ("directions", Need::Optional)],
+        options: &[
+            ("of", Need::Required),
+            ("step_m", Need::Required),
+            ("directions", Need::Optional),
+        ],
         default_template: "params/push_directions.j2",
     },
     GeneratorInfo {
@@ -102,7 +106,11 @@ pub const PRIMITIVES: &[PrimitiveInfo] = &[
         summary: "move the base a short step in a direction (collision-checked)",
         args: &[("direction", Need::Required)],
     },
-    PrimitiveInfo { name: "pick", summary: "grasp an object within arm reach", args: &[("object", Need::Required)] },
+    PrimitiveInfo {
+        name: "pick",
+        summary: "grasp an object within arm reach",
+        args: &[("object", Need::Required)],
+    },
     PrimitiveInfo {
         name: "push",
         summary: "push an object on the ground in a direction",
@@ -123,7 +131,11 @@ pub const PRIMITIVES: &[PrimitiveInfo] = &[
         summary: "set a named scene state (for config-only skills such as switching a light)",
         args: &[("key", Need::Required), ("value", Need::Required)],
     },
-    PrimitiveInfo { name: "done", summary: "end the trial", args: &[("answer", Need::Optional)] },
+    PrimitiveInfo {
+        name: "done",
+        summary: "end the trial",
+        args: &[("answer", Need::Optional)],
+    },
 ];
 
 /// The primitive of that name.
@@ -142,7 +154,14 @@ pub struct ContextVar {
     pub fields: &'static [&'static str],
 }
 
-const ROBOT_FIELDS: &[&str] = &["building", "floor", "floor_name", "nearest_landmark", "pose", "holding"];
+const ROBOT_FIELDS: &[&str] = &[
+    "building",
+    "floor",
+    "floor_name",
+    "nearest_landmark",
+    "pose",
+    "holding",
+];
 
 /// The prompt stages, each with the variables its template receives.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
@@ -183,14 +202,46 @@ pub const LESSON_TEMPLATE: &str = "lesson.j2";
 pub const SYSTEM_TEMPLATE: &str = "system.j2";
 
 const COMMON: [ContextVar; 8] = [
-    ContextVar { name: "instruction", doc: "the user's instruction", fields: &[] },
-    ContextVar { name: "robot", doc: "robot state", fields: ROBOT_FIELDS },
-    ContextVar { name: "chain_of_thought", doc: "true: ask for reasoning before the answer", fields: &[] },
-    ContextVar { name: "images", doc: "true: an image is attached; false: read scene_description", fields: &[] },
-    ContextVar { name: "set_of_marks", doc: "true: the image carries marks", fields: &[] },
-    ContextVar { name: "scene_description", doc: "language description of the segments (no images)", fields: &[] },
-    ContextVar { name: "lessons", doc: "long-term memory lessons for this stage (list)", fields: &[] },
-    ContextVar { name: "step", doc: "the step number, from 1", fields: &[] },
+    ContextVar {
+        name: "instruction",
+        doc: "the user's instruction",
+        fields: &[],
+    },
+    ContextVar {
+        name: "robot",
+        doc: "robot state",
+        fields: ROBOT_FIELDS,
+    },
+    ContextVar {
+        name: "chain_of_thought",
+        doc: "true: ask for reasoning before the answer",
+        fields: &[],
+    },
+    ContextVar {
+        name: "images",
+        doc: "true: an image is attached; false: read scene_description",
+        fields: &[],
+    },
+    ContextVar {
+        name: "set_of_marks",
+        doc: "true: the image carries marks",
+        fields: &[],
+    },
+    ContextVar {
+        name: "scene_description",
+        doc: "language description of the segments (no images)",
+        fields: &[],
+    },
+    ContextVar {
+        name: "lessons",
+        doc: "long-term memory lessons for this stage (list)",
+        fields: &[],
+    },
+    ContextVar {
+        name: "step",
+        doc: "the step number, from 1",
+        fields: &[],
+    },
 ];
 
 /// Stage 1's variables.
@@ -203,15 +254,31 @@ pub const STAGE1_CONTEXT: &[ContextVar] = &[
     COMMON[5],
     COMMON[6],
     COMMON[7],
-    ContextVar { name: "skills", doc: "skill catalogue: list of {name, arguments, description}", fields: &[] },
-    ContextVar { name: "marks", doc: "marked segments: list of {id, distance_m (none = unknown), label}", fields: &[] },
+    ContextVar {
+        name: "skills",
+        doc: "skill catalogue: list of {name, arguments, description}",
+        fields: &[],
+    },
+    ContextVar {
+        name: "marks",
+        doc: "marked segments: list of {id, distance_m (none = unknown), label}",
+        fields: &[],
+    },
     ContextVar {
         name: "history",
         doc: "short-term memory: list of {step, subtask, skill, params, success, reason, image}",
         fields: &[],
     },
-    ContextVar { name: "history_omitted", doc: "how many older steps are not shown", fields: &[] },
-    ContextVar { name: "max_steps", doc: "the step budget", fields: &[] },
+    ContextVar {
+        name: "history_omitted",
+        doc: "how many older steps are not shown",
+        fields: &[],
+    },
+    ContextVar {
+        name: "max_steps",
+        doc: "the step budget",
+        fields: &[],
+    },
 ];
 
 /// Stage 2's variables.
@@ -224,8 +291,16 @@ pub const PARAM_CONTEXT: &[ContextVar] = &[
     COMMON[5],
     COMMON[6],
     COMMON[7],
-    ContextVar { name: "subtask", doc: "the subtask predicted in stage 1", fields: &[] },
-    ContextVar { name: "skill", doc: "the chosen skill", fields: &["name", "arguments", "description"] },
+    ContextVar {
+        name: "subtask",
+        doc: "the subtask predicted in stage 1",
+        fields: &[],
+    },
+    ContextVar {
+        name: "skill",
+        doc: "the chosen skill",
+        fields: &["name", "arguments", "description"],
+    },
     ContextVar {
         name: "parameter",
         doc: "the parameter being asked for",
@@ -236,20 +311,72 @@ pub const PARAM_CONTEXT: &[ContextVar] = &[
         doc: "list of {id, explanation, distance_m, feasible}",
         fields: &[],
     },
-    ContextVar { name: "chosen", doc: "earlier parameters of this call: name → explanation", fields: &[] },
+    ContextVar {
+        name: "chosen",
+        doc: "earlier parameters of this call: name → explanation",
+        fields: &[],
+    },
 ];
 
 /// The lesson stage's variables.
 pub const LESSON_CONTEXT: &[ContextVar] = &[
-    ContextVar { name: "instruction", doc: "the user's instruction", fields: &[] },
-    ContextVar { name: "subtask", doc: "the subtask of the flagged step", fields: &[] },
-    ContextVar { name: "stage", doc: "`skill_selection` or `parameter`", fields: &[] },
-    ContextVar { name: "skill", doc: "the skill of the step", fields: &[] },
-    ContextVar { name: "parameter", doc: "the parameter (parameter stage)", fields: &[] },
-    ContextVar { name: "wrong", doc: "what was predicted", fields: &[] },
-    ContextVar { name: "correct", doc: "what should have been predicted", fields: &[] },
-    ContextVar { name: "outcome", doc: "what happened when it ran", fields: &[] },
+    ContextVar {
+        name: "instruction",
+        doc: "the user's instruction",
+        fields: &[],
+    },
+    ContextVar {
+        name: "subtask",
+        doc: "the subtask of the flagged step",
+        fields: &[],
+    },
+    ContextVar {
+        name: "stage",
+        doc: "`skill_selection` or `parameter`",
+        fields: &[],
+    },
+    ContextVar {
+        name: "skill",
+        doc: "the skill of the step",
+        fields: &[],
+    },
+    ContextVar {
+        name: "parameter",
+        doc: "the parameter (parameter stage)",
+        fields: &[],
+    },
+    ContextVar {
+        name: "wrong",
+        doc: "what was predicted",
+        fields: &[],
+    },
+    ContextVar {
+        name: "correct",
+        doc: "what should have been predicted",
+        fields: &[],
+    },
+    ContextVar {
+        name: "outcome",
+        doc: "what happened when it ran",
+        fields: &[],
+    },
 ];
 
 /// Names minijinja provides itself (functions, loop helpers); never reported as undeclared.
-pub const TEMPLATE_GLOBALS: &[&str] = &["range", "dict", "namespace", "debug", "loop", "cycler", "joiner", "super", "self", "varargs", "kwargs", "caller", "none", "true", "false"];
+pub const TEMPLATE_GLOBALS: &[&str] = &[
+    "range",
+    "dict",
+    "namespace",
+    "debug",
+    "loop",
+    "cycler",
+    "joiner",
+    "super",
+    "self",
+    "varargs",
+    "kwargs",
+    "caller",
+    "none",
+    "true",
+    "false",
+];

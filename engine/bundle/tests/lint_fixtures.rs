@@ -64,7 +64,9 @@ fn build_case(case: &Path) -> tempfile::TempDir {
 /// The report with the temp dir's path taken out, so snapshots are stable.
 fn report_for(dir: &Path) -> (String, bumble_bundle::LintReport) {
     let report = lint(dir);
-    let human = report.human().replace(&dir.display().to_string(), "<bundle>");
+    let human = report
+        .human()
+        .replace(&dir.display().to_string(), "<bundle>");
     (human, report)
 }
 
@@ -72,7 +74,10 @@ fn report_for(dir: &Path) -> (String, bumble_bundle::LintReport) {
 fn base_bundle_is_clean() {
     let dir = build_case(&fixtures().join("_base"));
     let (human, report) = report_for(dir.path());
-    assert!(report.diagnostics.is_empty(), "the base fixture must lint clean:\n{human}");
+    assert!(
+        report.diagnostics.is_empty(),
+        "the base fixture must lint clean:\n{human}"
+    );
 }
 
 #[test]
@@ -80,20 +85,37 @@ fn lint_cases() {
     let mut cases: Vec<PathBuf> = fs::read_dir(fixtures())
         .expect("fixtures")
         .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.is_dir() && !p.file_name().is_some_and(|n| n.to_string_lossy().starts_with('_')))
+        .filter(|p| {
+            p.is_dir()
+                && !p
+                    .file_name()
+                    .is_some_and(|n| n.to_string_lossy().starts_with('_'))
+        })
         .collect();
     cases.sort();
-    assert!(cases.len() >= 25, "expected at least 25 lint fixture cases, found {}", cases.len());
+    assert!(
+        cases.len() >= 25,
+        "expected at least 25 lint fixture cases, found {}",
+        cases.len()
+    );
     for case in cases {
-        let name = case.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+        let name = case
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
         let dir = build_case(&case);
         let (human, report) = report_for(dir.path());
         // every case exists to show at least one problem
-        assert!(!report.diagnostics.is_empty(), "case {name} produced no diagnostics");
+        assert!(
+            !report.diagnostics.is_empty(),
+            "case {name} produced no diagnostics"
+        );
         // JSON output is valid and carries every field
         let json: serde_json::Value = serde_json::from_str(&report.json()).expect("valid JSON");
         for d in json.as_array().expect("array") {
-            for k in ["severity", "code", "file", "line", "column", "message", "hint"] {
+            for k in [
+                "severity", "code", "file", "line", "column", "message", "hint",
+            ] {
                 assert!(d.get(k).is_some(), "case {name}: JSON diagnostic lacks {k}");
             }
         }
@@ -102,7 +124,12 @@ fn lint_cases() {
 }
 
 fn only_codes(report: &bumble_bundle::LintReport) -> Vec<&'static str> {
-    report.diagnostics.iter().filter(|d| d.severity == Severity::Error).map(|d| d.code).collect()
+    report
+        .diagnostics
+        .iter()
+        .filter(|d| d.severity == Severity::Error)
+        .map(|d| d.code)
+        .collect()
 }
 
 #[test]
@@ -118,7 +145,10 @@ fn huge_file_is_refused_not_read() {
 #[test]
 fn fifo_is_not_read() {
     let dir = build_case(&fixtures().join("_base"));
-    let status = std::process::Command::new("mkfifo").arg(dir.path().join("skills.d/pipe.yaml")).status().expect("mkfifo");
+    let status = std::process::Command::new("mkfifo")
+        .arg(dir.path().join("skills.d/pipe.yaml"))
+        .status()
+        .expect("mkfifo");
     assert!(status.success());
     let (human, report) = report_for(dir.path());
     assert_eq!(only_codes(&report), vec!["E006"], "{human}");
@@ -129,7 +159,11 @@ fn fifo_is_not_read() {
 fn symlink_outside_the_bundle_is_refused() {
     let outside = tempfile::tempdir().expect("tempdir");
     let secret = outside.path().join("secret.yaml");
-    fs::write(&secret, "name: x\ndescription: y\nexecutor: { primitive: done }\n").expect("write");
+    fs::write(
+        &secret,
+        "name: x\ndescription: y\nexecutor: { primitive: done }\n",
+    )
+    .expect("write");
     let dir = build_case(&fixtures().join("_base"));
     std::os::unix::fs::symlink(&secret, dir.path().join("skills.d/linked.yaml")).expect("symlink");
     let (human, report) = report_for(dir.path());
@@ -153,7 +187,11 @@ fn symlink_loop_gets_a_diagnostic() {
 #[test]
 fn symlinked_folder_loop_in_prompts_terminates() {
     let dir = build_case(&fixtures().join("_base"));
-    std::os::unix::fs::symlink(dir.path().join("prompts.d"), dir.path().join("prompts.d/params/again")).expect("symlink");
+    std::os::unix::fs::symlink(
+        dir.path().join("prompts.d"),
+        dir.path().join("prompts.d/params/again"),
+    )
+    .expect("symlink");
     let (human, report) = report_for(dir.path());
     assert!(report.has_errors(), "{human}");
 }

@@ -20,16 +20,24 @@ fn committed_schemas_are_fresh() {
             stale.push(path.display().to_string());
         }
     }
-    assert!(stale.is_empty(), "stale schemas (run `BUMBLE_UPDATE_SCHEMAS=1 cargo test -p bumble-bundle --test schemas`): {stale:?}");
+    assert!(
+        stale.is_empty(),
+        "stale schemas (run `BUMBLE_UPDATE_SCHEMAS=1 cargo test -p bumble-bundle --test schemas`): {stale:?}"
+    );
 }
 
 #[test]
 fn schemas_describe_the_keys() {
-    let skill: serde_json::Value = serde_json::from_str(&schema_json("skill").expect("skill")).expect("json");
+    let skill: serde_json::Value =
+        serde_json::from_str(&schema_json("skill").expect("skill")).expect("json");
     let props = skill["properties"].as_object().expect("properties");
     for key in ["name", "description", "parameters", "guards", "executor"] {
         assert!(props.contains_key(key), "skill schema lacks {key}");
     }
-    assert_eq!(skill["additionalProperties"], serde_json::Value::Bool(false), "unknown keys must be rejected by editors too");
+    assert_eq!(
+        skill["additionalProperties"],
+        serde_json::Value::Bool(false),
+        "unknown keys must be rejected by editors too"
+    );
     assert!(schema_json("nope").is_none());
 }

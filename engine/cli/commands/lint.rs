@@ -17,5 +17,9 @@ pub fn run(bundle: &Path, format: Format) -> anyhow::Result<ExitCode> {
         }
         Format::Json => println!("{}", report.json()),
     }
-    Ok(if report.has_errors() { ExitCode::from(1) } else { ExitCode::SUCCESS })
+    Ok(if report.has_errors() {
+        ExitCode::from(1)
+    } else {
+        ExitCode::SUCCESS
+    })
 }

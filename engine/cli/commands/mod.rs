@@ -2,10 +2,10 @@
 
 pub mod lint;
 pub mod memory;
-pub mod run;
-pub mod sim;
 pub mod route;
+pub mod run;
 pub mod schema;
+pub mod sim;
 pub mod tasks;
 
 use crate::cli::{Command, MemoryCommand, SimCommand};
@@ -16,8 +16,18 @@ pub fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
     match cmd {
         Command::Lint { bundle, format } => lint::run(&bundle, format),
         Command::Schema { kind, write } => schema::run(kind.as_deref(), write.as_deref()),
-        Command::Tasks { bundle, building, format } => tasks::run(&bundle, building.as_deref(), format),
-        Command::Route { bundle, building, from, to, format } => route::route(&bundle, &building, &from, &to, format),
+        Command::Tasks {
+            bundle,
+            building,
+            format,
+        } => tasks::run(&bundle, building.as_deref(), format),
+        Command::Route {
+            bundle,
+            building,
+            from,
+            to,
+            format,
+        } => route::route(&bundle, &building, &from, &to, format),
         Command::Run(f) => run::run(run::RunArgs {
             bundle: f.bundle,
             building: f.building,
@@ -38,14 +48,48 @@ pub fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
             start: f.start,
         }),
         Command::Replay { dir, out } => run::replay(&dir, out),
-        Command::Sim(SimCommand::View { bundle, building, scene, seed, at, out, depth, instances }) => {
-            sim::view(&bundle, &building, scene.as_deref(), seed, at.as_deref(), &out, depth.as_deref(), instances.as_deref())
+        Command::Sim(SimCommand::View {
+            bundle,
+            building,
+            scene,
+            seed,
+            at,
+            out,
+            depth,
+            instances,
+        }) => sim::view(
+            &bundle,
+            &building,
+            scene.as_deref(),
+            seed,
+            at.as_deref(),
+            &out,
+            depth.as_deref(),
+            instances.as_deref(),
+        ),
+        Command::Sim(SimCommand::RenderLandmarks { bundle, building }) => {
+            sim::render_landmarks(&bundle, &building)
         }
-        Command::Sim(SimCommand::RenderLandmarks { bundle, building }) => sim::render_landmarks(&bundle, &building),
-        Command::Memory(MemoryCommand::Add { bundle, trace, step, correct, lesson, stage, parameter, vlm }) => {
-            memory::add(&bundle, &trace, step, &correct, lesson, stage, parameter, vlm)
-        }
-        Command::Map { bundle, building, floor, out, route, generate } => {
+        Command::Memory(MemoryCommand::Add {
+            bundle,
+            trace,
+            step,
+            correct,
+            lesson,
+            stage,
+            parameter,
+            vlm,
+        }) => memory::add(
+            &bundle, &trace, step, &correct, lesson, stage, parameter, vlm,
+        ),
+        Command::Map {
+            bundle,
+            building,
+            floor,
+            out,
+            route,
+            generate,
+        } => {
             if generate {
                 route::generate(&bundle, &building)
             } else {

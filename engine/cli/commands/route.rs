@@ -7,7 +7,10 @@ use std::path::Path;
 use std::process::ExitCode;
 
 /// Loads one building of a bundle as a world.
-pub fn load_world(bundle_dir: &Path, building: &str) -> anyhow::Result<(bumble_bundle::Bundle, BuildingWorld)> {
+pub fn load_world(
+    bundle_dir: &Path,
+    building: &str,
+) -> anyhow::Result<(bumble_bundle::Bundle, BuildingWorld)> {
     let bundle = super::load_bundle(bundle_dir)?;
     let world = world_of(&bundle, building)?;
     Ok((bundle, world))
@@ -17,13 +20,23 @@ pub fn load_world(bundle_dir: &Path, building: &str) -> anyhow::Result<(bumble_b
 pub fn world_of(bundle: &bumble_bundle::Bundle, building: &str) -> anyhow::Result<BuildingWorld> {
     let b = bundle.buildings.get(building).ok_or_else(|| {
         let known: Vec<&str> = bundle.buildings.keys().map(String::as_str).collect();
-        anyhow::anyhow!("unknown building `{building}`; buildings: {}", known.join(", "))
+        anyhow::anyhow!(
+            "unknown building `{building}`; buildings: {}",
+            known.join(", ")
+        )
     })?;
-    BuildingWorld::from_bundle(b, bundle.manifest.robot.footprint_radius_m).with_context(|| format!("building `{building}`"))
+    BuildingWorld::from_bundle(b, bundle.manifest.robot.footprint_radius_m)
+        .with_context(|| format!("building `{building}`"))
 }
 
 /// Prints the route between two landmarks; exit 1 when there is none.
-pub fn route(bundle: &Path, building: &str, from: &str, to: &str, format: Format) -> anyhow::Result<ExitCode> {
+pub fn route(
+    bundle: &Path,
+    building: &str,
+    from: &str,
+    to: &str,
+    format: Format,
+) -> anyhow::Result<ExitCode> {
     let (_, world) = load_world(bundle, building)?;
     match bumble_world::route_report(&world, from, to) {
         Ok(r) => {
@@ -44,29 +57,51 @@ pub fn route(bundle: &Path, building: &str, from: &str, to: &str, format: Format
 }
 
 /// Renders a floor map (with an optional route) to a PNG.
-pub fn map(bundle: &Path, building: &str, floor: i32, out: &Path, route: Option<&str>) -> anyhow::Result<ExitCode> {
+pub fn map(
+    bundle: &Path,
+    building: &str,
+    floor: i32,
+    out: &Path,
+    route: Option<&str>,
+) -> anyhow::Result<ExitCode> {
     let (_, world) = load_world(bundle, building)?;
     if world.floor(floor).is_none() {
         let floors: Vec<String> = world.floors().map(|f| f.id.to_string()).collect();
-        anyhow::bail!("building `{building}` has no floor {floor}; floors: {}", floors.join(", "));
+        anyhow::bail!(
+            "building `{building}` has no floor {floor}; floors: {}",
+            floors.join(", ")
+        );
     }
     let r = match route {
         None => None,
         Some(spec) => {
-            let (a, b) = spec.split_once(',').ok_or_else(|| anyhow::anyhow!("--route takes FROM,TO (two landmark ids), got `{spec}`"))?;
-            Some(world.route(a.trim(), b.trim()).map_err(|e| anyhow::anyhow!("{e}"))?)
+            let (a, b) = spec.split_once(',').ok_or_else(|| {
+                anyhow::anyhow!("--route takes FROM,TO (two landmark ids), got `{spec}`")
+            })?;
+            Some(
+                world
+                    .route(a.trim(), b.trim())
+                    .map_err(|e| anyhow::anyhow!("{e}"))?,
+            )
         }
     };
     let img = bumble_world::render_map(&world, floor, r.as_ref());
-    img.save(out).with_context(|| format!("cannot write `{}`", out.display()))?;
-    println!("wrote {} ({}×{} px)", out.display(), img.width(), img.height());
+    img.save(out)
+        .with_context(|| format!("cannot write `{}`", out.display()))?;
+    println!(
+        "wrote {} ({}×{} px)",
+        out.display(),
+        img.width(),
+        img.height()
+    );
     Ok(ExitCode::SUCCESS)
 }
 
 /// Regenerates a building's maps from its `layout.yaml`.
 pub fn generate(bundle: &Path, building: &str) -> anyhow::Result<ExitCode> {
     let dir = bundle.join("buildings.d").join(building);
-    let written = bumble_world::generate_building_maps(&dir).with_context(|| format!("generating maps of `{}`", dir.display()))?;
+    let written = bumble_world::generate_building_maps(&dir)
+        .with_context(|| format!("generating maps of `{}`", dir.display()))?;
     for p in written {
         println!("wrote {}", p.display());
     }

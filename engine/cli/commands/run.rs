@@ -67,27 +67,44 @@ fn resolve(bundle: &Bundle, args: &RunArgs) -> anyhow::Result<Resolved> {
     let d = &bundle.manifest.defaults;
     let (instruction, building, scene, task_steps) = match (&args.task_id, &args.task) {
         (Some(_), Some(_)) => anyhow::bail!("give --task TEXT or --task-id ID, not both"),
-        (None, None) => anyhow::bail!("give --task TEXT (a free instruction) or --task-id ID (see `bumble tasks`)"),
+        (None, None) => anyhow::bail!(
+            "give --task TEXT (a free instruction) or --task-id ID (see `bumble tasks`)"
+        ),
         (Some(id), None) => {
-            let (bb, t) = bundle.task(id).ok_or_else(|| anyhow::anyhow!("no task `{id}` in the bundle; list them with `bumble tasks`"))?;
+            let (bb, t) = bundle.task(id).ok_or_else(|| {
+                anyhow::anyhow!("no task `{id}` in the bundle; list them with `bumble tasks`")
+            })?;
             let b = bb.config.name.value.clone();
-            if let Some(want) = &args.building {
-                if want != &b {
-                    anyhow::bail!("task `{id}` belongs to building `{b}`, not `{want}`");
-                }
+            if let Some(want) = &args.building
+                && want != &b
+            {
+                anyhow::bail!("task `{id}` belongs to building `{b}`, not `{want}`");
             }
             let ins = t.instructions.get(args.variant_index).cloned().ok_or_else(|| {
                 anyhow::anyhow!("task `{id}` has {} instruction variant(s); --variant-index {} is out of range", t.instructions.len(), args.variant_index)
             })?;
-            (ins, b, args.scene.clone().unwrap_or_else(|| t.scene.value.clone()), t.max_steps)
+            (
+                ins,
+                b,
+                args.scene.clone().unwrap_or_else(|| t.scene.value.clone()),
+                t.max_steps,
+            )
         }
         (None, Some(text)) => {
-            let b = args.building.clone().ok_or_else(|| anyhow::anyhow!("--task needs --building"))?;
+            let b = args
+                .building
+                .clone()
+                .ok_or_else(|| anyhow::anyhow!("--task needs --building"))?;
             if !bundle.buildings.contains_key(&b) {
                 let known: Vec<&str> = bundle.buildings.keys().map(String::as_str).collect();
                 anyhow::bail!("unknown building `{b}`; buildings: {}", known.join(", "));
             }
-            (text.clone(), b, args.scene.clone().unwrap_or_else(|| "default".into()), None)
+            (
+                text.clone(),
+                b,
+                args.scene.clone().unwrap_or_else(|| "default".into()),
+                None,
+            )
         }
     };
     let variant = args.variant.clone().unwrap_or_else(|| d.variant.clone());
@@ -99,9 +116,20 @@ fn resolve(bundle: &Bundle, args: &RunArgs) -> anyhow::Result<Resolved> {
     }
     let out = match &args.out {
         Some(o) => o.clone(),
-        None => free_dir(&PathBuf::from("out").join(format!("{}-seed{seed}-{variant}", args.task_id.clone().unwrap_or_else(|| "trial".into())))),
+        None => free_dir(&PathBuf::from("out").join(format!(
+            "{}-seed{seed}-{variant}",
+            args.task_id.clone().unwrap_or_else(|| "trial".into())
+        ))),
     };
-    Ok(Resolved { instruction, building, scene, seed, max_steps, out, settings })
+    Ok(Resolved {
+        instruction,
+        building,
+        scene,
+        seed,
+        max_steps,
+        out,
+        settings,
+    })
 }
 
 /// `base`, or `base-2`, `base-3`, … — never overwrite an earlier trace.
@@ -109,18 +137,32 @@ fn free_dir(base: &Path) -> PathBuf {
     if !base.exists() {
         return base.to_path_buf();
     }
-    (2..).map(|i| PathBuf::from(format!("{}-{i}", base.display()))).find(|p| !p.exists()).unwrap_or_else(|| base.to_path_buf())
+    (2..)
+        .map(|i| PathBuf::from(format!("{}-{i}", base.display())))
+        .find(|p| !p.exists())
+        .unwrap_or_else(|| base.to_path_buf())
 }
 
 fn print_step(e: &StepEvent) {
     let params: Vec<String> = e.params.iter().map(|(k, v)| format!("{k}={v}")).collect();
-    let outcome = if e.success { "ok".to_string() } else { format!("FAILED: {}", e.reason.clone().unwrap_or_default()) };
+    let outcome = if e.success {
+        "ok".to_string()
+    } else {
+        format!("FAILED: {}", e.reason.clone().unwrap_or_default())
+    };
     println!(
         "step {:>2}  {:<28} {}{}  → {}",
         e.step,
         e.skill.clone().unwrap_or_else(|| "-".into()),
-        if params.is_empty() { String::new() } else { format!("[{}] ", params.join(", ")) },
-        e.subtask.clone().map(|s| format!("({s})")).unwrap_or_default(),
+        if params.is_empty() {
+            String::new()
+        } else {
+            format!("[{}] ", params.join(", "))
+        },
+        e.subtask
+            .clone()
+            .map(|s| format!("({s})"))
+            .unwrap_or_default(),
         outcome
     );
 }
@@ -129,13 +171,25 @@ fn print_step(e: &StepEvent) {
 pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
     let bundle = super::load_bundle(&args.bundle)?;
     let r = resolve(&bundle, &args)?;
-    if r.out.exists() && std::fs::read_dir(&r.out).map(|mut d| d.next().is_some()).unwrap_or(false) {
-        anyhow::bail!("the trace folder `{}` is not empty; choose another --out (traces are never overwritten)", r.out.display());
+    if r.out.exists()
+        && std::fs::read_dir(&r.out)
+            .map(|mut d| d.next().is_some())
+            .unwrap_or(false)
+    {
+        anyhow::bail!(
+            "the trace folder `{}` is not empty; choose another --out (traces are never overwritten)",
+            r.out.display()
+        );
     }
-    std::fs::create_dir_all(&r.out).with_context(|| format!("cannot create `{}`", r.out.display()))?;
+    std::fs::create_dir_all(&r.out)
+        .with_context(|| format!("cannot create `{}`", r.out.display()))?;
     let mut recorded = args.clone();
     recorded.out = Some(r.out.clone());
-    std::fs::write(r.out.join("run.json"), serde_json::to_string_pretty(&recorded)?).context("writing run.json")?;
+    std::fs::write(
+        r.out.join("run.json"),
+        serde_json::to_string_pretty(&recorded)?,
+    )
+    .context("writing run.json")?;
     let result = trial(&bundle, &args, &r)?;
     summarize(&result);
     Ok(match result.success {
@@ -156,11 +210,14 @@ fn sim_options(args: &RunArgs) -> anyhow::Result<bumble_sim::SimOptions> {
     if let Some(c) = &args.clutter {
         o.clutter = Some(c.parse().map_err(|e: String| anyhow::anyhow!(e))?);
     }
-    for (name, p) in [("--nan-depth-prob", args.nan_depth_prob), ("--lidar-dropout-prob", args.lidar_dropout_prob)] {
-        if let Some(p) = p {
-            if !(0.0..=1.0).contains(&p) {
-                anyhow::bail!("{name} must be a probability between 0 and 1, got {p}");
-            }
+    for (name, p) in [
+        ("--nan-depth-prob", args.nan_depth_prob),
+        ("--lidar-dropout-prob", args.lidar_dropout_prob),
+    ] {
+        if let Some(p) = p
+            && !(0.0..=1.0).contains(&p)
+        {
+            anyhow::bail!("{name} must be a probability between 0 and 1, got {p}");
         }
     }
     o.nan_depth_prob = args.nan_depth_prob;
@@ -173,7 +230,9 @@ fn trial(bundle: &Bundle, args: &RunArgs, r: &Resolved) -> anyhow::Result<TrialR
     let d = &bundle.manifest.defaults;
     let robot = args.robot.clone().unwrap_or_else(|| d.robot.clone());
     if robot != "sim" {
-        anyhow::bail!("robot backend `{robot}` is not available in this build: use --robot sim (the ROS 2 backend is not built yet)");
+        anyhow::bail!(
+            "robot backend `{robot}` is not available in this build: use --robot sim (the ROS 2 backend is not built yet)"
+        );
     }
     let world = super::route::world_of(bundle, &r.building)?;
     let opts = sim_options(args)?;
@@ -182,9 +241,19 @@ fn trial(bundle: &Bundle, args: &RunArgs, r: &Resolved) -> anyhow::Result<TrialR
         None => bumble_sim::build(bundle, &r.building, &r.scene, r.seed, opts),
     }
     .map_err(|e| anyhow::anyhow!("simulator: {e}"))?;
-    let bumble_sim::SimSet { mut backend, perception: sim_perception, mut judge, oracle, .. } = set;
+    let bumble_sim::SimSet {
+        mut backend,
+        perception: sim_perception,
+        mut judge,
+        oracle,
+        ..
+    } = set;
 
-    let runtime = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build().context("starting the async runtime")?;
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .context("starting the async runtime")?;
     let cancel = bumble_vlm::Cancel::new();
     let spec_str = args.vlm.clone().unwrap_or_else(|| d.vlm.clone());
     let vlm: Arc<dyn VlmProvider> = if spec_str == "oracle" {
@@ -192,15 +261,23 @@ fn trial(bundle: &Bundle, args: &RunArgs, r: &Resolved) -> anyhow::Result<TrialR
     } else {
         let spec = bumble_vlm::VlmSpec::parse(&spec_str).map_err(|e| anyhow::anyhow!("{e}"))?;
         let ctx = bumble_vlm::ProviderContext::new(&r.settings.vlm).with_cancel(cancel.clone());
-        bumble_vlm::build_provider(&spec, &r.settings.vlm, &ctx).map_err(|e| anyhow::anyhow!("{e}"))?
+        bumble_vlm::build_provider(&spec, &r.settings.vlm, &ctx)
+            .map_err(|e| anyhow::anyhow!("{e}"))?
     };
-    let perception_str = args.perception.clone().unwrap_or_else(|| d.perception.clone());
+    let perception_str = args
+        .perception
+        .clone()
+        .unwrap_or_else(|| d.perception.clone());
     let mut gsam;
     let mut sim_p = sim_perception;
     let perception: &mut dyn Perception = if perception_str == "sim" {
         &mut sim_p
     } else if let Some(url) = perception_str.strip_prefix("gsam@") {
-        gsam = bumble_perception::gsam::GsamClient::new(url, bumble_perception::gsam::GsamOptions::default()).map_err(|e| anyhow::anyhow!("{e}"))?;
+        gsam = bumble_perception::gsam::GsamClient::new(
+            url,
+            bumble_perception::gsam::GsamOptions::default(),
+        )
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
         &mut gsam
     } else {
         anyhow::bail!("unknown perception `{perception_str}`: use `sim` or `gsam@URL`");
@@ -219,13 +296,19 @@ fn trial(bundle: &Bundle, args: &RunArgs, r: &Resolved) -> anyhow::Result<TrialR
     };
     println!(
         "bumble run: {} in {} (scene {}, seed {}, variant {}) with {}{}",
-        args.task_id.clone().unwrap_or_else(|| "free instruction".into()),
+        args.task_id
+            .clone()
+            .unwrap_or_else(|| "free instruction".into()),
         r.building,
         r.scene,
         r.seed,
         r.settings.variant,
         vlm.label(),
-        if vlm.privileged() { " — PRIVILEGED: the oracle reads simulator ground truth" } else { "" }
+        if vlm.privileged() {
+            " — PRIVILEGED: the oracle reads simulator ground truth"
+        } else {
+            ""
+        }
     );
     println!("instruction: {}", r.instruction);
     let has_task = args.task_id.is_some();
@@ -233,7 +316,18 @@ fn trial(bundle: &Bundle, args: &RunArgs, r: &Resolved) -> anyhow::Result<TrialR
     let judge_dyn: Option<&mut dyn SuccessJudge> = if has_task { Some(&mut judge) } else { None };
     let result = runtime.block_on(async {
         let _ctrl_c = cancel.cancel_on_ctrl_c();
-        bumble_agent::run_trial(bundle, &world, &spec, backend_dyn, perception, vlm.clone(), judge_dyn, &ltm, &mut print_step).await
+        bumble_agent::run_trial(
+            bundle,
+            &world,
+            &spec,
+            backend_dyn,
+            perception,
+            vlm.clone(),
+            judge_dyn,
+            &ltm,
+            &mut print_step,
+        )
+        .await
     });
     Ok(result)
 }
@@ -245,7 +339,10 @@ fn summarize(result: &TrialResult) {
         Some(false) => "FAILURE",
         None => "ENDED (no success predicate)",
     };
-    println!("{verdict} after {} step(s): {}", result.steps, result.reason);
+    println!(
+        "{verdict} after {} step(s): {}",
+        result.steps, result.reason
+    );
     if let Some(j) = &result.judgement {
         println!("judgement: {}", j.detail);
     }
@@ -261,15 +358,25 @@ fn summarize(result: &TrialResult) {
 
 /// Re-runs a recorded trial from its answers and checks the decisions are identical.
 pub fn replay(dir: &Path, out: Option<PathBuf>) -> anyhow::Result<ExitCode> {
-    let text = std::fs::read_to_string(dir.join("run.json")).with_context(|| format!("`{}` has no run.json: is it a bumble trace folder?", dir.display()))?;
-    let mut args: RunArgs = serde_json::from_str(&text).with_context(|| format!("reading {}/run.json", dir.display()))?;
+    let text = std::fs::read_to_string(dir.join("run.json")).with_context(|| {
+        format!(
+            "`{}` has no run.json: is it a bumble trace folder?",
+            dir.display()
+        )
+    })?;
+    let mut args: RunArgs = serde_json::from_str(&text)
+        .with_context(|| format!("reading {}/run.json", dir.display()))?;
     args.vlm = Some(format!("replay:{}", dir.display()));
-    let target = out.unwrap_or_else(|| free_dir(&PathBuf::from(format!("{}-replay", dir.display()))));
+    let target =
+        out.unwrap_or_else(|| free_dir(&PathBuf::from(format!("{}-replay", dir.display()))));
     args.out = Some(target.clone());
     let code = run(args)?;
     match bumble_agent::compare_decisions(dir, &target) {
         Ok(()) => {
-            println!("replay identical: every decision and outcome matches {}", dir.display());
+            println!(
+                "replay identical: every decision and outcome matches {}",
+                dir.display()
+            );
             Ok(code)
         }
         Err(e) => {

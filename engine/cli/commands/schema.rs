@@ -7,11 +7,13 @@ use std::process::ExitCode;
 /// Prints one kind's schema, all of them, or writes them to a folder.
 pub fn run(kind: Option<&str>, write: Option<&Path>) -> anyhow::Result<ExitCode> {
     if let Some(dir) = write {
-        std::fs::create_dir_all(dir).map_err(|e| anyhow::anyhow!("cannot create `{}`: {e}", dir.display()))?;
+        std::fs::create_dir_all(dir)
+            .map_err(|e| anyhow::anyhow!("cannot create `{}`: {e}", dir.display()))?;
         for (k, _) in KINDS {
             let path = dir.join(format!("{k}.schema.json"));
             let text = schema_json(k).ok_or_else(|| anyhow::anyhow!("no schema for {k}"))?;
-            std::fs::write(&path, text).map_err(|e| anyhow::anyhow!("cannot write `{}`: {e}", path.display()))?;
+            std::fs::write(&path, text)
+                .map_err(|e| anyhow::anyhow!("cannot write `{}`: {e}", path.display()))?;
             println!("wrote {}", path.display());
         }
         return Ok(ExitCode::SUCCESS);
@@ -24,7 +26,10 @@ pub fn run(kind: Option<&str>, write: Option<&Path>) -> anyhow::Result<ExitCode>
             }
             None => {
                 let kinds: Vec<&str> = KINDS.iter().map(|(k, _)| *k).collect();
-                eprintln!("error: unknown config kind `{k}`; kinds: {}", kinds.join(", "));
+                eprintln!(
+                    "error: unknown config kind `{k}`; kinds: {}",
+                    kinds.join(", ")
+                );
                 Ok(ExitCode::from(2))
             }
         },

@@ -10,7 +10,7 @@ pub mod vlm;
 
 pub use perception::{Perception, PerceptionError, Segment};
 pub use robot::{
-    BackendError, ButtonAction, FailureKind, Frame, Observation, Outcome, PrimitiveCall, RobotBackend, RobotState,
-    Side, SuccessJudge, Judgement, Target,
+    BackendError, ButtonAction, FailureKind, Frame, Judgement, Observation, Outcome, PrimitiveCall,
+    RobotBackend, RobotState, Side, SuccessJudge, Target,
 };
 pub use vlm::{VlmError, VlmProvider, VlmRequest, VlmResponse};

@@ -232,12 +232,22 @@ pub struct Outcome {
 impl Outcome {
     /// A success.
     pub fn ok() -> Self {
-        Self { success: true, reason: None, failure: None, details: BTreeMap::new() }
+        Self {
+            success: true,
+            reason: None,
+            failure: None,
+            details: BTreeMap::new(),
+        }
     }
 
     /// A failure with its code and reason.
     pub fn fail(kind: FailureKind, reason: impl Into<String>) -> Self {
-        Self { success: false, reason: Some(reason.into()), failure: Some(kind), details: BTreeMap::new() }
+        Self {
+            success: false,
+            reason: Some(reason.into()),
+            failure: Some(kind),
+            details: BTreeMap::new(),
+        }
     }
 
     /// Adds a detail.
