@@ -24,13 +24,20 @@ pub struct AnswerSpec {
 
 impl std::fmt::Debug for AnswerSpec {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("AnswerSpec").field("name", &self.name).field("schema", &self.schema).finish()
+        f.debug_struct("AnswerSpec")
+            .field("name", &self.name)
+            .field("schema", &self.schema)
+            .finish()
     }
 }
 
 fn object_schema(props: Vec<(&str, Value)>) -> Value {
-    let required: Vec<Value> = props.iter().map(|(k, _)| Value::String((*k).to_string())).collect();
-    let properties: Map<String, Value> = props.into_iter().map(|(k, v)| (k.to_string(), v)).collect();
+    let required: Vec<Value> = props
+        .iter()
+        .map(|(k, _)| Value::String((*k).to_string()))
+        .collect();
+    let properties: Map<String, Value> =
+        props.into_iter().map(|(k, v)| (k.to_string(), v)).collect();
     json!({"type": "object", "properties": properties, "required": required, "additionalProperties": false})
 }
 
@@ -40,9 +47,14 @@ fn reasoning() -> Value {
 
 impl AnswerSpec {
     fn new(schema: Value, name: String, key: &str) -> Result<AnswerSpec, String> {
-        let validator =
-            jsonschema::validator_for(&schema).map_err(|e| format!("internal: answer schema `{name}` is invalid: {e}"))?;
-        Ok(AnswerSpec { schema, name, key: key.to_string(), validator })
+        let validator = jsonschema::validator_for(&schema)
+            .map_err(|e| format!("internal: answer schema `{name}` is invalid: {e}"))?;
+        Ok(AnswerSpec {
+            schema,
+            name,
+            key: key.to_string(),
+            validator,
+        })
     }
 
     /// Stage 1: `{reasoning?, subtask, skill_name ∈ skills}` (reasoning first and required with
@@ -59,7 +71,11 @@ impl AnswerSpec {
 
     /// Stage 2 for parameter `param`: `{reasoning?, <param> ∈ ids}`; with `ids = None` the
     /// parameter is a free-text description (no Set-of-Mark: perception is re-queried with it).
-    pub fn parameter(param: &str, ids: Option<&[String]>, chain_of_thought: bool) -> Result<AnswerSpec, String> {
+    pub fn parameter(
+        param: &str,
+        ids: Option<&[String]>,
+        chain_of_thought: bool,
+    ) -> Result<AnswerSpec, String> {
         let mut props = Vec::new();
         if chain_of_thought {
             props.push(("reasoning", reasoning()));
@@ -75,7 +91,11 @@ impl AnswerSpec {
 
     /// The lesson stage: `{lesson}`.
     pub fn lesson() -> Result<AnswerSpec, String> {
-        AnswerSpec::new(object_schema(vec![("lesson", json!({"type": "string", "minLength": 1}))]), "lesson".into(), "lesson")
+        AnswerSpec::new(
+            object_schema(vec![("lesson", json!({"type": "string", "minLength": 1}))]),
+            "lesson".into(),
+            "lesson",
+        )
     }
 
     /// The answer object in a response: the provider's parsed JSON if it has one, else the JSON
@@ -103,7 +123,11 @@ impl AnswerSpec {
             .iter_errors(&value)
             .map(|e| {
                 let path = e.instance_path().to_string();
-                if path.is_empty() { e.to_string() } else { format!("`{}`: {e}", path.trim_start_matches('/')) }
+                if path.is_empty() {
+                    e.to_string()
+                } else {
+                    format!("`{}`: {e}", path.trim_start_matches('/'))
+                }
             })
             .collect();
         if !errors.is_empty() {
@@ -118,7 +142,11 @@ impl AnswerSpec {
 
 /// The string value of `key` in a validated answer ("" when absent, which validation excludes).
 pub fn string_field(answer: &Map<String, Value>, key: &str) -> String {
-    answer.get(key).and_then(Value::as_str).unwrap_or_default().to_string()
+    answer
+        .get(key)
+        .and_then(Value::as_str)
+        .unwrap_or_default()
+        .to_string()
 }
 
 #[cfg(test)]
@@ -140,23 +168,42 @@ mod tests {
     #[test]
     fn stage1_enum_and_required_reasoning() {
         let spec = AnswerSpec::stage1(&["goto".into(), "done".into()], true).expect("schema");
-        assert_eq!(spec.schema["required"], json!(["reasoning", "subtask", "skill_name"]));
-        let ok = spec.check(&resp(r#"```json
+        assert_eq!(
+            spec.schema["required"],
+            json!(["reasoning", "subtask", "skill_name"])
+        );
+        let ok = spec.check(&resp(
+            r#"```json
 {"reasoning": "a {brace}", "subtask": "go", "skill_name": "goto", "privileged": true}
-```"#));
+```"#,
+        ));
         let ok = ok.expect("valid");
         assert!(!ok.contains_key("privileged"));
-        let e = spec.check(&resp(r#"{"reasoning": "r", "subtask": "go", "skill_name": "fly"}"#)).expect_err("enum");
+        let e = spec
+            .check(&resp(
+                r#"{"reasoning": "r", "subtask": "go", "skill_name": "fly"}"#,
+            ))
+            .expect_err("enum");
         assert!(e.contains("skill_name") && e.contains("fly"), "{e}");
-        let e = spec.check(&resp(r#"{"subtask": "go", "skill_name": "goto"}"#)).expect_err("no reasoning");
+        let e = spec
+            .check(&resp(r#"{"subtask": "go", "skill_name": "goto"}"#))
+            .expect_err("no reasoning");
         assert!(e.contains("reasoning"), "{e}");
-        assert!(spec.check(&resp("I think goto")).expect_err("garbage").contains("no JSON object"));
+        assert!(
+            spec.check(&resp("I think goto"))
+                .expect_err("garbage")
+                .contains("no JSON object")
+        );
     }
 
     #[test]
     fn without_cot_reasoning_is_dropped_not_rejected() {
         let spec = AnswerSpec::stage1(&["goto".into()], false).expect("schema");
-        let ok = spec.check(&resp(r#"{"reasoning": "r", "subtask": "go", "skill_name": "goto"}"#)).expect("valid");
+        let ok = spec
+            .check(&resp(
+                r#"{"reasoning": "r", "subtask": "go", "skill_name": "goto"}"#,
+            ))
+            .expect("valid");
         assert_eq!(ok.keys().collect::<Vec<_>>(), vec!["skill_name", "subtask"]);
     }
 
@@ -165,10 +212,22 @@ mod tests {
         let ids = vec!["1".to_string(), "2".to_string()];
         let spec = AnswerSpec::parameter("object", Some(&ids), false).expect("schema");
         assert!(spec.check(&resp(r#"{"object": "2"}"#)).is_ok());
-        assert!(spec.check(&resp(r#"{"object": "3"}"#)).expect_err("id").contains("object"));
+        assert!(
+            spec.check(&resp(r#"{"object": "3"}"#))
+                .expect_err("id")
+                .contains("object")
+        );
         assert!(spec.check(&resp(r#"{"object": 2}"#)).is_err());
         let free = AnswerSpec::parameter("object", None, true).expect("schema");
-        assert!(free.check(&resp(r#"{"reasoning": "r", "object": "the blue diet cola can"}"#)).is_ok());
-        assert!(free.check(&resp(r#"{"reasoning": "r", "object": ""}"#)).is_err());
+        assert!(
+            free.check(&resp(
+                r#"{"reasoning": "r", "object": "the blue diet cola can"}"#
+            ))
+            .is_ok()
+        );
+        assert!(
+            free.check(&resp(r#"{"reasoning": "r", "object": ""}"#))
+                .is_err()
+        );
     }
 }

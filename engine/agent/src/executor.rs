@@ -17,26 +17,46 @@ enum Arg<'a> {
 
 /// `p` when `template` is exactly `{{ p }}` (whitespace inside the braces allowed).
 pub fn sole_variable(template: &str) -> Option<&str> {
-    let inner = template.trim().strip_prefix("{{")?.strip_suffix("}}")?.trim();
-    (!inner.is_empty() && inner.chars().all(|c| c.is_ascii_alphanumeric() || c == '_')).then_some(inner)
+    let inner = template
+        .trim()
+        .strip_prefix("{{")?
+        .strip_suffix("}}")?
+        .trim();
+    (!inner.is_empty() && inner.chars().all(|c| c.is_ascii_alphanumeric() || c == '_'))
+        .then_some(inner)
 }
 
-fn args<'a>(skill: &'a Skill, chosen: &'a BTreeMap<String, Candidate>) -> Result<BTreeMap<&'a str, Arg<'a>>, String> {
+fn args<'a>(
+    skill: &'a Skill,
+    chosen: &'a BTreeMap<String, Candidate>,
+) -> Result<BTreeMap<&'a str, Arg<'a>>, String> {
     let mut out = BTreeMap::new();
-    let ids: BTreeMap<&str, &str> = chosen.iter().map(|(k, c)| (k.as_str(), c.id.as_str())).collect();
+    let ids: BTreeMap<&str, &str> = chosen
+        .iter()
+        .map(|(k, c)| (k.as_str(), c.id.as_str()))
+        .collect();
     for (name, tmpl) in &skill.executor.args {
         let tmpl = tmpl.value.as_str();
         let arg = match sole_variable(tmpl) {
             Some(p) => match chosen.get(p) {
                 Some(c) => Arg::Param(p, &c.binding),
-                None => return Err(format!("executor argument `{name}` names parameter `{p}`, which has no chosen value")),
+                None => {
+                    return Err(format!(
+                        "executor argument `{name}` names parameter `{p}`, which has no chosen value"
+                    ));
+                }
             },
             None => {
                 let mut env = minijinja::Environment::new();
                 env.set_undefined_behavior(minijinja::UndefinedBehavior::Strict);
                 let text = env
                     .render_str(tmpl, minijinja::Value::from(minijinja::value::Serde(&ids)))
-                    .map_err(|e| format!("executor argument `{name}` of skill `{}`: {e}", skill.name.value))?;
+                    .map_err(|e| {
+                        format!(
+                            "executor argument `{name}` of skill `{}`: {e}",
+                            skill.name.value
+                        )
+                    })?;
                 Arg::Text(text)
             }
         };
@@ -45,15 +65,24 @@ fn args<'a>(skill: &'a Skill, chosen: &'a BTreeMap<String, Candidate>) -> Result
     Ok(out)
 }
 
-fn need<'a>(args: &'a BTreeMap<&str, Arg<'a>>, name: &str, primitive: &str) -> Result<&'a Arg<'a>, String> {
-    args.get(name).ok_or_else(|| format!("primitive `{primitive}` needs argument `{name}`"))
+fn need<'a>(
+    args: &'a BTreeMap<&str, Arg<'a>>,
+    name: &str,
+    primitive: &str,
+) -> Result<&'a Arg<'a>, String> {
+    args.get(name)
+        .ok_or_else(|| format!("primitive `{primitive}` needs argument `{name}`"))
 }
 
 fn target(arg: &Arg<'_>, name: &str) -> Result<Target, String> {
     match arg {
         Arg::Param(_, Binding::Object { target, .. }) => Ok(target.clone()),
-        Arg::Param(p, _) => Err(format!("argument `{name}` needs an object, but parameter `{p}` is not a segment")),
-        Arg::Text(t) => Err(format!("argument `{name}` needs an object parameter, got the text `{t}`")),
+        Arg::Param(p, _) => Err(format!(
+            "argument `{name}` needs an object, but parameter `{p}` is not a segment"
+        )),
+        Arg::Text(t) => Err(format!(
+            "argument `{name}` needs an object parameter, got the text `{t}`"
+        )),
     }
 }
 
@@ -65,34 +94,72 @@ fn text(arg: &Arg<'_>) -> String {
 }
 
 /// The call for a skill with its chosen parameters.
-pub fn build_call(skill: &Skill, chosen: &BTreeMap<String, Candidate>) -> Result<PrimitiveCall, String> {
+pub fn build_call(
+    skill: &Skill,
+    chosen: &BTreeMap<String, Candidate>,
+) -> Result<PrimitiveCall, String> {
     let args = args(skill, chosen)?;
     let prim = skill.executor.primitive.value.as_str();
     let call = match prim {
         "navigate_to_pose" => match need(&args, "target", prim)? {
-            Arg::Param(_, Binding::Landmark { id, floor, pose }) => {
-                PrimitiveCall::NavigateToPose { landmark: Some(id.clone()), floor: *floor, pose: *pose }
+            Arg::Param(_, Binding::Landmark { id, floor, pose }) => PrimitiveCall::NavigateToPose {
+                landmark: Some(id.clone()),
+                floor: *floor,
+                pose: *pose,
+            },
+            _ => {
+                return Err(
+                    "argument `target` of navigate_to_pose needs a landmark parameter".into(),
+                );
             }
-            _ => return Err("argument `target` of navigate_to_pose needs a landmark parameter".into()),
         },
-        "navigate_near" => PrimitiveCall::NavigateNear { target: target(need(&args, "object", prim)?, "object")? },
+        "navigate_near" => PrimitiveCall::NavigateNear {
+            target: target(need(&args, "object", prim)?, "object")?,
+        },
         "move_base_relative" => match need(&args, "direction", prim)? {
-            Arg::Param(_, Binding::Offset { direction, dx_m, dy_m }) => {
-                PrimitiveCall::MoveBaseRelative { direction: direction.clone(), dx_m: *dx_m, dy_m: *dy_m }
+            Arg::Param(
+                _,
+                Binding::Offset {
+                    direction,
+                    dx_m,
+                    dy_m,
+                },
+            ) => PrimitiveCall::MoveBaseRelative {
+                direction: direction.clone(),
+                dx_m: *dx_m,
+                dy_m: *dy_m,
+            },
+            _ => {
+                return Err(
+                    "argument `direction` of move_base_relative needs a base_offsets parameter"
+                        .into(),
+                );
             }
-            _ => return Err("argument `direction` of move_base_relative needs a base_offsets parameter".into()),
         },
-        "pick" => PrimitiveCall::Pick { target: target(need(&args, "object", prim)?, "object")? },
+        "pick" => PrimitiveCall::Pick {
+            target: target(need(&args, "object", prim)?, "object")?,
+        },
         "push" => {
             let target = target(need(&args, "object", prim)?, "object")?;
             match need(&args, "direction", prim)? {
-                Arg::Param(_, Binding::Push { direction, direction_map, distance_m }) => PrimitiveCall::Push {
+                Arg::Param(
+                    _,
+                    Binding::Push {
+                        direction,
+                        direction_map,
+                        distance_m,
+                    },
+                ) => PrimitiveCall::Push {
                     target,
                     direction: direction.clone(),
                     direction_map: *direction_map,
                     distance_m: *distance_m,
                 },
-                _ => return Err("argument `direction` of push needs a push_directions parameter".into()),
+                _ => {
+                    return Err(
+                        "argument `direction` of push needs a push_directions parameter".into(),
+                    );
+                }
             }
         }
         "open_door" => {
@@ -100,7 +167,11 @@ pub fn build_call(skill: &Skill, chosen: &BTreeMap<String, Candidate>) -> Result
             let side = match side.trim().to_ascii_lowercase().as_str() {
                 "left" => Side::Left,
                 "right" => Side::Right,
-                other => return Err(format!("argument `side` of open_door must be `left` or `right`, got `{other}`")),
+                other => {
+                    return Err(format!(
+                        "argument `side` of open_door must be `left` or `right`, got `{other}`"
+                    ));
+                }
             };
             PrimitiveCall::OpenDoor { side }
         }
@@ -109,7 +180,11 @@ pub fn build_call(skill: &Skill, chosen: &BTreeMap<String, Candidate>) -> Result
             let action = match args.get("action").map(text).as_deref().map(str::trim) {
                 None | Some("call") => ButtonAction::Call,
                 Some("ride") => ButtonAction::Ride,
-                Some(other) => return Err(format!("argument `action` of press_button must be `call` or `ride`, got `{other}`")),
+                Some(other) => {
+                    return Err(format!(
+                        "argument `action` of press_button must be `call` or `ride`, got `{other}`"
+                    ));
+                }
             };
             PrimitiveCall::PressButton { target, action }
         }
@@ -117,8 +192,15 @@ pub fn build_call(skill: &Skill, chosen: &BTreeMap<String, Candidate>) -> Result
             key: text(need(&args, "key", prim)?),
             value: text(need(&args, "value", prim)?),
         },
-        "done" => PrimitiveCall::Done { answer: args.get("answer").map(text).filter(|a| !a.is_empty()) },
-        other => return Err(format!("skill `{}` uses primitive `{other}`, which this engine does not have", skill.name.value)),
+        "done" => PrimitiveCall::Done {
+            answer: args.get("answer").map(text).filter(|a| !a.is_empty()),
+        },
+        other => {
+            return Err(format!(
+                "skill `{}` uses primitive `{other}`, which this engine does not have",
+                skill.name.value
+            ));
+        }
     };
     Ok(call)
 }

@@ -10,12 +10,19 @@ use std::collections::BTreeMap;
 /// parameter.
 pub fn target_parameter(skill: &Skill) -> Option<String> {
     skill.guards.target.clone().or_else(|| {
-        skill.parameters.iter().find(|(_, p)| p.generator.value == "segments").map(|(n, _)| n.clone())
+        skill
+            .parameters
+            .iter()
+            .find(|(_, p)| p.generator.value == "segments")
+            .map(|(n, _)| n.clone())
     })
 }
 
 fn has_guards(g: &Guards) -> bool {
-    g.max_distance_m.is_some() || g.min_distance_m.is_some() || !g.forbid_tags.is_empty() || !g.require_tags.is_empty()
+    g.max_distance_m.is_some()
+        || g.min_distance_m.is_some()
+        || !g.forbid_tags.is_empty()
+        || !g.require_tags.is_empty()
 }
 
 /// Why the call must not run, or None when the guards allow it.
@@ -32,9 +39,15 @@ pub fn veto(skill: &Skill, chosen: &BTreeMap<String, Candidate>) -> Option<Strin
     let what = format!("{} `{}` ({name})", skill.name.value, cand.id);
     if let Some(max) = g.max_distance_m {
         match target.distance_m {
-            None => return Some(format!("{what}: the target's distance is unknown (no valid depth); the guard allows at most {max:.2} m")),
+            None => {
+                return Some(format!(
+                    "{what}: the target's distance is unknown (no valid depth); the guard allows at most {max:.2} m"
+                ));
+            }
             Some(d) if d > max => {
-                return Some(format!("{what}: the target is {d:.2} m away, farther than the {max:.2} m the guard allows"));
+                return Some(format!(
+                    "{what}: the target is {d:.2} m away, farther than the {max:.2} m the guard allows"
+                ));
             }
             _ => {}
         }
@@ -42,13 +55,19 @@ pub fn veto(skill: &Skill, chosen: &BTreeMap<String, Candidate>) -> Option<Strin
     if let (Some(min), Some(d)) = (g.min_distance_m, target.distance_m)
         && d < min
     {
-        return Some(format!("{what}: the target is {d:.2} m away, nearer than the {min:.2} m the guard requires"));
+        return Some(format!(
+            "{what}: the target is {d:.2} m away, nearer than the {min:.2} m the guard requires"
+        ));
     }
     if let Some(t) = g.forbid_tags.iter().find(|t| tags.contains(t)) {
-        return Some(format!("{what}: the target is tagged `{t}`, which this skill must not act on"));
+        return Some(format!(
+            "{what}: the target is tagged `{t}`, which this skill must not act on"
+        ));
     }
     if let Some(t) = g.require_tags.iter().find(|t| !tags.contains(t)) {
-        return Some(format!("{what}: the target is not tagged `{t}`, which this skill requires"));
+        return Some(format!(
+            "{what}: the target is not tagged `{t}`, which this skill requires"
+        ));
     }
     None
 }

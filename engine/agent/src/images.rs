@@ -25,7 +25,9 @@ impl Encoding {
         match s.trim().to_ascii_lowercase().as_str() {
             "png" | "keep" | "original" | "" => Ok(Encoding::Png),
             "jpeg" | "jpg" => Ok(Encoding::Jpeg(85)),
-            other => Err(format!("vlm.image_format `{other}` is not supported: expected png or jpeg")),
+            other => Err(format!(
+                "vlm.image_format `{other}` is not supported: expected png or jpeg"
+            )),
         }
     }
 
@@ -39,7 +41,11 @@ impl Encoding {
 }
 
 /// Encodes an RGB image; `trace_path` is where it is stored in the trace (relative).
-pub fn encode(img: &RgbImage, encoding: Encoding, trace_path: Option<String>) -> Result<ImagePart, String> {
+pub fn encode(
+    img: &RgbImage,
+    encoding: Encoding,
+    trace_path: Option<String>,
+) -> Result<ImagePart, String> {
     let (w, h) = img.dimensions();
     let mut buf = Vec::with_capacity((w * h) as usize / 2);
     let mime = match encoding {
@@ -56,7 +62,13 @@ pub fn encode(img: &RgbImage, encoding: Encoding, trace_path: Option<String>) ->
             ImageMime::Jpeg
         }
     };
-    Ok(ImagePart { mime, data: Arc::new(buf), width_px: w, height_px: h, trace_path })
+    Ok(ImagePart {
+        mime,
+        data: Arc::new(buf),
+        width_px: w,
+        height_px: h,
+        trace_path,
+    })
 }
 
 /// The frame's RGB buffer as an image; an error when the buffer does not match the size.

@@ -41,7 +41,12 @@ impl Journal {
         fs::create_dir_all(dir).map_err(err(dir))?;
         let path = dir.join("journal.jsonl");
         let file = File::create(&path).map_err(err(&path))?;
-        Ok(Journal { dir: dir.to_path_buf(), file, started: Instant::now(), lines: 0 })
+        Ok(Journal {
+            dir: dir.to_path_buf(),
+            file,
+            started: Instant::now(),
+            lines: 0,
+        })
     }
 
     /// The trace folder.
@@ -74,7 +79,10 @@ impl Journal {
         self.file
             .write_all(text.as_bytes())
             .and_then(|()| self.file.flush())
-            .map_err(|source| JournalError { path: path.display().to_string(), source })?;
+            .map_err(|source| JournalError {
+                path: path.display().to_string(),
+                source,
+            })?;
         self.lines += 1;
         Ok(())
     }
@@ -83,10 +91,15 @@ impl Journal {
     pub fn file(&self, rel: &str, bytes: &[u8]) -> Result<String, JournalError> {
         let path = self.dir.join(rel);
         if let Some(parent) = path.parent() {
-            fs::create_dir_all(parent)
-                .map_err(|source| JournalError { path: parent.display().to_string(), source })?;
+            fs::create_dir_all(parent).map_err(|source| JournalError {
+                path: parent.display().to_string(),
+                source,
+            })?;
         }
-        fs::write(&path, bytes).map_err(|source| JournalError { path: path.display().to_string(), source })?;
+        fs::write(&path, bytes).map_err(|source| JournalError {
+            path: path.display().to_string(),
+            source,
+        })?;
         Ok(rel.to_string())
     }
 }
@@ -98,7 +111,15 @@ pub fn step_dir(step: u32) -> String {
 
 /// A name safe as a file-name part (parameter names come from YAML keys).
 pub fn file_safe(name: &str) -> String {
-    name.chars().map(|c| if c.is_ascii_alphanumeric() || c == '-' || c == '_' { c } else { '_' }).collect()
+    name.chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '-' || c == '_' {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect()
 }
 
 /// One executed (or vetoed, or failed) call as `compare_decisions` sees it.
@@ -118,7 +139,8 @@ pub struct Decision {
 /// may end in a torn line).
 pub fn decisions(trace_dir: &Path) -> Result<Vec<Decision>, String> {
     let path = trace_dir.join("journal.jsonl");
-    let text = fs::read_to_string(&path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+    let text =
+        fs::read_to_string(&path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
     Ok(text
         .lines()
         .filter_map(|l| serde_json::from_str::<Value>(l).ok())
@@ -177,12 +199,16 @@ mod tests {
         for (dir, success) in [(&a, true), (&b, false)] {
             let mut j = Journal::create(dir).expect("journal");
             j.line("start", json!({"task": "t"})).expect("line");
-            j.line("execute", json!({"step": 1, "skill": "pick", "params": {"object": "2"}, "success": success}))
-                .expect("line");
+            j.line(
+                "execute",
+                json!({"step": 1, "skill": "pick", "params": {"object": "2"}, "success": success}),
+            )
+            .expect("line");
             // Already on disk before the journal is dropped.
             let text = fs::read_to_string(dir.join("journal.jsonl")).expect("read");
             assert_eq!(text.lines().count(), 2);
-            let first: Value = serde_json::from_str(text.lines().next().unwrap_or_default()).expect("json");
+            let first: Value =
+                serde_json::from_str(text.lines().next().unwrap_or_default()).expect("json");
             assert_eq!(first["type"], "start");
             assert!(first["t_ms"].is_u64(), "{text}");
         }

@@ -92,7 +92,10 @@ impl ShortTermMemory {
     pub fn view(&self, max_steps: usize, max_images: usize) -> HistoryView {
         let start = self.records.len().saturating_sub(max_steps);
         let image_from = self.records.len().saturating_sub(max_images);
-        let mut view = HistoryView { omitted: start, ..HistoryView::default() };
+        let mut view = HistoryView {
+            omitted: start,
+            ..HistoryView::default()
+        };
         for (i, r) in self.records.iter().enumerate().skip(start) {
             let caption = match (&r.image, i >= image_from) {
                 (Some(img), true) => {
@@ -106,7 +109,11 @@ impl ShortTermMemory {
                 step: r.step,
                 subtask: r.subtask.clone(),
                 skill: r.skill.clone(),
-                params: r.params.iter().map(|(k, (id, ex))| (k.clone(), format!("{id} ({ex})"))).collect(),
+                params: r
+                    .params
+                    .iter()
+                    .map(|(k, (id, ex))| (k.clone(), format!("{id} ({ex})")))
+                    .collect(),
                 success: r.success,
                 reason: r.reason.clone(),
                 image: caption,
@@ -125,7 +132,13 @@ mod tests {
     #[test]
     fn view_bounds_steps_and_images() {
         let mut m = ShortTermMemory::new();
-        let part = ImagePart { mime: ImageMime::Png, data: Arc::new(vec![1, 2, 3]), width_px: 1, height_px: 1, trace_path: None };
+        let part = ImagePart {
+            mime: ImageMime::Png,
+            data: Arc::new(vec![1, 2, 3]),
+            width_px: 1,
+            height_px: 1,
+            trace_path: None,
+        };
         for step in 1..=10 {
             m.push(StepRecord {
                 step,
@@ -140,8 +153,14 @@ mod tests {
         }
         let v = m.view(5, 3);
         assert_eq!(v.omitted, 5);
-        assert_eq!(v.items.iter().map(|i| i.step).collect::<Vec<_>>(), vec![6, 7, 8, 9, 10]);
-        assert_eq!(v.images.iter().map(|(c, _)| c.as_str()).collect::<Vec<_>>(), vec!["image of step 8", "image of step 9", "image of step 10"]);
+        assert_eq!(
+            v.items.iter().map(|i| i.step).collect::<Vec<_>>(),
+            vec![6, 7, 8, 9, 10]
+        );
+        assert_eq!(
+            v.images.iter().map(|(c, _)| c.as_str()).collect::<Vec<_>>(),
+            vec!["image of step 8", "image of step 9", "image of step 10"]
+        );
         assert_eq!(v.items[0].image, None);
         assert_eq!(v.items[4].params["direction"], "left (move left)");
         // Shared bytes: no copy of the encoded image.

@@ -29,7 +29,9 @@ impl Prompts {
     }
 
     /// Loads templates given as (name relative to `prompts.d/`, source).
-    pub fn from_templates(templates: impl IntoIterator<Item = (String, String)>) -> Result<Prompts, String> {
+    pub fn from_templates(
+        templates: impl IntoIterator<Item = (String, String)>,
+    ) -> Result<Prompts, String> {
         let mut env = Environment::new();
         env.set_undefined_behavior(UndefinedBehavior::Strict);
         let syntax = minijinja::syntax::SyntaxConfig::builder()
@@ -41,7 +43,8 @@ impl Prompts {
         env.set_syntax(syntax);
         env.set_auto_escape_callback(|_| minijinja::AutoEscape::None);
         for (name, source) in templates {
-            env.add_template_owned(name.clone(), source).map_err(|e| format!("prompts.d/{name}: {e:#}"))?;
+            env.add_template_owned(name.clone(), source)
+                .map_err(|e| format!("prompts.d/{name}: {e:#}"))?;
         }
         Ok(Prompts { env })
     }
@@ -53,8 +56,13 @@ impl Prompts {
 
     /// Renders template `name` with `ctx`; the error names the template and line.
     pub fn render(&self, name: &str, ctx: &impl Serialize) -> Result<String, String> {
-        let tmpl = self.env.get_template(name).map_err(|e| format!("prompts.d/{name}: {e}"))?;
-        let text = tmpl.render(Value::from(minijinja::value::Serde(ctx))).map_err(|e| format!("prompts.d/{name}: {e:#}"))?;
+        let tmpl = self
+            .env
+            .get_template(name)
+            .map_err(|e| format!("prompts.d/{name}: {e}"))?;
+        let text = tmpl
+            .render(Value::from(minijinja::value::Serde(ctx)))
+            .map_err(|e| format!("prompts.d/{name}: {e:#}"))?;
         Ok(tidy(&text))
     }
 }
@@ -120,7 +128,11 @@ impl RobotCtx {
             floor: s.floor,
             floor_name: s.floor_name.clone(),
             nearest_landmark: s.nearest_landmark.clone(),
-            pose: PoseCtx { x_m: round(s.pose.x_m, 2), y_m: round(s.pose.y_m, 2), yaw_rad: round(s.pose.yaw_rad, 3) },
+            pose: PoseCtx {
+                x_m: round(s.pose.x_m, 2),
+                y_m: round(s.pose.y_m, 2),
+                yaw_rad: round(s.pose.yaw_rad, 3),
+            },
             holding: s.holding,
         }
     }
@@ -296,7 +308,11 @@ mod tests {
                 floor: 1,
                 floor_name: None,
                 nearest_landmark: None,
-                pose: PoseCtx { x_m: 0.0, y_m: 0.0, yaw_rad: 0.0 },
+                pose: PoseCtx {
+                    x_m: 0.0,
+                    y_m: 0.0,
+                    yaw_rad: 0.0,
+                },
                 holding: false,
             },
             chain_of_thought: true,
@@ -321,28 +337,53 @@ mod tests {
 
     #[test]
     fn contexts_are_exactly_the_registry_lists() {
-        let s1 = Stage1Ctx { common: common(), skills: vec![], marks: vec![], history: vec![], history_omitted: 0, max_steps: 3 };
+        let s1 = Stage1Ctx {
+            common: common(),
+            skills: vec![],
+            marks: vec![],
+            history: vec![],
+            history_omitted: 0,
+            max_steps: 3,
+        };
         assert_eq!(keys(&s1), registry(Stage::SkillSelection));
         let p = ParamCtx {
             common: common(),
             subtask: "s".into(),
-            skill: SkillCtx { name: "n".into(), arguments: "a".into(), description: "d".into() },
-            parameter: ParamInfoCtx { name: "p".into(), generator: "g".into(), description: None, of: None },
+            skill: SkillCtx {
+                name: "n".into(),
+                arguments: "a".into(),
+                description: "d".into(),
+            },
+            parameter: ParamInfoCtx {
+                name: "p".into(),
+                generator: "g".into(),
+                description: None,
+                of: None,
+            },
             candidates: vec![],
             chosen: BTreeMap::new(),
         };
         assert_eq!(keys(&p), registry(Stage::Parameter));
         // Object fields the registry declares are there too.
         let robot_fields: BTreeSet<String> = keys(&common().robot);
-        for f in Stage::SkillSelection.context().iter().find(|v| v.name == "robot").map(|v| v.fields).unwrap_or(&[]) {
+        for f in Stage::SkillSelection
+            .context()
+            .iter()
+            .find(|v| v.name == "robot")
+            .map(|v| v.fields)
+            .unwrap_or(&[])
+        {
             assert!(robot_fields.contains(*f), "robot.{f}");
         }
     }
 
     #[test]
     fn strict_rendering_names_the_template() {
-        let p = Prompts::from_templates([("t.j2".to_string(), "{{ nope }}".to_string())]).expect("load");
-        let e = p.render("t.j2", &serde_json::json!({})).expect_err("undefined");
+        let p = Prompts::from_templates([("t.j2".to_string(), "{{ nope }}".to_string())])
+            .expect("load");
+        let e = p
+            .render("t.j2", &serde_json::json!({}))
+            .expect_err("undefined");
         assert!(e.contains("t.j2"), "{e}");
         assert!(Prompts::from_templates([("bad.j2".to_string(), "{% if %}".to_string())]).is_err());
     }

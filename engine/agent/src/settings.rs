@@ -24,7 +24,12 @@ pub struct Flags {
 
 impl Default for Flags {
     fn default() -> Self {
-        Self { long_term_memory: true, images: true, chain_of_thought: true, set_of_marks: true }
+        Self {
+            long_term_memory: true,
+            images: true,
+            chain_of_thought: true,
+            set_of_marks: true,
+        }
     }
 }
 
@@ -75,7 +80,13 @@ impl Settings {
             known: if bundle.manifest.variants.is_empty() {
                 "bumble".to_string()
             } else {
-                bundle.manifest.variants.keys().cloned().collect::<Vec<_>>().join(", ")
+                bundle
+                    .manifest
+                    .variants
+                    .keys()
+                    .cloned()
+                    .collect::<Vec<_>>()
+                    .join(", ")
             },
         })?;
         let mut flags = Flags::with_variant(&variant);
@@ -107,9 +118,21 @@ mod tests {
 
     #[test]
     fn variant_overrides_only_what_it_names() {
-        let v = Variant { images: Some(false), long_term_memory: Some(false), ..Variant::default() };
+        let v = Variant {
+            images: Some(false),
+            long_term_memory: Some(false),
+            ..Variant::default()
+        };
         let f = Flags::with_variant(&v);
-        assert_eq!(f, Flags { long_term_memory: false, images: false, chain_of_thought: true, set_of_marks: true });
+        assert_eq!(
+            f,
+            Flags {
+                long_term_memory: false,
+                images: false,
+                chain_of_thought: true,
+                set_of_marks: true
+            }
+        );
         assert_eq!(Flags::with_variant(&Variant::default()), Flags::default());
     }
 }

@@ -17,14 +17,20 @@ use crate::images::{self, Encoding};
 use crate::journal::{Journal, JournalError, file_safe, step_dir};
 use crate::memory::{ShortTermMemory, StepRecord};
 use crate::prompt::{
-    CandidateCtx, CommonCtx, LessonCtx, MarkCtx, ParamCtx, ParamInfoCtx, Prompts, RobotCtx, SkillCtx, Stage1Ctx,
+    CandidateCtx, CommonCtx, LessonCtx, MarkCtx, ParamCtx, ParamInfoCtx, Prompts, RobotCtx,
+    SkillCtx, Stage1Ctx,
 };
 use crate::settings::Settings;
 use bumble_bundle::Bundle;
 use bumble_bundle::model::Skill;
 use bumble_bundle::registry::{self, Stage};
-use bumble_core::vlm::{CandidateInfo, ImagePart, Message, Part, Query, Role, VlmError, VlmProvider, VlmRequest, VlmResponse};
-use bumble_core::{FailureKind, Judgement, Observation, Outcome, Perception, RobotBackend, SuccessJudge};
+use bumble_core::vlm::{
+    CandidateInfo, ImagePart, Message, Part, Query, Role, VlmError, VlmProvider, VlmRequest,
+    VlmResponse,
+};
+use bumble_core::{
+    FailureKind, Judgement, Observation, Outcome, Perception, RobotBackend, SuccessJudge,
+};
 use bumble_memory::LongTermMemory;
 use bumble_vlm::{Cancel, Ledger, LedgerSummary};
 use bumble_world::BuildingWorld;
@@ -232,7 +238,10 @@ pub async fn run_trial(
     for step in 1..=spec.max_steps {
         if spec.cancel.is_cancelled() {
             end = EndReason::Cancelled;
-            let _ = lp.journal.line("error", json!({"step": step, "message": "cancelled (Ctrl-C)"}));
+            let _ = lp.journal.line(
+                "error",
+                json!({"step": step, "message": "cancelled (Ctrl-C)"}),
+            );
             break;
         }
         steps = step;
@@ -243,8 +252,14 @@ pub async fn run_trial(
                 break;
             }
             Err(Fatal(msg, cancelled)) => {
-                let _ = lp.journal.line("error", json!({"step": step, "message": msg}));
-                end = if cancelled { EndReason::Cancelled } else { EndReason::Error(msg) };
+                let _ = lp
+                    .journal
+                    .line("error", json!({"step": step, "message": msg}));
+                end = if cancelled {
+                    EndReason::Cancelled
+                } else {
+                    EndReason::Error(msg)
+                };
                 break;
             }
         }
@@ -272,7 +287,17 @@ pub async fn run_trial(
             None
         }
     };
-    TrialResult { success, reason, end, judgement, steps, usage, out_dir: spec.out_dir.clone(), report, warnings }
+    TrialResult {
+        success,
+        reason,
+        end,
+        judgement,
+        steps,
+        usage,
+        out_dir: spec.out_dir.clone(),
+        report,
+        warnings,
+    }
 }
 
 fn robot_ctx(obs: &Observation) -> RobotCtx {
@@ -315,18 +340,37 @@ impl Loop<'_> {
         )
     }
 
-    fn lessons(&self, stage: Stage, skill: Option<&str>, parameter: Option<&str>, subtask: &str) -> Vec<LessonCtx> {
+    fn lessons(
+        &self,
+        stage: Stage,
+        skill: Option<&str>,
+        parameter: Option<&str>,
+        subtask: &str,
+    ) -> Vec<LessonCtx> {
         if !self.spec.settings.flags.long_term_memory {
             return Vec::new();
         }
         self.ltm
-            .retrieve(stage.as_str(), skill, parameter, &self.spec.instruction, subtask, self.spec.settings.memory.top_k)
+            .retrieve(
+                stage.as_str(),
+                skill,
+                parameter,
+                &self.spec.instruction,
+                subtask,
+                self.spec.settings.memory.top_k,
+            )
             .into_iter()
             .map(LessonCtx::from_entry)
             .collect()
     }
 
-    fn common(&self, obs: &Observation, step: u32, scene_description: String, lessons: Vec<LessonCtx>) -> CommonCtx {
+    fn common(
+        &self,
+        obs: &Observation,
+        step: u32,
+        scene_description: String,
+        lessons: Vec<LessonCtx>,
+    ) -> CommonCtx {
         let f = self.spec.settings.flags;
         CommonCtx {
             instruction: self.spec.instruction.clone(),
@@ -348,18 +392,37 @@ impl Loop<'_> {
     }
 
     /// System + user messages: the rendered text, then captioned images.
-    fn messages(&self, system: String, text: String, images: Vec<(String, ImagePart)>) -> Vec<Message> {
+    fn messages(
+        &self,
+        system: String,
+        text: String,
+        images: Vec<(String, ImagePart)>,
+    ) -> Vec<Message> {
         let mut parts = vec![Part::Text { text }];
         if self.spec.settings.flags.images {
             for (caption, img) in images {
-                parts.push(Part::Text { text: format!("[{caption}]") });
+                parts.push(Part::Text {
+                    text: format!("[{caption}]"),
+                });
                 parts.push(Part::Image(img));
             }
         }
-        vec![Message::text(Role::System, system), Message { role: Role::User, parts }]
+        vec![
+            Message::text(Role::System, system),
+            Message {
+                role: Role::User,
+                parts,
+            },
+        ]
     }
 
-    fn write_prompt(&self, step: u32, stem: &str, system: &str, text: &str) -> Result<String, Fatal> {
+    fn write_prompt(
+        &self,
+        step: u32,
+        stem: &str,
+        system: &str,
+        text: &str,
+    ) -> Result<String, Fatal> {
         let rel = format!("{}/{stem}.txt", step_dir(step));
         let body = format!("=== system ===\n{system}\n=== user ===\n{text}");
         Ok(self.journal.file(&rel, body.as_bytes())?)
@@ -435,7 +498,9 @@ impl Loop<'_> {
                 }
             }
         }
-        Ok(Asked::Invalid(format!("no valid answer after {max_attempts} attempt(s): {last_error}")))
+        Ok(Asked::Invalid(format!(
+            "no valid answer after {max_attempts} attempt(s): {last_error}"
+        )))
     }
 
     /// Records a step that ended without (or with a vetoed) execution, or after one.
@@ -451,7 +516,10 @@ impl Loop<'_> {
         image: Option<ImagePart>,
         events: &mut dyn FnMut(&StepEvent),
     ) -> Result<(), Fatal> {
-        let params: BTreeMap<String, String> = chosen.iter().map(|(k, c)| (k.clone(), c.id.clone())).collect();
+        let params: BTreeMap<String, String> = chosen
+            .iter()
+            .map(|(k, c)| (k.clone(), c.id.clone()))
+            .collect();
         self.journal.line(
             "execute",
             json!({"step": step, "skill": skill.map(|s| s.name.value.clone()),
@@ -463,7 +531,10 @@ impl Loop<'_> {
             step,
             subtask: subtask.clone(),
             skill: skill.map(|s| s.name.value.clone()),
-            params: chosen.iter().map(|(k, c)| (k.clone(), (c.id.clone(), c.explanation.clone()))).collect(),
+            params: chosen
+                .iter()
+                .map(|(k, c)| (k.clone(), (c.id.clone(), c.explanation.clone())))
+                .collect(),
             success: outcome.success,
             reason: outcome.reason.clone(),
             failure: outcome.failure,
@@ -481,11 +552,18 @@ impl Loop<'_> {
         Ok(())
     }
 
-    async fn step(&mut self, step: u32, events: &mut dyn FnMut(&StepEvent)) -> Result<StepEnd, Fatal> {
+    async fn step(
+        &mut self,
+        step: u32,
+        events: &mut dyn FnMut(&StepEvent),
+    ) -> Result<StepEnd, Fatal> {
         let dir = step_dir(step);
         let flags = self.spec.settings.flags;
         // 1. observe
-        let obs = self.backend.observe().map_err(|e| Fatal::new(e.to_string()))?;
+        let obs = self
+            .backend
+            .observe()
+            .map_err(|e| Fatal::new(e.to_string()))?;
         let raw = images::frame_image(&obs.frame).map_err(Fatal::new)?;
         let raw_part = self.encode(&raw, &format!("{dir}/observe"))?;
         self.journal.line(
@@ -498,14 +576,19 @@ impl Loop<'_> {
         let t0 = Instant::now();
         let perception_error = match self.perception.segments(&obs.frame, STAGE1_QUERY) {
             Ok(segs) => {
-                step_cache
-                    .perceived
-                    .insert(STAGE1_QUERY.to_string(), bumble_perception::postprocess_on(&obs.frame, segs, None));
+                step_cache.perceived.insert(
+                    STAGE1_QUERY.to_string(),
+                    bumble_perception::postprocess_on(&obs.frame, segs, None),
+                );
                 None
             }
             Err(e) => Some(e.to_string()),
         };
-        let perceived = step_cache.perceived.get(STAGE1_QUERY).cloned().unwrap_or_default();
+        let perceived = step_cache
+            .perceived
+            .get(STAGE1_QUERY)
+            .cloned()
+            .unwrap_or_default();
         self.journal.line(
             "perceive",
             json!({"step": step, "query": STAGE1_QUERY, "ms": t0.elapsed().as_millis() as u64,
@@ -526,22 +609,44 @@ impl Loop<'_> {
         let scene_description = if flags.images {
             String::new()
         } else {
-            let mut d = segments::describe_scene(&perceived, obs.frame.width, obs.frame.height, STAGE1_QUERY);
+            let mut d = segments::describe_scene(
+                &perceived,
+                obs.frame.width,
+                obs.frame.height,
+                STAGE1_QUERY,
+            );
             if let Some(e) = &perception_error {
                 d.push_str(&format!("Perception failed: {e}\n"));
             }
             d
         };
-        let view = self.memory.view(self.spec.settings.memory.history_steps, self.spec.settings.memory.history_images);
+        let view = self.memory.view(
+            self.spec.settings.memory.history_steps,
+            self.spec.settings.memory.history_images,
+        );
         let last_subtask = self.last_subtask.clone();
         let ctx = Stage1Ctx {
-            common: self.common(&obs, step, scene_description.clone(), self.lessons(Stage::SkillSelection, None, None, &last_subtask)),
-            skills: self.bundle.skills.iter().map(SkillCtx::from_skill).collect(),
+            common: self.common(
+                &obs,
+                step,
+                scene_description.clone(),
+                self.lessons(Stage::SkillSelection, None, None, &last_subtask),
+            ),
+            skills: self
+                .bundle
+                .skills
+                .iter()
+                .map(SkillCtx::from_skill)
+                .collect(),
             marks: if flags.set_of_marks {
                 perceived
                     .iter()
                     .enumerate()
-                    .map(|(i, p)| MarkCtx { id: segments::mark_id(i), distance_m: round2(p.distance_m), label: p.segment.label.clone() })
+                    .map(|(i, p)| MarkCtx {
+                        id: segments::mark_id(i),
+                        distance_m: round2(p.distance_m),
+                        label: p.segment.label.clone(),
+                    })
                     .collect()
             } else {
                 Vec::new()
@@ -550,25 +655,53 @@ impl Loop<'_> {
             history_omitted: view.omitted,
             max_steps: self.spec.max_steps,
         };
-        let system = self.prompts.render(registry::SYSTEM_TEMPLATE, &ctx).map_err(Fatal::new)?;
-        let text = self.prompts.render(registry::STAGE1_TEMPLATE, &ctx).map_err(Fatal::new)?;
+        let system = self
+            .prompts
+            .render(registry::SYSTEM_TEMPLATE, &ctx)
+            .map_err(Fatal::new)?;
+        let text = self
+            .prompts
+            .render(registry::STAGE1_TEMPLATE, &ctx)
+            .map_err(Fatal::new)?;
         let file = self.write_prompt(step, Stage::SkillSelection.as_str(), &system, &text)?;
         let mut imgs = view.images;
         imgs.push(("current view".to_string(), stage1_part.clone()));
-        let image_paths: Vec<Option<String>> = if flags.images { imgs.iter().map(|(_, p)| p.trace_path.clone()).collect() } else { vec![] };
+        let image_paths: Vec<Option<String>> = if flags.images {
+            imgs.iter().map(|(_, p)| p.trace_path.clone()).collect()
+        } else {
+            vec![]
+        };
         self.journal.line(
             "prompt",
             json!({"step": step, "stage": Stage::SkillSelection.as_str(), "parameter": Value::Null, "file": file, "images": image_paths}),
         )?;
         let messages = self.messages(system, text, imgs);
-        let spec = AnswerSpec::stage1(&self.skill_names, flags.chain_of_thought).map_err(Fatal::new)?;
-        let query = Query::SkillSelection { instruction: self.spec.instruction.clone(), skills: self.skill_names.clone(), step };
+        let spec =
+            AnswerSpec::stage1(&self.skill_names, flags.chain_of_thought).map_err(Fatal::new)?;
+        let query = Query::SkillSelection {
+            instruction: self.spec.instruction.clone(),
+            skills: self.skill_names.clone(),
+            step,
+        };
         let empty = BTreeMap::new();
-        let answer = match self.ask(step, Stage::SkillSelection, None, messages, &spec, query).await? {
+        let answer = match self
+            .ask(step, Stage::SkillSelection, None, messages, &spec, query)
+            .await?
+        {
             Asked::Valid(a) => a,
             Asked::Invalid(e) => {
-                let outcome = Outcome::fail(FailureKind::InvalidCall, format!("skill selection: {e}"));
-                self.remember(step, None, None, &empty, &outcome, 0, Some(stage1_part), events)?;
+                let outcome =
+                    Outcome::fail(FailureKind::InvalidCall, format!("skill selection: {e}"));
+                self.remember(
+                    step,
+                    None,
+                    None,
+                    &empty,
+                    &outcome,
+                    0,
+                    Some(stage1_part),
+                    events,
+                )?;
                 return Ok(StepEnd::Continue);
             }
         };
@@ -582,7 +715,9 @@ impl Loop<'_> {
         let bundle = self.bundle;
         let Some(skill) = bundle.skill(&skill_name) else {
             // The schema's enum makes this unreachable with a valid answer.
-            return Err(Fatal::new(format!("internal: validated skill `{skill_name}` is not in the bundle")));
+            return Err(Fatal::new(format!(
+                "internal: validated skill `{skill_name}` is not in the bundle"
+            )));
         };
 
         // 4. stage 2
@@ -605,15 +740,31 @@ impl Loop<'_> {
                 Ok(g) if g.candidates.is_empty() && !g.free_text => Err(format!(
                     "no candidates for `{pname}` (generator `{}`{})",
                     param.generator.value,
-                    param.query.as_ref().map(|q| format!(", query `{q}`: perception found nothing")).unwrap_or_default()
+                    param
+                        .query
+                        .as_ref()
+                        .map(|q| format!(", query `{q}`: perception found nothing"))
+                        .unwrap_or_default()
                 )),
                 other => other,
             };
             let generated = match generated {
                 Ok(g) => g,
                 Err(e) => {
-                    let outcome = Outcome::fail(FailureKind::InvalidCall, format!("parameter `{pname}`: {e}"));
-                    self.remember(step, Some(subtask), Some(skill), &chosen, &outcome, 0, Some(stage1_part), events)?;
+                    let outcome = Outcome::fail(
+                        FailureKind::InvalidCall,
+                        format!("parameter `{pname}`: {e}"),
+                    );
+                    self.remember(
+                        step,
+                        Some(subtask),
+                        Some(skill),
+                        &chosen,
+                        &outcome,
+                        0,
+                        Some(stage1_part),
+                        events,
+                    )?;
                     return Ok(StepEnd::Continue);
                 }
             };
@@ -639,10 +790,16 @@ impl Loop<'_> {
                         feasible: c.feasible,
                     })
                     .collect(),
-                chosen: chosen.iter().map(|(k, c)| (k.clone(), format!("{} ({})", c.id, c.explanation))).collect(),
+                chosen: chosen
+                    .iter()
+                    .map(|(k, c)| (k.clone(), format!("{} ({})", c.id, c.explanation)))
+                    .collect(),
             };
             let template = bundle.parameter_template(skill, param);
-            let system = self.prompts.render(registry::SYSTEM_TEMPLATE, &ctx).map_err(Fatal::new)?;
+            let system = self
+                .prompts
+                .render(registry::SYSTEM_TEMPLATE, &ctx)
+                .map_err(Fatal::new)?;
             let text = self.prompts.render(&template, &ctx).map_err(Fatal::new)?;
             let file = self.write_prompt(step, &stem, &system, &text)?;
             self.journal.line(
@@ -651,8 +808,12 @@ impl Loop<'_> {
                     "images": if flags.images { vec![part.trace_path.clone()] } else { vec![] }}),
             )?;
             let ids: Vec<String> = generated.candidates.iter().map(|c| c.id.clone()).collect();
-            let spec = AnswerSpec::parameter(pname, (!generated.free_text).then_some(ids.as_slice()), flags.chain_of_thought)
-                .map_err(Fatal::new)?;
+            let spec = AnswerSpec::parameter(
+                pname,
+                (!generated.free_text).then_some(ids.as_slice()),
+                flags.chain_of_thought,
+            )
+            .map_err(Fatal::new)?;
             let query = Query::Parameter {
                 instruction: self.spec.instruction.clone(),
                 subtask: subtask.clone(),
@@ -662,16 +823,39 @@ impl Loop<'_> {
                 candidates: generated
                     .candidates
                     .iter()
-                    .map(|c| CandidateInfo { id: c.id.clone(), explanation: c.explanation.clone(), payload: c.payload.clone() })
+                    .map(|c| CandidateInfo {
+                        id: c.id.clone(),
+                        explanation: c.explanation.clone(),
+                        payload: c.payload.clone(),
+                    })
                     .collect(),
                 step,
             };
-            let messages = self.messages(system, text, vec![(format!("candidates for {pname}"), part.clone())]);
-            let answer = match self.ask(step, Stage::Parameter, Some(pname), messages, &spec, query).await? {
+            let messages = self.messages(
+                system,
+                text,
+                vec![(format!("candidates for {pname}"), part.clone())],
+            );
+            let answer = match self
+                .ask(step, Stage::Parameter, Some(pname), messages, &spec, query)
+                .await?
+            {
                 Asked::Valid(a) => a,
                 Asked::Invalid(e) => {
-                    let outcome = Outcome::fail(FailureKind::InvalidCall, format!("parameter `{pname}`: {e}"));
-                    self.remember(step, Some(subtask), Some(skill), &chosen, &outcome, 0, Some(stage1_part), events)?;
+                    let outcome = Outcome::fail(
+                        FailureKind::InvalidCall,
+                        format!("parameter `{pname}`: {e}"),
+                    );
+                    self.remember(
+                        step,
+                        Some(subtask),
+                        Some(skill),
+                        &chosen,
+                        &outcome,
+                        0,
+                        Some(stage1_part),
+                        events,
+                    )?;
                     return Ok(StepEnd::Continue);
                 }
             };
@@ -690,15 +874,31 @@ impl Loop<'_> {
                 match generators::resolve_free_text(param, &value, &mut g) {
                     Ok(c) => c,
                     Err(e) => {
-                        let outcome = Outcome::fail(FailureKind::InvalidCall, format!("parameter `{pname}`: {e}"));
-                        self.remember(step, Some(subtask), Some(skill), &chosen, &outcome, 0, Some(stage1_part), events)?;
+                        let outcome = Outcome::fail(
+                            FailureKind::InvalidCall,
+                            format!("parameter `{pname}`: {e}"),
+                        );
+                        self.remember(
+                            step,
+                            Some(subtask),
+                            Some(skill),
+                            &chosen,
+                            &outcome,
+                            0,
+                            Some(stage1_part),
+                            events,
+                        )?;
                         return Ok(StepEnd::Continue);
                     }
                 }
             } else {
                 match generated.candidates.into_iter().find(|c| c.id == value) {
                     Some(c) => c,
-                    None => return Err(Fatal::new(format!("internal: validated candidate `{value}` not found"))),
+                    None => {
+                        return Err(Fatal::new(format!(
+                            "internal: validated candidate `{value}` not found"
+                        )));
+                    }
                 }
             };
             self.journal.line(
@@ -711,16 +911,38 @@ impl Loop<'_> {
 
         // 5. guard and execute
         if let Some(reason) = guards::veto(skill, &chosen) {
-            self.journal.line("guard", json!({"step": step, "skill": skill_name, "reason": reason}))?;
-            let outcome = Outcome::fail(FailureKind::Vetoed, format!("vetoed by a guard: {reason}"));
-            self.remember(step, Some(subtask), Some(skill), &chosen, &outcome, 0, Some(stage1_part), events)?;
+            self.journal.line(
+                "guard",
+                json!({"step": step, "skill": skill_name, "reason": reason}),
+            )?;
+            let outcome =
+                Outcome::fail(FailureKind::Vetoed, format!("vetoed by a guard: {reason}"));
+            self.remember(
+                step,
+                Some(subtask),
+                Some(skill),
+                &chosen,
+                &outcome,
+                0,
+                Some(stage1_part),
+                events,
+            )?;
             return Ok(StepEnd::Continue);
         }
         let call = match build_call(skill, &chosen) {
             Ok(c) => c,
             Err(e) => {
                 let outcome = Outcome::fail(FailureKind::InvalidCall, e);
-                self.remember(step, Some(subtask), Some(skill), &chosen, &outcome, 0, Some(stage1_part), events)?;
+                self.remember(
+                    step,
+                    Some(subtask),
+                    Some(skill),
+                    &chosen,
+                    &outcome,
+                    0,
+                    Some(stage1_part),
+                    events,
+                )?;
                 return Ok(StepEnd::Continue);
             }
         };
@@ -728,7 +950,20 @@ impl Loop<'_> {
         let outcome = self.backend.execute(&call);
         let ms = t0.elapsed().as_millis() as u64;
         let is_done = call.name() == "done";
-        self.remember(step, Some(subtask), Some(skill), &chosen, &outcome, ms, Some(stage1_part), events)?;
-        Ok(if is_done { StepEnd::Done } else { StepEnd::Continue })
+        self.remember(
+            step,
+            Some(subtask),
+            Some(skill),
+            &chosen,
+            &outcome,
+            ms,
+            Some(stage1_part),
+            events,
+        )?;
+        Ok(if is_done {
+            StepEnd::Done
+        } else {
+            StepEnd::Continue
+        })
     }
 }

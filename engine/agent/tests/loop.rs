@@ -13,16 +13,31 @@ use serde_json::json;
 use std::sync::Arc;
 
 /// A responder that plays a plan: per step the skill and, per parameter, the candidate id.
-fn plan(steps: Vec<(&'static str, Vec<(&'static str, &'static str)>)>) -> impl Fn(&VlmRequest, usize) -> Result<String, VlmError> {
+fn plan(
+    steps: Vec<(&'static str, Vec<(&'static str, &'static str)>)>,
+) -> impl Fn(&VlmRequest, usize) -> Result<String, VlmError> {
     move |r, _| {
         Ok(match &r.query {
             Query::SkillSelection { step, .. } => {
-                let (skill, _) = steps.get(*step as usize - 1).cloned().unwrap_or(("done", vec![]));
-                json!({"reasoning": "plan", "subtask": format!("do {skill}"), "skill_name": skill}).to_string()
+                let (skill, _) = steps
+                    .get(*step as usize - 1)
+                    .cloned()
+                    .unwrap_or(("done", vec![]));
+                json!({"reasoning": "plan", "subtask": format!("do {skill}"), "skill_name": skill})
+                    .to_string()
             }
-            Query::Parameter { step, parameter, .. } => {
-                let (_, params) = steps.get(*step as usize - 1).cloned().unwrap_or(("done", vec![]));
-                let id = params.iter().find(|(p, _)| p == parameter).map(|(_, id)| *id).unwrap_or("?");
+            Query::Parameter {
+                step, parameter, ..
+            } => {
+                let (_, params) = steps
+                    .get(*step as usize - 1)
+                    .cloned()
+                    .unwrap_or(("done", vec![]));
+                let id = params
+                    .iter()
+                    .find(|(p, _)| p == parameter)
+                    .map(|(_, id)| *id)
+                    .unwrap_or("?");
                 json!({"reasoning": "plan", parameter.as_str(): id}).to_string()
             }
             _ => "{}".into(),
@@ -45,12 +60,21 @@ async fn plays_a_plan_and_journals_every_line() {
         ("done", vec![]),
     ]));
     let run = run(&bundle, &spec, &mut backend, &mut perception, vlm.clone()).await;
-    assert_eq!(run.result.end, bumble_agent::EndReason::Done, "{:?}", run.result);
+    assert_eq!(
+        run.result.end,
+        bumble_agent::EndReason::Done,
+        "{:?}",
+        run.result
+    );
     assert_eq!(run.result.steps, 3);
     let calls = calls.lock().unwrap().clone();
     assert_eq!(calls.len(), 3);
     match &calls[0] {
-        PrimitiveCall::NavigateToPose { landmark, floor, pose } => {
+        PrimitiveCall::NavigateToPose {
+            landmark,
+            floor,
+            pose,
+        } => {
             assert_eq!(landmark.as_deref(), Some("kitchen_1"));
             assert_eq!(*floor, 1);
             assert_eq!((pose.x_m, pose.y_m), (9.0, 4.0));
@@ -63,13 +87,27 @@ async fn plays_a_plan_and_journals_every_line() {
     }
     assert!(matches!(calls[2], PrimitiveCall::Done { .. }));
     // Events as the CLI prints them.
-    assert_eq!(run.events.iter().map(|e| e.skill.clone().unwrap()).collect::<Vec<_>>(), vec!["goto_landmark", "pick_up_object", "done"]);
+    assert_eq!(
+        run.events
+            .iter()
+            .map(|e| e.skill.clone().unwrap())
+            .collect::<Vec<_>>(),
+        vec!["goto_landmark", "pick_up_object", "done"]
+    );
     assert_eq!(run.events[1].params["object_of_interest"], "2");
     // Journal: first start, last end; every line type of a step; files exist.
     let j = &run.journal;
     assert_eq!(j[0]["type"], "start");
     assert_eq!(j.last().unwrap()["type"], "end");
-    for kind in ["observe", "perceive", "prompt", "vlm", "decision", "parameter", "execute"] {
+    for kind in [
+        "observe",
+        "perceive",
+        "prompt",
+        "vlm",
+        "decision",
+        "parameter",
+        "execute",
+    ] {
         assert!(!lines(j, kind).is_empty(), "no {kind} line");
     }
     for l in lines(j, "prompt") {
@@ -84,15 +122,33 @@ async fn plays_a_plan_and_journals_every_line() {
     assert_eq!(exec[1]["success"], true);
     // The landmark candidates carry the contract payload.
     let reqs = vlm.requests();
-    let Query::Parameter { candidates, generator, .. } = &reqs[1].query else { panic!("{:?}", reqs[1].query) };
+    let Query::Parameter {
+        candidates,
+        generator,
+        ..
+    } = &reqs[1].query
+    else {
+        panic!("{:?}", reqs[1].query)
+    };
     assert_eq!(generator, "landmarks");
-    assert_eq!(candidates.iter().map(|c| c.id.as_str()).collect::<Vec<_>>(), vec!["A", "B", "C"]);
-    assert_eq!(candidates[1].payload, json!({"landmark": "kitchen_1", "floor": 1, "pose": [9.0, 4.0, 0.0]}));
+    assert_eq!(
+        candidates.iter().map(|c| c.id.as_str()).collect::<Vec<_>>(),
+        vec!["A", "B", "C"]
+    );
+    assert_eq!(
+        candidates[1].payload,
+        json!({"landmark": "kitchen_1", "floor": 1, "pose": [9.0, 4.0, 0.0]})
+    );
     // Segment payloads: distance known (depth 1 m), pixel inside the box.
-    let Query::Parameter { candidates, .. } = &reqs[3].query else { panic!() };
+    let Query::Parameter { candidates, .. } = &reqs[3].query else {
+        panic!()
+    };
     let p = &candidates[1].payload;
     assert!(p["distance_m"].as_f64().unwrap() > 0.0, "{p}");
-    let (u, v) = (p["pixel"][0].as_u64().unwrap() as u32, p["pixel"][1].as_u64().unwrap() as u32);
+    let (u, v) = (
+        p["pixel"][0].as_u64().unwrap() as u32,
+        p["pixel"][1].as_u64().unwrap() as u32,
+    );
     let b = grid_boxes(3)[1].0;
     assert!(u >= b.x_min && u <= b.x_max && v >= b.y_min && v <= b.y_max);
     assert_eq!(run.result.usage.total_calls, reqs.len() as u64);
@@ -122,29 +178,66 @@ async fn invalid_answers_are_re_asked_with_the_error_and_never_executed() {
     let second = &reqs[1];
     assert_eq!(second.messages.len(), 4);
     assert_eq!(second.messages[2].role, bumble_core::vlm::Role::Assistant);
-    let err_text = user_text(&bumble_core::vlm::VlmRequest { messages: vec![second.messages[3].clone()], ..second.clone() });
+    let err_text = user_text(&bumble_core::vlm::VlmRequest {
+        messages: vec![second.messages[3].clone()],
+        ..second.clone()
+    });
     assert!(err_text.contains("no JSON object"), "{err_text}");
-    let re_ask = user_text(&bumble_core::vlm::VlmRequest { messages: vec![reqs[3].messages[3].clone()], ..reqs[3].clone() });
-    assert!(re_ask.contains("object_of_interest") && re_ask.contains('7'), "{re_ask}");
+    let re_ask = user_text(&bumble_core::vlm::VlmRequest {
+        messages: vec![reqs[3].messages[3].clone()],
+        ..reqs[3].clone()
+    });
+    assert!(
+        re_ask.contains("object_of_interest") && re_ask.contains('7'),
+        "{re_ask}"
+    );
     // Every attempt journaled with its validity.
     let vlm_lines = lines(&run.journal, "vlm");
-    let valid: Vec<bool> = vlm_lines.iter().take(5).map(|l| l["valid"].as_bool().unwrap()).collect();
+    let valid: Vec<bool> = vlm_lines
+        .iter()
+        .take(5)
+        .map(|l| l["valid"].as_bool().unwrap())
+        .collect();
     assert_eq!(valid, vec![false, true, false, false, false]);
     assert_eq!(vlm_lines[0]["attempt"], 1);
     assert_eq!(vlm_lines[1]["attempt"], 2);
-    assert!(vlm_lines[2]["error"].as_str().unwrap().contains("object_of_interest"));
+    assert!(
+        vlm_lines[2]["error"]
+            .as_str()
+            .unwrap()
+            .contains("object_of_interest")
+    );
     let decision = &lines(&run.journal, "decision")[0];
     assert_eq!(decision["reasoning"], "the set {cans} has one {diet}");
     // Step 1 failed without execution; step 2 chose done (past the script).
     let exec = lines(&run.journal, "execute");
     assert_eq!(exec[0]["success"], false);
     assert_eq!(exec[0]["failure"], "invalid_call");
-    assert!(exec[0]["reason"].as_str().unwrap().contains("no valid answer after 3 attempt(s)"), "{}", exec[0]);
+    assert!(
+        exec[0]["reason"]
+            .as_str()
+            .unwrap()
+            .contains("no valid answer after 3 attempt(s)"),
+        "{}",
+        exec[0]
+    );
     let calls = calls.lock().unwrap();
-    assert!(calls.iter().all(|c| !matches!(c, PrimitiveCall::Pick { .. })), "{calls:?}");
+    assert!(
+        calls
+            .iter()
+            .all(|c| !matches!(c, PrimitiveCall::Pick { .. })),
+        "{calls:?}"
+    );
     // The failure is in the next step's history.
-    let step2 = reqs.iter().find(|r| matches!(r.query, Query::SkillSelection { step: 2, .. })).unwrap();
-    assert!(user_text(step2).contains("FAILED: parameter `object_of_interest`: no valid answer"), "{}", user_text(step2));
+    let step2 = reqs
+        .iter()
+        .find(|r| matches!(r.query, Query::SkillSelection { step: 2, .. }))
+        .unwrap();
+    assert!(
+        user_text(step2).contains("FAILED: parameter `object_of_interest`: no valid answer"),
+        "{}",
+        user_text(step2)
+    );
 }
 
 #[tokio::test]
@@ -165,14 +258,40 @@ async fn guards_veto_before_the_backend_sees_the_call() {
     let run = run(&bundle, &spec, &mut backend, &mut perception, vlm).await;
     let guard = lines(&run.journal, "guard");
     assert_eq!(guard.len(), 1);
-    assert!(guard[0]["reason"].as_str().unwrap().contains("tagged `fragile`"), "{}", guard[0]);
+    assert!(
+        guard[0]["reason"]
+            .as_str()
+            .unwrap()
+            .contains("tagged `fragile`"),
+        "{}",
+        guard[0]
+    );
     let exec = lines(&run.journal, "execute");
-    assert_eq!((exec[0]["success"].clone(), exec[0]["failure"].clone()), (json!(false), json!("vetoed")));
+    assert_eq!(
+        (exec[0]["success"].clone(), exec[0]["failure"].clone()),
+        (json!(false), json!("vetoed"))
+    );
     assert_eq!(exec[1]["success"], true);
     let calls = calls.lock().unwrap();
-    let picks: Vec<_> = calls.iter().filter_map(|c| if let PrimitiveCall::Pick { target } = c { Some(target.bbox) } else { None }).collect();
-    assert_eq!(picks, vec![grid_boxes(2)[1].0], "only the untagged object reached the backend");
-    assert_eq!(run.events[0].failure, Some(bumble_core::FailureKind::Vetoed));
+    let picks: Vec<_> = calls
+        .iter()
+        .filter_map(|c| {
+            if let PrimitiveCall::Pick { target } = c {
+                Some(target.bbox)
+            } else {
+                None
+            }
+        })
+        .collect();
+    assert_eq!(
+        picks,
+        vec![grid_boxes(2)[1].0],
+        "only the untagged object reached the backend"
+    );
+    assert_eq!(
+        run.events[0].failure,
+        Some(bumble_core::FailureKind::Vetoed)
+    );
 }
 
 #[tokio::test]
@@ -184,14 +303,31 @@ async fn unknown_distance_is_said_and_vetoed_by_a_reach_guard() {
     let mut backend = ScriptedBackend::new();
     backend.depth_m = f32::NAN;
     let mut perception = ScriptedPerception::new(grid_boxes(1));
-    let vlm = ScriptedVlm::new(plan(vec![("pick_up_object", vec![("object_of_interest", "1")])]));
+    let vlm = ScriptedVlm::new(plan(vec![(
+        "pick_up_object",
+        vec![("object_of_interest", "1")],
+    )]));
     let run = run(&bundle, &spec, &mut backend, &mut perception, vlm.clone()).await;
     let reqs = vlm.requests();
-    assert!(user_text(&reqs[0]).contains("mark 1 (objects): distance unknown"), "{}", user_text(&reqs[0]));
+    assert!(
+        user_text(&reqs[0]).contains("mark 1 (objects): distance unknown"),
+        "{}",
+        user_text(&reqs[0])
+    );
     assert!(user_text(&reqs[1]).contains("distance unknown (no valid depth)"));
     let guard = lines(&run.journal, "guard");
-    assert!(guard[0]["reason"].as_str().unwrap().contains("distance is unknown"), "{:?}", guard);
-    assert_eq!(lines(&run.journal, "perceive")[0]["segments"][0]["distance_m"], json!(null));
+    assert!(
+        guard[0]["reason"]
+            .as_str()
+            .unwrap()
+            .contains("distance is unknown"),
+        "{:?}",
+        guard
+    );
+    assert_eq!(
+        lines(&run.journal, "perceive")[0]["segments"][0]["distance_m"],
+        json!(null)
+    );
 }
 
 #[tokio::test]
@@ -203,14 +339,31 @@ async fn more_than_26_marks_work() {
     let mut backend = ScriptedBackend::new();
     let calls = backend.calls.clone();
     let mut perception = ScriptedPerception::new(grid_boxes(40));
-    let vlm = ScriptedVlm::new(plan(vec![("navigate_to_point_on_ground", vec![("object", "37")])]));
+    let vlm = ScriptedVlm::new(plan(vec![(
+        "navigate_to_point_on_ground",
+        vec![("object", "37")],
+    )]));
     let run = run(&bundle, &spec, &mut backend, &mut perception, vlm.clone()).await;
     let reqs = vlm.requests();
-    let Query::Parameter { candidates, .. } = &reqs[1].query else { panic!() };
+    let Query::Parameter { candidates, .. } = &reqs[1].query else {
+        panic!()
+    };
     assert_eq!(candidates.len(), 40);
     assert_eq!(candidates[39].id, "40");
-    assert_eq!(reqs[1].schema["properties"]["object"]["enum"].as_array().unwrap().len(), 40);
-    assert_eq!(lines(&run.journal, "perceive")[0]["segments"].as_array().unwrap().len(), 40);
+    assert_eq!(
+        reqs[1].schema["properties"]["object"]["enum"]
+            .as_array()
+            .unwrap()
+            .len(),
+        40
+    );
+    assert_eq!(
+        lines(&run.journal, "perceive")[0]["segments"]
+            .as_array()
+            .unwrap()
+            .len(),
+        40
+    );
     match &calls.lock().unwrap()[0] {
         PrimitiveCall::NavigateNear { target } => assert_eq!(target.bbox, grid_boxes(40)[36].0),
         c => panic!("{c:?}"),
@@ -225,26 +378,52 @@ async fn history_images_are_bounded_and_shared() {
     let spec = spec(&bundle, &out, "bumble", 8);
     let mut backend = ScriptedBackend::new();
     let mut perception = ScriptedPerception::new(grid_boxes(3));
-    let vlm = ScriptedVlm::new(plan((0..8).map(|_| ("move_base", vec![("direction", "forward")])).collect()));
+    let vlm = ScriptedVlm::new(plan(
+        (0..8)
+            .map(|_| ("move_base", vec![("direction", "forward")]))
+            .collect(),
+    ));
     let run = run(&bundle, &spec, &mut backend, &mut perception, vlm.clone()).await;
     assert_eq!(run.result.steps, 8);
-    let stage1: Vec<VlmRequest> =
-        vlm.requests().into_iter().filter(|r| matches!(r.query, Query::SkillSelection { .. })).collect();
+    let stage1: Vec<VlmRequest> = vlm
+        .requests()
+        .into_iter()
+        .filter(|r| matches!(r.query, Query::SkillSelection { .. }))
+        .collect();
     let counts: Vec<usize> = stage1.iter().map(image_count).collect();
-    assert_eq!(counts, vec![1, 2, 3, 4, 4, 4, 4, 4], "current view + at most 3 history images");
+    assert_eq!(
+        counts,
+        vec![1, 2, 3, 4, 4, 4, 4, 4],
+        "current view + at most 3 history images"
+    );
     let last = user_text(&stage1[7]);
-    assert!(last.contains("Step 1: subtask") && last.contains("Step 7: subtask"), "all steps as text: {last}");
-    assert!(last.contains("[image of step 6 attached]") && !last.contains("[image of step 3 attached]"), "{last}");
+    assert!(
+        last.contains("Step 1: subtask") && last.contains("Step 7: subtask"),
+        "all steps as text: {last}"
+    );
+    assert!(
+        last.contains("[image of step 6 attached]") && !last.contains("[image of step 3 attached]"),
+        "{last}"
+    );
     // The history image is the very bytes encoded at its step (no re-encoding).
     let img = |r: &VlmRequest, i: usize| -> Arc<Vec<u8>> {
         r.messages
             .iter()
             .flat_map(|m| &m.parts)
-            .filter_map(|p| if let bumble_core::vlm::Part::Image(i) = p { Some(i.data.clone()) } else { None })
+            .filter_map(|p| {
+                if let bumble_core::vlm::Part::Image(i) = p {
+                    Some(i.data.clone())
+                } else {
+                    None
+                }
+            })
             .nth(i)
             .unwrap()
     };
-    assert!(Arc::ptr_eq(&img(&stage1[4], 0), &img(&stage1[5], 0)) || Arc::ptr_eq(&img(&stage1[5], 0), &img(&stage1[4], 1)));
+    assert!(
+        Arc::ptr_eq(&img(&stage1[4], 0), &img(&stage1[5], 0))
+            || Arc::ptr_eq(&img(&stage1[5], 0), &img(&stage1[4], 1))
+    );
 }
 
 const LIGHT_SKILL: &str = r#"name: switch_light
@@ -266,7 +445,11 @@ executor:
 #[tokio::test]
 async fn a_config_only_skill_is_offered_and_executed() {
     let tmp = tempfile::tempdir().unwrap();
-    let bundle = fixture_bundle(&tmp.path().join("bundle"), &[("switch_light.yaml", LIGHT_SKILL)], &[]);
+    let bundle = fixture_bundle(
+        &tmp.path().join("bundle"),
+        &[("switch_light.yaml", LIGHT_SKILL)],
+        &[],
+    );
     let out = tmp.path().join("trace");
     let spec = spec(&bundle, &out, "bumble", 2);
     let mut backend = ScriptedBackend::new();
@@ -275,14 +458,24 @@ async fn a_config_only_skill_is_offered_and_executed() {
     let vlm = ScriptedVlm::new(plan(vec![("switch_light", vec![("state", "on")])]));
     let run = run(&bundle, &spec, &mut backend, &mut perception, vlm.clone()).await;
     let reqs = vlm.requests();
-    let skills = reqs[0].schema["properties"]["skill_name"]["enum"].as_array().unwrap();
+    let skills = reqs[0].schema["properties"]["skill_name"]["enum"]
+        .as_array()
+        .unwrap();
     assert!(skills.contains(&json!("switch_light")));
-    assert!(user_text(&reqs[0]).contains("switch_light (arguments: state): Switches the room light on or off."));
+    assert!(
+        user_text(&reqs[0])
+            .contains("switch_light (arguments: state): Switches the room light on or off.")
+    );
     match &calls.lock().unwrap()[0] {
-        PrimitiveCall::SetState { key, value } => assert_eq!((key.as_str(), value.as_str()), ("light.room", "on")),
+        PrimitiveCall::SetState { key, value } => {
+            assert_eq!((key.as_str(), value.as_str()), ("light.room", "on"))
+        }
         c => panic!("{c:?}"),
     }
-    assert_eq!(lines(&run.journal, "execute")[0]["params"], json!({"state": "on"}));
+    assert_eq!(
+        lines(&run.journal, "execute")[0]["params"],
+        json!({"state": "on"})
+    );
 }
 
 #[tokio::test]
@@ -295,23 +488,46 @@ async fn without_set_of_marks_the_vlm_describes_and_perception_is_re_queried() {
     let calls = backend.calls.clone();
     let mut perception = ScriptedPerception::new(grid_boxes(3));
     let wanted = bx(300, 300, 340, 360);
-    perception.by_query.insert("the silver diet cola can".into(), vec![(bx(0, 0, 20, 20), vec![], 0.3), (wanted, vec![], 0.8)]);
+    perception.by_query.insert(
+        "the silver diet cola can".into(),
+        vec![(bx(0, 0, 20, 20), vec![], 0.3), (wanted, vec![], 0.8)],
+    );
     let queries = perception.queries.clone();
     let vlm = ScriptedVlm::sequence(vec![
-        r#"{"reasoning": "r", "subtask": "pick the diet cola", "skill_name": "pick_up_object"}"#.into(),
-        r#"{"reasoning": "the label says diet", "object_of_interest": "the silver diet cola can"}"#.into(),
+        r#"{"reasoning": "r", "subtask": "pick the diet cola", "skill_name": "pick_up_object"}"#
+            .into(),
+        r#"{"reasoning": "the label says diet", "object_of_interest": "the silver diet cola can"}"#
+            .into(),
     ]);
     let run = run(&bundle, &spec, &mut backend, &mut perception, vlm.clone()).await;
     let reqs = vlm.requests();
-    assert!(reqs[1].schema["properties"]["object_of_interest"].get("enum").is_none(), "free text, no enum");
+    assert!(
+        reqs[1].schema["properties"]["object_of_interest"]
+            .get("enum")
+            .is_none(),
+        "free text, no enum"
+    );
     assert!(user_text(&reqs[1]).contains("Describe the one object"));
-    assert!(!user_text(&reqs[0]).contains("mark 1"), "no marks without SoM");
-    assert!(queries.lock().unwrap().contains(&"the silver diet cola can".to_string()));
+    assert!(
+        !user_text(&reqs[0]).contains("mark 1"),
+        "no marks without SoM"
+    );
+    assert!(
+        queries
+            .lock()
+            .unwrap()
+            .contains(&"the silver diet cola can".to_string())
+    );
     match &calls.lock().unwrap()[0] {
-        PrimitiveCall::Pick { target } => assert_eq!(target.bbox, wanted, "the best-scoring segment"),
+        PrimitiveCall::Pick { target } => {
+            assert_eq!(target.bbox, wanted, "the best-scoring segment")
+        }
         c => panic!("{c:?}"),
     }
-    assert_eq!(lines(&run.journal, "parameter")[0]["candidate"], "the silver diet cola can");
+    assert_eq!(
+        lines(&run.journal, "parameter")[0]["candidate"],
+        "the silver diet cola can"
+    );
 }
 
 #[tokio::test]
@@ -322,13 +538,19 @@ async fn inner_monologue_sends_no_images_but_a_scene_description() {
     let spec = spec(&bundle, &out, "inner_monologue", 2);
     let mut backend = ScriptedBackend::new();
     let mut perception = ScriptedPerception::new(grid_boxes(2));
-    let vlm = ScriptedVlm::new(plan(vec![("pick_up_object", vec![("object_of_interest", "1")])]));
+    let vlm = ScriptedVlm::new(plan(vec![(
+        "pick_up_object",
+        vec![("object_of_interest", "1")],
+    )]));
     run(&bundle, &spec, &mut backend, &mut perception, vlm.clone()).await;
     for r in vlm.requests() {
         assert_eq!(image_count(&r), 0);
     }
     let text = user_text(&vlm.requests()[0]);
-    assert!(text.contains("Perception (query `all objects`) finds 2 segment(s)"), "{text}");
+    assert!(
+        text.contains("Perception (query `all objects`) finds 2 segment(s)"),
+        "{text}"
+    );
 }
 
 #[tokio::test]
@@ -339,9 +561,19 @@ async fn provider_failure_ends_the_trial_with_an_error_line() {
     let spec = spec(&bundle, &out, "bumble", 5);
     let mut backend = ScriptedBackend::new();
     let mut perception = ScriptedPerception::new(grid_boxes(1));
-    let vlm = ScriptedVlm::new(|_, _| Err(VlmError::Exhausted { provider: "test".into(), attempts: 4, last: "HTTP 503".into() }));
+    let vlm = ScriptedVlm::new(|_, _| {
+        Err(VlmError::Exhausted {
+            provider: "test".into(),
+            attempts: 4,
+            last: "HTTP 503".into(),
+        })
+    });
     let run = run(&bundle, &spec, &mut backend, &mut perception, vlm).await;
-    assert!(matches!(run.result.end, bumble_agent::EndReason::Error(ref m) if m.contains("HTTP 503")), "{:?}", run.result.end);
+    assert!(
+        matches!(run.result.end, bumble_agent::EndReason::Error(ref m) if m.contains("HTTP 503")),
+        "{:?}",
+        run.result.end
+    );
     let err = lines(&run.journal, "error");
     assert_eq!(err.len(), 1);
     assert_eq!(run.journal.last().unwrap()["type"], "end");
@@ -363,7 +595,10 @@ async fn cancellation_stops_between_steps() {
     });
     let run = run(&bundle, &spec, &mut backend, &mut perception, vlm).await;
     assert_eq!(run.result.end, bumble_agent::EndReason::Cancelled);
-    assert_eq!(lines(&run.journal, "error")[0]["message"], "cancelled (Ctrl-C)");
+    assert_eq!(
+        lines(&run.journal, "error")[0]["message"],
+        "cancelled (Ctrl-C)"
+    );
     assert_eq!(run.journal.last().unwrap()["type"], "end");
 }
 
@@ -384,20 +619,46 @@ async fn replay_of_a_trace_makes_identical_decisions() {
     ];
     let mut b1 = ScriptedBackend::new();
     let mut p1 = ScriptedPerception::new(grid_boxes(3));
-    let r1 = run(&bundle, &spec(&bundle, &first, "bumble", 6), &mut b1, &mut p1, ScriptedVlm::sequence(script)).await;
+    let r1 = run(
+        &bundle,
+        &spec(&bundle, &first, "bumble", 6),
+        &mut b1,
+        &mut p1,
+        ScriptedVlm::sequence(script),
+    )
+    .await;
     assert_eq!(r1.result.end, bumble_agent::EndReason::Done);
     let replay = Arc::new(bumble_vlm::ReplayProvider::open(&first).expect("replay"));
     let mut b2 = ScriptedBackend::new();
     let mut p2 = ScriptedPerception::new(grid_boxes(3));
-    let r2 = run(&bundle, &spec(&bundle, &second, "bumble", 6), &mut b2, &mut p2, replay).await;
-    assert_eq!(r2.result.end, bumble_agent::EndReason::Done, "{:?}", r2.result);
+    let r2 = run(
+        &bundle,
+        &spec(&bundle, &second, "bumble", 6),
+        &mut b2,
+        &mut p2,
+        replay,
+    )
+    .await;
+    assert_eq!(
+        r2.result.end,
+        bumble_agent::EndReason::Done,
+        "{:?}",
+        r2.result
+    );
     compare_decisions(&first, &second).expect("identical decisions");
     assert_eq!(lines(&r1.journal, "execute").len(), 4);
     // And a trace that differs is told apart.
     let third = tmp.path().join("third");
     let mut b3 = ScriptedBackend::new();
     let mut p3 = ScriptedPerception::new(grid_boxes(3));
-    run(&bundle, &spec(&bundle, &third, "bumble", 6), &mut b3, &mut p3, ScriptedVlm::sequence(vec![])).await;
+    run(
+        &bundle,
+        &spec(&bundle, &third, "bumble", 6),
+        &mut b3,
+        &mut p3,
+        ScriptedVlm::sequence(vec![]),
+    )
+    .await;
     assert!(compare_decisions(&first, &third).is_err());
 }
 
@@ -405,18 +666,42 @@ async fn replay_of_a_trace_makes_identical_decisions() {
 async fn lessons_reach_stage_1_and_stage_2_but_not_come() {
     let tmp = tempfile::tempdir().unwrap();
     let mem = [
-        ("0001-pick.yaml", "stage: parameter\nskill: pick_up_object\nparameter: object_of_interest\ninstruction: bring me a diet soda\nsubtask: pick the diet soda\nwrong: \"3\"\ncorrect: \"1\"\nlesson: Read the can's label; a regular cola is not a diet soda.\n"),
-        ("0002-select.yaml", "stage: skill_selection\nskill: pick_up_object\ninstruction: bring me a diet soda\nwrong: pick_up_object\ncorrect: move_base\nlesson: Objects farther than arm reach need the base moved first.\n"),
+        (
+            "0001-pick.yaml",
+            "stage: parameter\nskill: pick_up_object\nparameter: object_of_interest\ninstruction: bring me a diet soda\nsubtask: pick the diet soda\nwrong: \"3\"\ncorrect: \"1\"\nlesson: Read the can's label; a regular cola is not a diet soda.\n",
+        ),
+        (
+            "0002-select.yaml",
+            "stage: skill_selection\nskill: pick_up_object\ninstruction: bring me a diet soda\nwrong: pick_up_object\ncorrect: move_base\nlesson: Objects farther than arm reach need the base moved first.\n",
+        ),
     ];
     let bundle = fixture_bundle(&tmp.path().join("bundle"), &[], &mem);
     for (variant, expect) in [("bumble", true), ("come", false)] {
         let out = tmp.path().join(variant);
         let mut backend = ScriptedBackend::new();
         let mut perception = ScriptedPerception::new(grid_boxes(3));
-        let vlm = ScriptedVlm::new(plan(vec![("pick_up_object", vec![("object_of_interest", "1")])]));
-        run(&bundle, &spec(&bundle, &out, variant, 1), &mut backend, &mut perception, vlm.clone()).await;
+        let vlm = ScriptedVlm::new(plan(vec![(
+            "pick_up_object",
+            vec![("object_of_interest", "1")],
+        )]));
+        run(
+            &bundle,
+            &spec(&bundle, &out, variant, 1),
+            &mut backend,
+            &mut perception,
+            vlm.clone(),
+        )
+        .await;
         let reqs = vlm.requests();
-        assert_eq!(user_text(&reqs[0]).contains("need the base moved first"), expect, "{variant} stage 1");
-        assert_eq!(user_text(&reqs[1]).contains("a regular cola is not a diet soda"), expect, "{variant} stage 2");
+        assert_eq!(
+            user_text(&reqs[0]).contains("need the base moved first"),
+            expect,
+            "{variant} stage 1"
+        );
+        assert_eq!(
+            user_text(&reqs[1]).contains("a regular cola is not a diet soda"),
+            expect,
+            "{variant} stage 2"
+        );
     }
 }

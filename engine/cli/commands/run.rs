@@ -167,8 +167,17 @@ fn print_step(e: &StepEvent) {
     );
 }
 
+/// Builds the VLM from the simulator's oracle instead of the `--vlm` spec (tests use it to put
+/// the oracle behind a real HTTP server).
+pub type VlmFactory = Box<dyn FnOnce(bumble_sim::Oracle, &Settings) -> anyhow::Result<Arc<dyn VlmProvider>>>;
+
 /// Runs one trial; exit 0 on task success, 1 on failure.
 pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
+    run_with(args, None).map(|(code, _)| code)
+}
+
+/// [`run`] with an optional VLM factory; also returns the trial's result.
+pub fn run_with(args: RunArgs, factory: Option<VlmFactory>) -> anyhow::Result<(ExitCode, TrialResult)> {
     let bundle = super::load_bundle(&args.bundle)?;
     let r = resolve(&bundle, &args)?;
     if r.out.exists()
@@ -190,9 +199,9 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
         serde_json::to_string_pretty(&recorded)?,
     )
     .context("writing run.json")?;
-    let result = trial(&bundle, &args, &r)?;
+    let result = trial(&bundle, &args, &r, factory)?;
     summarize(&result);
-    Ok(match result.success {
+    let code = match result.success {
         Some(true) => ExitCode::SUCCESS,
         Some(false) => ExitCode::from(1),
         None => {
@@ -202,7 +211,8 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
                 ExitCode::from(1)
             }
         }
-    })
+    };
+    Ok((code, result))
 }
 
 fn sim_options(args: &RunArgs) -> anyhow::Result<bumble_sim::SimOptions> {
@@ -226,7 +236,7 @@ fn sim_options(args: &RunArgs) -> anyhow::Result<bumble_sim::SimOptions> {
     Ok(o)
 }
 
-fn trial(bundle: &Bundle, args: &RunArgs, r: &Resolved) -> anyhow::Result<TrialResult> {
+fn trial(bundle: &Bundle, args: &RunArgs, r: &Resolved, factory: Option<VlmFactory>) -> anyhow::Result<TrialResult> {
     let d = &bundle.manifest.defaults;
     let robot = args.robot.clone().unwrap_or_else(|| d.robot.clone());
     if robot != "sim" {
@@ -256,7 +266,9 @@ fn trial(bundle: &Bundle, args: &RunArgs, r: &Resolved) -> anyhow::Result<TrialR
         .context("starting the async runtime")?;
     let cancel = bumble_vlm::Cancel::new();
     let spec_str = args.vlm.clone().unwrap_or_else(|| d.vlm.clone());
-    let vlm: Arc<dyn VlmProvider> = if spec_str == "oracle" {
+    let vlm: Arc<dyn VlmProvider> = if let Some(make) = factory {
+        make(oracle, &r.settings)?
+    } else if spec_str == "oracle" {
         Arc::new(oracle)
     } else {
         let spec = bumble_vlm::VlmSpec::parse(&spec_str).map_err(|e| anyhow::anyhow!("{e}"))?;

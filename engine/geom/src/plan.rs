@@ -3,7 +3,14 @@
 //! distance transform and stored as a bitset), with dynamic [`Overlay`]s rasterised per query into
 //! small bounding-box bitsets instead of copying the map.
 //!
-//! A [`Planner`] owns generation-stamped scratch buffers, so repeated queries allocate nothing.
+//! A [`Planner`] owns reusable scratch buffers (one u64 per cell: unreached, closed by an overlay,
+//! or cost so far; only the cells a search touched are reset), so repeated queries allocate
+//! nothing. Costs are exact integers (a Pell approximation of √2 chosen per map so that integer
+//! and real costs order identically, see `MoveCosts`), which lets the open list be a monotone
+//! radix heap, last-in-first-out among equal f (deepest first, so open floors expand about the
+//! path only), and paths be rebuilt from costs alone. The map is stored with a one-cell blocked
+//! border, so neighbour indices are fixed offsets with no edge tests.
+//!
 //! Diagonal moves never cut a corner: both orthogonal neighbours must be free. When overlays make
 //! the goal unreachable, the planner re-plans without them and reports the overlays on that path as
 //! the blockers ([`PlanError::Blocked`]), distinct from a static map with no path at all.
@@ -851,15 +858,12 @@ impl Planner {
                 (c - pw + 1, c + 1, c - pw),
                 (c - pw - 1, c - 1, c - pw),
             ];
-            let prev = straight
-                .into_iter()
-                .find(|&i| pred(i, cs, vc))
-                .or_else(|| {
-                    diagonal
-                        .into_iter()
-                        .find(|&(i, a, b)| pred(i, cd, vc) && free(a) && free(b))
-                        .map(|(i, _, _)| i)
-                });
+            let prev = straight.into_iter().find(|&i| pred(i, cs, vc)).or_else(|| {
+                diagonal
+                    .into_iter()
+                    .find(|&(i, a, b)| pred(i, cd, vc) && free(a) && free(b))
+                    .map(|(i, _, _)| i)
+            });
             let Some(p) = prev else {
                 break; // defensive: cannot happen after a successful search
             };
@@ -888,5 +892,61 @@ fn make_path(grid: &OccupancyGrid, cells: Vec<Cell>) -> Path {
         cells,
         points,
         length_m,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::MoveCosts;
+
+    /// Sign of `da + db·√2`, exactly.
+    fn real_sign(da: i64, db: i64) -> std::cmp::Ordering {
+        use std::cmp::Ordering::*;
+        match (da.signum(), db.signum()) {
+            (0, 0) => Equal,
+            (a, b) if a >= 0 && b >= 0 => Greater,
+            (a, b) if a <= 0 && b <= 0 => Less,
+            // opposite signs: compare |da| with |db|·√2 by squares
+            (a, _) => {
+                let (l, r) = (da * da, 2 * db * db);
+                if (l > r) == (a > 0) { Greater } else { Less }
+            }
+        }
+    }
+
+    #[test]
+    fn integer_costs_order_move_mixes_like_real_costs() {
+        for bound in [3u64, 10, 40] {
+            let c = MoveCosts::for_bound(bound);
+            assert!(c.straight > bound, "{c:?}");
+            let (s, d) = (c.straight as i64, c.diag as i64);
+            let lim = bound as i64;
+            for a1 in 0..=lim {
+                for b1 in 0..=lim {
+                    for a2 in 0..=lim {
+                        for b2 in 0..=lim {
+                            let int = (a1 * s + b1 * d).cmp(&(a2 * s + b2 * d));
+                            assert_eq!(
+                                int,
+                                real_sign(a1 - a2, b1 - b2),
+                                "{c:?} ({a1},{b1}) ({a2},{b2})"
+                            );
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn costs_are_pell_convergents_without_overflow() {
+        let c = MoveCosts::for_bound(4_008_000);
+        assert_eq!((c.straight, c.diag), (6_625_109, 9_369_319));
+        let huge = (u32::MAX as u64) * 2;
+        let c = MoveCosts::for_bound(huge);
+        assert!(c.diag.checked_mul(huge).is_some());
+        // diag² − 2·straight² = ±1 (Pell)
+        let (s, d) = (i128::from(c.straight), i128::from(c.diag));
+        assert_eq!((d * d - 2 * s * s).abs(), 1);
     }
 }

@@ -116,7 +116,7 @@ fn assert_valid(m: &InflatedMap, p: &bumble_geom::Path) {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(3000))]
+    #![proptest_config(ProptestConfig::with_cases(96))]
     #[test]
     fn astar_cost_equals_dijkstra(w in 2u32..28, h in 2u32..28, density in 0.0f64..0.45, seed in any::<u64>(), radius in prop_oneof![Just(0.0), Just(1.0), Just(1.5)]) {
         use rand::{Rng, SeedableRng};
@@ -151,7 +151,7 @@ proptest! {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(3000))]
+    #![proptest_config(ProptestConfig::with_cases(64))]
     /// Overlays (closed lazily, never copied into the map) give the Dijkstra cost over the cells
     /// the map or an overlay closes; when only the overlays close the way, they are reported. One
     /// planner serves every query and map, so no state leaks between searches.

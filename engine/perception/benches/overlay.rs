@@ -1,5 +1,6 @@
 //! Per-step perception overhead at 640×480 with 25 segments: post-processing (back-projection,
 //! distances, central pixels) and drawing the Set-of-Mark labels.
+#![allow(missing_docs)] // criterion's generated functions
 
 use bumble_core::{Frame, Segment};
 use bumble_geom::camera::PixelBox;
@@ -34,6 +35,10 @@ fn bench(c: &mut Criterion) {
         base_pose: Pose2::new(1.0, 2.0, 0.5),
     };
     let segs = segments();
+    // the floor under everything: one pass over the masks' pixels
+    c.bench_function("mask_iter_640x480_25_segments", |b| {
+        b.iter(|| black_box(segs.iter().map(|s| s.mask.iter().map(|(x, y)| x + y).sum::<u32>()).sum::<u32>()))
+    });
     c.bench_function("postprocess_640x480_25_segments", |b| b.iter(|| black_box(postprocess(&frame, segs.clone(), None))));
     let base = image::RgbImage::from_pixel(W, H, image::Rgb([90, 90, 90]));
     let reqs: Vec<MarkRequest> = segs.iter().enumerate().map(|(i, s)| MarkRequest { id: (i + 1).to_string(), mask: &s.mask, small: i % 8 == 7 }).collect();

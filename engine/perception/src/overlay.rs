@@ -349,10 +349,21 @@ fn inflate(r: MarkRect, by: u32) -> MarkRect {
     MarkRect { x_px: x, y_px: y, width_px: r.right_px() + by - x, height_px: r.bottom_px() + by - y }
 }
 
-/// Candidate centres, best first: for an ordinary segment its anchor and then rings around it;
-/// for a small one the eight places beside its box and then rings around those.
-fn candidates(anchor: (u32, u32), small_box: Option<MarkRect>, size: (u32, u32), img: (u32, u32), out: &mut Vec<(f64, f64)>) {
-    out.clear();
+/// Finds a free place for a label of `size`, trying centres best first: for an ordinary segment
+/// its anchor and then rings around it; for a small one the eight places beside its box first.
+/// Rings are generated lazily, so an uncrowded mark costs one or two tests.
+fn place(
+    anchor: (u32, u32),
+    small_box: Option<MarkRect>,
+    size: (u32, u32),
+    img: (u32, u32),
+    placed: &[MarkRect],
+    avoid: &[MarkRect],
+) -> Option<MarkRect> {
+    let try_at = |cx: f64, cy: f64| {
+        let r = rect_centred(cx, cy, size, img);
+        free(&r, placed, avoid).then_some(r)
+    };
     let (ax, ay) = (f64::from(anchor.0), f64::from(anchor.1));
     let (lw, lh) = (f64::from(size.0), f64::from(size.1));
     if let Some(b) = small_box {
@@ -362,7 +373,7 @@ fn candidates(anchor: (u32, u32), small_box: Option<MarkRect>, size: (u32, u32),
         for k in 0..4 {
             let g = gap + f64::from(k) * lh / 2.0;
             let (dx, dy) = (lw / 2.0 + g, lh / 2.0 + g);
-            out.extend_from_slice(&[
+            let beside = [
                 (x1 + dx, my),
                 (x0 - dx, my),
                 (mx, y0 - dy),
@@ -371,10 +382,13 @@ fn candidates(anchor: (u32, u32), small_box: Option<MarkRect>, size: (u32, u32),
                 (x0 - dx, y0 - dy),
                 (x1 + dx, y1 + dy),
                 (x0 - dx, y1 + dy),
-            ]);
+            ];
+            if let Some(r) = beside.iter().find_map(|&(cx, cy)| try_at(cx, cy)) {
+                return Some(r);
+            }
         }
-    } else {
-        out.push((ax, ay));
+    } else if let Some(r) = try_at(ax, ay) {
+        return Some(r);
     }
     let step = (lh / 2.0).max(4.0);
     let max_r = f64::from(img.0.max(img.1));
@@ -384,10 +398,13 @@ fn candidates(anchor: (u32, u32), small_box: Option<MarkRect>, size: (u32, u32),
         let n = 8 * k;
         for j in 0..n {
             let a = std::f64::consts::TAU * f64::from(j) / f64::from(n);
-            out.push((ax + r * a.cos(), ay + r * a.sin()));
+            if let Some(found) = try_at(ax + r * a.cos(), ay + r * a.sin()) {
+                return Some(found);
+            }
         }
         k += 1;
     }
+    None
 }
 
 fn free(r: &MarkRect, placed: &[MarkRect], avoid: &[MarkRect]) -> bool {
@@ -410,20 +427,17 @@ pub fn draw_segment_marks(img: &mut RgbImage, marks: &[MarkRequest<'_>], opts: M
         marks.iter().zip(&infos).filter(|(m, _)| m.small).filter_map(|(_, i)| i.bbox.map(|b| inflate(b, 1))).collect();
     let mut placed_rects: Vec<MarkRect> = Vec::with_capacity(marks.len());
     let mut out = Vec::with_capacity(marks.len());
-    let mut cands = Vec::new();
     for (m, info) in marks.iter().zip(&infos) {
         let font_px = if m.small { opts.small_font_px } else { opts.font_px };
         let size = label_size(&m.id, font_px, opts.padding_px);
         let small_box = if m.small { info.bbox } else { None };
-        candidates(info.anchor, small_box, size, dims, &mut cands);
         let fits = size.0 <= dims.0 && size.1 <= dims.1;
-        let mut found = None;
-        if fits {
-            found = cands.iter().map(|&(cx, cy)| rect_centred(cx, cy, size, dims)).find(|r| free(r, &placed_rects, &avoid));
-            if found.is_none() {
-                found = raster_search(info.anchor, size, dims, &placed_rects, &avoid);
-            }
-        }
+        let found = if fits {
+            place(info.anchor, small_box, size, dims, &placed_rects, &avoid)
+                .or_else(|| raster_search(info.anchor, size, dims, &placed_rects, &avoid))
+        } else {
+            None
+        };
         let (rect, forced) = match found {
             Some(r) => (r, false),
             None => (rect_centred(f64::from(info.anchor.0), f64::from(info.anchor.1), size, dims), true),

@@ -3,6 +3,10 @@
 //! masked pixel has valid depth), a mask pixel near the middle of the mask (where a mark goes and
 //! where the oracle looks), and optionally the free ground pose next to the object.
 //!
+//! Geometry follows `bumble_geom::camera` (the same pinhole back-projection and head mount as
+//! [`bumble_geom::Camera::back_project`]), fused into one pass per mask that also sums the
+//! pixel centroid, and bounded to [`MAX_POINTS_PER_SEGMENT`] points per segment.
+//!
 //! Nothing here fails: a segment whose mask does not fit the frame is kept with all its pixels
 //! counted invalid and the reason in [`Perceived::problem`], so one bad segment never hides the
 //! others.
@@ -100,11 +104,46 @@ pub fn postprocess(frame: &Frame, segments: Vec<Segment>, grid: Option<&Occupanc
 
 /// [`postprocess`] against a prepared [`Ground`] (or none).
 pub fn postprocess_on(frame: &Frame, segments: Vec<Segment>, ground: Option<Ground<'_>>) -> Vec<Perceived> {
-    segments.into_iter().map(|s| one(frame, s, ground)).collect()
+    let geo = frame_geometry(frame);
+    segments.into_iter().map(|s| one(&geo, frame, s, ground)).collect()
 }
 
-fn one(frame: &Frame, segment: Segment, ground: Option<Ground<'_>>) -> Perceived {
-    let pixel = central_pixel(&segment);
+/// Geometry is computed from at most this many valid pixels per segment, taken at an even
+/// stride over the mask; counts of valid and invalid pixels are always exact. 512 evenly spread
+/// points keep the centroid and the nearest distance within a few pixels' footprint of the full
+/// computation, while 25 large segments stay well under a millisecond.
+pub const MAX_POINTS_PER_SEGMENT: usize = 512;
+
+/// What stays the same for every segment of a frame.
+struct FrameGeometry<'a> {
+    intrinsics: bumble_geom::Intrinsics,
+    camera_in_base: bumble_geom::nalgebra::Isometry3<f64>,
+    base_in_map: bumble_geom::nalgebra::Isometry3<f64>,
+    depth: &'a [f32],
+    width: u32,
+    height: u32,
+}
+
+fn frame_geometry(frame: &Frame) -> Result<FrameGeometry<'_>, String> {
+    let k = frame.camera.intrinsics;
+    k.validate().map_err(|e| e.to_string())?;
+    if frame.depth_m.len() != k.width as usize * k.height as usize {
+        return Err(format!("depth image has {} values, expected {}x{}", frame.depth_m.len(), k.width, k.height));
+    }
+    if !frame.base_pose.is_finite() {
+        return Err(format!("base pose is not finite: {:?}", frame.base_pose));
+    }
+    Ok(FrameGeometry {
+        intrinsics: k,
+        camera_in_base: frame.camera.mount.camera_in_base(),
+        base_in_map: frame.base_pose.to_isometry3(),
+        depth: &frame.depth_m,
+        width: k.width,
+        height: k.height,
+    })
+}
+
+fn one(geo: &Result<FrameGeometry<'_>, String>, frame: &Frame, segment: Segment, ground: Option<Ground<'_>>) -> Perceived {
     let tags = segment.tags.clone();
     let mut out = Perceived {
         valid_points: 0,
@@ -112,22 +151,64 @@ fn one(frame: &Frame, segment: Segment, ground: Option<Ground<'_>>) -> Perceived
         centroid_map: None,
         distance_m: None,
         nearest_ground: None,
-        pixel,
+        pixel: (0, 0),
         tags,
         problem: None,
         segment,
     };
-    match frame.camera.back_project(frame.base_pose, &frame.depth_m, &out.segment.mask) {
-        Ok(bp) => {
-            out.valid_points = bp.points_map.len();
-            out.invalid_points = bp.invalid;
-            out.centroid_map = bp.centroid_map().map(|c| [c.x, c.y, c.z]);
-            out.distance_m = bp.nearest_distance_m();
-            if let Some(g) = ground {
-                out.nearest_ground = nearest_ground(g, &bp.points_map, frame.base_pose);
-            }
+    let mask = out.segment.mask.clone();
+    let geo = match geo {
+        Ok(g) if mask.width() == g.width && mask.height() == g.height => g,
+        Ok(g) => {
+            out.pixel = central_pixel(&out.segment);
+            out.problem = Some(format!("mask is {}x{}, depth image {}x{}", mask.width(), mask.height(), g.width, g.height));
+            return out;
         }
-        Err(e) => out.problem = Some(e.to_string()),
+        Err(e) => {
+            out.pixel = central_pixel(&out.segment);
+            out.problem = Some(e.clone());
+            return out;
+        }
+    };
+    let stride = mask.count().div_ceil(MAX_POINTS_PER_SEGMENT).max(1);
+    let (mut sx, mut sy) = (0u64, 0u64);
+    let mut valid = 0usize;
+    let mut points_map: Vec<Point3<f64>> = Vec::with_capacity(mask.count().min(MAX_POINTS_PER_SEGMENT + 1));
+    let mut sum = bumble_geom::nalgebra::Vector3::zeros();
+    let mut nearest = f64::INFINITY;
+    let w = geo.width as usize;
+    let mut skip = 0usize;
+    for (x, y) in mask.iter() {
+        sx += u64::from(x);
+        sy += u64::from(y);
+        let z = f64::from(geo.depth[y as usize * w + x as usize]);
+        if !(z.is_finite() && z > 0.0) {
+            continue;
+        }
+        valid += 1;
+        if skip > 0 {
+            skip -= 1;
+            continue;
+        }
+        skip = stride - 1;
+        let pc = geo.intrinsics.back_project(f64::from(x) + 0.5, f64::from(y) + 0.5, z);
+        let pb = geo.camera_in_base * pc;
+        nearest = nearest.min(pb.x.hypot(pb.y));
+        let pm = geo.base_in_map * pb;
+        sum += pm.coords;
+        points_map.push(pm);
+    }
+    let n = mask.count();
+    out.valid_points = valid;
+    out.invalid_points = n - valid;
+    out.pixel = if n == 0 { central_pixel(&out.segment) } else { nearest_on_mask(&mask, sx as f64 / n as f64, sy as f64 / n as f64) };
+    if !points_map.is_empty() {
+        let c = sum / points_map.len() as f64;
+        out.centroid_map = Some([c.x, c.y, c.z]);
+        out.distance_m = Some(nearest);
+        if let Some(g) = ground {
+            out.nearest_ground = nearest_ground(g, &points_map, frame.base_pose);
+        }
     }
     out
 }
@@ -153,7 +234,16 @@ pub fn central_pixel(segment: &Segment) -> (u32, u32) {
         sx += u64::from(x);
         sy += u64::from(y);
     }
-    let (cx, cy) = (sx as f64 / n as f64, sy as f64 / n as f64);
+    nearest_on_mask(mask, sx as f64 / n as f64, sy as f64 / n as f64)
+}
+
+/// The mask pixel nearest (cx, cy): the rounded point itself when it is on the mask (the common,
+/// cheap case; at most half a pixel from the centroid either way), else a scan.
+fn nearest_on_mask(mask: &bumble_geom::Mask, cx: f64, cy: f64) -> (u32, u32) {
+    let (rx, ry) = (cx.round(), cy.round());
+    if rx >= 0.0 && ry >= 0.0 && mask.get(rx as u32, ry as u32) {
+        return (rx as u32, ry as u32);
+    }
     let mut best = (0u32, 0u32);
     let mut best_d = f64::INFINITY;
     for (x, y) in mask.iter() {

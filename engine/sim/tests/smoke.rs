@@ -1,17 +1,37 @@
+//! Landmark images and views render; set BUMBLE_SIM_PNG_DIR to keep the PNGs for a look.
 mod common;
-use bumble_core::RobotBackend;
+use bumble_core::{PrimitiveCall, RobotBackend};
+use bumble_sim::SimOptions;
+
+fn keep(name: &str, img: &image::RgbImage) {
+    if let Ok(dir) = std::env::var("BUMBLE_SIM_PNG_DIR") {
+        img.save(format!("{dir}/{name}.png")).expect("save");
+    }
+}
 
 #[test]
-fn fixture_loads_and_renders() {
+fn landmark_images_and_views_render() {
     let dir = tempfile::tempdir().expect("tmp");
     let bundle = common::bundle(dir.path());
-    let mut set = bumble_sim::SimSet::for_task(&bundle, "t1_soda", 1, Default::default()).expect("sim");
-    let obs = set.backend.observe().expect("observe");
-    let img = image::RgbImage::from_raw(obs.frame.width, obs.frame.height, obs.frame.rgb.to_vec()).expect("img");
-    img.save("/tmp/sim_smoke.png").expect("save");
     let paths = bumble_sim::render_landmark_images(&bundle, "t1").expect("landmarks");
-    for p in paths {
-        let name = p.file_name().unwrap().to_string_lossy().to_string();
-        std::fs::copy(&p, format!("/tmp/sim_lm_{name}")).unwrap();
+    assert_eq!(paths.len(), 8);
+    for p in &paths {
+        let img = image::open(p).expect("png").to_rgb8();
+        assert_eq!(img.dimensions(), (640, 480));
+        keep(&format!("landmark_{}", p.file_stem().unwrap().to_string_lossy()), &img);
     }
+    let (img, out) = bumble_sim::render_view(&bundle, "t1", None, 1, Some("elevator_1"), SimOptions::default()).expect("view");
+    assert!(out.depth_m.iter().all(|d| d.is_finite() && *d > 0.0), "every pixel sees a wall, floor or thing");
+    keep("view_elevator_1", &img);
+    // up close to the can: the printed label is readable
+    let mut set = bumble_sim::SimSet::for_task(&bundle, "t1_soda", 1, SimOptions { start_landmark: Some("kitchen_1".into()), ..SimOptions::default() }).expect("sim");
+    let obs = set.backend.observe().expect("observe");
+    let t = common::target_for(&mut set, &obs, "all objects", common::object(|o| o.attributes.get("diet").is_some_and(|d| d == "true"))).expect("diet can");
+    assert!(set.backend.execute(&PrimitiveCall::NavigateNear { target: t }).success);
+    let obs = set.backend.observe().expect("observe");
+    keep("closeup_can", &image::RgbImage::from_raw(640, 480, obs.frame.rgb.to_vec()).expect("img"));
+    // inside the cab
+    set.handle.lock().robot.pose = set.handle.lock().elevators[0].stops[&1].cab;
+    let obs = set.backend.observe().expect("observe");
+    keep("cab", &image::RgbImage::from_raw(640, 480, obs.frame.rgb.to_vec()).expect("img"));
 }

@@ -33,11 +33,16 @@ pub fn feasibility(ctx: &GenContext<'_>, pose: Pose2) -> Result<(), String> {
     let Some(f) = ctx.world.floor(floor) else {
         return Err(format!("blocked: floor {floor} has no map"));
     };
-    let footprint = Footprint::Circle { radius_m: ctx.settings.robot.footprint_radius_m };
+    let footprint = Footprint::Circle {
+        radius_m: ctx.settings.robot.footprint_radius_m,
+    };
     match footprint_collision(&f.grid, &[], &footprint, pose) {
         Ok(None) => Ok(()),
         Ok(Some(c)) => Err(match c.with {
-            Obstacle::Map => format!("blocked: the base would hit a wall or leave the map near ({:.2}, {:.2})", c.point.x, c.point.y),
+            Obstacle::Map => format!(
+                "blocked: the base would hit a wall or leave the map near ({:.2}, {:.2})",
+                c.point.x, c.point.y
+            ),
             Obstacle::Overlay(id) => format!("blocked: the base would hit {id}"),
         }),
         Err(e) => Err(format!("blocked: {e}")),
@@ -55,7 +60,9 @@ pub fn generate(param: &Parameter, ctx: &mut GenContext<'_>) -> Result<Generated
     let mut candidates = Vec::new();
     for direction in directions_of(param) {
         let Some((ux, uy)) = direction_vector(&direction) else {
-            return Err(format!("base_offsets does not know direction `{direction}`"));
+            return Err(format!(
+                "base_offsets does not know direction `{direction}`"
+            ));
         };
         let (dx_m, dy_m) = (ux * step_m, uy * step_m);
         let end = base.transform_point(Point2::new(dx_m, dy_m));
@@ -72,7 +79,11 @@ pub fn generate(param: &Parameter, ctx: &mut GenContext<'_>) -> Result<Generated
             origin,
             to,
             Some(&direction),
-            if feasible { ArrowStyle::Feasible } else { ArrowStyle::Infeasible },
+            if feasible {
+                ArrowStyle::Feasible
+            } else {
+                ArrowStyle::Infeasible
+            },
         );
         let mut explanation = format!("move the base {step_m:.2} m {direction}");
         if let Some(b) = &blocked {
@@ -85,8 +96,16 @@ pub fn generate(param: &Parameter, ctx: &mut GenContext<'_>) -> Result<Generated
             explanation,
             distance_m: None,
             feasible,
-            binding: Binding::Offset { direction, dx_m, dy_m },
+            binding: Binding::Offset {
+                direction,
+                dx_m,
+                dy_m,
+            },
         });
     }
-    Ok(Generated { candidates, image, free_text: false })
+    Ok(Generated {
+        candidates,
+        image,
+        free_text: false,
+    })
 }

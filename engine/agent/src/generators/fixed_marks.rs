@@ -26,5 +26,9 @@ pub fn generate(param: &Parameter, ctx: &mut GenContext<'_>) -> Result<Generated
             }
         })
         .collect();
-    Ok(Generated { candidates, image, free_text: false })
+    Ok(Generated {
+        candidates,
+        image,
+        free_text: false,
+    })
 }

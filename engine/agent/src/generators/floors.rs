@@ -30,5 +30,9 @@ pub fn generate(ctx: &mut GenContext<'_>) -> Result<Generated, String> {
     if candidates.is_empty() {
         return Err(format!("building `{}` has no floors", ctx.world.name()));
     }
-    Ok(Generated { candidates, image: ctx.image.clone(), free_text: false })
+    Ok(Generated {
+        candidates,
+        image: ctx.image.clone(),
+        free_text: false,
+    })
 }

@@ -16,7 +16,10 @@ pub fn generate(ctx: &mut GenContext<'_>) -> Result<Generated, String> {
     let floor = ctx.obs.state.floor;
     let landmarks = ctx.world.landmarks_on_floor(floor);
     if landmarks.is_empty() {
-        return Err(format!("floor {floor} of building `{}` has no landmarks", ctx.world.name()));
+        return Err(format!(
+            "floor {floor} of building `{}` has no landmarks",
+            ctx.world.name()
+        ));
     }
     let candidates: Vec<Candidate> = landmarks
         .iter()
@@ -51,7 +54,9 @@ pub fn generate(ctx: &mut GenContext<'_>) -> Result<Generated, String> {
                     // the letter and the explanation still identify the landmark.
                     let img = image::open(&l.image)
                         .map(|i| i.to_rgb8())
-                        .unwrap_or_else(|_| RgbImage::from_pixel(TILE_SIZE_PX.0, TILE_SIZE_PX.1, Rgb([90, 90, 90])));
+                        .unwrap_or_else(|_| {
+                            RgbImage::from_pixel(TILE_SIZE_PX.0, TILE_SIZE_PX.1, Rgb([90, 90, 90]))
+                        });
                     (letters(i), img)
                 })
                 .collect();
@@ -60,5 +65,9 @@ pub fn generate(ctx: &mut GenContext<'_>) -> Result<Generated, String> {
             grid
         }
     };
-    Ok(Generated { candidates, image, free_text: false })
+    Ok(Generated {
+        candidates,
+        image,
+        free_text: false,
+    })
 }

@@ -69,7 +69,9 @@ impl Binding {
         match self {
             Binding::Object { target, .. } => format!("object in frame {}", target.frame_seq),
             Binding::Landmark { id, .. } => id.clone(),
-            Binding::Offset { direction, .. } | Binding::Push { direction, .. } => direction.clone(),
+            Binding::Offset { direction, .. } | Binding::Push { direction, .. } => {
+                direction.clone()
+            }
             Binding::Mark(id) => id.clone(),
             Binding::Floor(f) => f.to_string(),
         }
@@ -142,12 +144,18 @@ pub struct GenContext<'a> {
 
 impl std::fmt::Debug for GenContext<'_> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("GenContext").field("frame", &self.obs.frame.seq).finish_non_exhaustive()
+        f.debug_struct("GenContext")
+            .field("frame", &self.obs.frame.seq)
+            .finish_non_exhaustive()
     }
 }
 
 /// Runs the generator of parameter `param` (named `name`).
-pub fn generate(name: &str, param: &Parameter, ctx: &mut GenContext<'_>) -> Result<Generated, String> {
+pub fn generate(
+    name: &str,
+    param: &Parameter,
+    ctx: &mut GenContext<'_>,
+) -> Result<Generated, String> {
     match param.generator.value.as_str() {
         "landmarks" => landmarks::generate(ctx),
         "segments" => segments::generate(param, ctx),
@@ -155,15 +163,23 @@ pub fn generate(name: &str, param: &Parameter, ctx: &mut GenContext<'_>) -> Resu
         "push_directions" => push_directions::generate(param, ctx),
         "fixed_marks" => fixed_marks::generate(param, ctx),
         "floors" => floors::generate(ctx),
-        other => Err(format!("parameter `{name}` uses generator `{other}`, which this engine does not have")),
+        other => Err(format!(
+            "parameter `{name}` uses generator `{other}`, which this engine does not have"
+        )),
     }
 }
 
 /// Turns a free-text answer (no Set-of-Mark) into a candidate by re-querying perception.
-pub fn resolve_free_text(param: &Parameter, text: &str, ctx: &mut GenContext<'_>) -> Result<Candidate, String> {
+pub fn resolve_free_text(
+    param: &Parameter,
+    text: &str,
+    ctx: &mut GenContext<'_>,
+) -> Result<Candidate, String> {
     match param.generator.value.as_str() {
         "segments" => segments::resolve_description(text, ctx),
-        other => Err(format!("generator `{other}` does not take a free-text answer")),
+        other => Err(format!(
+            "generator `{other}` does not take a free-text answer"
+        )),
     }
 }
 
@@ -180,8 +196,10 @@ pub fn direction_vector(name: &str) -> Option<(f64, f64)> {
 
 /// The directions a parameter offers (its `directions`, else every known direction).
 pub fn directions_of(param: &Parameter) -> Vec<String> {
-    param
-        .directions
-        .clone()
-        .unwrap_or_else(|| bumble_bundle::registry::DIRECTIONS.iter().map(|d| d.to_string()).collect())
+    param.directions.clone().unwrap_or_else(|| {
+        bumble_bundle::registry::DIRECTIONS
+            .iter()
+            .map(|d| d.to_string())
+            .collect()
+    })
 }

@@ -12,11 +12,20 @@ use serde_json::json;
 
 /// Runs the generator.
 pub fn generate(param: &Parameter, ctx: &mut GenContext<'_>) -> Result<Generated, String> {
-    let of = param.of.as_ref().map(|o| o.value.clone()).ok_or("push_directions needs `of`")?;
+    let of = param
+        .of
+        .as_ref()
+        .map(|o| o.value.clone())
+        .ok_or("push_directions needs `of`")?;
     let step_m = param.step_m.unwrap_or(0.5);
-    let chosen = ctx.chosen.get(&of).ok_or_else(|| format!("push_directions: parameter `{of}` has no chosen object yet"))?;
+    let chosen = ctx
+        .chosen
+        .get(&of)
+        .ok_or_else(|| format!("push_directions: parameter `{of}` has no chosen object yet"))?;
     let Binding::Object { target, .. } = &chosen.binding else {
-        return Err(format!("push_directions: parameter `{of}` is not an object"));
+        return Err(format!(
+            "push_directions: parameter `{of}` is not an object"
+        ));
     };
     let Some(c) = target.centroid_map else {
         return Err(format!(
@@ -28,12 +37,20 @@ pub fn generate(param: &Parameter, ctx: &mut GenContext<'_>) -> Result<Generated
     let (fx, fy) = {
         let (dx, dy) = (c[0] - base.x_m, c[1] - base.y_m);
         let n = dx.hypot(dy);
-        if n > 1e-6 { (dx / n, dy / n) } else { (base.yaw_rad.cos(), base.yaw_rad.sin()) }
+        if n > 1e-6 {
+            (dx / n, dy / n)
+        } else {
+            (base.yaw_rad.cos(), base.yaw_rad.sin())
+        }
     };
     let camera = ctx.obs.frame.camera;
     let grid = ctx.world.floor(ctx.obs.state.floor).map(|f| &f.grid);
     let mut image = ctx.image.clone();
-    let project = |x: f64, y: f64| camera.project_map(base, Point3::new(x, y, c[2])).map(|p| (p.x as f32, p.y as f32));
+    let project = |x: f64, y: f64| {
+        camera
+            .project_map(base, Point3::new(x, y, c[2]))
+            .map(|p| (p.x as f32, p.y as f32))
+    };
     let from = project(c[0], c[1]);
     let mut candidates = Vec::new();
     for direction in directions_of(param) {
@@ -45,9 +62,22 @@ pub fn generate(param: &Parameter, ctx: &mut GenContext<'_>) -> Result<Generated
             other => return Err(format!("push_directions does not know direction `{other}`")),
         };
         let end = [c[0] + dx * step_m, c[1] + dy * step_m];
-        let feasible = grid.is_none_or(|g| g.world_to_cell(end[0], end[1]).is_some_and(|cell| g.is_free(cell)));
+        let feasible = grid.is_none_or(|g| {
+            g.world_to_cell(end[0], end[1])
+                .is_some_and(|cell| g.is_free(cell))
+        });
         if let (Some(a), Some(b)) = (from, project(end[0], end[1])) {
-            draw_arrow(&mut image, a, b, Some(&direction), if feasible { ArrowStyle::Feasible } else { ArrowStyle::Infeasible });
+            draw_arrow(
+                &mut image,
+                a,
+                b,
+                Some(&direction),
+                if feasible {
+                    ArrowStyle::Feasible
+                } else {
+                    ArrowStyle::Infeasible
+                },
+            );
         }
         let mut explanation = format!("push object {of_id} {step_m:.2} m {direction}");
         if !feasible {
@@ -60,8 +90,16 @@ pub fn generate(param: &Parameter, ctx: &mut GenContext<'_>) -> Result<Generated
             explanation,
             distance_m: None,
             feasible,
-            binding: Binding::Push { direction, direction_map: [dx, dy], distance_m: step_m },
+            binding: Binding::Push {
+                direction,
+                direction_map: [dx, dy],
+                distance_m: step_m,
+            },
         });
     }
-    Ok(Generated { candidates, image, free_text: false })
+    Ok(Generated {
+        candidates,
+        image,
+        free_text: false,
+    })
 }

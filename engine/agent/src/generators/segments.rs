@@ -12,17 +12,28 @@ pub const SMALL_SEGMENT_PX: usize = 900;
 
 /// The query of a `segments` parameter (`all objects` when absent).
 pub fn query_of(param: &Parameter) -> String {
-    param.query.clone().unwrap_or_else(|| "all objects".to_string())
+    param
+        .query
+        .clone()
+        .unwrap_or_else(|| "all objects".to_string())
 }
 
 /// Perceives `query` in this step's frame once; later calls reuse the result.
 pub fn perceive<'c>(ctx: &'c mut GenContext<'_>, query: &str) -> Result<&'c [Perceived], String> {
     if !ctx.step.perceived.contains_key(query) {
-        let segments = ctx.perception.segments(&ctx.obs.frame, query).map_err(|e| e.to_string())?;
+        let segments = ctx
+            .perception
+            .segments(&ctx.obs.frame, query)
+            .map_err(|e| e.to_string())?;
         let perceived = postprocess_on(&ctx.obs.frame, segments, None);
         ctx.step.perceived.insert(query.to_string(), perceived);
     }
-    Ok(ctx.step.perceived.get(query).map(Vec::as_slice).unwrap_or(&[]))
+    Ok(ctx
+        .step
+        .perceived
+        .get(query)
+        .map(Vec::as_slice)
+        .unwrap_or(&[]))
 }
 
 /// The mark id of the `i`-th segment (0-based): `1`, `2`, ….
@@ -49,7 +60,10 @@ pub fn candidate(p: &Perceived, i: usize, frame_seq: u64, id: String) -> Candida
         payload: p.payload(frame_seq, i),
         distance_m: p.distance_m,
         feasible: true,
-        binding: Binding::Object { target: p.to_target(frame_seq), tags: p.tags.clone() },
+        binding: Binding::Object {
+            target: p.to_target(frame_seq),
+            tags: p.tags.clone(),
+        },
         id,
     }
 }
@@ -59,7 +73,11 @@ pub fn draw_marks(img: &mut image::RgbImage, perceived: &[Perceived]) {
     let requests: Vec<MarkRequest<'_>> = perceived
         .iter()
         .enumerate()
-        .map(|(i, p)| MarkRequest { id: mark_id(i), mask: &p.segment.mask, small: p.segment.mask.count() < SMALL_SEGMENT_PX })
+        .map(|(i, p)| MarkRequest {
+            id: mark_id(i),
+            mask: &p.segment.mask,
+            small: p.segment.mask.count() < SMALL_SEGMENT_PX,
+        })
         .collect();
     draw_segment_marks(img, &requests, MarkOptions::default());
 }
@@ -71,13 +89,24 @@ pub fn generate(param: &Parameter, ctx: &mut GenContext<'_>) -> Result<Generated
     let mut image = ctx.image.clone();
     if !ctx.settings.flags.set_of_marks {
         // The VLM names the object in words; perception is queried with them afterwards.
-        return Ok(Generated { candidates: Vec::new(), image, free_text: true });
+        return Ok(Generated {
+            candidates: Vec::new(),
+            image,
+            free_text: true,
+        });
     }
     let perceived = perceive(ctx, &query)?;
-    let candidates: Vec<Candidate> =
-        perceived.iter().enumerate().map(|(i, p)| candidate(p, i, seq, mark_id(i))).collect();
+    let candidates: Vec<Candidate> = perceived
+        .iter()
+        .enumerate()
+        .map(|(i, p)| candidate(p, i, seq, mark_id(i)))
+        .collect();
     draw_marks(&mut image, perceived);
-    Ok(Generated { candidates, image, free_text: false })
+    Ok(Generated {
+        candidates,
+        image,
+        free_text: false,
+    })
 }
 
 /// No Set-of-Mark: the best segment perception finds for the VLM's description, as a candidate
@@ -97,21 +126,50 @@ pub fn resolve_description(text: &str, ctx: &mut GenContext<'_>) -> Result<Candi
 }
 
 /// A language description of the segments (no images: the `inner_monologue` variant).
-pub fn describe_scene(perceived: &[Perceived], width_px: u32, height_px: u32, query: &str) -> String {
+pub fn describe_scene(
+    perceived: &[Perceived],
+    width_px: u32,
+    height_px: u32,
+    query: &str,
+) -> String {
     if perceived.is_empty() {
         return format!("Perception (query `{query}`) finds nothing in view.");
     }
-    let mut out = format!("Perception (query `{query}`) finds {} segment(s):\n", perceived.len());
+    let mut out = format!(
+        "Perception (query `{query}`) finds {} segment(s):\n",
+        perceived.len()
+    );
     for (i, p) in perceived.iter().enumerate() {
         let b = p.segment.bbox;
         let cx = f64::from(b.x_min + b.x_max) / 2.0 / f64::from(width_px.max(1));
         let cy = f64::from(b.y_min + b.y_max) / 2.0 / f64::from(height_px.max(1));
-        let horiz = if cx < 0.33 { "left" } else if cx > 0.67 { "right" } else { "centre" };
-        let vert = if cy < 0.33 { "upper" } else if cy > 0.67 { "lower" } else { "middle" };
+        let horiz = if cx < 0.33 {
+            "left"
+        } else if cx > 0.67 {
+            "right"
+        } else {
+            "centre"
+        };
+        let vert = if cy < 0.33 {
+            "upper"
+        } else if cy > 0.67 {
+            "lower"
+        } else {
+            "middle"
+        };
         let area = f64::from(b.x_max - b.x_min + 1) * f64::from(b.y_max - b.y_min + 1)
             / (f64::from(width_px.max(1)) * f64::from(height_px.max(1)));
-        let size = if area > 0.1 { "large" } else if area > 0.01 { "medium" } else { "small" };
-        let pos = p.centroid_map.map(|c| format!(", at map ({:.2}, {:.2}), {:.2} m high", c[0], c[1], c[2])).unwrap_or_default();
+        let size = if area > 0.1 {
+            "large"
+        } else if area > 0.01 {
+            "medium"
+        } else {
+            "small"
+        };
+        let pos = p
+            .centroid_map
+            .map(|c| format!(", at map ({:.2}, {:.2}), {:.2} m high", c[0], c[1], c[2]))
+            .unwrap_or_default();
         out.push_str(&format!(
             "- {} {}: {size}, {vert} {horiz} of the view, {}{pos}",
             p.segment.label,

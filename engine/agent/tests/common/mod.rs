@@ -7,7 +7,10 @@ use async_trait::async_trait;
 use bumble_agent::{Settings, StepEvent, TrialResult, TrialSpec, run_trial};
 use bumble_bundle::Bundle;
 use bumble_core::vlm::{Part, VlmError, VlmProvider, VlmRequest, VlmResponse};
-use bumble_core::{BackendError, Frame, Observation, Outcome, Perception, PerceptionError, PrimitiveCall, RobotBackend, RobotState, Segment};
+use bumble_core::{
+    BackendError, Frame, Observation, Outcome, Perception, PerceptionError, PrimitiveCall,
+    RobotBackend, RobotState, Segment,
+};
 use bumble_geom::camera::PixelBox;
 use bumble_geom::{Camera, HeadMount, Intrinsics, Mask, OccupancyGrid, Pose2};
 use bumble_memory::LongTermMemory;
@@ -37,7 +40,11 @@ fn copy_dir(from: &Path, to: &Path) {
 }
 
 /// A bundle: the shipped skills.d, prompts.d and bumble.yaml variants, plus building `tb`.
-pub fn fixture_bundle(dir: &Path, extra_skills: &[(&str, &str)], memory: &[(&str, &str)]) -> Bundle {
+pub fn fixture_bundle(
+    dir: &Path,
+    extra_skills: &[(&str, &str)],
+    memory: &[(&str, &str)],
+) -> Bundle {
     let root = repo_root();
     copy_dir(&root.join("skills.d"), &dir.join("skills.d"));
     copy_dir(&root.join("prompts.d"), &dir.join("prompts.d"));
@@ -70,17 +77,34 @@ pub fn fixture_bundle(dir: &Path, extra_skills: &[(&str, &str)], memory: &[(&str
             }
         }
         let grid = OccupancyGrid::new(w, h, 0.1, Pose2::new(0.0, 0.0, 0.0), data).unwrap();
-        grid.save(&b.join(format!("maps/floor{floor}.yaml"))).unwrap();
+        grid.save(&b.join(format!("maps/floor{floor}.yaml")))
+            .unwrap();
     }
-    let landmarks = [("lobby_1", 1, [2.0, 4.0, 0.0]), ("kitchen_1", 1, [9.0, 4.0, 0.0]), ("elevator_1", 1, [1.0, 1.0, 0.0]), ("office_2", 2, [6.0, 4.0, 0.0]), ("elevator_2", 2, [1.0, 1.0, 0.0])];
+    let landmarks = [
+        ("lobby_1", 1, [2.0, 4.0, 0.0]),
+        ("kitchen_1", 1, [9.0, 4.0, 0.0]),
+        ("elevator_1", 1, [1.0, 1.0, 0.0]),
+        ("office_2", 2, [6.0, 4.0, 0.0]),
+        ("elevator_2", 2, [1.0, 1.0, 0.0]),
+    ];
     for (i, (id, _, _)) in landmarks.iter().enumerate() {
-        let img = image::RgbImage::from_pixel(64, 48, image::Rgb([40 * i as u8, 120, 200 - 30 * i as u8]));
+        let img = image::RgbImage::from_pixel(
+            64,
+            48,
+            image::Rgb([40 * i as u8, 120, 200 - 30 * i as u8]),
+        );
         img.save(b.join(format!("landmarks/{id}.png"))).unwrap();
     }
-    let mut yaml = String::from("name: tb\nfloors:\n  - { id: 1, name: Ground, map: maps/floor1.yaml }\n  - { id: 2, name: Upper, map: maps/floor2.yaml }\nlandmarks:\n");
+    let mut yaml = String::from(
+        "name: tb\nfloors:\n  - { id: 1, name: Ground, map: maps/floor1.yaml }\n  - { id: 2, name: Upper, map: maps/floor2.yaml }\nlandmarks:\n",
+    );
     for (id, floor, p) in landmarks {
         let room = id.split('_').next().unwrap();
-        let elev = if id.starts_with("elevator") { ", elevator: main" } else { "" };
+        let elev = if id.starts_with("elevator") {
+            ", elevator: main"
+        } else {
+            ""
+        };
         yaml.push_str(&format!(
             "  - {{ id: {id}, floor: {floor}, pose: [{}, {}, {}], image: landmarks/{id}.png, room: {room}{elev} }}\n",
             p[0], p[1], p[2]
@@ -101,7 +125,11 @@ pub fn world(bundle: &Bundle) -> BuildingWorld {
 pub fn camera() -> Camera {
     Camera {
         intrinsics: Intrinsics::from_hfov(W, H, 70f64.to_radians()),
-        mount: HeadMount { height_m: 1.2, pan_rad: 0.0, tilt_rad: 20f64.to_radians() },
+        mount: HeadMount {
+            height_m: 1.2,
+            pan_rad: 0.0,
+            tilt_rad: 20f64.to_radians(),
+        },
     }
 }
 
@@ -111,7 +139,11 @@ pub fn frame(seq: u64, pose: Pose2, depth_m: f32) -> Frame {
     for y in 0..H {
         for x in 0..W {
             let shade = ((x / 40 + y / 40) % 2) as u8;
-            rgb.extend_from_slice(&[90 + 60 * shade, (y % 256) as u8 / 2 + 60, 150 - 40 * shade + (seq % 7) as u8]);
+            rgb.extend_from_slice(&[
+                90 + 60 * shade,
+                (y % 256) as u8 / 2 + 60,
+                150 - 40 * shade + (seq % 7) as u8,
+            ]);
         }
     }
     Frame {
@@ -160,7 +192,10 @@ impl RobotBackend for ScriptedBackend {
     }
     fn observe(&mut self) -> Result<Observation, BackendError> {
         self.seq += 1;
-        Ok(Observation { frame: frame(self.seq, self.state.pose, self.depth_m), state: self.state.clone() })
+        Ok(Observation {
+            frame: frame(self.seq, self.state.pose, self.depth_m),
+            state: self.state.clone(),
+        })
     }
     fn execute(&mut self, call: &PrimitiveCall) -> Outcome {
         self.calls.lock().unwrap().push(call.clone());
@@ -187,7 +222,12 @@ pub struct ScriptedPerception {
 }
 
 pub fn bx(x0: u32, y0: u32, x1: u32, y1: u32) -> PixelBox {
-    PixelBox { x_min: x0, y_min: y0, x_max: x1, y_max: y1 }
+    PixelBox {
+        x_min: x0,
+        y_min: y0,
+        x_max: x1,
+        y_max: y1,
+    }
 }
 
 /// `n` boxes in a grid across the image.
@@ -195,14 +235,22 @@ pub fn grid_boxes(n: usize) -> Vec<(PixelBox, Vec<String>, f32)> {
     (0..n)
         .map(|i| {
             let (c, r) = ((i % 8) as u32, (i / 8) as u32);
-            (bx(10 + c * 78, 10 + r * 90, 60 + c * 78, 70 + r * 90), vec![], 0.9 - i as f32 * 0.001)
+            (
+                bx(10 + c * 78, 10 + r * 90, 60 + c * 78, 70 + r * 90),
+                vec![],
+                0.9 - i as f32 * 0.001,
+            )
         })
         .collect()
 }
 
 impl ScriptedPerception {
     pub fn new(default: Vec<(PixelBox, Vec<String>, f32)>) -> Self {
-        ScriptedPerception { by_query: BTreeMap::new(), default, queries: Arc::new(Mutex::new(Vec::new())) }
+        ScriptedPerception {
+            by_query: BTreeMap::new(),
+            default,
+            queries: Arc::new(Mutex::new(Vec::new())),
+        }
     }
 }
 
@@ -216,7 +264,11 @@ impl Perception for ScriptedPerception {
         Ok(boxes
             .iter()
             .map(|(b, tags, score)| Segment {
-                label: if query == "all objects" { "objects".into() } else { query.into() },
+                label: if query == "all objects" {
+                    "objects".into()
+                } else {
+                    query.into()
+                },
                 score: *score,
                 bbox: *b,
                 mask: Arc::new(Mask::from_box(frame.width, frame.height, *b)),
@@ -235,13 +287,20 @@ pub struct ScriptedVlm {
 }
 
 impl ScriptedVlm {
-    pub fn new(respond: impl Fn(&VlmRequest, usize) -> Result<String, VlmError> + Send + Sync + 'static) -> Arc<Self> {
-        Arc::new(ScriptedVlm { respond: Box::new(respond), requests: Mutex::new(Vec::new()) })
+    pub fn new(
+        respond: impl Fn(&VlmRequest, usize) -> Result<String, VlmError> + Send + Sync + 'static,
+    ) -> Arc<Self> {
+        Arc::new(ScriptedVlm {
+            respond: Box::new(respond),
+            requests: Mutex::new(Vec::new()),
+        })
     }
     /// Answers in order from a list; past its end, `{"subtask": "stop", "skill_name": "done"}`.
     pub fn sequence(answers: Vec<String>) -> Arc<Self> {
         ScriptedVlm::new(move |_, i| {
-            Ok(answers.get(i).cloned().unwrap_or_else(|| r#"{"reasoning": "finished", "subtask": "stop", "skill_name": "done"}"#.into()))
+            Ok(answers.get(i).cloned().unwrap_or_else(|| {
+                r#"{"reasoning": "finished", "subtask": "stop", "skill_name": "done"}"#.into()
+            }))
         })
     }
     pub fn requests(&self) -> Vec<VlmRequest> {
@@ -265,7 +324,10 @@ impl VlmProvider for ScriptedVlm {
             text,
             json: None,
             model: "scripted".into(),
-            usage: bumble_core::vlm::Usage { input_tokens: 100, output_tokens: 10 },
+            usage: bumble_core::vlm::Usage {
+                input_tokens: 100,
+                output_tokens: 10,
+            },
             latency_ms: 1,
             retries: 0,
             meta: BTreeMap::new(),
@@ -303,9 +365,24 @@ pub async fn run(
     let world = world(bundle);
     let ltm = LongTermMemory::from_bundle(bundle);
     let mut events = Vec::new();
-    let result = run_trial(bundle, &world, spec, backend, perception, vlm, None, &ltm, &mut |e| events.push(e.clone())).await;
+    let result = run_trial(
+        bundle,
+        &world,
+        spec,
+        backend,
+        perception,
+        vlm,
+        None,
+        &ltm,
+        &mut |e| events.push(e.clone()),
+    )
+    .await;
     let journal = journal(&spec.out_dir);
-    Run { result, events, journal }
+    Run {
+        result,
+        events,
+        journal,
+    }
 }
 
 pub fn journal(dir: &Path) -> Vec<serde_json::Value> {
@@ -322,7 +399,11 @@ pub fn lines<'a>(j: &'a [serde_json::Value], kind: &str) -> Vec<&'a serde_json::
 
 /// Images attached to a request.
 pub fn image_count(r: &VlmRequest) -> usize {
-    r.messages.iter().flat_map(|m| &m.parts).filter(|p| matches!(p, Part::Image(_))).count()
+    r.messages
+        .iter()
+        .flat_map(|m| &m.parts)
+        .filter(|p| matches!(p, Part::Image(_)))
+        .count()
 }
 
 /// The text of a request's user message.
