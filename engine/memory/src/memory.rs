@@ -57,8 +57,11 @@ impl Hit<'_> {
 pub struct LongTermMemory {
     entries: Vec<MemoryEntry>,
     dirs: Vec<Option<PathBuf>>,
-    /// token → postings `(entry, BM25 term weight without idf)`.
-    postings: HashMap<String, Vec<(u32, f32)>>,
+    /// (stage, skill) key → token → postings `(entry, BM25 term weight without idf)`: a query
+    /// with a skill reads one group only.
+    groups: BTreeMap<(u32, u32), HashMap<String, Vec<(u32, f32)>>>,
+    /// token → number of entries containing it (over the whole store, for idf).
+    df: HashMap<String, u32>,
     /// Interned keys per entry: stage, skill, parameter (0 = none).
     keys: Vec<[u32; 3]>,
     names: BTreeMap<String, u32>,
@@ -124,9 +127,12 @@ impl LongTermMemory {
             let norm = K1 * (1.0 - B + B * len as f32 / avg);
             let mut terms: Vec<(String, u32)> = tf.into_iter().collect();
             terms.sort_unstable();
+            let [stage, skill, _] = m.keys[i as usize];
+            let group = m.groups.entry((stage, skill)).or_default();
             for (t, f) in terms {
+                *m.df.entry(t.clone()).or_insert(0) += 1;
                 let f = f as f32;
-                m.postings.entry(t).or_default().push((i, f * (K1 + 1.0) / (f + norm)));
+                group.entry(t).or_default().push((i, f * (K1 + 1.0) / (f + norm)));
             }
         }
         m
@@ -191,15 +197,27 @@ impl LongTermMemory {
         let mut query: Vec<String> = tokenize(instruction).chain(tokenize(subtask)).collect();
         query.sort_unstable();
         query.dedup();
+        let idf: Vec<(&str, f32)> = query
+            .iter()
+            .filter_map(|t| {
+                let df = *self.df.get(t)? as f32;
+                Some((t.as_str(), (1.0 + (n - df + 0.5) / (df + 0.5)).ln()))
+            })
+            .collect();
+        let groups: Vec<&HashMap<String, Vec<(u32, f32)>>> = match skill_key {
+            Some(sk) => self.groups.get(&(stage_key, sk)).into_iter().collect(),
+            None => self.groups.range((stage_key, 0)..=(stage_key, u32::MAX)).map(|(_, g)| g).collect(),
+        };
         // dense scores: BM25 weights are > 0, so 0 marks an entry no query word touched
         let mut scores = vec![0f32; self.entries.len()];
         let mut touched: Vec<u32> = Vec::new();
-        for t in &query {
-            let Some(post) = self.postings.get(t) else { continue };
-            let df = post.len() as f32;
-            let idf = (1.0 + (n - df + 0.5) / (df + 0.5)).ln();
-            for &(i, w) in post {
-                if passes(i) {
+        for group in groups {
+            for &(t, idf) in &idf {
+                let Some(post) = group.get(t) else { continue };
+                for &(i, w) in post {
+                    if param_key.is_some() && !passes(i) {
+                        continue;
+                    }
                     let s = &mut scores[i as usize];
                     if *s == 0.0 {
                         touched.push(i);
