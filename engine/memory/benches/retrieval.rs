@@ -8,15 +8,28 @@ use rand::{Rng, SeedableRng};
 use std::hint::black_box;
 
 const WORDS: &[&str] = &[
-    "bring", "me", "diet", "soda", "can", "apple", "kitchen", "door", "open", "elevator", "button", "floor", "go", "to", "pick",
-    "up", "push", "box", "chair", "hallway", "office", "lab", "printer", "paper", "cup", "mug", "coffee", "water", "bottle",
-    "red", "blue", "green", "silver", "black", "small", "large", "left", "right", "table", "shelf", "desk", "counter",
-    "fridge", "lounge", "meeting", "room", "restroom", "sign", "wet", "fragile", "glass", "banana", "orange", "snack",
+    "bring", "me", "diet", "soda", "can", "apple", "kitchen", "door", "open", "elevator", "button",
+    "floor", "go", "to", "pick", "up", "push", "box", "chair", "hallway", "office", "lab",
+    "printer", "paper", "cup", "mug", "coffee", "water", "bottle", "red", "blue", "green",
+    "silver", "black", "small", "large", "left", "right", "table", "shelf", "desk", "counter",
+    "fridge", "lounge", "meeting", "room", "restroom", "sign", "wet", "fragile", "glass", "banana",
+    "orange", "snack",
 ];
-const SKILLS: &[&str] = &["pick_up_object", "goto_landmark", "push_object_on_ground", "move_base", "open_door", "call_elevator", "use_elevator"];
+const SKILLS: &[&str] = &[
+    "pick_up_object",
+    "goto_landmark",
+    "push_object_on_ground",
+    "move_base",
+    "open_door",
+    "call_elevator",
+    "use_elevator",
+];
 
 fn sentence(rng: &mut rand_chacha::ChaCha8Rng, n: usize) -> String {
-    (0..n).map(|_| WORDS[rng.random_range(0..WORDS.len())]).collect::<Vec<_>>().join(" ")
+    (0..n)
+        .map(|_| WORDS[rng.random_range(0..WORDS.len())])
+        .collect::<Vec<_>>()
+        .join(" ")
 }
 
 fn bench(c: &mut Criterion) {
@@ -25,7 +38,12 @@ fn bench(c: &mut Criterion) {
         .map(|i| {
             let param = i % 3 != 0;
             MemoryEntry {
-                stage: if param { "parameter" } else { "skill_selection" }.into(),
+                stage: if param {
+                    "parameter"
+                } else {
+                    "skill_selection"
+                }
+                .into(),
                 skill: Some(SKILLS[i % SKILLS.len()].into()),
                 parameter: param.then(|| "object".into()),
                 instruction: sentence(&mut rng, 8),
@@ -39,7 +57,11 @@ fn bench(c: &mut Criterion) {
         .collect();
     let start = std::time::Instant::now();
     let m = LongTermMemory::from_entries(entries);
-    eprintln!("index of {} entries built in {:.0} ms", m.len(), start.elapsed().as_secs_f64() * 1e3);
+    eprintln!(
+        "index of {} entries built in {:.0} ms",
+        m.len(),
+        start.elapsed().as_secs_f64() * 1e3
+    );
     c.bench_function("retrieve_100k_skill_param_k5", |b| {
         b.iter(|| {
             black_box(m.retrieve(
@@ -53,7 +75,16 @@ fn bench(c: &mut Criterion) {
         })
     });
     c.bench_function("retrieve_100k_stage_only_k5", |b| {
-        b.iter(|| black_box(m.retrieve("skill_selection", None, None, "bring me a diet soda from the kitchen", "go to the kitchen", 5)))
+        b.iter(|| {
+            black_box(m.retrieve(
+                "skill_selection",
+                None,
+                None,
+                "bring me a diet soda from the kitchen",
+                "go to the kitchen",
+                5,
+            ))
+        })
     });
 }
 

@@ -10,7 +10,9 @@
 //! the call returns.
 
 use crate::MemoryError;
-use crate::trace::{DecisionLine, ExecuteLine, GuardLine, Journal, JournalLine, ParameterLine, read_journal};
+use crate::trace::{
+    DecisionLine, ExecuteLine, GuardLine, Journal, JournalLine, ParameterLine, read_journal,
+};
 use bumble_bundle::Bundle;
 use bumble_bundle::model::MemoryEntry;
 use bumble_bundle::registry::{LESSON_TEMPLATE, Stage};
@@ -49,8 +51,12 @@ pub struct Mistake {
 
 fn rel_path(dir: &Path, rel: &str) -> Result<PathBuf, MemoryError> {
     let p = Path::new(rel);
-    if p.components().any(|c| !matches!(c, Component::Normal(_) | Component::CurDir)) {
-        return Err(MemoryError::Trace(format!("the journal names `{rel}`, which is not a path inside the trace folder")));
+    if p.components()
+        .any(|c| !matches!(c, Component::Normal(_) | Component::CurDir))
+    {
+        return Err(MemoryError::Trace(format!(
+            "the journal names `{rel}`, which is not a path inside the trace folder"
+        )));
     }
     Ok(dir.join(p))
 }
@@ -63,25 +69,57 @@ pub fn pick_mistake(journal: &Journal, opts: &AddOptions) -> Result<Mistake, Mem
         let steps = journal.steps();
         return Err(MemoryError::Trace(format!(
             "the trace has no step {step} (steps: {})",
-            if steps.is_empty() { "none".into() } else { format!("{}..={}", steps[0], steps[steps.len() - 1]) }
+            if steps.is_empty() {
+                "none".into()
+            } else {
+                format!("{}..={}", steps[0], steps[steps.len() - 1])
+            }
         )));
     }
-    let instruction = journal.start().map(|s| s.instruction.clone()).unwrap_or_default();
-    let decision: Option<&DecisionLine> =
-        lines.iter().rev().find_map(|l| if let JournalLine::Decision(d) = l { Some(d) } else { None });
-    let params: Vec<&ParameterLine> =
-        lines.iter().filter_map(|l| if let JournalLine::Parameter(p) = l { Some(p) } else { None }).collect();
-    let execute: Option<&ExecuteLine> =
-        lines.iter().rev().find_map(|l| if let JournalLine::Execute(e) = l { Some(e) } else { None });
-    let guard: Option<&GuardLine> =
-        lines.iter().rev().find_map(|l| if let JournalLine::Guard(g) = l { Some(g) } else { None });
+    let instruction = journal
+        .start()
+        .map(|s| s.instruction.clone())
+        .unwrap_or_default();
+    let decision: Option<&DecisionLine> = lines.iter().rev().find_map(|l| {
+        if let JournalLine::Decision(d) = l {
+            Some(d)
+        } else {
+            None
+        }
+    });
+    let params: Vec<&ParameterLine> = lines
+        .iter()
+        .filter_map(|l| {
+            if let JournalLine::Parameter(p) = l {
+                Some(p)
+            } else {
+                None
+            }
+        })
+        .collect();
+    let execute: Option<&ExecuteLine> = lines.iter().rev().find_map(|l| {
+        if let JournalLine::Execute(e) = l {
+            Some(e)
+        } else {
+            None
+        }
+    });
+    let guard: Option<&GuardLine> = lines.iter().rev().find_map(|l| {
+        if let JournalLine::Guard(g) = l {
+            Some(g)
+        } else {
+            None
+        }
+    });
     let observe_image = lines.iter().find_map(|l| match l {
         JournalLine::Observe(o) => o.image.clone(),
         _ => None,
     });
     let prompt_image = |stage: &str, parameter: Option<&str>| {
         lines.iter().find_map(|l| match l {
-            JournalLine::Prompt(p) if p.stage == stage && p.parameter.as_deref() == parameter => p.images.first().cloned(),
+            JournalLine::Prompt(p) if p.stage == stage && p.parameter.as_deref() == parameter => {
+                p.images.first().cloned()
+            }
             _ => None,
         })
     };
@@ -89,38 +127,60 @@ pub fn pick_mistake(journal: &Journal, opts: &AddOptions) -> Result<Mistake, Mem
     let outcome = match (guard, execute) {
         (Some(g), _) => format!("vetoed by a guard: {}", g.reason),
         (None, Some(e)) if e.success => "the call succeeded".to_string(),
-        (None, Some(e)) => format!("the call failed: {}", e.reason.as_deref().unwrap_or("no reason given")),
+        (None, Some(e)) => format!(
+            "the call failed: {}",
+            e.reason.as_deref().unwrap_or("no reason given")
+        ),
         (None, None) => "the call was not executed".to_string(),
     };
     let stage = match (opts.stage.as_deref(), &opts.parameter) {
         (Some("skill_selection"), Some(p)) => {
-            return Err(MemoryError::Usage(format!("--parameter {p} needs the parameter stage, not skill_selection")));
+            return Err(MemoryError::Usage(format!(
+                "--parameter {p} needs the parameter stage, not skill_selection"
+            )));
         }
         (Some("skill_selection"), None) => Stage::SkillSelection,
         (Some("parameter"), _) | (None, Some(_)) => Stage::Parameter,
         (Some(other), _) => {
-            return Err(MemoryError::Usage(format!("stage must be `skill_selection` or `parameter`, not `{other}`")));
+            return Err(MemoryError::Usage(format!(
+                "stage must be `skill_selection` or `parameter`, not `{other}`"
+            )));
         }
         (None, None) if failed && !params.is_empty() => Stage::Parameter,
         (None, None) => Stage::SkillSelection,
     };
-    let skill = decision.map(|d| d.skill.clone()).or_else(|| execute.map(|e| e.skill.clone()));
+    let skill = decision
+        .map(|d| d.skill.clone())
+        .or_else(|| execute.map(|e| e.skill.clone()));
     let subtask = decision.map(|d| d.subtask.clone());
     match stage {
         Stage::Parameter => {
             let chosen = match &opts.parameter {
-                Some(name) => params.iter().rev().find(|p| &p.name == name).copied().ok_or_else(|| {
-                    let names: Vec<&str> = params.iter().map(|p| p.name.as_str()).collect();
-                    MemoryError::Trace(format!(
-                        "step {step} chose no parameter `{name}` (it chose: {})",
-                        if names.is_empty() { "none".into() } else { names.join(", ") }
-                    ))
-                })?,
-                None => {
-                    *params.last().ok_or_else(|| MemoryError::Trace(format!("step {step} chose no parameter")))?
-                }
+                Some(name) => params
+                    .iter()
+                    .rev()
+                    .find(|p| &p.name == name)
+                    .copied()
+                    .ok_or_else(|| {
+                        let names: Vec<&str> = params.iter().map(|p| p.name.as_str()).collect();
+                        MemoryError::Trace(format!(
+                            "step {step} chose no parameter `{name}` (it chose: {})",
+                            if names.is_empty() {
+                                "none".into()
+                            } else {
+                                names.join(", ")
+                            }
+                        ))
+                    })?,
+                None => *params
+                    .last()
+                    .ok_or_else(|| MemoryError::Trace(format!("step {step} chose no parameter")))?,
             };
-            let image = chosen.image.clone().or_else(|| prompt_image("parameter", Some(&chosen.name))).or(observe_image);
+            let image = chosen
+                .image
+                .clone()
+                .or_else(|| prompt_image("parameter", Some(&chosen.name)))
+                .or(observe_image);
             Ok(Mistake {
                 entry: MemoryEntry {
                     stage: Stage::Parameter.as_str().into(),
@@ -138,7 +198,8 @@ pub fn pick_mistake(journal: &Journal, opts: &AddOptions) -> Result<Mistake, Mem
             })
         }
         _ => {
-            let d = decision.ok_or_else(|| MemoryError::Trace(format!("step {step} has no skill decision")))?;
+            let d = decision
+                .ok_or_else(|| MemoryError::Trace(format!("step {step} has no skill decision")))?;
             let image = prompt_image("skill_selection", None).or(observe_image);
             Ok(Mistake {
                 entry: MemoryEntry {
@@ -169,7 +230,8 @@ pub fn render_lesson_prompt(bundle: &Bundle, m: &Mistake) -> Result<String, Memo
     let mut env = minijinja::Environment::new();
     env.set_undefined_behavior(minijinja::UndefinedBehavior::Strict);
     for (name, src) in &bundle.templates {
-        env.add_template(name, src).map_err(|e| MemoryError::Template(format!("prompts.d/{name}: {e}")))?;
+        env.add_template(name, src)
+            .map_err(|e| MemoryError::Template(format!("prompts.d/{name}: {e}")))?;
     }
     let e = &m.entry;
     let mut ctx: BTreeMap<&str, minijinja::Value> = BTreeMap::new();
@@ -188,8 +250,11 @@ pub fn render_lesson_prompt(bundle: &Bundle, m: &Mistake) -> Result<String, Memo
         };
         ctx.insert(var.name, v);
     }
-    let t = env.get_template(LESSON_TEMPLATE).map_err(|e| MemoryError::Template(format!("prompts.d/{LESSON_TEMPLATE}: {e}")))?;
-    t.render(ctx).map_err(|e| MemoryError::Template(format!("prompts.d/{LESSON_TEMPLATE}: {e:#}")))
+    let t = env
+        .get_template(LESSON_TEMPLATE)
+        .map_err(|e| MemoryError::Template(format!("prompts.d/{LESSON_TEMPLATE}: {e}")))?;
+    t.render(ctx)
+        .map_err(|e| MemoryError::Template(format!("prompts.d/{LESSON_TEMPLATE}: {e:#}")))
 }
 
 /// The JSON schema of a lesson answer.
@@ -205,13 +270,32 @@ pub fn lesson_schema() -> serde_json::Value {
 /// Finds `{"lesson": "..."}` in an answer: the provider's parsed JSON, else the text itself, a
 /// fenced block, or the first `{ … }` span in it.
 pub fn extract_lesson(json: Option<&serde_json::Value>, text: &str) -> Option<String> {
-    let from = |v: &serde_json::Value| v.get("lesson").and_then(|l| l.as_str()).map(str::trim).filter(|s| !s.is_empty()).map(String::from);
+    let from = |v: &serde_json::Value| {
+        v.get("lesson")
+            .and_then(|l| l.as_str())
+            .map(str::trim)
+            .filter(|s| !s.is_empty())
+            .map(String::from)
+    };
     if let Some(l) = json.and_then(from) {
         return Some(l);
     }
     let t = text.trim();
-    let unfenced = t.strip_prefix("```json").or_else(|| t.strip_prefix("```")).and_then(|s| s.trim_end().strip_suffix("```"));
-    for cand in [Some(t), unfenced, t.find('{').zip(t.rfind('}')).filter(|(a, b)| a < b).map(|(a, b)| &t[a..=b])].into_iter().flatten() {
+    let unfenced = t
+        .strip_prefix("```json")
+        .or_else(|| t.strip_prefix("```"))
+        .and_then(|s| s.trim_end().strip_suffix("```"));
+    for cand in [
+        Some(t),
+        unfenced,
+        t.find('{')
+            .zip(t.rfind('}'))
+            .filter(|(a, b)| a < b)
+            .map(|(a, b)| &t[a..=b]),
+    ]
+    .into_iter()
+    .flatten()
+    {
         if let Ok(v) = serde_json::from_str::<serde_json::Value>(cand.trim())
             && let Some(l) = from(&v)
         {
@@ -222,26 +306,41 @@ pub fn extract_lesson(json: Option<&serde_json::Value>, text: &str) -> Option<St
 }
 
 fn read_png(path: &Path) -> Result<Vec<u8>, MemoryError> {
-    let bytes = std::fs::read(path).map_err(|e| MemoryError::Io { path: path.to_path_buf(), message: e.to_string() })?;
+    let bytes = std::fs::read(path).map_err(|e| MemoryError::Io {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    })?;
     match ImageMime::sniff(&bytes) {
         Some(ImageMime::Png) => Ok(bytes),
         _ => {
-            let img = image::load_from_memory(&bytes)
-                .map_err(|e| MemoryError::Io { path: path.to_path_buf(), message: format!("not an image: {e}") })?;
+            let img = image::load_from_memory(&bytes).map_err(|e| MemoryError::Io {
+                path: path.to_path_buf(),
+                message: format!("not an image: {e}"),
+            })?;
             let mut out = std::io::Cursor::new(Vec::new());
             img.write_to(&mut out, image::ImageFormat::Png)
-                .map_err(|e| MemoryError::Io { path: path.to_path_buf(), message: format!("PNG encoding failed: {e}") })?;
+                .map_err(|e| MemoryError::Io {
+                    path: path.to_path_buf(),
+                    message: format!("PNG encoding failed: {e}"),
+                })?;
             Ok(out.into_inner())
         }
     }
 }
 
 /// Asks the VLM for the lesson of a mistake.
-pub async fn ask_lesson(bundle: &Bundle, m: &Mistake, png: Option<&[u8]>, vlm: &dyn VlmProvider) -> Result<String, MemoryError> {
+pub async fn ask_lesson(
+    bundle: &Bundle,
+    m: &Mistake,
+    png: Option<&[u8]>,
+    vlm: &dyn VlmProvider,
+) -> Result<String, MemoryError> {
     let prompt = render_lesson_prompt(bundle, m)?;
     let mut parts = vec![Part::Text { text: prompt }];
     if let Some(bytes) = png {
-        let (w, h) = image::load_from_memory(bytes).map(|i| (i.width(), i.height())).unwrap_or((0, 0));
+        let (w, h) = image::load_from_memory(bytes)
+            .map(|i| (i.width(), i.height()))
+            .unwrap_or((0, 0));
         parts.push(Part::Image(ImagePart {
             mime: ImageMime::Png,
             data: Arc::new(bytes.to_vec()),
@@ -252,7 +351,10 @@ pub async fn ask_lesson(bundle: &Bundle, m: &Mistake, png: Option<&[u8]>, vlm: &
     }
     let s = &bundle.manifest.vlm;
     let request = VlmRequest {
-        messages: vec![Message { role: Role::User, parts }],
+        messages: vec![Message {
+            role: Role::User,
+            parts,
+        }],
         schema: lesson_schema(),
         schema_name: "lesson".into(),
         temperature: s.temperature,
@@ -260,15 +362,30 @@ pub async fn ask_lesson(bundle: &Bundle, m: &Mistake, png: Option<&[u8]>, vlm: &
         seed: s.seed,
         query: Query::Lesson,
     };
-    let resp = vlm.complete(&request).await.map_err(|e| MemoryError::Vlm(e.to_string()))?;
+    let resp = vlm
+        .complete(&request)
+        .await
+        .map_err(|e| MemoryError::Vlm(e.to_string()))?;
     extract_lesson(resp.json.as_ref(), &resp.text).ok_or_else(|| {
         let t: String = resp.text.chars().take(300).collect();
-        MemoryError::Vlm(format!("{} answered without a `lesson` string: {t}", vlm.label()))
+        MemoryError::Vlm(format!(
+            "{} answered without a `lesson` string: {t}",
+            vlm.label()
+        ))
     })
 }
 
 fn slug(s: &str) -> String {
-    let out: String = s.chars().map(|c| if c.is_ascii_alphanumeric() || c == '_' { c.to_ascii_lowercase() } else { '-' }).collect();
+    let out: String = s
+        .chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '_' {
+                c.to_ascii_lowercase()
+            } else {
+                '-'
+            }
+        })
+        .collect();
     let out = out.trim_matches('-').to_string();
     if out.is_empty() { "entry".into() } else { out }
 }
@@ -289,15 +406,25 @@ fn next_number(dir: &Path) -> u32 {
 }
 
 fn create_new(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
-    let mut f = std::fs::OpenOptions::new().write(true).create_new(true).open(path)?;
+    let mut f = std::fs::OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .open(path)?;
     f.write_all(bytes)?;
     f.sync_all()
 }
 
 /// Writes `entry` (and its image) into `dir` as the next `NNNN-<skill>.yaml`, never replacing a
 /// file; returns the YAML's path after reading it back.
-pub fn write_entry(dir: &Path, mut entry: MemoryEntry, png: Option<&[u8]>) -> Result<PathBuf, MemoryError> {
-    let io = |path: &Path, e: std::io::Error| MemoryError::Io { path: path.to_path_buf(), message: e.to_string() };
+pub fn write_entry(
+    dir: &Path,
+    mut entry: MemoryEntry,
+    png: Option<&[u8]>,
+) -> Result<PathBuf, MemoryError> {
+    let io = |path: &Path, e: std::io::Error| MemoryError::Io {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    };
     std::fs::create_dir_all(dir).map_err(|e| io(dir, e))?;
     let name = slug(entry.skill.as_deref().unwrap_or(&entry.stage));
     let mut n = next_number(dir);
@@ -333,14 +460,21 @@ pub fn write_entry(dir: &Path, mut entry: MemoryEntry, png: Option<&[u8]>) -> Re
             Err(e) => return Err(io(&yaml_path, e)),
         }
         let back = std::fs::read_to_string(&yaml_path).map_err(|e| io(&yaml_path, e))?;
-        let parsed: MemoryEntry = serde_saphyr::from_str(&back)
-            .map_err(|e| MemoryError::Yaml(format!("{} does not read back: {e}", yaml_path.display())))?;
+        let parsed: MemoryEntry = serde_saphyr::from_str(&back).map_err(|e| {
+            MemoryError::Yaml(format!("{} does not read back: {e}", yaml_path.display()))
+        })?;
         if parsed != entry {
-            return Err(MemoryError::Yaml(format!("{} reads back differently than written", yaml_path.display())));
+            return Err(MemoryError::Yaml(format!(
+                "{} reads back differently than written",
+                yaml_path.display()
+            )));
         }
         return Ok(yaml_path);
     }
-    Err(MemoryError::Io { path: dir.to_path_buf(), message: "no free NNNN- file name".into() })
+    Err(MemoryError::Io {
+        path: dir.to_path_buf(),
+        message: "no free NNNN- file name".into(),
+    })
 }
 
 /// The bundle's memory folder.
@@ -349,7 +483,12 @@ pub fn memory_dir(bundle: &Bundle) -> PathBuf {
 }
 
 /// `bumble memory add` with explicit options (see the module docs for the default selection).
-pub async fn add_from_trace_with(bundle: &Bundle, trace_dir: &Path, opts: &AddOptions, vlm: Option<Arc<dyn VlmProvider>>) -> Result<PathBuf, MemoryError> {
+pub async fn add_from_trace_with(
+    bundle: &Bundle,
+    trace_dir: &Path,
+    opts: &AddOptions,
+    vlm: Option<Arc<dyn VlmProvider>>,
+) -> Result<PathBuf, MemoryError> {
     if opts.correct.trim().is_empty() {
         return Err(MemoryError::Usage("the correct answer is empty".into()));
     }
@@ -379,6 +518,11 @@ pub async fn add_from_trace(
     lesson: Option<String>,
     vlm: Option<Arc<dyn VlmProvider>>,
 ) -> Result<PathBuf, MemoryError> {
-    let opts = AddOptions { step, correct: correct.to_string(), lesson, ..AddOptions::default() };
+    let opts = AddOptions {
+        step,
+        correct: correct.to_string(),
+        lesson,
+        ..AddOptions::default()
+    };
     add_from_trace_with(bundle, trace_dir, &opts, vlm).await
 }

@@ -20,8 +20,8 @@ const B: f32 = 0.75;
 
 /// Words too common to rank by.
 const STOPWORDS: &[&str] = &[
-    "a", "an", "and", "are", "as", "at", "be", "by", "for", "from", "in", "is", "it", "its", "of", "on", "or", "that",
-    "the", "this", "to", "was", "were", "with",
+    "a", "an", "and", "are", "as", "at", "be", "by", "for", "from", "in", "is", "it", "its", "of",
+    "on", "or", "that", "the", "this", "to", "was", "were", "with",
 ];
 
 /// Lower-cased alphanumeric words of `text`, stopwords removed.
@@ -31,6 +31,9 @@ pub fn tokenize(text: &str) -> impl Iterator<Item = String> + '_ {
         .map(str::to_lowercase)
         .filter(|w| !STOPWORDS.contains(&w.as_str()))
 }
+
+/// token → postings `(entry, BM25 term weight without idf)`.
+type Postings = HashMap<String, Vec<(u32, f32)>>;
 
 /// One retrieval result.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -59,7 +62,7 @@ pub struct LongTermMemory {
     dirs: Vec<Option<PathBuf>>,
     /// (stage, skill) key → token → postings `(entry, BM25 term weight without idf)`: a query
     /// with a skill reads one group only.
-    groups: BTreeMap<(u32, u32), HashMap<String, Vec<(u32, f32)>>>,
+    groups: BTreeMap<(u32, u32), Postings>,
     /// token → number of entries containing it (over the whole store, for idf).
     df: HashMap<String, u32>,
     /// Interned keys per entry: stage, skill, parameter (0 = none).
@@ -87,7 +90,13 @@ impl Ord for Ranked {
 impl LongTermMemory {
     /// The store of a loaded bundle's `memory.d/`, in the bundle's file order.
     pub fn from_bundle(bundle: &bumble_bundle::Bundle) -> Self {
-        Self::build(bundle.memory.iter().map(|(d, e)| (Some(d.clone()), e.clone())).collect())
+        Self::build(
+            bundle
+                .memory
+                .iter()
+                .map(|(d, e)| (Some(d.clone()), e.clone()))
+                .collect(),
+        )
     }
 
     /// A store of entries without folders (tests, benches, synthetic memories).
@@ -106,14 +115,23 @@ impl LongTermMemory {
         for (i, (dir, e)) in items.into_iter().enumerate() {
             let i = i as u32;
             let stage = Self::intern(&mut m.names, &e.stage);
-            let skill = e.skill.as_deref().map_or(0, |s| Self::intern(&mut m.names, s));
-            let param = e.parameter.as_deref().map_or(0, |s| Self::intern(&mut m.names, s));
+            let skill = e
+                .skill
+                .as_deref()
+                .map_or(0, |s| Self::intern(&mut m.names, s));
+            let param = e
+                .parameter
+                .as_deref()
+                .map_or(0, |s| Self::intern(&mut m.names, s));
             m.keys.push([stage, skill, param]);
             m.by_stage.entry(stage).or_default().push(i);
             let mut tf: HashMap<String, u32> = HashMap::new();
             let mut len = 0u32;
             let sub = e.subtask.as_deref().unwrap_or("");
-            for t in tokenize(&e.instruction).chain(tokenize(sub)).chain(tokenize(&e.lesson)) {
+            for t in tokenize(&e.instruction)
+                .chain(tokenize(sub))
+                .chain(tokenize(&e.lesson))
+            {
                 *tf.entry(t).or_insert(0) += 1;
                 len += 1;
             }
@@ -132,7 +150,10 @@ impl LongTermMemory {
             for (t, f) in terms {
                 *m.df.entry(t.clone()).or_insert(0) += 1;
                 let f = f as f32;
-                group.entry(t).or_default().push((i, f * (K1 + 1.0) / (f + norm)));
+                group
+                    .entry(t)
+                    .or_default()
+                    .push((i, f * (K1 + 1.0) / (f + norm)));
             }
         }
         m
@@ -164,7 +185,10 @@ impl LongTermMemory {
         subtask: &str,
         k: usize,
     ) -> Vec<&MemoryEntry> {
-        self.retrieve_hits(stage, skill, parameter, instruction, subtask, k).into_iter().map(|h| h.entry).collect()
+        self.retrieve_hits(stage, skill, parameter, instruction, subtask, k)
+            .into_iter()
+            .map(|h| h.entry)
+            .collect()
     }
 
     /// [`retrieve`](Self::retrieve) with scores and folders.
@@ -180,7 +204,9 @@ impl LongTermMemory {
         if k == 0 {
             return Vec::new();
         }
-        let Some(&stage_key) = self.names.get(stage) else { return Vec::new() };
+        let Some(&stage_key) = self.names.get(stage) else {
+            return Vec::new();
+        };
         let want = |name: Option<&str>| -> Option<Option<u32>> {
             match name {
                 None => Some(None),
@@ -188,7 +214,9 @@ impl LongTermMemory {
             }
         };
         // a skill or parameter no entry has: nothing can match
-        let (Some(skill_key), Some(param_key)) = (want(skill), want(parameter)) else { return Vec::new() };
+        let (Some(skill_key), Some(param_key)) = (want(skill), want(parameter)) else {
+            return Vec::new();
+        };
         let passes = |i: u32| {
             let [s, sk, p] = self.keys[i as usize];
             s == stage_key && skill_key.is_none_or(|k| k == sk) && param_key.is_none_or(|k| k == p)
@@ -204,9 +232,13 @@ impl LongTermMemory {
                 Some((t.as_str(), (1.0 + (n - df + 0.5) / (df + 0.5)).ln()))
             })
             .collect();
-        let groups: Vec<&HashMap<String, Vec<(u32, f32)>>> = match skill_key {
+        let groups: Vec<&Postings> = match skill_key {
             Some(sk) => self.groups.get(&(stage_key, sk)).into_iter().collect(),
-            None => self.groups.range((stage_key, 0)..=(stage_key, u32::MAX)).map(|(_, g)| g).collect(),
+            None => self
+                .groups
+                .range((stage_key, 0)..=(stage_key, u32::MAX))
+                .map(|(_, g)| g)
+                .collect(),
         };
         // dense scores: BM25 weights are > 0, so 0 marks an entry no query word touched
         let mut scores = vec![0f32; self.entries.len()];

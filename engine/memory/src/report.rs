@@ -41,7 +41,10 @@ pub fn esc(s: &str) -> String {
 
 fn inside(dir: &Path, rel: &str) -> Option<PathBuf> {
     let p = Path::new(rel);
-    if rel.is_empty() || p.components().any(|c| !matches!(c, Component::Normal(_) | Component::CurDir)) {
+    if rel.is_empty()
+        || p.components()
+            .any(|c| !matches!(c, Component::Normal(_) | Component::CurDir))
+    {
         return None;
     }
     Some(dir.join(p))
@@ -51,18 +54,33 @@ fn inside(dir: &Path, rel: &str) -> Option<PathBuf> {
 fn img_tag(dir: &Path, rel: &str, caption: &str) -> String {
     let cap = format!("<figcaption>{}</figcaption>", esc(caption));
     let Some(path) = inside(dir, rel) else {
-        return format!("<figure class=\"missing\">image path `{}` is outside the trace{cap}</figure>", esc(rel));
+        return format!(
+            "<figure class=\"missing\">image path `{}` is outside the trace{cap}</figure>",
+            esc(rel)
+        );
     };
     match std::fs::read(&path) {
         Ok(bytes) => {
             let mime = match bumble_core::vlm::ImageMime::sniff(&bytes) {
                 Some(m) => m.as_str(),
-                None => return format!("<figure class=\"missing\">`{}` is not a PNG or JPEG{cap}</figure>", esc(rel)),
+                None => {
+                    return format!(
+                        "<figure class=\"missing\">`{}` is not a PNG or JPEG{cap}</figure>",
+                        esc(rel)
+                    );
+                }
             };
             let b64 = base64::engine::general_purpose::STANDARD.encode(&bytes);
-            format!("<figure><img alt=\"{}\" src=\"data:{mime};base64,{b64}\">{cap}</figure>", esc(rel))
+            format!(
+                "<figure><img alt=\"{}\" src=\"data:{mime};base64,{b64}\">{cap}</figure>",
+                esc(rel)
+            )
         }
-        Err(e) => format!("<figure class=\"missing\">image `{}` missing: {}{cap}</figure>", esc(rel), esc(&e.to_string())),
+        Err(e) => format!(
+            "<figure class=\"missing\">image `{}` missing: {}{cap}</figure>",
+            esc(rel),
+            esc(&e.to_string())
+        ),
     }
 }
 
@@ -83,7 +101,11 @@ fn opt<T: std::fmt::Display>(v: Option<T>) -> String {
 }
 
 fn fmt_ms(ms: f64) -> String {
-    if ms >= 1000.0 { format!("{:.2} s", ms / 1000.0) } else { format!("{ms:.1} ms") }
+    if ms >= 1000.0 {
+        format!("{:.2} s", ms / 1000.0)
+    } else {
+        format!("{ms:.1} ms")
+    }
 }
 
 /// Totals over the `vlm` lines.
@@ -134,7 +156,9 @@ table.meta td:first-child{color:#666;white-space:nowrap}
 .step h2 .n{color:#888;font-weight:500}
 .skill{color:#1a56db;font-weight:700;font-family:ui-monospace,Menlo,Consolas,monospace;font-size:17px}
 .subtask{font-style:italic;color:#333;margin:2px 0 8px}
-.figs{display:flex;flex-wrap:wrap;gap:10px;margin:6px 0}
+.cols{display:flex;gap:16px;align-items:flex-start;flex-wrap:wrap}
+.info{flex:1;min-width:320px}
+.figs{display:flex;flex-wrap:wrap;gap:10px;margin:0 0 6px;max-width:780px}
 figure{margin:0;max-width:380px}
 figure img{max-width:380px;width:100%;border:1px solid #ccc;border-radius:4px;display:block}
 figcaption{font-size:12px;color:#666;margin-top:2px}
@@ -158,7 +182,9 @@ pre{background:#f6f8fa;border:1px solid #e1e4e8;padding:8px;border-radius:4px;wh
 fn header(out: &mut String, j: &Journal) {
     let start = j.start();
     let end = j.end();
-    let task = start.and_then(|s| s.task.clone().or_else(|| s.task_id.clone())).unwrap_or_else(|| "(unnamed task)".into());
+    let task = start
+        .and_then(|s| s.task.clone().or_else(|| s.task_id.clone()))
+        .unwrap_or_else(|| "(unnamed task)".into());
     let _ = write!(out, "<h1>bumble trace — {}</h1>", esc(&task));
     match start {
         Some(s) => {
@@ -182,13 +208,18 @@ fn header(out: &mut String, j: &Journal) {
             row("reason", esc(r));
         }
         if !e.judgement.is_null() {
-            row("judgement", format!("<pre>{}</pre>", esc(&pretty(&e.judgement))));
+            row(
+                "judgement",
+                format!("<pre>{}</pre>", esc(&pretty(&e.judgement))),
+            );
         }
     }
     if let Some(s) = start {
         let vlm = esc(s.vlm.as_deref().unwrap_or("—"));
         let vlm = if s.privileged {
-            format!("{vlm} <span class=\"badge priv\">PRIVILEGED — the oracle decided from simulator ground truth</span>")
+            format!(
+                "{vlm} <span class=\"badge priv\">PRIVILEGED — the oracle decided from simulator ground truth</span>"
+            )
         } else {
             vlm
         };
@@ -209,11 +240,19 @@ fn header(out: &mut String, j: &Journal) {
         }
         row("version", esc(s.bumble_version.as_deref().unwrap_or("—")));
         if !s.settings.is_null() {
-            row("settings", format!("<details><summary>resolved variant flags</summary><pre>{}</pre></details>", esc(&pretty(&s.settings))));
+            row(
+                "settings",
+                format!(
+                    "<details><summary>resolved variant flags</summary><pre>{}</pre></details>",
+                    esc(&pretty(&s.settings))
+                ),
+            );
         }
     }
     let t = vlm_totals(j);
-    let steps = end.and_then(|e| e.steps).map_or_else(|| j.steps().len().to_string(), |n| n.to_string());
+    let steps = end
+        .and_then(|e| e.steps)
+        .map_or_else(|| j.steps().len().to_string(), |n| n.to_string());
     let mut cost = format!(
         "{steps} step(s); {} VLM call(s) ({} invalid); {} input + {} output tokens; VLM time {}",
         t.calls,
@@ -229,11 +268,22 @@ fn header(out: &mut String, j: &Journal) {
     if let Some(e) = end
         && !e.usage.is_null()
     {
-        row("usage", format!("<details><summary>ledger summary</summary><pre>{}</pre></details>", esc(&pretty(&e.usage))));
+        row(
+            "usage",
+            format!(
+                "<details><summary>ledger summary</summary><pre>{}</pre></details>",
+                esc(&pretty(&e.usage))
+            ),
+        );
     }
     out.push_str("</table>");
     if !j.skipped.is_empty() {
-        let lines: Vec<String> = j.skipped.iter().take(5).map(|s| format!("line {}: {}", s.line_no, s.error)).collect();
+        let lines: Vec<String> = j
+            .skipped
+            .iter()
+            .take(5)
+            .map(|s| format!("line {}: {}", s.line_no, s.error))
+            .collect();
         let _ = write!(
             out,
             "<div class=\"warn\">{} journal line(s) could not be read and are left out: {}</div>",
@@ -243,7 +293,7 @@ fn header(out: &mut String, j: &Journal) {
     }
 }
 
-fn attempt_html(out: &mut String, dir: &Path, v: &crate::trace::VlmLine) {
+fn attempt_html(out: &mut String, v: &crate::trace::VlmLine) {
     let r = &v.response;
     let label = match &v.parameter {
         Some(p) => format!("{} / {}", v.stage, p),
@@ -255,8 +305,15 @@ fn attempt_html(out: &mut String, dir: &Path, v: &crate::trace::VlmLine) {
         if v.valid { "" } else { " invalid" },
         esc(&label),
         v.attempt,
-        if v.valid { "valid" } else { "<span style=\"color:#b3140f\">invalid</span>" },
-        v.error.as_ref().map(|e| format!(": {}", esc(e))).unwrap_or_default(),
+        if v.valid {
+            "valid"
+        } else {
+            "<span style=\"color:#b3140f\">invalid</span>"
+        },
+        v.error
+            .as_ref()
+            .map(|e| format!(": {}", esc(e)))
+            .unwrap_or_default(),
         r["usage"]["input_tokens"].as_u64().unwrap_or(0),
         r["usage"]["output_tokens"].as_u64().unwrap_or(0),
         fmt_ms(r["latency_ms"].as_f64().unwrap_or(0.0)),
@@ -264,14 +321,18 @@ fn attempt_html(out: &mut String, dir: &Path, v: &crate::trace::VlmLine) {
     if let Some(m) = r["model"].as_str() {
         let _ = write!(out, "; model {}", esc(m));
     }
-    let text = r["text"].as_str().map(String::from).unwrap_or_else(|| pretty(r));
+    let text = r["text"]
+        .as_str()
+        .map(String::from)
+        .unwrap_or_else(|| pretty(r));
     let _ = write!(out, "<pre>{}</pre>", esc(&text));
-    let _ = dir;
     out.push_str("</div>");
 }
 
 fn prompt_text(dir: &Path, rel: &str) -> String {
-    let Some(p) = inside(dir, rel) else { return format!("(prompt path `{rel}` is outside the trace)") };
+    let Some(p) = inside(dir, rel) else {
+        return format!("(prompt path `{rel}` is outside the trace)");
+    };
     match std::fs::read_to_string(&p) {
         Ok(t) if t.chars().count() > MAX_PROMPT_CHARS => {
             let cut: String = t.chars().take(MAX_PROMPT_CHARS).collect();
@@ -284,19 +345,24 @@ fn prompt_text(dir: &Path, rel: &str) -> String {
 
 fn step_html(out: &mut String, j: &Journal, step: u32) {
     let lines: Vec<&JournalLine> = j.step_lines(step).collect();
-    let decision = lines.iter().rev().find_map(|l| if let JournalLine::Decision(d) = l { Some(d) } else { None });
-    let execute: Vec<_> = lines.iter().filter_map(|l| if let JournalLine::Execute(e) = l { Some(e) } else { None }).collect();
-    let _ = write!(out, "<section class=\"step\" id=\"step-{step}\"><h2><span class=\"n\">Step {step}</span>");
+    let decision = lines.iter().rev().find_map(|l| {
+        if let JournalLine::Decision(d) = l {
+            Some(d)
+        } else {
+            None
+        }
+    });
+    let _ = write!(
+        out,
+        "<section class=\"step\" id=\"step-{step}\"><h2><span class=\"n\">Step {step}</span>"
+    );
     match decision {
         Some(d) => {
             let _ = write!(out, "<span class=\"skill\">{}</span>", esc(&d.skill));
         }
         None => out.push_str("<span class=\"n\">(no skill decided)</span>"),
     }
-    out.push_str("</h2>");
-    if let Some(d) = decision {
-        let _ = write!(out, "<div class=\"subtask\">{}</div>", esc(&d.subtask));
-    }
+    out.push_str("</h2><div class=\"cols\">");
     // images: the annotated parameter images; else the stage-1 prompt images; else the raw frame
     let mut figs: Vec<(String, String)> = Vec::new();
     let mut seen = BTreeSet::new();
@@ -336,11 +402,29 @@ fn step_html(out: &mut String, j: &Journal, step: u32) {
         }
         out.push_str("</div>");
     }
-    let params: Vec<_> = lines.iter().filter_map(|l| if let JournalLine::Parameter(p) = l { Some(p) } else { None }).collect();
+    out.push_str("<div class=\"info\">");
+    if let Some(d) = decision {
+        let _ = write!(out, "<div class=\"subtask\">{}</div>", esc(&d.subtask));
+    }
+    let params: Vec<_> = lines
+        .iter()
+        .filter_map(|l| {
+            if let JournalLine::Parameter(p) = l {
+                Some(p)
+            } else {
+                None
+            }
+        })
+        .collect();
     if !params.is_empty() {
         out.push_str("<ul class=\"params\">");
         for p in params {
-            let _ = write!(out, "<li>{} = <code>{}</code>", esc(&p.name), esc(&p.candidate));
+            let _ = write!(
+                out,
+                "<li>{} = <code>{}</code>",
+                esc(&p.name),
+                esc(&p.candidate)
+            );
             if let Some(e) = &p.explanation {
                 let _ = write!(out, " — {}", esc(e));
             }
@@ -351,32 +435,54 @@ fn step_html(out: &mut String, j: &Journal, step: u32) {
     if let Some(r) = decision.and_then(|d| d.reasoning.as_ref()) {
         let _ = write!(out, "<div class=\"reasoning\">reasoning: {}</div>", esc(r));
     }
+    // vetoes, errors and outcomes in the order they happened
     for l in &lines {
         match l {
             JournalLine::Guard(g) => {
-                let _ = write!(out, "<div class=\"veto\">✗ guard veto on <b>{}</b>: {}</div>", esc(&g.skill), esc(&g.reason));
+                let _ = write!(
+                    out,
+                    "<div class=\"veto\">✗ guard veto on <b>{}</b>: {}</div>",
+                    esc(&g.skill),
+                    esc(&g.reason)
+                );
             }
             JournalLine::Error(e) => {
                 let _ = write!(out, "<div class=\"err\">error: {}</div>", esc(&e.message));
             }
+            JournalLine::Execute(e) => {
+                let prim = e
+                    .primitive
+                    .as_deref()
+                    .map(|p| format!(" ({})", esc(p)))
+                    .unwrap_or_default();
+                if e.success {
+                    let _ = write!(
+                        out,
+                        "<div class=\"result succeeded\">✓ {}{prim} succeeded</div>",
+                        esc(&e.skill)
+                    );
+                } else {
+                    let code = e
+                        .failure
+                        .as_deref()
+                        .map(|f| format!(" [{}]", esc(f)))
+                        .unwrap_or_default();
+                    let _ = write!(
+                        out,
+                        "<div class=\"result failed\">✗ {}{prim} failed{code}: {}</div>",
+                        esc(&e.skill),
+                        esc(e.reason.as_deref().unwrap_or("no reason given"))
+                    );
+                }
+                if !(e.details.is_null() || e.details.as_object().is_some_and(|m| m.is_empty())) {
+                    let _ = write!(
+                        out,
+                        "<details><summary>details</summary><pre>{}</pre></details>",
+                        esc(&pretty(&e.details))
+                    );
+                }
+            }
             _ => {}
-        }
-    }
-    for e in &execute {
-        let prim = e.primitive.as_deref().map(|p| format!(" ({})", esc(p))).unwrap_or_default();
-        if e.success {
-            let _ = write!(out, "<div class=\"result succeeded\">✓ {}{prim} succeeded</div>", esc(&e.skill));
-        } else {
-            let code = e.failure.as_deref().map(|f| format!(" [{}]", esc(f))).unwrap_or_default();
-            let _ = write!(
-                out,
-                "<div class=\"result failed\">✗ {}{prim} failed{code}: {}</div>",
-                esc(&e.skill),
-                esc(e.reason.as_deref().unwrap_or("no reason given"))
-            );
-        }
-        if !(e.details.is_null() || e.details.as_object().is_some_and(|m| m.is_empty())) {
-            let _ = write!(out, "<details><summary>details</summary><pre>{}</pre></details>", esc(&pretty(&e.details)));
         }
     }
     // timings
@@ -387,7 +493,8 @@ fn step_html(out: &mut String, j: &Journal, step: u32) {
                 "perception “{}”: {} segment(s){}",
                 p.query,
                 p.segments.len(),
-                p.ms.map(|m| format!(" in {}", fmt_ms(m))).unwrap_or_default()
+                p.ms.map(|m| format!(" in {}", fmt_ms(m)))
+                    .unwrap_or_default()
             )),
             JournalLine::Execute(e) => {
                 if let Some(ms) = e.ms {
@@ -397,18 +504,44 @@ fn step_html(out: &mut String, j: &Journal, step: u32) {
             _ => {}
         }
     }
-    let vlm: Vec<_> = lines.iter().filter_map(|l| if let JournalLine::Vlm(v) = l { Some(v) } else { None }).collect();
+    let vlm: Vec<_> = lines
+        .iter()
+        .filter_map(|l| {
+            if let JournalLine::Vlm(v) = l {
+                Some(v)
+            } else {
+                None
+            }
+        })
+        .collect();
     if !vlm.is_empty() {
-        let ms: f64 = vlm.iter().map(|v| v.response["latency_ms"].as_f64().unwrap_or(0.0)).sum();
-        let tin: u64 = vlm.iter().map(|v| v.response["usage"]["input_tokens"].as_u64().unwrap_or(0)).sum();
-        let tout: u64 = vlm.iter().map(|v| v.response["usage"]["output_tokens"].as_u64().unwrap_or(0)).sum();
-        timing.push(format!("VLM {} call(s), {}, {tin} + {tout} tokens", vlm.len(), fmt_ms(ms)));
+        let ms: f64 = vlm
+            .iter()
+            .map(|v| v.response["latency_ms"].as_f64().unwrap_or(0.0))
+            .sum();
+        let tin: u64 = vlm
+            .iter()
+            .map(|v| v.response["usage"]["input_tokens"].as_u64().unwrap_or(0))
+            .sum();
+        let tout: u64 = vlm
+            .iter()
+            .map(|v| v.response["usage"]["output_tokens"].as_u64().unwrap_or(0))
+            .sum();
+        timing.push(format!(
+            "VLM {} call(s), {}, {tin} + {tout} tokens",
+            vlm.len(),
+            fmt_ms(ms)
+        ));
     }
     if let Some(t) = lines.iter().map(|l| line_t_ms(l)).max() {
         timing.push(format!("at t = {}", fmt_ms(t as f64)));
     }
     if !timing.is_empty() {
-        let _ = write!(out, "<div class=\"timing\">{}</div>", esc(&timing.join(" · ")));
+        let _ = write!(
+            out,
+            "<div class=\"timing\">{}</div>",
+            esc(&timing.join(" · "))
+        );
     }
     if !vlm.is_empty() {
         let invalid = vlm.iter().filter(|v| !v.valid).count();
@@ -416,24 +549,45 @@ fn step_html(out: &mut String, j: &Journal, step: u32) {
             out,
             "<details><summary>VLM attempts ({}{})</summary>",
             vlm.len(),
-            if invalid > 0 { format!(", {invalid} invalid") } else { String::new() }
+            if invalid > 0 {
+                format!(", {invalid} invalid")
+            } else {
+                String::new()
+            }
         );
         for v in vlm {
-            attempt_html(out, &j.dir, v);
+            attempt_html(out, v);
         }
         out.push_str("</details>");
     }
-    let prompts: Vec<_> =
-        lines.iter().filter_map(|l| if let JournalLine::Prompt(p) = l { p.file.as_ref().map(|f| (p, f)) } else { None }).collect();
+    let prompts: Vec<_> = lines
+        .iter()
+        .filter_map(|l| {
+            if let JournalLine::Prompt(p) = l {
+                p.file.as_ref().map(|f| (p, f))
+            } else {
+                None
+            }
+        })
+        .collect();
     if !prompts.is_empty() {
         out.push_str("<details><summary>prompts</summary>");
         for (p, f) in prompts {
-            let what = p.parameter.as_ref().map_or(p.stage.clone(), |x| format!("{} / {x}", p.stage));
-            let _ = write!(out, "<div><b>{}</b> <span class=\"timing\">{}</span><pre>{}</pre></div>", esc(&what), esc(f), esc(&prompt_text(&j.dir, f)));
+            let what = p
+                .parameter
+                .as_ref()
+                .map_or(p.stage.clone(), |x| format!("{} / {x}", p.stage));
+            let _ = write!(
+                out,
+                "<div><b>{}</b> <span class=\"timing\">{}</span><pre>{}</pre></div>",
+                esc(&what),
+                esc(f),
+                esc(&prompt_text(&j.dir, f))
+            );
         }
         out.push_str("</details>");
     }
-    out.push_str("</section>");
+    out.push_str("</div></div></section>");
 }
 
 fn line_t_ms(l: &JournalLine) -> u64 {
@@ -455,7 +609,10 @@ fn line_t_ms(l: &JournalLine) -> u64 {
 
 /// The report of a read journal as an HTML string.
 pub fn render_report(j: &Journal) -> String {
-    let title = j.start().and_then(|s| s.task.clone()).unwrap_or_else(|| "trace".into());
+    let title = j
+        .start()
+        .and_then(|s| s.task.clone())
+        .unwrap_or_else(|| "trace".into());
     let mut out = String::with_capacity(64 * 1024);
     let _ = write!(
         out,
@@ -484,7 +641,10 @@ pub fn write_report(trace_dir: &Path) -> Result<PathBuf, MemoryError> {
     let html = render_report(&j);
     let path = j.dir.join(REPORT_FILE);
     let tmp = j.dir.join(format!(".{REPORT_FILE}.tmp"));
-    let io = |p: &Path, e: std::io::Error| MemoryError::Io { path: p.to_path_buf(), message: e.to_string() };
+    let io = |p: &Path, e: std::io::Error| MemoryError::Io {
+        path: p.to_path_buf(),
+        message: e.to_string(),
+    };
     std::fs::write(&tmp, html).map_err(|e| io(&tmp, e))?;
     std::fs::rename(&tmp, &path).map_err(|e| io(&path, e))?;
     Ok(path)

@@ -341,12 +341,24 @@ pub struct Journal {
 impl Journal {
     /// The `start` line, if any.
     pub fn start(&self) -> Option<&StartLine> {
-        self.lines.iter().find_map(|l| if let JournalLine::Start(s) = l { Some(s) } else { None })
+        self.lines.iter().find_map(|l| {
+            if let JournalLine::Start(s) = l {
+                Some(s)
+            } else {
+                None
+            }
+        })
     }
 
     /// The last `end` line, if the trial finished.
     pub fn end(&self) -> Option<&EndLine> {
-        self.lines.iter().rev().find_map(|l| if let JournalLine::End(s) = l { Some(s) } else { None })
+        self.lines.iter().rev().find_map(|l| {
+            if let JournalLine::End(s) = l {
+                Some(s)
+            } else {
+                None
+            }
+        })
     }
 
     /// The lines of one step, in order.
@@ -383,8 +395,19 @@ pub fn parse_line(text: &str) -> Result<JournalLine, String> {
         None if v.is_object() => return Err("no `type` field".into()),
         None => return Err("not a JSON object".into()),
     };
-    const KNOWN: [&str; 11] =
-        ["start", "observe", "perceive", "prompt", "vlm", "decision", "parameter", "guard", "execute", "error", "end"];
+    const KNOWN: [&str; 11] = [
+        "start",
+        "observe",
+        "perceive",
+        "prompt",
+        "vlm",
+        "decision",
+        "parameter",
+        "guard",
+        "execute",
+        "error",
+        "end",
+    ];
     if !KNOWN.contains(&kind.as_str()) {
         return Ok(JournalLine::Other { kind, raw: v });
     }
@@ -399,20 +422,32 @@ pub fn parse_line(text: &str) -> Result<JournalLine, String> {
 /// Reads `dir/journal.jsonl` (or `dir` itself when it names a file).
 pub fn read_journal(dir: &Path) -> Result<Journal, TraceError> {
     let (folder, file) = if dir.is_file() {
-        (dir.parent().map(Path::to_path_buf).unwrap_or_default(), dir.to_path_buf())
+        (
+            dir.parent().map(Path::to_path_buf).unwrap_or_default(),
+            dir.to_path_buf(),
+        )
     } else {
         (dir.to_path_buf(), dir.join(JOURNAL_FILE))
     };
-    let bytes = std::fs::read(&file).map_err(|source| TraceError { path: file.clone(), source })?;
+    let bytes = std::fs::read(&file).map_err(|source| TraceError {
+        path: file.clone(),
+        source,
+    })?;
     let text = String::from_utf8_lossy(&bytes);
-    let mut journal = Journal { dir: folder, ..Journal::default() };
+    let mut journal = Journal {
+        dir: folder,
+        ..Journal::default()
+    };
     for (i, line) in text.lines().enumerate() {
         if line.trim().is_empty() {
             continue;
         }
         match parse_line(line) {
             Ok(l) => journal.lines.push(l),
-            Err(error) => journal.skipped.push(SkippedLine { line_no: i + 1, error }),
+            Err(error) => journal.skipped.push(SkippedLine {
+                line_no: i + 1,
+                error,
+            }),
         }
     }
     Ok(journal)

@@ -35,7 +35,12 @@ pub struct GsamOptions {
 
 impl Default for GsamOptions {
     fn default() -> Self {
-        GsamOptions { box_threshold: 0.3, text_threshold: 0.25, connect_timeout_secs: 5.0, request_timeout_secs: 60.0 }
+        GsamOptions {
+            box_threshold: 0.3,
+            text_threshold: 0.25,
+            connect_timeout_secs: 5.0,
+            request_timeout_secs: 60.0,
+        }
     }
 }
 
@@ -106,7 +111,10 @@ pub struct GsamClient {
 
 impl std::fmt::Debug for GsamClient {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("GsamClient").field("base_url", &self.base_url).field("options", &self.options).finish()
+        f.debug_struct("GsamClient")
+            .field("base_url", &self.base_url)
+            .field("options", &self.options)
+            .finish()
     }
 }
 
@@ -119,15 +127,22 @@ impl GsamClient {
     /// Fails on a URL that is not http(s), bad timeouts, or when the helper thread cannot start.
     pub fn new(base_url: &str, options: GsamOptions) -> Result<GsamClient, PerceptionError> {
         let base_url = base_url.trim_end_matches('/').to_string();
-        let parsed = reqwest::Url::parse(&base_url).map_err(|e| err(&base_url, format!("not a URL: {e}")))?;
+        let parsed = reqwest::Url::parse(&base_url)
+            .map_err(|e| err(&base_url, format!("not a URL: {e}")))?;
         if !matches!(parsed.scheme(), "http" | "https") {
-            return Err(err(&base_url, format!("scheme must be http or https, not `{}`", parsed.scheme())));
+            return Err(err(
+                &base_url,
+                format!("scheme must be http or https, not `{}`", parsed.scheme()),
+            ));
         }
         let secs = |v: f64, what: &str| -> Result<Duration, PerceptionError> {
             if v.is_finite() && v > 0.0 && v < 1e6 {
                 Ok(Duration::from_secs_f64(v))
             } else {
-                Err(err(&base_url, format!("{what} must be a positive number of seconds, got {v}")))
+                Err(err(
+                    &base_url,
+                    format!("{what} must be a positive number of seconds, got {v}"),
+                ))
             }
         };
         let connect = secs(options.connect_timeout_secs, "connect timeout")?;
@@ -152,7 +167,12 @@ impl GsamClient {
                 }
             })
             .map_err(|e| err(&base_url, format!("cannot start the client thread: {e}")))?;
-        Ok(GsamClient { base_url, options, jobs: Some(tx), worker: Some(worker) })
+        Ok(GsamClient {
+            base_url,
+            options,
+            jobs: Some(tx),
+            worker: Some(worker),
+        })
     }
 
     /// The server's base URL.
@@ -161,19 +181,30 @@ impl GsamClient {
     }
 
     fn call(&self, body: SegmentRequest) -> Result<SegmentResponse, PerceptionError> {
-        let jobs = self.jobs.as_ref().ok_or_else(|| err(&self.base_url, "client is shut down"))?;
+        let jobs = self
+            .jobs
+            .as_ref()
+            .ok_or_else(|| err(&self.base_url, "client is shut down"))?;
         let (tx, rx) = mpsc::channel();
-        jobs.send(Job { body, reply: tx }).map_err(|_| err(&self.base_url, "client thread has stopped"))?;
+        jobs.send(Job { body, reply: tx })
+            .map_err(|_| err(&self.base_url, "client thread has stopped"))?;
         // reqwest enforces the request timeout; this bound only guards against a stuck thread
-        let limit = Duration::from_secs_f64(self.options.request_timeout_secs + self.options.connect_timeout_secs + 5.0);
+        let limit = Duration::from_secs_f64(
+            self.options.request_timeout_secs + self.options.connect_timeout_secs + 5.0,
+        );
         let wait = || rx.recv_timeout(limit);
         let got = match tokio::runtime::Handle::try_current() {
-            Ok(h) if h.runtime_flavor() == tokio::runtime::RuntimeFlavor::MultiThread => tokio::task::block_in_place(wait),
+            Ok(h) if h.runtime_flavor() == tokio::runtime::RuntimeFlavor::MultiThread => {
+                tokio::task::block_in_place(wait)
+            }
             _ => wait(),
         };
         match got {
             Ok(r) => r.map_err(|m| err(&self.base_url, m)),
-            Err(_) => Err(err(&self.base_url, format!("no answer within {:.0} s", limit.as_secs_f64()))),
+            Err(_) => Err(err(
+                &self.base_url,
+                format!("no answer within {:.0} s", limit.as_secs_f64()),
+            )),
         }
     }
 }
@@ -198,7 +229,10 @@ async fn post(http: &reqwest::Client, url: &str, body: &SegmentRequest) -> Reply
         }
     })?;
     let status = resp.status();
-    let bytes = resp.bytes().await.map_err(|e| format!("reading the response failed: {e}"))?;
+    let bytes = resp
+        .bytes()
+        .await
+        .map_err(|e| format!("reading the response failed: {e}"))?;
     let parsed: Result<SegmentResponse, _> = serde_json::from_slice(&bytes);
     if !status.is_success() {
         let detail = match parsed {
@@ -210,17 +244,28 @@ async fn post(http: &reqwest::Client, url: &str, body: &SegmentRequest) -> Reply
     match parsed {
         Ok(SegmentResponse { error: Some(m), .. }) => Err(format!("server error: {m}")),
         Ok(r) => Ok(r),
-        Err(e) => Err(format!("response is not the documented JSON ({e}): {}", String::from_utf8_lossy(&bytes[..bytes.len().min(200)]))),
+        Err(e) => Err(format!(
+            "response is not the documented JSON ({e}): {}",
+            String::from_utf8_lossy(&bytes[..bytes.len().min(200)])
+        )),
     }
 }
 
 /// Encodes an RGB frame as PNG.
 pub fn frame_png(frame: &Frame) -> Result<Vec<u8>, PerceptionError> {
-    let img = image::RgbImage::from_raw(frame.width, frame.height, frame.rgb.as_ref().clone()).ok_or_else(|| {
-        PerceptionError(format!("frame {} has {} RGB bytes, expected {}x{}x3", frame.seq, frame.rgb.len(), frame.width, frame.height))
-    })?;
+    let img = image::RgbImage::from_raw(frame.width, frame.height, frame.rgb.as_ref().clone())
+        .ok_or_else(|| {
+            PerceptionError(format!(
+                "frame {} has {} RGB bytes, expected {}x{}x3",
+                frame.seq,
+                frame.rgb.len(),
+                frame.width,
+                frame.height
+            ))
+        })?;
     let mut out = std::io::Cursor::new(Vec::new());
-    img.write_to(&mut out, image::ImageFormat::Png).map_err(|e| PerceptionError(format!("PNG encoding failed: {e}")))?;
+    img.write_to(&mut out, image::ImageFormat::Png)
+        .map_err(|e| PerceptionError(format!("PNG encoding failed: {e}")))?;
     Ok(out.into_inner())
 }
 
@@ -228,12 +273,20 @@ pub fn frame_png(frame: &Frame) -> Result<Vec<u8>, PerceptionError> {
 pub fn decode_rle(rle: &MaskRle, width: u32, height: u32) -> Result<Mask, String> {
     let [h, w] = rle.size;
     if (w, h) != (width, height) {
-        return Err(format!("mask_rle.size is [{h}, {w}] but the image is {height}x{width} ([h, w])"));
+        return Err(format!(
+            "mask_rle.size is [{h}, {w}] but the image is {height}x{width} ([h, w])"
+        ));
     }
     let total = u64::from(w) * u64::from(h);
-    let sum = rle.counts.iter().try_fold(0u64, |a, c| a.checked_add(*c)).ok_or("mask_rle.counts overflow")?;
+    let sum = rle
+        .counts
+        .iter()
+        .try_fold(0u64, |a, c| a.checked_add(*c))
+        .ok_or("mask_rle.counts overflow")?;
     if sum != total {
-        return Err(format!("mask_rle.counts sum to {sum}, expected {total} (= {h} x {w})"));
+        return Err(format!(
+            "mask_rle.counts sum to {sum}, expected {total} (= {h} x {w})"
+        ));
     }
     let mut mask = Mask::new(w, h);
     let mut pos = 0u64;
@@ -267,7 +320,10 @@ pub fn encode_rle(mask: &Mask) -> MaskRle {
         }
     }
     counts.push(run);
-    MaskRle { size: [h, w], counts }
+    MaskRle {
+        size: [h, w],
+        counts,
+    }
 }
 
 fn to_segment(s: WireSegment, width: u32, height: u32, i: usize) -> Result<Segment, String> {
@@ -277,7 +333,10 @@ fn to_segment(s: WireSegment, width: u32, height: u32, i: usize) -> Result<Segme
     }
     let [x0, y0, x1, y1] = s.bbox;
     if !s.bbox.iter().all(|v| v.is_finite()) || x1 < x0 || y1 < y0 {
-        return Err(ctx(format!("box {:?} is not [x0, y0, x1, y1] with x0 <= x1, y0 <= y1", s.bbox)));
+        return Err(ctx(format!(
+            "box {:?} is not [x0, y0, x1, y1] with x0 <= x1, y0 <= y1",
+            s.bbox
+        )));
     }
     let cl = |v: f64, hi: u32| v.round().clamp(0.0, f64::from(hi.saturating_sub(1))) as u32;
     let mask = match &s.mask_rle {
@@ -285,7 +344,12 @@ fn to_segment(s: WireSegment, width: u32, height: u32, i: usize) -> Result<Segme
         None => Mask::from_box(
             width,
             height,
-            PixelBox { x_min: cl(x0, width), y_min: cl(y0, height), x_max: cl(x1, width), y_max: cl(y1, height) },
+            PixelBox {
+                x_min: cl(x0, width),
+                y_min: cl(y0, height),
+                x_max: cl(x1, width),
+                y_max: cl(y1, height),
+            },
         ),
     };
     // the mask's own box is authoritative when it has pixels (boxes from DINO are loose)
@@ -295,12 +359,22 @@ fn to_segment(s: WireSegment, width: u32, height: u32, i: usize) -> Result<Segme
         x_max: cl(x1, width),
         y_max: cl(y1, height),
     });
-    Ok(Segment { label: s.label, score: s.score as f32, bbox, mask: Arc::new(mask), tags: Vec::new() })
+    Ok(Segment {
+        label: s.label,
+        score: s.score as f32,
+        bbox,
+        mask: Arc::new(mask),
+        tags: Vec::new(),
+    })
 }
 
 /// Turns a response into segments for a `width × height` frame, best score first (ties keep the
 /// server's order). Any malformed segment fails the whole response with its index.
-pub fn parse_response(resp: SegmentResponse, width: u32, height: u32) -> Result<Vec<Segment>, String> {
+pub fn parse_response(
+    resp: SegmentResponse,
+    width: u32,
+    height: u32,
+) -> Result<Vec<Segment>, String> {
     if let Some(e) = resp.error {
         return Err(format!("server error: {e}"));
     }

@@ -44,7 +44,11 @@ pub fn palette_colour(i: usize) -> Rgb<u8> {
 pub fn contrasting(bg: Rgb<u8>) -> Rgb<u8> {
     let [r, g, b] = bg.0;
     let lum = 0.299 * f64::from(r) + 0.587 * f64::from(g) + 0.114 * f64::from(b);
-    if lum > 140.0 { Rgb([0, 0, 0]) } else { Rgb([255, 255, 255]) }
+    if lum > 140.0 {
+        Rgb([0, 0, 0])
+    } else {
+        Rgb([255, 255, 255])
+    }
 }
 
 /// Landmark-style mark ids: `0 → "A"`, `25 → "Z"`, `26 → "AA"`, `27 → "AB"`, … (bijective base 26).
@@ -84,7 +88,10 @@ impl MarkRect {
     }
     /// Whether the two rectangles share a pixel.
     pub fn intersects(&self, o: &MarkRect) -> bool {
-        self.x_px < o.right_px() && o.x_px < self.right_px() && self.y_px < o.bottom_px() && o.y_px < self.bottom_px()
+        self.x_px < o.right_px()
+            && o.x_px < self.right_px()
+            && self.y_px < o.bottom_px()
+            && o.y_px < self.bottom_px()
     }
     /// Whether pixel (x, y) is inside.
     pub fn contains(&self, x: u32, y: u32) -> bool {
@@ -135,7 +142,12 @@ pub struct MarkOptions {
 
 impl Default for MarkOptions {
     fn default() -> Self {
-        MarkOptions { font_px: 18.0, small_font_px: 15.0, padding_px: 2, outlines: false }
+        MarkOptions {
+            font_px: 18.0,
+            small_font_px: 15.0,
+            padding_px: 2,
+            outlines: false,
+        }
     }
 }
 
@@ -165,7 +177,11 @@ fn fonts() -> &'static Fonts {
 }
 
 fn size_key(px: f32) -> u32 {
-    if px.is_finite() { px.clamp(4.0, 512.0).round() as u32 } else { 18 }
+    if px.is_finite() {
+        px.clamp(4.0, 512.0).round() as u32
+    } else {
+        18
+    }
 }
 
 fn glyph(px: u32, c: char) -> Option<Arc<GlyphBitmap>> {
@@ -184,16 +200,33 @@ fn glyph(px: u32, c: char) -> Option<Arc<GlyphBitmap>> {
     let bm = match font.outline_glyph(g) {
         Some(og) => {
             let b = og.px_bounds();
-            let (w, h) = ((b.max.x - b.min.x).max(0.0) as u32, (b.max.y - b.min.y).max(0.0) as u32);
+            let (w, h) = (
+                (b.max.x - b.min.x).max(0.0) as u32,
+                (b.max.y - b.min.y).max(0.0) as u32,
+            );
             let mut coverage = vec![0u8; (w * h) as usize];
             og.draw(|x, y, v| {
                 if x < w && y < h {
                     coverage[(y * w + x) as usize] = (v.clamp(0.0, 1.0) * 255.0) as u8;
                 }
             });
-            GlyphBitmap { left: b.min.x as i32, top: b.min.y as i32, width: w, height: h, coverage, advance }
+            GlyphBitmap {
+                left: b.min.x as i32,
+                top: b.min.y as i32,
+                width: w,
+                height: h,
+                coverage,
+                advance,
+            }
         }
-        None => GlyphBitmap { left: 0, top: 0, width: 0, height: 0, coverage: Vec::new(), advance },
+        None => GlyphBitmap {
+            left: 0,
+            top: 0,
+            width: 0,
+            height: 0,
+            coverage: Vec::new(),
+            advance,
+        },
     };
     let bm = Arc::new(bm);
     if let Ok(mut cache) = f.cache.lock() {
@@ -212,7 +245,11 @@ pub fn text_size(text: &str, font_px: f32) -> (u32, u32) {
         }
         None => (px as f32 * 0.8, -(px as f32) * 0.2),
     };
-    let w: f32 = text.chars().filter_map(|c| glyph(px, c)).map(|g| g.advance.round()).sum();
+    let w: f32 = text
+        .chars()
+        .filter_map(|c| glyph(px, c))
+        .map(|g| g.advance.round())
+        .sum();
     (w.max(1.0) as u32, (ascent - descent).ceil().max(1.0) as u32)
 }
 
@@ -283,11 +320,25 @@ fn stroke_rect(img: &mut RgbImage, r: MarkRect, c: Rgb<u8>) {
 }
 
 /// Draws a label (filled box, contrasting border and text) in `rect`.
-fn draw_label(img: &mut RgbImage, rect: MarkRect, text: &str, font_px: f32, padding_px: u32, bg: Rgb<u8>) {
+fn draw_label(
+    img: &mut RgbImage,
+    rect: MarkRect,
+    text: &str,
+    font_px: f32,
+    padding_px: u32,
+    bg: Rgb<u8>,
+) {
     let fg = contrasting(bg);
     fill_rect(img, rect, bg);
     stroke_rect(img, rect, fg);
-    draw_text(img, text, i64::from(rect.x_px + padding_px), i64::from(rect.y_px + padding_px), font_px, fg);
+    draw_text(
+        img,
+        text,
+        i64::from(rect.x_px + padding_px),
+        i64::from(rect.y_px + padding_px),
+        font_px,
+        fg,
+    );
 }
 
 fn label_size(text: &str, font_px: f32, padding_px: u32) -> (u32, u32) {
@@ -300,9 +351,18 @@ fn rect_centred(cx: f64, cy: f64, size: (u32, u32), img: (u32, u32)) -> MarkRect
     let clamp = |c: f64, len: u32, lim: u32| -> u32 {
         let max = f64::from(lim.saturating_sub(len));
         let v = c - f64::from(len) / 2.0;
-        if v.is_finite() { v.round().clamp(0.0, max) as u32 } else { 0 }
+        if v.is_finite() {
+            v.round().clamp(0.0, max) as u32
+        } else {
+            0
+        }
     };
-    MarkRect { x_px: clamp(cx, size.0, img.0), y_px: clamp(cy, size.1, img.1), width_px: size.0, height_px: size.1 }
+    MarkRect {
+        x_px: clamp(cx, size.0, img.0),
+        y_px: clamp(cy, size.1, img.1),
+        width_px: size.0,
+        height_px: size.1,
+    }
 }
 
 // ───────────────────────────── segment marks ─────────────────────────────
@@ -315,7 +375,10 @@ struct MaskInfo {
 fn mask_info(mask: &Mask) -> MaskInfo {
     let n = mask.count();
     let Some(b) = mask.bbox() else {
-        return MaskInfo { anchor: (mask.width() / 2, mask.height() / 2), bbox: None };
+        return MaskInfo {
+            anchor: (mask.width() / 2, mask.height() / 2),
+            bbox: None,
+        };
     };
     let (mut sx, mut sy) = (0u64, 0u64);
     for (x, y) in mask.iter() {
@@ -339,14 +402,27 @@ fn mask_info(mask: &Mask) -> MaskInfo {
         }
         best
     };
-    let bbox = MarkRect { x_px: b.x_min, y_px: b.y_min, width_px: b.x_max - b.x_min + 1, height_px: b.y_max - b.y_min + 1 };
-    MaskInfo { anchor, bbox: Some(bbox) }
+    let bbox = MarkRect {
+        x_px: b.x_min,
+        y_px: b.y_min,
+        width_px: b.x_max - b.x_min + 1,
+        height_px: b.y_max - b.y_min + 1,
+    };
+    MaskInfo {
+        anchor,
+        bbox: Some(bbox),
+    }
 }
 
 fn inflate(r: MarkRect, by: u32) -> MarkRect {
     let x = r.x_px.saturating_sub(by);
     let y = r.y_px.saturating_sub(by);
-    MarkRect { x_px: x, y_px: y, width_px: r.right_px() + by - x, height_px: r.bottom_px() + by - y }
+    MarkRect {
+        x_px: x,
+        y_px: y,
+        width_px: r.right_px() + by - x,
+        height_px: r.bottom_px() + by - y,
+    }
 }
 
 /// Finds a free place for a label of `size`, trying centres best first: for an ordinary segment
@@ -368,7 +444,12 @@ fn place(
     let (lw, lh) = (f64::from(size.0), f64::from(size.1));
     if let Some(b) = small_box {
         let gap = 3.0;
-        let (x0, y0, x1, y1) = (f64::from(b.x_px), f64::from(b.y_px), f64::from(b.right_px()), f64::from(b.bottom_px()));
+        let (x0, y0, x1, y1) = (
+            f64::from(b.x_px),
+            f64::from(b.y_px),
+            f64::from(b.right_px()),
+            f64::from(b.bottom_px()),
+        );
         let (mx, my) = ((x0 + x1) / 2.0, (y0 + y1) / 2.0);
         for k in 0..4 {
             let g = gap + f64::from(k) * lh / 2.0;
@@ -414,7 +495,11 @@ fn free(r: &MarkRect, placed: &[MarkRect], avoid: &[MarkRect]) -> bool {
 /// Draws `marks` on `img` and returns where each went, in request order. Labels never overlap
 /// each other and stay inside the image (unless the image cannot hold them, then `forced`);
 /// small segments are never covered by any label.
-pub fn draw_segment_marks(img: &mut RgbImage, marks: &[MarkRequest<'_>], opts: MarkOptions) -> Vec<PlacedMark> {
+pub fn draw_segment_marks(
+    img: &mut RgbImage,
+    marks: &[MarkRequest<'_>],
+    opts: MarkOptions,
+) -> Vec<PlacedMark> {
     let dims = img.dimensions();
     let infos: Vec<MaskInfo> = marks.iter().map(|m| mask_info(m.mask)).collect();
     if opts.outlines {
@@ -423,12 +508,20 @@ pub fn draw_segment_marks(img: &mut RgbImage, marks: &[MarkRequest<'_>], opts: M
         }
     }
     // small segments' boxes are kept clear of every label
-    let avoid: Vec<MarkRect> =
-        marks.iter().zip(&infos).filter(|(m, _)| m.small).filter_map(|(_, i)| i.bbox.map(|b| inflate(b, 1))).collect();
+    let avoid: Vec<MarkRect> = marks
+        .iter()
+        .zip(&infos)
+        .filter(|(m, _)| m.small)
+        .filter_map(|(_, i)| i.bbox.map(|b| inflate(b, 1)))
+        .collect();
     let mut placed_rects: Vec<MarkRect> = Vec::with_capacity(marks.len());
     let mut out = Vec::with_capacity(marks.len());
     for (m, info) in marks.iter().zip(&infos) {
-        let font_px = if m.small { opts.small_font_px } else { opts.font_px };
+        let font_px = if m.small {
+            opts.small_font_px
+        } else {
+            opts.font_px
+        };
         let size = label_size(&m.id, font_px, opts.padding_px);
         let small_box = if m.small { info.bbox } else { None };
         let fits = size.0 <= dims.0 && size.1 <= dims.1;
@@ -440,10 +533,23 @@ pub fn draw_segment_marks(img: &mut RgbImage, marks: &[MarkRequest<'_>], opts: M
         };
         let (rect, forced) = match found {
             Some(r) => (r, false),
-            None => (rect_centred(f64::from(info.anchor.0), f64::from(info.anchor.1), size, dims), true),
+            None => (
+                rect_centred(
+                    f64::from(info.anchor.0),
+                    f64::from(info.anchor.1),
+                    size,
+                    dims,
+                ),
+                true,
+            ),
         };
         placed_rects.push(rect);
-        out.push(PlacedMark { id: m.id.clone(), rect, anchor: info.anchor, forced });
+        out.push(PlacedMark {
+            id: m.id.clone(),
+            rect,
+            anchor: info.anchor,
+            forced,
+        });
     }
     // leader lines first, so labels sit on top of them
     for (i, (m, p)) in marks.iter().zip(&out).enumerate() {
@@ -452,22 +558,44 @@ pub fn draw_segment_marks(img: &mut RgbImage, marks: &[MarkRequest<'_>], opts: M
         }
     }
     for (i, (m, p)) in marks.iter().zip(&out).enumerate() {
-        let font_px = if m.small { opts.small_font_px } else { opts.font_px };
-        draw_label(img, p.rect, &m.id, font_px, opts.padding_px, palette_colour(i));
+        let font_px = if m.small {
+            opts.small_font_px
+        } else {
+            opts.font_px
+        };
+        draw_label(
+            img,
+            p.rect,
+            &m.id,
+            font_px,
+            opts.padding_px,
+            palette_colour(i),
+        );
     }
     out
 }
 
 /// Every position on a coarse raster, nearest to the anchor first (the last resort in crowded
 /// images).
-fn raster_search(anchor: (u32, u32), size: (u32, u32), dims: (u32, u32), placed: &[MarkRect], avoid: &[MarkRect]) -> Option<MarkRect> {
+fn raster_search(
+    anchor: (u32, u32),
+    size: (u32, u32),
+    dims: (u32, u32),
+    placed: &[MarkRect],
+    avoid: &[MarkRect],
+) -> Option<MarkRect> {
     let step = 2u32;
     let mut best: Option<(u64, MarkRect)> = None;
     let mut y = 0;
     while y + size.1 <= dims.1 {
         let mut x = 0;
         while x + size.0 <= dims.0 {
-            let r = MarkRect { x_px: x, y_px: y, width_px: size.0, height_px: size.1 };
+            let r = MarkRect {
+                x_px: x,
+                y_px: y,
+                width_px: size.0,
+                height_px: size.1,
+            };
             if free(&r, placed, avoid) {
                 let dx = i64::from(x + size.0 / 2) - i64::from(anchor.0);
                 let dy = i64::from(y + size.1 / 2) - i64::from(anchor.1);
@@ -530,7 +658,11 @@ const CROSS_COLOUR: Rgb<u8> = Rgb([230, 20, 20]);
 const OUTLINE_COLOUR: Rgb<u8> = Rgb([0, 0, 0]);
 
 fn clamp_px(v: f32) -> f32 {
-    if v.is_finite() { v.clamp(-100_000.0, 100_000.0) } else { 0.0 }
+    if v.is_finite() {
+        v.clamp(-100_000.0, 100_000.0)
+    } else {
+        0.0
+    }
 }
 
 fn thick_line(img: &mut RgbImage, a: (f32, f32), b: (f32, f32), half_w: f32, colour: Rgb<u8>) {
@@ -554,11 +686,23 @@ fn thick_line(img: &mut RgbImage, a: (f32, f32), b: (f32, f32), half_w: f32, col
     }
 }
 
-fn arrow_shape(img: &mut RgbImage, from: (f32, f32), to: (f32, f32), half_w: f32, head: f32, colour: Rgb<u8>) {
+fn arrow_shape(
+    img: &mut RgbImage,
+    from: (f32, f32),
+    to: (f32, f32),
+    half_w: f32,
+    head: f32,
+    colour: Rgb<u8>,
+) {
     let (dx, dy) = (to.0 - from.0, to.1 - from.1);
     let len = dx.hypot(dy);
     if len < 1.0 {
-        draw_filled_circle_mut(img, (to.0 as i32, to.1 as i32), (half_w + head / 3.0) as i32, colour);
+        draw_filled_circle_mut(
+            img,
+            (to.0 as i32, to.1 as i32),
+            (half_w + head / 3.0) as i32,
+            colour,
+        );
         return;
     }
     let (ux, uy) = (dx / len, dy / len);
@@ -574,13 +718,24 @@ fn arrow_shape(img: &mut RgbImage, from: (f32, f32), to: (f32, f32), half_w: f32
     if tri[0] != tri[1] && tri[1] != tri[2] && tri[0] != tri[2] {
         draw_polygon_mut(img, &tri, colour);
     }
-    draw_filled_circle_mut(img, (from.0 as i32, from.1 as i32), (half_w + 2.0) as i32, colour);
+    draw_filled_circle_mut(
+        img,
+        (from.0 as i32, from.1 as i32),
+        (half_w + 2.0) as i32,
+        colour,
+    );
 }
 
 /// Draws an arrow from `from_px` to `to_px` (pixel coordinates; ends may lie outside the
 /// image), with a dot at the start, a head at the end and `label` beside the head. Infeasible
 /// arrows are grey and crossed out in red. Returns the label's rectangle.
-pub fn draw_arrow(img: &mut RgbImage, from_px: (f32, f32), to_px: (f32, f32), label: Option<&str>, style: ArrowStyle) -> Option<MarkRect> {
+pub fn draw_arrow(
+    img: &mut RgbImage,
+    from_px: (f32, f32),
+    to_px: (f32, f32),
+    label: Option<&str>,
+    style: ArrowStyle,
+) -> Option<MarkRect> {
     let from = (clamp_px(from_px.0), clamp_px(from_px.1));
     let to = (clamp_px(to_px.0), clamp_px(to_px.1));
     let colour = match style {
@@ -592,8 +747,20 @@ pub fn draw_arrow(img: &mut RgbImage, from_px: (f32, f32), to_px: (f32, f32), la
     if style == ArrowStyle::Infeasible {
         let m = ((from.0 + to.0) / 2.0, (from.1 + to.1) / 2.0);
         let s = 10.0;
-        thick_line(img, (m.0 - s, m.1 - s), (m.0 + s, m.1 + s), 2.5, CROSS_COLOUR);
-        thick_line(img, (m.0 - s, m.1 + s), (m.0 + s, m.1 - s), 2.5, CROSS_COLOUR);
+        thick_line(
+            img,
+            (m.0 - s, m.1 - s),
+            (m.0 + s, m.1 + s),
+            2.5,
+            CROSS_COLOUR,
+        );
+        thick_line(
+            img,
+            (m.0 - s, m.1 + s),
+            (m.0 + s, m.1 - s),
+            2.5,
+            CROSS_COLOUR,
+        );
     }
     let text = label?;
     let font_px = 18.0;
@@ -616,8 +783,16 @@ pub fn draw_arrow(img: &mut RgbImage, from_px: (f32, f32), to_px: (f32, f32), la
 /// Draws `label` centred at a fixed place given as fractions of the image size (a door's
 /// `left`/`right`, clamped inside the image). Returns the label's rectangle.
 pub fn fixed_mark(img: &mut RgbImage, x_frac: f64, y_frac: f64, label: &str) -> MarkRect {
-    let fx = if x_frac.is_finite() { x_frac.clamp(0.0, 1.0) } else { 0.5 };
-    let fy = if y_frac.is_finite() { y_frac.clamp(0.0, 1.0) } else { 0.5 };
+    let fx = if x_frac.is_finite() {
+        x_frac.clamp(0.0, 1.0)
+    } else {
+        0.5
+    };
+    let fy = if y_frac.is_finite() {
+        y_frac.clamp(0.0, 1.0)
+    } else {
+        0.5
+    };
     let (w, h) = img.dimensions();
     let size = label_size(label, 22.0, 3);
     let rect = rect_centred(fx * f64::from(w), fy * f64::from(h), size, (w, h));
@@ -631,24 +806,50 @@ pub fn fixed_mark(img: &mut RgbImage, x_frac: f64, y_frac: f64, label: &str) -> 
 pub fn tile_grid(tiles: &[(String, RgbImage)], cols: u32, tile_size: (u32, u32)) -> RgbImage {
     let gap = 6u32;
     let (tw, th) = (tile_size.0.max(8), tile_size.1.max(8));
-    let cols = cols.max(1).min(u32::try_from(tiles.len()).unwrap_or(u32::MAX).max(1));
-    let rows = u32::try_from(tiles.len()).unwrap_or(u32::MAX).div_ceil(cols).max(1);
+    let cols = cols
+        .max(1)
+        .min(u32::try_from(tiles.len()).unwrap_or(u32::MAX).max(1));
+    let rows = u32::try_from(tiles.len())
+        .unwrap_or(u32::MAX)
+        .div_ceil(cols)
+        .max(1);
     let (w, h) = (cols * tw + (cols + 1) * gap, rows * th + (rows + 1) * gap);
     let mut out = RgbImage::from_pixel(w, h, Rgb([40, 40, 40]));
     for (i, (label, tile)) in tiles.iter().enumerate() {
         let i = u32::try_from(i).unwrap_or(u32::MAX);
         let (cx, cy) = (gap + (i % cols) * (tw + gap), gap + (i / cols) * (th + gap));
         if tile.width() > 0 && tile.height() > 0 {
-            let s = (f64::from(tw) / f64::from(tile.width())).min(f64::from(th) / f64::from(tile.height()));
-            let (sw, sh) =
-                (((f64::from(tile.width()) * s).round() as u32).clamp(1, tw), ((f64::from(tile.height()) * s).round() as u32).clamp(1, th));
-            let scaled = image::imageops::resize(tile, sw, sh, image::imageops::FilterType::Triangle);
-            image::imageops::replace(&mut out, &scaled, i64::from(cx + (tw - sw) / 2), i64::from(cy + (th - sh) / 2));
+            let s = (f64::from(tw) / f64::from(tile.width()))
+                .min(f64::from(th) / f64::from(tile.height()));
+            let (sw, sh) = (
+                ((f64::from(tile.width()) * s).round() as u32).clamp(1, tw),
+                ((f64::from(tile.height()) * s).round() as u32).clamp(1, th),
+            );
+            let scaled =
+                image::imageops::resize(tile, sw, sh, image::imageops::FilterType::Triangle);
+            image::imageops::replace(
+                &mut out,
+                &scaled,
+                i64::from(cx + (tw - sw) / 2),
+                i64::from(cy + (th - sh) / 2),
+            );
         }
         let font_px = (th as f32 / 8.0).clamp(14.0, 32.0);
         let size = label_size(label, font_px, 3);
-        let rect = MarkRect { x_px: cx, y_px: cy, width_px: size.0.min(tw), height_px: size.1.min(th) };
-        draw_label(&mut out, rect, label, font_px, 3, palette_colour(i as usize));
+        let rect = MarkRect {
+            x_px: cx,
+            y_px: cy,
+            width_px: size.0.min(tw),
+            height_px: size.1.min(th),
+        };
+        draw_label(
+            &mut out,
+            rect,
+            label,
+            font_px,
+            3,
+            palette_colour(i as usize),
+        );
     }
     out
 }

@@ -49,7 +49,11 @@ impl Perceived {
     /// Fraction of the mask's pixels with invalid depth, in [0, 1] (1 for an empty mask).
     pub fn invalid_fraction(&self) -> f64 {
         let total = self.valid_points + self.invalid_points;
-        if total == 0 { 1.0 } else { self.invalid_points as f64 / total as f64 }
+        if total == 0 {
+            1.0
+        } else {
+            self.invalid_points as f64 / total as f64
+        }
     }
 
     /// The segment as a primitive's [`Target`] in frame `frame_seq`.
@@ -95,17 +99,31 @@ pub struct Ground<'a> {
 /// Post-processes `segments` of `frame`; with `grid`, also finds each object's nearest ground
 /// pose (the grid is inflated by [`DEFAULT_ROBOT_RADIUS_M`] once per call; callers on a hot path
 /// build an [`InflatedMap`] once and use [`postprocess_on`]).
-pub fn postprocess(frame: &Frame, segments: Vec<Segment>, grid: Option<&OccupancyGrid>) -> Vec<Perceived> {
+pub fn postprocess(
+    frame: &Frame,
+    segments: Vec<Segment>,
+    grid: Option<&OccupancyGrid>,
+) -> Vec<Perceived> {
     let inflated = grid.and_then(|g| InflatedMap::new(g, DEFAULT_ROBOT_RADIUS_M).ok());
-    let ground =
-        inflated.as_ref().map(|map| Ground { map, overlays: &[], max_standoff_m: DEFAULT_MAX_STANDOFF_M });
+    let ground = inflated.as_ref().map(|map| Ground {
+        map,
+        overlays: &[],
+        max_standoff_m: DEFAULT_MAX_STANDOFF_M,
+    });
     postprocess_on(frame, segments, ground)
 }
 
 /// [`postprocess`] against a prepared [`Ground`] (or none).
-pub fn postprocess_on(frame: &Frame, segments: Vec<Segment>, ground: Option<Ground<'_>>) -> Vec<Perceived> {
+pub fn postprocess_on(
+    frame: &Frame,
+    segments: Vec<Segment>,
+    ground: Option<Ground<'_>>,
+) -> Vec<Perceived> {
     let geo = frame_geometry(frame);
-    segments.into_iter().map(|s| one(&geo, frame, s, ground)).collect()
+    segments
+        .into_iter()
+        .map(|s| one(&geo, frame, s, ground))
+        .collect()
 }
 
 /// Geometry is computed from at most this many valid pixels per segment, taken at an even
@@ -128,7 +146,12 @@ fn frame_geometry(frame: &Frame) -> Result<FrameGeometry<'_>, String> {
     let k = frame.camera.intrinsics;
     k.validate().map_err(|e| e.to_string())?;
     if frame.depth_m.len() != k.width as usize * k.height as usize {
-        return Err(format!("depth image has {} values, expected {}x{}", frame.depth_m.len(), k.width, k.height));
+        return Err(format!(
+            "depth image has {} values, expected {}x{}",
+            frame.depth_m.len(),
+            k.width,
+            k.height
+        ));
     }
     if !frame.base_pose.is_finite() {
         return Err(format!("base pose is not finite: {:?}", frame.base_pose));
@@ -143,7 +166,12 @@ fn frame_geometry(frame: &Frame) -> Result<FrameGeometry<'_>, String> {
     })
 }
 
-fn one(geo: &Result<FrameGeometry<'_>, String>, frame: &Frame, segment: Segment, ground: Option<Ground<'_>>) -> Perceived {
+fn one(
+    geo: &Result<FrameGeometry<'_>, String>,
+    frame: &Frame,
+    segment: Segment,
+    ground: Option<Ground<'_>>,
+) -> Perceived {
     let tags = segment.tags.clone();
     let mut out = Perceived {
         valid_points: 0,
@@ -161,7 +189,13 @@ fn one(geo: &Result<FrameGeometry<'_>, String>, frame: &Frame, segment: Segment,
         Ok(g) if mask.width() == g.width && mask.height() == g.height => g,
         Ok(g) => {
             out.pixel = central_pixel(&out.segment);
-            out.problem = Some(format!("mask is {}x{}, depth image {}x{}", mask.width(), mask.height(), g.width, g.height));
+            out.problem = Some(format!(
+                "mask is {}x{}, depth image {}x{}",
+                mask.width(),
+                mask.height(),
+                g.width,
+                g.height
+            ));
             return out;
         }
         Err(e) => {
@@ -173,7 +207,8 @@ fn one(geo: &Result<FrameGeometry<'_>, String>, frame: &Frame, segment: Segment,
     let stride = mask.count().div_ceil(MAX_POINTS_PER_SEGMENT).max(1);
     let (mut sx, mut sy) = (0u64, 0u64);
     let mut valid = 0usize;
-    let mut points_map: Vec<Point3<f64>> = Vec::with_capacity(mask.count().min(MAX_POINTS_PER_SEGMENT + 1));
+    let mut points_map: Vec<Point3<f64>> =
+        Vec::with_capacity(mask.count().min(MAX_POINTS_PER_SEGMENT + 1));
     let mut sum = bumble_geom::nalgebra::Vector3::zeros();
     let mut nearest = f64::INFINITY;
     let w = geo.width as usize;
@@ -191,7 +226,9 @@ fn one(geo: &Result<FrameGeometry<'_>, String>, frame: &Frame, segment: Segment,
             continue;
         }
         skip = stride - 1;
-        let pc = geo.intrinsics.back_project(f64::from(x) + 0.5, f64::from(y) + 0.5, z);
+        let pc = geo
+            .intrinsics
+            .back_project(f64::from(x) + 0.5, f64::from(y) + 0.5, z);
         let pb = geo.camera_in_base * pc;
         nearest = nearest.min(pb.x.hypot(pb.y));
         let pm = geo.base_in_map * pb;
@@ -201,7 +238,11 @@ fn one(geo: &Result<FrameGeometry<'_>, String>, frame: &Frame, segment: Segment,
     let n = mask.count();
     out.valid_points = valid;
     out.invalid_points = n - valid;
-    out.pixel = if n == 0 { central_pixel(&out.segment) } else { nearest_on_mask(&mask, sx as f64 / n as f64, sy as f64 / n as f64) };
+    out.pixel = if n == 0 {
+        central_pixel(&out.segment)
+    } else {
+        nearest_on_mask(&mask, sx as f64 / n as f64, sy as f64 / n as f64)
+    };
     if !points_map.is_empty() {
         let c = sum / points_map.len() as f64;
         out.centroid_map = Some([c.x, c.y, c.z]);
@@ -217,7 +258,13 @@ fn nearest_ground(g: Ground<'_>, points_map: &[Point3<f64>], base: Pose2) -> Opt
     if points_map.is_empty() {
         return None;
     }
-    bumble_geom::camera::approach_pose(g.map, g.overlays, points_map, Point2::new(base.x_m, base.y_m), g.max_standoff_m)
+    bumble_geom::camera::approach_pose(
+        g.map,
+        g.overlays,
+        points_map,
+        Point2::new(base.x_m, base.y_m),
+        g.max_standoff_m,
+    )
 }
 
 /// The mask pixel nearest the mask's centroid (ties: the first in row order); the bbox centre
@@ -227,7 +274,10 @@ pub fn central_pixel(segment: &Segment) -> (u32, u32) {
     let n = mask.count();
     if n == 0 {
         let b = segment.bbox;
-        return (b.x_min + (b.x_max.saturating_sub(b.x_min)) / 2, b.y_min + (b.y_max.saturating_sub(b.y_min)) / 2);
+        return (
+            b.x_min + (b.x_max.saturating_sub(b.x_min)) / 2,
+            b.y_min + (b.y_max.saturating_sub(b.y_min)) / 2,
+        );
     }
     let (mut sx, mut sy) = (0u64, 0u64);
     for (x, y) in mask.iter() {

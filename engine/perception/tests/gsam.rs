@@ -4,7 +4,9 @@ use base64::Engine as _;
 use bumble_core::{Frame, Perception};
 use bumble_geom::camera::PixelBox;
 use bumble_geom::{Camera, HeadMount, Intrinsics, Mask, Pose2};
-use bumble_perception::gsam::{GsamClient, GsamOptions, MaskRle, SegmentRequest, decode_rle, encode_rle};
+use bumble_perception::gsam::{
+    GsamClient, GsamOptions, MaskRle, SegmentRequest, decode_rle, encode_rle,
+};
 use serde_json::json;
 use std::sync::Arc;
 use wiremock::matchers::{method, path};
@@ -20,13 +22,25 @@ fn frame() -> Frame {
         height: H,
         rgb: Arc::new((0..W * H * 3).map(|i| (i % 251) as u8).collect()),
         depth_m: Arc::new(vec![1.0; (W * H) as usize]),
-        camera: Camera { intrinsics: Intrinsics::from_hfov(W, H, 1.2), mount: HeadMount::default() },
+        camera: Camera {
+            intrinsics: Intrinsics::from_hfov(W, H, 1.2),
+            mount: HeadMount::default(),
+        },
         base_pose: Pose2::default(),
     }
 }
 
 fn button_mask() -> Mask {
-    Mask::from_box(W, H, PixelBox { x_min: 10, y_min: 5, x_max: 19, y_max: 9 })
+    Mask::from_box(
+        W,
+        H,
+        PixelBox {
+            x_min: 10,
+            y_min: 5,
+            x_max: 19,
+            y_max: 9,
+        },
+    )
 }
 
 fn good_body() -> serde_json::Value {
@@ -37,36 +51,64 @@ fn good_body() -> serde_json::Value {
 }
 
 fn opts() -> GsamOptions {
-    GsamOptions { request_timeout_secs: 2.0, connect_timeout_secs: 1.0, ..GsamOptions::default() }
+    GsamOptions {
+        request_timeout_secs: 2.0,
+        connect_timeout_secs: 1.0,
+        ..GsamOptions::default()
+    }
 }
 
 fn server_runtime() -> tokio::runtime::Runtime {
-    tokio::runtime::Builder::new_multi_thread().worker_threads(1).enable_all().build().expect("runtime")
+    tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(1)
+        .enable_all()
+        .build()
+        .expect("runtime")
 }
 
 async fn server_with(body: ResponseTemplate) -> MockServer {
     let server = MockServer::start().await;
-    Mock::given(method("POST")).and(path("/segment")).respond_with(body).mount(&server).await;
+    Mock::given(method("POST"))
+        .and(path("/segment"))
+        .respond_with(body)
+        .mount(&server)
+        .await;
     server
 }
 
 fn check_segments(segs: &[bumble_core::Segment]) {
     assert_eq!(segs.len(), 2);
     assert_eq!(segs[0].label, "door", "best score first");
-    assert_eq!(segs[0].mask.count(), 21 * 41, "no mask: the box is the mask");
+    assert_eq!(
+        segs[0].mask.count(),
+        21 * 41,
+        "no mask: the box is the mask"
+    );
     assert_eq!(segs[1].label, "button");
     assert_eq!(*segs[1].mask, button_mask());
-    assert_eq!(segs[1].bbox, PixelBox { x_min: 10, y_min: 5, x_max: 19, y_max: 9 });
+    assert_eq!(
+        segs[1].bbox,
+        PixelBox {
+            x_min: 10,
+            y_min: 5,
+            x_max: 19,
+            y_max: 9
+        }
+    );
     assert!(segs.iter().all(|s| s.tags.is_empty()));
 }
 
 #[test]
 fn works_from_a_plain_thread_and_sends_the_documented_request() {
     let rt = server_runtime();
-    let server = rt.block_on(server_with(ResponseTemplate::new(200).set_body_json(good_body())));
+    let server = rt.block_on(server_with(
+        ResponseTemplate::new(200).set_body_json(good_body()),
+    ));
     let mut client = GsamClient::new(&format!("{}/", server.uri()), opts()).expect("client");
     assert_eq!(client.label(), format!("gsam@{}", server.uri()));
-    let segs = client.segments(&frame(), "button . door").expect("segments");
+    let segs = client
+        .segments(&frame(), "button . door")
+        .expect("segments");
     check_segments(&segs);
     // a second call reuses the client's runtime and connection pool
     assert_eq!(client.segments(&frame(), "door").expect("again").len(), 2);
@@ -76,7 +118,9 @@ fn works_from_a_plain_thread_and_sends_the_documented_request() {
     let body: SegmentRequest = serde_json::from_slice(&reqs[0].body).expect("documented JSON");
     assert_eq!(body.query, "button . door");
     assert_eq!((body.box_threshold, body.text_threshold), (0.3, 0.25));
-    let png = base64::engine::general_purpose::STANDARD.decode(body.image_png_base64).expect("base64");
+    let png = base64::engine::general_purpose::STANDARD
+        .decode(body.image_png_base64)
+        .expect("base64");
     let img = image::load_from_memory(&png).expect("a PNG").to_rgb8();
     assert_eq!(img.dimensions(), (W, H));
     assert_eq!(img.as_raw(), frame().rgb.as_ref());
@@ -86,15 +130,24 @@ fn works_from_a_plain_thread_and_sends_the_documented_request() {
 async fn works_inside_a_multi_thread_runtime() {
     let server = server_with(ResponseTemplate::new(200).set_body_json(good_body())).await;
     let mut client = GsamClient::new(&server.uri(), opts()).expect("client");
-    check_segments(&client.segments(&frame(), "button . door").expect("segments"));
+    check_segments(
+        &client
+            .segments(&frame(), "button . door")
+            .expect("segments"),
+    );
 }
 
 #[test]
 fn works_inside_a_current_thread_runtime() {
     let rt = server_runtime();
-    let server = rt.block_on(server_with(ResponseTemplate::new(200).set_body_json(good_body())));
+    let server = rt.block_on(server_with(
+        ResponseTemplate::new(200).set_body_json(good_body()),
+    ));
     let uri = server.uri();
-    let local = tokio::runtime::Builder::new_current_thread().enable_all().build().expect("runtime");
+    let local = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .expect("runtime");
     let segs = local.block_on(async move {
         let mut client = GsamClient::new(&uri, opts()).expect("client");
         client.segments(&frame(), "button . door")
@@ -106,16 +159,33 @@ fn error_of(resp: ResponseTemplate, options: GsamOptions) -> String {
     let rt = server_runtime();
     let server = rt.block_on(server_with(resp));
     let mut client = GsamClient::new(&server.uri(), options).expect("client");
-    client.segments(&frame(), "objects").expect_err("must fail").to_string()
+    client
+        .segments(&frame(), "objects")
+        .expect_err("must fail")
+        .to_string()
 }
 
 #[test]
 fn server_errors_and_bad_responses_are_clear() {
-    let e = error_of(ResponseTemplate::new(500).set_body_json(json!({"error": "CUDA out of memory"})), opts());
-    assert!(e.contains("HTTP 500") && e.contains("CUDA out of memory") && e.contains("gsam@http://127.0.0.1"), "{e}");
-    let e = error_of(ResponseTemplate::new(200).set_body_json(json!({"error": "unknown query"})), opts());
+    let e = error_of(
+        ResponseTemplate::new(500).set_body_json(json!({"error": "CUDA out of memory"})),
+        opts(),
+    );
+    assert!(
+        e.contains("HTTP 500")
+            && e.contains("CUDA out of memory")
+            && e.contains("gsam@http://127.0.0.1"),
+        "{e}"
+    );
+    let e = error_of(
+        ResponseTemplate::new(200).set_body_json(json!({"error": "unknown query"})),
+        opts(),
+    );
     assert!(e.contains("unknown query"), "{e}");
-    let e = error_of(ResponseTemplate::new(200).set_body_string("<html>proxy</html>"), opts());
+    let e = error_of(
+        ResponseTemplate::new(200).set_body_string("<html>proxy</html>"),
+        opts(),
+    );
     assert!(e.contains("not the documented JSON"), "{e}");
     let bad_rle = json!({"segments": [{"label": "x", "score": 0.5, "box": [0, 0, 1, 1], "mask_rle": {"size": [H, W], "counts": [5, 5]}}]});
     let e = error_of(ResponseTemplate::new(200).set_body_json(bad_rle), opts());
@@ -124,28 +194,53 @@ fn server_errors_and_bad_responses_are_clear() {
     let e = error_of(ResponseTemplate::new(200).set_body_json(wrong_size), opts());
     assert!(e.contains("size"), "{e}");
     let bad_score = json!({"segments": [{"label": "x", "score": 7.0, "box": [0, 0, 1, 1]}]});
-    assert!(error_of(ResponseTemplate::new(200).set_body_json(bad_score), opts()).contains("score"));
+    assert!(
+        error_of(ResponseTemplate::new(200).set_body_json(bad_score), opts()).contains("score")
+    );
     let bad_box = json!({"segments": [{"label": "x", "score": 0.5, "box": [5, 0, 1, 1]}]});
     assert!(error_of(ResponseTemplate::new(200).set_body_json(bad_box), opts()).contains("box"));
 }
 
 #[test]
 fn a_slow_server_times_out() {
-    let slow = ResponseTemplate::new(200).set_body_json(good_body()).set_delay(std::time::Duration::from_secs(3));
-    let e = error_of(slow, GsamOptions { request_timeout_secs: 0.3, ..opts() });
+    let slow = ResponseTemplate::new(200)
+        .set_body_json(good_body())
+        .set_delay(std::time::Duration::from_secs(3));
+    let e = error_of(
+        slow,
+        GsamOptions {
+            request_timeout_secs: 0.3,
+            ..opts()
+        },
+    );
     assert!(e.contains("timed out"), "{e}");
 }
 
 #[test]
 fn no_server_is_a_clear_error() {
     // a port that was free a moment ago
-    let port = std::net::TcpListener::bind("127.0.0.1:0").and_then(|l| l.local_addr()).expect("port").port();
+    let port = std::net::TcpListener::bind("127.0.0.1:0")
+        .and_then(|l| l.local_addr())
+        .expect("port")
+        .port();
     let mut client = GsamClient::new(&format!("http://127.0.0.1:{port}"), opts()).expect("client");
-    let e = client.segments(&frame(), "objects").expect_err("nothing listens").to_string();
+    let e = client
+        .segments(&frame(), "objects")
+        .expect_err("nothing listens")
+        .to_string();
     assert!(e.contains("cannot connect"), "{e}");
     assert!(GsamClient::new("ftp://127.0.0.1", opts()).is_err());
     assert!(GsamClient::new("not a url", opts()).is_err());
-    assert!(GsamClient::new("http://127.0.0.1:1", GsamOptions { request_timeout_secs: -1.0, ..opts() }).is_err());
+    assert!(
+        GsamClient::new(
+            "http://127.0.0.1:1",
+            GsamOptions {
+                request_timeout_secs: -1.0,
+                ..opts()
+            }
+        )
+        .is_err()
+    );
 }
 
 #[test]
@@ -160,5 +255,15 @@ fn rle_round_trips_and_checks_its_sum() {
     let rle = encode_rle(&m);
     assert_eq!(rle.counts[0], 0);
     assert_eq!(decode_rle(&rle, W, H).expect("decodes"), m);
-    assert!(decode_rle(&MaskRle { size: [H, W], counts: vec![u64::MAX, 2] }, W, H).is_err());
+    assert!(
+        decode_rle(
+            &MaskRle {
+                size: [H, W],
+                counts: vec![u64::MAX, 2]
+            },
+            W,
+            H
+        )
+        .is_err()
+    );
 }

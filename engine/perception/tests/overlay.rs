@@ -3,7 +3,8 @@
 use bumble_geom::Mask;
 use bumble_geom::camera::PixelBox;
 use bumble_perception::overlay::{
-    ArrowStyle, MarkOptions, MarkRequest, draw_arrow, draw_segment_marks, fixed_mark, letters, tile_grid,
+    ArrowStyle, MarkOptions, MarkRequest, draw_arrow, draw_segment_marks, fixed_mark, letters,
+    tile_grid,
 };
 use image::{Rgb, RgbImage};
 
@@ -11,7 +12,16 @@ const W: u32 = 640;
 const H: u32 = 480;
 
 fn boxed(x0: u32, y0: u32, x1: u32, y1: u32) -> Mask {
-    Mask::from_box(W, H, PixelBox { x_min: x0, y_min: y0, x_max: x1, y_max: y1 })
+    Mask::from_box(
+        W,
+        H,
+        PixelBox {
+            x_min: x0,
+            y_min: y0,
+            x_max: x1,
+            y_max: y1,
+        },
+    )
 }
 
 fn scene() -> RgbImage {
@@ -20,7 +30,10 @@ fn scene() -> RgbImage {
 
 #[test]
 fn letters_count_past_z() {
-    let got: Vec<String> = [0, 1, 25, 26, 27, 51, 52, 701, 702].iter().map(|i| letters(*i)).collect();
+    let got: Vec<String> = [0, 1, 25, 26, 27, 51, 52, 701, 702]
+        .iter()
+        .map(|i| letters(*i))
+        .collect();
     assert_eq!(got, ["A", "B", "Z", "AA", "AB", "AZ", "BA", "ZZ", "AAA"]);
 }
 
@@ -28,23 +41,65 @@ fn letters_count_past_z() {
 fn sixty_marks_all_placed_inside_without_overlap() {
     // 60 segments on a 10 x 6 lattice, plus everything crowded near the middle for some
     let masks: Vec<Mask> = (0..60u32)
-        .map(|i| if i % 3 == 0 { boxed(300 + i % 7, 220 + i % 5, 330 + i % 7, 250 + i % 5) } else { boxed((i % 10) * 64, (i / 10) * 80, (i % 10) * 64 + 40, (i / 10) * 80 + 50) })
+        .map(|i| {
+            if i % 3 == 0 {
+                boxed(300 + i % 7, 220 + i % 5, 330 + i % 7, 250 + i % 5)
+            } else {
+                boxed(
+                    (i % 10) * 64,
+                    (i / 10) * 80,
+                    (i % 10) * 64 + 40,
+                    (i / 10) * 80 + 50,
+                )
+            }
+        })
         .collect();
-    let reqs: Vec<MarkRequest> = masks.iter().enumerate().map(|(i, m)| MarkRequest { id: (i + 1).to_string(), mask: m, small: false }).collect();
+    let reqs: Vec<MarkRequest> = masks
+        .iter()
+        .enumerate()
+        .map(|(i, m)| MarkRequest {
+            id: (i + 1).to_string(),
+            mask: m,
+            small: false,
+        })
+        .collect();
     let mut img = scene();
-    let placed = draw_segment_marks(&mut img, &reqs, MarkOptions { outlines: true, ..MarkOptions::default() });
+    let placed = draw_segment_marks(
+        &mut img,
+        &reqs,
+        MarkOptions {
+            outlines: true,
+            ..MarkOptions::default()
+        },
+    );
     assert_eq!(placed.len(), 60);
     for (i, p) in placed.iter().enumerate() {
         assert_eq!(p.id, (i + 1).to_string());
         assert!(!p.forced, "mark {} had to be forced", p.id);
-        assert!(p.rect.inside(W, H), "mark {} at {:?} leaves the image", p.id, p.rect);
+        assert!(
+            p.rect.inside(W, H),
+            "mark {} at {:?} leaves the image",
+            p.id,
+            p.rect
+        );
         for q in &placed[i + 1..] {
-            assert!(!p.rect.intersects(&q.rect), "marks {} and {} overlap: {:?} {:?}", p.id, q.id, p.rect, q.rect);
+            assert!(
+                !p.rect.intersects(&q.rect),
+                "marks {} and {} overlap: {:?} {:?}",
+                p.id,
+                q.id,
+                p.rect,
+                q.rect
+            );
         }
     }
     // an uncrowded segment gets its mark on itself
     assert!(reqs[1].mask.get(placed[1].anchor.0, placed[1].anchor.1));
-    assert!(placed[1].rect.contains(placed[1].anchor.0, placed[1].anchor.1));
+    assert!(
+        placed[1]
+            .rect
+            .contains(placed[1].anchor.0, placed[1].anchor.1)
+    );
     let _ = img.save(std::env::temp_dir().join("bumble-marks-60.png"));
 }
 
@@ -52,10 +107,23 @@ fn sixty_marks_all_placed_inside_without_overlap() {
 fn small_segments_get_marks_beside_them_never_on_them() {
     // three buttons side by side in a panel, and a big segment around them
     let panel = boxed(200, 150, 440, 330);
-    let buttons = [boxed(300, 220, 309, 229), boxed(315, 220, 324, 229), boxed(330, 220, 339, 229), boxed(300, 235, 309, 244)];
-    let mut reqs = vec![MarkRequest { id: "1".into(), mask: &panel, small: false }];
+    let buttons = [
+        boxed(300, 220, 309, 229),
+        boxed(315, 220, 324, 229),
+        boxed(330, 220, 339, 229),
+        boxed(300, 235, 309, 244),
+    ];
+    let mut reqs = vec![MarkRequest {
+        id: "1".into(),
+        mask: &panel,
+        small: false,
+    }];
     for (i, b) in buttons.iter().enumerate() {
-        reqs.push(MarkRequest { id: (i + 2).to_string(), mask: b, small: true });
+        reqs.push(MarkRequest {
+            id: (i + 2).to_string(),
+            mask: b,
+            small: true,
+        });
     }
     let mut img = scene();
     let before = img.clone();
@@ -65,15 +133,25 @@ fn small_segments_get_marks_beside_them_never_on_them() {
             let bb = b.bbox().expect("box");
             for y in bb.y_min..=bb.y_max {
                 for x in bb.x_min..=bb.x_max {
-                    assert!(!p.rect.contains(x, y), "mark {} covers a button pixel ({x}, {y})", p.id);
+                    assert!(
+                        !p.rect.contains(x, y),
+                        "mark {} covers a button pixel ({x}, {y})",
+                        p.id
+                    );
                 }
             }
         }
     }
     // the button pixels themselves are untouched except by leader-line dots at their anchors
     let b = buttons[0].bbox().expect("box");
-    let untouched = (b.x_min..=b.x_max).flat_map(|x| (b.y_min..=b.y_max).map(move |y| (x, y))).filter(|&(x, y)| img.get_pixel(x, y) == before.get_pixel(x, y)).count();
-    assert!(untouched > 50, "button mostly visible: {untouched} of 100 pixels untouched");
+    let untouched = (b.x_min..=b.x_max)
+        .flat_map(|x| (b.y_min..=b.y_max).map(move |y| (x, y)))
+        .filter(|&(x, y)| img.get_pixel(x, y) == before.get_pixel(x, y))
+        .count();
+    assert!(
+        untouched > 50,
+        "button mostly visible: {untouched} of 100 pixels untouched"
+    );
     for (i, p) in placed.iter().enumerate() {
         for q in &placed[i + 1..] {
             assert!(!p.rect.intersects(&q.rect));
@@ -83,8 +161,25 @@ fn small_segments_get_marks_beside_them_never_on_them() {
 
 #[test]
 fn drawing_is_deterministic() {
-    let masks: Vec<Mask> = (0..25u32).map(|i| boxed((i % 5) * 120 + 10, (i / 5) * 90 + 10, (i % 5) * 120 + 90, (i / 5) * 90 + 70)).collect();
-    let reqs: Vec<MarkRequest> = masks.iter().enumerate().map(|(i, m)| MarkRequest { id: (i + 1).to_string(), mask: m, small: i == 3 }).collect();
+    let masks: Vec<Mask> = (0..25u32)
+        .map(|i| {
+            boxed(
+                (i % 5) * 120 + 10,
+                (i / 5) * 90 + 10,
+                (i % 5) * 120 + 90,
+                (i / 5) * 90 + 70,
+            )
+        })
+        .collect();
+    let reqs: Vec<MarkRequest> = masks
+        .iter()
+        .enumerate()
+        .map(|(i, m)| MarkRequest {
+            id: (i + 1).to_string(),
+            mask: m,
+            small: i == 3,
+        })
+        .collect();
     let (mut a, mut b) = (scene(), scene());
     let pa = draw_segment_marks(&mut a, &reqs, MarkOptions::default());
     let pb = draw_segment_marks(&mut b, &reqs, MarkOptions::default());
@@ -97,13 +192,42 @@ fn drawing_is_deterministic() {
 fn empty_masks_and_tiny_images_do_not_panic() {
     let mut img = RgbImage::new(12, 10);
     let empty = Mask::new(12, 10);
-    let m = Mask::from_box(12, 10, PixelBox { x_min: 1, y_min: 1, x_max: 3, y_max: 3 });
-    let reqs = [MarkRequest { id: "1".into(), mask: &empty, small: false }, MarkRequest { id: "AAB".into(), mask: &m, small: true }];
+    let m = Mask::from_box(
+        12,
+        10,
+        PixelBox {
+            x_min: 1,
+            y_min: 1,
+            x_max: 3,
+            y_max: 3,
+        },
+    );
+    let reqs = [
+        MarkRequest {
+            id: "1".into(),
+            mask: &empty,
+            small: false,
+        },
+        MarkRequest {
+            id: "AAB".into(),
+            mask: &m,
+            small: true,
+        },
+    ];
     let placed = draw_segment_marks(&mut img, &reqs, MarkOptions::default());
     assert_eq!(placed.len(), 2);
-    assert!(placed.iter().any(|p| p.forced), "a 12x10 image cannot hold these labels");
+    assert!(
+        placed.iter().any(|p| p.forced),
+        "a 12x10 image cannot hold these labels"
+    );
     // arrows far outside the image, zero length, NaN
-    draw_arrow(&mut img, (-1e9, 5.0), (1e9, f32::NAN), Some("x"), ArrowStyle::Infeasible);
+    draw_arrow(
+        &mut img,
+        (-1e9, 5.0),
+        (1e9, f32::NAN),
+        Some("x"),
+        ArrowStyle::Infeasible,
+    );
     draw_arrow(&mut img, (5.0, 5.0), (5.0, 5.0), None, ArrowStyle::Feasible);
     fixed_mark(&mut img, f64::NAN, 2.0, "left");
 }
@@ -112,22 +236,48 @@ fn empty_masks_and_tiny_images_do_not_panic() {
 fn arrows_fixed_marks_and_tiles() {
     let mut img = scene();
     let before = img.clone();
-    let r = draw_arrow(&mut img, (320.0, 470.0), (320.0, 300.0), Some("forward"), ArrowStyle::Feasible).expect("label");
+    let r = draw_arrow(
+        &mut img,
+        (320.0, 470.0),
+        (320.0, 300.0),
+        Some("forward"),
+        ArrowStyle::Feasible,
+    )
+    .expect("label");
     assert!(r.inside(W, H));
-    assert!(img.get_pixel(320, 400) != before.get_pixel(320, 400), "the shaft is drawn");
-    let r2 = draw_arrow(&mut img, (320.0, 470.0), (120.0, 420.0), Some("left"), ArrowStyle::Infeasible).expect("label");
+    assert!(
+        img.get_pixel(320, 400) != before.get_pixel(320, 400),
+        "the shaft is drawn"
+    );
+    let r2 = draw_arrow(
+        &mut img,
+        (320.0, 470.0),
+        (120.0, 420.0),
+        Some("left"),
+        ArrowStyle::Infeasible,
+    )
+    .expect("label");
     assert!(r2.inside(W, H));
     // the cross at the midpoint is red
     let mid = img.get_pixel(220, 445);
-    assert!(mid.0[0] > 180 && mid.0[1] < 80, "crossed out in red: {mid:?}");
+    assert!(
+        mid.0[0] > 180 && mid.0[1] < 80,
+        "crossed out in red: {mid:?}"
+    );
     let f = fixed_mark(&mut img, 0.1, 0.5, "left");
     assert!(f.inside(W, H) && f.contains(64, 240));
     let g = fixed_mark(&mut img, 1.0, 1.0, "right");
     assert!(g.inside(W, H), "clamped inside: {g:?}");
     let _ = img.save(std::env::temp_dir().join("bumble-arrows.png"));
 
-    let tiles: Vec<(String, RgbImage)> =
-        (0..5).map(|i| (letters(i), RgbImage::from_pixel(200 + 40 * i as u32, 150, Rgb([40 * i as u8, 100, 200])))).collect();
+    let tiles: Vec<(String, RgbImage)> = (0..5)
+        .map(|i| {
+            (
+                letters(i),
+                RgbImage::from_pixel(200 + 40 * i as u32, 150, Rgb([40 * i as u8, 100, 200])),
+            )
+        })
+        .collect();
     let grid = tile_grid(&tiles, 3, (160, 120));
     assert_eq!(grid.dimensions(), (3 * 160 + 4 * 6, 2 * 120 + 3 * 6));
     // the middle of tile B (column 1, row 0) carries that tile's colour

@@ -18,24 +18,51 @@ fn frame(depth: Vec<f32>, base: Pose2) -> Frame {
         depth_m: Arc::new(depth),
         camera: Camera {
             intrinsics: Intrinsics::from_hfov(W, H, std::f64::consts::FRAC_PI_2),
-            mount: HeadMount { height_m: 1.0, pan_rad: 0.0, tilt_rad: 0.0 },
+            mount: HeadMount {
+                height_m: 1.0,
+                pan_rad: 0.0,
+                tilt_rad: 0.0,
+            },
         },
         base_pose: base,
     }
 }
 
 fn segment(mask: Mask, tags: &[&str]) -> Segment {
-    let bbox = mask.bbox().unwrap_or(PixelBox { x_min: 0, y_min: 0, x_max: 0, y_max: 0 });
-    Segment { label: "objects".into(), score: 0.9, bbox, mask: Arc::new(mask), tags: tags.iter().map(|s| s.to_string()).collect() }
+    let bbox = mask.bbox().unwrap_or(PixelBox {
+        x_min: 0,
+        y_min: 0,
+        x_max: 0,
+        y_max: 0,
+    });
+    Segment {
+        label: "objects".into(),
+        score: 0.9,
+        bbox,
+        mask: Arc::new(mask),
+        tags: tags.iter().map(|s| s.to_string()).collect(),
+    }
 }
 
 fn centre_box() -> Mask {
-    Mask::from_box(W, H, PixelBox { x_min: 310, y_min: 230, x_max: 329, y_max: 249 })
+    Mask::from_box(
+        W,
+        H,
+        PixelBox {
+            x_min: 310,
+            y_min: 230,
+            x_max: 329,
+            y_max: 249,
+        },
+    )
 }
 
 #[test]
 fn patch_two_metres_ahead_has_its_distance_and_centroid() {
-    let f = frame(vec![2.0; (W * H) as usize], Pose2::new(1.0, 2.0, std::f64::consts::FRAC_PI_2));
+    let f = frame(
+        vec![2.0; (W * H) as usize],
+        Pose2::new(1.0, 2.0, std::f64::consts::FRAC_PI_2),
+    );
     let out = postprocess(&f, vec![segment(centre_box(), &["fragile"])], None);
     assert_eq!(out.len(), 1);
     let p = &out[0];
@@ -44,7 +71,10 @@ fn patch_two_metres_ahead_has_its_distance_and_centroid() {
     assert!((2.0..2.01).contains(&d), "distance {d}");
     // 2 m ahead of a base at (1, 2) facing +y is (1, 4); the camera is 1 m high
     let c = p.centroid_map.expect("centroid");
-    assert!((c[0] - 1.0).abs() < 0.01 && (c[1] - 4.0).abs() < 0.01 && (c[2] - 1.0).abs() < 0.02, "centroid {c:?}");
+    assert!(
+        (c[0] - 1.0).abs() < 0.01 && (c[1] - 4.0).abs() < 0.01 && (c[2] - 1.0).abs() < 0.02,
+        "centroid {c:?}"
+    );
     assert_eq!(p.tags, vec!["fragile".to_string()]);
     assert!(p.segment.mask.get(p.pixel.0, p.pixel.1));
     assert!(p.problem.is_none());
@@ -82,12 +112,35 @@ fn nan_depth_means_distance_unknown_and_is_counted() {
 #[test]
 fn wrong_size_mask_is_reported_not_a_panic() {
     let f = frame(vec![2.0; (W * H) as usize], Pose2::default());
-    let small = Mask::from_box(10, 10, PixelBox { x_min: 0, y_min: 0, x_max: 4, y_max: 4 });
-    let out = postprocess(&f, vec![segment(small, &[]), segment(centre_box(), &[])], None);
+    let small = Mask::from_box(
+        10,
+        10,
+        PixelBox {
+            x_min: 0,
+            y_min: 0,
+            x_max: 4,
+            y_max: 4,
+        },
+    );
+    let out = postprocess(
+        &f,
+        vec![segment(small, &[]), segment(centre_box(), &[])],
+        None,
+    );
     assert_eq!(out.len(), 2);
-    assert!(out[0].problem.as_deref().is_some_and(|p| p.contains("mask")), "{:?}", out[0].problem);
+    assert!(
+        out[0]
+            .problem
+            .as_deref()
+            .is_some_and(|p| p.contains("mask")),
+        "{:?}",
+        out[0].problem
+    );
     assert_eq!(out[0].distance_m, None);
-    assert!(out[1].distance_m.is_some(), "a bad segment does not hide the others");
+    assert!(
+        out[1].distance_m.is_some(),
+        "a bad segment does not hide the others"
+    );
 }
 
 #[test]
@@ -112,8 +165,16 @@ fn nearest_ground_stands_in_front_of_the_object_facing_it() {
     let f = frame(vec![2.0; (W * H) as usize], Pose2::default());
     let grid = OccupancyGrid::filled(100, 100, 0.05, Pose2::new(-1.0, -2.5, 0.0), 0).expect("grid");
     let out = postprocess(&f, vec![segment(centre_box(), &[])], Some(&grid));
-    let g = out[0].nearest_ground.expect("free ground in front of the object");
+    let g = out[0]
+        .nearest_ground
+        .expect("free ground in front of the object");
     let d = (g.x_m - 2.0).hypot(g.y_m);
-    assert!((0.3..0.5).contains(&d), "ground pose {g:?} is {d} m from the object");
-    assert!(g.x_m < 2.0 && g.yaw_rad.abs() < 0.3, "on the robot's side, facing +x: {g:?}");
+    assert!(
+        (0.3..0.5).contains(&d),
+        "ground pose {g:?} is {d} m from the object"
+    );
+    assert!(
+        g.x_m < 2.0 && g.yaw_rad.abs() < 0.3,
+        "on the robot's side, facing +x: {g:?}"
+    );
 }
