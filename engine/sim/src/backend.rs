@@ -3,7 +3,10 @@
 
 use crate::SimHandle;
 use bumble_bundle::model::Predicate;
-use bumble_core::{BackendError, Frame, Judgement, Observation, Outcome, Perception, PerceptionError, PrimitiveCall, RobotBackend, Segment, SuccessJudge};
+use bumble_core::{
+    BackendError, Frame, Judgement, Observation, Outcome, Perception, PerceptionError,
+    PrimitiveCall, RobotBackend, Segment, SuccessJudge,
+};
 
 /// The simulated robot.
 #[derive(Debug, Clone)]
@@ -79,7 +82,10 @@ impl SuccessJudge for SimJudge {
     fn judge(&mut self) -> Judgement {
         match &self.predicate {
             Some(p) => crate::judge::evaluate(p, &self.handle.lock()),
-            None => Judgement { success: false, detail: "no success predicate (free instruction)".into() },
+            None => Judgement {
+                success: false,
+                detail: "no success predicate (free instruction)".into(),
+            },
         }
     }
 }

@@ -97,7 +97,9 @@ impl std::str::FromStr for Clutter {
         match s {
             "few" => Ok(Clutter::Few),
             "many" => Ok(Clutter::Many),
-            other => Err(format!("clutter `{other}`: use `few` (5–10 distractors) or `many` (20–25)")),
+            other => Err(format!(
+                "clutter `{other}`: use `few` (5–10 distractors) or `many` (20–25)"
+            )),
         }
     }
 }
@@ -119,7 +121,13 @@ pub struct SimOptions {
 
 impl Default for SimOptions {
     fn default() -> Self {
-        SimOptions { clutter: None, nan_depth_prob: None, lidar_dropout_prob: None, start_landmark: None, random_obstacles: true }
+        SimOptions {
+            clutter: None,
+            nan_depth_prob: None,
+            lidar_dropout_prob: None,
+            start_landmark: None,
+            random_obstacles: true,
+        }
     }
 }
 
@@ -136,7 +144,9 @@ impl SimHandle {
     /// Locks the state. A panic elsewhere while it was held leaves the state as it was; the
     /// simulator keeps going with it rather than propagating the poison.
     pub fn lock(&self) -> MutexGuard<'_, Sim> {
-        self.0.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
+        self.0
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner)
     }
 }
 
@@ -157,12 +167,22 @@ pub struct SimSet {
 
 /// Builds a simulator of `building` with `scene` from `seed`, and its four roles. Without a
 /// task the judge has no predicate and the oracle can only say `done`.
-pub fn build(bundle: &Bundle, building: &str, scene: &str, seed: u64, options: SimOptions) -> Result<SimSet, SimError> {
+pub fn build(
+    bundle: &Bundle,
+    building: &str,
+    scene: &str,
+    seed: u64,
+    options: SimOptions,
+) -> Result<SimSet, SimError> {
     let sim = Sim::new(bundle, building, scene, seed, &options)?;
     Ok(assemble(bundle, sim, None))
 }
 
-fn assemble(bundle: &Bundle, sim: Sim, predicate: Option<bumble_bundle::model::Predicate>) -> SimSet {
+fn assemble(
+    bundle: &Bundle,
+    sim: Sim,
+    predicate: Option<bumble_bundle::model::Predicate>,
+) -> SimSet {
     let handle = SimHandle::new(sim);
     SimSet {
         backend: SimBackend::new(handle.clone()),
@@ -176,9 +196,22 @@ fn assemble(bundle: &Bundle, sim: Sim, predicate: Option<bumble_bundle::model::P
 impl SimSet {
     /// A simulator for a task of the bundle: its building and scene, its predicate for the judge
     /// and the oracle.
-    pub fn for_task(bundle: &Bundle, task_id: &str, seed: u64, options: SimOptions) -> Result<SimSet, SimError> {
-        let (bb, task) = bundle.task(task_id).ok_or_else(|| SimError::UnknownTask(task_id.to_string()))?;
-        let sim = Sim::new(bundle, &bb.config.name.value, &task.scene.value, seed, &options)?;
+    pub fn for_task(
+        bundle: &Bundle,
+        task_id: &str,
+        seed: u64,
+        options: SimOptions,
+    ) -> Result<SimSet, SimError> {
+        let (bb, task) = bundle
+            .task(task_id)
+            .ok_or_else(|| SimError::UnknownTask(task_id.to_string()))?;
+        let sim = Sim::new(
+            bundle,
+            &bb.config.name.value,
+            &task.scene.value,
+            seed,
+            &options,
+        )?;
         Ok(assemble(bundle, sim, Some(task.success.clone())))
     }
 }

@@ -91,14 +91,27 @@ fn skill_infos(bundle: &Bundle) -> Vec<SkillInfo> {
         .skills
         .iter()
         .map(|s| {
-            let push = s.parameters.values().find(|p| p.generator.value == "push_directions");
+            let push = s
+                .parameters
+                .values()
+                .find(|p| p.generator.value == "push_directions");
             SkillInfo {
                 name: s.name.value.clone(),
                 primitive: s.executor.primitive.value.clone(),
-                action: s.executor.args.get("action").map(|a| a.value.trim().to_string()),
-                generators: s.parameters.values().map(|p| p.generator.value.clone()).collect(),
+                action: s
+                    .executor
+                    .args
+                    .get("action")
+                    .map(|a| a.value.trim().to_string()),
+                generators: s
+                    .parameters
+                    .values()
+                    .map(|p| p.generator.value.clone())
+                    .collect(),
                 push_step_m: push.and_then(|p| p.step_m).unwrap_or(0.5),
-                push_directions: push.and_then(|p| p.directions.clone()).unwrap_or_else(|| vec!["forward".into(), "left".into(), "right".into()]),
+                push_directions: push
+                    .and_then(|p| p.directions.clone())
+                    .unwrap_or_else(|| vec!["forward".into(), "left".into(), "right".into()]),
             }
         })
         .collect()
@@ -129,14 +142,21 @@ fn visible_counts(sim: &Sim) -> BTreeMap<u32, usize> {
 impl Oracle {
     /// An oracle over a shared simulator, for a task's predicate (None: it answers `done`).
     pub fn new(handle: SimHandle, bundle: &Bundle, predicate: Option<Predicate>) -> Self {
-        Oracle { handle, skills: skill_infos(bundle), predicate, memo: Mutex::new(Memo::default()) }
+        Oracle {
+            handle,
+            skills: skill_infos(bundle),
+            predicate,
+            memo: Mutex::new(Memo::default()),
+        }
     }
 
     fn skill_for(&self, intent: &Intent) -> Option<&SkillInfo> {
         let has = |s: &SkillInfo, g: &str| s.generators.iter().any(|x| x == g);
         self.skills.iter().find(|s| match intent {
             Intent::GoTo(_) => s.primitive == "navigate_to_pose" && has(s, "landmarks"),
-            Intent::Call { .. } => s.primitive == "press_button" && s.action.as_deref().is_none_or(|a| a == "call"),
+            Intent::Call { .. } => {
+                s.primitive == "press_button" && s.action.as_deref().is_none_or(|a| a == "call")
+            }
             Intent::Ride(_) => s.primitive == "press_button" && s.action.as_deref() == Some("ride"),
             Intent::Near(_) => s.primitive == "navigate_near",
             Intent::Pick(_) => s.primitive == "pick",
@@ -156,20 +176,40 @@ impl Oracle {
     /// The next intent, a subtask and the reasoning.
     fn decide(&self, sim: &Sim, memo: &mut Memo) -> (Intent, String, String) {
         let Some(pred) = &self.predicate else {
-            return (Intent::Done, "nothing to do".into(), "no success predicate: a free instruction the oracle cannot judge".into());
+            return (
+                Intent::Done,
+                "nothing to do".into(),
+                "no success predicate: a free instruction the oracle cannot judge".into(),
+            );
         };
         if judge::evaluate(pred, sim).success {
-            return (Intent::Done, "report completion".into(), "the task's success predicate holds".into());
+            return (
+                Intent::Done,
+                "report completion".into(),
+                "the task's success predicate holds".into(),
+            );
         }
         match self.goal_step(pred, sim, memo) {
             Some(step) => step,
-            None => (Intent::Done, "give up".into(), "no skill of the bundle can make progress on the predicate".into()),
+            None => (
+                Intent::Done,
+                "give up".into(),
+                "no skill of the bundle can make progress on the predicate".into(),
+            ),
         }
     }
 
-    fn goal_step(&self, pred: &Predicate, sim: &Sim, memo: &mut Memo) -> Option<(Intent, String, String)> {
+    fn goal_step(
+        &self,
+        pred: &Predicate,
+        sim: &Sim,
+        memo: &mut Memo,
+    ) -> Option<(Intent, String, String)> {
         match pred {
-            Predicate::AllOf(ps) => ps.iter().filter(|p| !judge::evaluate(p, sim).success).find_map(|p| self.goal_step(p, sim, memo)),
+            Predicate::AllOf(ps) => ps
+                .iter()
+                .filter(|p| !judge::evaluate(p, sim).success)
+                .find_map(|p| self.goal_step(p, sim, memo)),
             Predicate::AnyOf(ps) => ps.iter().find_map(|p| self.goal_step(p, sim, memo)),
             Predicate::Holding(filter) => self.hold_step(filter, sim),
             Predicate::RobotAt { landmark, .. } => {
@@ -183,7 +223,12 @@ impl Oracle {
     }
 
     /// Route to a landmark: elevator if on another floor, then walk (clearing the way).
-    fn reach_landmark(&self, sim: &Sim, landmark: &str, floor: i32) -> Option<(Intent, String, String)> {
+    fn reach_landmark(
+        &self,
+        sim: &Sim,
+        landmark: &str,
+        floor: i32,
+    ) -> Option<(Intent, String, String)> {
         if let Some(step) = self.change_floor(sim, floor) {
             return Some(step);
         }
@@ -191,14 +236,26 @@ impl Oracle {
         if (l.pose.position() - sim.robot.pose.position()).norm() < 0.3 {
             return None;
         }
-        Some(self.walk_to(sim, l.pose.position(), Intent::GoTo(l.id.clone()), format!("go to {}", l.room.clone().unwrap_or_else(|| l.id.clone())), format!("landmark {} is on this floor", l.id)))
+        Some(self.walk_to(
+            sim,
+            l.pose.position(),
+            Intent::GoTo(l.id.clone()),
+            format!("go to {}", l.room.clone().unwrap_or_else(|| l.id.clone())),
+            format!("landmark {} is on this floor", l.id),
+        ))
     }
 
     /// Steps that bring the robot to `floor` (None when it is there and outside the cab).
     fn change_floor(&self, sim: &Sim, floor: i32) -> Option<(Intent, String, String)> {
         let here = sim.robot.floor;
         if let Some(e) = &sim.robot.in_elevator {
-            return Some((Intent::Ride(floor), format!("ride the elevator to floor {floor}"), format!("the robot is inside elevator {e} on floor {here}; the goal is on floor {floor}")));
+            return Some((
+                Intent::Ride(floor),
+                format!("ride the elevator to floor {floor}"),
+                format!(
+                    "the robot is inside elevator {e} on floor {here}; the goal is on floor {floor}"
+                ),
+            ));
         }
         if here == floor {
             return None;
@@ -206,23 +263,64 @@ impl Oracle {
         let up = floor > here;
         let counts = visible_counts(sim);
         let p = sim.robot.pose.position();
-        let call = sim.buttons.iter().find(|b| b.floor == here && b.kind == ButtonKind::Call { up } && counts.get(&b.instance).copied().unwrap_or(0) >= 12);
+        let call = sim.buttons.iter().find(|b| {
+            b.floor == here
+                && b.kind == ButtonKind::Call { up }
+                && counts.get(&b.instance).copied().unwrap_or(0) >= 12
+        });
         if let Some(b) = call {
             let d = (Point2::new(b.center.x, b.center.y) - p).norm();
             if d <= 1.4 {
-                return Some((Intent::Call { up }, format!("go to floor {floor} from floor {here}"), format!("the {} call button is {d:.2} m away", if up { "up" } else { "down" })));
+                return Some((
+                    Intent::Call { up },
+                    format!("go to floor {floor} from floor {here}"),
+                    format!(
+                        "the {} call button is {d:.2} m away",
+                        if up { "up" } else { "down" }
+                    ),
+                ));
             }
-            return Some((Intent::Near(b.instance), "get close to the elevator call buttons".into(), format!("the call button is {d:.2} m away, too far to press")));
+            return Some((
+                Intent::Near(b.instance),
+                "get close to the elevator call buttons".into(),
+                format!("the call button is {d:.2} m away, too far to press"),
+            ));
         }
-        let lm = sim.landmarks.iter().find(|l| l.floor == here && l.elevator.is_some())?;
-        if (lm.pose.position() - p).norm() < 0.3 {
-            return None;
+        let lm = sim
+            .landmarks
+            .iter()
+            .find(|l| l.floor == here && l.elevator.is_some())?;
+        if (lm.pose.position() - p).norm() < 1.2 {
+            // the call panel is not in view from the landmark: shift the base toward it
+            let hidden = sim
+                .buttons
+                .iter()
+                .find(|b| b.floor == here && b.kind == ButtonKind::Call { up })?;
+            self.best_move(sim, hidden.instance, false)?;
+            return Some((
+                Intent::MoveToward(hidden.instance),
+                "move the base so the elevator call buttons are in view".into(),
+                "the call buttons are beside the elevator doors, out of the camera's view".into(),
+            ));
         }
-        Some(self.walk_to(sim, lm.pose.position(), Intent::GoTo(lm.id.clone()), format!("go to the elevator on floor {here}"), format!("the goal is on floor {floor}; the robot is on floor {here}")))
+        Some(self.walk_to(
+            sim,
+            lm.pose.position(),
+            Intent::GoTo(lm.id.clone()),
+            format!("go to the elevator on floor {here}"),
+            format!("the goal is on floor {floor}; the robot is on floor {here}"),
+        ))
     }
 
     /// Either the navigation itself, or clearing what blocks it when the robot stands before it.
-    fn walk_to(&self, sim: &Sim, goal: Point2<f64>, nav: Intent, subtask: String, why: String) -> (Intent, String, String) {
+    fn walk_to(
+        &self,
+        sim: &Sim,
+        goal: Point2<f64>,
+        nav: Intent,
+        subtask: String,
+        why: String,
+    ) -> (Intent, String, String) {
         if let Some(step) = self.clear_step(sim, goal) {
             return step;
         }
@@ -238,7 +336,11 @@ impl Oracle {
         let by = match planner.plan(&fl.inflated, &overlays, start, goal) {
             Ok(_) => return None,
             Err(PlanError::Blocked { by }) => by,
-            Err(PlanError::InCollision { which: bumble_geom::plan::Endpoint::Goal, by: Some(b), .. }) => vec![b],
+            Err(PlanError::InCollision {
+                which: bumble_geom::plan::Endpoint::Goal,
+                by: Some(b),
+                ..
+            }) => vec![b],
             Err(_) => return None,
         };
         let path = planner.plan(&fl.inflated, &[], start, goal).ok()?;
@@ -249,7 +351,9 @@ impl Oracle {
                 return Some((o.id.clone(), o.distance_m(start)));
             }
         }
-        blocking.first().map(|o| (o.id.clone(), o.distance_m(start)))
+        blocking
+            .first()
+            .map(|o| (o.id.clone(), o.distance_m(start)))
     }
 
     fn clear_step(&self, sim: &Sim, goal: Point2<f64>) -> Option<(Intent, String, String)> {
@@ -260,20 +364,33 @@ impl Oracle {
         if let Some(di) = sim.doors.iter().position(|d| d.id == id) {
             if sim.door_in_front() == Some(di) {
                 let side = sim.doors[di].opens_with;
-                return Some((Intent::Open(side), "open the closed door in front".into(), format!("a closed door blocks the way; it opens with the {side:?} arm")));
+                return Some((
+                    Intent::Open(side),
+                    "open the closed door in front".into(),
+                    format!("a closed door blocks the way; it opens with the {side:?} arm"),
+                ));
             }
             return None;
         }
         let obj = sim.object(&id)?;
         let counts = visible_counts(sim);
         let visible = counts.get(&obj.instance).copied().unwrap_or(0) >= VISIBLE_PX;
-        if !obj.has_tag("pushable") || !visible || obj.distance_from(sim.robot.pose.position()) > sim.robot.push_range_m {
+        if !obj.has_tag("pushable")
+            || !visible
+            || obj.distance_from(sim.robot.pose.position()) > sim.robot.push_range_m
+        {
             return None;
         }
         Some((
-            Intent::Push { instance: obj.instance, mode: PushMode::Clear(goal) },
+            Intent::Push {
+                instance: obj.instance,
+                mode: PushMode::Clear(goal),
+            },
             format!("push the {} out of the way", obj.category.replace('_', " ")),
-            format!("{} ({}) blocks the path {dist:.2} m ahead", obj.id, obj.category),
+            format!(
+                "{} ({}) blocks the path {dist:.2} m ahead",
+                obj.id, obj.category
+            ),
         ))
     }
 
@@ -282,13 +399,37 @@ impl Oracle {
             return None;
         }
         let here = sim.robot.floor;
-        let mut cands: Vec<&crate::world::SimObject> = sim.objects.iter().filter(|o| !o.held && matches(filter, o) && o.has_tag("graspable")).collect();
+        let mut cands: Vec<&crate::world::SimObject> = sim
+            .objects
+            .iter()
+            .filter(|o| !o.held && matches(filter, o) && o.has_tag("graspable"))
+            .collect();
         let p = sim.robot.pose.position();
-        cands.sort_by(|a, b| (a.floor != here).cmp(&(b.floor != here)).then((a.pose.position() - p).norm().total_cmp(&(b.pose.position() - p).norm())).then(a.id.cmp(&b.id)));
+        cands.sort_by(|a, b| {
+            (a.floor != here)
+                .cmp(&(b.floor != here))
+                .then(
+                    (a.pose.position() - p)
+                        .norm()
+                        .total_cmp(&(b.pose.position() - p).norm()),
+                )
+                .then(a.id.cmp(&b.id))
+        });
         let target = *cands.first()?;
-        let what = format!("{} ({})", target.id, target.label.clone().unwrap_or_else(|| target.category.clone()));
+        let what = format!(
+            "{} ({})",
+            target.id,
+            target
+                .label
+                .clone()
+                .unwrap_or_else(|| target.category.clone())
+        );
         if let Some(step) = self.change_floor(sim, target.floor) {
-            return Some((step.0, step.1, format!("{}; the target {what} is on floor {}", step.2, target.floor)));
+            return Some((
+                step.0,
+                step.1,
+                format!("{}; the target {what} is on floor {}", step.2, target.floor),
+            ));
         }
         let counts = visible_counts(sim);
         let visible = counts.get(&target.instance).copied().unwrap_or(0) >= VISIBLE_PX;
@@ -296,22 +437,61 @@ impl Oracle {
         if visible && d <= sim.robot.arm_reach_m {
             let nan_before = matches!(&sim.last, Some((prim, o)) if prim == "pick" && o.failure == Some(FailureKind::DepthInvalid));
             if nan_before && self.best_move(sim, target.instance, true).is_some() {
-                return Some((Intent::MoveToward(target.instance), "reposition the base to see the object again".into(), "the last grasp failed on NaN depth; move the base and look again".into()));
+                return Some((
+                    Intent::MoveToward(target.instance),
+                    "reposition the base to see the object again".into(),
+                    "the last grasp failed on NaN depth; move the base and look again".into(),
+                ));
             }
-            return Some((Intent::Pick(target.instance), format!("pick up the {}", target.label.clone().unwrap_or_else(|| target.category.clone()).to_lowercase()), format!("{what} is {d:.2} m away, within reach")));
+            return Some((
+                Intent::Pick(target.instance),
+                format!(
+                    "pick up the {}",
+                    target
+                        .label
+                        .clone()
+                        .unwrap_or_else(|| target.category.clone())
+                        .to_lowercase()
+                ),
+                format!("{what} is {d:.2} m away, within reach"),
+            ));
         }
         if visible && d <= 1.3 && self.best_move(sim, target.instance, false).is_some() {
-            return Some((Intent::MoveToward(target.instance), "move the base closer to the object".into(), format!("{what} is {d:.2} m away, beyond the arm's reach")));
+            return Some((
+                Intent::MoveToward(target.instance),
+                "move the base closer to the object".into(),
+                format!("{what} is {d:.2} m away, beyond the arm's reach"),
+            ));
+        }
+        if target.floor != here {
+            // no way to change floors from here: never walk to a landmark of another floor
+            return None;
         }
         let room = sim.nearest_landmark(target.floor, target.pose.position())?;
         let at_room = (room.pose.position() - p).norm() < 0.3;
-        if visible && (at_room || d <= 4.0) {
-            if let Some(goal) = self.approach_goal(sim, target.instance) {
-                return Some(self.walk_to(sim, goal, Intent::Near(target.instance), "go next to the object".into(), format!("{what} is visible {d:.2} m away")));
-            }
+        if visible
+            && (at_room || d <= 4.0)
+            && let Some(goal) = self.approach_goal(sim, target.instance)
+        {
+            return Some(self.walk_to(
+                sim,
+                goal,
+                Intent::Near(target.instance),
+                "go next to the object".into(),
+                format!("{what} is visible {d:.2} m away"),
+            ));
         }
         if !at_room {
-            return Some(self.walk_to(sim, room.pose.position(), Intent::GoTo(room.id.clone()), format!("go to the {}", room.room.clone().unwrap_or_else(|| room.id.clone())), format!("{what} is near landmark {}", room.id)));
+            return Some(self.walk_to(
+                sim,
+                room.pose.position(),
+                Intent::GoTo(room.id.clone()),
+                format!(
+                    "go to the {}",
+                    room.room.clone().unwrap_or_else(|| room.id.clone())
+                ),
+                format!("{what} is near landmark {}", room.id),
+            ));
         }
         None
     }
@@ -320,35 +500,96 @@ impl Oracle {
         let fl = sim.floors.get(&sim.robot.floor)?;
         let overlays = sim.overlays(sim.robot.floor, None);
         let points: Vec<nalgebra::Point3<f64>> = match sim.thing(instance)? {
-            Thing::Object(i) => sim.objects[i].footprint().vertices(sim.objects[i].pose).into_iter().map(|p| nalgebra::Point3::new(p.x, p.y, 0.0)).collect(),
-            Thing::Button(i) => vec![nalgebra::Point3::new(sim.buttons[i].center.x, sim.buttons[i].center.y, 0.0)],
+            Thing::Object(i) => sim.objects[i]
+                .footprint()
+                .vertices(sim.objects[i].pose)
+                .into_iter()
+                .map(|p| nalgebra::Point3::new(p.x, p.y, 0.0))
+                .collect(),
+            Thing::Button(i) => vec![nalgebra::Point3::new(
+                sim.buttons[i].center.x,
+                sim.buttons[i].center.y,
+                0.0,
+            )],
             _ => return None,
         };
-        bumble_geom::camera::approach_pose(&fl.inflated, &overlays, &points, sim.robot.pose.position(), 1.0).map(|p| p.position())
+        bumble_geom::camera::approach_pose(
+            &fl.inflated,
+            &overlays,
+            &points,
+            sim.robot.pose.position(),
+            1.0,
+        )
+        .map(|p| p.position())
     }
 
     /// The best feasible 0.3 m base move toward an object (or, with `any`, any feasible move
     /// that keeps it within reach).
     fn best_move(&self, sim: &Sim, instance: u32, any: bool) -> Option<(String, f64)> {
-        let Some(Thing::Object(i)) = sim.thing(instance) else { return None };
-        let obj = &sim.objects[i];
+        let dist: Box<dyn Fn(Point2<f64>) -> f64> = match sim.thing(instance)? {
+            Thing::Object(i) => {
+                let o = sim.objects[i].clone();
+                Box::new(move |p| o.distance_from(p))
+            }
+            Thing::Button(i) => {
+                let c = Point2::new(sim.buttons[i].center.x, sim.buttons[i].center.y);
+                Box::new(move |p| (p - c).norm())
+            }
+            _ => return None,
+        };
         let fl = sim.floors.get(&sim.robot.floor)?;
         let overlays = sim.overlays(sim.robot.floor, None);
-        let foot = Footprint::Circle { radius_m: sim.robot.footprint_radius_m };
-        let now = obj.distance_from(sim.robot.pose.position());
+        let foot = Footprint::Circle {
+            radius_m: sim.robot.footprint_radius_m,
+        };
+        let here = sim.robot.pose.position();
+        let now = match sim.thing(instance) {
+            Some(Thing::Button(b)) => {
+                let to = Point2::new(sim.buttons[b].center.x, sim.buttons[b].center.y) - here;
+                let bearing = (to.y.atan2(to.x) - sim.robot.pose.yaw_rad + std::f64::consts::PI)
+                    .rem_euclid(std::f64::consts::TAU)
+                    - std::f64::consts::PI;
+                bearing.abs() + (dist(here) - 1.3).max(0.0)
+            }
+            _ => dist(here),
+        };
         let mut best: Option<(String, f64)> = None;
         for name in ["forward", "left", "right", "backward"] {
             let v = direction_vector(name, sim.robot.pose.yaw_rad)?;
             let p = sim.robot.pose.position() + v * 0.3;
             let free = [0.5, 1.0].iter().all(|f| {
                 let q = sim.robot.pose.position() + v * (0.3 * f);
-                matches!(footprint_collision(&fl.grid, &overlays, &foot, Pose2::new(q.x, q.y, sim.robot.pose.yaw_rad)), Ok(None))
+                matches!(
+                    footprint_collision(
+                        &fl.grid,
+                        &overlays,
+                        &foot,
+                        Pose2::new(q.x, q.y, sim.robot.pose.yaw_rad)
+                    ),
+                    Ok(None)
+                )
             });
             if !free {
                 continue;
             }
-            let d = obj.distance_from(p);
-            let ok = if any { d <= sim.robot.arm_reach_m } else { d < now - 0.1 };
+            let d = match sim.thing(instance) {
+                // a button: bring it into view and reach (bearing in radians plus distance beyond reach)
+                Some(Thing::Button(b)) => {
+                    let c = Point2::new(sim.buttons[b].center.x, sim.buttons[b].center.y);
+                    let to = c - p;
+                    let bearing = (to.y.atan2(to.x) - sim.robot.pose.yaw_rad
+                        + std::f64::consts::PI)
+                        .rem_euclid(std::f64::consts::TAU)
+                        - std::f64::consts::PI;
+                    bearing.abs() + (dist(p) - 1.3).max(0.0)
+                }
+                _ => dist(p),
+            };
+            let ok = if any {
+                d <= sim.robot.arm_reach_m
+            } else {
+                d < now - 0.1
+            };
             if ok && best.as_ref().is_none_or(|b| d < b.1) {
                 best = Some((name.to_string(), d));
             }
@@ -357,24 +598,60 @@ impl Oracle {
     }
 
     /// Where an object would end after a push in a map direction: (end, travelled, hit).
-    fn simulate_push(sim: &Sim, instance: u32, dir: Vector2<f64>, distance_m: f64) -> Option<(Pose2, bool)> {
-        let Some(Thing::Object(i)) = sim.thing(instance) else { return None };
+    fn simulate_push(
+        sim: &Sim,
+        instance: u32,
+        dir: Vector2<f64>,
+        distance_m: f64,
+    ) -> Option<(Pose2, bool)> {
+        let Some(Thing::Object(i)) = sim.thing(instance) else {
+            return None;
+        };
         let obj = &sim.objects[i];
         let fl = sim.floors.get(&sim.robot.floor)?;
         let mut obstacles = sim.overlays(sim.robot.floor, Some(&obj.id));
-        obstacles.push(Overlay::disc("robot", sim.robot.pose.position(), sim.robot.footprint_radius_m));
+        obstacles.push(Overlay::disc(
+            "robot",
+            sim.robot.pose.position(),
+            sim.robot.footprint_radius_m,
+        ));
         let angle = dir.y.atan2(dir.x);
-        match sweep_push(&fl.grid, &obstacles, &obj.footprint(), obj.pose, angle, distance_m).ok()? {
-            PushOutcome::Free { travelled_m } => Some((obj.pose.moved(angle - obj.pose.yaw_rad, travelled_m), false)),
-            PushOutcome::Hit { travelled_m, .. } => Some((obj.pose.moved(angle - obj.pose.yaw_rad, (travelled_m - 0.01).max(0.0)), true)),
+        match sweep_push(
+            &fl.grid,
+            &obstacles,
+            &obj.footprint(),
+            obj.pose,
+            angle,
+            distance_m,
+        )
+        .ok()?
+        {
+            PushOutcome::Free { travelled_m } => {
+                Some((obj.pose.moved(angle - obj.pose.yaw_rad, travelled_m), false))
+            }
+            PushOutcome::Hit { travelled_m, .. } => Some((
+                obj.pose
+                    .moved(angle - obj.pose.yaw_rad, (travelled_m - 0.01).max(0.0)),
+                true,
+            )),
             PushOutcome::StartsInCollision(_) => None,
         }
     }
 
     /// Scores a push for its mode (higher is better; None: not worth doing).
-    fn push_score(&self, sim: &Sim, instance: u32, mode: &PushMode, row: Option<&Row>, dir: Vector2<f64>, distance_m: f64) -> Option<f64> {
+    fn push_score(
+        &self,
+        sim: &Sim,
+        instance: u32,
+        mode: &PushMode,
+        row: Option<&Row>,
+        dir: Vector2<f64>,
+        distance_m: f64,
+    ) -> Option<f64> {
         let (end, hit) = Self::simulate_push(sim, instance, dir, distance_m)?;
-        let Some(Thing::Object(i)) = sim.thing(instance) else { return None };
+        let Some(Thing::Object(i)) = sim.thing(instance) else {
+            return None;
+        };
         match mode {
             PushMode::Clear(goal) => {
                 if hit {
@@ -393,26 +670,46 @@ impl Oracle {
                     Err(_) => false,
                 };
                 let path = planner.plan(&fl.inflated, &[], start, *goal).ok()?;
-                let off = path.points.iter().map(|p| moved.overlay().distance_m(*p)).fold(f64::INFINITY, f64::min);
+                let off = path
+                    .points
+                    .iter()
+                    .map(|p| moved.overlay().distance_m(*p))
+                    .fold(f64::INFINITY, f64::min);
                 Some(if clear { 100.0 + off } else { off })
             }
             PushMode::Row => {
                 let row = row?;
-                let before = (row.normal.dot(&sim.objects[i].pose.position().coords) - row.offset_m).abs();
+                let before =
+                    (row.normal.dot(&sim.objects[i].pose.position().coords) - row.offset_m).abs();
                 let after = (row.normal.dot(&end.position().coords) - row.offset_m).abs();
                 (after < before - 0.1).then_some(before - after)
             }
         }
     }
 
-    fn row_step(&self, filter: &ObjectFilter, sim: &Sim, memo: &mut Memo) -> Option<(Intent, String, String)> {
-        let chairs: Vec<&crate::world::SimObject> = sim.objects.iter().filter(|o| matches(filter, o) && o.on_floor()).collect();
+    fn row_step(
+        &self,
+        filter: &ObjectFilter,
+        sim: &Sim,
+        memo: &mut Memo,
+    ) -> Option<(Intent, String, String)> {
+        let chairs: Vec<&crate::world::SimObject> = sim
+            .objects
+            .iter()
+            .filter(|o| matches(filter, o) && o.on_floor())
+            .collect();
         let first = chairs.first()?;
         let floor = first.floor;
         let n = chairs.len() as f64;
-        let c = chairs.iter().fold(Vector2::zeros(), |a, o| a + o.pose.position().coords / n);
+        let c = chairs
+            .iter()
+            .fold(Vector2::zeros(), |a, o| a + o.pose.position().coords / n);
         let room = sim.nearest_landmark(floor, Point2::from(c))?;
-        if sim.robot.floor != floor || sim.robot.in_elevator.is_some() || (memo.row.is_none() && (room.pose.position() - sim.robot.pose.position()).norm() >= 0.3) {
+        if sim.robot.floor != floor
+            || sim.robot.in_elevator.is_some()
+            || (memo.row.is_none()
+                && (room.pose.position() - sim.robot.pose.position()).norm() >= 0.3)
+        {
             return self.reach_landmark(sim, &room.id.clone(), floor);
         }
         let step = self.push_skill()?.push_step_m;
@@ -420,12 +717,23 @@ impl Oracle {
             // A row along the robot's view: left/right pushes move chairs across it both ways.
             let yaw = sim.robot.pose.yaw_rad;
             let normal = Vector2::new(-yaw.sin(), yaw.cos());
-            let lat: Vec<f64> = chairs.iter().map(|o| normal.dot(&o.pose.position().coords)).collect();
-            let resid = |c: f64| lat.iter().map(|l| {
-                let r = (l - c).rem_euclid(step);
-                r.min(step - r)
-            }).fold(0.0, f64::max);
-            let offset_m = lat.iter().copied().min_by(|a, b| resid(*a).total_cmp(&resid(*b)).then(a.total_cmp(b))).unwrap_or(0.0);
+            let lat: Vec<f64> = chairs
+                .iter()
+                .map(|o| normal.dot(&o.pose.position().coords))
+                .collect();
+            let resid = |c: f64| {
+                lat.iter()
+                    .map(|l| {
+                        let r = (l - c).rem_euclid(step);
+                        r.min(step - r)
+                    })
+                    .fold(0.0, f64::max)
+            };
+            let offset_m = lat
+                .iter()
+                .copied()
+                .min_by(|a, b| resid(*a).total_cmp(&resid(*b)).then(a.total_cmp(b)))
+                .unwrap_or(0.0);
             memo.row = Some(Row { normal, offset_m });
         }
         let row = memo.row.clone()?;
@@ -440,12 +748,26 @@ impl Oracle {
             let in_range = o.distance_from(sim.robot.pose.position()) <= sim.robot.push_range_m;
             let feasible = visible
                 && in_range
-                && skill.push_directions.iter().filter_map(|d| direction_vector(d, sim.robot.pose.yaw_rad)).any(|v| self.push_score(sim, o.instance, &PushMode::Row, Some(&row), v, step).is_some());
+                && skill
+                    .push_directions
+                    .iter()
+                    .filter_map(|d| direction_vector(d, sim.robot.pose.yaw_rad))
+                    .any(|v| {
+                        self.push_score(sim, o.instance, &PushMode::Row, Some(&row), v, step)
+                            .is_some()
+                    });
             if !feasible {
                 memo.stuck.insert(o.instance);
                 continue;
             }
-            return Some((Intent::Push { instance: o.instance, mode: PushMode::Row }, "push a chair into the row".into(), format!("{} is {off:+.2} m off the row", o.id)));
+            return Some((
+                Intent::Push {
+                    instance: o.instance,
+                    mode: PushMode::Row,
+                },
+                "push a chair into the row".into(),
+                format!("{} is {off:+.2} m off the row", o.id),
+            ));
         }
         None
     }
@@ -453,14 +775,21 @@ impl Oracle {
     // ───────────────────────── answering ─────────────────────────
 
     fn skill_selection(&self, sim: &Sim, skills: &[String]) -> Value {
-        let mut memo = self.memo.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+        let mut memo = self
+            .memo
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
         let (mut intent, mut subtask, mut reasoning) = self.decide(sim, &mut memo);
         let mut name = self.skill_for(&intent).map(|s| s.name.clone());
         if name.as_ref().is_none_or(|n| !skills.contains(n)) {
             reasoning = format!("{reasoning}; no offered skill does that, so stop");
             intent = Intent::Done;
             subtask = "stop".into();
-            name = self.skill_for(&Intent::Done).map(|s| s.name.clone()).filter(|n| skills.contains(n)).or_else(|| skills.first().cloned());
+            name = self
+                .skill_for(&Intent::Done)
+                .map(|s| s.name.clone())
+                .filter(|n| skills.contains(n))
+                .or_else(|| skills.first().cloned());
         }
         memo.intent = Some(intent);
         json!({"reasoning": format!("[privileged oracle] {reasoning}"), "subtask": subtask, "skill_name": name.unwrap_or_default()})
@@ -471,67 +800,141 @@ impl Oracle {
         let px = payload.get("pixel")?.as_array()?;
         let (u, v) = (px.first()?.as_u64()?, px.get(1)?.as_u64()?);
         let f = sim.stored_frame(seq)?;
-        f.instance.get(v as usize * f.width as usize + u as usize).copied()
+        f.instance
+            .get(v as usize * f.width as usize + u as usize)
+            .copied()
     }
 
-    fn choose(&self, sim: &Sim, generator: &str, candidates: &[CandidateInfo], intent: &Intent, memo: &Memo) -> (Option<usize>, String) {
+    fn choose(
+        &self,
+        sim: &Sim,
+        generator: &str,
+        candidates: &[CandidateInfo],
+        intent: &Intent,
+        memo: &Memo,
+    ) -> (Option<usize>, String) {
         let find = |f: &dyn Fn(&CandidateInfo) -> bool| candidates.iter().position(f);
         match generator {
             "landmarks" => {
-                let Intent::GoTo(l) = intent else { return (None, "no landmark was intended".into()) };
-                (find(&|c| c.payload.get("landmark").and_then(Value::as_str) == Some(l.as_str())), format!("landmark {l}"))
+                let Intent::GoTo(l) = intent else {
+                    return (None, "no landmark was intended".into());
+                };
+                (
+                    find(&|c| {
+                        c.payload.get("landmark").and_then(Value::as_str) == Some(l.as_str())
+                    }),
+                    format!("landmark {l}"),
+                )
             }
             "segments" => {
                 let want = |id: u32| -> bool {
                     match intent {
-                        Intent::Near(i) | Intent::Pick(i) | Intent::MoveToward(i) | Intent::Push { instance: i, .. } => id == *i,
-                        Intent::Call { up } => matches!(sim.thing(id), Some(Thing::Button(b)) if sim.buttons[b].kind == ButtonKind::Call { up: *up }),
-                        Intent::Ride(f) => matches!(sim.thing(id), Some(Thing::Button(b)) if sim.buttons[b].kind == ButtonKind::Cab { floor: *f }),
+                        Intent::Near(i)
+                        | Intent::Pick(i)
+                        | Intent::MoveToward(i)
+                        | Intent::Push { instance: i, .. } => id == *i,
+                        Intent::Call { up } => {
+                            matches!(sim.thing(id), Some(Thing::Button(b)) if sim.buttons[b].kind == ButtonKind::Call { up: *up })
+                        }
+                        Intent::Ride(f) => {
+                            matches!(sim.thing(id), Some(Thing::Button(b)) if sim.buttons[b].kind == ButtonKind::Cab { floor: *f })
+                        }
                         _ => false,
                     }
                 };
-                (find(&|c| Self::instance_at(sim, &c.payload).is_some_and(want)), "the segment showing the intended thing".into())
+                (
+                    find(&|c| Self::instance_at(sim, &c.payload).is_some_and(want)),
+                    "the segment showing the intended thing".into(),
+                )
             }
             "fixed_marks" => {
-                let Intent::Open(side) = intent else { return (None, "no door side was intended".into()) };
+                let Intent::Open(side) = intent else {
+                    return (None, "no door side was intended".into());
+                };
                 let id = match side {
                     Side::Left => "left",
                     Side::Right => "right",
                 };
-                (find(&|c| c.id == id || c.payload.get("id").and_then(Value::as_str) == Some(id)), format!("the door opens with the {id} arm"))
+                (
+                    find(&|c| {
+                        c.id == id || c.payload.get("id").and_then(Value::as_str) == Some(id)
+                    }),
+                    format!("the door opens with the {id} arm"),
+                )
             }
             "floors" => {
-                let Intent::Ride(f) = intent else { return (None, "no floor was intended".into()) };
-                (find(&|c| c.payload.get("floor").and_then(Value::as_i64) == Some(i64::from(*f))), format!("floor {f}"))
+                let Intent::Ride(f) = intent else {
+                    return (None, "no floor was intended".into());
+                };
+                (
+                    find(&|c| {
+                        c.payload.get("floor").and_then(Value::as_i64) == Some(i64::from(*f))
+                    }),
+                    format!("floor {f}"),
+                )
             }
             "base_offsets" => {
-                let Intent::MoveToward(i) = intent else { return (None, "no base move was intended".into()) };
+                let Intent::MoveToward(i) = intent else {
+                    return (None, "no base move was intended".into());
+                };
                 match self.best_move(sim, *i, matches!(&sim.last, Some((p, o)) if p == "pick" && o.failure == Some(FailureKind::DepthInvalid))) {
                     Some((dir, d)) => (find(&|c| c.payload.get("direction").and_then(Value::as_str) == Some(dir.as_str()) || c.id == dir), format!("moving {dir} leaves the object {d:.2} m away")),
                     None => (None, "no feasible move helps".into()),
                 }
             }
             "push_directions" => {
-                let Intent::Push { instance, mode } = intent else { return (None, "no push was intended".into()) };
+                let Intent::Push { instance, mode } = intent else {
+                    return (None, "no push was intended".into());
+                };
                 let mut best: Option<(f64, usize)> = None;
                 for (k, c) in candidates.iter().enumerate() {
-                    let dir = c.payload.get("direction_map").and_then(Value::as_array).and_then(|a| Some(Vector2::new(a.first()?.as_f64()?, a.get(1)?.as_f64()?)));
-                    let dist = c.payload.get("distance_m").and_then(Value::as_f64).unwrap_or(0.5);
-                    let Some(dir) = dir.filter(|d| d.norm() > 1e-9) else { continue };
-                    if let Some(s) = self.push_score(sim, *instance, mode, memo.row.as_ref(), dir.normalize(), dist)
-                        && best.is_none_or(|b| s > b.0)
+                    let dir = c
+                        .payload
+                        .get("direction_map")
+                        .and_then(Value::as_array)
+                        .and_then(|a| {
+                            Some(Vector2::new(a.first()?.as_f64()?, a.get(1)?.as_f64()?))
+                        });
+                    let dist = c
+                        .payload
+                        .get("distance_m")
+                        .and_then(Value::as_f64)
+                        .unwrap_or(0.5);
+                    let Some(dir) = dir.filter(|d| d.norm() > 1e-9) else {
+                        continue;
+                    };
+                    if let Some(s) = self.push_score(
+                        sim,
+                        *instance,
+                        mode,
+                        memo.row.as_ref(),
+                        dir.normalize(),
+                        dist,
+                    ) && best.is_none_or(|b| s > b.0)
                     {
                         best = Some((s, k));
                     }
                 }
                 (best.map(|b| b.1), "the push that ends collision-free and clears the way (or moves it into the row)".into())
             }
-            _ => (None, format!("generator `{generator}` is not known to the oracle")),
+            _ => (
+                None,
+                format!("generator `{generator}` is not known to the oracle"),
+            ),
         }
     }
 
-    fn parameter(&self, sim: &Sim, parameter: &str, generator: &str, candidates: &[CandidateInfo]) -> Value {
-        let mut memo = self.memo.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+    fn parameter(
+        &self,
+        sim: &Sim,
+        parameter: &str,
+        generator: &str,
+        candidates: &[CandidateInfo],
+    ) -> Value {
+        let mut memo = self
+            .memo
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
         if memo.intent.is_none() {
             let (intent, _, _) = self.decide(sim, &mut memo);
             memo.intent = Some(intent);
@@ -539,12 +942,24 @@ impl Oracle {
         let intent = memo.intent.clone().unwrap_or(Intent::Done);
         let (pick, why) = self.choose(sim, generator, candidates, &intent, &memo);
         let (id, reasoning) = match pick.and_then(|k| candidates.get(k)) {
-            Some(c) => (c.id.clone(), format!("[privileged oracle] {why}: candidate {}", c.id)),
+            Some(c) => (
+                c.id.clone(),
+                format!("[privileged oracle] {why}: candidate {}", c.id),
+            ),
             None => {
-                if let Intent::Push { instance, mode: PushMode::Row } = &intent {
+                if let Intent::Push {
+                    instance,
+                    mode: PushMode::Row,
+                } = &intent
+                {
                     memo.stuck.insert(*instance);
                 }
-                (candidates.first().map(|c| c.id.clone()).unwrap_or_default(), format!("[privileged oracle] {why}; none of the candidates matches, taking the first"))
+                (
+                    candidates.first().map(|c| c.id.clone()).unwrap_or_default(),
+                    format!(
+                        "[privileged oracle] {why}; none of the candidates matches, taking the first"
+                    ),
+                )
             }
         };
         let mut out = serde_json::Map::new();
@@ -569,14 +984,34 @@ impl VlmProvider for Oracle {
             let sim = self.handle.lock();
             match &request.query {
                 Query::SkillSelection { skills, .. } => self.skill_selection(&sim, skills),
-                Query::Parameter { parameter, generator, candidates, .. } => self.parameter(&sim, parameter, generator, candidates),
-                Query::Lesson => json!({"lesson": "[privileged oracle] the oracle draws no lessons; it reads ground truth"}),
-                Query::Other => return Err(VlmError::Config("the oracle answers only skill-selection, parameter and lesson questions".into())),
+                Query::Parameter {
+                    parameter,
+                    generator,
+                    candidates,
+                    ..
+                } => self.parameter(&sim, parameter, generator, candidates),
+                Query::Lesson => {
+                    json!({"lesson": "[privileged oracle] the oracle draws no lessons; it reads ground truth"})
+                }
+                Query::Other => {
+                    return Err(VlmError::Config(
+                        "the oracle answers only skill-selection, parameter and lesson questions"
+                            .into(),
+                    ));
+                }
             }
         };
         let text = answer.to_string();
         let mut meta = BTreeMap::new();
         meta.insert("privileged".to_string(), "true".to_string());
-        Ok(VlmResponse { text, json: Some(answer), model: LABEL.into(), usage: Usage::default(), latency_ms: 0, retries: 0, meta })
+        Ok(VlmResponse {
+            text,
+            json: Some(answer),
+            model: LABEL.into(),
+            usage: Usage::default(),
+            latency_ms: 0,
+            retries: 0,
+            meta,
+        })
     }
 }

@@ -33,7 +33,12 @@ impl QueryKind {
             "all objects" | "objects" | "object" | "all object" => QueryKind::Objects,
             "buttons" | "button" | "elevator buttons" | "all buttons" => QueryKind::Buttons,
             "door" | "doors" | "the door" => QueryKind::Doors,
-            _ => QueryKind::Words(q.split(|c: char| !c.is_alphanumeric()).filter(|w| w.len() > 2).map(str::to_string).collect()),
+            _ => QueryKind::Words(
+                q.split(|c: char| !c.is_alphanumeric())
+                    .filter(|w| w.len() > 2)
+                    .map(str::to_string)
+                    .collect(),
+            ),
         }
     }
 }
@@ -41,7 +46,10 @@ impl QueryKind {
 /// The label a segment gets: the query without a leading article or `all`.
 pub fn query_label(query: &str) -> String {
     let q = query.trim().to_lowercase();
-    let q = q.strip_prefix("all ").or_else(|| q.strip_prefix("the ")).unwrap_or(&q);
+    let q = q
+        .strip_prefix("all ")
+        .or_else(|| q.strip_prefix("the "))
+        .unwrap_or(&q);
     q.to_string()
 }
 
@@ -87,18 +95,28 @@ impl Sim {
 
     /// Segments of `frame` for `query`, best first.
     pub fn segments(&self, frame: &Frame, query: &str) -> Result<Vec<Segment>, PerceptionError> {
-        let stored = self.stored_frame(frame.seq).ok_or_else(|| PerceptionError(format!("frame {} is not one of the simulator's last frames", frame.seq)))?;
+        let stored = self.stored_frame(frame.seq).ok_or_else(|| {
+            PerceptionError(format!(
+                "frame {} is not one of the simulator's last frames",
+                frame.seq
+            ))
+        })?;
         let kind = QueryKind::of(query);
         let label = query_label(query);
         let mut pixels: BTreeMap<u32, Vec<u32>> = BTreeMap::new();
         let mut relevant: BTreeMap<u32, bool> = BTreeMap::new();
         for (i, &id) in stored.instance.iter().enumerate() {
-            let ok = *relevant.entry(id).or_insert_with(|| self.matches(id, &kind));
+            let ok = *relevant
+                .entry(id)
+                .or_insert_with(|| self.matches(id, &kind));
             if ok {
                 pixels.entry(id).or_default().push(i as u32);
             }
         }
-        let (w, h) = (stored.width, (stored.instance.len() / stored.width.max(1) as usize) as u32);
+        let (w, h) = (
+            stored.width,
+            (stored.instance.len() / stored.width.max(1) as usize) as u32,
+        );
         let mut out = Vec::new();
         for (id, px) in pixels {
             if px.len() < min_pixels(&kind) {
@@ -109,11 +127,18 @@ impl Sim {
                 mask.set(i % w, i / w, true);
             }
             let Some(bbox) = mask.bbox() else { continue };
-            let noise = (splitmix(self.seed ^ splitmix(frame.seq ^ splitmix(u64::from(id)))) % 1000) as f32 / 1000.0;
+            let noise = (splitmix(self.seed ^ splitmix(frame.seq ^ splitmix(u64::from(id)))) % 1000)
+                as f32
+                / 1000.0;
             let tags = match self.thing(id) {
                 Some(Thing::Object(i)) => {
                     let o = &self.objects[i];
-                    let mut t: Vec<String> = o.tags.iter().filter(|t| SAFETY_TAGS.contains(&t.as_str())).cloned().collect();
+                    let mut t: Vec<String> = o
+                        .tags
+                        .iter()
+                        .filter(|t| SAFETY_TAGS.contains(&t.as_str()))
+                        .cloned()
+                        .collect();
                     if o.category == "wet_floor_sign" && !t.iter().any(|t| t == "wet_floor_sign") {
                         t.push("wet_floor_sign".into());
                     }
@@ -121,7 +146,16 @@ impl Sim {
                 }
                 _ => Vec::new(),
             };
-            out.push((id, Segment { label: label.clone(), score: 0.95 - 0.1 * noise, bbox, mask: Arc::new(mask), tags }));
+            out.push((
+                id,
+                Segment {
+                    label: label.clone(),
+                    score: 0.95 - 0.1 * noise,
+                    bbox,
+                    mask: Arc::new(mask),
+                    tags,
+                },
+            ));
         }
         out.sort_by(|a, b| b.1.score.total_cmp(&a.1.score).then(a.0.cmp(&b.0)));
         Ok(out.into_iter().map(|(_, s)| s).collect())

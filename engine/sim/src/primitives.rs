@@ -6,7 +6,10 @@
 
 use crate::render::{INSTANCE_CEILING, INSTANCE_FLOOR, INSTANCE_NONE, INSTANCE_WALL};
 use crate::world::{ButtonKind, KEPT_FRAMES, Sim, StoredFrame, Thing};
-use bumble_core::{BackendError, ButtonAction, FailureKind, Frame, Observation, Outcome, PrimitiveCall, RobotState, Side, Target};
+use bumble_core::{
+    BackendError, ButtonAction, FailureKind, Frame, Observation, Outcome, PrimitiveCall,
+    RobotState, Side, Target,
+};
 use bumble_geom::collision::{footprint_collision, sweep_push};
 use bumble_geom::plan::PlanError;
 use bumble_geom::{Footprint, Obstacle, Overlay, OverlayShape, Pose2, PushOutcome};
@@ -47,7 +50,9 @@ impl Sim {
     /// instance buffer and returns the observation.
     pub fn observe(&mut self) -> Result<Observation, BackendError> {
         let (floor, pose) = (self.robot.floor, self.robot.pose);
-        let out = self.render_at(floor, pose).map_err(|e| BackendError(e.to_string()))?;
+        let out = self
+            .render_at(floor, pose)
+            .map_err(|e| BackendError(e.to_string()))?;
         let mut depth = out.depth_m;
         let (w, h) = (out.width as usize, out.height as usize);
         // Always draw, so the fault stream does not depend on the probability.
@@ -66,12 +71,30 @@ impl Sim {
         let seq = self.next_seq;
         self.next_seq += 1;
         let depth = Arc::new(depth);
-        self.frames.push_back(StoredFrame { seq, floor, base_pose: pose, instance: Arc::new(out.instance), depth_m: depth.clone(), width: out.width });
+        self.frames.push_back(StoredFrame {
+            seq,
+            floor,
+            base_pose: pose,
+            instance: Arc::new(out.instance),
+            depth_m: depth.clone(),
+            width: out.width,
+        });
         while self.frames.len() > KEPT_FRAMES {
             self.frames.pop_front();
         }
-        let frame = Frame { seq, width: out.width, height: out.height, rgb: Arc::new(out.rgb), depth_m: depth, camera: self.robot.camera, base_pose: pose };
-        Ok(Observation { frame, state: self.robot_state() })
+        let frame = Frame {
+            seq,
+            width: out.width,
+            height: out.height,
+            rgb: Arc::new(out.rgb),
+            depth_m: depth,
+            camera: self.robot.camera,
+            base_pose: pose,
+        };
+        Ok(Observation {
+            frame,
+            state: self.robot_state(),
+        })
     }
 
     /// The robot's state as the robot knows it.
@@ -79,9 +102,14 @@ impl Sim {
         RobotState {
             building: self.building.clone(),
             floor: self.robot.floor,
-            floor_name: self.floors.get(&self.robot.floor).and_then(|f| f.name.clone()),
+            floor_name: self
+                .floors
+                .get(&self.robot.floor)
+                .and_then(|f| f.name.clone()),
             pose: self.robot.pose,
-            nearest_landmark: self.nearest_landmark(self.robot.floor, self.robot.pose.position()).map(|l| l.id.clone()),
+            nearest_landmark: self
+                .nearest_landmark(self.robot.floor, self.robot.pose.position())
+                .map(|l| l.id.clone()),
             holding: self.robot.holding.is_some(),
             in_elevator: self.robot.in_elevator.clone(),
         }
@@ -91,14 +119,28 @@ impl Sim {
     /// least a quarter of the mask shows things rather than walls and floor).
     pub(crate) fn resolve(&self, target: &Target) -> Result<Resolved, Outcome> {
         let frame = self.stored_frame(target.frame_seq).ok_or_else(|| {
-            Outcome::fail(FailureKind::InvalidCall, format!("the target comes from frame {}, which is no longer available; observe again", target.frame_seq))
+            Outcome::fail(
+                FailureKind::InvalidCall,
+                format!(
+                    "the target comes from frame {}, which is no longer available; observe again",
+                    target.frame_seq
+                ),
+            )
         })?;
         if frame.floor != self.robot.floor {
-            return Err(Outcome::fail(FailureKind::InvalidCall, "the target was seen on another floor"));
+            return Err(Outcome::fail(
+                FailureKind::InvalidCall,
+                "the target was seen on another floor",
+            ));
         }
         let w = frame.width as usize;
-        if target.mask.width() != frame.width || target.mask.height() as usize * w != frame.instance.len() {
-            return Err(Outcome::fail(FailureKind::InvalidCall, "the target's mask does not match the camera image size"));
+        if target.mask.width() != frame.width
+            || target.mask.height() as usize * w != frame.instance.len()
+        {
+            return Err(Outcome::fail(
+                FailureKind::InvalidCall,
+                "the target's mask does not match the camera image size",
+            ));
         }
         let mut counts: std::collections::BTreeMap<u32, usize> = std::collections::BTreeMap::new();
         let (mut total, mut invalid) = (0usize, 0usize);
@@ -110,33 +152,65 @@ impl Sim {
                 invalid += 1;
             }
             let id = frame.instance[i];
-            if ![INSTANCE_NONE, INSTANCE_FLOOR, INSTANCE_CEILING, INSTANCE_WALL].contains(&id) {
+            if ![
+                INSTANCE_NONE,
+                INSTANCE_FLOOR,
+                INSTANCE_CEILING,
+                INSTANCE_WALL,
+            ]
+            .contains(&id)
+            {
                 *counts.entry(id).or_default() += 1;
             }
         }
         let best = counts.iter().max_by(|a, b| a.1.cmp(b.1).then(b.0.cmp(a.0)));
         match best {
             Some((&id, &n)) if n * 4 >= total.max(1) => match self.thing(id) {
-                Some(thing) => Ok(Resolved { thing, invalid_fraction: invalid as f64 / total.max(1) as f64 }),
-                None => Err(Outcome::fail(FailureKind::InvalidCall, "nothing the robot can act on is under the selected segment")),
+                Some(thing) => Ok(Resolved {
+                    thing,
+                    invalid_fraction: invalid as f64 / total.max(1) as f64,
+                }),
+                None => Err(Outcome::fail(
+                    FailureKind::InvalidCall,
+                    "nothing the robot can act on is under the selected segment",
+                )),
             },
-            _ => Err(Outcome::fail(FailureKind::InvalidCall, "nothing the robot can act on is under the selected segment")),
+            _ => Err(Outcome::fail(
+                FailureKind::InvalidCall,
+                "nothing the robot can act on is under the selected segment",
+            )),
         }
     }
 
     /// Executes one primitive call.
     pub fn execute(&mut self, call: &PrimitiveCall) -> Outcome {
         let out = match call {
-            PrimitiveCall::NavigateToPose { landmark, floor, pose } => self.navigate_to_pose(landmark.as_deref(), *floor, *pose),
+            PrimitiveCall::NavigateToPose {
+                landmark,
+                floor,
+                pose,
+            } => self.navigate_to_pose(landmark.as_deref(), *floor, *pose),
             PrimitiveCall::NavigateNear { target } => self.navigate_near(target),
-            PrimitiveCall::MoveBaseRelative { direction, dx_m, dy_m } => self.move_base(direction, *dx_m, *dy_m),
+            PrimitiveCall::MoveBaseRelative {
+                direction,
+                dx_m,
+                dy_m,
+            } => self.move_base(direction, *dx_m, *dy_m),
             PrimitiveCall::Pick { target } => self.pick(target),
-            PrimitiveCall::Push { target, direction, direction_map, distance_m } => self.push(target, direction, *direction_map, *distance_m),
+            PrimitiveCall::Push {
+                target,
+                direction,
+                direction_map,
+                distance_m,
+            } => self.push(target, direction, *direction_map, *distance_m),
             PrimitiveCall::OpenDoor { side } => self.open_door(*side),
             PrimitiveCall::PressButton { target, action } => self.press_button(target, *action),
             PrimitiveCall::SetState { key, value } => {
                 let old = self.state.insert(key.clone(), value.clone());
-                Outcome::ok().with("key", key.clone()).with("previous", old.map_or(serde_json::Value::Null, serde_json::Value::from))
+                Outcome::ok().with("key", key.clone()).with(
+                    "previous",
+                    old.map_or(serde_json::Value::Null, serde_json::Value::from),
+                )
             }
             PrimitiveCall::Done { answer } => {
                 self.finished = Some(answer.clone());
@@ -148,7 +222,12 @@ impl Sim {
     }
 
     fn not_in_cab(&self) -> Option<Outcome> {
-        self.robot.in_elevator.as_ref().map(|_| Outcome::fail(FailureKind::ElevatorState, "the robot is inside the elevator; press a floor button to ride it first"))
+        self.robot.in_elevator.as_ref().map(|_| {
+            Outcome::fail(
+                FailureKind::ElevatorState,
+                "the robot is inside the elevator; press a floor button to ride it first",
+            )
+        })
     }
 
     fn navigate_to_pose(&mut self, landmark: Option<&str>, floor: i32, pose: Pose2) -> Outcome {
@@ -157,13 +236,22 @@ impl Sim {
         }
         if floor != self.robot.floor {
             let what = landmark.map_or("that pose".to_string(), |l| format!("landmark {l}"));
-            return Outcome::fail(FailureKind::InvalidCall, format!("{what} is on floor {floor}, but the robot is on floor {}; take the elevator", self.robot.floor));
+            return Outcome::fail(
+                FailureKind::InvalidCall,
+                format!(
+                    "{what} is on floor {floor}, but the robot is on floor {}; take the elevator",
+                    self.robot.floor
+                ),
+            );
         }
         if !pose.is_finite() {
             return Outcome::fail(FailureKind::InvalidCall, "the goal pose is not finite");
         }
         if self.fault_rng.random::<f64>() < self.lidar_dropout_prob {
-            return Outcome::fail(FailureKind::SensorFault, "lidar dropout: the robot lost localisation and stopped");
+            return Outcome::fail(
+                FailureKind::SensorFault,
+                "lidar dropout: the robot lost localisation and stopped",
+            );
         }
         self.drive_to(pose)
     }
@@ -172,33 +260,82 @@ impl Sim {
     /// the static path to about a metre before it and turns to face it, like a local planner.
     fn drive_to(&mut self, goal: Pose2) -> Outcome {
         let floor = self.robot.floor;
-        let Some(fl) = self.floors.get(&floor) else { return Outcome::fail(FailureKind::Backend, format!("floor {floor} has no map")) };
+        let Some(fl) = self.floors.get(&floor) else {
+            return Outcome::fail(FailureKind::Backend, format!("floor {floor} has no map"));
+        };
         let overlays = self.overlays(floor, None);
         let start = self.robot.pose.position();
-        let blockers = match self.planner.plan(&fl.inflated, &overlays, start, goal.position()) {
+        let blockers = match self
+            .planner
+            .plan(&fl.inflated, &overlays, start, goal.position())
+        {
             Ok(path) => {
                 self.robot.pose = goal;
                 return Outcome::ok().with("path_length_m", round3(path.length_m));
             }
             Err(PlanError::Blocked { by }) => by,
-            Err(PlanError::InCollision { which: bumble_geom::plan::Endpoint::Goal, by: Some(by), .. }) => vec![by],
-            Err(PlanError::InCollision { which: bumble_geom::plan::Endpoint::Start, by, .. }) => {
-                return Outcome::fail(FailureKind::Collision, format!("the robot is boxed in{}", if by.is_some() { " by an obstacle" } else { " by a wall" }));
+            Err(PlanError::InCollision {
+                which: bumble_geom::plan::Endpoint::Goal,
+                by: Some(by),
+                ..
+            }) => vec![by],
+            Err(PlanError::InCollision {
+                which: bumble_geom::plan::Endpoint::Start,
+                by,
+                ..
+            }) => {
+                return Outcome::fail(
+                    FailureKind::Collision,
+                    format!(
+                        "the robot is boxed in{}",
+                        if by.is_some() {
+                            " by an obstacle"
+                        } else {
+                            " by a wall"
+                        }
+                    ),
+                );
             }
-            Err(e) => return Outcome::fail(FailureKind::NoPath, format!("no path to the goal on this floor's map ({e})")),
+            Err(e) => {
+                return Outcome::fail(
+                    FailureKind::NoPath,
+                    format!("no path to the goal on this floor's map ({e})"),
+                );
+            }
         };
         let Ok(path) = self.planner.plan(&fl.inflated, &[], start, goal.position()) else {
-            return Outcome::fail(FailureKind::NoPath, "no path to the goal on this floor's map");
+            return Outcome::fail(
+                FailureKind::NoPath,
+                "no path to the goal on this floor's map",
+            );
         };
-        let blocking: Vec<&Overlay> = overlays.iter().filter(|o| blockers.contains(&o.id)).collect();
+        let blocking: Vec<&Overlay> = overlays
+            .iter()
+            .filter(|o| blockers.contains(&o.id))
+            .collect();
         let r = fl.inflated.radius_m() + 0.05;
-        let hit = path.points.iter().enumerate().find_map(|(i, p)| blocking.iter().find(|o| o.distance_m(*p) < r).map(|o| (i, *o)));
-        let Some((hit_i, blocker)) = hit.or_else(|| blocking.first().map(|o| (path.points.len().saturating_sub(1), *o))) else {
+        let hit = path.points.iter().enumerate().find_map(|(i, p)| {
+            blocking
+                .iter()
+                .find(|o| o.distance_m(*p) < r)
+                .map(|o| (i, *o))
+        });
+        let Some((hit_i, blocker)) = hit.or_else(|| {
+            blocking
+                .first()
+                .map(|o| (path.points.len().saturating_sub(1), *o))
+        }) else {
             return Outcome::fail(FailureKind::PathBlocked, "path blocked by an obstacle");
         };
         let mut stop = start;
-        for p in path.points[..=hit_i.min(path.points.len().saturating_sub(1))].iter().rev() {
-            let free = fl.grid.world_to_cell(p.x, p.y).is_some_and(|c| !self.planner.is_blocked(&fl.inflated, &overlays, c));
+        for p in path.points[..=hit_i.min(path.points.len().saturating_sub(1))]
+            .iter()
+            .rev()
+        {
+            let free = fl
+                .grid
+                .world_to_cell(p.x, p.y)
+                .is_some_and(|c| !self.planner.is_blocked(&fl.inflated, &overlays, c));
             if blocker.distance_m(*p) >= STOP_BEFORE_M && free {
                 stop = *p;
                 break;
@@ -209,7 +346,11 @@ impl Sim {
         let yaw = (c.y - stop.y).atan2(c.x - stop.x);
         self.robot.pose = Pose2::new(stop.x, stop.y, yaw);
         let is_door = self.doors.iter().any(|d| d.id == blocker.id);
-        let reason = if is_door { "a closed door blocks the way" } else { "path blocked by an obstacle" };
+        let reason = if is_door {
+            "a closed door blocks the way"
+        } else {
+            "path blocked by an obstacle"
+        };
         Outcome::fail(FailureKind::PathBlocked, reason).with("travelled_m", round3(travelled))
     }
 
@@ -217,8 +358,15 @@ impl Sim {
         match thing {
             Thing::Object(i) => self.objects[i].overlay().shape_points(),
             Thing::Furniture(i) => self.furniture[i].overlay().shape_points(),
-            Thing::Door(i) => vec![Point3::new(self.doors[i].a.x, self.doors[i].a.y, 0.0), Point3::new(self.doors[i].b.x, self.doors[i].b.y, 0.0)],
-            Thing::Button(i) => vec![Point3::new(self.buttons[i].center.x, self.buttons[i].center.y, 0.0)],
+            Thing::Door(i) => vec![
+                Point3::new(self.doors[i].a.x, self.doors[i].a.y, 0.0),
+                Point3::new(self.doors[i].b.x, self.doors[i].b.y, 0.0),
+            ],
+            Thing::Button(i) => vec![Point3::new(
+                self.buttons[i].center.x,
+                self.buttons[i].center.y,
+                0.0,
+            )],
             Thing::Fixture => Vec::new(),
         }
     }
@@ -236,13 +384,27 @@ impl Sim {
             return Outcome::fail(FailureKind::NoPath, "cannot find free ground next to that");
         }
         let floor = self.robot.floor;
-        let Some(fl) = self.floors.get(&floor) else { return Outcome::fail(FailureKind::Backend, format!("floor {floor} has no map")) };
+        let Some(fl) = self.floors.get(&floor) else {
+            return Outcome::fail(FailureKind::Backend, format!("floor {floor} has no map"));
+        };
         let overlays = self.overlays(floor, None);
-        let Some(goal) = bumble_geom::camera::approach_pose(&fl.inflated, &overlays, &points, self.robot.pose.position(), 1.0) else {
-            return Outcome::fail(FailureKind::NoPath, "there is no free ground next to the object");
+        let Some(goal) = bumble_geom::camera::approach_pose(
+            &fl.inflated,
+            &overlays,
+            &points,
+            self.robot.pose.position(),
+            1.0,
+        ) else {
+            return Outcome::fail(
+                FailureKind::NoPath,
+                "there is no free ground next to the object",
+            );
         };
         if self.fault_rng.random::<f64>() < self.lidar_dropout_prob {
-            return Outcome::fail(FailureKind::SensorFault, "lidar dropout: the robot lost localisation and stopped");
+            return Outcome::fail(
+                FailureKind::SensorFault,
+                "lidar dropout: the robot lost localisation and stopped",
+            );
         }
         self.drive_to(goal)
     }
@@ -252,12 +414,19 @@ impl Sim {
             return o;
         }
         if !(dx_m.is_finite() && dy_m.is_finite()) || dx_m.hypot(dy_m) > 1.0 {
-            return Outcome::fail(FailureKind::InvalidCall, format!("move_base takes short finite steps, got ({dx_m}, {dy_m}) m"));
+            return Outcome::fail(
+                FailureKind::InvalidCall,
+                format!("move_base takes short finite steps, got ({dx_m}, {dy_m}) m"),
+            );
         }
         let floor = self.robot.floor;
-        let Some(fl) = self.floors.get(&floor) else { return Outcome::fail(FailureKind::Backend, format!("floor {floor} has no map")) };
+        let Some(fl) = self.floors.get(&floor) else {
+            return Outcome::fail(FailureKind::Backend, format!("floor {floor} has no map"));
+        };
         let overlays = self.overlays(floor, None);
-        let foot = Footprint::Circle { radius_m: self.robot.footprint_radius_m };
+        let foot = Footprint::Circle {
+            radius_m: self.robot.footprint_radius_m,
+        };
         let pose = self.robot.pose;
         for frac in [0.5, 1.0] {
             let p = pose.transform_point(Point2::new(dx_m * frac, dy_m * frac));
@@ -269,7 +438,11 @@ impl Sim {
                         Obstacle::Map => "a wall",
                         Obstacle::Overlay(_) => "an obstacle",
                     };
-                    return Outcome::fail(FailureKind::Collision, format!("moving {direction} would hit {with}")).with("contact_xy", vec![round3(c.point.x), round3(c.point.y)]);
+                    return Outcome::fail(
+                        FailureKind::Collision,
+                        format!("moving {direction} would hit {with}"),
+                    )
+                    .with("contact_xy", vec![round3(c.point.x), round3(c.point.y)]);
                 }
                 Err(e) => return Outcome::fail(FailureKind::InvalidCall, e.to_string()),
             }
@@ -281,14 +454,20 @@ impl Sim {
 
     fn pick(&mut self, target: &Target) -> Outcome {
         if self.robot.holding.is_some() {
-            return Outcome::fail(FailureKind::InvalidCall, "the gripper already holds an object");
+            return Outcome::fail(
+                FailureKind::InvalidCall,
+                "the gripper already holds an object",
+            );
         }
         let r = match self.resolve(target) {
             Ok(r) => r,
             Err(o) => return o,
         };
         let Thing::Object(i) = r.thing else {
-            return Outcome::fail(FailureKind::NotGraspable, "that is not an object the arm can grasp");
+            return Outcome::fail(
+                FailureKind::NotGraspable,
+                "that is not an object the arm can grasp",
+            );
         };
         if r.invalid_fraction > 0.5 {
             return Outcome::fail(FailureKind::DepthInvalid, "depth NaN: the depth readings of the object are invalid, so no grasp pose could be computed")
@@ -296,7 +475,10 @@ impl Sim {
         }
         let obj = &self.objects[i];
         if !obj.has_tag("graspable") {
-            return Outcome::fail(FailureKind::NotGraspable, "the object cannot be picked up (too heavy, too large or fixed)");
+            return Outcome::fail(
+                FailureKind::NotGraspable,
+                "the object cannot be picked up (too heavy, too large or fixed)",
+            );
         }
         let d = obj.distance_from(self.robot.pose.position());
         if d > self.robot.arm_reach_m {
@@ -309,7 +491,13 @@ impl Sim {
         Outcome::ok().with("distance_m", round3(d))
     }
 
-    fn push(&mut self, target: &Target, direction: &str, direction_map: [f64; 2], distance_m: f64) -> Outcome {
+    fn push(
+        &mut self,
+        target: &Target,
+        direction: &str,
+        direction_map: [f64; 2],
+        distance_m: f64,
+    ) -> Outcome {
         if let Some(o) = self.not_in_cab() {
             return o;
         }
@@ -321,48 +509,98 @@ impl Sim {
             return Outcome::fail(FailureKind::PushBlocked, "that cannot be pushed");
         };
         let dir = Vector2::new(direction_map[0], direction_map[1]);
-        if !(dir.x.is_finite() && dir.y.is_finite()) || dir.norm() < 1e-9 || !(distance_m.is_finite() && distance_m > 0.0 && distance_m <= 3.0) {
-            return Outcome::fail(FailureKind::InvalidCall, format!("push needs a direction and a distance in (0, 3] m, got {direction_map:?}, {distance_m} m"));
+        if !(dir.x.is_finite() && dir.y.is_finite())
+            || dir.norm() < 1e-9
+            || !(distance_m.is_finite() && distance_m > 0.0 && distance_m <= 3.0)
+        {
+            return Outcome::fail(
+                FailureKind::InvalidCall,
+                format!(
+                    "push needs a direction and a distance in (0, 3] m, got {direction_map:?}, {distance_m} m"
+                ),
+            );
         }
         let obj = self.objects[i].clone();
         if !obj.has_tag("pushable") {
-            return Outcome::fail(FailureKind::PushBlocked, "the object cannot be pushed (too heavy or fixed)");
+            return Outcome::fail(
+                FailureKind::PushBlocked,
+                "the object cannot be pushed (too heavy or fixed)",
+            );
         }
         if !obj.on_floor() {
             return Outcome::fail(FailureKind::PushBlocked, "the object is not on the ground");
         }
         let d = obj.distance_from(self.robot.pose.position());
         if d > self.robot.push_range_m {
-            return Outcome::fail(FailureKind::OutOfReach, format!("the object is {d:.2} m away, beyond the push range of {:.1} m", self.robot.push_range_m)).with("distance_m", round3(d));
+            return Outcome::fail(
+                FailureKind::OutOfReach,
+                format!(
+                    "the object is {d:.2} m away, beyond the push range of {:.1} m",
+                    self.robot.push_range_m
+                ),
+            )
+            .with("distance_m", round3(d));
         }
         let floor = self.robot.floor;
-        let Some(fl) = self.floors.get(&floor) else { return Outcome::fail(FailureKind::Backend, format!("floor {floor} has no map")) };
+        let Some(fl) = self.floors.get(&floor) else {
+            return Outcome::fail(FailureKind::Backend, format!("floor {floor} has no map"));
+        };
         let mut obstacles = self.overlays(floor, Some(&obj.id));
-        obstacles.push(Overlay::disc("robot", self.robot.pose.position(), self.robot.footprint_radius_m));
+        obstacles.push(Overlay::disc(
+            "robot",
+            self.robot.pose.position(),
+            self.robot.footprint_radius_m,
+        ));
         let dir = dir.normalize();
         let angle = dir.y.atan2(dir.x);
         let describe = |with: &Obstacle| -> String {
             match with {
                 Obstacle::Map => "a wall".into(),
                 Obstacle::Overlay(id) if id == "robot" => "the robot".into(),
-                Obstacle::Overlay(id) if self.doors.iter().any(|d| &d.id == id) => "a closed door".into(),
+                Obstacle::Overlay(id) if self.doors.iter().any(|d| &d.id == id) => {
+                    "a closed door".into()
+                }
                 Obstacle::Overlay(id) if id.starts_with("elevator ") => "the elevator doors".into(),
                 Obstacle::Overlay(_) => "another object".into(),
             }
         };
-        match sweep_push(&fl.grid, &obstacles, &obj.footprint(), obj.pose, angle, distance_m) {
+        match sweep_push(
+            &fl.grid,
+            &obstacles,
+            &obj.footprint(),
+            obj.pose,
+            angle,
+            distance_m,
+        ) {
             Ok(PushOutcome::Free { travelled_m }) => {
                 self.objects[i].pose = obj.pose.moved(angle - obj.pose.yaw_rad, travelled_m);
-                Outcome::ok().with("pushed_m", round3(travelled_m)).with("direction", direction.to_string())
+                Outcome::ok()
+                    .with("pushed_m", round3(travelled_m))
+                    .with("direction", direction.to_string())
             }
-            Ok(PushOutcome::Hit { travelled_m, contact }) => {
+            Ok(PushOutcome::Hit {
+                travelled_m,
+                contact,
+            }) => {
                 let moved = (travelled_m - 0.01).max(0.0);
                 self.objects[i].pose = obj.pose.moved(angle - obj.pose.yaw_rad, moved);
-                Outcome::fail(FailureKind::PushBlocked, format!("the object hit {} after {moved:.2} m of {distance_m:.2} m", describe(&contact.with)))
-                    .with("pushed_m", round3(moved))
-                    .with("contact_xy", vec![round3(contact.point.x), round3(contact.point.y)])
+                Outcome::fail(
+                    FailureKind::PushBlocked,
+                    format!(
+                        "the object hit {} after {moved:.2} m of {distance_m:.2} m",
+                        describe(&contact.with)
+                    ),
+                )
+                .with("pushed_m", round3(moved))
+                .with(
+                    "contact_xy",
+                    vec![round3(contact.point.x), round3(contact.point.y)],
+                )
             }
-            Ok(PushOutcome::StartsInCollision(c)) => Outcome::fail(FailureKind::PushBlocked, format!("the object is stuck against {}", describe(&c.with))),
+            Ok(PushOutcome::StartsInCollision(c)) => Outcome::fail(
+                FailureKind::PushBlocked,
+                format!("the object is stuck against {}", describe(&c.with)),
+            ),
             Err(e) => Outcome::fail(FailureKind::InvalidCall, e.to_string()),
         }
     }
@@ -380,7 +618,11 @@ impl Sim {
                 let dist = ov.distance_m(p);
                 let mid = nalgebra::center(&d.a, &d.b);
                 let to = mid - p;
-                let cos = if to.norm() > 1e-9 { heading.dot(&to.normalize()) } else { 1.0 };
+                let cos = if to.norm() > 1e-9 {
+                    heading.dot(&to.normalize())
+                } else {
+                    1.0
+                };
                 (dist <= DOOR_REACH_M && cos >= 0.5).then_some((i, dist))
             })
             .min_by(|a, b| a.1.total_cmp(&b.1))
@@ -392,12 +634,20 @@ impl Sim {
             return o;
         }
         let Some(i) = self.door_in_front() else {
-            return Outcome::fail(FailureKind::DoorNotOpened, format!("the door did not open: there is no closed door in front of the robot within {DOOR_REACH_M} m"));
+            return Outcome::fail(
+                FailureKind::DoorNotOpened,
+                format!(
+                    "the door did not open: there is no closed door in front of the robot within {DOOR_REACH_M} m"
+                ),
+            );
         };
         let p = self.robot.pose.position();
         let door = &self.doors[i];
         if side != door.opens_with {
-            return Outcome::fail(FailureKind::DoorNotOpened, "the door did not open: pushed on the hinge side");
+            return Outcome::fail(
+                FailureKind::DoorNotOpened,
+                "the door did not open: pushed on the hinge side",
+            );
         }
         let (_, hinge) = door.end_on_side(p, door.opens_with);
         let mid = nalgebra::center(&door.a, &door.b);
@@ -414,45 +664,75 @@ impl Sim {
     fn press_button(&mut self, target: &Target, action: ButtonAction) -> Outcome {
         let r = match self.resolve(target) {
             Ok(r) => r,
-            Err(o) => return Outcome::fail(FailureKind::NoButton, o.reason.unwrap_or_else(|| "the press did not hit a button".into())),
+            Err(o) => {
+                return Outcome::fail(
+                    FailureKind::NoButton,
+                    o.reason
+                        .unwrap_or_else(|| "the press did not hit a button".into()),
+                );
+            }
         };
         let Thing::Button(bi) = r.thing else {
             return Outcome::fail(FailureKind::NoButton, "the press did not hit a button");
         };
         let button = self.buttons[bi].clone();
-        let dist = (Point2::new(button.center.x, button.center.y) - self.robot.pose.position()).norm();
+        let dist =
+            (Point2::new(button.center.x, button.center.y) - self.robot.pose.position()).norm();
         match (action, &self.robot.in_elevator) {
-            (ButtonAction::Call, Some(_)) => return Outcome::fail(FailureKind::ElevatorState, "the robot is already inside the elevator; press a floor button to ride it"),
-            (ButtonAction::Ride, None) => return Outcome::fail(FailureKind::ElevatorState, "the robot is not inside the elevator: call the elevator first"),
+            (ButtonAction::Call, Some(_)) => {
+                return Outcome::fail(
+                    FailureKind::ElevatorState,
+                    "the robot is already inside the elevator; press a floor button to ride it",
+                );
+            }
+            (ButtonAction::Ride, None) => {
+                return Outcome::fail(
+                    FailureKind::ElevatorState,
+                    "the robot is not inside the elevator: call the elevator first",
+                );
+            }
             _ => {}
         }
         if dist > BUTTON_REACH_M {
             return Outcome::fail(FailureKind::OutOfReach, format!("the button is {dist:.2} m away; the arm presses buttons within {BUTTON_REACH_M} m")).with("distance_m", round3(dist));
         }
         let Some(ei) = self.elevators.iter().position(|e| e.id == button.elevator) else {
-            return Outcome::fail(FailureKind::Backend, format!("elevator {} is not simulated", button.elevator));
+            return Outcome::fail(
+                FailureKind::Backend,
+                format!("elevator {} is not simulated", button.elevator),
+            );
         };
         match (action, button.kind) {
             (ButtonAction::Call, ButtonKind::Call { up }) => {
                 let floor = self.robot.floor;
                 let Some(stop) = self.elevators[ei].stops.get(&floor).cloned() else {
-                    return Outcome::fail(FailureKind::ElevatorState, format!("the elevator does not stop on floor {floor}"));
+                    return Outcome::fail(
+                        FailureKind::ElevatorState,
+                        format!("the elevator does not stop on floor {floor}"),
+                    );
                 };
                 self.elevators[ei].current_floor = floor;
                 self.robot.pose = stop.cab;
                 self.robot.in_elevator = Some(button.elevator.clone());
-                Outcome::ok().with("called", if up { "up" } else { "down" }).with("elevator_floor", floor)
+                Outcome::ok()
+                    .with("called", if up { "up" } else { "down" })
+                    .with("elevator_floor", floor)
             }
             (ButtonAction::Ride, ButtonKind::Cab { floor }) => {
                 let from = self.robot.floor;
                 let Some(stop) = self.elevators[ei].stops.get(&floor).cloned() else {
-                    return Outcome::fail(FailureKind::ElevatorState, format!("the elevator does not stop on floor {floor}"));
+                    return Outcome::fail(
+                        FailureKind::ElevatorState,
+                        format!("the elevator does not stop on floor {floor}"),
+                    );
                 };
                 self.elevators[ei].current_floor = floor;
                 let exit = self
                     .landmarks
                     .iter()
-                    .find(|l| l.floor == floor && l.elevator.as_deref() == Some(button.elevator.as_str()))
+                    .find(|l| {
+                        l.floor == floor && l.elevator.as_deref() == Some(button.elevator.as_str())
+                    })
                     .map(|l| l.pose)
                     .unwrap_or_else(|| {
                         let p = stop.door + stop.normal * 1.0;
@@ -462,10 +742,18 @@ impl Sim {
                 self.robot.pose = exit;
                 self.robot.in_elevator = None;
                 self.frames.clear();
-                Outcome::ok().with("from_floor", from).with("arrived_floor", floor)
+                Outcome::ok()
+                    .with("from_floor", from)
+                    .with("arrived_floor", floor)
             }
-            (ButtonAction::Call, ButtonKind::Cab { .. }) => Outcome::fail(FailureKind::NoButton, "that is a floor button inside the cab, not a call button"),
-            (ButtonAction::Ride, ButtonKind::Call { .. }) => Outcome::fail(FailureKind::NoButton, "that is a call button outside the cab, not a floor button"),
+            (ButtonAction::Call, ButtonKind::Cab { .. }) => Outcome::fail(
+                FailureKind::NoButton,
+                "that is a floor button inside the cab, not a call button",
+            ),
+            (ButtonAction::Ride, ButtonKind::Call { .. }) => Outcome::fail(
+                FailureKind::NoButton,
+                "that is a call button outside the cab, not a floor button",
+            ),
         }
     }
 }
@@ -481,11 +769,20 @@ impl ShapePoints for Overlay {
             OverlayShape::Disc { center, radius_m } => (0..16)
                 .map(|i| {
                     let a = f64::from(i) * std::f64::consts::TAU / 16.0;
-                    Point3::new(center.x + radius_m * a.cos(), center.y + radius_m * a.sin(), 0.0)
+                    Point3::new(
+                        center.x + radius_m * a.cos(),
+                        center.y + radius_m * a.sin(),
+                        0.0,
+                    )
                 })
                 .collect(),
-            OverlayShape::Polygon { vertices } => vertices.iter().map(|p| Point3::new(p.x, p.y, 0.0)).collect(),
-            OverlayShape::Segment { a, b } => vec![Point3::new(a.x, a.y, 0.0), Point3::new(b.x, b.y, 0.0)],
+            OverlayShape::Polygon { vertices } => vertices
+                .iter()
+                .map(|p| Point3::new(p.x, p.y, 0.0))
+                .collect(),
+            OverlayShape::Segment { a, b } => {
+                vec![Point3::new(a.x, a.y, 0.0), Point3::new(b.x, b.y, 0.0)]
+            }
         }
     }
 }

@@ -55,7 +55,11 @@ impl FloorRaster {
     }
 
     fn is_free(&self, x: i64, y: i64) -> bool {
-        x >= 0 && y >= 0 && x < self.width && y < self.height && self.free[(y * self.width + x) as usize]
+        x >= 0
+            && y >= 0
+            && x < self.width
+            && y < self.height
+            && self.free[(y * self.width + x) as usize]
     }
 
     /// Horizontal distance from `(x_m, y_m)` along map-frame heading `(c, s)` to the first wall,
@@ -74,10 +78,26 @@ impl FloorRaster {
         }
         let step_x: i64 = if rx > 0.0 { 1 } else { -1 };
         let step_y: i64 = if ry > 0.0 { 1 } else { -1 };
-        let t_dx = if rx.abs() > 1e-12 { 1.0 / rx.abs() } else { f64::INFINITY };
-        let t_dy = if ry.abs() > 1e-12 { 1.0 / ry.abs() } else { f64::INFINITY };
-        let mut t_mx = if rx > 0.0 { (ix as f64 + 1.0 - px) * t_dx } else { (px - ix as f64) * t_dx };
-        let mut t_my = if ry > 0.0 { (iy as f64 + 1.0 - py) * t_dy } else { (py - iy as f64) * t_dy };
+        let t_dx = if rx.abs() > 1e-12 {
+            1.0 / rx.abs()
+        } else {
+            f64::INFINITY
+        };
+        let t_dy = if ry.abs() > 1e-12 {
+            1.0 / ry.abs()
+        } else {
+            f64::INFINITY
+        };
+        let mut t_mx = if rx > 0.0 {
+            (ix as f64 + 1.0 - px) * t_dx
+        } else {
+            (px - ix as f64) * t_dx
+        };
+        let mut t_my = if ry > 0.0 {
+            (iy as f64 + 1.0 - py) * t_dy
+        } else {
+            (py - iy as f64) * t_dy
+        };
         let max_t = MAX_RAY_M / self.res_m;
         loop {
             let (t, face) = if t_mx < t_my {
@@ -198,7 +218,11 @@ impl RayCache {
         let mut pixel_dz = Vec::with_capacity(n);
         for v in 0..k.height {
             for u in 0..k.width {
-                let dc = Vector3::new((f64::from(u) + 0.5 - k.cx) / k.fx, (f64::from(v) + 0.5 - k.cy) / k.fy, 1.0);
+                let dc = Vector3::new(
+                    (f64::from(u) + 0.5 - k.cx) / k.fx,
+                    (f64::from(v) + 0.5 - k.cy) / k.fy,
+                    1.0,
+                );
                 let db = rot * dc;
                 az.push(db.y.atan2(db.x));
                 pixel_h.push(db.x.hypot(db.y) as f32);
@@ -210,10 +234,23 @@ impl RayCache {
         let hfov = 2.0 * (f64::from(k.width) / 2.0 / k.fx).atan();
         let step = (hfov / (2.0 * f64::from(k.width.max(1)))).max(1e-5);
         let bins = (((hi - lo) / step).ceil() as usize + 1).clamp(1, 1 << 16);
-        let step = if bins > 1 { (hi - lo) / (bins - 1) as f64 } else { 1.0 };
+        let step = if bins > 1 {
+            (hi - lo) / (bins - 1) as f64
+        } else {
+            1.0
+        };
         let bin_az = (0..bins).map(|i| lo + i as f64 * step).collect();
-        let pixel_bin = az.iter().map(|a| (((a - lo) / step).round() as u32).min(bins as u32 - 1)).collect();
-        RayCache { camera: *camera, bin_az, pixel_bin, pixel_h, pixel_dz }
+        let pixel_bin = az
+            .iter()
+            .map(|a| (((a - lo) / step).round() as u32).min(bins as u32 - 1))
+            .collect();
+        RayCache {
+            camera: *camera,
+            bin_az,
+            pixel_bin,
+            pixel_h,
+            pixel_dz,
+        }
     }
 }
 
@@ -225,7 +262,9 @@ pub struct Renderer {
 
 impl std::fmt::Debug for Renderer {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Renderer").field("font", &self.font.is_some()).finish()
+        f.debug_struct("Renderer")
+            .field("font", &self.font.is_some())
+            .finish()
     }
 }
 
@@ -240,7 +279,11 @@ fn fog(t_m: f64) -> f64 {
 }
 
 fn scale(c: [u8; 3], f: f64) -> [u8; 3] {
-    [(f64::from(c[0]) * f).clamp(0.0, 255.0) as u8, (f64::from(c[1]) * f).clamp(0.0, 255.0) as u8, (f64::from(c[2]) * f).clamp(0.0, 255.0) as u8]
+    [
+        (f64::from(c[0]) * f).clamp(0.0, 255.0) as u8,
+        (f64::from(c[1]) * f).clamp(0.0, 255.0) as u8,
+        (f64::from(c[2]) * f).clamp(0.0, 255.0) as u8,
+    ]
 }
 
 /// A convex face in the map frame with its outward normal.
@@ -252,7 +295,9 @@ struct Face {
 fn box_corners(center: [f64; 2], yaw: f64, size: [f64; 3], z0: f64) -> [Point3<f64>; 8] {
     let (s, c) = yaw.sin_cos();
     let (hx, hy) = (size[0] / 2.0, size[1] / 2.0);
-    let at = |lx: f64, ly: f64, z: f64| Point3::new(center[0] + c * lx - s * ly, center[1] + s * lx + c * ly, z);
+    let at = |lx: f64, ly: f64, z: f64| {
+        Point3::new(center[0] + c * lx - s * ly, center[1] + s * lx + c * ly, z)
+    };
     let z1 = z0 + size[2];
     [
         at(-hx, -hy, z0),
@@ -268,27 +313,58 @@ fn box_corners(center: [f64; 2], yaw: f64, size: [f64; 3], z0: f64) -> [Point3<f
 
 fn faces_of(shape: &PrimShape) -> Vec<Face> {
     match *shape {
-        PrimShape::Box { center, yaw_rad, size_m, z0_m } => {
+        PrimShape::Box {
+            center,
+            yaw_rad,
+            size_m,
+            z0_m,
+        } => {
             let p = box_corners(center, yaw_rad, size_m, z0_m);
             let (s, c) = yaw_rad.sin_cos();
             let ex = Vector3::new(c, s, 0.0);
             let ey = Vector3::new(-s, c, 0.0);
             vec![
-                Face { points: vec![p[0], p[1], p[5], p[4]], normal: -ey },
-                Face { points: vec![p[1], p[2], p[6], p[5]], normal: ex },
-                Face { points: vec![p[2], p[3], p[7], p[6]], normal: ey },
-                Face { points: vec![p[3], p[0], p[4], p[7]], normal: -ex },
-                Face { points: vec![p[4], p[5], p[6], p[7]], normal: Vector3::z() },
-                Face { points: vec![p[0], p[3], p[2], p[1]], normal: -Vector3::z() },
+                Face {
+                    points: vec![p[0], p[1], p[5], p[4]],
+                    normal: -ey,
+                },
+                Face {
+                    points: vec![p[1], p[2], p[6], p[5]],
+                    normal: ex,
+                },
+                Face {
+                    points: vec![p[2], p[3], p[7], p[6]],
+                    normal: ey,
+                },
+                Face {
+                    points: vec![p[3], p[0], p[4], p[7]],
+                    normal: -ex,
+                },
+                Face {
+                    points: vec![p[4], p[5], p[6], p[7]],
+                    normal: Vector3::z(),
+                },
+                Face {
+                    points: vec![p[0], p[3], p[2], p[1]],
+                    normal: -Vector3::z(),
+                },
             ]
         }
-        PrimShape::Cylinder { center, radius_m, z0_m, height_m } => {
+        PrimShape::Cylinder {
+            center,
+            radius_m,
+            z0_m,
+            height_m,
+        } => {
             const SIDES: usize = 16;
             let z1 = z0_m + height_m;
             let ring: Vec<(f64, f64)> = (0..SIDES)
                 .map(|i| {
                     let a = i as f64 * std::f64::consts::TAU / SIDES as f64;
-                    (center[0] + radius_m * a.cos(), center[1] + radius_m * a.sin())
+                    (
+                        center[0] + radius_m * a.cos(),
+                        center[1] + radius_m * a.sin(),
+                    )
                 })
                 .collect();
             let mut faces = Vec::with_capacity(SIDES + 2);
@@ -296,12 +372,27 @@ fn faces_of(shape: &PrimShape) -> Vec<Face> {
                 let (a, b) = (ring[i], ring[(i + 1) % SIDES]);
                 let mid = (i as f64 + 0.5) * std::f64::consts::TAU / SIDES as f64;
                 faces.push(Face {
-                    points: vec![Point3::new(a.0, a.1, z0_m), Point3::new(b.0, b.1, z0_m), Point3::new(b.0, b.1, z1), Point3::new(a.0, a.1, z1)],
+                    points: vec![
+                        Point3::new(a.0, a.1, z0_m),
+                        Point3::new(b.0, b.1, z0_m),
+                        Point3::new(b.0, b.1, z1),
+                        Point3::new(a.0, a.1, z1),
+                    ],
                     normal: Vector3::new(mid.cos(), mid.sin(), 0.0),
                 });
             }
-            faces.push(Face { points: ring.iter().map(|&(x, y)| Point3::new(x, y, z1)).collect(), normal: Vector3::z() });
-            faces.push(Face { points: ring.iter().rev().map(|&(x, y)| Point3::new(x, y, z0_m)).collect(), normal: -Vector3::z() });
+            faces.push(Face {
+                points: ring.iter().map(|&(x, y)| Point3::new(x, y, z1)).collect(),
+                normal: Vector3::z(),
+            });
+            faces.push(Face {
+                points: ring
+                    .iter()
+                    .rev()
+                    .map(|&(x, y)| Point3::new(x, y, z0_m))
+                    .collect(),
+                normal: -Vector3::z(),
+            });
             faces
         }
     }
@@ -335,7 +426,14 @@ struct Buffers<'a> {
 }
 
 /// Rasterises a triangle with perspective-correct depth: vertices are (u, v, 1/z).
-fn raster_triangle(buf: &mut Buffers<'_>, a: [f64; 3], b: [f64; 3], c: [f64; 3], id: u32, color: [u8; 3]) {
+fn raster_triangle(
+    buf: &mut Buffers<'_>,
+    a: [f64; 3],
+    b: [f64; 3],
+    c: [f64; 3],
+    id: u32,
+    color: [u8; 3],
+) {
     let area = (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]);
     if area.abs() < 1e-9 {
         return;
@@ -378,12 +476,21 @@ impl Renderer {
     /// A renderer with the bundled DejaVu Sans Bold for labels (labels are skipped if the font
     /// cannot be read, which would be a packaging bug, never a panic).
     pub fn new() -> Self {
-        Renderer { font: FontRef::try_from_slice(dejavu::sans::bold()).ok(), cache: None }
+        Renderer {
+            font: FontRef::try_from_slice(dejavu::sans::bold()).ok(),
+            cache: None,
+        }
     }
 
     /// Renders the view of `camera` on a base at `base` in a floor with walls `walls` and
     /// things `prims`.
-    pub fn render(&mut self, camera: &Camera, base: Pose2, walls: &FloorRaster, prims: &[Prim]) -> RenderOutput {
+    pub fn render(
+        &mut self,
+        camera: &Camera,
+        base: Pose2,
+        walls: &FloorRaster,
+        prims: &[Prim],
+    ) -> RenderOutput {
         if self.cache.as_ref().is_none_or(|c| c.camera != *camera) {
             self.cache = Some(RayCache::new(camera));
         }
@@ -400,28 +507,51 @@ impl Renderer {
         let map_to_cam = cam_map.inverse();
         let cam_pos = Point3::from(cam_map.translation.vector);
         {
-            let mut buf = Buffers { w, h, rgb: &mut rgb, depth: &mut depth, inst: &mut inst };
+            let mut buf = Buffers {
+                w,
+                h,
+                rgb: &mut rgb,
+                depth: &mut depth,
+                inst: &mut inst,
+            };
             let light = Vector3::new(0.35, 0.25, 1.0).normalize();
             for prim in prims {
                 for face in faces_of(&prim.shape) {
-                    let Some(&p0) = face.points.first() else { continue };
+                    let Some(&p0) = face.points.first() else {
+                        continue;
+                    };
                     if face.normal.dot(&(cam_pos - p0)) <= 0.0 {
                         continue;
                     }
-                    let cam_pts: Vec<Point3<f64>> = face.points.iter().map(|p| map_to_cam * p).collect();
+                    let cam_pts: Vec<Point3<f64>> =
+                        face.points.iter().map(|p| map_to_cam * p).collect();
                     let clipped = clip_near(&cam_pts);
                     if clipped.len() < 3 {
                         continue;
                     }
-                    let centroid = face.points.iter().fold(Vector3::zeros(), |a, p| a + p.coords) / face.points.len() as f64;
+                    let centroid = face
+                        .points
+                        .iter()
+                        .fold(Vector3::zeros(), |a, p| a + p.coords)
+                        / face.points.len() as f64;
                     let view = (cam_pos.coords - centroid).normalize();
                     let dist = (cam_pos.coords - centroid).norm();
                     let lambert = face.normal.dot(&light).max(0.0);
                     let f = (0.5 + 0.3 * lambert + 0.25 * face.normal.dot(&view).abs()) * fog(dist);
                     let color = scale(prim.color, f);
-                    let proj: Vec<[f64; 3]> = clipped.iter().map(|p| [k.fx * p.x / p.z + k.cx, k.fy * p.y / p.z + k.cy, 1.0 / p.z]).collect();
+                    let proj: Vec<[f64; 3]> = clipped
+                        .iter()
+                        .map(|p| [k.fx * p.x / p.z + k.cx, k.fy * p.y / p.z + k.cy, 1.0 / p.z])
+                        .collect();
                     for i in 1..proj.len() - 1 {
-                        raster_triangle(&mut buf, proj[0], proj[i], proj[i + 1], prim.instance, color);
+                        raster_triangle(
+                            &mut buf,
+                            proj[0],
+                            proj[i],
+                            proj[i + 1],
+                            prim.instance,
+                            color,
+                        );
                     }
                 }
             }
@@ -437,13 +567,19 @@ impl Renderer {
                 *d = f32::NAN;
             }
         }
-        RenderOutput { width: k.width, height: k.height, rgb, depth_m: depth, instance: inst }
+        RenderOutput {
+            width: k.width,
+            height: k.height,
+            rgb,
+            depth_m: depth,
+            instance: inst,
+        }
     }
 
     /// The quad on the front face of a thing, map frame, for printing on.
     fn label_quad(shape: &PrimShape, cam: Point3<f64>) -> Option<[Point3<f64>; 4]> {
         match *shape {
-            PrimShape::Box { center, yaw_rad, size_m, z0_m } => {
+            PrimShape::Box { size_m, z0_m, .. } => {
                 let faces = faces_of(shape);
                 let z_lo = z0_m + 0.1 * size_m[2];
                 let z_hi = z0_m + 0.9 * size_m[2];
@@ -457,7 +593,6 @@ impl Renderer {
                 }
                 let (_, i) = best?;
                 let f = &faces[i];
-                let _ = (center, yaw_rad);
                 let (a, b) = (f.points[0], f.points[1]);
                 let off = f.normal * 0.002;
                 Some([
@@ -467,7 +602,12 @@ impl Renderer {
                     Point3::new(a.x, a.y, z_lo) + off,
                 ])
             }
-            PrimShape::Cylinder { center, radius_m, z0_m, height_m } => {
+            PrimShape::Cylinder {
+                center,
+                radius_m,
+                z0_m,
+                height_m,
+            } => {
                 let v = nalgebra::Vector2::new(cam.x - center[0], cam.y - center[1]);
                 let n = v.norm();
                 if n < 1e-6 {
@@ -479,18 +619,35 @@ impl Renderer {
                 let (z_lo, z_hi) = (z0_m + 0.15 * height_m, z0_m + 0.85 * height_m);
                 let l = c + p * radius_m * 0.75;
                 let r = c - p * radius_m * 0.75;
-                Some([Point3::new(l.x, l.y, z_hi), Point3::new(r.x, r.y, z_hi), Point3::new(r.x, r.y, z_lo), Point3::new(l.x, l.y, z_lo)])
+                Some([
+                    Point3::new(l.x, l.y, z_hi),
+                    Point3::new(r.x, r.y, z_hi),
+                    Point3::new(r.x, r.y, z_lo),
+                    Point3::new(l.x, l.y, z_lo),
+                ])
             }
         }
     }
 
-    fn draw_marking(&self, buf: &mut Buffers<'_>, camera: &Camera, map_to_cam: &Isometry3<f64>, cam: Point3<f64>, prim: &Prim, marking: &Marking) {
-        let Some(quad) = Self::label_quad(&prim.shape, cam) else { return };
+    fn draw_marking(
+        &self,
+        buf: &mut Buffers<'_>,
+        camera: &Camera,
+        map_to_cam: &Isometry3<f64>,
+        cam: Point3<f64>,
+        prim: &Prim,
+        marking: &Marking,
+    ) {
+        let Some(quad) = Self::label_quad(&prim.shape, cam) else {
+            return;
+        };
         let k = camera.intrinsics;
         let mut lo = [f64::INFINITY; 2];
         let mut hi = [f64::NEG_INFINITY; 2];
         for p in quad {
-            let Some(px) = k.project(map_to_cam * p) else { return };
+            let Some(px) = k.project(map_to_cam * p) else {
+                return;
+            };
             lo = [lo[0].min(px.x), lo[1].min(px.y)];
             hi = [hi[0].max(px.x), hi[1].max(px.y)];
         }
@@ -498,21 +655,37 @@ impl Renderer {
         if bw < MIN_TEXT_PX as f64 || bh < MIN_TEXT_PX as f64 {
             return;
         }
-        let lum = 0.3 * f64::from(prim.color[0]) + 0.59 * f64::from(prim.color[1]) + 0.11 * f64::from(prim.color[2]);
-        let ink: [u8; 3] = if lum > 120.0 { [20, 20, 20] } else { [250, 250, 250] };
+        let lum = 0.3 * f64::from(prim.color[0])
+            + 0.59 * f64::from(prim.color[1])
+            + 0.11 * f64::from(prim.color[2]);
+        let ink: [u8; 3] = if lum > 120.0 {
+            [20, 20, 20]
+        } else {
+            [250, 250, 250]
+        };
         match marking {
             Marking::ArrowUp | Marking::ArrowDown => {
                 let cx = (lo[0] + hi[0]) / 2.0;
                 let s = bw.min(bh) * 0.32;
                 let cy = (lo[1] + hi[1]) / 2.0;
                 let up = matches!(marking, Marking::ArrowUp);
-                let (tip, base) = if up { (cy - s, cy + s) } else { (cy + s, cy - s) };
-                let (y0, y1) = (tip.min(base).floor().max(0.0) as usize, (tip.max(base).ceil() as usize).min(buf.h));
+                let (tip, base) = if up {
+                    (cy - s, cy + s)
+                } else {
+                    (cy + s, cy - s)
+                };
+                let (y0, y1) = (
+                    tip.min(base).floor().max(0.0) as usize,
+                    (tip.max(base).ceil() as usize).min(buf.h),
+                );
                 for y in y0..y1 {
                     let fy = y as f64 + 0.5;
                     let frac = ((fy - tip) / (base - tip)).clamp(0.0, 1.0);
                     let half = s * frac;
-                    let (x0, x1) = ((cx - half).floor().max(0.0) as usize, ((cx + half).ceil() as usize).min(buf.w));
+                    let (x0, x1) = (
+                        (cx - half).floor().max(0.0) as usize,
+                        ((cx + half).ceil() as usize).min(buf.w),
+                    );
                     for x in x0..x1 {
                         let i = y * buf.w + x;
                         if buf.inst[i] == prim.instance {
@@ -522,7 +695,9 @@ impl Renderer {
                 }
             }
             Marking::Text(text) => {
-                let Some(font) = self.font.as_ref() else { return };
+                let Some(font) = self.font.as_ref() else {
+                    return;
+                };
                 let words: Vec<&str> = text.split_whitespace().collect();
                 if words.is_empty() {
                     return;
@@ -533,7 +708,11 @@ impl Renderer {
                     let unit = font.as_scaled(PxScale::from(1.0));
                     let widest = lines
                         .iter()
-                        .map(|l| l.chars().map(|ch| unit.h_advance(font.glyph_id(ch))).sum::<f32>())
+                        .map(|l| {
+                            l.chars()
+                                .map(|ch| unit.h_advance(font.glyph_id(ch)))
+                                .sum::<f32>()
+                        })
                         .fold(0.0f32, f32::max)
                         .max(1e-3);
                     let by_w = (bw as f32 * 0.92) / widest;
@@ -543,7 +722,11 @@ impl Renderer {
                 let (lines, px) = {
                     let a = fit(&one_line);
                     let b = fit(&per_word);
-                    if b > a * 1.15 { (per_word, b) } else { (one_line, a) }
+                    if b > a * 1.15 {
+                        (per_word, b)
+                    } else {
+                        (one_line, a)
+                    }
                 };
                 let px = px.min(64.0);
                 if px < MIN_TEXT_PX {
@@ -556,17 +739,28 @@ impl Renderer {
                 for (li, line) in lines.iter().enumerate() {
                     let lw: f32 = line.chars().map(|ch| sf.h_advance(font.glyph_id(ch))).sum();
                     let mut x = ((lo[0] + hi[0]) / 2.0) as f32 - lw / 2.0;
-                    let baseline = top + li as f32 * line_h + sf.ascent() + (line_h - (sf.ascent() - sf.descent())) / 2.0;
+                    let baseline = top
+                        + li as f32 * line_h
+                        + sf.ascent()
+                        + (line_h - (sf.ascent() - sf.descent())) / 2.0;
                     for ch in line.chars() {
                         let gid = font.glyph_id(ch);
-                        let glyph = gid.with_scale_and_position(PxScale::from(px), point(x, baseline));
+                        let glyph =
+                            gid.with_scale_and_position(PxScale::from(px), point(x, baseline));
                         x += sf.h_advance(gid);
-                        let Some(outline) = font.outline_glyph(glyph) else { continue };
+                        let Some(outline) = font.outline_glyph(glyph) else {
+                            continue;
+                        };
                         let bounds = outline.px_bounds();
                         outline.draw(|gx, gy, cov| {
                             let xx = bounds.min.x as i64 + i64::from(gx);
                             let yy = bounds.min.y as i64 + i64::from(gy);
-                            if xx < 0 || yy < 0 || xx >= buf.w as i64 || yy >= buf.h as i64 || cov <= 0.05 {
+                            if xx < 0
+                                || yy < 0
+                                || xx >= buf.w as i64
+                                || yy >= buf.h as i64
+                                || cov <= 0.05
+                            {
                                 return;
                             }
                             let i = yy as usize * buf.w + xx as usize;
@@ -574,9 +768,8 @@ impl Renderer {
                                 return;
                             }
                             let c = cov.min(1.0);
-                            for ch in 0..3 {
-                                let old = f32::from(buf.rgb[i * 3 + ch]);
-                                buf.rgb[i * 3 + ch] = (old * (1.0 - c) + f32::from(ink[ch]) * c) as u8;
+                            for (px, ink) in buf.rgb[i * 3..i * 3 + 3].iter_mut().zip(ink) {
+                                *px = (f32::from(*px) * (1.0 - c) + f32::from(ink) * c) as u8;
                             }
                         });
                     }
@@ -587,7 +780,15 @@ impl Renderer {
 }
 
 /// Walls, floor and ceiling by per-bin ray casting.
-fn background(cache: &RayCache, camera: &Camera, base: Pose2, walls: &FloorRaster, rgb: &mut [u8], depth: &mut [f32], inst: &mut [u32]) {
+fn background(
+    cache: &RayCache,
+    camera: &Camera,
+    base: Pose2,
+    walls: &FloorRaster,
+    rgb: &mut [u8],
+    depth: &mut [f32],
+    inst: &mut [u32],
+) {
     let cz = camera.mount.height_m;
     let bins = cache.bin_az.len();
     let mut dist = vec![0f32; bins];
@@ -610,9 +811,17 @@ fn background(cache: &RayCache, camera: &Camera, base: Pose2, walls: &FloorRaste
         let b = cache.pixel_bin[i] as usize;
         let hh = cache.pixel_h[i];
         let dz = cache.pixel_dz[i];
-        let tw = if hh > 1e-6 { dist[b] / hh } else { f32::INFINITY };
+        let tw = if hh > 1e-6 {
+            dist[b] / hh
+        } else {
+            f32::INFINITY
+        };
         let tf = if dz < -1e-7 { -czf / dz } else { f32::INFINITY };
-        let tc = if dz > 1e-7 { (wall_h - czf) / dz } else { f32::INFINITY };
+        let tc = if dz > 1e-7 {
+            (wall_h - czf) / dz
+        } else {
+            f32::INFINITY
+        };
         let (t, id, color) = if tw <= tf && tw <= tc {
             let z = czf + tw * dz;
             let mut c = scale(WALL, FACE_TINT[face[b] as usize] * fog(f64::from(tw)));
@@ -625,10 +834,18 @@ fn background(cache: &RayCache, camera: &Camera, base: Pose2, walls: &FloorRaste
             let x = bx + tf * hh * c;
             let y = by + tf * hh * s;
             let tile = ((x / 0.6).floor() as i64 + (y / 0.6).floor() as i64) & 1;
-            let base_c = if tile == 0 { [178, 172, 160] } else { [160, 154, 142] };
+            let base_c = if tile == 0 {
+                [178, 172, 160]
+            } else {
+                [160, 154, 142]
+            };
             (tf, INSTANCE_FLOOR, scale(base_c, fog(f64::from(tf))))
         } else {
-            (tc, INSTANCE_CEILING, scale([238, 238, 234], fog(f64::from(tc))))
+            (
+                tc,
+                INSTANCE_CEILING,
+                scale([238, 238, 234], fog(f64::from(tc))),
+            )
         };
         if t.is_finite() {
             depth[i] = t;

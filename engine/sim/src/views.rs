@@ -10,20 +10,39 @@ use std::path::PathBuf;
 
 /// The scene used for views when none is named: `default`, else the first by name.
 pub fn default_scene(bundle: &Bundle, building: &str) -> Result<String, SimError> {
-    let bb = bundle.buildings.get(building).ok_or_else(|| SimError::UnknownBuilding {
-        building: building.to_string(),
-        known: bundle.buildings.keys().cloned().collect::<Vec<_>>().join(", "),
-    })?;
+    let bb = bundle
+        .buildings
+        .get(building)
+        .ok_or_else(|| SimError::UnknownBuilding {
+            building: building.to_string(),
+            known: bundle
+                .buildings
+                .keys()
+                .cloned()
+                .collect::<Vec<_>>()
+                .join(", "),
+        })?;
     if bb.scenes.contains_key("default") {
         return Ok("default".into());
     }
-    bb.scenes.keys().next().cloned().ok_or_else(|| SimError::Scene(format!("building `{building}` has no scenes")))
+    bb.scenes
+        .keys()
+        .next()
+        .cloned()
+        .ok_or_else(|| SimError::Scene(format!("building `{building}` has no scenes")))
 }
 
 /// Renders what the robot sees in `building` (scene `scene` or the default one, instantiated
 /// from `seed`) at landmark `at`, or at the scene's start when `at` is None. Returns the RGB
 /// image and the full render (depth, instance buffer).
-pub fn render_view(bundle: &Bundle, building: &str, scene: Option<&str>, seed: u64, at: Option<&str>, options: SimOptions) -> Result<(RgbImage, RenderOutput), SimError> {
+pub fn render_view(
+    bundle: &Bundle,
+    building: &str,
+    scene: Option<&str>,
+    seed: u64,
+    at: Option<&str>,
+    options: SimOptions,
+) -> Result<(RgbImage, RenderOutput), SimError> {
     let scene = match scene {
         Some(s) => s.to_string(),
         None => default_scene(bundle, building)?,
@@ -31,7 +50,9 @@ pub fn render_view(bundle: &Bundle, building: &str, scene: Option<&str>, seed: u
     let mut sim = Sim::new(bundle, building, &scene, seed, &options)?;
     let (floor, pose) = match at {
         Some(id) => {
-            let l = sim.landmark(id).ok_or_else(|| SimError::UnknownLandmark(id.to_string()))?;
+            let l = sim
+                .landmark(id)
+                .ok_or_else(|| SimError::UnknownLandmark(id.to_string()))?;
             (l.floor, l.pose)
         }
         None => (sim.robot.floor, sim.robot.pose),
@@ -45,16 +66,31 @@ pub fn render_view(bundle: &Bundle, building: &str, scene: Option<&str>, seed: u
 /// Returns the paths written.
 pub fn render_landmark_images(bundle: &Bundle, building: &str) -> Result<Vec<PathBuf>, SimError> {
     let scene = default_scene(bundle, building)?;
-    let options = SimOptions { random_obstacles: false, ..SimOptions::default() };
-    let mut sim = Sim::new(bundle, building, &scene, bundle.manifest.defaults.seed, &options)?;
+    let options = SimOptions {
+        random_obstacles: false,
+        ..SimOptions::default()
+    };
+    let mut sim = Sim::new(
+        bundle,
+        building,
+        &scene,
+        bundle.manifest.defaults.seed,
+        &options,
+    )?;
     let mut written = Vec::new();
     let landmarks = sim.landmarks.clone();
     for l in &landmarks {
         let img = sim.render_at(l.floor, l.pose)?.to_image();
         if let Some(dir) = l.image.parent() {
-            std::fs::create_dir_all(dir).map_err(|e| SimError::Io { path: dir.display().to_string(), message: e.to_string() })?;
+            std::fs::create_dir_all(dir).map_err(|e| SimError::Io {
+                path: dir.display().to_string(),
+                message: e.to_string(),
+            })?;
         }
-        img.save(&l.image).map_err(|e| SimError::Io { path: l.image.display().to_string(), message: e.to_string() })?;
+        img.save(&l.image).map_err(|e| SimError::Io {
+            path: l.image.display().to_string(),
+            message: e.to_string(),
+        })?;
         written.push(l.image.clone());
     }
     Ok(written)

@@ -4,12 +4,16 @@
 //! rendered frames, perception segments and outcomes (the privileged oracle excepted).
 
 use crate::color;
-use crate::render::{FIRST_DYNAMIC_INSTANCE, FloorRaster, Marking, Prim, PrimShape, RenderOutput, Renderer};
+use crate::render::{
+    FIRST_DYNAMIC_INSTANCE, FloorRaster, Marking, Prim, PrimShape, RenderOutput, Renderer,
+};
 use crate::{Clutter, SimError, SimOptions};
 use bumble_bundle::Bundle;
 use bumble_bundle::model::{ObjectSpec, Scene};
 use bumble_core::Side;
-use bumble_geom::{Camera, Footprint, HeadMount, InflatedMap, Intrinsics, OccupancyGrid, Overlay, Planner, Pose2};
+use bumble_geom::{
+    Camera, Footprint, HeadMount, InflatedMap, Intrinsics, OccupancyGrid, Overlay, Planner, Pose2,
+};
 use nalgebra::{Point2, Point3, Vector2};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -73,8 +77,13 @@ impl SimObject {
     /// Its footprint in its own frame.
     pub fn footprint(&self) -> Footprint {
         match self.shape {
-            ShapeKind::Cylinder => Footprint::Circle { radius_m: (self.size_m[0] / 2.0).max(0.005) },
-            ShapeKind::Box => Footprint::Rectangle { half_x_m: (self.size_m[0] / 2.0).max(0.005), half_y_m: (self.size_m[1] / 2.0).max(0.005) },
+            ShapeKind::Cylinder => Footprint::Circle {
+                radius_m: (self.size_m[0] / 2.0).max(0.005),
+            },
+            ShapeKind::Box => Footprint::Rectangle {
+                half_x_m: (self.size_m[0] / 2.0).max(0.005),
+                half_y_m: (self.size_m[1] / 2.0).max(0.005),
+            },
         }
     }
 
@@ -127,7 +136,11 @@ impl SimDoor {
         let to_mid = mid - from;
         // cross > 0: a is to the left of the robot looking at the door
         let cross = to_mid.perp(&(self.a - mid));
-        let (left, right) = if cross > 0.0 { (self.a, self.b) } else { (self.b, self.a) };
+        let (left, right) = if cross > 0.0 {
+            (self.a, self.b)
+        } else {
+            (self.b, self.a)
+        };
         match side {
             Side::Left => (left, right),
             Side::Right => (right, left),
@@ -159,8 +172,15 @@ pub struct SimFurniture {
 impl SimFurniture {
     /// Its footprint as an overlay.
     pub fn overlay(&self) -> Overlay {
-        let f = Footprint::Rectangle { half_x_m: self.size_m[0] / 2.0, half_y_m: self.size_m[1] / 2.0 };
-        Overlay::from_footprint(self.id.clone(), &f, Pose2::new(self.center[0], self.center[1], self.yaw_rad))
+        let f = Footprint::Rectangle {
+            half_x_m: self.size_m[0] / 2.0,
+            half_y_m: self.size_m[1] / 2.0,
+        };
+        Overlay::from_footprint(
+            self.id.clone(),
+            &f,
+            Pose2::new(self.center[0], self.center[1], self.yaw_rad),
+        )
     }
 }
 
@@ -179,6 +199,8 @@ pub struct SimStop {
     pub half_width_m: f64,
     /// Instance of the doors on this floor.
     pub door_instance: u32,
+    /// Instance of the "ELEVATOR" sign on the doors (its own id, so its print stays on it).
+    pub sign_instance: u32,
 }
 
 /// An elevator.
@@ -379,7 +401,10 @@ fn parse_shape(spec: &ObjectSpec) -> Result<ShapeKind, SimError> {
     match spec.shape.as_str() {
         "box" => Ok(ShapeKind::Box),
         "cylinder" => Ok(ShapeKind::Cylinder),
-        other => Err(SimError::Scene(format!("object `{}` has shape `{other}`; use `box` or `cylinder`", spec.id.value))),
+        other => Err(SimError::Scene(format!(
+            "object `{}` has shape `{other}`; use `box` or `cylinder`",
+            spec.id.value
+        ))),
     }
 }
 
@@ -409,13 +434,20 @@ fn default_label(spec: &ObjectSpec) -> Option<String> {
 }
 
 /// Walks from `p` along `dir` until the cell is free (at most `max_m`): the face of a wall.
-fn wall_face(grid: &OccupancyGrid, p: Point2<f64>, dir: Vector2<f64>, max_m: f64) -> Option<Point2<f64>> {
+fn wall_face(
+    grid: &OccupancyGrid,
+    p: Point2<f64>,
+    dir: Vector2<f64>,
+    max_m: f64,
+) -> Option<Point2<f64>> {
     let step = grid.resolution_m() / 4.0;
     let mut d = 0.0;
     let mut seen_wall = false;
     while d <= max_m {
         let q = p + dir * d;
-        let free = grid.world_to_cell(q.x, q.y).is_some_and(|c| grid.is_free(c));
+        let free = grid
+            .world_to_cell(q.x, q.y)
+            .is_some_and(|c| grid.is_free(c));
         if !free {
             seen_wall = true;
         } else if seen_wall || d > 0.0 {
@@ -430,7 +462,10 @@ fn wall_face(grid: &OccupancyGrid, p: Point2<f64>, dir: Vector2<f64>, max_m: f64
 fn opening_half_width(grid: &OccupancyGrid, door: Point2<f64>, normal: Vector2<f64>) -> f64 {
     let across = Vector2::new(-normal.y, normal.x);
     let step = grid.resolution_m() / 2.0;
-    let free_at = |q: Point2<f64>| grid.world_to_cell(q.x, q.y).is_some_and(|c| grid.is_free(c));
+    let free_at = |q: Point2<f64>| {
+        grid.world_to_cell(q.x, q.y)
+            .is_some_and(|c| grid.is_free(c))
+    };
     let mut half = [0.0f64; 2];
     for (k, sign) in [1.0, -1.0].into_iter().enumerate() {
         let mut d = 0.0;
@@ -454,24 +489,58 @@ impl Ids {
 
 impl Sim {
     /// Loads the building's floors and instantiates `scene` from `seed`.
-    pub fn new(bundle: &Bundle, building: &str, scene_name: &str, seed: u64, options: &SimOptions) -> Result<Sim, SimError> {
-        let bb = bundle.buildings.get(building).ok_or_else(|| SimError::UnknownBuilding {
-            building: building.to_string(),
-            known: bundle.buildings.keys().cloned().collect::<Vec<_>>().join(", "),
-        })?;
-        let scene: &Scene = bb.scenes.get(scene_name).ok_or_else(|| SimError::UnknownScene {
-            building: building.to_string(),
-            scene: scene_name.to_string(),
-            known: bb.scenes.keys().cloned().collect::<Vec<_>>().join(", "),
-        })?;
+    pub fn new(
+        bundle: &Bundle,
+        building: &str,
+        scene_name: &str,
+        seed: u64,
+        options: &SimOptions,
+    ) -> Result<Sim, SimError> {
+        let bb = bundle
+            .buildings
+            .get(building)
+            .ok_or_else(|| SimError::UnknownBuilding {
+                building: building.to_string(),
+                known: bundle
+                    .buildings
+                    .keys()
+                    .cloned()
+                    .collect::<Vec<_>>()
+                    .join(", "),
+            })?;
+        let scene: &Scene = bb
+            .scenes
+            .get(scene_name)
+            .ok_or_else(|| SimError::UnknownScene {
+                building: building.to_string(),
+                scene: scene_name.to_string(),
+                known: bb.scenes.keys().cloned().collect::<Vec<_>>().join(", "),
+            })?;
         let robot_cfg = &bundle.manifest.robot;
         let mut floors = BTreeMap::new();
         for f in &bb.config.floors {
             let path = bb.dir.join(&f.map.value);
-            let grid = OccupancyGrid::load_yaml(&path).map_err(|e| SimError::Map { floor: f.id.value, message: e.to_string() })?;
-            let inflated = InflatedMap::new(&grid, robot_cfg.footprint_radius_m).map_err(|e| SimError::Map { floor: f.id.value, message: e.to_string() })?;
+            let grid = OccupancyGrid::load_yaml(&path).map_err(|e| SimError::Map {
+                floor: f.id.value,
+                message: e.to_string(),
+            })?;
+            let inflated = InflatedMap::new(&grid, robot_cfg.footprint_radius_m).map_err(|e| {
+                SimError::Map {
+                    floor: f.id.value,
+                    message: e.to_string(),
+                }
+            })?;
             let walls = FloorRaster::new(&grid);
-            floors.insert(f.id.value, SimFloor { id: f.id.value, name: f.name.clone(), grid, inflated, walls });
+            floors.insert(
+                f.id.value,
+                SimFloor {
+                    id: f.id.value,
+                    name: f.name.clone(),
+                    grid,
+                    inflated,
+                    walls,
+                },
+            );
         }
         let landmarks: Vec<SimLandmark> = bb
             .config
@@ -495,11 +564,25 @@ impl Sim {
             let opens_with = match d.opens_with.as_str() {
                 "left" => Side::Left,
                 "right" => Side::Right,
-                other => return Err(SimError::Scene(format!("door `{}` opens_with `{other}`; use `left` or `right`", d.id.value))),
+                other => {
+                    return Err(SimError::Scene(format!(
+                        "door `{}` opens_with `{other}`; use `left` or `right`",
+                        d.id.value
+                    )));
+                }
             };
             let instance = ids.next();
             things.insert(instance, Thing::Door(doors.len()));
-            doors.push(SimDoor { id: d.id.value.clone(), floor: d.floor.value, a: pt(d.from), b: pt(d.to), closed: d.closed, opens_with, instance, open_leaf: None });
+            doors.push(SimDoor {
+                id: d.id.value.clone(),
+                floor: d.floor.value,
+                a: pt(d.from),
+                b: pt(d.to),
+                closed: d.closed,
+                opens_with,
+                instance,
+                open_leaf: None,
+            });
         }
         let mut furniture = Vec::new();
         for f in &scene.furniture {
@@ -543,7 +626,11 @@ impl Sim {
                     let id = pool.remove(i);
                     match doors.iter_mut().find(|d| &d.id == id) {
                         Some(d) => d.closed = true,
-                        None => return Err(SimError::Scene(format!("random door placement names unknown door `{id}`"))),
+                        None => {
+                            return Err(SimError::Scene(format!(
+                                "random door placement names unknown door `{id}`"
+                            )));
+                        }
                     }
                 }
                 continue;
@@ -551,8 +638,12 @@ impl Sim {
             if placement.pool.is_empty() || placement.slots.is_empty() {
                 continue;
             }
-            let mut floor_slots: Vec<usize> = (0..placement.slots.len()).filter(|&i| placement.slots[i].on.is_none()).collect();
-            let furniture_slots: Vec<usize> = (0..placement.slots.len()).filter(|&i| placement.slots[i].on.is_some()).collect();
+            let mut floor_slots: Vec<usize> = (0..placement.slots.len())
+                .filter(|&i| placement.slots[i].on.is_none())
+                .collect();
+            let furniture_slots: Vec<usize> = (0..placement.slots.len())
+                .filter(|&i| placement.slots[i].on.is_some())
+                .collect();
             for _ in 0..count {
                 let spec = &placement.pool[rng.random_range(0..placement.pool.len())];
                 let base = spec.id.value.clone();
@@ -560,24 +651,37 @@ impl Sim {
                 *n += 1;
                 let id = format!("{base}_{n}");
                 // floor slots are used once each; furniture tops take many
-                let use_floor = !floor_slots.is_empty() && (furniture_slots.is_empty() || rng.random_bool(floor_slots.len() as f64 / (floor_slots.len() + furniture_slots.len()) as f64));
-                let mut obj = place_fixed(spec, &furniture, role).or_else(|_| blank_object(spec, role))?;
+                let use_floor = !floor_slots.is_empty()
+                    && (furniture_slots.is_empty()
+                        || rng.random_bool(
+                            floor_slots.len() as f64
+                                / (floor_slots.len() + furniture_slots.len()) as f64,
+                        ));
+                let mut obj =
+                    place_fixed(spec, &furniture, role).or_else(|_| blank_object(spec, role))?;
                 obj.id = id;
                 if use_floor {
                     let k = rng.random_range(0..floor_slots.len());
                     let slot = &placement.slots[floor_slots.remove(k)];
                     let (Some(floor), Some(at)) = (slot.floor, slot.at) else {
-                        return Err(SimError::Scene(format!("a `{role}` slot needs `on`, or `floor` and `at`")));
+                        return Err(SimError::Scene(format!(
+                            "a `{role}` slot needs `on`, or `floor` and `at`"
+                        )));
                     };
                     obj.floor = floor;
                     obj.pose = Pose2::new(at[0], at[1], spec.yaw_rad);
                     obj.base_z_m = 0.0;
                     obj.on = None;
                 } else if !furniture_slots.is_empty() {
-                    let slot = &placement.slots[furniture_slots[rng.random_range(0..furniture_slots.len())]];
+                    let slot = &placement.slots
+                        [furniture_slots[rng.random_range(0..furniture_slots.len())]];
                     let fid = slot.on.as_deref().unwrap_or_default();
-                    let f = furniture.iter().find(|f| f.id == fid).ok_or_else(|| SimError::Scene(format!("slot names unknown furniture `{fid}`")))?;
-                    let Some(pose) = spot_on_top(f, &obj, &objects, &mut rng) else { continue };
+                    let f = furniture.iter().find(|f| f.id == fid).ok_or_else(|| {
+                        SimError::Scene(format!("slot names unknown furniture `{fid}`"))
+                    })?;
+                    let Some(pose) = spot_on_top(f, &obj, &objects, &mut rng) else {
+                        continue;
+                    };
                     obj.floor = f.floor;
                     obj.pose = pose;
                     obj.base_z_m = f.size_m[2];
@@ -605,30 +709,65 @@ impl Sim {
                 let cab = Pose2::new(s.cab.value[0], s.cab.value[1], s.cab.value[2]);
                 let door = pt(s.door);
                 let v = door - cab.position();
-                let normal = if v.norm() > 1e-6 { v.normalize() } else { Vector2::new(cab.yaw_rad.cos(), cab.yaw_rad.sin()) };
-                let half = floors.get(&s.floor.value).map_or(0.5, |f: &SimFloor| opening_half_width(&f.grid, door, normal));
+                let normal = if v.norm() > 1e-6 {
+                    v.normalize()
+                } else {
+                    Vector2::new(cab.yaw_rad.cos(), cab.yaw_rad.sin())
+                };
+                let half = floors.get(&s.floor.value).map_or(0.5, |f: &SimFloor| {
+                    opening_half_width(&f.grid, door, normal)
+                });
                 let door_instance = ids.next();
                 things.insert(door_instance, Thing::Fixture);
-                stops.insert(s.floor.value, SimStop { floor: s.floor.value, cab, door, normal, half_width_m: half, door_instance });
+                let sign_instance = ids.next();
+                things.insert(sign_instance, Thing::Fixture);
+                stops.insert(
+                    s.floor.value,
+                    SimStop {
+                        floor: s.floor.value,
+                        cab,
+                        door,
+                        normal,
+                        half_width_m: half,
+                        door_instance,
+                        sign_instance,
+                    },
+                );
             }
             let floor_ids: Vec<i32> = stops.keys().copied().collect();
             for stop in stops.values() {
-                let Some(fl) = floors.get(&stop.floor) else { continue };
+                let Some(fl) = floors.get(&stop.floor) else {
+                    continue;
+                };
                 // cab panel: inside, on the door wall, to the right of the doors seen from the cab
                 let right = Vector2::new(stop.normal.y, -stop.normal.x);
-                let on_wall = stop.door + right * (stop.half_width_m + 0.12);
-                let face = wall_face(&fl.grid, on_wall, -stop.normal, 0.6).unwrap_or(on_wall - stop.normal * 0.06);
+                // within ~25° of the cab's view axis, so the robot standing at the cab pose sees it
+                let depth = (stop.door - stop.cab.position()).norm().max(0.3);
+                let lateral = (stop.half_width_m + 0.06).min(depth * 0.45);
+                let on_wall = stop.door + right * lateral;
+                let face = wall_face(&fl.grid, on_wall, -stop.normal, 0.6)
+                    .unwrap_or(on_wall - stop.normal * 0.06);
                 let n = floor_ids.len();
-                let rows = n.div_ceil(2);
                 let cols = if n > 3 { 2 } else { 1 };
+                let rows = if cols == 2 { n.div_ceil(2) } else { n };
                 let plate_h = rows as f64 * 0.1 + 0.06;
                 let plate_w = cols as f64 * 0.09 + 0.04;
                 let pinst = ids.next();
                 things.insert(pinst, Thing::Fixture);
-                plates.push(SimPlate { instance: pinst, floor: stop.floor, center: Point3::new(face.x, face.y, 1.0 + plate_h / 2.0), size_m: [plate_w, plate_h], normal: -stop.normal });
+                plates.push(SimPlate {
+                    instance: pinst,
+                    floor: stop.floor,
+                    center: Point3::new(face.x, face.y, 1.0 + plate_h / 2.0),
+                    size_m: [plate_w, plate_h],
+                    normal: -stop.normal,
+                });
                 for (i, &target) in floor_ids.iter().enumerate() {
                     let (row, col) = if cols == 2 { (i / 2, i % 2) } else { (i, 0) };
-                    let lateral = if cols == 2 { (col as f64 - 0.5) * 0.09 } else { 0.0 };
+                    let lateral = if cols == 2 {
+                        (col as f64 - 0.5) * 0.09
+                    } else {
+                        0.0
+                    };
                     let c = face + (-stop.normal) * 0.02 + right * lateral;
                     let instance = ids.next();
                     things.insert(instance, Thing::Button(buttons.len()));
@@ -643,19 +782,36 @@ impl Sim {
                 }
             }
             let current_floor = floor_ids.first().copied().unwrap_or(1);
-            elevators.push(SimElevator { id: e.id.value.clone(), stops, current_floor });
+            elevators.push(SimElevator {
+                id: e.id.value.clone(),
+                stops,
+                current_floor,
+            });
         }
         for panel in &scene.elevator_panels {
             let Some(elev) = elevators.iter().find(|e| e.id == panel.elevator.value) else {
-                return Err(SimError::Scene(format!("elevator panel names unknown elevator `{}`", panel.elevator.value)));
+                return Err(SimError::Scene(format!(
+                    "elevator panel names unknown elevator `{}`",
+                    panel.elevator.value
+                )));
             };
-            let Some(stop) = elev.stops.get(&panel.floor) else { continue };
-            let Some(fl) = floors.get(&panel.floor) else { continue };
+            let Some(stop) = elev.stops.get(&panel.floor) else {
+                continue;
+            };
+            let Some(fl) = floors.get(&panel.floor) else {
+                continue;
+            };
             let at = pt(panel.at);
             let face = wall_face(&fl.grid, at, stop.normal, 0.6).unwrap_or(at + stop.normal * 0.06);
             let pinst = ids.next();
             things.insert(pinst, Thing::Fixture);
-            plates.push(SimPlate { instance: pinst, floor: panel.floor, center: Point3::new(face.x, face.y, 1.1), size_m: [0.12, 0.26], normal: stop.normal });
+            plates.push(SimPlate {
+                instance: pinst,
+                floor: panel.floor,
+                center: Point3::new(face.x, face.y, 1.1),
+                size_m: [0.12, 0.26],
+                normal: stop.normal,
+            });
             let above = elev.stops.keys().any(|&f| f > panel.floor);
             let below = elev.stops.keys().any(|&f| f < panel.floor);
             let c = face + stop.normal * 0.02;
@@ -665,24 +821,55 @@ impl Sim {
                 }
                 let instance = ids.next();
                 things.insert(instance, Thing::Button(buttons.len()));
-                buttons.push(SimButton { instance, elevator: elev.id.clone(), floor: panel.floor, kind: ButtonKind::Call { up }, center: Point3::new(c.x, c.y, z), normal: stop.normal });
+                buttons.push(SimButton {
+                    instance,
+                    elevator: elev.id.clone(),
+                    floor: panel.floor,
+                    kind: ButtonKind::Call { up },
+                    center: Point3::new(c.x, c.y, z),
+                    normal: stop.normal,
+                });
             }
         }
 
         // The robot.
         let cam = &robot_cfg.camera;
         let camera = Camera {
-            intrinsics: Intrinsics::from_hfov(cam.width_px, cam.height_px, cam.hfov_deg.to_radians()),
-            mount: HeadMount { height_m: cam.height_m, pan_rad: cam.pan_deg.to_radians(), tilt_rad: cam.tilt_deg.to_radians() },
+            intrinsics: Intrinsics::from_hfov(
+                cam.width_px,
+                cam.height_px,
+                cam.hfov_deg.to_radians(),
+            ),
+            mount: HeadMount {
+                height_m: cam.height_m,
+                pan_rad: cam.pan_deg.to_radians(),
+                tilt_rad: cam.tilt_deg.to_radians(),
+            },
         };
-        camera.intrinsics.validate().map_err(|e| SimError::Scene(format!("robot camera: {e}")))?;
+        camera
+            .intrinsics
+            .validate()
+            .map_err(|e| SimError::Scene(format!("robot camera: {e}")))?;
         let start = match &options.start_landmark {
-            Some(id) => landmarks.iter().find(|l| &l.id == id).ok_or_else(|| SimError::Scene(format!("start landmark `{id}` is not a landmark of `{building}`")))?,
+            Some(id) => landmarks.iter().find(|l| &l.id == id).ok_or_else(|| {
+                SimError::Scene(format!(
+                    "start landmark `{id}` is not a landmark of `{building}`"
+                ))
+            })?,
             None if !scene.start.is_empty() => {
                 let s = &scene.start[rng.random_range(0..scene.start.len())];
-                landmarks.iter().find(|l| l.id == s.landmark.value).ok_or_else(|| SimError::Scene(format!("start landmark `{}` is unknown", s.landmark.value)))?
+                landmarks
+                    .iter()
+                    .find(|l| l.id == s.landmark.value)
+                    .ok_or_else(|| {
+                        SimError::Scene(format!("start landmark `{}` is unknown", s.landmark.value))
+                    })?
             }
-            None => landmarks.first().ok_or_else(|| SimError::Scene(format!("building `{building}` has no landmarks to start at")))?,
+            None => landmarks.first().ok_or_else(|| {
+                SimError::Scene(format!(
+                    "building `{building}` has no landmarks to start at"
+                ))
+            })?,
         };
         let robot = SimRobot {
             floor: start.floor,
@@ -695,10 +882,26 @@ impl Sim {
             in_elevator: None,
         };
         let prob = |p: f64, what: &str| -> Result<f64, SimError> {
-            if (0.0..=1.0).contains(&p) { Ok(p) } else { Err(SimError::Scene(format!("{what} must be a probability in [0, 1], got {p}"))) }
+            if (0.0..=1.0).contains(&p) {
+                Ok(p)
+            } else {
+                Err(SimError::Scene(format!(
+                    "{what} must be a probability in [0, 1], got {p}"
+                )))
+            }
         };
-        let nan_depth_prob = prob(options.nan_depth_prob.unwrap_or(scene.faults.nan_depth_prob), "nan_depth_prob")?;
-        let lidar_dropout_prob = prob(options.lidar_dropout_prob.unwrap_or(scene.faults.lidar_dropout_prob), "lidar_dropout_prob")?;
+        let nan_depth_prob = prob(
+            options
+                .nan_depth_prob
+                .unwrap_or(scene.faults.nan_depth_prob),
+            "nan_depth_prob",
+        )?;
+        let lidar_dropout_prob = prob(
+            options
+                .lidar_dropout_prob
+                .unwrap_or(scene.faults.lidar_dropout_prob),
+            "lidar_dropout_prob",
+        )?;
         Ok(Sim {
             building: building.to_string(),
             scene: scene_name.to_string(),
@@ -743,7 +946,14 @@ impl Sim {
 
     /// The nearest landmark on a floor to a point.
     pub fn nearest_landmark(&self, floor: i32, p: Point2<f64>) -> Option<&SimLandmark> {
-        self.landmarks.iter().filter(|l| l.floor == floor).min_by(|a, b| (a.pose.position() - p).norm().total_cmp(&(b.pose.position() - p).norm()))
+        self.landmarks
+            .iter()
+            .filter(|l| l.floor == floor)
+            .min_by(|a, b| {
+                (a.pose.position() - p)
+                    .norm()
+                    .total_cmp(&(b.pose.position() - p).norm())
+            })
     }
 
     /// Overlays on a floor for planning: furniture, objects on the floor, closed doors and the
@@ -753,16 +963,28 @@ impl Sim {
         for f in self.furniture.iter().filter(|f| f.floor == floor) {
             out.push(f.overlay());
         }
-        for o in self.objects.iter().filter(|o| o.floor == floor && o.on_floor() && Some(o.id.as_str()) != except) {
+        for o in self
+            .objects
+            .iter()
+            .filter(|o| o.floor == floor && o.on_floor() && Some(o.id.as_str()) != except)
+        {
             out.push(o.overlay());
         }
-        for d in self.doors.iter().filter(|d| d.floor == floor && d.closed && Some(d.id.as_str()) != except) {
+        for d in self
+            .doors
+            .iter()
+            .filter(|d| d.floor == floor && d.closed && Some(d.id.as_str()) != except)
+        {
             out.push(d.overlay());
         }
         for e in &self.elevators {
             if let Some(s) = e.stops.get(&floor) {
                 let across = Vector2::new(-s.normal.y, s.normal.x) * s.half_width_m;
-                out.push(Overlay::segment(format!("elevator {} doors", e.id), s.door - across, s.door + across));
+                out.push(Overlay::segment(
+                    format!("elevator {} doors", e.id),
+                    s.door - across,
+                    s.door + across,
+                ));
             }
         }
         out
@@ -790,7 +1012,12 @@ impl Sim {
             let c = Point2::new(p.center.x, p.center.y) + p.normal * 0.01;
             out.push(Prim {
                 instance: p.instance,
-                shape: PrimShape::Box { center: [c.x, c.y], yaw_rad: yaw, size_m: [0.02, p.size_m[0], p.size_m[1]], z0_m: p.center.z - p.size_m[1] / 2.0 },
+                shape: PrimShape::Box {
+                    center: [c.x, c.y],
+                    yaw_rad: yaw,
+                    size_m: [0.02, p.size_m[0], p.size_m[1]],
+                    z0_m: p.center.z - p.size_m[1] / 2.0,
+                },
                 color: [70, 72, 78],
                 marking: None,
             });
@@ -805,7 +1032,12 @@ impl Sim {
             let c = Point2::new(b.center.x, b.center.y);
             out.push(Prim {
                 instance: b.instance,
-                shape: PrimShape::Box { center: [c.x, c.y], yaw_rad: yaw, size_m: [0.02, 0.07, 0.07], z0_m: b.center.z - 0.035 },
+                shape: PrimShape::Box {
+                    center: [c.x, c.y],
+                    yaw_rad: yaw,
+                    size_m: [0.02, 0.07, 0.07],
+                    z0_m: b.center.z - 0.035,
+                },
                 color,
                 marking: Some(marking),
             });
@@ -817,7 +1049,10 @@ impl Sim {
     pub fn render_at(&mut self, floor: i32, pose: Pose2) -> Result<RenderOutput, SimError> {
         let prims = self.prims(floor, pose.position());
         let camera = self.robot.camera;
-        let fl = self.floors.get(&floor).ok_or(SimError::UnknownFloor(floor))?;
+        let fl = self
+            .floors
+            .get(&floor)
+            .ok_or(SimError::UnknownFloor(floor))?;
         Ok(self.renderer.render(&camera, pose, &fl.walls, &prims))
     }
 
@@ -832,12 +1067,22 @@ impl Sim {
     }
 }
 
-fn place_fixed(spec: &ObjectSpec, furniture: &[SimFurniture], role: &str) -> Result<SimObject, SimError> {
+fn place_fixed(
+    spec: &ObjectSpec,
+    furniture: &[SimFurniture],
+    role: &str,
+) -> Result<SimObject, SimError> {
     let mut o = blank_object(spec, role)?;
     if let Some(on) = &spec.on {
-        let f = furniture.iter().find(|f| f.id == on.value).ok_or_else(|| SimError::Scene(format!("object `{}` stands on unknown furniture `{}`", spec.id.value, on.value)))?;
+        let f = furniture.iter().find(|f| f.id == on.value).ok_or_else(|| {
+            SimError::Scene(format!(
+                "object `{}` stands on unknown furniture `{}`",
+                spec.id.value, on.value
+            ))
+        })?;
         let off = spec.at.unwrap_or([0.0, 0.0]);
-        let p = Pose2::new(f.center[0], f.center[1], f.yaw_rad).transform_point(Point2::new(off[0], off[1]));
+        let p = Pose2::new(f.center[0], f.center[1], f.yaw_rad)
+            .transform_point(Point2::new(off[0], off[1]));
         o.floor = f.floor;
         o.pose = Pose2::new(p.x, p.y, f.yaw_rad + spec.yaw_rad);
         o.base_z_m = f.size_m[2];
@@ -850,13 +1095,19 @@ fn place_fixed(spec: &ObjectSpec, furniture: &[SimFurniture], role: &str) -> Res
             o.pose = Pose2::new(at[0], at[1], spec.yaw_rad);
             Ok(o)
         }
-        _ => Err(SimError::Scene(format!("object `{}` needs `on`, or `floor` and `at`", spec.id.value))),
+        _ => Err(SimError::Scene(format!(
+            "object `{}` needs `on`, or `floor` and `at`",
+            spec.id.value
+        ))),
     }
 }
 
 fn blank_object(spec: &ObjectSpec, role: &str) -> Result<SimObject, SimError> {
     if !spec.size_m.iter().all(|v| v.is_finite() && *v > 0.0) {
-        return Err(SimError::Scene(format!("object `{}` needs a positive size, got {:?}", spec.id.value, spec.size_m)));
+        return Err(SimError::Scene(format!(
+            "object `{}` needs a positive size, got {:?}",
+            spec.id.value, spec.size_m
+        )));
     }
     Ok(SimObject {
         id: spec.id.value.clone(),
@@ -879,7 +1130,12 @@ fn blank_object(spec: &ObjectSpec, role: &str) -> Result<SimObject, SimError> {
 
 /// A free spot on a furniture top near its edge (so the arm can reach it from the side),
 /// not overlapping objects already there.
-fn spot_on_top(f: &SimFurniture, obj: &SimObject, placed: &[SimObject], rng: &mut ChaCha8Rng) -> Option<Pose2> {
+fn spot_on_top(
+    f: &SimFurniture,
+    obj: &SimObject,
+    placed: &[SimObject],
+    rng: &mut ChaCha8Rng,
+) -> Option<Pose2> {
     let r = obj.size_m[0].max(obj.size_m[1]) / 2.0;
     let (hx, hy) = (f.size_m[0] / 2.0 - r - 0.03, f.size_m[1] / 2.0 - r - 0.03);
     if hx < 0.0 || hy < 0.0 {
@@ -891,12 +1147,19 @@ fn spot_on_top(f: &SimFurniture, obj: &SimObject, placed: &[SimObject], rng: &mu
         let lx = rng.random_range(-hx..=hx);
         let ly = rng.random_range(-hy..=hy);
         // keep within `band` of the nearest long edge
-        let ly = if hy > band { ly.signum() * (hy - (hy - ly.abs()).min(band)) } else { ly };
+        let ly = if hy > band {
+            ly.signum() * (hy - (hy - ly.abs()).min(band))
+        } else {
+            ly
+        };
         let p = frame.transform_point(Point2::new(lx, ly));
-        let clear = placed.iter().filter(|o| o.on.as_deref() == Some(f.id.as_str())).all(|o| {
-            let ro = o.size_m[0].max(o.size_m[1]) / 2.0;
-            (o.pose.position() - p).norm() > r + ro + 0.03
-        });
+        let clear = placed
+            .iter()
+            .filter(|o| o.on.as_deref() == Some(f.id.as_str()))
+            .all(|o| {
+                let ro = o.size_m[0].max(o.size_m[1]) / 2.0;
+                (o.pose.position() - p).norm() > r + ro + 0.03
+            });
         if clear {
             return Some(Pose2::new(p.x, p.y, f.yaw_rad));
         }
@@ -908,19 +1171,54 @@ fn furniture_prims(f: &SimFurniture, out: &mut Vec<Prim>) {
     let [w, d, h] = f.size_m;
     if f.kind == "table" || f.kind == "desk" {
         let top = 0.04_f64.min(h);
-        out.push(Prim { instance: f.instance, shape: PrimShape::Box { center: f.center, yaw_rad: f.yaw_rad, size_m: [w, d, top], z0_m: h - top }, color: f.color, marking: None });
+        out.push(Prim {
+            instance: f.instance,
+            shape: PrimShape::Box {
+                center: f.center,
+                yaw_rad: f.yaw_rad,
+                size_m: [w, d, top],
+                z0_m: h - top,
+            },
+            color: f.color,
+            marking: None,
+        });
         let frame = Pose2::new(f.center[0], f.center[1], f.yaw_rad);
         for (sx, sy) in [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)] {
-            let p = frame.transform_point(Point2::new(sx * (w / 2.0 - 0.05), sy * (d / 2.0 - 0.05)));
-            out.push(Prim { instance: f.instance, shape: PrimShape::Box { center: [p.x, p.y], yaw_rad: f.yaw_rad, size_m: [0.05, 0.05, h - top], z0_m: 0.0 }, color: scale(f.color, 0.7), marking: None });
+            let p =
+                frame.transform_point(Point2::new(sx * (w / 2.0 - 0.05), sy * (d / 2.0 - 0.05)));
+            out.push(Prim {
+                instance: f.instance,
+                shape: PrimShape::Box {
+                    center: [p.x, p.y],
+                    yaw_rad: f.yaw_rad,
+                    size_m: [0.05, 0.05, h - top],
+                    z0_m: 0.0,
+                },
+                color: scale(f.color, 0.7),
+                marking: None,
+            });
         }
     } else {
-        out.push(Prim { instance: f.instance, shape: PrimShape::Box { center: f.center, yaw_rad: f.yaw_rad, size_m: f.size_m, z0_m: 0.0 }, color: f.color, marking: None });
+        out.push(Prim {
+            instance: f.instance,
+            shape: PrimShape::Box {
+                center: f.center,
+                yaw_rad: f.yaw_rad,
+                size_m: f.size_m,
+                z0_m: 0.0,
+            },
+            color: f.color,
+            marking: None,
+        });
     }
 }
 
 fn scale(c: [u8; 3], k: f64) -> [u8; 3] {
-    [(f64::from(c[0]) * k) as u8, (f64::from(c[1]) * k) as u8, (f64::from(c[2]) * k) as u8]
+    [
+        (f64::from(c[0]) * k) as u8,
+        (f64::from(c[1]) * k) as u8,
+        (f64::from(c[2]) * k) as u8,
+    ]
 }
 
 fn object_prims(o: &SimObject, out: &mut Vec<Prim>) {
@@ -930,23 +1228,79 @@ fn object_prims(o: &SimObject, out: &mut Vec<Prim>) {
     if o.category == "chair" && h > 0.3 {
         let frame = o.pose;
         let seat_z = (h * 0.5).min(0.48);
-        out.push(Prim { instance: o.instance, shape: PrimShape::Box { center: c, yaw_rad: o.pose.yaw_rad, size_m: [w, d, 0.06], z0_m: seat_z - 0.06 }, color: o.color, marking: None });
+        out.push(Prim {
+            instance: o.instance,
+            shape: PrimShape::Box {
+                center: c,
+                yaw_rad: o.pose.yaw_rad,
+                size_m: [w, d, 0.06],
+                z0_m: seat_z - 0.06,
+            },
+            color: o.color,
+            marking: None,
+        });
         for (sx, sy) in [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)] {
-            let p = frame.transform_point(Point2::new(sx * (w / 2.0 - 0.03), sy * (d / 2.0 - 0.03)));
-            out.push(Prim { instance: o.instance, shape: PrimShape::Box { center: [p.x, p.y], yaw_rad: o.pose.yaw_rad, size_m: [0.04, 0.04, seat_z - 0.06], z0_m: 0.0 }, color: [60, 60, 60], marking: None });
+            let p =
+                frame.transform_point(Point2::new(sx * (w / 2.0 - 0.03), sy * (d / 2.0 - 0.03)));
+            out.push(Prim {
+                instance: o.instance,
+                shape: PrimShape::Box {
+                    center: [p.x, p.y],
+                    yaw_rad: o.pose.yaw_rad,
+                    size_m: [0.04, 0.04, seat_z - 0.06],
+                    z0_m: 0.0,
+                },
+                color: [60, 60, 60],
+                marking: None,
+            });
         }
         let back = frame.transform_point(Point2::new(-w / 2.0 + 0.03, 0.0));
-        out.push(Prim { instance: o.instance, shape: PrimShape::Box { center: [back.x, back.y], yaw_rad: o.pose.yaw_rad, size_m: [0.05, d, h - seat_z], z0_m: seat_z }, color: scale(o.color, 0.85), marking: None });
+        out.push(Prim {
+            instance: o.instance,
+            shape: PrimShape::Box {
+                center: [back.x, back.y],
+                yaw_rad: o.pose.yaw_rad,
+                size_m: [0.05, d, h - seat_z],
+                z0_m: seat_z,
+            },
+            color: scale(o.color, 0.85),
+            marking: None,
+        });
         return;
     }
     let shape = match o.shape {
-        ShapeKind::Box => PrimShape::Box { center: c, yaw_rad: o.pose.yaw_rad, size_m: [w, d, h], z0_m: o.base_z_m },
-        ShapeKind::Cylinder => PrimShape::Cylinder { center: c, radius_m: w / 2.0, z0_m: o.base_z_m, height_m: h },
+        ShapeKind::Box => PrimShape::Box {
+            center: c,
+            yaw_rad: o.pose.yaw_rad,
+            size_m: [w, d, h],
+            z0_m: o.base_z_m,
+        },
+        ShapeKind::Cylinder => PrimShape::Cylinder {
+            center: c,
+            radius_m: w / 2.0,
+            z0_m: o.base_z_m,
+            height_m: h,
+        },
     };
-    out.push(Prim { instance: o.instance, shape, color: o.color, marking });
+    out.push(Prim {
+        instance: o.instance,
+        shape,
+        color: o.color,
+        marking,
+    });
     if o.category == "marker" && o.shape == ShapeKind::Cylinder {
         // a cap in the ink's colour on a white barrel reads as a marker
-        out.push(Prim { instance: o.instance, shape: PrimShape::Cylinder { center: c, radius_m: w / 2.0 + 0.002, z0_m: o.base_z_m + h * 0.72, height_m: h * 0.28 }, color: scale(o.color, 0.8), marking: None });
+        out.push(Prim {
+            instance: o.instance,
+            shape: PrimShape::Cylinder {
+                center: c,
+                radius_m: w / 2.0 + 0.002,
+                z0_m: o.base_z_m + h * 0.72,
+                height_m: h * 0.28,
+            },
+            color: scale(o.color, 0.8),
+            marking: None,
+        });
     }
 }
 
@@ -963,13 +1317,28 @@ fn door_prims(d: &SimDoor, viewer: Point2<f64>, out: &mut Vec<Prim>) {
     }
     let yaw = v.y.atan2(v.x);
     let mid = nalgebra::center(&a, &b);
-    out.push(Prim { instance: d.instance, shape: PrimShape::Box { center: [mid.x, mid.y], yaw_rad: yaw, size_m: [len, 0.045, 2.05], z0_m: 0.0 }, color: wood, marking: None });
+    out.push(Prim {
+        instance: d.instance,
+        shape: PrimShape::Box {
+            center: [mid.x, mid.y],
+            yaw_rad: yaw,
+            size_m: [len, 0.045, 2.05],
+            z0_m: 0.0,
+        },
+        color: wood,
+        marking: None,
+    });
     // lintel over the opening (the map is free there, the wall above the door is not)
     let dm = nalgebra::center(&d.a, &d.b);
     let dv = d.b - d.a;
     out.push(Prim {
         instance: crate::render::INSTANCE_WALL,
-        shape: PrimShape::Box { center: [dm.x, dm.y], yaw_rad: dv.y.atan2(dv.x), size_m: [dv.norm(), 0.1, 2.5 - 2.1], z0_m: 2.1 },
+        shape: PrimShape::Box {
+            center: [dm.x, dm.y],
+            yaw_rad: dv.y.atan2(dv.x),
+            size_m: [dv.norm(), 0.1, 2.5 - 2.1],
+            z0_m: 2.1,
+        },
         color: [220, 215, 200],
         marking: None,
     });
@@ -980,7 +1349,17 @@ fn door_prims(d: &SimDoor, viewer: Point2<f64>, out: &mut Vec<Prim>) {
         let n = Vector2::new(-v.y, v.x).normalize();
         let towards = if n.dot(&(viewer - mid)) > 0.0 { n } else { -n };
         let h = p + towards * 0.04;
-        out.push(Prim { instance: d.instance, shape: PrimShape::Box { center: [h.x, h.y], yaw_rad: yaw, size_m: [0.05, 0.05, 0.3], z0_m: 0.9 }, color: [200, 200, 205], marking: None });
+        out.push(Prim {
+            instance: d.instance,
+            shape: PrimShape::Box {
+                center: [h.x, h.y],
+                yaw_rad: yaw,
+                size_m: [0.05, 0.05, 0.3],
+                z0_m: 0.9,
+            },
+            color: [200, 200, 205],
+            marking: None,
+        });
     }
 }
 
@@ -990,14 +1369,39 @@ fn elevator_prims(s: &SimStop, out: &mut Vec<Prim>) {
     let hw = s.half_width_m;
     for sign in [-1.0, 1.0] {
         let c = s.door + across * (sign * (hw / 2.0 + 0.005));
-        out.push(Prim { instance: s.door_instance, shape: PrimShape::Box { center: [c.x, c.y], yaw_rad: yaw, size_m: [hw - 0.01, 0.06, 2.1], z0_m: 0.0 }, color: [182, 188, 196], marking: None });
+        out.push(Prim {
+            instance: s.door_instance,
+            shape: PrimShape::Box {
+                center: [c.x, c.y],
+                yaw_rad: yaw,
+                size_m: [hw - 0.01, 0.06, 2.1],
+                z0_m: 0.0,
+            },
+            color: [182, 188, 196],
+            marking: None,
+        });
     }
-    out.push(Prim { instance: crate::render::INSTANCE_WALL, shape: PrimShape::Box { center: [s.door.x, s.door.y], yaw_rad: yaw, size_m: [2.0 * hw, 0.1, 0.4], z0_m: 2.1 }, color: [220, 215, 200], marking: None });
+    out.push(Prim {
+        instance: crate::render::INSTANCE_WALL,
+        shape: PrimShape::Box {
+            center: [s.door.x, s.door.y],
+            yaw_rad: yaw,
+            size_m: [2.0 * hw, 0.1, 0.4],
+            z0_m: 2.1,
+        },
+        color: [220, 215, 200],
+        marking: None,
+    });
     // the sign sits on the doors at camera height: a head tilted down never sees above them
     let sign = s.door + s.normal * 0.045;
     out.push(Prim {
-        instance: s.door_instance,
-        shape: PrimShape::Box { center: [sign.x, sign.y], yaw_rad: yaw, size_m: [(2.0 * hw).min(1.0) * 0.9, 0.02, 0.16], z0_m: 1.12 },
+        instance: s.sign_instance,
+        shape: PrimShape::Box {
+            center: [sign.x, sign.y],
+            yaw_rad: yaw,
+            size_m: [(2.0 * hw).min(1.0) * 0.9, 0.02, 0.16],
+            z0_m: 1.12,
+        },
         color: [25, 45, 110],
         marking: Some(Marking::Text("ELEVATOR".into())),
     });

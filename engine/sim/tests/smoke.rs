@@ -18,20 +18,65 @@ fn landmark_images_and_views_render() {
     for p in &paths {
         let img = image::open(p).expect("png").to_rgb8();
         assert_eq!(img.dimensions(), (640, 480));
-        keep(&format!("landmark_{}", p.file_stem().unwrap().to_string_lossy()), &img);
+        keep(
+            &format!(
+                "landmark_{}",
+                p.file_stem().expect("test data").to_string_lossy()
+            ),
+            &img,
+        );
     }
-    let (img, out) = bumble_sim::render_view(&bundle, "t1", None, 1, Some("elevator_1"), SimOptions::default()).expect("view");
-    assert!(out.depth_m.iter().all(|d| d.is_finite() && *d > 0.0), "every pixel sees a wall, floor or thing");
+    let (img, out) = bumble_sim::render_view(
+        &bundle,
+        "t1",
+        None,
+        1,
+        Some("elevator_1"),
+        SimOptions::default(),
+    )
+    .expect("view");
+    assert!(
+        out.depth_m.iter().all(|d| d.is_finite() && *d > 0.0),
+        "every pixel sees a wall, floor or thing"
+    );
     keep("view_elevator_1", &img);
     // up close to the can: the printed label is readable
-    let mut set = bumble_sim::SimSet::for_task(&bundle, "t1_soda", 1, SimOptions { start_landmark: Some("kitchen_1".into()), ..SimOptions::default() }).expect("sim");
+    let mut set = bumble_sim::SimSet::for_task(
+        &bundle,
+        "t1_soda",
+        1,
+        SimOptions {
+            start_landmark: Some("kitchen_1".into()),
+            ..SimOptions::default()
+        },
+    )
+    .expect("sim");
     let obs = set.backend.observe().expect("observe");
-    let t = common::target_for(&mut set, &obs, "all objects", common::object(|o| o.attributes.get("diet").is_some_and(|d| d == "true"))).expect("diet can");
-    assert!(set.backend.execute(&PrimitiveCall::NavigateNear { target: t }).success);
+    let t = common::target_for(
+        &mut set,
+        &obs,
+        "all objects",
+        common::object(|o| o.attributes.get("diet").is_some_and(|d| d == "true")),
+    )
+    .expect("diet can");
+    assert!(
+        set.backend
+            .execute(&PrimitiveCall::NavigateNear { target: t })
+            .success
+    );
     let obs = set.backend.observe().expect("observe");
-    keep("closeup_can", &image::RgbImage::from_raw(640, 480, obs.frame.rgb.to_vec()).expect("img"));
+    keep(
+        "closeup_can",
+        &image::RgbImage::from_raw(640, 480, obs.frame.rgb.to_vec()).expect("img"),
+    );
     // inside the cab
-    set.handle.lock().robot.pose = set.handle.lock().elevators[0].stops[&1].cab;
+    {
+        let mut sim = set.handle.lock();
+        sim.robot.pose = sim.elevators[0].stops[&1].cab;
+    }
     let obs = set.backend.observe().expect("observe");
-    keep("cab", &image::RgbImage::from_raw(640, 480, obs.frame.rgb.to_vec()).expect("img"));
+    keep(
+        "cab",
+        &image::RgbImage::from_raw(640, 480, obs.frame.rgb.to_vec()).expect("img"),
+    );
 }

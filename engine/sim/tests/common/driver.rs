@@ -6,7 +6,10 @@
 
 use bumble_bundle::Bundle;
 use bumble_core::vlm::{CandidateInfo, Query, VlmRequest};
-use bumble_core::{ButtonAction, Observation, Perception, PrimitiveCall, RobotBackend, Segment, Side, SuccessJudge, Target, VlmProvider};
+use bumble_core::{
+    ButtonAction, Observation, Perception, PrimitiveCall, RobotBackend, Segment, Side,
+    SuccessJudge, Target, VlmProvider,
+};
 use bumble_sim::SimSet;
 use serde_json::{Value, json};
 use std::collections::BTreeMap;
@@ -21,16 +24,34 @@ pub struct StepLog {
 }
 
 fn block_on<F: std::future::Future>(f: F) -> F::Output {
-    tokio::runtime::Builder::new_current_thread().build().expect("runtime").block_on(f)
+    tokio::runtime::Builder::new_current_thread()
+        .build()
+        .expect("runtime")
+        .block_on(f)
 }
 
 fn ask(oracle: &dyn VlmProvider, query: Query) -> Value {
-    let req = VlmRequest { messages: vec![], schema: json!({}), schema_name: "t".into(), temperature: 0.0, max_tokens: 100, seed: None, query };
-    block_on(oracle.complete(&req)).expect("oracle answers").json.expect("json")
+    let req = VlmRequest {
+        messages: vec![],
+        schema: json!({}),
+        schema_name: "t".into(),
+        temperature: 0.0,
+        max_tokens: 100,
+        seed: None,
+        query,
+    };
+    block_on(oracle.complete(&req))
+        .expect("oracle answers")
+        .json
+        .expect("json")
 }
 
 fn target_of(obs: &Observation, seg: &Segment) -> Target {
-    let bp = obs.frame.camera.back_project(obs.frame.base_pose, &obs.frame.depth_m, &seg.mask).expect("back-project");
+    let bp = obs
+        .frame
+        .camera
+        .back_project(obs.frame.base_pose, &obs.frame.depth_m, &seg.mask)
+        .expect("back-project");
     Target {
         frame_seq: obs.frame.seq,
         bbox: seg.bbox,
@@ -44,7 +65,9 @@ fn target_of(obs: &Observation, seg: &Segment) -> Target {
 
 fn center_pixel(seg: &Segment) -> [u32; 2] {
     let n = seg.mask.count().max(1) as f64;
-    let (sx, sy) = seg.mask.iter().fold((0.0, 0.0), |a, (x, y)| (a.0 + f64::from(x), a.1 + f64::from(y)));
+    let (sx, sy) = seg.mask.iter().fold((0.0, 0.0), |a, (x, y)| {
+        (a.0 + f64::from(x), a.1 + f64::from(y))
+    });
     let (cx, cy) = (sx / n, sy / n);
     let best = seg.mask.iter().min_by(|a, b| {
         let da = (f64::from(a.0) - cx).powi(2) + (f64::from(a.1) - cy).powi(2);
@@ -73,18 +96,31 @@ enum Chosen {
 }
 
 /// Runs one trial; returns the steps and whether the judge succeeded.
-pub fn run(bundle: &Bundle, set: &mut SimSet, instruction: &str, max_steps: u32) -> (Vec<StepLog>, bool) {
+pub fn run(
+    bundle: &Bundle,
+    set: &mut SimSet,
+    instruction: &str,
+    max_steps: u32,
+) -> (Vec<StepLog>, bool) {
     let skills: Vec<String> = bundle.skills.iter().map(|s| s.name.value.clone()).collect();
     let mut log = Vec::new();
     for step in 1..=max_steps {
         let obs = set.backend.observe().expect("observe");
-        let ans = ask(&set.oracle, Query::SkillSelection { instruction: instruction.into(), skills: skills.clone(), step });
+        let ans = ask(
+            &set.oracle,
+            Query::SkillSelection {
+                instruction: instruction.into(),
+                skills: skills.clone(),
+                step,
+            },
+        );
         let name = ans["skill_name"].as_str().expect("skill_name").to_string();
         let subtask = ans["subtask"].as_str().unwrap_or_default().to_string();
         let skill = bundle.skill(&name).expect("a skill of the bundle");
         let mut chosen: BTreeMap<String, Chosen> = BTreeMap::new();
         let mut params = BTreeMap::new();
-        let mut segs_by_param: BTreeMap<String, (Vec<Segment>, Vec<CandidateInfo>)> = BTreeMap::new();
+        let mut segs_by_param: BTreeMap<String, (Vec<Segment>, Vec<CandidateInfo>)> =
+            BTreeMap::new();
         for (pname, p) in &skill.parameters {
             let generator = p.generator.value.as_str();
             let mut cands: Vec<CandidateInfo> = Vec::new();
@@ -92,13 +128,21 @@ pub fn run(bundle: &Bundle, set: &mut SimSet, instruction: &str, max_steps: u32)
             match generator {
                 "landmarks" => {
                     let sim = set.handle.lock();
-                    for (i, l) in sim.landmarks.iter().filter(|l| l.floor == obs.state.floor).enumerate() {
+                    for (i, l) in sim
+                        .landmarks
+                        .iter()
+                        .filter(|l| l.floor == obs.state.floor)
+                        .enumerate()
+                    {
                         let id = ((b'A' + i as u8) as char).to_string();
                         cands.push(CandidateInfo { id, explanation: String::new(), payload: json!({"landmark": l.id, "floor": l.floor, "pose": [l.pose.x_m, l.pose.y_m, l.pose.yaw_rad]}) });
                     }
                 }
                 "segments" => {
-                    segs = set.perception.segments(&obs.frame, p.query.as_deref().unwrap_or("all objects")).expect("segments");
+                    segs = set
+                        .perception
+                        .segments(&obs.frame, p.query.as_deref().unwrap_or("all objects"))
+                        .expect("segments");
                     for (i, s) in segs.iter().enumerate() {
                         let t = target_of(&obs, s);
                         cands.push(CandidateInfo { id: (i + 1).to_string(), explanation: String::new(), payload: json!({"frame_seq": obs.frame.seq, "segment": i + 1, "bbox": [s.bbox.x_min, s.bbox.y_min, s.bbox.x_max, s.bbox.y_max], "pixel": center_pixel(s), "centroid_map": t.centroid_map, "distance_m": t.distance_m, "label": s.label}) });
@@ -106,7 +150,14 @@ pub fn run(bundle: &Bundle, set: &mut SimSet, instruction: &str, max_steps: u32)
                 }
                 "base_offsets" => {
                     let step_m = p.step_m.unwrap_or(0.3);
-                    for d in p.directions.clone().unwrap_or_else(|| vec!["forward".into(), "backward".into(), "left".into(), "right".into()]) {
+                    for d in p.directions.clone().unwrap_or_else(|| {
+                        vec![
+                            "forward".into(),
+                            "backward".into(),
+                            "left".into(),
+                            "right".into(),
+                        ]
+                    }) {
                         let a = dir_offset(&d);
                         let (dx, dy) = (step_m * a.cos(), step_m * a.sin());
                         let end = obs.state.pose.moved(a, step_m);
@@ -116,9 +167,15 @@ pub fn run(bundle: &Bundle, set: &mut SimSet, instruction: &str, max_steps: u32)
                 "push_directions" => {
                     let of = p.of.as_ref().map(|o| o.value.clone()).unwrap_or_default();
                     let step_m = p.step_m.unwrap_or(0.5);
-                    let Some(Chosen::Segment(t)) = chosen.get(&of) else { panic!("push_directions before its object") };
+                    let Some(Chosen::Segment(t)) = chosen.get(&of) else {
+                        panic!("push_directions before its object")
+                    };
                     let c = t.centroid_map.unwrap_or([0.0, 0.0, 0.0]);
-                    for d in p.directions.clone().unwrap_or_else(|| vec!["forward".into(), "left".into(), "right".into()]) {
+                    for d in p
+                        .directions
+                        .clone()
+                        .unwrap_or_else(|| vec!["forward".into(), "left".into(), "right".into()])
+                    {
                         let a = obs.state.pose.yaw_rad + dir_offset(&d);
                         let v = [a.cos(), a.sin()];
                         cands.push(CandidateInfo { id: d.clone(), explanation: String::new(), payload: json!({"direction": d, "direction_map": v, "distance_m": step_m, "end_xy": [c[0] + v[0] * step_m, c[1] + v[1] * step_m], "of": params.get(&of)}) });
@@ -126,13 +183,21 @@ pub fn run(bundle: &Bundle, set: &mut SimSet, instruction: &str, max_steps: u32)
                 }
                 "fixed_marks" => {
                     for m in p.marks.clone().unwrap_or_default() {
-                        cands.push(CandidateInfo { id: m.id.clone(), explanation: m.explanation.clone(), payload: json!({"id": m.id}) });
+                        cands.push(CandidateInfo {
+                            id: m.id.clone(),
+                            explanation: m.explanation.clone(),
+                            payload: json!({"id": m.id}),
+                        });
                     }
                 }
                 "floors" => {
                     let sim = set.handle.lock();
                     for f in sim.floors.keys() {
-                        cands.push(CandidateInfo { id: f.to_string(), explanation: String::new(), payload: json!({"floor": f}) });
+                        cands.push(CandidateInfo {
+                            id: f.to_string(),
+                            explanation: String::new(),
+                            payload: json!({"floor": f}),
+                        });
                     }
                 }
                 other => panic!("generator {other}"),
@@ -140,51 +205,158 @@ pub fn run(bundle: &Bundle, set: &mut SimSet, instruction: &str, max_steps: u32)
             if cands.is_empty() {
                 break;
             }
-            let a = ask(&set.oracle, Query::Parameter { instruction: instruction.into(), subtask: subtask.clone(), skill: name.clone(), parameter: pname.clone(), generator: generator.into(), candidates: cands.clone(), step });
-            let id = a[pname.as_str()].as_str().expect("parameter answer").to_string();
-            let k = cands.iter().position(|c| c.id == id).expect("a candidate id");
+            let a = ask(
+                &set.oracle,
+                Query::Parameter {
+                    instruction: instruction.into(),
+                    subtask: subtask.clone(),
+                    skill: name.clone(),
+                    parameter: pname.clone(),
+                    generator: generator.into(),
+                    candidates: cands.clone(),
+                    step,
+                },
+            );
+            let id = a[pname.as_str()]
+                .as_str()
+                .expect("parameter answer")
+                .to_string();
+            let k = cands
+                .iter()
+                .position(|c| c.id == id)
+                .expect("a candidate id");
             let c = &cands[k];
             let ch = match generator {
                 "landmarks" => {
                     let pose = c.payload["pose"].as_array().expect("pose");
-                    Chosen::Landmark(c.payload["landmark"].as_str().unwrap_or_default().into(), c.payload["floor"].as_i64().unwrap_or(0) as i32, bumble_geom::Pose2::new(pose[0].as_f64().unwrap(), pose[1].as_f64().unwrap(), pose[2].as_f64().unwrap()))
+                    Chosen::Landmark(
+                        c.payload["landmark"].as_str().unwrap_or_default().into(),
+                        c.payload["floor"].as_i64().unwrap_or(0) as i32,
+                        bumble_geom::Pose2::new(
+                            pose[0].as_f64().expect("test data"),
+                            pose[1].as_f64().expect("test data"),
+                            pose[2].as_f64().expect("test data"),
+                        ),
+                    )
                 }
                 "segments" => Chosen::Segment(target_of(&obs, &segs[k])),
-                "base_offsets" => Chosen::Offset(id.clone(), c.payload["dx_m"].as_f64().unwrap(), c.payload["dy_m"].as_f64().unwrap()),
-                "push_directions" => Chosen::Push(id.clone(), [c.payload["direction_map"][0].as_f64().unwrap(), c.payload["direction_map"][1].as_f64().unwrap()], c.payload["distance_m"].as_f64().unwrap()),
-                "fixed_marks" => Chosen::Side(if id == "left" { Side::Left } else { Side::Right }),
+                "base_offsets" => Chosen::Offset(
+                    id.clone(),
+                    c.payload["dx_m"].as_f64().expect("test data"),
+                    c.payload["dy_m"].as_f64().expect("test data"),
+                ),
+                "push_directions" => Chosen::Push(
+                    id.clone(),
+                    [
+                        c.payload["direction_map"][0].as_f64().expect("test data"),
+                        c.payload["direction_map"][1].as_f64().expect("test data"),
+                    ],
+                    c.payload["distance_m"].as_f64().expect("test data"),
+                ),
+                "fixed_marks" => Chosen::Side(if id == "left" {
+                    Side::Left
+                } else {
+                    Side::Right
+                }),
                 _ => Chosen::Floor(id.parse().unwrap_or(0)),
             };
             segs_by_param.insert(pname.clone(), (segs.clone(), cands.clone()));
             params.insert(pname.clone(), id);
             chosen.insert(pname.clone(), ch);
         }
-        let first_target = || chosen.values().find_map(|c| if let Chosen::Segment(t) = c { Some(t.clone()) } else { None });
+        let first_target = || {
+            chosen.values().find_map(|c| {
+                if let Chosen::Segment(t) = c {
+                    Some(t.clone())
+                } else {
+                    None
+                }
+            })
+        };
         let call = match skill.executor.primitive.value.as_str() {
-            "navigate_to_pose" => chosen.values().find_map(|c| if let Chosen::Landmark(l, f, p) = c { Some(PrimitiveCall::NavigateToPose { landmark: Some(l.clone()), floor: *f, pose: *p }) } else { None }),
+            "navigate_to_pose" => chosen.values().find_map(|c| {
+                if let Chosen::Landmark(l, f, p) = c {
+                    Some(PrimitiveCall::NavigateToPose {
+                        landmark: Some(l.clone()),
+                        floor: *f,
+                        pose: *p,
+                    })
+                } else {
+                    None
+                }
+            }),
             "navigate_near" => first_target().map(|target| PrimitiveCall::NavigateNear { target }),
             "pick" => first_target().map(|target| PrimitiveCall::Pick { target }),
-            "move_base_relative" => chosen.values().find_map(|c| if let Chosen::Offset(d, dx, dy) = c { Some(PrimitiveCall::MoveBaseRelative { direction: d.clone(), dx_m: *dx, dy_m: *dy }) } else { None }),
+            "move_base_relative" => chosen.values().find_map(|c| {
+                if let Chosen::Offset(d, dx, dy) = c {
+                    Some(PrimitiveCall::MoveBaseRelative {
+                        direction: d.clone(),
+                        dx_m: *dx,
+                        dy_m: *dy,
+                    })
+                } else {
+                    None
+                }
+            }),
             "push" => {
                 let t = first_target();
-                let d = chosen.values().find_map(|c| if let Chosen::Push(d, v, m) = c { Some((d.clone(), *v, *m)) } else { None });
-                t.zip(d).map(|(target, (direction, direction_map, distance_m))| PrimitiveCall::Push { target, direction, direction_map, distance_m })
+                let d = chosen.values().find_map(|c| {
+                    if let Chosen::Push(d, v, m) = c {
+                        Some((d.clone(), *v, *m))
+                    } else {
+                        None
+                    }
+                });
+                t.zip(d)
+                    .map(
+                        |(target, (direction, direction_map, distance_m))| PrimitiveCall::Push {
+                            target,
+                            direction,
+                            direction_map,
+                            distance_m,
+                        },
+                    )
             }
-            "open_door" => chosen.values().find_map(|c| if let Chosen::Side(s) = c { Some(PrimitiveCall::OpenDoor { side: *s }) } else { None }),
+            "open_door" => chosen.values().find_map(|c| {
+                if let Chosen::Side(s) = c {
+                    Some(PrimitiveCall::OpenDoor { side: *s })
+                } else {
+                    None
+                }
+            }),
             "press_button" => {
-                let action = if skill.executor.args.get("action").is_some_and(|a| a.value == "ride") { ButtonAction::Ride } else { ButtonAction::Call };
+                let action = if skill
+                    .executor
+                    .args
+                    .get("action")
+                    .is_some_and(|a| a.value == "ride")
+                {
+                    ButtonAction::Ride
+                } else {
+                    ButtonAction::Call
+                };
                 first_target().map(|target| PrimitiveCall::PressButton { target, action })
             }
             "done" => Some(PrimitiveCall::Done { answer: None }),
             other => panic!("primitive {other}"),
         };
         let Some(call) = call else {
-            log.push(StepLog { skill: name.clone(), params, success: false, reason: Some("no candidates".into()) });
+            log.push(StepLog {
+                skill: name.clone(),
+                params,
+                success: false,
+                reason: Some("no candidates".into()),
+            });
             continue;
         };
         let out = set.backend.execute(&call);
         let is_done = matches!(call, PrimitiveCall::Done { .. });
-        log.push(StepLog { skill: name, params, success: out.success, reason: out.reason });
+        log.push(StepLog {
+            skill: name,
+            params,
+            success: out.success,
+            reason: out.reason,
+        });
         if is_done {
             break;
         }

@@ -164,8 +164,18 @@ pub fn bundle_with_scene(root: &Path, scene: &str) -> Bundle {
     write(&root.join("prompts.d/stage1.j2"), "{{ instruction }}\n");
     write(&root.join("prompts.d/system.j2"), "You control a robot.\n");
     write(&root.join("prompts.d/lesson.j2"), "{{ instruction }}\n");
-    for g in ["landmarks", "segments", "base_offsets", "push_directions", "fixed_marks", "floors"] {
-        write(&root.join(format!("prompts.d/params/{g}.j2")), "{{ subtask }}\n");
+    for g in [
+        "landmarks",
+        "segments",
+        "base_offsets",
+        "push_directions",
+        "fixed_marks",
+        "floors",
+    ] {
+        write(
+            &root.join(format!("prompts.d/params/{g}.j2")),
+            "{{ subtask }}\n",
+        );
     }
     let b = root.join("buildings.d/t1");
     write(&b.join("building.yaml"), BUILDING);
@@ -176,8 +186,19 @@ pub fn bundle_with_scene(root: &Path, scene: &str) -> Bundle {
     g.save(&b.join("maps/floor1.yaml")).expect("save map");
     g.save(&b.join("maps/floor2.yaml")).expect("save map");
     std::fs::create_dir_all(b.join("landmarks")).expect("mkdir");
-    for l in ["lobby_1", "kitchen_1", "reception_1", "elevator_1", "elevator_2", "lobby_2", "office_2", "elevator_3"] {
-        image::RgbImage::new(4, 4).save(b.join(format!("landmarks/{l}.png"))).expect("png");
+    for l in [
+        "lobby_1",
+        "kitchen_1",
+        "reception_1",
+        "elevator_1",
+        "elevator_2",
+        "lobby_2",
+        "office_2",
+        "elevator_3",
+    ] {
+        image::RgbImage::new(4, 4)
+            .save(b.join(format!("landmarks/{l}.png")))
+            .expect("png");
     }
     match Bundle::load(root) {
         Ok(b) => b,
@@ -196,8 +217,16 @@ use bumble_sim::world::{SimObject, Thing};
 
 /// A target for the first segment of `query` in `obs` whose thing satisfies `pick`, as the
 /// agent would build it (mask + back-projection).
-pub fn target_for(set: &mut SimSet, obs: &Observation, query: &str, pick: impl Fn(Thing, &bumble_sim::Sim) -> bool) -> Option<Target> {
-    let segs = set.perception.segments(&obs.frame, query).expect("segments");
+pub fn target_for(
+    set: &mut SimSet,
+    obs: &Observation,
+    query: &str,
+    pick: impl Fn(Thing, &bumble_sim::Sim) -> bool,
+) -> Option<Target> {
+    let segs = set
+        .perception
+        .segments(&obs.frame, query)
+        .expect("segments");
     let sim = set.handle.lock();
     let f = sim.stored_frame(obs.frame.seq)?.clone();
     for s in segs {
@@ -205,7 +234,11 @@ pub fn target_for(set: &mut SimSet, obs: &Observation, query: &str, pick: impl F
         let id = f.instance[y as usize * f.width as usize + x as usize];
         let Some(thing) = sim.thing(id) else { continue };
         if pick(thing, &sim) {
-            let bp = obs.frame.camera.back_project(obs.frame.base_pose, &obs.frame.depth_m, &s.mask).expect("bp");
+            let bp = obs
+                .frame
+                .camera
+                .back_project(obs.frame.base_pose, &obs.frame.depth_m, &s.mask)
+                .expect("bp");
             return Some(Target {
                 frame_seq: obs.frame.seq,
                 bbox: s.bbox,
