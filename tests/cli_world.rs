@@ -11,25 +11,68 @@ fn bumble() -> Command {
 
 #[test]
 fn route_across_floors_as_json_and_text() {
-    let out = bumble().args(["route", "--building", "b1", "--from", "reception_1", "--to", "kitchen_2", "--format", "json"]).output().expect("run");
-    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = bumble()
+        .args([
+            "route",
+            "--building",
+            "b1",
+            "--from",
+            "reception_1",
+            "--to",
+            "kitchen_2",
+            "--format",
+            "json",
+        ])
+        .output()
+        .expect("run");
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("json");
     assert_eq!(v["floors"], serde_json::json!([1, 2]));
     assert_eq!(v["elevator_rides"], 1);
     let legs = v["legs"].as_array().expect("legs");
     assert_eq!(legs.len(), 3, "walk → ride → walk: {v}");
     assert!(v["total_walk_m"].as_f64().is_some_and(|m| m > 5.0));
-    let text = bumble().args(["route", "--building", "b1", "--from", "reception_1", "--to", "kitchen_2"]).output().expect("run");
+    let text = bumble()
+        .args([
+            "route",
+            "--building",
+            "b1",
+            "--from",
+            "reception_1",
+            "--to",
+            "kitchen_2",
+        ])
+        .output()
+        .expect("run");
     let s = String::from_utf8_lossy(&text.stdout);
     assert!(s.contains("ride") && s.contains("elevator main"), "{s}");
 }
 
 #[test]
 fn route_errors_are_clear() {
-    let out = bumble().args(["route", "--building", "b1", "--from", "reception_1", "--to", "kitchen_9"]).output().expect("run");
+    let out = bumble()
+        .args([
+            "route",
+            "--building",
+            "b1",
+            "--from",
+            "reception_1",
+            "--to",
+            "kitchen_9",
+        ])
+        .output()
+        .expect("run");
     assert_eq!(out.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&out.stderr).contains("kitchen_9"));
-    let out = bumble().args(["route", "--building", "b9", "--from", "a", "--to", "b"]).output().expect("run");
+    let out = bumble()
+        .args(["route", "--building", "b9", "--from", "a", "--to", "b"])
+        .output()
+        .expect("run");
     assert_eq!(out.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&out.stderr).contains("unknown building `b9`"));
 }
@@ -38,22 +81,54 @@ fn route_errors_are_clear() {
 fn map_renders_a_png_with_the_route() {
     let tmp = tempfile::tempdir().expect("tmp");
     let png = tmp.path().join("f1.png");
-    let out = bumble().args(["map", "--building", "b2", "--floor", "1", "--route", "reception_1,kitchen_1", "--out"]).arg(&png).output().expect("run");
-    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = bumble()
+        .args([
+            "map",
+            "--building",
+            "b2",
+            "--floor",
+            "1",
+            "--route",
+            "reception_1,kitchen_1",
+            "--out",
+        ])
+        .arg(&png)
+        .output()
+        .expect("run");
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let img = image::open(&png).expect("a PNG").to_rgb8();
     assert!(img.width() >= 800);
-    let out = bumble().args(["map", "--building", "b2", "--floor", "7", "--out"]).arg(&png).output().expect("run");
+    let out = bumble()
+        .args(["map", "--building", "b2", "--floor", "7", "--out"])
+        .arg(&png)
+        .output()
+        .expect("run");
     assert_eq!(out.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&out.stderr).contains("no floor 7"));
 }
 
 #[test]
 fn tasks_lists_every_building() {
-    let out = bumble().args(["tasks", "--format", "json"]).output().expect("run");
+    let out = bumble()
+        .args(["tasks", "--format", "json"])
+        .output()
+        .expect("run");
     let v: Vec<serde_json::Value> = serde_json::from_slice(&out.stdout).expect("json");
     for b in ["b1", "b2", "b3"] {
-        assert!(v.iter().any(|t| t["building"] == b && t["id"].as_str().is_some_and(|id| id.ends_with("diet_soda"))), "{b}");
+        assert!(
+            v.iter().any(|t| t["building"] == b
+                && t["id"].as_str().is_some_and(|id| id.ends_with("diet_soda"))),
+            "{b}"
+        );
     }
-    let chairs = v.iter().find(|t| t["id"] == "b1_chairs").expect("chairs task in b1");
+    let chairs = v
+        .iter()
+        .find(|t| t["id"] == "b1_chairs")
+        .expect("chairs task in b1");
     assert_eq!(chairs["instructions"].as_array().map(Vec::len), Some(3));
 }

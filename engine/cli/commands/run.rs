@@ -169,7 +169,8 @@ fn print_step(e: &StepEvent) {
 
 /// Builds the VLM from the simulator's oracle instead of the `--vlm` spec (tests use it to put
 /// the oracle behind a real HTTP server).
-pub type VlmFactory = Box<dyn FnOnce(bumble_sim::Oracle, &Settings) -> anyhow::Result<Arc<dyn VlmProvider>>>;
+pub type VlmFactory =
+    Box<dyn FnOnce(bumble_sim::Oracle, &Settings) -> anyhow::Result<Arc<dyn VlmProvider>>>;
 
 /// Runs one trial; exit 0 on task success, 1 on failure.
 pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
@@ -177,7 +178,10 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
 }
 
 /// [`run`] with an optional VLM factory; also returns the trial's result.
-pub fn run_with(args: RunArgs, factory: Option<VlmFactory>) -> anyhow::Result<(ExitCode, TrialResult)> {
+pub fn run_with(
+    args: RunArgs,
+    factory: Option<VlmFactory>,
+) -> anyhow::Result<(ExitCode, TrialResult)> {
     let bundle = super::load_bundle(&args.bundle)?;
     let r = resolve(&bundle, &args)?;
     if r.out.exists()
@@ -236,7 +240,12 @@ fn sim_options(args: &RunArgs) -> anyhow::Result<bumble_sim::SimOptions> {
     Ok(o)
 }
 
-fn trial(bundle: &Bundle, args: &RunArgs, r: &Resolved, factory: Option<VlmFactory>) -> anyhow::Result<TrialResult> {
+fn trial(
+    bundle: &Bundle,
+    args: &RunArgs,
+    r: &Resolved,
+    factory: Option<VlmFactory>,
+) -> anyhow::Result<TrialResult> {
     let d = &bundle.manifest.defaults;
     let robot = args.robot.clone().unwrap_or_else(|| d.robot.clone());
     if robot != "sim" {
