@@ -233,3 +233,65 @@ fn whole_trial_through_openai_provider_over_http() {
         "usage journaled per call"
     );
 }
+
+/// Copies the parts of the shipped bundle a trial in b2 needs into `to` (memory.d stays empty).
+fn copy_bundle_b2(to: &Path) {
+    fn copy_dir(from: &Path, to: &Path) {
+        std::fs::create_dir_all(to).expect("mkdir");
+        for e in std::fs::read_dir(from).expect("read_dir").flatten() {
+            let p = e.path();
+            if p.is_dir() {
+                copy_dir(&p, &to.join(e.file_name()));
+            } else {
+                std::fs::copy(&p, to.join(e.file_name())).expect("copy");
+            }
+        }
+    }
+    for d in ["skills.d", "prompts.d", "buildings.d/b2"] {
+        copy_dir(&root().join(d), &to.join(d));
+    }
+    std::fs::copy(root().join("bumble.yaml"), to.join("bumble.yaml")).expect("manifest");
+}
+
+#[test]
+fn memory_add_turns_a_trace_step_into_an_entry_that_lints_and_is_retrieved() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let bundle = tmp.path().join("bundle");
+    copy_bundle_b2(&bundle);
+    let trace = tmp.path().join("trace");
+    let run = bumble()
+        .args(["run", "--bundle"])
+        .arg(&bundle)
+        .args(["--task-id", "b2_diet_soda", "--max-steps", "2", "--out"])
+        .arg(&trace)
+        .output()
+        .expect("run");
+    assert!(trace.join("journal.jsonl").exists(), "{}", String::from_utf8_lossy(&run.stderr));
+    let add = bumble()
+        .args(["memory", "add", "--bundle"])
+        .arg(&bundle)
+        .arg("--trace")
+        .arg(&trace)
+        .args(["--step", "1", "--stage", "skill_selection", "--correct", "navigate_to_point_on_ground", "--lesson", "Look around the kitchen before going elsewhere."])
+        .output()
+        .expect("memory add");
+    assert_eq!(add.status.code(), Some(0), "{}\n{}", String::from_utf8_lossy(&add.stdout), String::from_utf8_lossy(&add.stderr));
+    let entries: Vec<_> = std::fs::read_dir(bundle.join("memory.d")).expect("memory.d").flatten().map(|e| e.path()).collect();
+    let yaml = entries.iter().find(|p| p.extension().is_some_and(|e| e == "yaml")).expect("an entry YAML");
+    let text = std::fs::read_to_string(yaml).expect("read");
+    assert!(text.contains("Look around the kitchen"), "{text}");
+    assert!(entries.iter().any(|p| p.extension().is_some_and(|e| e == "png")), "the step image is stored beside it");
+    let lint = bumble().arg("lint").arg(&bundle).output().expect("lint");
+    assert_eq!(lint.status.code(), Some(0), "the new entry lints clean:\n{}", String::from_utf8_lossy(&lint.stdout));
+    // without --lesson and with the oracle as VLM, the error says what to do
+    let no = bumble()
+        .args(["memory", "add", "--bundle"])
+        .arg(&bundle)
+        .arg("--trace")
+        .arg(&trace)
+        .args(["--step", "1", "--correct", "done"])
+        .output()
+        .expect("memory add");
+    assert_eq!(no.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&no.stderr).contains("--lesson"));
+}
