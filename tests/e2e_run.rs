@@ -266,23 +266,59 @@ fn memory_add_turns_a_trace_step_into_an_entry_that_lints_and_is_retrieved() {
         .arg(&trace)
         .output()
         .expect("run");
-    assert!(trace.join("journal.jsonl").exists(), "{}", String::from_utf8_lossy(&run.stderr));
+    assert!(
+        trace.join("journal.jsonl").exists(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
     let add = bumble()
         .args(["memory", "add", "--bundle"])
         .arg(&bundle)
         .arg("--trace")
         .arg(&trace)
-        .args(["--step", "1", "--stage", "skill_selection", "--correct", "navigate_to_point_on_ground", "--lesson", "Look around the kitchen before going elsewhere."])
+        .args([
+            "--step",
+            "1",
+            "--stage",
+            "skill_selection",
+            "--correct",
+            "navigate_to_point_on_ground",
+            "--lesson",
+            "Look around the kitchen before going elsewhere.",
+        ])
         .output()
         .expect("memory add");
-    assert_eq!(add.status.code(), Some(0), "{}\n{}", String::from_utf8_lossy(&add.stdout), String::from_utf8_lossy(&add.stderr));
-    let entries: Vec<_> = std::fs::read_dir(bundle.join("memory.d")).expect("memory.d").flatten().map(|e| e.path()).collect();
-    let yaml = entries.iter().find(|p| p.extension().is_some_and(|e| e == "yaml")).expect("an entry YAML");
+    assert_eq!(
+        add.status.code(),
+        Some(0),
+        "{}\n{}",
+        String::from_utf8_lossy(&add.stdout),
+        String::from_utf8_lossy(&add.stderr)
+    );
+    let entries: Vec<_> = std::fs::read_dir(bundle.join("memory.d"))
+        .expect("memory.d")
+        .flatten()
+        .map(|e| e.path())
+        .collect();
+    let yaml = entries
+        .iter()
+        .find(|p| p.extension().is_some_and(|e| e == "yaml"))
+        .expect("an entry YAML");
     let text = std::fs::read_to_string(yaml).expect("read");
     assert!(text.contains("Look around the kitchen"), "{text}");
-    assert!(entries.iter().any(|p| p.extension().is_some_and(|e| e == "png")), "the step image is stored beside it");
+    assert!(
+        entries
+            .iter()
+            .any(|p| p.extension().is_some_and(|e| e == "png")),
+        "the step image is stored beside it"
+    );
     let lint = bumble().arg("lint").arg(&bundle).output().expect("lint");
-    assert_eq!(lint.status.code(), Some(0), "the new entry lints clean:\n{}", String::from_utf8_lossy(&lint.stdout));
+    assert_eq!(
+        lint.status.code(),
+        Some(0),
+        "the new entry lints clean:\n{}",
+        String::from_utf8_lossy(&lint.stdout)
+    );
     // without --lesson and with the oracle as VLM, the error says what to do
     let no = bumble()
         .args(["memory", "add", "--bundle"])

@@ -17,9 +17,13 @@ fn bench(c: &mut Criterion) {
     let bundle = Bundle::load(&root).unwrap_or_else(|r| panic!("bundle:\n{}", r.human()));
     let task_id = "b2_diet_soda";
     let (bb, task) = bundle.task(task_id).expect("task");
-    let world = BuildingWorld::from_bundle(bb, bundle.manifest.robot.footprint_radius_m).expect("world");
+    let world =
+        BuildingWorld::from_bundle(bb, bundle.manifest.robot.footprint_radius_m).expect("world");
     let ltm = LongTermMemory::from_bundle(&bundle);
-    let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().expect("runtime");
+    let rt = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .expect("runtime");
     let tmp = tempfile::tempdir().expect("tmp");
     let mut n = 0u32;
     let mut g = c.benchmark_group("oracle_trial");
@@ -27,8 +31,13 @@ fn bench(c: &mut Criterion) {
     g.bench_function("b2_diet_soda_seed1_with_trace", |b| {
         b.iter(|| {
             n += 1;
-            let SimSet { mut backend, mut perception, mut judge, oracle, .. } =
-                SimSet::for_task(&bundle, task_id, 1, SimOptions::default()).expect("sim");
+            let SimSet {
+                mut backend,
+                mut perception,
+                mut judge,
+                oracle,
+                ..
+            } = SimSet::for_task(&bundle, task_id, 1, SimOptions::default()).expect("sim");
             let spec = TrialSpec {
                 instruction: task.instructions[0].clone(),
                 task_id: Some(task_id.into()),
@@ -40,7 +49,17 @@ fn bench(c: &mut Criterion) {
                 out_dir: tmp.path().join(format!("t{n}")),
                 cancel: bumble_vlm::Cancel::new(),
             };
-            let r = rt.block_on(run_trial(&bundle, &world, &spec, &mut backend, &mut perception, Arc::new(oracle), Some(&mut judge), &ltm, &mut |_| {}));
+            let r = rt.block_on(run_trial(
+                &bundle,
+                &world,
+                &spec,
+                &mut backend,
+                &mut perception,
+                Arc::new(oracle),
+                Some(&mut judge),
+                &ltm,
+                &mut |_| {},
+            ));
             assert_eq!(r.success, Some(true), "{}", r.reason);
         })
     });
