@@ -14,23 +14,23 @@ landmarks:
   - { id: lounge_1, floor: 1, pose: [20.0, 9.2, -1.571], image: landmarks/lounge_1.png, room: lounge }
   - { id: storage_1, floor: 1, pose: [3.25, 14.8, 1.571], image: landmarks/storage_1.png, room: storage }
   - { id: copy_room_1, floor: 1, pose: [8.9, 14.8, 1.571], image: landmarks/copy_room_1.png, room: copy room }
-  - { id: office_101, floor: 1, pose: [10.2, 20.75, 3.142], image: landmarks/office_101.png, room: office }
-  - { id: office_102, floor: 1, pose: [15.8, 15.7, 0.0], image: landmarks/office_102.png, room: office }
+  - { id: office_101, floor: 1, pose: [5.1, 20.75, 3.142], image: landmarks/office_101.png, room: office }
+  - { id: office_102, floor: 1, pose: [20.9, 15.7, 0.0], image: landmarks/office_102.png, room: office }
   - { id: mail_room_1, floor: 1, pose: [15.8, 20.85, 0.0], image: landmarks/mail_room_1.png, room: mail room }
-  - { id: elevator_1, floor: 1, pose: [13.0, 22.3, 1.571], image: landmarks/elevator_1.png, room: elevator lobby, elevator: lift }
+  - { id: elevator_1, floor: 1, pose: [13.0, 22.3, 1.371], image: landmarks/elevator_1.png, room: elevator lobby, elevator: lift }
   - { id: hall_w_2, floor: 2, pose: [5.0, 12.0, 0.0], image: landmarks/hall_w_2.png, room: corridor }
   - { id: hall_c_2, floor: 2, pose: [13.0, 12.0, 0.0], image: landmarks/hall_c_2.png, room: corridor }
   - { id: hall_e_2, floor: 2, pose: [21.0, 12.0, 0.0], image: landmarks/hall_e_2.png, room: corridor }
   - { id: wing_2, floor: 2, pose: [13.0, 18.0, 1.571], image: landmarks/wing_2.png, room: corridor }
-  - { id: office_201, floor: 2, pose: [4.25, 9.2, -1.571], image: landmarks/office_201.png, room: office }
+  - { id: office_201, floor: 2, pose: [4.25, 5.1, -1.571], image: landmarks/office_201.png, room: office }
   - { id: kitchen_2, floor: 2, pose: [11.5, 9.2, -1.571], image: landmarks/kitchen_2.png, room: kitchen }
   - { id: lounge_2, floor: 2, pose: [20.0, 9.2, -1.571], image: landmarks/lounge_2.png, room: lounge }
   - { id: shower_room_2, floor: 2, pose: [3.25, 14.8, 1.571], image: landmarks/shower_room_2.png, room: shower room }
   - { id: storage_2, floor: 2, pose: [8.9, 14.8, 1.571], image: landmarks/storage_2.png, room: storage }
-  - { id: office_202, floor: 2, pose: [10.2, 20.75, 3.142], image: landmarks/office_202.png, room: office }
-  - { id: office_203, floor: 2, pose: [15.8, 15.7, 0.0], image: landmarks/office_203.png, room: office }
+  - { id: office_202, floor: 2, pose: [5.1, 20.75, 3.142], image: landmarks/office_202.png, room: office }
+  - { id: office_203, floor: 2, pose: [20.9, 15.7, 0.0], image: landmarks/office_203.png, room: office }
   - { id: supply_room_2, floor: 2, pose: [15.8, 20.85, 0.0], image: landmarks/supply_room_2.png, room: supply room }
-  - { id: elevator_2, floor: 2, pose: [13.0, 22.3, 1.571], image: landmarks/elevator_2.png, room: elevator lobby, elevator: lift }
+  - { id: elevator_2, floor: 2, pose: [13.0, 22.3, 1.371], image: landmarks/elevator_2.png, room: elevator lobby, elevator: lift }
 edges:
   - { from: hall_w_1, to: hall_c_1 }
   - { from: hall_c_1, to: hall_e_1 }

@@ -120,7 +120,6 @@ async fn oracle_solves_the_diet_soda_task_in_b2_and_b3() {
 
 /// The same in b1 (start on another floor than the kitchen).
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-#[ignore = "the simulator's oracle alternates between the floor-2 elevator and kitchen landmarks in b1 today"]
 async fn oracle_solves_the_diet_soda_task_in_b1() {
     solve(&["b1_diet_soda"]).await;
 }

@@ -39,18 +39,27 @@ struct SkillInfo {
     generators: Vec<String>,
     push_step_m: f64,
     push_directions: Vec<String>,
+    move_step_m: f64,
+    move_directions: Vec<String>,
 }
 
 /// What the oracle means to do this step.
 #[derive(Debug, Clone, PartialEq)]
 enum Intent {
     GoTo(String),
-    Call { up: bool },
+    Call {
+        up: bool,
+    },
     Ride(i32),
     Near(u32),
     Pick(u32),
     MoveToward(u32),
-    Push { instance: u32, mode: PushMode },
+    /// A base move in this direction (a viewpoint change).
+    Move(String),
+    Push {
+        instance: u32,
+        mode: PushMode,
+    },
     Open(Side),
     Done,
 }
@@ -75,6 +84,10 @@ struct Memo {
     intent: Option<Intent>,
     row: Option<Row>,
     stuck: BTreeSet<u32>,
+    /// Where the robot has been asked to decide from (floor, pose), oldest first.
+    visited: Vec<(i32, Pose2)>,
+    /// The object the oracle set out to fetch (kept while it still answers the predicate).
+    target: Option<String>,
 }
 
 /// The privileged oracle decider.
@@ -95,6 +108,10 @@ fn skill_infos(bundle: &Bundle) -> Vec<SkillInfo> {
                 .parameters
                 .values()
                 .find(|p| p.generator.value == "push_directions");
+            let offsets = s
+                .parameters
+                .values()
+                .find(|p| p.generator.value == "base_offsets");
             SkillInfo {
                 name: s.name.value.clone(),
                 primitive: s.executor.primitive.value.clone(),
@@ -112,6 +129,14 @@ fn skill_infos(bundle: &Bundle) -> Vec<SkillInfo> {
                 push_directions: push
                     .and_then(|p| p.directions.clone())
                     .unwrap_or_else(|| vec!["forward".into(), "left".into(), "right".into()]),
+                move_step_m: offsets.and_then(|p| p.step_m).unwrap_or(0.3),
+                move_directions: offsets
+                    .and_then(|p| p.directions.clone())
+                    .unwrap_or_else(|| {
+                        ["forward", "backward", "left", "right"]
+                            .map(String::from)
+                            .to_vec()
+                    }),
             }
         })
         .collect()
@@ -127,6 +152,45 @@ fn direction_vector(name: &str, yaw: f64) -> Option<Vector2<f64>> {
         _ => return None,
     };
     Some(Vector2::new((yaw + off).cos(), (yaw + off).sin()))
+}
+
+/// An angle in (-π, π].
+fn wrap_angle(a: f64) -> f64 {
+    (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI
+}
+
+/// Two poses within 0.15 m and about 17° of each other.
+fn same_pose(a: Pose2, b: Pose2) -> bool {
+    (a.position() - b.position()).norm() < 0.15 && wrap_angle(a.yaw_rad - b.yaw_rad).abs() < 0.3
+}
+
+/// The landmark of the room a point is in: the nearest landmark of the floor with a clear line
+/// of sight to it in the map (the last 0.6 m, furniture blocks, excepted), else the nearest one.
+fn room_landmark(sim: &Sim, floor: i32, p: Point2<f64>) -> Option<&crate::world::SimLandmark> {
+    let grid = &sim.floors.get(&floor)?.grid;
+    let clear = |a: Point2<f64>| {
+        let v = p - a;
+        let len = v.norm();
+        let n = (len / 0.05).ceil() as usize;
+        (0..=n).all(|i| {
+            let q = a + v * (i as f64 / n.max(1) as f64);
+            (p - q).norm() < 0.6
+                || grid
+                    .world_to_cell(q.x, q.y)
+                    .is_some_and(|c| !grid.is_occupied(c))
+        })
+    };
+    let by_distance = |a: &&crate::world::SimLandmark, b: &&crate::world::SimLandmark| {
+        (a.pose.position() - p)
+            .norm()
+            .total_cmp(&(b.pose.position() - p).norm())
+            .then(a.id.cmp(&b.id))
+    };
+    let on_floor = || sim.landmarks.iter().filter(|l| l.floor == floor);
+    on_floor()
+        .filter(|l| clear(l.pose.position()))
+        .min_by(by_distance)
+        .or_else(|| on_floor().min_by(by_distance))
 }
 
 fn visible_counts(sim: &Sim) -> BTreeMap<u32, usize> {
@@ -160,7 +224,7 @@ impl Oracle {
             Intent::Ride(_) => s.primitive == "press_button" && s.action.as_deref() == Some("ride"),
             Intent::Near(_) => s.primitive == "navigate_near",
             Intent::Pick(_) => s.primitive == "pick",
-            Intent::MoveToward(_) => s.primitive == "move_base_relative",
+            Intent::MoveToward(_) | Intent::Move(_) => s.primitive == "move_base_relative",
             Intent::Push { .. } => s.primitive == "push",
             Intent::Open(_) => s.primitive == "open_door",
             Intent::Done => s.primitive == "done",
@@ -174,7 +238,7 @@ impl Oracle {
     // ───────────────────────── planning ─────────────────────────
 
     /// The next intent, a subtask and the reasoning.
-    fn decide(&self, sim: &Sim, memo: &mut Memo) -> (Intent, String, String) {
+    fn decide(&self, sim: &mut Sim, memo: &mut Memo) -> (Intent, String, String) {
         let Some(pred) = &self.predicate else {
             return (
                 Intent::Done,
@@ -202,16 +266,18 @@ impl Oracle {
     fn goal_step(
         &self,
         pred: &Predicate,
-        sim: &Sim,
+        sim: &mut Sim,
         memo: &mut Memo,
     ) -> Option<(Intent, String, String)> {
         match pred {
             Predicate::AllOf(ps) => ps
                 .iter()
                 .filter(|p| !judge::evaluate(p, sim).success)
+                .collect::<Vec<_>>()
+                .into_iter()
                 .find_map(|p| self.goal_step(p, sim, memo)),
             Predicate::AnyOf(ps) => ps.iter().find_map(|p| self.goal_step(p, sim, memo)),
-            Predicate::Holding(filter) => self.hold_step(filter, sim),
+            Predicate::Holding(filter) => self.hold_step(filter, sim, memo),
             Predicate::RobotAt { landmark, .. } => {
                 let l = sim.landmark(landmark)?;
                 self.reach_landmark(sim, &l.id.clone(), l.floor)
@@ -286,16 +352,29 @@ impl Oracle {
                 format!("the call button is {d:.2} m away, too far to press"),
             ));
         }
+        // the nearest elevator landmark of an elevator that stops on both floors
+        let serves = |e: &str| {
+            sim.elevators
+                .iter()
+                .any(|x| x.id == e && x.stops.contains_key(&here) && x.stops.contains_key(&floor))
+        };
         let lm = sim
             .landmarks
             .iter()
-            .find(|l| l.floor == here && l.elevator.is_some())?;
+            .filter(|l| l.floor == here && l.elevator.as_deref().is_some_and(serves))
+            .min_by(|a, b| {
+                (a.pose.position() - p)
+                    .norm()
+                    .total_cmp(&(b.pose.position() - p).norm())
+                    .then(a.id.cmp(&b.id))
+            })?;
         if (lm.pose.position() - p).norm() < 1.2 {
             // the call panel is not in view from the landmark: shift the base toward it
-            let hidden = sim
-                .buttons
-                .iter()
-                .find(|b| b.floor == here && b.kind == ButtonKind::Call { up })?;
+            let hidden = sim.buttons.iter().find(|b| {
+                b.floor == here
+                    && b.kind == ButtonKind::Call { up }
+                    && lm.elevator.as_deref() == Some(b.elevator.as_str())
+            })?;
             self.best_move(sim, hidden.instance, false)?;
             return Some((
                 Intent::MoveToward(hidden.instance),
@@ -394,28 +473,71 @@ impl Oracle {
         ))
     }
 
-    fn hold_step(&self, filter: &ObjectFilter, sim: &Sim) -> Option<(Intent, String, String)> {
+    fn hold_step(
+        &self,
+        filter: &ObjectFilter,
+        sim: &mut Sim,
+        memo: &mut Memo,
+    ) -> Option<(Intent, String, String)> {
         if sim.robot.holding.is_some() {
             return None;
         }
         let here = sim.robot.floor;
-        let mut cands: Vec<&crate::world::SimObject> = sim
-            .objects
-            .iter()
-            .filter(|o| !o.held && matches(filter, o) && o.has_tag("graspable"))
-            .collect();
         let p = sim.robot.pose.position();
-        cands.sort_by(|a, b| {
-            (a.floor != here)
-                .cmp(&(b.floor != here))
-                .then(
-                    (a.pose.position() - p)
-                        .norm()
-                        .total_cmp(&(b.pose.position() - p).norm()),
-                )
-                .then(a.id.cmp(&b.id))
-        });
-        let target = *cands.first()?;
+        let reach = sim.robot.arm_reach_m;
+        let valid =
+            |o: &crate::world::SimObject| !o.held && matches(filter, o) && o.has_tag("graspable");
+        let counts = visible_counts(sim);
+        let seen = |o: &crate::world::SimObject| {
+            o.floor == here && counts.get(&o.instance).copied().unwrap_or(0) >= VISIBLE_PX
+        };
+        let kept = memo
+            .target
+            .as_ref()
+            .and_then(|id| sim.object(id))
+            .filter(|o| valid(o))
+            // a target in view is preferred to one out of view
+            .filter(|o| seen(o) || !sim.objects.iter().any(|x| valid(x) && seen(x)))
+            .map(|o| o.id.clone());
+        let target_id = match kept {
+            Some(id) => id,
+            None => {
+                // nearest first on this floor, objects the arm can reach from free ground first
+                let mut cands: Vec<(bool, bool, bool, f64, String)> = sim
+                    .objects
+                    .iter()
+                    .filter(|o| valid(o))
+                    .map(|o| {
+                        let reachable = sim.floors.get(&o.floor).is_some_and(|fl| {
+                            crate::world::arm_can_reach(
+                                fl,
+                                &sim.furniture,
+                                o.floor,
+                                o.pose.position(),
+                                reach + 0.06,
+                            )
+                        });
+                        (
+                            o.floor != here,
+                            !reachable,
+                            !seen(o),
+                            (o.pose.position() - p).norm(),
+                            o.id.clone(),
+                        )
+                    })
+                    .collect();
+                cands.sort_by(|a, b| {
+                    a.0.cmp(&b.0)
+                        .then(a.1.cmp(&b.1))
+                        .then(a.2.cmp(&b.2))
+                        .then(a.3.total_cmp(&b.3))
+                        .then(a.4.cmp(&b.4))
+                });
+                cands.first()?.4.clone()
+            }
+        };
+        memo.target = Some(target_id.clone());
+        let target = sim.object(&target_id)?.clone();
         let what = format!(
             "{} ({})",
             target.id,
@@ -431,10 +553,9 @@ impl Oracle {
                 format!("{}; the target {what} is on floor {}", step.2, target.floor),
             ));
         }
-        let counts = visible_counts(sim);
         let visible = counts.get(&target.instance).copied().unwrap_or(0) >= VISIBLE_PX;
         let d = target.distance_from(p);
-        if visible && d <= sim.robot.arm_reach_m {
+        if visible && d <= reach {
             let nan_before = matches!(&sim.last, Some((prim, o)) if prim == "pick" && o.failure == Some(FailureKind::DepthInvalid));
             if nan_before && self.best_move(sim, target.instance, true).is_some() {
                 return Some((
@@ -467,21 +588,16 @@ impl Oracle {
             // no way to change floors from here: never walk to a landmark of another floor
             return None;
         }
-        let room = sim.nearest_landmark(target.floor, target.pose.position())?;
+        let room = room_landmark(sim, target.floor, target.pose.position())?.clone();
         let at_room = (room.pose.position() - p).norm() < 0.3;
-        if visible
-            && (at_room || d <= 4.0)
-            && let Some(goal) = self.approach_goal(sim, target.instance)
-        {
-            return Some(self.walk_to(
-                sim,
-                goal,
-                Intent::Near(target.instance),
-                "go next to the object".into(),
-                format!("{what} is visible {d:.2} m away"),
-            ));
+        if let Some(step) = self.view_step(sim, memo, &target, &what, at_room) {
+            return Some(step);
         }
-        if !at_room {
+        let room_visited = memo
+            .visited
+            .iter()
+            .any(|(f, v)| *f == room.floor && same_pose(*v, room.pose));
+        if !at_room && !room_visited {
             return Some(self.walk_to(
                 sim,
                 room.pose.position(),
@@ -496,23 +612,14 @@ impl Oracle {
         None
     }
 
-    fn approach_goal(&self, sim: &Sim, instance: u32) -> Option<Point2<f64>> {
+    /// Where `navigate_near` would take the robot for a thing (the primitive's own approach).
+    fn near_pose(sim: &Sim, instance: u32) -> Option<Pose2> {
         let fl = sim.floors.get(&sim.robot.floor)?;
+        let points = sim.thing_points(sim.thing(instance)?);
+        if points.is_empty() {
+            return None;
+        }
         let overlays = sim.overlays(sim.robot.floor, None);
-        let points: Vec<nalgebra::Point3<f64>> = match sim.thing(instance)? {
-            Thing::Object(i) => sim.objects[i]
-                .footprint()
-                .vertices(sim.objects[i].pose)
-                .into_iter()
-                .map(|p| nalgebra::Point3::new(p.x, p.y, 0.0))
-                .collect(),
-            Thing::Button(i) => vec![nalgebra::Point3::new(
-                sim.buttons[i].center.x,
-                sim.buttons[i].center.y,
-                0.0,
-            )],
-            _ => return None,
-        };
         bumble_geom::camera::approach_pose(
             &fl.inflated,
             &overlays,
@@ -520,7 +627,144 @@ impl Oracle {
             sim.robot.pose.position(),
             1.0,
         )
-        .map(|p| p.position())
+    }
+
+    /// Pixels of `instance` a frame taken from `pose` on the robot's floor would show.
+    fn pixels_from(sim: &mut Sim, pose: Pose2, instance: u32) -> usize {
+        let floor = sim.robot.floor;
+        sim.render_at(floor, pose)
+            .map(|out| out.instance.iter().filter(|&&i| i == instance).count())
+            .unwrap_or(0)
+    }
+
+    /// A change of viewpoint that brings the target into view (within reach when it can): next
+    /// to a visible object, to a landmark of this floor, or a base move; each predicted pose is
+    /// rendered from ground truth. Poses already decided from are not revisited. Without a pose
+    /// that shows the target, a move that gets closer to it when the robot is near it.
+    fn view_step(
+        &self,
+        sim: &mut Sim,
+        memo: &Memo,
+        target: &crate::world::SimObject,
+        what: &str,
+        at_room: bool,
+    ) -> Option<(Intent, String, String)> {
+        let floor = sim.robot.floor;
+        let here = sim.robot.pose;
+        let reach = sim.robot.arm_reach_m;
+        let k = sim.robot.camera.intrinsics;
+        let half_fov = (f64::from(k.width) / 2.0 / k.fx).atan();
+        let mut options: Vec<(Intent, Pose2, String)> = Vec::new();
+        if self.skill_for(&Intent::Near(0)).is_some() {
+            let counts = visible_counts(sim);
+            for (&id, &n) in &counts {
+                if n < VISIBLE_PX {
+                    continue;
+                }
+                let Some(Thing::Object(i)) = sim.thing(id) else {
+                    continue;
+                };
+                if let Some(pose) = Self::near_pose(sim, id) {
+                    let name = sim.objects[i].category.replace('_', " ");
+                    options.push((Intent::Near(id), pose, format!("go next to the {name}")));
+                }
+            }
+        }
+        if self.skill_for(&Intent::GoTo(String::new())).is_some() {
+            for l in sim.landmarks.iter().filter(|l| l.floor == floor) {
+                options.push((
+                    Intent::GoTo(l.id.clone()),
+                    l.pose,
+                    format!("go to {}", l.room.clone().unwrap_or_else(|| l.id.clone())),
+                ));
+            }
+        }
+        if let Some(skill) = self.skill_for(&Intent::Move(String::new())) {
+            for dir in &skill.move_directions {
+                let Some(v) = direction_vector(dir, here.yaw_rad) else {
+                    continue;
+                };
+                if self.move_free(sim, v * skill.move_step_m) {
+                    let q = here.position() + v * skill.move_step_m;
+                    options.push((
+                        Intent::Move(dir.clone()),
+                        Pose2::new(q.x, q.y, here.yaw_rad),
+                        format!("move the base {dir}"),
+                    ));
+                }
+            }
+        }
+        let d_now = target.distance_from(here.position());
+        let explore = at_room || d_now <= 5.0;
+        let mut best: Option<((u8, f64), usize, usize)> = None;
+        for (k, (_, pose, _)) in options.iter().enumerate() {
+            if same_pose(*pose, here)
+                || memo
+                    .visited
+                    .iter()
+                    .any(|(f, v)| *f == floor && same_pose(*v, *pose))
+            {
+                continue;
+            }
+            let d = target.distance_from(pose.position());
+            let to = target.pose.position() - pose.position();
+            let bearing = wrap_angle(to.y.atan2(to.x) - pose.yaw_rad);
+            let in_fov = bearing.abs() <= half_fov + 0.05;
+            let px = if d <= 6.0 && in_fov {
+                Self::pixels_from(sim, *pose, target.instance)
+            } else {
+                0
+            };
+            let seen = px >= VISIBLE_PX + 10;
+            let rank = if seen && d <= reach {
+                0
+            } else if seen {
+                1
+            } else if explore && in_fov && d < d_now - 0.2 {
+                2
+            } else if explore && d < d_now - 0.2 {
+                3
+            } else {
+                continue;
+            };
+            if best.is_none_or(|b| (rank, d) < b.0) {
+                best = Some(((rank, d), k, px));
+            }
+        }
+        let ((rank, d), k, px) = best?;
+        let (intent, pose, subtask) = options.swap_remove(k);
+        let why = match rank {
+            0 => format!("from there {what} is in view ({px} px) and within reach ({d:.2} m)"),
+            1 => format!("from there {what} is in view ({px} px), {d:.2} m away"),
+            _ => format!("{what} is not in view; that gets closer to it ({d:.2} m)"),
+        };
+        Some(match &intent {
+            Intent::Move(_) => (intent, subtask, why),
+            _ => self.walk_to(sim, pose.position(), intent, subtask, why),
+        })
+    }
+
+    /// Whether a base move by `delta` (map frame) is collision-free.
+    fn move_free(&self, sim: &Sim, delta: Vector2<f64>) -> bool {
+        let Some(fl) = sim.floors.get(&sim.robot.floor) else {
+            return false;
+        };
+        let overlays = sim.overlays(sim.robot.floor, None);
+        let foot = Footprint::Circle {
+            radius_m: sim.robot.footprint_radius_m,
+        };
+        [0.5, 1.0].iter().all(|f| {
+            let q = sim.robot.pose.position() + delta * *f;
+            matches!(
+                footprint_collision(
+                    &fl.grid,
+                    &overlays,
+                    &foot,
+                    Pose2::new(q.x, q.y, sim.robot.pose.yaw_rad)
+                ),
+                Ok(None)
+            )
+        })
     }
 
     /// The best feasible 0.3 m base move toward an object (or, with `any`, any feasible move
@@ -774,12 +1018,20 @@ impl Oracle {
 
     // ───────────────────────── answering ─────────────────────────
 
-    fn skill_selection(&self, sim: &Sim, skills: &[String]) -> Value {
+    fn skill_selection(&self, sim: &mut Sim, skills: &[String]) -> Value {
         let mut memo = self
             .memo
             .lock()
             .unwrap_or_else(std::sync::PoisonError::into_inner);
         let (mut intent, mut subtask, mut reasoning) = self.decide(sim, &mut memo);
+        let now = (sim.robot.floor, sim.robot.pose);
+        if memo
+            .visited
+            .last()
+            .is_none_or(|(f, v)| *f != now.0 || !same_pose(*v, now.1))
+        {
+            memo.visited.push(now);
+        }
         let mut name = self.skill_for(&intent).map(|s| s.name.clone());
         if name.as_ref().is_none_or(|n| !skills.contains(n)) {
             reasoning = format!("{reasoning}; no offered skill does that, so stop");
@@ -874,6 +1126,15 @@ impl Oracle {
                 )
             }
             "base_offsets" => {
+                if let Intent::Move(dir) = intent {
+                    return (
+                        find(&|c| {
+                            c.payload.get("direction").and_then(Value::as_str) == Some(dir.as_str())
+                                || c.id == *dir
+                        }),
+                        format!("the move {dir} changes the viewpoint"),
+                    );
+                }
                 let Intent::MoveToward(i) = intent else {
                     return (None, "no base move was intended".into());
                 };
@@ -926,7 +1187,7 @@ impl Oracle {
 
     fn parameter(
         &self,
-        sim: &Sim,
+        sim: &mut Sim,
         parameter: &str,
         generator: &str,
         candidates: &[CandidateInfo],
@@ -981,15 +1242,15 @@ impl VlmProvider for Oracle {
 
     async fn complete(&self, request: &VlmRequest) -> Result<VlmResponse, VlmError> {
         let answer = {
-            let sim = self.handle.lock();
+            let mut sim = self.handle.lock();
             match &request.query {
-                Query::SkillSelection { skills, .. } => self.skill_selection(&sim, skills),
+                Query::SkillSelection { skills, .. } => self.skill_selection(&mut sim, skills),
                 Query::Parameter {
                     parameter,
                     generator,
                     candidates,
                     ..
-                } => self.parameter(&sim, parameter, generator, candidates),
+                } => self.parameter(&mut sim, parameter, generator, candidates),
                 Query::Lesson => {
                     json!({"lesson": "[privileged oracle] the oracle draws no lessons; it reads ground truth"})
                 }

@@ -354,7 +354,8 @@ impl Sim {
         Outcome::fail(FailureKind::PathBlocked, reason).with("travelled_m", round3(travelled))
     }
 
-    fn thing_points(&self, thing: Thing) -> Vec<Point3<f64>> {
+    /// The floor points of a thing (its footprint outline), for approach poses.
+    pub(crate) fn thing_points(&self, thing: Thing) -> Vec<Point3<f64>> {
         match thing {
             Thing::Object(i) => self.objects[i].overlay().shape_points(),
             Thing::Furniture(i) => self.furniture[i].overlay().shape_points(),

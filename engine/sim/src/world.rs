@@ -679,7 +679,12 @@ impl Sim {
                     let f = furniture.iter().find(|f| f.id == fid).ok_or_else(|| {
                         SimError::Scene(format!("slot names unknown furniture `{fid}`"))
                     })?;
-                    let Some(pose) = spot_on_top(f, &obj, &objects, &mut rng) else {
+                    let reachable = |p: Point2<f64>| {
+                        floors.get(&f.floor).is_some_and(|fl: &SimFloor| {
+                            arm_can_reach(fl, &furniture, f.floor, p, robot_cfg.arm_reach_m)
+                        })
+                    };
+                    let Some(pose) = spot_on_top(f, &obj, &objects, &reachable, &mut rng) else {
                         continue;
                     };
                     obj.floor = f.floor;
@@ -1128,12 +1133,48 @@ fn blank_object(spec: &ObjectSpec, role: &str) -> Result<SimObject, SimError> {
     })
 }
 
-/// A free spot on a furniture top near its edge (so the arm can reach it from the side),
-/// not overlapping objects already there.
+/// Whether a base can stand on free ground (walls and furniture) with `p` within the arm's reach
+/// (less a margin), so an object placed there can be picked up.
+pub(crate) fn arm_can_reach(
+    fl: &SimFloor,
+    furniture: &[SimFurniture],
+    floor: i32,
+    p: Point2<f64>,
+    reach_m: f64,
+) -> bool {
+    let radius = fl.inflated.radius_m();
+    let overlays: Vec<Overlay> = furniture
+        .iter()
+        .filter(|f| f.floor == floor)
+        .map(SimFurniture::overlay)
+        .collect();
+    let max_r = reach_m - 0.08;
+    let mut r = radius;
+    while r <= max_r {
+        for k in 0..48 {
+            let a = f64::from(k) * std::f64::consts::TAU / 48.0;
+            let q = p + Vector2::new(a.cos(), a.sin()) * r;
+            let free = fl
+                .grid
+                .world_to_cell(q.x, q.y)
+                .is_some_and(|c| !fl.inflated.is_blocked(c))
+                && overlays.iter().all(|o| o.distance_m(q) >= radius + 0.02);
+            if free {
+                return true;
+            }
+        }
+        r += 0.04;
+    }
+    false
+}
+
+/// A free spot on a furniture top near its edge (so the arm can reach it from the side: a spot
+/// the arm cannot reach from free ground is drawn again), not overlapping objects already there.
 fn spot_on_top(
     f: &SimFurniture,
     obj: &SimObject,
     placed: &[SimObject],
+    reachable: &dyn Fn(Point2<f64>) -> bool,
     rng: &mut ChaCha8Rng,
 ) -> Option<Pose2> {
     let r = obj.size_m[0].max(obj.size_m[1]) / 2.0;
@@ -1160,7 +1201,7 @@ fn spot_on_top(
                 let ro = o.size_m[0].max(o.size_m[1]) / 2.0;
                 (o.pose.position() - p).norm() > r + ro + 0.03
             });
-        if clear {
+        if clear && reachable(p) {
             return Some(Pose2::new(p.x, p.y, f.yaw_rad));
         }
     }

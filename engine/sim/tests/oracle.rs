@@ -63,24 +63,27 @@ fn oracle_trials_are_deterministic_and_take_the_paper_route() {
     assert_eq!(skills.last(), Some(&"done"));
 }
 
-/// The shipped buildings (repository root bundle). Ignored by default: the buildings are being
-/// written; run with `cargo test -p bumble-sim --test oracle -- --ignored` (SEEDS=N limits seeds).
-#[test]
-#[ignore]
-fn oracle_solves_the_shipped_buildings() {
+fn shipped_bundle() -> bumble_bundle::Bundle {
     let root = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..");
-    let bundle = match bumble_bundle::Bundle::load(&root) {
+    match bumble_bundle::Bundle::load(&root) {
         Ok(b) => b,
         Err(r) => panic!("{}", r.human()),
-    };
-    let seeds: u64 = std::env::var("SEEDS")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(10);
+    }
+}
+
+/// Runs the oracle on the shipped tasks the filter keeps, every instruction variant (or only the
+/// first), seeds `1..=seeds`; panics listing the failures.
+fn solve_shipped(keep: &dyn Fn(&str) -> bool, all_variants: bool, seeds: u64) {
+    let bundle = shipped_bundle();
     let (mut ok, mut failures) = (0, Vec::new());
     for bb in bundle.buildings.values() {
-        for task in &bb.tasks {
-            for (vi, instruction) in task.instructions.iter().enumerate() {
+        for task in bb.tasks.iter().filter(|t| keep(&t.id.value)) {
+            let variants = if all_variants {
+                task.instructions.len()
+            } else {
+                1
+            };
+            for (vi, instruction) in task.instructions.iter().take(variants).enumerate() {
                 for seed in 1..=seeds {
                     let mut set = bumble_sim::SimSet::for_task(
                         &bundle,
@@ -112,4 +115,39 @@ fn oracle_solves_the_shipped_buildings() {
     }
     eprintln!("{ok} solved, {} failed", failures.len());
     assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
+
+/// A representative subset of the shipped buildings (repository root bundle), fast enough for
+/// CI: every building's diet-soda and sky-marker tasks, first instruction, seeds 1–3.
+#[test]
+fn oracle_solves_the_shipped_soda_and_marker_tasks_for_seeds_1_to_3() {
+    solve_shipped(
+        &|id| id.ends_with("_diet_soda") || id.ends_with("_marker_sky"),
+        false,
+        3,
+    );
+}
+
+/// Every fetch task of the shipped buildings (diet soda, cluttered, markers, spill, moisture),
+/// every instruction variant. Seeds 1–3 by default; `SEEDS=10` for the full sweep.
+#[test]
+#[ignore = "slow: the sweep over every fetch task; run with --ignored (SEEDS=N sets the seeds)"]
+fn oracle_solves_the_shipped_fetch_tasks() {
+    let seeds: u64 = std::env::var("SEEDS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(3);
+    solve_shipped(&|id| !id.ends_with("_chairs"), true, seeds);
+}
+
+/// The chair-row task of b1: not solved yet (chairs out of view from the reception landmark
+/// are skipped and the row is only partly formed).
+#[test]
+#[ignore = "b1_chairs: the oracle forms only part of the row today"]
+fn oracle_solves_the_shipped_chairs_task() {
+    let seeds: u64 = std::env::var("SEEDS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(3);
+    solve_shipped(&|id| id.ends_with("_chairs"), true, seeds);
 }
