@@ -77,6 +77,8 @@ enum PushMode {
 struct Row {
     normal: Vector2<f64>,
     offset_m: f64,
+    /// The landmark position and radius the objects must stay within (an `objects_near`).
+    near: Option<(Point2<f64>, f64)>,
 }
 
 #[derive(Debug, Default)]
@@ -84,6 +86,8 @@ struct Memo {
     intent: Option<Intent>,
     row: Option<Row>,
     stuck: BTreeSet<u32>,
+    /// Viewpoints chosen to push chairs from (floor, pose), oldest first.
+    row_views: Vec<(i32, Pose2)>,
     /// Where the robot has been asked to decide from (floor, pose), oldest first.
     visited: Vec<(i32, Pose2)>,
     /// The object the oracle set out to fetch (kept while it still answers the predicate).
@@ -637,27 +641,23 @@ impl Oracle {
             .unwrap_or(0)
     }
 
-    /// A change of viewpoint that brings the target into view (within reach when it can): next
-    /// to a visible object, to a landmark of this floor, or a base move; each predicted pose is
-    /// rendered from ground truth. Poses already decided from are not revisited. Without a pose
-    /// that shows the target, a move that gets closer to it when the robot is near it.
-    fn view_step(
+    /// The viewpoints one step away: next to a visible object, a landmark of this floor, a base
+    /// move (each with the pose it leads to).
+    fn view_options(&self, sim: &Sim) -> Vec<(Intent, Pose2, String)> {
+        self.view_options_with(sim, &visible_counts(sim))
+    }
+
+    /// [`Self::view_options`] for the robot's pose with these instance pixel counts in view.
+    fn view_options_with(
         &self,
-        sim: &mut Sim,
-        memo: &Memo,
-        target: &crate::world::SimObject,
-        what: &str,
-        at_room: bool,
-    ) -> Option<(Intent, String, String)> {
+        sim: &Sim,
+        counts: &BTreeMap<u32, usize>,
+    ) -> Vec<(Intent, Pose2, String)> {
         let floor = sim.robot.floor;
         let here = sim.robot.pose;
-        let reach = sim.robot.arm_reach_m;
-        let k = sim.robot.camera.intrinsics;
-        let half_fov = (f64::from(k.width) / 2.0 / k.fx).atan();
         let mut options: Vec<(Intent, Pose2, String)> = Vec::new();
         if self.skill_for(&Intent::Near(0)).is_some() {
-            let counts = visible_counts(sim);
-            for (&id, &n) in &counts {
+            for (&id, &n) in counts {
                 if n < VISIBLE_PX {
                     continue;
                 }
@@ -694,6 +694,27 @@ impl Oracle {
                 }
             }
         }
+        options
+    }
+
+    /// A change of viewpoint that brings the target into view (within reach when it can): next
+    /// to a visible object, to a landmark of this floor, or a base move; each predicted pose is
+    /// rendered from ground truth. Poses already decided from are not revisited. Without a pose
+    /// that shows the target, a move that gets closer to it when the robot is near it.
+    fn view_step(
+        &self,
+        sim: &mut Sim,
+        memo: &Memo,
+        target: &crate::world::SimObject,
+        what: &str,
+        at_room: bool,
+    ) -> Option<(Intent, String, String)> {
+        let floor = sim.robot.floor;
+        let here = sim.robot.pose;
+        let reach = sim.robot.arm_reach_m;
+        let k = sim.robot.camera.intrinsics;
+        let half_fov = (f64::from(k.width) / 2.0 / k.fx).atan();
+        let mut options = self.view_options(sim);
         let d_now = target.distance_from(here.position());
         let explore = at_room || d_now <= 5.0;
         let mut best: Option<((u8, f64), usize, usize)> = None;
@@ -844,6 +865,7 @@ impl Oracle {
     /// Where an object would end after a push in a map direction: (end, travelled, hit).
     fn simulate_push(
         sim: &Sim,
+        robot: Point2<f64>,
         instance: u32,
         dir: Vector2<f64>,
         distance_m: f64,
@@ -854,11 +876,7 @@ impl Oracle {
         let obj = &sim.objects[i];
         let fl = sim.floors.get(&sim.robot.floor)?;
         let mut obstacles = sim.overlays(sim.robot.floor, Some(&obj.id));
-        obstacles.push(Overlay::disc(
-            "robot",
-            sim.robot.pose.position(),
-            sim.robot.footprint_radius_m,
-        ));
+        obstacles.push(Overlay::disc("robot", robot, sim.robot.footprint_radius_m));
         let angle = dir.y.atan2(dir.x);
         match sweep_push(
             &fl.grid,
@@ -882,17 +900,19 @@ impl Oracle {
         }
     }
 
-    /// Scores a push for its mode (higher is better; None: not worth doing).
+    /// Scores a push by a robot at `robot` for its mode (higher is better; None: not worth doing).
+    #[allow(clippy::too_many_arguments)]
     fn push_score(
         &self,
         sim: &Sim,
+        robot: Point2<f64>,
         instance: u32,
         mode: &PushMode,
         row: Option<&Row>,
         dir: Vector2<f64>,
         distance_m: f64,
     ) -> Option<f64> {
-        let (end, hit) = Self::simulate_push(sim, instance, dir, distance_m)?;
+        let (end, hit) = Self::simulate_push(sim, robot, instance, dir, distance_m)?;
         let Some(Thing::Object(i)) = sim.thing(instance) else {
             return None;
         };
@@ -923,6 +943,15 @@ impl Oracle {
             }
             PushMode::Row => {
                 let row = row?;
+                if hit {
+                    return None;
+                }
+                if let Some((c, within)) = row.near
+                    && (end.position() - c).norm() > within - 0.1
+                    && (end.position() - c).norm() > (sim.objects[i].pose.position() - c).norm()
+                {
+                    return None;
+                }
                 let before =
                     (row.normal.dot(&sim.objects[i].pose.position().coords) - row.offset_m).abs();
                 let after = (row.normal.dot(&end.position().coords) - row.offset_m).abs();
@@ -931,89 +960,283 @@ impl Oracle {
         }
     }
 
+    /// The `objects_near` limit the task puts on the objects of `filter` (landmark position and
+    /// radius), if any.
+    fn near_limit(&self, sim: &Sim, filter: &ObjectFilter) -> Option<(Point2<f64>, f64)> {
+        fn find<'a>(p: &'a Predicate, filter: &ObjectFilter) -> Option<(&'a str, f64)> {
+            match p {
+                Predicate::ObjectsNear {
+                    filter: f,
+                    landmark,
+                    within_m,
+                    ..
+                } if f == filter => Some((landmark.as_str(), *within_m)),
+                Predicate::AllOf(ps) | Predicate::AnyOf(ps) => {
+                    ps.iter().find_map(|p| find(p, filter))
+                }
+                _ => None,
+            }
+        }
+        let (landmark, within) = find(self.predicate.as_ref()?, filter)?;
+        Some((sim.landmark(landmark)?.pose.position(), within))
+    }
+
+    /// The row the objects are pushed into, chosen from the robot's heading: along or across the
+    /// view, through one of the objects, the one that needs the least pushing (then residues of
+    /// the push step, then closeness to the robot).
+    fn plan_row(
+        sim: &Sim,
+        chairs: &[Point2<f64>],
+        step: f64,
+        near: Option<(Point2<f64>, f64)>,
+    ) -> Row {
+        let yaw = sim.robot.pose.yaw_rad;
+        let here = sim.robot.pose.position();
+        let mut best: Option<((f64, f64), Row)> = None;
+        for normal in [
+            Vector2::new(-yaw.sin(), yaw.cos()),
+            Vector2::new(yaw.cos(), yaw.sin()),
+        ] {
+            let lat: Vec<f64> = chairs.iter().map(|p| normal.dot(&p.coords)).collect();
+            for &c in &lat {
+                let total: f64 = lat.iter().map(|l| (l - c).abs()).sum();
+                let resid = lat
+                    .iter()
+                    .map(|l| {
+                        let r = (l - c).rem_euclid(step);
+                        r.min(step - r)
+                    })
+                    .fold(0.0, f64::max);
+                let key = (
+                    (total / step).round() + resid / step,
+                    (normal.dot(&here.coords) - c).abs(),
+                );
+                if best.as_ref().is_none_or(|b| key < b.0) {
+                    best = Some((
+                        key,
+                        Row {
+                            normal,
+                            offset_m: c,
+                            near,
+                        },
+                    ));
+                }
+            }
+        }
+        best.map_or(
+            Row {
+                normal: Vector2::new(1.0, 0.0),
+                offset_m: 0.0,
+                near,
+            },
+            |b| b.1,
+        )
+    }
+
+    /// The gain (metres toward the row) of the best push of `instance` by a robot at `pose`.
+    fn row_push_from(&self, sim: &Sim, pose: Pose2, instance: u32, row: &Row) -> Option<f64> {
+        let skill = self.push_skill()?;
+        let Some(Thing::Object(i)) = sim.thing(instance) else {
+            return None;
+        };
+        if sim.objects[i].distance_from(pose.position()) > sim.robot.push_range_m {
+            return None;
+        }
+        skill
+            .push_directions
+            .iter()
+            .filter_map(|d| direction_vector(d, pose.yaw_rad))
+            .filter_map(|v| {
+                self.push_score(
+                    sim,
+                    pose.position(),
+                    instance,
+                    &PushMode::Row,
+                    Some(row),
+                    v,
+                    skill.push_step_m,
+                )
+            })
+            .max_by(f64::total_cmp)
+    }
+
+    /// The first of `chairs` a robot at `pose` would see and could push toward the row.
+    fn row_pushable_at(
+        &self,
+        sim: &mut Sim,
+        pose: Pose2,
+        chairs: &[(u32, String, Point2<f64>)],
+        row: &Row,
+    ) -> Option<String> {
+        let k = sim.robot.camera.intrinsics;
+        let half_fov = (f64::from(k.width) / 2.0 / k.fx).atan();
+        for (instance, id, p) in chairs {
+            let to = p - pose.position();
+            let bearing = wrap_angle(to.y.atan2(to.x) - pose.yaw_rad);
+            if bearing.abs() > half_fov + 0.05 {
+                continue;
+            }
+            if self.row_push_from(sim, pose, *instance, row).is_some()
+                && Self::pixels_from(sim, pose, *instance) >= VISIBLE_PX + 10
+            {
+                return Some(id.clone());
+            }
+        }
+        None
+    }
+
     fn row_step(
         &self,
         filter: &ObjectFilter,
-        sim: &Sim,
+        sim: &mut Sim,
         memo: &mut Memo,
     ) -> Option<(Intent, String, String)> {
-        let chairs: Vec<&crate::world::SimObject> = sim
+        let chairs: Vec<(u32, String, Point2<f64>, i32)> = sim
             .objects
             .iter()
             .filter(|o| matches(filter, o) && o.on_floor())
+            .map(|o| (o.instance, o.id.clone(), o.pose.position(), o.floor))
             .collect();
-        let first = chairs.first()?;
-        let floor = first.floor;
+        let floor = chairs.first()?.3;
         let n = chairs.len() as f64;
         let c = chairs
             .iter()
-            .fold(Vector2::zeros(), |a, o| a + o.pose.position().coords / n);
-        let room = sim.nearest_landmark(floor, Point2::from(c))?;
+            .fold(Vector2::zeros(), |a, o| a + o.2.coords / n);
+        let room = sim.nearest_landmark(floor, Point2::from(c))?.clone();
         if sim.robot.floor != floor
             || sim.robot.in_elevator.is_some()
             || (memo.row.is_none()
                 && (room.pose.position() - sim.robot.pose.position()).norm() >= 0.3)
         {
-            return self.reach_landmark(sim, &room.id.clone(), floor);
+            return self.reach_landmark(sim, &room.id, floor);
         }
         let step = self.push_skill()?.push_step_m;
         if memo.row.is_none() {
-            // A row along the robot's view: left/right pushes move chairs across it both ways.
-            let yaw = sim.robot.pose.yaw_rad;
-            let normal = Vector2::new(-yaw.sin(), yaw.cos());
-            let lat: Vec<f64> = chairs
-                .iter()
-                .map(|o| normal.dot(&o.pose.position().coords))
-                .collect();
-            let resid = |c: f64| {
-                lat.iter()
-                    .map(|l| {
-                        let r = (l - c).rem_euclid(step);
-                        r.min(step - r)
-                    })
-                    .fold(0.0, f64::max)
-            };
-            let offset_m = lat
-                .iter()
-                .copied()
-                .min_by(|a, b| resid(*a).total_cmp(&resid(*b)).then(a.total_cmp(b)))
-                .unwrap_or(0.0);
-            memo.row = Some(Row { normal, offset_m });
+            let near = self.near_limit(sim, filter);
+            let points: Vec<Point2<f64>> = chairs.iter().map(|o| o.2).collect();
+            memo.row = Some(Self::plan_row(sim, &points, step, near));
         }
         let row = memo.row.clone()?;
-        let counts = visible_counts(sim);
-        let skill = self.push_skill()?;
-        for o in &chairs {
-            let off = row.normal.dot(&o.pose.position().coords) - row.offset_m;
-            if off.abs() <= step / 2.0 + 0.01 || memo.stuck.contains(&o.instance) {
-                continue;
-            }
-            let visible = counts.get(&o.instance).copied().unwrap_or(0) >= VISIBLE_PX;
-            let in_range = o.distance_from(sim.robot.pose.position()) <= sim.robot.push_range_m;
-            let feasible = visible
-                && in_range
-                && skill
-                    .push_directions
-                    .iter()
-                    .filter_map(|d| direction_vector(d, sim.robot.pose.yaw_rad))
-                    .any(|v| {
-                        self.push_score(sim, o.instance, &PushMode::Row, Some(&row), v, step)
-                            .is_some()
-                    });
-            if !feasible {
-                memo.stuck.insert(o.instance);
-                continue;
-            }
-            return Some((
-                Intent::Push {
-                    instance: o.instance,
-                    mode: PushMode::Row,
-                },
-                "push a chair into the row".into(),
-                format!("{} is {off:+.2} m off the row", o.id),
-            ));
+        let off_row: Vec<&(u32, String, Point2<f64>, i32)> = chairs
+            .iter()
+            .filter(|o| {
+                let off = row.normal.dot(&o.2.coords) - row.offset_m;
+                off.abs() > step / 2.0 + 0.01 && !memo.stuck.contains(&o.0)
+            })
+            .collect();
+        if off_row.is_empty() {
+            return None;
         }
-        None
+        // a push from here
+        let counts = visible_counts(sim);
+        let here = sim.robot.pose;
+        for o in &off_row {
+            let visible = counts.get(&o.0).copied().unwrap_or(0) >= VISIBLE_PX;
+            if visible && self.row_push_from(sim, here, o.0, &row).is_some() {
+                let off = row.normal.dot(&o.2.coords) - row.offset_m;
+                return Some((
+                    Intent::Push {
+                        instance: o.0,
+                        mode: PushMode::Row,
+                    },
+                    "push a chair into the row".into(),
+                    format!("{} is {off:+.2} m off the row", o.1),
+                ));
+            }
+        }
+        // else a viewpoint (rendered from ground truth) from which one can be pushed, directly
+        // or after one more viewpoint change, or from which one is in view
+        let off_ids: Vec<(u32, String, Point2<f64>)> =
+            off_row.iter().map(|o| (o.0, o.1.clone(), o.2)).collect();
+        let options = self.view_options(sim);
+        let mut best: Option<((u8, f64), usize, String)> = None;
+        for (idx, (_, pose, _)) in options.iter().enumerate() {
+            let revisits = memo
+                .row_views
+                .iter()
+                .filter(|(f, v)| *f == floor && same_pose(*v, *pose))
+                .count();
+            if same_pose(*pose, here) || revisits >= 3 {
+                continue;
+            }
+            let travel = (pose.position() - here.position()).norm();
+            if let Some(id) = self.row_pushable_at(sim, *pose, &off_ids, &row) {
+                if best.as_ref().is_none_or(|b| (0, travel) < b.0) {
+                    best = Some(((0, travel), idx, id));
+                }
+                continue;
+            }
+            if best.as_ref().is_some_and(|b| b.0.0 == 0) {
+                continue;
+            }
+            // one more hop: the options from there (the robot put there for the prediction)
+            let saved = sim.robot.pose;
+            sim.robot.pose = *pose;
+            let counts_there: BTreeMap<u32, usize> = match sim.render_at(floor, *pose) {
+                Ok(out) => {
+                    let mut m = BTreeMap::new();
+                    for &i in out.instance.iter() {
+                        *m.entry(i).or_insert(0usize) += 1;
+                    }
+                    m
+                }
+                Err(_) => BTreeMap::new(),
+            };
+            let second = self.view_options_with(sim, &counts_there);
+            let mut hop: Option<(f64, String)> = None;
+            for (_, p2, _) in &second {
+                if same_pose(*p2, *pose) || same_pose(*p2, here) {
+                    continue;
+                }
+                let t = travel + (p2.position() - pose.position()).norm();
+                if hop.as_ref().is_some_and(|h| h.0 <= t) {
+                    continue;
+                }
+                if let Some(id) = self.row_pushable_at(sim, *p2, &off_ids, &row) {
+                    hop = Some((t, id));
+                }
+            }
+            sim.robot.pose = saved;
+            if let Some((t, id)) = hop {
+                if best.as_ref().is_none_or(|b| (1, t) < b.0) {
+                    best = Some(((1, t), idx, id));
+                }
+                continue;
+            }
+            for o in &off_ids {
+                if counts.get(&o.0).copied().unwrap_or(0) < VISIBLE_PX
+                    && counts_there.get(&o.0).copied().unwrap_or(0) >= VISIBLE_PX + 10
+                    && best.as_ref().is_none_or(|b| (2, travel) < b.0)
+                {
+                    best = Some(((2, travel), idx, o.1.clone()));
+                }
+                // else closer to a chair off the row (exploring)
+                let d_there = (o.2 - pose.position()).norm();
+                if d_there < (o.2 - here.position()).norm() - 0.2
+                    && best.as_ref().is_none_or(|b| (3, d_there) < b.0)
+                {
+                    best = Some(((3, d_there), idx, o.1.clone()));
+                }
+            }
+        }
+        let Some(((rank, _), idx, id)) = best else {
+            for o in &off_row {
+                memo.stuck.insert(o.0);
+            }
+            return None;
+        };
+        let (intent, pose, subtask) = options.into_iter().nth(idx)?;
+        memo.row_views.push((floor, pose));
+        let why = match rank {
+            0 => format!("from there {id} can be pushed toward the row"),
+            1 => format!("from there {id} can be pushed toward the row after one more move"),
+            2 => format!("from there {id} is in view"),
+            _ => format!("{id} is not in view; that gets closer to it"),
+        };
+        Some(match &intent {
+            Intent::Move(_) => (intent, subtask, why),
+            _ => self.walk_to(sim, pose.position(), intent, subtask, why),
+        })
     }
 
     // ───────────────────────── answering ─────────────────────────
@@ -1166,6 +1389,7 @@ impl Oracle {
                     };
                     if let Some(s) = self.push_score(
                         sim,
+                        sim.robot.pose.position(),
                         *instance,
                         mode,
                         memo.row.as_ref(),
