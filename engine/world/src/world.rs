@@ -470,18 +470,9 @@ impl BuildingWorld {
         to: Pose2,
         overlays: &[Overlay],
     ) -> Result<GeomPath, PlanError> {
-        let Some(f) = self.floors.get(&floor) else {
-            return Err(PlanError::OutsideMap {
-                which: bumble_geom::Endpoint::Start,
-                x_m: from.x_m,
-                y_m: from.y_m,
-            });
-        };
-        let mut planner = self
-            .planner
-            .lock()
-            .unwrap_or_else(std::sync::PoisonError::into_inner);
-        planner.plan(&f.inflated, overlays, from.position(), to.position())
+        self.with_planner(floor, from, |planner, inflated| {
+            planner.plan(inflated, overlays, from.position(), to.position())
+        })
     }
 
     /// Like [`BuildingWorld::plan`], shortcut with line-of-sight checks (fewest waypoints).
@@ -492,7 +483,20 @@ impl BuildingWorld {
         to: Pose2,
         overlays: &[Overlay],
     ) -> Result<GeomPath, PlanError> {
-        let Some(f) = self.floors.get(&floor) else {
+        self.with_planner(floor, from, |planner, inflated| {
+            plan_simplified(planner, inflated, overlays, from, to)
+        })
+    }
+
+    /// Runs `f` with the shared planner and the floor's inflated map; an unknown floor is
+    /// reported as the start lying outside the map.
+    fn with_planner(
+        &self,
+        floor: i32,
+        from: Pose2,
+        f: impl FnOnce(&mut Planner, &InflatedMap) -> Result<GeomPath, PlanError>,
+    ) -> Result<GeomPath, PlanError> {
+        let Some(fl) = self.floors.get(&floor) else {
             return Err(PlanError::OutsideMap {
                 which: bumble_geom::Endpoint::Start,
                 x_m: from.x_m,
@@ -503,7 +507,7 @@ impl BuildingWorld {
             .planner
             .lock()
             .unwrap_or_else(std::sync::PoisonError::into_inner);
-        plan_simplified(&mut planner, &f.inflated, overlays, from, to)
+        f(&mut planner, &fl.inflated)
     }
 
     pub(crate) fn node(&self, id: &str) -> Option<NodeIndex> {
