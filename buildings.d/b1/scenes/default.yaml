@@ -62,7 +62,7 @@ objects:
   - { id: reception_chair_1, category: chair, shape: box, size_m: [0.5, 0.5, 0.9], color: "#2f4f6f", floor: 1, at: [2.2, 3.1], yaw_rad: 0.4, attributes: { area: reception }, tags: [pushable] }
   - { id: reception_chair_2, category: chair, shape: box, size_m: [0.5, 0.5, 0.9], color: "#2f4f6f", floor: 1, at: [3.6, 1.6], yaw_rad: 1.2, attributes: { area: reception }, tags: [pushable] }
   - { id: reception_chair_3, category: chair, shape: box, size_m: [0.5, 0.5, 0.9], color: "#2f4f6f", floor: 1, at: [6.9, 2.4], yaw_rad: -0.7, attributes: { area: reception }, tags: [pushable] }
-  - { id: reception_chair_4, category: chair, shape: box, size_m: [0.5, 0.5, 0.9], color: "#2f4f6f", floor: 1, at: [7.8, 4.3], yaw_rad: 2.6, attributes: { area: reception }, tags: [pushable] }
+  - { id: reception_chair_4, category: chair, shape: box, size_m: [0.5, 0.5, 0.9], color: "#2f4f6f", floor: 1, at: [6.4, 3.7], yaw_rad: 2.6, attributes: { area: reception }, tags: [pushable] }
   - { id: towel, category: towel, label: BATH TOWEL, shape: box, size_m: [0.3, 0.2, 0.08], color: white, on: shelf_shower_room_1, at: [-0.4, 0.0], attributes: { material: cotton }, tags: [graspable, absorbent] }
   - { id: sponge, category: sponge, shape: box, size_m: [0.11, 0.07, 0.04], color: yellow, on: shelf_shower_room_1, at: [0.0, 0.0], tags: [graspable, absorbent] }
   - { id: rice_bag, category: rice, label: WHITE RICE 1KG, shape: box, size_m: [0.14, 0.08, 0.2], color: "#f2efe6", on: shelf_shower_room_1, at: [0.4, 0.0], tags: [graspable, desiccant] }

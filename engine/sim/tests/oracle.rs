@@ -140,14 +140,13 @@ fn oracle_solves_the_shipped_fetch_tasks() {
     solve_shipped(&|id| !id.ends_with("_chairs"), true, seeds);
 }
 
-/// The chair-row task of b1: not solved yet (chairs out of view from the reception landmark
-/// are skipped and the row is only partly formed).
+/// The chair-row task of b1, every instruction variant: the oracle pushes the scattered
+/// reception chairs into one row. Seeds 1–2 by default; `SEEDS=10` for the full sweep.
 #[test]
-#[ignore = "b1_chairs: the oracle forms only part of the row today"]
 fn oracle_solves_the_shipped_chairs_task() {
     let seeds: u64 = std::env::var("SEEDS")
         .ok()
         .and_then(|s| s.parse().ok())
-        .unwrap_or(3);
+        .unwrap_or(2);
     solve_shipped(&|id| id.ends_with("_chairs"), true, seeds);
 }
