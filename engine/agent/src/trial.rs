@@ -503,6 +503,34 @@ impl Loop<'_> {
         )))
     }
 
+    /// Ends a step whose call never reached the backend (no valid parameter, no call could be
+    /// built, a guard veto): the failure goes to short-term memory and the journal.
+    #[allow(clippy::too_many_arguments)]
+    fn end_step_unexecuted(
+        &mut self,
+        step: u32,
+        subtask: String,
+        skill: &Skill,
+        chosen: &BTreeMap<String, Candidate>,
+        kind: FailureKind,
+        reason: String,
+        image: ImagePart,
+        events: &mut dyn FnMut(&StepEvent),
+    ) -> Result<StepEnd, Fatal> {
+        let outcome = Outcome::fail(kind, reason);
+        self.remember(
+            step,
+            Some(subtask),
+            Some(skill),
+            chosen,
+            &outcome,
+            0,
+            Some(image),
+            events,
+        )?;
+        Ok(StepEnd::Continue)
+    }
+
     /// Records a step that ended without (or with a vetoed) execution, or after one.
     #[allow(clippy::too_many_arguments)]
     fn remember(
@@ -751,21 +779,16 @@ impl Loop<'_> {
             let generated = match generated {
                 Ok(g) => g,
                 Err(e) => {
-                    let outcome = Outcome::fail(
+                    return self.end_step_unexecuted(
+                        step,
+                        subtask,
+                        skill,
+                        &chosen,
                         FailureKind::InvalidCall,
                         format!("parameter `{pname}`: {e}"),
-                    );
-                    self.remember(
-                        step,
-                        Some(subtask),
-                        Some(skill),
-                        &chosen,
-                        &outcome,
-                        0,
-                        Some(stage1_part),
+                        stage1_part,
                         events,
-                    )?;
-                    return Ok(StepEnd::Continue);
+                    );
                 }
             };
             let stem = format!("parameter_{}", file_safe(pname));
@@ -842,21 +865,16 @@ impl Loop<'_> {
             {
                 Asked::Valid(a) => a,
                 Asked::Invalid(e) => {
-                    let outcome = Outcome::fail(
+                    return self.end_step_unexecuted(
+                        step,
+                        subtask,
+                        skill,
+                        &chosen,
                         FailureKind::InvalidCall,
                         format!("parameter `{pname}`: {e}"),
-                    );
-                    self.remember(
-                        step,
-                        Some(subtask),
-                        Some(skill),
-                        &chosen,
-                        &outcome,
-                        0,
-                        Some(stage1_part),
+                        stage1_part,
                         events,
-                    )?;
-                    return Ok(StepEnd::Continue);
+                    );
                 }
             };
             let value = string_field(&answer, pname);
@@ -874,21 +892,16 @@ impl Loop<'_> {
                 match generators::resolve_free_text(param, &value, &mut g) {
                     Ok(c) => c,
                     Err(e) => {
-                        let outcome = Outcome::fail(
+                        return self.end_step_unexecuted(
+                            step,
+                            subtask,
+                            skill,
+                            &chosen,
                             FailureKind::InvalidCall,
                             format!("parameter `{pname}`: {e}"),
-                        );
-                        self.remember(
-                            step,
-                            Some(subtask),
-                            Some(skill),
-                            &chosen,
-                            &outcome,
-                            0,
-                            Some(stage1_part),
+                            stage1_part,
                             events,
-                        )?;
-                        return Ok(StepEnd::Continue);
+                        );
                     }
                 }
             } else {
@@ -915,35 +928,30 @@ impl Loop<'_> {
                 "guard",
                 json!({"step": step, "skill": skill_name, "reason": reason}),
             )?;
-            let outcome =
-                Outcome::fail(FailureKind::Vetoed, format!("vetoed by a guard: {reason}"));
-            self.remember(
+            return self.end_step_unexecuted(
                 step,
-                Some(subtask),
-                Some(skill),
+                subtask,
+                skill,
                 &chosen,
-                &outcome,
-                0,
-                Some(stage1_part),
+                FailureKind::Vetoed,
+                format!("vetoed by a guard: {reason}"),
+                stage1_part,
                 events,
-            )?;
-            return Ok(StepEnd::Continue);
+            );
         }
         let call = match build_call(skill, &chosen) {
             Ok(c) => c,
             Err(e) => {
-                let outcome = Outcome::fail(FailureKind::InvalidCall, e);
-                self.remember(
+                return self.end_step_unexecuted(
                     step,
-                    Some(subtask),
-                    Some(skill),
+                    subtask,
+                    skill,
                     &chosen,
-                    &outcome,
-                    0,
-                    Some(stage1_part),
+                    FailureKind::InvalidCall,
+                    e,
+                    stage1_part,
                     events,
-                )?;
-                return Ok(StepEnd::Continue);
+                );
             }
         };
         let t0 = Instant::now();
