@@ -74,7 +74,10 @@ fn route_errors_are_clear() {
         .output()
         .expect("run");
     assert_eq!(out.status.code(), Some(1));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("unknown building `b9`"));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("unknown building `b9`"), "{stderr}");
+    assert!(stderr.contains("did you mean `b1`?"), "{stderr}");
+    assert!(stderr.contains("known: b1, b2"), "{stderr}");
 }
 
 #[test]

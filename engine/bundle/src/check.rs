@@ -1289,7 +1289,7 @@ fn floor_hint(floors: &BTreeMap<i32, Option<OccupancyGrid>>) -> String {
     )
 }
 
-fn suggest<'a>(word: &str, options: &[&'a str]) -> Option<&'a str> {
+pub(crate) fn suggest<'a>(word: &str, options: &[&'a str]) -> Option<&'a str> {
     options
         .iter()
         .copied()

@@ -60,6 +60,41 @@ pub struct BuildingBundle {
     pub tasks: Vec<model::Task>,
 }
 
+/// A name that names nothing of its kind in the bundle (`bumble run --building b9`).
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error(
+    "unknown {kind} `{name}`{}; known: {}",
+    suggestion.as_deref().map(|s| format!(" (did you mean `{s}`?)")).unwrap_or_default(),
+    if known.is_empty() { "none".to_string() } else { known.join(", ") }
+)]
+pub struct UnknownName {
+    /// What was looked up (`building`).
+    pub kind: &'static str,
+    /// The name asked for.
+    pub name: String,
+    /// The names there are, sorted.
+    pub known: Vec<String>,
+    /// The closest known name, when one is close (edit distance ≤ 2).
+    pub suggestion: Option<String>,
+}
+
+impl UnknownName {
+    /// The error for `name`, with the known names and the closest one.
+    pub fn new<'a>(
+        kind: &'static str,
+        name: &str,
+        known: impl IntoIterator<Item = &'a str>,
+    ) -> Self {
+        let known: Vec<&str> = known.into_iter().collect();
+        UnknownName {
+            kind,
+            name: name.to_string(),
+            suggestion: check::suggest(name, &known).map(str::to_string),
+            known: known.into_iter().map(str::to_string).collect(),
+        }
+    }
+}
+
 /// A loaded, validated bundle.
 #[derive(Debug, Clone)]
 pub struct Bundle {
@@ -160,6 +195,13 @@ impl Bundle {
         })
     }
 
+    /// The building of that name, or an error that lists the buildings there are.
+    pub fn building(&self, name: &str) -> Result<&BuildingBundle, UnknownName> {
+        self.buildings.get(name).ok_or_else(|| {
+            UnknownName::new("building", name, self.buildings.keys().map(String::as_str))
+        })
+    }
+
     /// The skill of that name.
     pub fn skill(&self, name: &str) -> Option<&model::Skill> {
         self.skills.iter().find(|s| s.name.value == name)
@@ -192,5 +234,23 @@ impl Bundle {
             return Some(model::Variant::default());
         }
         self.manifest.variants.get(name).cloned()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::UnknownName;
+
+    #[test]
+    fn unknown_name_lists_the_known_and_suggests_a_close_one() {
+        let e = UnknownName::new("building", "b9", ["b1", "tb"]);
+        assert_eq!(
+            e.to_string(),
+            "unknown building `b9` (did you mean `b1`?); known: b1, tb"
+        );
+        let e = UnknownName::new("building", "warehouse", ["b1", "tb"]);
+        assert_eq!(e.to_string(), "unknown building `warehouse`; known: b1, tb");
+        let e = UnknownName::new("building", "b1", []);
+        assert_eq!(e.to_string(), "unknown building `b1`; known: none");
     }
 }

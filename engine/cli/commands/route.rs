@@ -18,13 +18,7 @@ pub fn load_world(
 
 /// The world of a building of a loaded bundle.
 pub fn world_of(bundle: &bumble_bundle::Bundle, building: &str) -> anyhow::Result<BuildingWorld> {
-    let b = bundle.buildings.get(building).ok_or_else(|| {
-        let known: Vec<&str> = bundle.buildings.keys().map(String::as_str).collect();
-        anyhow::anyhow!(
-            "unknown building `{building}`; buildings: {}",
-            known.join(", ")
-        )
-    })?;
+    let b = bundle.building(building)?;
     BuildingWorld::from_bundle(b, bundle.manifest.robot.footprint_radius_m)
         .with_context(|| format!("building `{building}`"))
 }

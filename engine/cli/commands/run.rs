@@ -95,10 +95,7 @@ fn resolve(bundle: &Bundle, args: &RunArgs) -> anyhow::Result<Resolved> {
                 .building
                 .clone()
                 .ok_or_else(|| anyhow::anyhow!("--task needs --building"))?;
-            if !bundle.buildings.contains_key(&b) {
-                let known: Vec<&str> = bundle.buildings.keys().map(String::as_str).collect();
-                anyhow::bail!("unknown building `{b}`; buildings: {}", known.join(", "));
-            }
+            bundle.building(&b)?;
             (
                 text.clone(),
                 b,

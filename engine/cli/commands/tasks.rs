@@ -21,11 +21,8 @@ pub struct TaskRow {
 /// Lists tasks.
 pub fn run(bundle: &Path, building: Option<&str>, format: Format) -> anyhow::Result<ExitCode> {
     let b = super::load_bundle(bundle)?;
-    if let Some(name) = building
-        && !b.buildings.contains_key(name)
-    {
-        let known: Vec<&str> = b.buildings.keys().map(String::as_str).collect();
-        anyhow::bail!("unknown building `{name}`; buildings: {}", known.join(", "));
+    if let Some(name) = building {
+        b.building(name)?;
     }
     let rows: Vec<TaskRow> = b
         .buildings
