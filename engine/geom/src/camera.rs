@@ -389,7 +389,29 @@ impl Camera {
         depth_m: &[f32],
         mask: &Mask,
     ) -> Result<BackProjection> {
-        let k = &self.intrinsics;
+        let view = self.depth_view(base, depth_m)?;
+        view.check_mask(mask)?;
+        let mut out = BackProjection::default();
+        for (x, y) in mask.iter() {
+            out.total += 1;
+            let Some(z) = view.depth_at(x, y) else {
+                out.invalid += 1;
+                continue;
+            };
+            let p = view.point(x, y, z);
+            out.points_camera.push(p.camera);
+            out.points_base.push(p.base);
+            out.points_map.push(p.map);
+        }
+        Ok(out)
+    }
+
+    /// This camera over one depth image (row-major, metres along the optical axis,
+    /// `width * height` values) from a base at `base`, checked once, for back-projecting many
+    /// pixels: what [`Camera::back_project`] and the decision loop's per-segment pass both use.
+    /// Fails on unusable intrinsics, a depth image of the wrong size or a non-finite pose.
+    pub fn depth_view<'a>(&self, base: Pose2, depth_m: &'a [f32]) -> Result<DepthView<'a>> {
+        let k = self.intrinsics;
         k.validate()?;
         let (w, h) = (k.width, k.height);
         if depth_m.len() != w as usize * h as usize {
@@ -398,33 +420,15 @@ impl Camera {
                 depth_m.len()
             )));
         }
-        if mask.width() != w || mask.height() != h {
-            return Err(Error::input(format!(
-                "mask is {}x{}, depth image {w}x{h}",
-                mask.width(),
-                mask.height()
-            )));
-        }
         if !base.is_finite() {
             return Err(Error::input(format!("base pose is not finite: {base:?}")));
         }
-        let cam_base = self.mount.camera_in_base();
-        let base_map = base.to_isometry3();
-        let mut out = BackProjection::default();
-        for (x, y) in mask.iter() {
-            out.total += 1;
-            let z = f64::from(depth_m[y as usize * w as usize + x as usize]);
-            if !(z.is_finite() && z > 0.0) {
-                out.invalid += 1;
-                continue;
-            }
-            let pc = k.back_project(f64::from(x) + 0.5, f64::from(y) + 0.5, z);
-            let pb = cam_base * pc;
-            out.points_camera.push(pc);
-            out.points_base.push(pb);
-            out.points_map.push(base_map * pb);
-        }
-        Ok(out)
+        Ok(DepthView {
+            intrinsics: k,
+            camera_in_base: self.mount.camera_in_base(),
+            base_in_map: base.to_isometry3(),
+            depth_m,
+        })
     }
 
     /// Projects a base-frame point to pixel coordinates; None behind the camera.
@@ -440,6 +444,79 @@ impl Camera {
         }
         self.intrinsics
             .project(self.camera_in_map(base).inverse_transform_point(&p_map))
+    }
+}
+
+/// One pixel back-projected: the same point in the camera, base and map frames.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PixelPoint {
+    /// In the camera's optical frame.
+    pub camera: Point3<f64>,
+    /// In the base frame.
+    pub base: Point3<f64>,
+    /// In the map frame.
+    pub map: Point3<f64>,
+}
+
+/// A camera over one depth image at one base pose, checked by [`Camera::depth_view`]: the
+/// one implementation of depth back-projection (a pixel's centre `(x + 0.5, y + 0.5)` through
+/// the pinhole, then the head mount, then the base pose).
+#[derive(Debug, Clone, Copy)]
+pub struct DepthView<'a> {
+    intrinsics: Intrinsics,
+    camera_in_base: Isometry3<f64>,
+    base_in_map: Isometry3<f64>,
+    depth_m: &'a [f32],
+}
+
+impl DepthView<'_> {
+    /// Image width, pixels.
+    pub fn width(&self) -> u32 {
+        self.intrinsics.width
+    }
+
+    /// Image height, pixels.
+    pub fn height(&self) -> u32 {
+        self.intrinsics.height
+    }
+
+    /// Fails unless `mask` has the depth image's size.
+    pub fn check_mask(&self, mask: &Mask) -> Result<()> {
+        let (w, h) = (self.width(), self.height());
+        if mask.width() != w || mask.height() != h {
+            return Err(Error::input(format!(
+                "mask is {}x{}, depth image {w}x{h}",
+                mask.width(),
+                mask.height()
+            )));
+        }
+        Ok(())
+    }
+
+    /// The depth at pixel (x, y) in metres; None when it is NaN, infinite or ≤ 0 (or the pixel
+    /// is outside the image).
+    #[inline]
+    pub fn depth_at(&self, x: u32, y: u32) -> Option<f64> {
+        if x >= self.width() {
+            return None;
+        }
+        let i = y as usize * self.width() as usize + x as usize;
+        let z = f64::from(*self.depth_m.get(i)?);
+        (z.is_finite() && z > 0.0).then_some(z)
+    }
+
+    /// The point at pixel (x, y) (its centre) with depth `z_m`, in every frame.
+    #[inline]
+    pub fn point(&self, x: u32, y: u32, z_m: f64) -> PixelPoint {
+        let camera = self
+            .intrinsics
+            .back_project(f64::from(x) + 0.5, f64::from(y) + 0.5, z_m);
+        let base = self.camera_in_base * camera;
+        PixelPoint {
+            camera,
+            base,
+            map: self.base_in_map * base,
+        }
     }
 }
 

@@ -15,7 +15,9 @@ pub mod map;
 pub mod plan;
 pub mod shape;
 
-pub use camera::{BackProjection, Camera, HeadMount, Intrinsics, Mask, Pose2};
+pub use camera::{
+    BackProjection, Camera, DepthView, HeadMount, Intrinsics, Mask, PixelPoint, Pose2,
+};
 pub use collision::{Collision, Obstacle, PushOutcome};
 pub use error::{Error, ErrorKind, Result};
 pub use map::{Cell, MapInfo, MapMode, MapProblem, OccupancyGrid};

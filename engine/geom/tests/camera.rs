@@ -236,3 +236,37 @@ fn pose2_transforms_and_serde() {
     let k = Intrinsics::from_hfov(640, 480, 1.2);
     assert!(k.validate().is_ok() && (k.cx - 320.0).abs() < 1e-12);
 }
+
+#[test]
+fn depth_view_is_the_back_projection_checked_once() {
+    let c = cam(0.3, 0.1);
+    let base = Pose2::new(1.0, 2.0, 0.7);
+    let (w, h) = (c.intrinsics.width, c.intrinsics.height);
+    let mut depth = vec![1.5f32; (w * h) as usize];
+    depth[0] = f32::NAN;
+    depth[1] = -1.0;
+    let view = c.depth_view(base, &depth).expect("view");
+    assert_eq!((view.width(), view.height()), (w, h));
+    assert_eq!(view.depth_at(0, 0), None, "NaN");
+    assert_eq!(view.depth_at(1, 0), None, "negative");
+    assert_eq!(view.depth_at(w, 0), None, "outside the image");
+    assert_eq!(view.depth_at(0, h), None, "outside the image");
+    assert_eq!(view.depth_at(2, 0), Some(1.5));
+    let mut mask = Mask::new(w, h);
+    mask.set(2, 0, true);
+    mask.set(40, 30, true);
+    let bp = c.back_project(base, &depth, &mask).expect("bp");
+    let p = view.point(40, 30, 1.5);
+    assert_eq!(
+        (bp.points_camera[1], bp.points_base[1], bp.points_map[1]),
+        (p.camera, p.base, p.map)
+    );
+    assert!((p.map - c.camera_in_map(base) * p.camera).norm() < 1e-12);
+    assert!(view.check_mask(&mask).is_ok());
+    assert!(view.check_mask(&Mask::new(w, h + 1)).is_err());
+    assert!(c.depth_view(base, &depth[1..]).is_err());
+    assert!(
+        c.depth_view(Pose2::new(0.0, f64::INFINITY, 0.0), &depth)
+            .is_err()
+    );
+}

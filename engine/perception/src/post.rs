@@ -3,9 +3,10 @@
 //! masked pixel has valid depth), a mask pixel near the middle of the mask (where a mark goes and
 //! where the oracle looks), and optionally the free ground pose next to the object.
 //!
-//! Geometry follows `bumble_geom::camera` (the same pinhole back-projection and head mount as
-//! [`bumble_geom::Camera::back_project`]), fused into one pass per mask that also sums the
-//! pixel centroid, and bounded to [`MAX_POINTS_PER_SEGMENT`] points per segment.
+//! Geometry is `bumble_geom`'s: one [`DepthView`] per frame (the camera, base pose and depth
+//! checked once; the same back-projection [`bumble_geom::Camera::back_project`] uses), walked
+//! in one pass per mask that also sums the pixel centroid, and bounded to
+//! [`MAX_POINTS_PER_SEGMENT`] points per segment.
 //!
 //! Nothing here fails: a segment whose mask does not fit the frame is kept with all its pixels
 //! counted invalid and the reason in [`Perceived::problem`], so one bad segment never hides the
@@ -13,7 +14,7 @@
 
 use bumble_core::{Frame, Segment, Target};
 use bumble_geom::nalgebra::{Point2, Point3};
-use bumble_geom::{InflatedMap, OccupancyGrid, Overlay, Pose2};
+use bumble_geom::{DepthView, InflatedMap, OccupancyGrid, Overlay, Pose2};
 
 /// Robot radius used by [`postprocess`] when it inflates a plain occupancy grid.
 pub const DEFAULT_ROBOT_RADIUS_M: f64 = 0.3;
@@ -119,10 +120,13 @@ pub fn postprocess_on(
     segments: Vec<Segment>,
     ground: Option<Ground<'_>>,
 ) -> Vec<Perceived> {
-    let geo = frame_geometry(frame);
+    let view = frame
+        .camera
+        .depth_view(frame.base_pose, &frame.depth_m)
+        .map_err(|e| e.to_string());
     segments
         .into_iter()
-        .map(|s| one(&geo, frame, s, ground))
+        .map(|s| one(&view, frame, s, ground))
         .collect()
 }
 
@@ -132,42 +136,8 @@ pub fn postprocess_on(
 /// computation, while 25 large segments stay well under a millisecond.
 pub const MAX_POINTS_PER_SEGMENT: usize = 512;
 
-/// What stays the same for every segment of a frame.
-struct FrameGeometry<'a> {
-    intrinsics: bumble_geom::Intrinsics,
-    camera_in_base: bumble_geom::nalgebra::Isometry3<f64>,
-    base_in_map: bumble_geom::nalgebra::Isometry3<f64>,
-    depth: &'a [f32],
-    width: u32,
-    height: u32,
-}
-
-fn frame_geometry(frame: &Frame) -> Result<FrameGeometry<'_>, String> {
-    let k = frame.camera.intrinsics;
-    k.validate().map_err(|e| e.to_string())?;
-    if frame.depth_m.len() != k.width as usize * k.height as usize {
-        return Err(format!(
-            "depth image has {} values, expected {}x{}",
-            frame.depth_m.len(),
-            k.width,
-            k.height
-        ));
-    }
-    if !frame.base_pose.is_finite() {
-        return Err(format!("base pose is not finite: {:?}", frame.base_pose));
-    }
-    Ok(FrameGeometry {
-        intrinsics: k,
-        camera_in_base: frame.camera.mount.camera_in_base(),
-        base_in_map: frame.base_pose.to_isometry3(),
-        depth: &frame.depth_m,
-        width: k.width,
-        height: k.height,
-    })
-}
-
 fn one(
-    geo: &Result<FrameGeometry<'_>, String>,
+    view: &Result<DepthView<'_>, String>,
     frame: &Frame,
     segment: Segment,
     ground: Option<Ground<'_>>,
@@ -185,17 +155,11 @@ fn one(
         segment,
     };
     let mask = out.segment.mask.clone();
-    let geo = match geo {
-        Ok(g) if mask.width() == g.width && mask.height() == g.height => g,
-        Ok(g) => {
+    let view = match view.as_ref().map(|v| v.check_mask(&mask).map(|()| v)) {
+        Ok(Ok(v)) => v,
+        Ok(Err(e)) => {
             out.pixel = central_pixel(&out.segment);
-            out.problem = Some(format!(
-                "mask is {}x{}, depth image {}x{}",
-                mask.width(),
-                mask.height(),
-                g.width,
-                g.height
-            ));
+            out.problem = Some(e.to_string());
             return out;
         }
         Err(e) => {
@@ -211,29 +175,23 @@ fn one(
         Vec::with_capacity(mask.count().min(MAX_POINTS_PER_SEGMENT + 1));
     let mut sum = bumble_geom::nalgebra::Vector3::zeros();
     let mut nearest = f64::INFINITY;
-    let w = geo.width as usize;
     let mut skip = 0usize;
     for (x, y) in mask.iter() {
         sx += u64::from(x);
         sy += u64::from(y);
-        let z = f64::from(geo.depth[y as usize * w + x as usize]);
-        if !(z.is_finite() && z > 0.0) {
+        let Some(z) = view.depth_at(x, y) else {
             continue;
-        }
+        };
         valid += 1;
         if skip > 0 {
             skip -= 1;
             continue;
         }
         skip = stride - 1;
-        let pc = geo
-            .intrinsics
-            .back_project(f64::from(x) + 0.5, f64::from(y) + 0.5, z);
-        let pb = geo.camera_in_base * pc;
-        nearest = nearest.min(pb.x.hypot(pb.y));
-        let pm = geo.base_in_map * pb;
-        sum += pm.coords;
-        points_map.push(pm);
+        let p = view.point(x, y, z);
+        nearest = nearest.min(p.base.x.hypot(p.base.y));
+        sum += p.map.coords;
+        points_map.push(p.map);
     }
     let n = mask.count();
     out.valid_points = valid;
