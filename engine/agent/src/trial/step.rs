@@ -1,0 +1,571 @@
+//! One decision step as the paper's phases (Figure 2): [`observe`](Loop::observe) →
+//! [`perceive`](Loop::perceive) → [`select_skill`](Loop::select_skill) (stage 1) →
+//! [`estimate`](Loop::estimate) each parameter (stage 2) → [`guard`](Loop::guard) →
+//! [`execute`](Loop::execute) → [`remember`](Loop::remember).
+//!
+//! Each phase is one method whose inputs and outputs are the small types below: [`Seen`] (what
+//! the robot saw), [`Scene`] (what perception made of it), [`Selected`] (the subtask and skill),
+//! the chosen [`Candidate`]s, the primitive call, the [`Outcome`]. A phase that ends the step
+//! before the call reaches the backend returns a [`Stop`]; [`Loop::step`] then goes straight to
+//! `remember`, so every step is journaled and remembered the same way however it ended. A variant
+//! changes one phase by changing one method; the journal lines each phase writes are listed in
+//! docs/contracts.md ("Trace folder").
+
+use super::{Asked, Fatal, Loop, STAGE1_QUERY, StepEnd, StepEvent, round2};
+use crate::answer::{AnswerSpec, string_field};
+use crate::executor::build_call;
+use crate::generators::{self, Candidate, GenContext, StepCache, segments};
+use crate::guards;
+use crate::images;
+use crate::journal::{file_safe, step_dir};
+use crate::memory::StepRecord;
+use crate::prompt::{CandidateCtx, MarkCtx, ParamCtx, ParamInfoCtx, SkillCtx, Stage1Ctx};
+use bumble_bundle::model::{Parameter, Skill};
+use bumble_bundle::registry::{self, Stage};
+use bumble_core::vlm::{CandidateInfo, ImagePart, Query};
+use bumble_core::{FailureKind, Observation, Outcome, PrimitiveCall};
+use bumble_perception::Perceived;
+use image::RgbImage;
+use serde_json::{Value, json};
+use std::collections::BTreeMap;
+use std::time::Instant;
+
+/// Observe's output: what the robot saw at this step.
+pub(super) struct Seen {
+    /// The step number, from 1.
+    pub step: u32,
+    /// The backend's observation (frame, robot state).
+    pub obs: Observation,
+    /// The frame's RGB image (the base of every annotated image of the step).
+    pub raw: RgbImage,
+}
+
+/// Perceive's output: the stage-1 segments (cached for generators that ask the same query),
+/// the perception error if any, and the text description used when images are off.
+pub(super) struct Scene {
+    /// Post-processed segments by query; stage 1's are under [`STAGE1_QUERY`].
+    pub cache: StepCache,
+    /// Why perception failed, when it did (the step goes on with no segments).
+    pub error: Option<String>,
+    /// The scene in words (empty when images are sent).
+    pub description: String,
+}
+
+impl Scene {
+    /// The stage-1 segments (`all objects`).
+    fn stage1(&self) -> &[Perceived] {
+        self.cache
+            .perceived
+            .get(STAGE1_QUERY)
+            .map(Vec::as_slice)
+            .unwrap_or_default()
+    }
+}
+
+/// Select-skill's output: the VLM's subtask and the skill it chose.
+pub(super) struct Selected<'a> {
+    /// The subtask, in the VLM's words.
+    pub subtask: String,
+    /// The chosen skill.
+    pub skill: &'a Skill,
+}
+
+/// Why a step ends before its call reaches the backend (no valid answer, no candidates, no call
+/// could be built, a guard veto): an outcome that is remembered, not an error of the trial.
+pub(super) struct Stop {
+    kind: FailureKind,
+    reason: String,
+}
+
+impl Stop {
+    fn invalid(reason: String) -> Stop {
+        Stop {
+            kind: FailureKind::InvalidCall,
+            reason,
+        }
+    }
+}
+
+/// What the step has decided so far; `remember` records it however the step ended.
+pub(super) struct Decided<'a> {
+    /// The stage-1 image (the one short-term memory shows again in later prompts).
+    pub view: ImagePart,
+    /// The subtask, once stage 1 answered.
+    pub subtask: Option<String>,
+    /// The skill, once stage 1 answered.
+    pub skill: Option<&'a Skill>,
+    /// Parameters estimated so far: name → candidate.
+    pub chosen: BTreeMap<String, Candidate>,
+}
+
+impl<'a> Loop<'a> {
+    /// Runs one step through every phase; a [`Stop`] in any phase goes straight to `remember`.
+    pub(super) async fn step(
+        &mut self,
+        step: u32,
+        events: &mut dyn FnMut(&StepEvent),
+    ) -> Result<StepEnd, Fatal> {
+        let seen = self.observe(step)?;
+        let mut scene = self.perceive(&seen)?;
+        let (view, selected) = self.select_skill(&seen, &scene).await?;
+        let mut decided = Decided {
+            view,
+            subtask: None,
+            skill: None,
+            chosen: BTreeMap::new(),
+        };
+        let selected = match selected {
+            Ok(s) => s,
+            Err(stop) => return self.remember_stop(step, decided, stop, events),
+        };
+        decided.subtask = Some(selected.subtask.clone());
+        decided.skill = Some(selected.skill);
+        for (name, param) in &selected.skill.parameters {
+            let estimated = self
+                .estimate(&seen, &mut scene, &selected, name, param, &decided.chosen)
+                .await?;
+            match estimated {
+                Ok(candidate) => {
+                    decided.chosen.insert(name.clone(), candidate);
+                }
+                Err(stop) => return self.remember_stop(step, decided, stop, events),
+            }
+        }
+        let call = match self.guard(step, selected.skill, &decided.chosen)? {
+            Ok(call) => call,
+            Err(stop) => return self.remember_stop(step, decided, stop, events),
+        };
+        let (outcome, ms) = self.execute(&call);
+        self.remember(step, decided, &outcome, ms, events)?;
+        Ok(if call.name() == "done" {
+            StepEnd::Done
+        } else {
+            StepEnd::Continue
+        })
+    }
+
+    /// Observe: the backend's frame and state; the raw image goes to the trace.
+    /// Journal: `observe`.
+    fn observe(&mut self, step: u32) -> Result<Seen, Fatal> {
+        let obs = self
+            .backend
+            .observe()
+            .map_err(|e| Fatal::new(e.to_string()))?;
+        let raw = images::frame_image(&obs.frame).map_err(Fatal::new)?;
+        let raw_part = self.encode(&raw, &format!("{}/observe", step_dir(step)))?;
+        self.journal.line(
+            "observe",
+            json!({"step": step, "frame_seq": obs.frame.seq, "image": raw_part.trace_path, "robot": obs.state}),
+        )?;
+        Ok(Seen { step, obs, raw })
+    }
+
+    /// Perceive: segments for [`STAGE1_QUERY`], back-projected; a perception failure is kept
+    /// (said in the scene description), not fatal. Journal: `perceive`.
+    fn perceive(&mut self, seen: &Seen) -> Result<Scene, Fatal> {
+        let frame = &seen.obs.frame;
+        let mut cache = StepCache::default();
+        let t0 = Instant::now();
+        let error = match self.perception.segments(frame, STAGE1_QUERY) {
+            Ok(segs) => {
+                cache.perceived.insert(
+                    STAGE1_QUERY.to_string(),
+                    bumble_perception::postprocess_on(frame, segs, None),
+                );
+                None
+            }
+            Err(e) => Some(e.to_string()),
+        };
+        let mut scene = Scene {
+            cache,
+            error,
+            description: String::new(),
+        };
+        let perceived = scene.stage1();
+        self.journal.line(
+            "perceive",
+            json!({"step": seen.step, "query": STAGE1_QUERY, "ms": t0.elapsed().as_millis() as u64,
+                "error": scene.error,
+                "segments": perceived.iter().enumerate().map(|(i, p)| json!({
+                    "mark": segments::mark_id(i),
+                    "bbox": [p.segment.bbox.x_min, p.segment.bbox.y_min, p.segment.bbox.x_max, p.segment.bbox.y_max],
+                    "score": p.segment.score, "distance_m": p.distance_m, "invalid_fraction": p.invalid_fraction(),
+                })).collect::<Vec<_>>()}),
+        )?;
+        if !self.spec.settings.flags.images {
+            let mut d =
+                segments::describe_scene(perceived, frame.width, frame.height, STAGE1_QUERY);
+            if let Some(e) = &scene.error {
+                d.push_str(&format!("Perception failed: {e}\n"));
+            }
+            scene.description = d;
+        }
+        Ok(scene)
+    }
+
+    /// Select skill (stage 1): the marked view, the skill catalogue, short-term memory and
+    /// lessons → the VLM's subtask and skill. Returns the stage-1 image (remembered whatever
+    /// happens) and the selection, or a [`Stop`] when no valid answer came.
+    /// Journal: `prompt`, `vlm` (per attempt), `decision`.
+    async fn select_skill(
+        &mut self,
+        seen: &Seen,
+        scene: &Scene,
+    ) -> Result<(ImagePart, Result<Selected<'a>, Stop>), Fatal> {
+        let step = seen.step;
+        let flags = self.spec.settings.flags;
+        let perceived = scene.stage1();
+        let mut marked = seen.raw.clone();
+        if flags.set_of_marks {
+            segments::draw_marks(&mut marked, perceived);
+        }
+        let view = self.encode(&marked, &format!("{}/skill_selection", step_dir(step)))?;
+        let history = self.memory.view(
+            self.spec.settings.memory.history_steps,
+            self.spec.settings.memory.history_images,
+        );
+        let last_subtask = self.last_subtask.clone();
+        let ctx = Stage1Ctx {
+            common: self.common(
+                &seen.obs,
+                step,
+                scene.description.clone(),
+                self.lessons(Stage::SkillSelection, None, None, &last_subtask),
+            ),
+            skills: self
+                .bundle
+                .skills
+                .iter()
+                .map(SkillCtx::from_skill)
+                .collect(),
+            marks: if flags.set_of_marks {
+                perceived
+                    .iter()
+                    .enumerate()
+                    .map(|(i, p)| MarkCtx {
+                        id: segments::mark_id(i),
+                        distance_m: round2(p.distance_m),
+                        label: p.segment.label.clone(),
+                    })
+                    .collect()
+            } else {
+                Vec::new()
+            },
+            history: history.items,
+            history_omitted: history.omitted,
+            max_steps: self.spec.max_steps,
+        };
+        let system = self
+            .prompts
+            .render(registry::SYSTEM_TEMPLATE, &ctx)
+            .map_err(Fatal::new)?;
+        let text = self
+            .prompts
+            .render(registry::STAGE1_TEMPLATE, &ctx)
+            .map_err(Fatal::new)?;
+        let file = self.write_prompt(step, Stage::SkillSelection.as_str(), &system, &text)?;
+        let mut imgs = history.images;
+        imgs.push(("current view".to_string(), view.clone()));
+        let image_paths: Vec<Option<String>> = if flags.images {
+            imgs.iter().map(|(_, p)| p.trace_path.clone()).collect()
+        } else {
+            vec![]
+        };
+        self.journal.line(
+            "prompt",
+            json!({"step": step, "stage": Stage::SkillSelection.as_str(), "parameter": Value::Null, "file": file, "images": image_paths}),
+        )?;
+        let messages = self.messages(system, text, imgs);
+        let spec =
+            AnswerSpec::stage1(&self.skill_names, flags.chain_of_thought).map_err(Fatal::new)?;
+        let query = Query::SkillSelection {
+            instruction: self.spec.instruction.clone(),
+            skills: self.skill_names.clone(),
+            step,
+        };
+        let answer = match self
+            .ask(step, Stage::SkillSelection, None, messages, &spec, query)
+            .await?
+        {
+            Asked::Valid(a) => a,
+            Asked::Invalid(e) => {
+                return Ok((view, Err(Stop::invalid(format!("skill selection: {e}")))));
+            }
+        };
+        let subtask = string_field(&answer, "subtask");
+        let skill_name = string_field(&answer, "skill_name");
+        self.last_subtask = subtask.clone();
+        self.journal.line(
+            "decision",
+            json!({"step": step, "subtask": subtask, "skill": skill_name, "reasoning": answer.get("reasoning")}),
+        )?;
+        let bundle: &'a bumble_bundle::Bundle = self.bundle;
+        let Some(skill) = bundle.skill(&skill_name) else {
+            // The schema's enum makes this unreachable with a valid answer.
+            return Err(Fatal::new(format!(
+                "internal: validated skill `{skill_name}` is not in the bundle"
+            )));
+        };
+        Ok((view, Ok(Selected { subtask, skill })))
+    }
+
+    /// The generators' view of this step.
+    fn generator_context<'s>(
+        &'s mut self,
+        seen: &'s Seen,
+        cache: &'s mut StepCache,
+        chosen: &'s BTreeMap<String, Candidate>,
+    ) -> GenContext<'s> {
+        GenContext {
+            world: self.world,
+            obs: &seen.obs,
+            image: &seen.raw,
+            perception: &mut *self.perception,
+            settings: &self.spec.settings,
+            chosen,
+            step: cache,
+            trial: &mut self.trial_cache,
+        }
+    }
+
+    /// Estimate one parameter (stage 2): its generator's candidates and annotated image, the
+    /// parameter prompt → the VLM's candidate (or free text, resolved by the generator). A
+    /// [`Stop`] when there are no candidates or no valid answer came.
+    /// Journal: `prompt`, `vlm` (per attempt), `parameter`.
+    async fn estimate(
+        &mut self,
+        seen: &Seen,
+        scene: &mut Scene,
+        selected: &Selected<'a>,
+        name: &String,
+        param: &Parameter,
+        chosen: &BTreeMap<String, Candidate>,
+    ) -> Result<Result<Candidate, Stop>, Fatal> {
+        let step = seen.step;
+        let flags = self.spec.settings.flags;
+        let skill = selected.skill;
+        let skill_name = &skill.name.value;
+        let stop = |e: String| Ok(Err(Stop::invalid(format!("parameter `{name}`: {e}"))));
+        let generated = generators::generate(
+            name,
+            param,
+            &mut self.generator_context(seen, &mut scene.cache, chosen),
+        );
+        let generated = match generated {
+            Ok(g) if g.candidates.is_empty() && !g.free_text => {
+                return stop(format!(
+                    "no candidates for `{name}` (generator `{}`{})",
+                    param.generator.value,
+                    param
+                        .query
+                        .as_ref()
+                        .map(|q| format!(", query `{q}`: perception found nothing"))
+                        .unwrap_or_default()
+                ));
+            }
+            Ok(g) => g,
+            Err(e) => return stop(e),
+        };
+        let stem = format!("parameter_{}", file_safe(name));
+        let part = self.encode(&generated.image, &format!("{}/{stem}", step_dir(step)))?;
+        let ctx = ParamCtx {
+            common: self.common(
+                &seen.obs,
+                step,
+                scene.description.clone(),
+                self.lessons(
+                    Stage::Parameter,
+                    Some(skill_name),
+                    Some(name),
+                    &selected.subtask,
+                ),
+            ),
+            subtask: selected.subtask.clone(),
+            skill: SkillCtx::from_skill(skill),
+            parameter: ParamInfoCtx::from_param(name, param),
+            candidates: generated
+                .candidates
+                .iter()
+                .map(|c| CandidateCtx {
+                    id: c.id.clone(),
+                    explanation: c.explanation.clone(),
+                    distance_m: round2(c.distance_m),
+                    feasible: c.feasible,
+                })
+                .collect(),
+            chosen: chosen
+                .iter()
+                .map(|(k, c)| (k.clone(), format!("{} ({})", c.id, c.explanation)))
+                .collect(),
+        };
+        let template = self.bundle.parameter_template(skill, param);
+        let system = self
+            .prompts
+            .render(registry::SYSTEM_TEMPLATE, &ctx)
+            .map_err(Fatal::new)?;
+        let text = self.prompts.render(&template, &ctx).map_err(Fatal::new)?;
+        let file = self.write_prompt(step, &stem, &system, &text)?;
+        self.journal.line(
+            "prompt",
+            json!({"step": step, "stage": Stage::Parameter.as_str(), "parameter": name, "file": file,
+                "images": if flags.images { vec![part.trace_path.clone()] } else { vec![] }}),
+        )?;
+        let ids: Vec<String> = generated.candidates.iter().map(|c| c.id.clone()).collect();
+        let spec = AnswerSpec::parameter(
+            name,
+            (!generated.free_text).then_some(ids.as_slice()),
+            flags.chain_of_thought,
+        )
+        .map_err(Fatal::new)?;
+        let query = Query::Parameter {
+            instruction: self.spec.instruction.clone(),
+            subtask: selected.subtask.clone(),
+            skill: skill_name.clone(),
+            parameter: name.clone(),
+            generator: param.generator.value.clone(),
+            candidates: generated
+                .candidates
+                .iter()
+                .map(|c| CandidateInfo {
+                    id: c.id.clone(),
+                    explanation: c.explanation.clone(),
+                    payload: c.payload.clone(),
+                })
+                .collect(),
+            step,
+        };
+        let messages = self.messages(
+            system,
+            text,
+            vec![(format!("candidates for {name}"), part.clone())],
+        );
+        let answer = match self
+            .ask(step, Stage::Parameter, Some(name), messages, &spec, query)
+            .await?
+        {
+            Asked::Valid(a) => a,
+            Asked::Invalid(e) => return stop(e),
+        };
+        let value = string_field(&answer, name);
+        let candidate = if generated.free_text {
+            let resolved = generators::resolve_free_text(
+                param,
+                &value,
+                &mut self.generator_context(seen, &mut scene.cache, chosen),
+            );
+            match resolved {
+                Ok(c) => c,
+                Err(e) => return stop(e),
+            }
+        } else {
+            match generated.candidates.into_iter().find(|c| c.id == value) {
+                Some(c) => c,
+                None => {
+                    return Err(Fatal::new(format!(
+                        "internal: validated candidate `{value}` not found"
+                    )));
+                }
+            }
+        };
+        self.journal.line(
+            "parameter",
+            json!({"step": step, "name": name, "candidate": candidate.id, "explanation": candidate.explanation,
+                "reasoning": answer.get("reasoning"), "image": part.trace_path}),
+        )?;
+        Ok(Ok(candidate))
+    }
+
+    /// Guard: the skill's guards veto the call before the backend sees it (journal: `guard`);
+    /// then the call is built from the executor binding. A [`Stop`] on a veto or a binding that
+    /// cannot be built.
+    fn guard(
+        &mut self,
+        step: u32,
+        skill: &Skill,
+        chosen: &BTreeMap<String, Candidate>,
+    ) -> Result<Result<PrimitiveCall, Stop>, Fatal> {
+        if let Some(reason) = guards::veto(skill, chosen) {
+            self.journal.line(
+                "guard",
+                json!({"step": step, "skill": skill.name.value, "reason": reason}),
+            )?;
+            return Ok(Err(Stop {
+                kind: FailureKind::Vetoed,
+                reason: format!("vetoed by a guard: {reason}"),
+            }));
+        }
+        Ok(build_call(skill, chosen).map_err(Stop::invalid))
+    }
+
+    /// Execute: the backend runs the primitive; its outcome and how long it took.
+    fn execute(&mut self, call: &PrimitiveCall) -> (Outcome, u64) {
+        let t0 = Instant::now();
+        let outcome = self.backend.execute(call);
+        (outcome, t0.elapsed().as_millis() as u64)
+    }
+
+    /// Remember a step that stopped before the backend: its failure is the outcome.
+    fn remember_stop(
+        &mut self,
+        step: u32,
+        decided: Decided<'_>,
+        stop: Stop,
+        events: &mut dyn FnMut(&StepEvent),
+    ) -> Result<StepEnd, Fatal> {
+        let outcome = Outcome::fail(stop.kind, stop.reason);
+        self.remember(step, decided, &outcome, 0, events)?;
+        Ok(StepEnd::Continue)
+    }
+
+    /// Remember: the step goes to the journal (`execute`), to short-term memory (shown in the
+    /// next prompts) and to the caller's event, before the next step starts.
+    fn remember(
+        &mut self,
+        step: u32,
+        decided: Decided<'_>,
+        outcome: &Outcome,
+        ms: u64,
+        events: &mut dyn FnMut(&StepEvent),
+    ) -> Result<(), Fatal> {
+        let Decided {
+            view,
+            subtask,
+            skill,
+            chosen,
+        } = decided;
+        let params: BTreeMap<String, String> = chosen
+            .iter()
+            .map(|(k, c)| (k.clone(), c.id.clone()))
+            .collect();
+        self.journal.line(
+            "execute",
+            json!({"step": step, "skill": skill.map(|s| s.name.value.clone()),
+                "primitive": skill.map(|s| s.executor.primitive.value.clone()),
+                "params": params, "success": outcome.success, "reason": outcome.reason,
+                "failure": outcome.failure, "details": outcome.details, "ms": ms}),
+        )?;
+        self.memory.push(StepRecord {
+            step,
+            subtask: subtask.clone(),
+            skill: skill.map(|s| s.name.value.clone()),
+            params: chosen
+                .into_iter()
+                .map(|(k, c)| (k, (c.id, c.explanation)))
+                .collect(),
+            success: outcome.success,
+            reason: outcome.reason.clone(),
+            failure: outcome.failure,
+            image: Some(view),
+        });
+        events(&StepEvent {
+            step,
+            subtask,
+            skill: skill.map(|s| s.name.value.clone()),
+            params,
+            success: outcome.success,
+            reason: outcome.reason.clone(),
+            failure: outcome.failure,
+        });
+        Ok(())
+    }
+}
