@@ -1,16 +1,9 @@
 //! End-to-end tests of `bumble lint` and `bumble schema` against the shipped bundle (the
 //! repository root) and the lint fixtures.
 
-use std::path::Path;
-use std::process::Command;
+mod common;
 
-fn bumble() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_bumble"))
-}
-
-fn root() -> &'static Path {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-}
+use common::{bumble, copy_dir, root};
 
 #[test]
 fn shipped_bundle_lints_clean() {
@@ -75,7 +68,7 @@ fn lint_reports_every_error_of_a_broken_bundle() {
         String::from_utf8_lossy(&out.stdout)
     );
     let dir = tempfile::tempdir().expect("tempdir");
-    copy(&root().join("tests/fixtures/lint/_base"), dir.path());
+    copy_dir(&root().join("tests/fixtures/lint/_base"), dir.path());
     std::fs::write(
         dir.path().join("skills.d/x.yaml"),
         "name: x\ndescripton: typo\nexecutor: { primitive: fly }\n",
@@ -102,29 +95,6 @@ fn lint_reports_every_error_of_a_broken_bundle() {
     assert_eq!(y["file"], "skills.d/y.yaml");
     assert_eq!(y["line"], 3);
     assert_eq!(y["column"], 24);
-}
-
-fn copy(from: &Path, to: &Path) {
-    for e in walk(from) {
-        let rel = e.strip_prefix(from).expect("prefix");
-        let dst = to.join(rel);
-        if e.is_dir() {
-            std::fs::create_dir_all(&dst).expect("mkdir");
-        } else {
-            std::fs::create_dir_all(dst.parent().expect("parent")).expect("mkdir");
-            std::fs::copy(&e, &dst).expect("copy");
-        }
-    }
-}
-
-fn walk(p: &Path) -> Vec<std::path::PathBuf> {
-    let mut out = vec![p.to_path_buf()];
-    if p.is_dir() {
-        for e in std::fs::read_dir(p).expect("read_dir").flatten() {
-            out.extend(walk(&e.path()));
-        }
-    }
-    out
 }
 
 #[test]

@@ -1,13 +1,8 @@
 //! End-to-end tests of `bumble route`, `bumble map` and `bumble tasks` on the shipped buildings.
 
-use std::path::Path;
-use std::process::Command;
+mod common;
 
-fn bumble() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_bumble"));
-    c.current_dir(Path::new(env!("CARGO_MANIFEST_DIR")));
-    c
-}
+use common::bumble;
 
 #[test]
 fn route_across_floors_as_json_and_text() {

@@ -2,25 +2,11 @@
 //! oracle, its trace and report, `bumble replay`, and a whole trial through the `openai:`
 //! provider against a local OpenAI-compatible server (127.0.0.1) that answers from the oracle.
 
+mod common;
+
+use common::{bumble, copy_dir, journal, root};
 use std::path::Path;
-use std::process::Command;
 use std::sync::Arc;
-
-fn bumble() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_bumble"))
-}
-
-fn root() -> &'static Path {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-}
-
-fn journal(dir: &Path) -> Vec<serde_json::Value> {
-    std::fs::read_to_string(dir.join("journal.jsonl"))
-        .expect("journal.jsonl")
-        .lines()
-        .map(|l| serde_json::from_str(l).expect("every journal line is JSON"))
-        .collect()
-}
 
 #[test]
 fn readme_demo_succeeds_and_replays_identically() {
@@ -236,17 +222,6 @@ fn whole_trial_through_openai_provider_over_http() {
 
 /// Copies the parts of the shipped bundle a trial in b2 needs into `to` (memory.d stays empty).
 fn copy_bundle_b2(to: &Path) {
-    fn copy_dir(from: &Path, to: &Path) {
-        std::fs::create_dir_all(to).expect("mkdir");
-        for e in std::fs::read_dir(from).expect("read_dir").flatten() {
-            let p = e.path();
-            if p.is_dir() {
-                copy_dir(&p, &to.join(e.file_name()));
-            } else {
-                std::fs::copy(&p, to.join(e.file_name())).expect("copy");
-            }
-        }
-    }
     for d in ["skills.d", "prompts.d", "buildings.d/b2"] {
         copy_dir(&root().join(d), &to.join(d));
     }

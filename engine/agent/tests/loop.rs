@@ -12,39 +12,6 @@ use common::*;
 use serde_json::json;
 use std::sync::Arc;
 
-/// A responder that plays a plan: per step the skill and, per parameter, the candidate id.
-fn plan(
-    steps: Vec<(&'static str, Vec<(&'static str, &'static str)>)>,
-) -> impl Fn(&VlmRequest, usize) -> Result<String, VlmError> {
-    move |r, _| {
-        Ok(match &r.query {
-            Query::SkillSelection { step, .. } => {
-                let (skill, _) = steps
-                    .get(*step as usize - 1)
-                    .cloned()
-                    .unwrap_or(("done", vec![]));
-                json!({"reasoning": "plan", "subtask": format!("do {skill}"), "skill_name": skill})
-                    .to_string()
-            }
-            Query::Parameter {
-                step, parameter, ..
-            } => {
-                let (_, params) = steps
-                    .get(*step as usize - 1)
-                    .cloned()
-                    .unwrap_or(("done", vec![]));
-                let id = params
-                    .iter()
-                    .find(|(p, _)| p == parameter)
-                    .map(|(_, id)| *id)
-                    .unwrap_or("?");
-                json!({"reasoning": "plan", parameter.as_str(): id}).to_string()
-            }
-            _ => "{}".into(),
-        })
-    }
-}
-
 #[tokio::test]
 async fn plays_a_plan_and_journals_every_line() {
     let tmp = tempfile::tempdir().unwrap();

@@ -5,9 +5,7 @@
 
 mod common;
 
-use bumble_core::vlm::{Query, VlmError, VlmRequest};
 use common::*;
-use serde_json::json;
 
 const MEMORY: [(&str, &str); 2] = [
     (
@@ -19,47 +17,6 @@ const MEMORY: [(&str, &str); 2] = [
         "stage: skill_selection\nskill: pick_up_object\ninstruction: bring me a diet soda\nwrong: pick_up_object\ncorrect: move_base\nlesson: Objects farther than arm reach need the base moved first.\n",
     ),
 ];
-
-fn plan(
-    steps: Vec<(&'static str, Vec<(&'static str, &'static str)>)>,
-    free_text: bool,
-) -> impl Fn(&VlmRequest, usize) -> Result<String, VlmError> {
-    move |r, _| {
-        Ok(match &r.query {
-            Query::SkillSelection { step, .. } => {
-                let (skill, _) = steps
-                    .get(*step as usize - 1)
-                    .cloned()
-                    .unwrap_or(("done", vec![]));
-                json!({"reasoning": "plan", "subtask": format!("do {skill}"), "skill_name": skill})
-                    .to_string()
-            }
-            Query::Parameter {
-                step,
-                parameter,
-                generator,
-                ..
-            } => {
-                let (_, params) = steps
-                    .get(*step as usize - 1)
-                    .cloned()
-                    .unwrap_or(("done", vec![]));
-                let id = params
-                    .iter()
-                    .find(|(p, _)| p == parameter)
-                    .map(|(_, id)| *id)
-                    .unwrap_or("?");
-                let id = if free_text && generator == "segments" {
-                    "the red can"
-                } else {
-                    id
-                };
-                json!({"reasoning": "plan", parameter.as_str(): id}).to_string()
-            }
-            _ => "{}".into(),
-        })
-    }
-}
 
 fn read(dir: &std::path::Path, rel: &str) -> String {
     std::fs::read_to_string(dir.join(rel)).unwrap_or_else(|e| panic!("{rel}: {e}"))
@@ -78,7 +35,7 @@ async fn prompts_per_variant() {
         perception
             .by_query
             .insert("the red can".into(), grid_boxes(1));
-        let vlm = ScriptedVlm::new(plan(
+        let vlm = ScriptedVlm::new(plan_with(
             vec![
                 ("goto_landmark", vec![("landmark", "B")]),
                 ("pick_up_object", vec![("object_of_interest", "1")]),
@@ -128,7 +85,7 @@ async fn prompts_per_generator() {
             (bx(300, 240, 315, 255), vec![], 0.9),
         ],
     );
-    let vlm = ScriptedVlm::new(plan(
+    let vlm = ScriptedVlm::new(plan_with(
         vec![
             ("move_base", vec![("direction", "forward")]),
             (

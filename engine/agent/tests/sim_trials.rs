@@ -8,12 +8,12 @@ use bumble_bundle::Bundle;
 use bumble_memory::LongTermMemory;
 use bumble_sim::{SimOptions, SimSet};
 use bumble_world::BuildingWorld;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::sync::Arc;
 
-fn repo_root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
+mod common;
+
+use common::shipped;
 
 async fn trial(
     bundle: &Bundle,
@@ -66,13 +66,6 @@ async fn trial(
     .await;
     println!("{task_id}: {:?}\n{}", result.end, trace.join("\n"));
     result
-}
-
-fn shipped() -> Bundle {
-    match Bundle::load(&repo_root()) {
-        Ok(b) => b,
-        Err(r) => panic!("the shipped bundle does not load:\n{}", r.human()),
-    }
 }
 
 /// The loop drives the simulator with the oracle in every building: every step's answers are

@@ -31,24 +31,16 @@ fn tool_answer() -> Value {
 }
 
 async fn server_with(template: ResponseTemplate) -> MockServer {
-    let server = MockServer::start().await;
-    Mock::given(method("POST"))
-        .and(path("/v1/messages"))
-        .respond_with(template)
-        .mount(&server)
-        .await;
-    server
+    serve("/v1/messages", template).await
 }
 
 fn build(server: &MockServer) -> std::sync::Arc<dyn bumble_core::vlm::VlmProvider> {
-    let mut s = settings_for("anthropic", &server.uri());
-    s.image_format = "keep".into();
-    provider(
+    keyed_provider(
+        "anthropic",
         "anthropic:claude-sonnet-4-5",
-        &s,
-        &ctx_with(&s, &[("ANTHROPIC_API_KEY", KEY)]),
+        "ANTHROPIC_API_KEY",
+        server,
     )
-    .expect("build")
 }
 
 #[tokio::test]

@@ -25,24 +25,16 @@ fn generated(text: &str, finish: &str) -> Value {
 }
 
 async fn server_with(template: ResponseTemplate) -> MockServer {
-    let server = MockServer::start().await;
-    Mock::given(method("POST"))
-        .and(path(PATH))
-        .respond_with(template)
-        .mount(&server)
-        .await;
-    server
+    serve(PATH, template).await
 }
 
 fn build(server: &MockServer) -> std::sync::Arc<dyn bumble_core::vlm::VlmProvider> {
-    let mut s = settings_for("gemini", &server.uri());
-    s.image_format = "keep".into();
-    provider(
+    keyed_provider(
+        "gemini",
         "gemini:gemini-2.5-flash",
-        &s,
-        &ctx_with(&s, &[("GEMINI_API_KEY", KEY)]),
+        "GEMINI_API_KEY",
+        server,
     )
-    .expect("build")
 }
 
 #[tokio::test]

@@ -8,7 +8,7 @@ use bumble_core::vlm::{ImageMime, Part, VlmError};
 use common::*;
 use serde_json::{Value, json};
 use std::time::{Duration, Instant};
-use wiremock::matchers::{method, path};
+use wiremock::matchers::method;
 use wiremock::{Mock, MockServer, ResponseTemplate};
 
 fn completion(content: &str) -> Value {
@@ -33,13 +33,7 @@ fn ok(content: &str) -> ResponseTemplate {
 }
 
 async fn server_with(template: ResponseTemplate) -> MockServer {
-    let server = MockServer::start().await;
-    Mock::given(method("POST"))
-        .and(path("/v1/chat/completions"))
-        .respond_with(template)
-        .mount(&server)
-        .await;
-    server
+    serve("/v1/chat/completions", template).await
 }
 
 fn spec(server: &MockServer) -> String {

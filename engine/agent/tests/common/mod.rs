@@ -6,7 +6,7 @@
 use async_trait::async_trait;
 use bumble_agent::{Settings, StepEvent, TrialResult, TrialSpec, run_trial};
 use bumble_bundle::Bundle;
-use bumble_core::vlm::{Part, VlmError, VlmProvider, VlmRequest, VlmResponse};
+use bumble_core::vlm::{Part, Query, VlmError, VlmProvider, VlmRequest, VlmResponse};
 use bumble_core::{
     BackendError, Frame, Observation, Outcome, Perception, PerceptionError, PrimitiveCall,
     RobotBackend, RobotState, Segment,
@@ -15,6 +15,7 @@ use bumble_geom::camera::PixelBox;
 use bumble_geom::{Camera, HeadMount, Intrinsics, Mask, OccupancyGrid, Pose2};
 use bumble_memory::LongTermMemory;
 use bumble_world::BuildingWorld;
+use serde_json::json;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
@@ -24,6 +25,14 @@ pub const H: u32 = 480;
 
 pub fn repo_root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+/// The shipped bundle (the repository root).
+pub fn shipped() -> Bundle {
+    match Bundle::load(&repo_root()) {
+        Ok(b) => b,
+        Err(r) => panic!("the shipped bundle does not load:\n{}", r.human()),
+    }
 }
 
 fn copy_dir(from: &Path, to: &Path) {
@@ -418,4 +427,54 @@ pub fn user_text(r: &VlmRequest) -> String {
         })
         .collect::<Vec<_>>()
         .join("\n")
+}
+
+/// A responder that plays a plan: per step the skill and, per parameter, the candidate id
+/// (after the plan: `done`).
+pub fn plan(
+    steps: Vec<(&'static str, Vec<(&'static str, &'static str)>)>,
+) -> impl Fn(&VlmRequest, usize) -> Result<String, VlmError> {
+    plan_with(steps, false)
+}
+
+/// [`plan`]; with `free_text`, `segments` parameters are answered in words ("the red can").
+pub fn plan_with(
+    steps: Vec<(&'static str, Vec<(&'static str, &'static str)>)>,
+    free_text: bool,
+) -> impl Fn(&VlmRequest, usize) -> Result<String, VlmError> {
+    move |r, _| {
+        Ok(match &r.query {
+            Query::SkillSelection { step, .. } => {
+                let (skill, _) = steps
+                    .get(*step as usize - 1)
+                    .cloned()
+                    .unwrap_or(("done", vec![]));
+                json!({"reasoning": "plan", "subtask": format!("do {skill}"), "skill_name": skill})
+                    .to_string()
+            }
+            Query::Parameter {
+                step,
+                parameter,
+                generator,
+                ..
+            } => {
+                let (_, params) = steps
+                    .get(*step as usize - 1)
+                    .cloned()
+                    .unwrap_or(("done", vec![]));
+                let id = params
+                    .iter()
+                    .find(|(p, _)| p == parameter)
+                    .map(|(_, id)| *id)
+                    .unwrap_or("?");
+                let id = if free_text && generator == "segments" {
+                    "the red can"
+                } else {
+                    id
+                };
+                json!({"reasoning": "plan", parameter.as_str(): id}).to_string()
+            }
+            _ => "{}".into(),
+        })
+    }
 }

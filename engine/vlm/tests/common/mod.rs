@@ -131,6 +131,30 @@ pub fn answer() -> Value {
     json!({"reasoning": "the mug {is} in the kitchen", "subtask": "go to the kitchen", "skill_name": "goto"})
 }
 
+/// A fake server on 127.0.0.1 that answers every POST to `path` with `template`.
+pub async fn serve(path: &str, template: wiremock::ResponseTemplate) -> wiremock::MockServer {
+    let server = wiremock::MockServer::start().await;
+    wiremock::Mock::given(wiremock::matchers::method("POST"))
+        .and(wiremock::matchers::path(path))
+        .respond_with(template)
+        .mount(&server)
+        .await;
+    server
+}
+
+/// A provider of `spec` whose base URL is `server` and whose key is in `key_var`; images are
+/// sent as they are (`image_format: keep`), so tests see their own bytes.
+pub fn keyed_provider(
+    provider_name: &str,
+    spec: &str,
+    key_var: &str,
+    server: &wiremock::MockServer,
+) -> Arc<dyn VlmProvider> {
+    let mut s = settings_for(provider_name, &server.uri());
+    s.image_format = "keep".into();
+    provider(spec, &s, &ctx_with(&s, &[(key_var, KEY)])).expect("build")
+}
+
 /// The JSON body of the n-th request the mock server received.
 pub async fn body_of(server: &wiremock::MockServer, n: usize) -> Value {
     let reqs = server.received_requests().await.expect("recording on");
