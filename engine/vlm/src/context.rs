@@ -265,6 +265,7 @@ fn build_http(
         structured: ps.structured_output.unwrap_or(true),
         send_query_header: ps.send_query_header.unwrap_or(false),
         images: ImageOptions::from_settings(settings.image_max_side_px, &settings.image_format)?,
+        image_cache: Default::default(),
         detail,
         overrides: Overrides {
             temperature: ps.temperature,

@@ -118,7 +118,7 @@ impl PreparedMessage {
 #[derive(Debug, Clone)]
 pub(crate) enum PreparedPart {
     Text(String),
-    Image(EncodedImage),
+    Image(Arc<EncodedImage>),
 }
 
 /// What a dialect needs to write a request body.
@@ -215,6 +215,8 @@ pub(crate) struct HttpProvider {
     pub structured: bool,
     pub send_query_header: bool,
     pub images: ImageOptions,
+    /// Images already prepared (sent again on later steps, re-asks and retries).
+    pub image_cache: images::PreparedCache,
     pub detail: String,
     pub overrides: Overrides,
     pub max_completion_tokens: bool,
@@ -311,7 +313,9 @@ impl HttpProvider {
             for p in &m.parts {
                 parts.push(match p {
                     Part::Text { text } => PreparedPart::Text(text.clone()),
-                    Part::Image(img) => PreparedPart::Image(images::prepare(img, self.images)?),
+                    Part::Image(img) => {
+                        PreparedPart::Image(self.image_cache.prepare(img, self.images)?)
+                    }
                 });
             }
             messages.push(PreparedMessage {

@@ -6,6 +6,7 @@ use base64::Engine as _;
 use bumble_core::vlm::{ImageMime, ImagePart, VlmError};
 use image::ImageFormat;
 use std::io::Cursor;
+use std::sync::{Arc, Mutex, Weak};
 
 /// How images are prepared for sending.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -105,6 +106,43 @@ pub(crate) fn prepare(part: &ImagePart, opts: ImageOptions) -> Result<EncodedIma
         width_px: img.width(),
         height_px: img.height(),
     })
+}
+
+/// Images already prepared, by the address of their shared bytes (`ImagePart.data`): an image
+/// sent again — a history image on every later step, a re-ask, a retry — is not decoded,
+/// resized, re-encoded or base64-encoded again. An entry lives as long as the image's bytes do
+/// (a weak reference), so the cache holds no more than the images the loop still keeps.
+#[derive(Debug, Default)]
+pub(crate) struct PreparedCache {
+    entries: Mutex<Vec<CacheEntry>>,
+}
+
+/// The bytes an image was prepared from (weakly) and what they became.
+type CacheEntry = (Weak<Vec<u8>>, Arc<EncodedImage>);
+
+impl PreparedCache {
+    /// [`prepare`], once per image.
+    pub fn prepare(
+        &self,
+        part: &ImagePart,
+        opts: ImageOptions,
+    ) -> Result<Arc<EncodedImage>, VlmError> {
+        let key = Arc::as_ptr(&part.data);
+        {
+            let mut entries = self.entries.lock().unwrap_or_else(|e| e.into_inner());
+            entries.retain(|(bytes, _)| bytes.strong_count() > 0);
+            // A live weak reference with the same address is the same allocation.
+            if let Some((_, e)) = entries.iter().find(|(bytes, _)| bytes.as_ptr() == key) {
+                return Ok(e.clone());
+            }
+        }
+        let encoded = Arc::new(prepare(part, opts)?);
+        self.entries
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .push((Arc::downgrade(&part.data), encoded.clone()));
+        Ok(encoded)
+    }
 }
 
 fn to_format(mime: ImageMime) -> ImageFormat {
@@ -208,6 +246,32 @@ pub(crate) mod tests {
         assert_eq!(e.mime, ImageMime::Jpeg);
         assert_eq!(decode(&e).width(), 16);
         assert!(ImageOptions::from_settings(1024, "webp").is_err());
+    }
+
+    #[test]
+    fn an_image_sent_again_is_prepared_once_while_its_bytes_live() {
+        let cache = PreparedCache::default();
+        let opts = ImageOptions::from_settings(50, "jpeg").expect("opts");
+        let part = image_part(ImageMime::Png, 200, 100);
+        let first = cache.prepare(&part, opts).expect("prepare");
+        assert_eq!(*first, prepare(&part, opts).expect("prepare"));
+        let again = cache.prepare(&part.clone(), opts).expect("prepare");
+        assert!(Arc::ptr_eq(&first, &again), "the clone shares the bytes");
+        // Same pixels, other bytes: prepared on its own.
+        let other = image_part(ImageMime::Png, 200, 100);
+        assert!(!Arc::ptr_eq(
+            &first,
+            &cache.prepare(&other, opts).expect("prepare")
+        ));
+        drop((part, other));
+        let fresh = image_part(ImageMime::Png, 20, 10);
+        let e = cache.prepare(&fresh, opts).expect("prepare");
+        assert_eq!((e.width_px, e.height_px), (20, 10));
+        assert_eq!(
+            cache.entries.lock().expect("lock").len(),
+            1,
+            "dead images left"
+        );
     }
 
     #[test]
