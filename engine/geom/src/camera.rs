@@ -310,6 +310,27 @@ impl Mask {
         })
     }
 
+    /// Sets the `len` pixels from row-major index `start` on (a run of a run-length mask), a
+    /// 64-bit word at a time; pixels past the end are ignored.
+    pub fn fill_run(&mut self, start: usize, len: usize) {
+        let n = self.width as usize * self.height as usize;
+        let end = start.saturating_add(len).min(n);
+        let mut i = start;
+        while i < end {
+            let bit = i & 63;
+            let take = (64 - bit).min(end - i);
+            let ones = if take == 64 {
+                u64::MAX
+            } else {
+                ((1u64 << take) - 1) << bit
+            };
+            let word = &mut self.bits[i >> 6];
+            self.count += (ones & !*word).count_ones() as usize;
+            *word |= ones;
+            i += take;
+        }
+    }
+
     /// Bounding box of the set pixels, None when empty.
     pub fn bbox(&self) -> Option<PixelBox> {
         let mut it = self.iter();

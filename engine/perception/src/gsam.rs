@@ -271,6 +271,16 @@ pub fn frame_png(frame: &Frame) -> Result<Vec<u8>, PerceptionError> {
 
 /// Decodes a run-length mask for a `width × height` image.
 pub fn decode_rle(rle: &MaskRle, width: u32, height: u32) -> Result<Mask, String> {
+    decode_rle_with_bbox(rle, width, height).map(|(mask, _)| mask)
+}
+
+/// [`decode_rle`] and the mask's bounding box (None when empty), in one pass over the runs: a
+/// run is set a 64-bit word at a time and widens the box by its first and last pixel.
+pub fn decode_rle_with_bbox(
+    rle: &MaskRle,
+    width: u32,
+    height: u32,
+) -> Result<(Mask, Option<PixelBox>), String> {
     let [h, w] = rle.size;
     if (w, h) != (width, height) {
         return Err(format!(
@@ -289,16 +299,38 @@ pub fn decode_rle(rle: &MaskRle, width: u32, height: u32) -> Result<Mask, String
         ));
     }
     let mut mask = Mask::new(w, h);
+    let mut bbox: Option<PixelBox> = None;
+    let w64 = u64::from(w);
     let mut pos = 0u64;
-    for (i, run) in rle.counts.iter().enumerate() {
-        if i % 2 == 1 {
-            for p in pos..pos + run {
-                mask.set((p % u64::from(w)) as u32, (p / u64::from(w)) as u32, true);
-            }
+    for (i, &run) in rle.counts.iter().enumerate() {
+        if i % 2 == 1 && run > 0 {
+            // sum == w * h, which fits a u32 pair: every index below is in range.
+            mask.fill_run(pos as usize, run as usize);
+            let last = pos + run - 1;
+            let (y0, y1) = ((pos / w64) as u32, (last / w64) as u32);
+            let (x0, x1) = if y0 == y1 {
+                ((pos % w64) as u32, (last % w64) as u32)
+            } else {
+                (0, w - 1)
+            };
+            bbox = Some(match bbox {
+                None => PixelBox {
+                    x_min: x0,
+                    y_min: y0,
+                    x_max: x1,
+                    y_max: y1,
+                },
+                Some(b) => PixelBox {
+                    x_min: b.x_min.min(x0),
+                    y_min: b.y_min,
+                    x_max: b.x_max.max(x1),
+                    y_max: y1,
+                },
+            });
         }
         pos += run;
     }
-    Ok(mask)
+    Ok((mask, bbox))
 }
 
 /// Encodes a mask as [`MaskRle`] (the inverse of [`decode_rle`]; for servers written in Rust and
@@ -339,26 +371,22 @@ fn to_segment(s: WireSegment, width: u32, height: u32, i: usize) -> Result<Segme
         )));
     }
     let cl = |v: f64, hi: u32| v.round().clamp(0.0, f64::from(hi.saturating_sub(1))) as u32;
-    let mask = match &s.mask_rle {
-        Some(rle) => decode_rle(rle, width, height).map_err(ctx)?,
-        None => Mask::from_box(
-            width,
-            height,
-            PixelBox {
-                x_min: cl(x0, width),
-                y_min: cl(y0, height),
-                x_max: cl(x1, width),
-                y_max: cl(y1, height),
-            },
-        ),
-    };
-    // the mask's own box is authoritative when it has pixels (boxes from DINO are loose)
-    let bbox = mask.bbox().unwrap_or(PixelBox {
+    let given = PixelBox {
         x_min: cl(x0, width),
         y_min: cl(y0, height),
         x_max: cl(x1, width),
         y_max: cl(y1, height),
-    });
+    };
+    let (mask, mask_box) = match &s.mask_rle {
+        Some(rle) => decode_rle_with_bbox(rle, width, height).map_err(ctx)?,
+        None => {
+            let m = Mask::from_box(width, height, given);
+            let b = m.bbox();
+            (m, b)
+        }
+    };
+    // the mask's own box is authoritative when it has pixels (boxes from DINO are loose)
+    let bbox = mask_box.unwrap_or(given);
     Ok(Segment {
         label: s.label,
         score: s.score as f32,

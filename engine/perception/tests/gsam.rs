@@ -5,7 +5,7 @@ use bumble_core::{Frame, Perception};
 use bumble_geom::camera::PixelBox;
 use bumble_geom::{Camera, HeadMount, Intrinsics, Mask, Pose2};
 use bumble_perception::gsam::{
-    GsamClient, GsamOptions, MaskRle, SegmentRequest, decode_rle, encode_rle,
+    GsamClient, GsamOptions, MaskRle, SegmentRequest, decode_rle, decode_rle_with_bbox, encode_rle,
 };
 use serde_json::json;
 use std::sync::Arc;
@@ -266,4 +266,23 @@ fn rle_round_trips_and_checks_its_sum() {
         )
         .is_err()
     );
+}
+
+#[test]
+fn rle_decodes_with_the_masks_own_box_in_one_pass() {
+    // runs inside one row, across rows and across 64-bit words; and an empty mask
+    let mut m = Mask::new(W, H);
+    for x in 3..70 {
+        m.set(x, 2, true);
+    }
+    for i in (5 * W - 4)..(7 * W + 2) {
+        m.set(i % W, i / W, true);
+    }
+    m.set(W - 1, H - 1, true);
+    for mask in [m, Mask::new(W, H)] {
+        let (decoded, bbox) = decode_rle_with_bbox(&encode_rle(&mask), W, H).expect("decodes");
+        assert_eq!(decoded, mask);
+        assert_eq!(decoded.count(), mask.count());
+        assert_eq!(bbox, mask.bbox());
+    }
 }
