@@ -16,8 +16,8 @@ use bumble_core::{Frame, Perception, PerceptionError, Segment};
 use bumble_geom::Mask;
 use bumble_geom::camera::PixelBox;
 use serde::{Deserialize, Serialize};
-use std::sync::Arc;
 use std::sync::mpsc;
+use std::sync::{Arc, Weak};
 use std::time::Duration;
 
 /// Settings of a [`GsamClient`].
@@ -107,6 +107,9 @@ pub struct GsamClient {
     options: GsamOptions,
     jobs: Option<mpsc::Sender<Job>>,
     worker: Option<std::thread::JoinHandle<()>>,
+    /// The last frame sent (its RGB bytes, weakly) and its PNG in base64: the queries of one
+    /// step (stage 1, then each `segments` parameter) share one frame and one encode.
+    last_frame: Option<(Weak<Vec<u8>>, String)>,
 }
 
 impl std::fmt::Debug for GsamClient {
@@ -172,6 +175,7 @@ impl GsamClient {
             options,
             jobs: Some(tx),
             worker: Some(worker),
+            last_frame: None,
         })
     }
 
@@ -251,22 +255,30 @@ async fn post(http: &reqwest::Client, url: &str, body: &SegmentRequest) -> Reply
     }
 }
 
-/// Encodes an RGB frame as PNG.
+/// Encodes an RGB frame as PNG (fast compression, straight from the frame's buffer).
 pub fn frame_png(frame: &Frame) -> Result<Vec<u8>, PerceptionError> {
-    let img = image::RgbImage::from_raw(frame.width, frame.height, frame.rgb.as_ref().clone())
-        .ok_or_else(|| {
-            PerceptionError(format!(
-                "frame {} has {} RGB bytes, expected {}x{}x3",
-                frame.seq,
-                frame.rgb.len(),
-                frame.width,
-                frame.height
-            ))
-        })?;
-    let mut out = std::io::Cursor::new(Vec::new());
-    img.write_to(&mut out, image::ImageFormat::Png)
+    use image::ImageEncoder as _;
+    use image::codecs::png::{CompressionType, FilterType, PngEncoder};
+    let need = frame.width as usize * frame.height as usize * 3;
+    if frame.rgb.len() != need {
+        return Err(PerceptionError(format!(
+            "frame {} has {} RGB bytes, expected {}x{}x3",
+            frame.seq,
+            frame.rgb.len(),
+            frame.width,
+            frame.height
+        )));
+    }
+    let mut out = Vec::with_capacity(need / 2);
+    PngEncoder::new_with_quality(&mut out, CompressionType::Fast, FilterType::Adaptive)
+        .write_image(
+            &frame.rgb,
+            frame.width,
+            frame.height,
+            image::ExtendedColorType::Rgb8,
+        )
         .map_err(|e| PerceptionError(format!("PNG encoding failed: {e}")))?;
-    Ok(out.into_inner())
+    Ok(out)
 }
 
 /// Decodes a run-length mask for a `width × height` image.
@@ -422,9 +434,21 @@ impl Perception for GsamClient {
     }
 
     fn segments(&mut self, frame: &Frame, query: &str) -> Result<Vec<Segment>, PerceptionError> {
-        let png = frame_png(frame)?;
+        let image_png_base64 = match &self.last_frame {
+            // A live weak reference with the same address is the same frame buffer.
+            Some((rgb, b64))
+                if rgb.strong_count() > 0 && rgb.as_ptr() == Arc::as_ptr(&frame.rgb) =>
+            {
+                b64.clone()
+            }
+            _ => {
+                let b64 = base64::engine::general_purpose::STANDARD.encode(frame_png(frame)?);
+                self.last_frame = Some((Arc::downgrade(&frame.rgb), b64.clone()));
+                b64
+            }
+        };
         let body = SegmentRequest {
-            image_png_base64: base64::engine::general_purpose::STANDARD.encode(png),
+            image_png_base64,
             query: query.to_string(),
             box_threshold: self.options.box_threshold,
             text_threshold: self.options.text_threshold,

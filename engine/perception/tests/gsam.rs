@@ -286,3 +286,34 @@ fn rle_decodes_with_the_masks_own_box_in_one_pass() {
         assert_eq!(bbox, mask.bbox());
     }
 }
+
+#[test]
+fn the_queries_of_one_frame_share_one_encode_and_a_new_frame_is_encoded_anew() {
+    let rt = server_runtime();
+    let server = rt.block_on(server_with(
+        ResponseTemplate::new(200).set_body_json(good_body()),
+    ));
+    let mut client = GsamClient::new(&server.uri(), opts()).expect("client");
+    let first = frame();
+    client.segments(&first, "all objects").expect("segments");
+    client.segments(&first, "buttons").expect("segments");
+    let mut second = frame();
+    let mut rgb = second.rgb.as_ref().clone();
+    rgb[0] = rgb[0].wrapping_add(1);
+    second.rgb = std::sync::Arc::new(rgb);
+    client.segments(&second, "all objects").expect("segments");
+    let reqs = rt.block_on(server.received_requests()).expect("recorded");
+    let image = |i: usize| -> Vec<u8> {
+        let body: SegmentRequest = serde_json::from_slice(&reqs[i].body).expect("JSON");
+        let png = base64::engine::general_purpose::STANDARD
+            .decode(body.image_png_base64)
+            .expect("base64");
+        image::load_from_memory(&png)
+            .expect("a PNG")
+            .to_rgb8()
+            .into_raw()
+    };
+    assert_eq!(image(0), *first.rgb);
+    assert_eq!(image(1), *first.rgb);
+    assert_eq!(image(2), *second.rgb, "the new frame's own pixels");
+}
