@@ -5,7 +5,6 @@
 use bumble_core::Frame;
 use bumble_core::vlm::{ImageMime, ImagePart};
 use image::RgbImage;
-use image::codecs::jpeg::JpegEncoder;
 use image::codecs::png::{CompressionType, FilterType, PngEncoder};
 use image::{ExtendedColorType, ImageEncoder};
 use std::sync::Arc;
@@ -56,8 +55,15 @@ pub fn encode(
             ImageMime::Png
         }
         Encoding::Jpeg(q) => {
-            JpegEncoder::new_with_quality(&mut buf, q)
-                .write_image(img.as_raw(), w, h, ExtendedColorType::Rgb8)
+            // jpeg-encoder (SIMD) rather than the image crate's encoder: 3-4x faster here.
+            let too_big =
+                || format!("cannot encode a {w}x{h} image as JPEG: wider or taller than 65535 px");
+            let (w16, h16) = (
+                u16::try_from(w).map_err(|_| too_big())?,
+                u16::try_from(h).map_err(|_| too_big())?,
+            );
+            jpeg_encoder::Encoder::new(&mut buf, q)
+                .encode(img.as_raw(), w16, h16, jpeg_encoder::ColorType::Rgb)
                 .map_err(|e| format!("cannot encode a {w}x{h} image as JPEG: {e}"))?;
             ImageMime::Jpeg
         }
@@ -99,6 +105,17 @@ mod tests {
         let jpg = encode(&img, Encoding::Jpeg(80), Some("a.jpg".into())).expect("jpeg");
         assert_eq!(ImageMime::sniff(&jpg.data), Some(ImageMime::Jpeg));
         assert_eq!((jpg.width_px, jpg.height_px), (32, 24));
+        let decoded = image::load_from_memory(&jpg.data)
+            .expect("decodes")
+            .to_rgb8();
+        assert_eq!(decoded.dimensions(), (32, 24));
+        let px = decoded.get_pixel(16, 12).0;
+        assert!(
+            px.iter()
+                .zip([10u8, 200, 30])
+                .all(|(a, b)| a.abs_diff(b) <= 4),
+            "{px:?}"
+        );
         assert!(Encoding::from_setting("gif").is_err());
     }
 }
