@@ -92,13 +92,26 @@ pub(crate) fn prepare(part: &ImagePart, opts: ImageOptions) -> Result<EncodedIma
     }
     let mut out = Vec::new();
     match target {
-        ImageMime::Png => img.write_to(&mut Cursor::new(&mut out), ImageFormat::Png),
-        // JPEG has no alpha channel: flatten to RGB first.
-        ImageMime::Jpeg => image::DynamicImage::ImageRgb8(img.to_rgb8()).write_with_encoder(
-            image::codecs::jpeg::JpegEncoder::new_with_quality(&mut out, 90),
-        ),
+        ImageMime::Png => img
+            .write_to(&mut Cursor::new(&mut out), ImageFormat::Png)
+            .map_err(|e| image_error(part, e))?,
+        // JPEG has no alpha channel: flatten to RGB first. jpeg-encoder (SIMD) is 3-4x faster
+        // than the image crate's encoder.
+        ImageMime::Jpeg => {
+            let rgb = img.to_rgb8();
+            let side = |v: u32| {
+                u16::try_from(v).map_err(|_| image_error(part, "wider or taller than 65535 px"))
+            };
+            jpeg_encoder::Encoder::new(&mut out, 90)
+                .encode(
+                    rgb.as_raw(),
+                    side(rgb.width())?,
+                    side(rgb.height())?,
+                    jpeg_encoder::ColorType::Rgb,
+                )
+                .map_err(|e| image_error(part, e))?;
+        }
     }
-    .map_err(|e| image_error(part, e))?;
     let mime = ImageMime::sniff(&out).ok_or_else(|| image_error(part, "re-encoding failed"))?;
     Ok(EncodedImage {
         mime,
