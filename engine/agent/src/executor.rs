@@ -1,12 +1,21 @@
-//! Builds the [`PrimitiveCall`] of a skill from its executor binding (`executor:` in skills.d).
-//! An argument written exactly `{{ p }}` takes parameter `p`'s chosen candidate (its typed
-//! binding: target, pose, direction, side, floor); any other argument is a template over the
-//! parameters' candidate ids rendered to a string (e.g. `action: call`).
+//! Builds the [`PrimitiveCall`] of a skill from its executor binding (`executor:` in skills.d),
+//! following the primitive's contract in `bumble_bundle::registry::PRIMITIVES` — the same
+//! contract lint checks skills against. An argument written exactly `{{ p }}`, where `p`'s
+//! generator is one the argument accepts, takes the chosen candidate itself (an object, a
+//! landmark pose, a move); any other argument is a template rendered to text over the chosen
+//! candidates' fields (`light.{{ room.landmark }}`; `{{ room }}` alone renders the generator's
+//! display field, e.g. the landmark id).
 
 use crate::generators::{Binding, Candidate};
 use bumble_bundle::model::Skill;
+use bumble_bundle::registry::{self, ArgSource, TextArg};
 use bumble_core::{ButtonAction, PrimitiveCall, Side, Target};
+use minijinja::Value;
+use minijinja::value::{Enumerator, Object, ObjectRepr};
 use std::collections::BTreeMap;
+use std::sync::Arc;
+
+pub use bumble_bundle::registry::sole_variable;
 
 /// An argument's value: a parameter's binding, or a rendered string.
 #[derive(Debug, Clone)]
@@ -15,30 +24,91 @@ enum Arg<'a> {
     Text(String),
 }
 
-/// `p` when `template` is exactly `{{ p }}` (whitespace inside the braces allowed).
-pub fn sole_variable(template: &str) -> Option<&str> {
-    let inner = template
-        .trim()
-        .strip_prefix("{{")?
-        .strip_suffix("}}")?
-        .trim();
-    (!inner.is_empty() && inner.chars().all(|c| c.is_ascii_alphanumeric() || c == '_'))
-        .then_some(inner)
+/// A chosen candidate as an executor template sees it: the fields the registry declares for
+/// its generator (taken from the payload), rendering as its display field.
+#[derive(Debug)]
+struct CandidateValue {
+    fields: BTreeMap<&'static str, Value>,
+    display: Value,
+}
+
+impl Object for CandidateValue {
+    fn repr(self: &Arc<Self>) -> ObjectRepr {
+        ObjectRepr::Map
+    }
+
+    fn get_value(self: &Arc<Self>, key: &Value) -> Option<Value> {
+        key.as_str().and_then(|k| self.fields.get(k).cloned())
+    }
+
+    fn enumerate(self: &Arc<Self>) -> Enumerator {
+        let keys: Vec<Value> = self.fields.keys().map(|k| Value::from(*k)).collect();
+        Enumerator::Iter(Box::new(keys.into_iter()))
+    }
+
+    fn render(self: &Arc<Self>, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        std::fmt::Display::fmt(&self.display, f)
+    }
+}
+
+/// What the executor template sees of candidate `c` of a parameter using generator `generator`.
+pub fn candidate_fields(generator: &str, c: &Candidate) -> BTreeMap<&'static str, Value> {
+    let mut fields = BTreeMap::new();
+    fields.insert("mark", Value::from(c.id.clone()));
+    fields.insert("explanation", Value::from(c.explanation.clone()));
+    if let Some(info) = registry::generator(generator) {
+        for f in info.fields {
+            let v = c
+                .payload
+                .get(f.name)
+                .map(|v| Value::from(minijinja::value::Serde(v)))
+                .unwrap_or(Value::from(()));
+            fields.insert(f.name, v);
+        }
+    }
+    fields
+}
+
+fn candidate_value(generator: &str, c: &Candidate) -> Value {
+    let fields = candidate_fields(generator, c);
+    let display = registry::generator(generator)
+        .and_then(|g| fields.get(g.display).cloned())
+        .unwrap_or_else(|| Value::from(c.id.clone()));
+    Value::from_object(CandidateValue { fields, display })
 }
 
 fn args<'a>(
     skill: &'a Skill,
     chosen: &'a BTreeMap<String, Candidate>,
 ) -> Result<BTreeMap<&'a str, Arg<'a>>, String> {
+    let prim = skill.executor.primitive.value.as_str();
+    let Some(info) = registry::primitive(prim) else {
+        return Err(format!(
+            "skill `{}` uses primitive `{prim}`, which this engine does not have",
+            skill.name.value
+        ));
+    };
+    let generator_of = |p: &str| {
+        skill
+            .parameters
+            .get(p)
+            .map(|param| param.generator.value.as_str())
+    };
+    let mut ctx: BTreeMap<&str, Value> = BTreeMap::new();
+    for (k, c) in chosen {
+        if let Some(g) = generator_of(k) {
+            ctx.insert(k.as_str(), candidate_value(g, c));
+        }
+    }
+    let env = registry::template_env();
     let mut out = BTreeMap::new();
-    let ids: BTreeMap<&str, &str> = chosen
-        .iter()
-        .map(|(k, c)| (k.as_str(), c.id.as_str()))
-        .collect();
     for (name, tmpl) in &skill.executor.args {
+        let Some(arg_info) = info.arg(name) else {
+            return Err(format!("primitive `{prim}` has no argument `{name}`"));
+        };
         let tmpl = tmpl.value.as_str();
-        let arg = match sole_variable(tmpl) {
-            Some(p) => match chosen.get(p) {
+        let arg = match registry::classify_arg(prim, arg_info, tmpl, generator_of)? {
+            ArgSource::Candidate(p) => match chosen.get(p) {
                 Some(c) => Arg::Param(p, &c.binding),
                 None => {
                     return Err(format!(
@@ -46,17 +116,21 @@ fn args<'a>(
                     ));
                 }
             },
-            None => {
-                let mut env = minijinja::Environment::new();
-                env.set_undefined_behavior(minijinja::UndefinedBehavior::Strict);
-                let text = env
-                    .render_str(tmpl, minijinja::Value::from(minijinja::value::Serde(&ids)))
-                    .map_err(|e| {
-                        format!(
-                            "executor argument `{name}` of skill `{}`: {e}",
-                            skill.name.value
-                        )
-                    })?;
+            ArgSource::Text => {
+                let text = env.render_str(tmpl, &ctx).map_err(|e| {
+                    format!(
+                        "executor argument `{name}` of skill `{}`: {e}",
+                        skill.name.value
+                    )
+                })?;
+                if let TextArg::OneOf(words) = arg_info.text
+                    && !words.contains(&text.trim())
+                {
+                    return Err(format!(
+                        "argument `{name}` of `{prim}` must be {}, got `{text}`",
+                        arg_info.accepts()
+                    ));
+                }
                 Arg::Text(text)
             }
         };
@@ -208,6 +282,27 @@ pub fn build_call(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use bumble_geom::Pose2;
+    use serde_json::json;
+
+    fn skill(yaml: &str) -> Skill {
+        bumble_bundle::load::parse_yaml("skills.d/t.yaml", yaml, "skill").expect("skill parses")
+    }
+
+    fn landmark(letter: &str, id: &str) -> Candidate {
+        Candidate {
+            id: letter.into(),
+            explanation: format!("landmark {letter}"),
+            payload: json!({"landmark": id, "floor": 1, "pose": [1.0, 2.0, 0.0]}),
+            distance_m: None,
+            feasible: true,
+            binding: Binding::Landmark {
+                id: id.into(),
+                floor: 1,
+                pose: Pose2::new(1.0, 2.0, 0.0),
+            },
+        }
+    }
 
     #[test]
     fn sole_variable_only_for_plain_references() {
@@ -216,5 +311,73 @@ mod tests {
         assert_eq!(sole_variable("call"), None);
         assert_eq!(sole_variable("{{ a }}-{{ b }}"), None);
         assert_eq!(sole_variable("{{ a | upper }}"), None);
+    }
+
+    /// Regression: `key: "light.{{ room }}"` wrote the tile letter (`light.C`) and
+    /// `{{ room.landmark }}` failed at run time although lint accepted it.
+    #[test]
+    fn text_arguments_render_candidate_fields_not_ids() {
+        let s = skill(
+            "name: light_on\ndescription: d\nparameters:\n  room: { generator: landmarks }\n\
+             executor:\n  primitive: set_state\n  args:\n    key: \"light.{{ room }}\"\n    \
+             value: \"on at floor {{ room.floor }} ({{ room.landmark }}, tile {{ room.mark }})\"\n",
+        );
+        let chosen = BTreeMap::from([("room".to_string(), landmark("C", "kitchen_1"))]);
+        match build_call(&s, &chosen) {
+            Ok(PrimitiveCall::SetState { key, value }) => {
+                assert_eq!(key, "light.kitchen_1");
+                assert_eq!(value, "on at floor 1 (kitchen_1, tile C)");
+            }
+            other => panic!("expected set_state, got {other:?}"),
+        }
+    }
+
+    #[test]
+    fn a_landmark_fills_navigate_to_pose_with_its_pose() {
+        let s = skill(
+            "name: go\ndescription: d\nparameters:\n  landmark: { generator: landmarks }\n\
+             executor: { primitive: navigate_to_pose, args: { target: \"{{ landmark }}\" } }\n",
+        );
+        let chosen = BTreeMap::from([("landmark".to_string(), landmark("A", "lobby_1"))]);
+        match build_call(&s, &chosen) {
+            Ok(PrimitiveCall::NavigateToPose {
+                landmark, floor, ..
+            }) => {
+                assert_eq!(landmark.as_deref(), Some("lobby_1"));
+                assert_eq!(floor, 1);
+            }
+            other => panic!("expected navigate_to_pose, got {other:?}"),
+        }
+    }
+
+    /// The executor refuses exactly what lint refuses (one contract, `registry::classify_arg`).
+    #[test]
+    fn the_executor_refuses_what_lint_refuses() {
+        let floors = skill(
+            "name: go\ndescription: d\nparameters:\n  floor: { generator: floors }\n\
+             executor: { primitive: navigate_to_pose, args: { target: \"{{ floor }}\" } }\n",
+        );
+        let chosen = BTreeMap::from([(
+            "floor".to_string(),
+            Candidate {
+                id: "2".into(),
+                explanation: "floor 2".into(),
+                payload: json!({"floor": 2}),
+                distance_m: None,
+                feasible: true,
+                binding: Binding::Floor(2),
+            },
+        )]);
+        let err = build_call(&floors, &chosen).expect_err("floors cannot fill a target");
+        assert!(err.contains("takes a `landmarks` parameter"), "{err}");
+        let toggle = skill(
+            "name: t\ndescription: d\nparameters:\n  button: { generator: segments, query: buttons }\n\
+             executor: { primitive: press_button, args: { button: \"{{ button }}\", action: toggle } }\n",
+        );
+        let err = build_call(&toggle, &BTreeMap::new()).expect_err("toggle is not an action");
+        assert!(
+            err.contains("must be one of `call`, `ride`, got `toggle`"),
+            "{err}"
+        );
     }
 }

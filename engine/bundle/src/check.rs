@@ -6,48 +6,75 @@
 use crate::diag::{Diagnostic, Pos, Sources, codes};
 use crate::fsio::{self, Root};
 use crate::load::{BuildingFiles, FromFile, Parsed, parse_yaml};
-use crate::model::{ObjectFilter, Predicate, Skill, Spanned};
+use crate::model::{ObjectFilter, Predicate, RobotSettings, Skill, Spanned};
 use crate::registry::{self, Need, Stage};
+use crate::tmpl;
 use bumble_geom::{MapInfo, OccupancyGrid};
 use std::collections::{BTreeMap, BTreeSet, HashMap};
 use std::path::Path;
 
-fn pos<T>(s: &Spanned<T>) -> Pos {
+pub(crate) fn pos<T>(s: &Spanned<T>) -> Pos {
     Pos::from(s.referenced)
 }
 
-/// Where a key is written in a YAML text (first `key:` at line start), for values that have
-/// no span of their own.
-fn key_pos(text: Option<&String>, key: &str) -> Pos {
-    if let Some(t) = text {
-        for (i, line) in t.lines().enumerate() {
-            let trimmed = line.trim_start();
-            if let Some(rest) = trimmed.strip_prefix(key)
-                && rest.trim_start().starts_with(':')
-            {
-                return Pos::new(i as u64 + 1, (line.len() - trimmed.len()) as u64 + 1);
+/// Where the value of the first `key:` at or after line `from_line` is written (for values
+/// that have no span of their own); the whole file when it is not found.
+pub(crate) fn value_pos(text: Option<&str>, key: &str, from_line: u64) -> Pos {
+    find_key(text, key, from_line).map_or(Pos::FILE, |(_, p)| p)
+}
+
+/// The line of the first `key:` at or after `from_line`, and where its value is written.
+pub(crate) fn find_key(text: Option<&str>, key: &str, from_line: u64) -> Option<(u64, Pos)> {
+    let t = text?;
+    for (i, line) in t
+        .lines()
+        .enumerate()
+        .skip(from_line.saturating_sub(1) as usize)
+    {
+        for (j, _) in line.match_indices(key) {
+            let before = line[..j].chars().last();
+            let after = &line[j + key.len()..];
+            if !matches!(before, None | Some(' ') | Some('{') | Some(',') | Some('-')) {
+                continue;
             }
+            let Some(rest) = after.trim_start().strip_prefix(':') else {
+                continue;
+            };
+            let value_at = line.len() - rest.trim_start().len();
+            let key_line = i as u64 + 1;
+            if rest.trim().is_empty() {
+                // a block value: the next line
+                return Some((key_line, Pos::new(key_line + 1, 1)));
+            }
+            return Some((
+                key_line,
+                Pos::new(key_line, line[..value_at].chars().count() as u64 + 1),
+            ));
         }
     }
-    // inline mappings (`defaults: { variant: x }`): the key anywhere on a line
-    if let Some(t) = text {
-        for (i, line) in t.lines().enumerate() {
-            for (j, _) in line.match_indices(key) {
-                let before = line[..j].chars().last();
-                let after = line[j + key.len()..].trim_start();
-                if matches!(before, Some(' ') | Some('{') | Some(',')) && after.starts_with(':') {
-                    return Pos::new(i as u64 + 1, line[..j].chars().count() as u64 + 1);
-                }
-            }
-        }
+    None
+}
+
+/// Where `word` is first written as a whole word at or after line `from_line`, else `fallback`.
+pub(crate) fn word_pos(text: Option<&str>, word: &str, from_line: u64, fallback: Pos) -> Pos {
+    let Some(t) = text else { return fallback };
+    let skip = from_line.saturating_sub(1) as usize;
+    let rest: String = t.lines().skip(skip).collect::<Vec<_>>().join("\n");
+    match find_pos(&rest, word) {
+        Pos { line: 0, .. } => fallback,
+        p => Pos::new(p.line + skip as u64, p.column),
     }
-    Pos::FILE
 }
 
 /// Runs every phase-2 check.
 pub fn check(root: &Root, parsed: &Parsed, sources: &mut Sources, diags: &mut Vec<Diagnostic>) {
-    check_skills(parsed, diags);
+    check_skills(parsed, sources, diags);
     check_templates(parsed, diags);
+    let robot = parsed
+        .manifest
+        .as_ref()
+        .map(|m| m.value.robot.clone())
+        .unwrap_or_default();
     let mut seen_buildings: BTreeMap<String, (String, Pos)> = BTreeMap::new();
     let mut seen_tasks: BTreeMap<String, (String, Pos)> = BTreeMap::new();
     for bf in &parsed.buildings {
@@ -70,7 +97,7 @@ pub fn check(root: &Root, parsed: &Parsed, sources: &mut Sources, diags: &mut Ve
                 seen_buildings.insert(name.value.clone(), (b.file.clone(), pos(name)));
             }
         }
-        check_building(root, bf, sources, diags);
+        check_building(root, bf, &robot, sources, diags);
         for t in &bf.tasks {
             let id = &t.value.id;
             if let Some((f, p)) = seen_tasks.get(&id.value) {
@@ -91,14 +118,14 @@ pub fn check(root: &Root, parsed: &Parsed, sources: &mut Sources, diags: &mut Ve
             }
         }
     }
-    check_memory(root, parsed, diags);
+    check_memory(root, parsed, sources, diags);
     check_manifest(parsed, sources, diags);
     check_skill_usability(parsed, diags);
 }
 
 // ───────────────────────────── skills ─────────────────────────────
 
-fn check_skills(parsed: &Parsed, diags: &mut Vec<Diagnostic>) {
+fn check_skills(parsed: &Parsed, sources: &Sources, diags: &mut Vec<Diagnostic>) {
     let mut seen: BTreeMap<&str, (&str, Pos)> = BTreeMap::new();
     for s in &parsed.skills {
         let skill = &s.value;
@@ -130,7 +157,7 @@ fn check_skills(parsed: &Parsed, diags: &mut Vec<Diagnostic>) {
                 .hint("use lower_snake_case letters, digits and `_`"),
             );
         }
-        check_skill(s, parsed, diags);
+        check_skill(s, parsed, sources.get(&s.file).map(String::as_str), diags);
     }
 }
 
@@ -162,14 +189,19 @@ fn check_template_ref(
                 format!("prompt template `{name}` is not in prompts.d/"),
             )
             .hint(format!(
-                "create prompts.d/{name}, or use one of: {}",
-                known.join(", ")
+                "create prompts.d/{name}; {}",
+                known_hint(name, "parameter templates", &known)
             )),
         );
     }
 }
 
-fn check_skill(s: &FromFile<Skill>, parsed: &Parsed, diags: &mut Vec<Diagnostic>) {
+fn check_skill(
+    s: &FromFile<Skill>,
+    parsed: &Parsed,
+    text: Option<&str>,
+    diags: &mut Vec<Diagnostic>,
+) {
     let skill = &s.value;
     let file = s.file.as_str();
     if let Some(p) = &skill.prompt {
@@ -191,18 +223,18 @@ fn check_skill(s: &FromFile<Skill>, parsed: &Parsed, diags: &mut Vec<Diagnostic>
         }
         let Some(info) = registry::generator(&param.generator.value) else {
             let known: Vec<&str> = registry::GENERATORS.iter().map(|g| g.name).collect();
-            diags.push(
-                Diagnostic::error(
-                    codes::UNKNOWN_GENERATOR,
-                    file,
-                    gpos,
-                    format!(
-                        "parameter `{pname}` names unknown generator `{}`",
-                        param.generator.value
-                    ),
-                )
-                .hint(format!("use one of: {}", known.join(", "))),
-            );
+            diags.push(unknown(
+                codes::UNKNOWN_GENERATOR,
+                file,
+                gpos,
+                format!(
+                    "parameter `{pname}` names unknown generator `{}`",
+                    param.generator.value
+                ),
+                &param.generator.value,
+                "generators",
+                &known,
+            ));
             continue;
         };
         let given: [(&str, bool); 5] = [
@@ -257,7 +289,7 @@ fn check_skill(s: &FromFile<Skill>, parsed: &Parsed, diags: &mut Vec<Diagnostic>
                 Diagnostic::error(
                     codes::GENERATOR_OPTION,
                     file,
-                    gpos,
+                    value_pos(text, "step_m", gpos.line),
                     format!("parameter `{pname}`: step_m must be positive, got {step}"),
                 )
                 .hint("e.g. step_m: 0.3"),
@@ -269,7 +301,7 @@ fn check_skill(s: &FromFile<Skill>, parsed: &Parsed, diags: &mut Vec<Diagnostic>
                     Diagnostic::error(
                         codes::GENERATOR_OPTION,
                         file,
-                        gpos,
+                        value_pos(text, "directions", gpos.line),
                         format!("parameter `{pname}`: directions is empty"),
                     )
                     .hint("list at least one of forward, backward, left, right"),
@@ -281,10 +313,14 @@ fn check_skill(s: &FromFile<Skill>, parsed: &Parsed, diags: &mut Vec<Diagnostic>
                         Diagnostic::error(
                             codes::GENERATOR_OPTION,
                             file,
-                            gpos,
+                            word_pos(text, d, gpos.line, gpos),
                             format!("parameter `{pname}`: unknown direction `{d}`"),
                         )
-                        .hint("directions are forward, backward, left, right"),
+                        .hint(known_hint(
+                            d,
+                            "directions",
+                            registry::DIRECTIONS,
+                        )),
                     );
                 }
             }
@@ -295,20 +331,22 @@ fn check_skill(s: &FromFile<Skill>, parsed: &Parsed, diags: &mut Vec<Diagnostic>
                     Diagnostic::error(
                         codes::GENERATOR_OPTION,
                         file,
-                        gpos,
+                        value_pos(text, "marks", gpos.line),
                         format!("parameter `{pname}`: marks is empty"),
                     )
                     .hint("give at least one mark"),
                 );
             }
             let mut ids = BTreeSet::new();
+            let marks_line = value_pos(text, "marks", gpos.line).line;
             for m in marks {
+                let mpos = word_pos(text, &m.id, marks_line, gpos);
                 if !ids.insert(m.id.as_str()) {
                     diags.push(
                         Diagnostic::error(
                             codes::GENERATOR_OPTION,
                             file,
-                            gpos,
+                            word_pos(text, &m.id, mpos.line + 1, mpos),
                             format!("parameter `{pname}`: mark id `{}` is used twice", m.id),
                         )
                         .hint("mark ids must be unique"),
@@ -319,10 +357,10 @@ fn check_skill(s: &FromFile<Skill>, parsed: &Parsed, diags: &mut Vec<Diagnostic>
                         Diagnostic::error(
                             codes::GENERATOR_OPTION,
                             file,
-                            gpos,
+                            mpos,
                             format!(
-                                "parameter `{pname}`: mark `{}` lies outside the image",
-                                m.id
+                                "parameter `{pname}`: mark `{}` lies outside the image (x_frac {}, y_frac {})",
+                                m.id, m.x_frac, m.y_frac
                             ),
                         )
                         .hint("x_frac and y_frac are fractions between 0 and 1"),
@@ -337,7 +375,7 @@ fn check_skill(s: &FromFile<Skill>, parsed: &Parsed, diags: &mut Vec<Diagnostic>
                 Diagnostic::error(
                     codes::GENERATOR_OPTION,
                     file,
-                    gpos,
+                    value_pos(text, "query", gpos.line),
                     format!("parameter `{pname}`: query is empty"),
                 )
                 .hint("e.g. query: all objects"),
@@ -407,6 +445,7 @@ fn check_skill(s: &FromFile<Skill>, parsed: &Parsed, diags: &mut Vec<Diagnostic>
 
     // guards
     let g = &skill.guards;
+    let guards_line = value_pos(text, "guards", 0).line.saturating_sub(1);
     let gpos_guard = Pos::from(skill.name.referenced);
     for (label, v) in [
         ("max_distance_m", g.max_distance_m),
@@ -419,7 +458,7 @@ fn check_skill(s: &FromFile<Skill>, parsed: &Parsed, diags: &mut Vec<Diagnostic>
                 Diagnostic::error(
                     codes::BAD_GUARD,
                     file,
-                    gpos_guard,
+                    value_pos(text, label, guards_line),
                     format!("guard {label} must be a non-negative number, got {v}"),
                 )
                 .hint("distances are metres"),
@@ -432,13 +471,13 @@ fn check_skill(s: &FromFile<Skill>, parsed: &Parsed, diags: &mut Vec<Diagnostic>
                 Diagnostic::error(
                     codes::BAD_GUARD,
                     file,
-                    gpos_guard,
+                    value_pos(text, "target", guards_line),
                     format!(
                         "guards.target names `{t}`, which is not a parameter of `{}`",
                         skill.name.value
                     ),
                 )
-                .hint(format!("use one of: {}", names.join(", "))),
+                .hint(known_hint(t, "parameters", &names)),
             );
         }
     } else if (g.max_distance_m.is_some()
@@ -454,7 +493,11 @@ fn check_skill(s: &FromFile<Skill>, parsed: &Parsed, diags: &mut Vec<Diagnostic>
             Diagnostic::error(
                 codes::BAD_GUARD,
                 file,
-                gpos_guard,
+                if guards_line > 0 {
+                    Pos::new(guards_line, 1)
+                } else {
+                    gpos_guard
+                },
                 format!(
                     "skill `{}` has guards but no `segments` parameter for them to look at",
                     skill.name.value
@@ -469,55 +512,154 @@ fn check_skill(s: &FromFile<Skill>, parsed: &Parsed, diags: &mut Vec<Diagnostic>
     match registry::primitive(&prim.value) {
         None => {
             let known: Vec<&str> = registry::PRIMITIVES.iter().map(|p| p.name).collect();
+            diags.push(unknown(
+                codes::UNKNOWN_PRIMITIVE,
+                file,
+                pos(prim),
+                format!("executor names unknown primitive `{}`", prim.value),
+                &prim.value,
+                "primitives",
+                &known,
+            ));
+        }
+        Some(info) => check_executor_args(file, skill, info, diags),
+    }
+}
+
+/// Checks a skill's `executor.args` against its primitive's contract in the registry: every
+/// required argument is given, every given one exists, each is filled with something the
+/// argument takes, and argument templates name only parameters and their candidates' fields.
+fn check_executor_args(
+    file: &str,
+    skill: &Skill,
+    info: &registry::PrimitiveInfo,
+    diags: &mut Vec<Diagnostic>,
+) {
+    let prim = &skill.executor.primitive;
+    for arg in info.args {
+        if arg.need == Need::Required && !skill.executor.args.contains_key(arg.name) {
             diags.push(
                 Diagnostic::error(
-                    codes::UNKNOWN_PRIMITIVE,
+                    codes::PRIMITIVE_ARGUMENT,
                     file,
                     pos(prim),
-                    format!("executor names unknown primitive `{}`", prim.value),
+                    format!("primitive `{}` needs argument `{}`", info.name, arg.name),
                 )
-                .hint(format!("use one of: {}", known.join(", "))),
+                .hint(format!(
+                    "add `{}:` under executor.args; it takes {}",
+                    arg.name,
+                    arg.accepts()
+                )),
             );
         }
-        Some(info) => {
-            for (arg, need) in info.args {
-                if *need == Need::Required && !skill.executor.args.contains_key(*arg) {
-                    diags.push(
-                        Diagnostic::error(
-                            codes::PRIMITIVE_ARGUMENT,
-                            file,
-                            pos(prim),
-                            format!("primitive `{}` needs argument `{arg}`", info.name),
-                        )
-                        .hint(format!(
-                            "add `{arg}: \"{{{{ <parameter> }}}}\"` under executor.args"
-                        )),
-                    );
-                }
-            }
-            for (arg, tmpl) in &skill.executor.args {
-                if !info.args.iter().any(|(a, _)| a == arg) {
-                    let known: Vec<&str> = info.args.iter().map(|(a, _)| *a).collect();
-                    diags.push(
-                        Diagnostic::error(
-                            codes::PRIMITIVE_ARGUMENT,
-                            file,
-                            pos(tmpl),
-                            format!("primitive `{}` has no argument `{arg}`", info.name),
-                        )
-                        .hint(format!(
-                            "its arguments are: {}",
-                            if known.is_empty() {
-                                "none".into()
-                            } else {
-                                known.join(", ")
-                            }
-                        )),
-                    );
-                }
-                check_arg_template(file, tmpl, &names, diags);
-            }
+    }
+    let generator_of = |p: &str| {
+        skill
+            .parameters
+            .get(p)
+            .map(|param| param.generator.value.as_str())
+    };
+    for (name, tmpl) in &skill.executor.args {
+        // a parameter with an unknown generator is reported already (E020)
+        if registry::sole_variable(&tmpl.value)
+            .and_then(generator_of)
+            .is_some_and(|g| registry::generator(g).is_none())
+        {
+            continue;
         }
+        let Some(arg) = info.arg(name) else {
+            let known: Vec<&str> = info.args.iter().map(|a| a.name).collect();
+            diags.push(unknown(
+                codes::PRIMITIVE_ARGUMENT,
+                file,
+                pos(tmpl),
+                format!("primitive `{}` has no argument `{name}`", info.name),
+                name,
+                "arguments",
+                &known,
+            ));
+            continue;
+        };
+        if !check_arg_template(file, tmpl, skill, diags) {
+            continue;
+        }
+        match registry::classify_arg(info.name, arg, &tmpl.value, generator_of) {
+            Err(m) => diags.push(
+                Diagnostic::error(codes::PRIMITIVE_ARGUMENT, file, pos(tmpl), m)
+                    .hint(arg_hint(arg, skill)),
+            ),
+            Ok(registry::ArgSource::Candidate(p)) => {
+                // a fixed_marks parameter fills a word argument with its mark ids
+                if let (registry::TextArg::OneOf(words), Some(marks)) = (
+                    arg.text,
+                    skill.parameters.get(p).and_then(|x| x.marks.as_ref()),
+                ) {
+                    for m in marks.iter().filter(|m| !words.contains(&m.id.as_str())) {
+                        diags.push(
+                            Diagnostic::error(
+                                codes::PRIMITIVE_ARGUMENT,
+                                file,
+                                pos(tmpl),
+                                format!(
+                                    "parameter `{p}` fills argument `{}` of `{}` with mark `{}`, but the argument must be {}",
+                                    arg.name,
+                                    info.name,
+                                    m.id,
+                                    arg.accepts()
+                                ),
+                            )
+                            .hint(format!("give `{p}` marks with these ids only")),
+                        );
+                    }
+                }
+            }
+            Ok(registry::ArgSource::Text) => {}
+        }
+    }
+}
+
+/// Which parameters of the skill could fill `arg`, for a hint.
+fn arg_hint(arg: &registry::ArgInfo, skill: &Skill) -> String {
+    let fitting: Vec<&str> = skill
+        .parameters
+        .iter()
+        .filter(|(_, p)| arg.generators.contains(&p.generator.value.as_str()))
+        .map(|(n, _)| n.as_str())
+        .collect();
+    match (fitting.as_slice(), arg.generators) {
+        ([one, ..], _) => format!("write `{}: \"{{{{ {one} }}}}\"`", arg.name),
+        ([], []) => format!("`{}` takes {}", arg.name, arg.accepts()),
+        ([], gens) => format!(
+            "add a parameter with generator `{}` and write `{}: \"{{{{ <that parameter> }}}}\"`",
+            gens[0], arg.name
+        ),
+    }
+}
+
+/// "unknown X" diagnostics: `message` says what names the unknown `word`; the hint offers a
+/// close match and what is known (`what`: "generators", "landmarks").
+pub(crate) fn unknown(
+    code: &'static str,
+    file: &str,
+    at: Pos,
+    message: String,
+    word: &str,
+    what: &str,
+    known: &[&str],
+) -> Diagnostic {
+    Diagnostic::error(code, file, at, message).hint(known_hint(word, what, known))
+}
+
+/// The hint of an "unknown X" diagnostic: a close match first, then the known values.
+fn known_hint(word: &str, what: &str, known: &[&str]) -> String {
+    let list = if known.is_empty() {
+        format!("there are no {what}")
+    } else {
+        format!("known {what}: {}", known.join(", "))
+    };
+    match suggest(word, known) {
+        Some(s) => format!("did you mean `{s}`? {list}"),
+        None => list,
     }
 }
 
@@ -533,65 +675,297 @@ fn option_list(info: &registry::GeneratorInfo) -> String {
     }
 }
 
+/// Compiles an executor argument template and checks what it names: parameters of the skill
+/// and, as `p.field`, fields of their candidates. False when it names something unknown (the
+/// contract check is then skipped: it would only repeat the problem).
 fn check_arg_template(
     file: &str,
     tmpl: &Spanned<String>,
-    params: &[&str],
+    skill: &Skill,
     diags: &mut Vec<Diagnostic>,
-) {
-    let mut env = minijinja::Environment::new();
-    env.set_undefined_behavior(minijinja::UndefinedBehavior::Strict);
-    match env.template_from_str(&tmpl.value) {
-        Err(e) => diags.push(
-            Diagnostic::error(
-                codes::TEMPLATE_SYNTAX,
+) -> bool {
+    let env = registry::template_env();
+    let params: Vec<&str> = skill.parameters.keys().map(String::as_str).collect();
+    let t = match env.template_from_str(&tmpl.value) {
+        Err(e) => {
+            diags.push(
+                Diagnostic::error(
+                    codes::TEMPLATE_SYNTAX,
+                    file,
+                    pos(tmpl),
+                    format!(
+                        "executor argument `{}` does not compile: {}",
+                        tmpl.value,
+                        e.detail().unwrap_or("syntax error")
+                    ),
+                )
+                .hint("argument templates look like \"{{ parameter }}\" or \"light.{{ room.landmark }}\""),
+            );
+            return false;
+        }
+        Ok(t) => t,
+    };
+    let mut ok = check_template_names(file, pos(tmpl), &tmpl.value, diags);
+    let mut vars: Vec<String> = t.undeclared_variables(true).into_iter().collect();
+    vars.sort();
+    for v in vars {
+        let mut parts = v.split('.');
+        let top = parts.next().unwrap_or_default();
+        if registry::TEMPLATE_GLOBALS.contains(&top) {
+            continue;
+        }
+        let Some(param) = skill.parameters.get(top) else {
+            ok = false;
+            diags.push(
+                Diagnostic::error(
+                    codes::UNKNOWN_PARAMETER,
+                    file,
+                    pos(tmpl),
+                    format!(
+                        "executor argument uses `{top}`, which is not a parameter of this skill"
+                    ),
+                )
+                .hint(if params.is_empty() {
+                    "this skill declares no parameters".to_string()
+                } else {
+                    known_hint(top, "parameters", &params)
+                }),
+            );
+            continue;
+        };
+        let (Some(field), Some(info)) = (parts.next(), registry::generator(&param.generator.value))
+        else {
+            continue;
+        };
+        if !info.has_field(field) {
+            ok = false;
+            diags.push(unknown(
+                codes::UNKNOWN_PARAMETER,
                 file,
                 pos(tmpl),
                 format!(
-                    "executor argument template does not compile: {}",
-                    e.detail().unwrap_or("syntax error")
+                    "executor argument uses `{top}.{field}`, but a `{}` candidate has no field `{field}`",
+                    info.name
                 ),
-            )
-            .hint("argument templates look like \"{{ parameter }}\""),
-        ),
-        Ok(t) => {
-            let mut vars: Vec<String> = t.undeclared_variables(false).into_iter().collect();
-            vars.sort();
-            for v in vars {
-                if !params.contains(&v.as_str())
-                    && !registry::TEMPLATE_GLOBALS.contains(&v.as_str())
-                {
-                    diags.push(
-                        Diagnostic::error(codes::UNKNOWN_PARAMETER, file, pos(tmpl), format!("executor argument uses `{v}`, which is not a parameter of this skill"))
-                            .hint(if params.is_empty() { "this skill declares no parameters".to_string() } else { format!("declared parameters: {}", params.join(", ")) }),
-                    );
-                }
-            }
+                field,
+                &format!("fields of `{top}`"),
+                &info.field_names(),
+            ));
         }
     }
+    ok
 }
 
 // ───────────────────────────── templates ─────────────────────────────
 
 /// The templates named by `{% include %}`, `{% import %}`, `{% from %}` and `{% extends %}`.
 pub fn included_templates(source: &str) -> Vec<String> {
-    let mut out = Vec::new();
-    for kw in ["include", "import", "extends", "from"] {
-        let mut rest = source;
-        while let Some(i) = rest.find(kw) {
-            let after = &rest[i + kw.len()..];
-            let trimmed = after.trim_start();
-            if let Some(q) = trimmed.chars().next().filter(|c| *c == '"' || *c == '\'')
-                && let Some(end) = trimmed[1..].find(q)
-            {
-                out.push(trimmed[1..1 + end].to_string());
-            }
-            rest = after;
-        }
-    }
+    let mut out: Vec<String> = tmpl::names(source)
+        .map(|n| n.refs.into_iter().map(|r| r.target.name).collect())
+        .unwrap_or_default();
     out.sort();
     out.dedup();
     out
+}
+
+/// Checks the filters and tests a template uses against the engine's template environment.
+/// `at`: where to report (None: at each name's own place in `src`). False when one is unknown.
+fn check_template_names(file: &str, at: Pos, src: &str, diags: &mut Vec<Diagnostic>) -> bool {
+    check_filters_and_tests(file, Some(at), src, diags)
+}
+
+fn check_filters_and_tests(
+    file: &str,
+    at: Option<Pos>,
+    src: &str,
+    diags: &mut Vec<Diagnostic>,
+) -> bool {
+    let Some(names) = tmpl::names(src) else {
+        return true;
+    };
+    let mut ok = true;
+    let place = |n: &tmpl::Named| at.unwrap_or(Pos::new(n.line, n.column));
+    let mut seen = BTreeSet::new();
+    for f in &names.filters {
+        if !tmpl::filter_exists(&f.name) && seen.insert(("f", f.name.clone())) {
+            ok = false;
+            diags.push(unknown(
+                codes::TEMPLATE_NAME,
+                file,
+                place(f),
+                format!(
+                    "template uses filter `{}`, which the engine does not have",
+                    f.name
+                ),
+                &f.name,
+                "filters",
+                &tmpl::known_filters(),
+            ));
+        }
+    }
+    for t in &names.tests {
+        if !tmpl::test_exists(&t.name) && seen.insert(("t", t.name.clone())) {
+            ok = false;
+            // Python's `None` is Jinja's `none`
+            if matches!(t.name.as_str(), "null" | "None" | "nil") {
+                diags.push(
+                    Diagnostic::error(
+                        codes::TEMPLATE_NAME,
+                        file,
+                        place(t),
+                        format!(
+                            "template uses test `is {}`, which the engine does not have",
+                            t.name
+                        ),
+                    )
+                    .hint("write `is none` (a missing value is `none` in templates)"),
+                );
+                continue;
+            }
+            diags.push(unknown(
+                codes::TEMPLATE_NAME,
+                file,
+                place(t),
+                format!(
+                    "template uses test `is {}`, which the engine does not have",
+                    t.name
+                ),
+                &t.name,
+                "tests",
+                &tmpl::known_tests(),
+            ));
+        }
+    }
+    ok
+}
+
+/// Includes, imports and macros across `prompts.d/`: every included template exists, no
+/// template includes itself directly or through others, every `from … import` name is a macro
+/// of that template, and no macro calls itself.
+fn check_template_refs(parsed: &Parsed, diags: &mut Vec<Diagnostic>) {
+    let names: BTreeMap<&str, tmpl::Names> = parsed
+        .templates
+        .iter()
+        .filter_map(|(k, src)| tmpl::names(src).map(|n| (k.as_str(), n)))
+        .collect();
+    let known: Vec<&str> = parsed.templates.keys().map(String::as_str).collect();
+    for (name, n) in &names {
+        let file = format!("prompts.d/{name}");
+        for r in &n.refs {
+            let at = Pos::new(r.target.line, r.target.column);
+            let Some(target) = names.get(r.target.name.as_str()) else {
+                if !parsed.templates.contains_key(&r.target.name) {
+                    diags.push(
+                        Diagnostic::error(
+                            codes::UNKNOWN_TEMPLATE,
+                            &file,
+                            at,
+                            format!(
+                                "template includes `{}`, which is not in prompts.d/",
+                                r.target.name
+                            ),
+                        )
+                        .hint(format!(
+                            "create prompts.d/{}; {}",
+                            r.target.name,
+                            known_hint(&r.target.name, "templates", &known)
+                        )),
+                    );
+                }
+                continue;
+            };
+            if r.target.name == *name {
+                diags.push(
+                    Diagnostic::error(
+                        codes::TEMPLATE_CYCLE,
+                        &file,
+                        at,
+                        format!("template `{name}` includes itself"),
+                    )
+                    .hint("rendering it would never end; include a different partial"),
+                );
+            } else if let Some(path) = include_path(&names, &r.target.name, name) {
+                diags.push(
+                    Diagnostic::error(
+                        codes::TEMPLATE_CYCLE,
+                        &file,
+                        at,
+                        format!(
+                            "including `{}` leads back to `{name}`: {name} → {}",
+                            r.target.name,
+                            path.join(" → ")
+                        ),
+                    )
+                    .hint("rendering it would never end; break the cycle of includes"),
+                );
+            }
+            let defined: Vec<&str> = target.macros.iter().map(|m| m.name.name.as_str()).collect();
+            for imported in &r.names {
+                if !defined.contains(&imported.name.as_str()) {
+                    diags.push(unknown(
+                        codes::TEMPLATE_NAME,
+                        &file,
+                        Pos::new(imported.line, imported.column),
+                        format!(
+                            "template imports `{}` from `{}`, which defines no such macro",
+                            imported.name, r.target.name
+                        ),
+                        &imported.name,
+                        &format!("macros of `{}`", r.target.name),
+                        &defined,
+                    ));
+                }
+            }
+        }
+        for m in &n.macros {
+            if let Some(c) = m.unconditional_calls.iter().find(|c| c.name == m.name.name) {
+                diags.push(
+                    Diagnostic::error(
+                        codes::TEMPLATE_CYCLE,
+                        &file,
+                        Pos::new(c.line, c.column),
+                        format!(
+                            "macro `{}` calls itself on every run, so it never ends",
+                            m.name.name
+                        ),
+                    )
+                    .hint(
+                        "call it again only inside an `{% if %}` that becomes false, or use a loop",
+                    ),
+                );
+            }
+        }
+    }
+}
+
+/// The chain of includes from `from` to `to` (`from` first, `to` last), if there is one.
+fn include_path(names: &BTreeMap<&str, tmpl::Names>, from: &str, to: &str) -> Option<Vec<String>> {
+    let mut prev: BTreeMap<String, String> = BTreeMap::new();
+    let mut queue = std::collections::VecDeque::from([from.to_string()]);
+    let mut seen = BTreeSet::from([from.to_string()]);
+    while let Some(cur) = queue.pop_front() {
+        if cur == to {
+            let mut path = vec![cur.clone()];
+            let mut at = cur;
+            while let Some(p) = prev.get(&at) {
+                path.push(p.clone());
+                at = p.clone();
+            }
+            path.reverse();
+            return Some(path);
+        }
+        for r in names
+            .get(cur.as_str())
+            .map(|n| n.refs.as_slice())
+            .unwrap_or(&[])
+        {
+            if seen.insert(r.target.name.clone()) {
+                prev.insert(r.target.name.clone(), cur.clone());
+                queue.push_back(r.target.name.clone());
+            }
+        }
+    }
+    None
 }
 
 /// Which stage each template is rendered for: the stage templates, the parameter templates
@@ -712,21 +1086,12 @@ fn check_templates(parsed: &Parsed, diags: &mut Vec<Diagnostic>) {
             .hint("every bundle needs a stage-1 (subtask + skill) template"),
         );
     }
+    check_template_refs(parsed, diags);
     let stages = template_stages(parsed);
     for (name, src) in &parsed.templates {
         let file = format!("prompts.d/{name}");
-        for inc in included_templates(src) {
-            if !parsed.templates.contains_key(&inc) {
-                diags.push(
-                    Diagnostic::error(
-                        codes::UNKNOWN_TEMPLATE,
-                        &file,
-                        find_pos(src, &inc),
-                        format!("template includes `{inc}`, which is not in prompts.d/"),
-                    )
-                    .hint(format!("create prompts.d/{inc}")),
-                );
-            }
+        if compiled.contains(name) {
+            check_filters_and_tests(&file, None, src, diags);
         }
         let Some(st) = stages.get(name) else {
             diags.push(
@@ -848,6 +1213,7 @@ fn resolve(
 fn check_building(
     root: &Root,
     bf: &BuildingFiles,
+    robot: &RobotSettings,
     sources: &mut Sources,
     diags: &mut Vec<Diagnostic>,
 ) {
@@ -880,6 +1246,20 @@ fn check_building(
             continue;
         }
         let grid = load_floor_map(root, file, &bf.dir_rel, &f.map, sources, diags);
+        if grid.is_none() {
+            diags.push(
+                Diagnostic::note(
+                    codes::CHECKS_SKIPPED,
+                    file,
+                    pos(&f.map),
+                    format!(
+                        "positions on floor {} were not checked: its map did not load",
+                        f.id.value
+                    ),
+                )
+                .hint("landmark, elevator, door, furniture and object positions on this floor are checked once the map loads"),
+            );
+        }
         floors.insert(f.id.value, grid);
     }
 
@@ -1051,21 +1431,19 @@ fn check_building(
         if let Some(e) = &l.elevator
             && !elevators.contains_key(e.value.as_str())
         {
-            diags.push(
-                Diagnostic::error(
-                    codes::BAD_EDGE,
-                    file,
-                    pos(e),
-                    format!(
-                        "landmark `{}` names unknown elevator `{}`",
-                        id.value, e.value
-                    ),
-                )
-                .hint(format!(
-                    "elevators: {}",
-                    elevators.keys().copied().collect::<Vec<_>>().join(", ")
-                )),
-            );
+            let known: Vec<&str> = elevators.keys().copied().collect();
+            diags.push(unknown(
+                codes::BAD_EDGE,
+                file,
+                pos(e),
+                format!(
+                    "landmark `{}` names unknown elevator `{}`",
+                    id.value, e.value
+                ),
+                &e.value,
+                "elevators",
+                &known,
+            ));
         }
     }
 
@@ -1086,21 +1464,15 @@ fn check_building(
         let bb = landmarks.get(e.to.value.as_str()).copied();
         for (end, found) in [(&e.from, a), (&e.to, bb)] {
             if found.is_none() {
-                diags.push(
-                    Diagnostic::error(
-                        codes::EDGE_UNKNOWN_LANDMARK,
-                        file,
-                        pos(end),
-                        format!("edge names unknown landmark `{}`", end.value),
-                    )
-                    .hint(
-                        suggest(&end.value, &ids)
-                            .map(|s| format!("did you mean `{s}`?"))
-                            .unwrap_or_else(|| {
-                                "edges connect landmark ids of this building".into()
-                            }),
-                    ),
-                );
+                diags.push(unknown(
+                    codes::EDGE_UNKNOWN_LANDMARK,
+                    file,
+                    pos(end),
+                    format!("edge names unknown landmark `{}`", end.value),
+                    &end.value,
+                    "landmarks",
+                    &ids,
+                ));
             }
         }
         let (Some((fa, _)), Some((fb, _))) = (a, bb) else {
@@ -1120,18 +1492,15 @@ fn check_building(
                 .hint("edges between floors ride an elevator: add `via: <elevator id>`"),
             ),
             Some(v) => match elevators.get(v.value.as_str()) {
-                None => diags.push(
-                    Diagnostic::error(
-                        codes::BAD_EDGE,
-                        file,
-                        pos(v),
-                        format!("edge rides unknown elevator `{}`", v.value),
-                    )
-                    .hint(format!(
-                        "elevators: {}",
-                        elevators.keys().copied().collect::<Vec<_>>().join(", ")
-                    )),
-                ),
+                None => diags.push(unknown(
+                    codes::BAD_EDGE,
+                    file,
+                    pos(v),
+                    format!("edge rides unknown elevator `{}`", v.value),
+                    &v.value,
+                    "elevators",
+                    &elevators.keys().copied().collect::<Vec<_>>(),
+                )),
                 Some(served) => {
                     if fa == fb {
                         diags.push(
@@ -1214,6 +1583,8 @@ fn check_building(
         }
     }
 
+    crate::space::check_space(file, bld, &floors, &bf.scenes, robot, sources, diags);
+
     // scenes and tasks
     let mut scene_names: BTreeMap<&str, &FromFile<crate::model::Scene>> = BTreeMap::new();
     for s in &bf.scenes {
@@ -1236,22 +1607,18 @@ fn check_building(
     for t in &bf.tasks {
         let task = &t.value;
         let Some(scene) = scene_names.get(task.scene.value.as_str()) else {
-            diags.push(
-                Diagnostic::error(
-                    codes::TASK_REFERENCE,
-                    &t.file,
-                    pos(&task.scene),
-                    format!(
-                        "task `{}` runs in unknown scene `{}`",
-                        task.id.value, task.scene.value
-                    ),
-                )
-                .hint(format!(
-                    "scenes of `{}`: {}",
-                    bld.name.value,
-                    scene_names.keys().copied().collect::<Vec<_>>().join(", ")
-                )),
-            );
+            diags.push(unknown(
+                codes::TASK_REFERENCE,
+                &t.file,
+                pos(&task.scene),
+                format!(
+                    "task `{}` runs in unknown scene `{}`",
+                    task.id.value, task.scene.value
+                ),
+                &task.scene.value,
+                &format!("scenes of `{}`", bld.name.value),
+                &scene_names.keys().copied().collect::<Vec<_>>(),
+            ));
             continue;
         };
         if task.instructions.is_empty() || task.instructions.iter().any(|i| i.trim().is_empty()) {
@@ -1265,10 +1632,13 @@ fn check_building(
                 .hint("give the instruction variants as a list of strings"),
             );
         }
-        let at = key_pos(sources.get(&t.file), "success");
+        let text = sources.get(&t.file).map(String::as_str);
+        let from = task.id.referenced.line();
+        let (success_line, at) = find_key(text, "success", from).unwrap_or((from, Pos::FILE));
+        let locate = |word: &str| word_pos(text, word, success_line, at);
         check_predicate(
             &t.file,
-            at,
+            &locate,
             &task.id.value,
             &task.success,
             &scene.value,
@@ -1362,7 +1732,7 @@ fn load_floor_map(
                 Diagnostic::error(
                     codes::MAP_INVALID,
                     &shown,
-                    key_pos(Some(&text), p.field),
+                    value_pos(Some(&text), p.field, 0),
                     p.message,
                 )
                 .hint(p.hint),
@@ -1372,7 +1742,7 @@ fn load_floor_map(
     }
     let yaml_dir = rel.parent().map(Path::to_path_buf).unwrap_or_default();
     let img_written = info.image.to_string_lossy().into_owned();
-    let img_at = key_pos(Some(&text), "image");
+    let img_at = value_pos(Some(&text), "image", 0);
     let img_rel = resolve(root, &shown, img_at, &yaml_dir, &img_written, diags)?;
     if !fsio::exists(root, &img_rel) {
         diags.push(
@@ -1393,15 +1763,23 @@ fn load_floor_map(
     ) {
         Ok(g) => Some(g),
         Err(e) => {
-            diags.push(
-                Diagnostic::error(
-                    codes::MAP_IMAGE,
-                    &shown,
-                    img_at,
-                    format!("map image `{img_written}` cannot be loaded: {}", e.detail()),
+            let detail = e.detail();
+            let truncated =
+                detail.contains("fill whole buffer") || detail.contains("unexpected end");
+            let (message, hint) = if truncated {
+                (
+                    format!(
+                        "map image `{img_written}` ends before its last row: the file is truncated"
+                    ),
+                    "save the map again (map_saver, `bumble map --generate`) or copy the whole file",
                 )
-                .hint("map images are PGM, PNG or BMP"),
-            );
+            } else {
+                (
+                    format!("map image `{img_written}` cannot be loaded: {detail}"),
+                    "map images are PGM, PNG or BMP",
+                )
+            };
+            diags.push(Diagnostic::error(codes::MAP_IMAGE, &shown, img_at, message).hint(hint));
             None
         }
     }
@@ -1419,8 +1797,13 @@ fn check_image(
     let shown = Root::display(rel);
     if !fsio::exists(root, rel) {
         diags.push(
-            Diagnostic::error(code, file, at, format!("{what} `{shown}` does not exist"))
-                .hint("render landmark images with `bumble sim render-landmarks`, or add the file"),
+            Diagnostic::error(code, file, at, format!("{what} `{shown}` does not exist")).hint(
+                if code == codes::LANDMARK_IMAGE {
+                    "render landmark images with `bumble sim render-landmarks` (it runs on a bundle with other errors), or add the photo"
+                } else {
+                    "add the file, or remove the reference"
+                },
+            ),
         );
         return;
     }
@@ -1562,18 +1945,18 @@ fn check_scene(
         }
         if let Some(on) = &o.on {
             if !furniture.contains(on.value.as_str()) {
-                diags.push(
-                    Diagnostic::error(
-                        codes::SCENE_INVALID,
-                        file,
-                        pos(on),
-                        format!(
-                            "object `{}` stands on unknown furniture `{}`",
-                            o.id.value, on.value
-                        ),
-                    )
-                    .hint("name a furniture id of this scene"),
-                );
+                diags.push(unknown(
+                    codes::SCENE_INVALID,
+                    file,
+                    pos(on),
+                    format!(
+                        "object `{}` stands on unknown furniture `{}`",
+                        o.id.value, on.value
+                    ),
+                    &on.value,
+                    "furniture of this scene",
+                    &furniture.iter().copied().collect::<Vec<_>>(),
+                ));
             }
         } else if let (Some(fl), Some(at)) = (o.floor, o.at) {
             check_on_floor(
@@ -1664,18 +2047,18 @@ fn check_scene(
     }
     for p in &scene.elevator_panels {
         match elevators.get(p.elevator.value.as_str()) {
-            None => diags.push(
-                Diagnostic::error(
-                    codes::SCENE_INVALID,
-                    file,
-                    pos(&p.elevator),
-                    format!(
-                        "elevator panel names unknown elevator `{}`",
-                        p.elevator.value
-                    ),
-                )
-                .hint("use an elevator id from building.yaml"),
-            ),
+            None => diags.push(unknown(
+                codes::SCENE_INVALID,
+                file,
+                pos(&p.elevator),
+                format!(
+                    "elevator panel names unknown elevator `{}`",
+                    p.elevator.value
+                ),
+                &p.elevator.value,
+                "elevators of building.yaml",
+                &elevators.keys().copied().collect::<Vec<_>>(),
+            )),
             Some(served) if !served.contains(&p.floor) => diags.push(
                 Diagnostic::error(
                     codes::ELEVATOR_FLOORS,
@@ -1762,7 +2145,7 @@ fn scene_object_ids(scene: &crate::model::Scene) -> BTreeSet<String> {
 
 fn check_predicate(
     file: &str,
-    at: Pos,
+    locate: &dyn Fn(&str) -> Pos,
     task: &str,
     p: &Predicate,
     scene: &crate::model::Scene,
@@ -1774,7 +2157,7 @@ fn check_predicate(
             let cats = scene_categories(scene);
             if !cats.contains(c) {
                 diags.push(
-                    Diagnostic::error(codes::TASK_REFERENCE, file, at, format!("task `{task}`: success names category `{c}`, which no object of scene `{}` has", scene.name.value))
+                    Diagnostic::error(codes::TASK_REFERENCE, file, locate(c), format!("task `{task}`: success names category `{c}`, which no object of scene `{}` has", scene.name.value))
                         .hint(format!("categories in the scene: {}", cats.into_iter().collect::<Vec<_>>().join(", "))),
                 );
             }
@@ -1786,7 +2169,7 @@ fn check_predicate(
                 Diagnostic::error(
                     codes::TASK_REFERENCE,
                     file,
-                    at,
+                    locate(o),
                     format!(
                         "task `{task}`: success names object `{o}`, which scene `{}` does not have",
                         scene.name.value
@@ -1799,19 +2182,15 @@ fn check_predicate(
     let check_landmark = |l: &str, diags: &mut Vec<Diagnostic>| {
         if !landmarks.contains_key(l) {
             let ids: Vec<&str> = landmarks.keys().copied().collect();
-            diags.push(
-                Diagnostic::error(
-                    codes::TASK_REFERENCE,
-                    file,
-                    at,
-                    format!("task `{task}`: success names unknown landmark `{l}`"),
-                )
-                .hint(
-                    suggest(l, &ids)
-                        .map(|s| format!("did you mean `{s}`?"))
-                        .unwrap_or_else(|| "use a landmark id of the building".into()),
-                ),
-            );
+            diags.push(unknown(
+                codes::TASK_REFERENCE,
+                file,
+                locate(l),
+                format!("task `{task}`: success names unknown landmark `{l}`"),
+                l,
+                "landmarks",
+                &ids,
+            ));
         }
     };
     match p {
@@ -1826,12 +2205,12 @@ fn check_predicate(
         Predicate::Aligned { filter, .. } => check_filter(filter, diags),
         Predicate::State { key, .. } => {
             if !scene.state.contains_key(key) {
-                diags.push(Diagnostic::error(codes::TASK_REFERENCE, file, at, format!("task `{task}`: success names state `{key}`, which scene `{}` does not declare", scene.name.value)).hint("declare it under the scene's `state:`"));
+                diags.push(Diagnostic::error(codes::TASK_REFERENCE, file, locate(key), format!("task `{task}`: success names state `{key}`, which scene `{}` does not declare", scene.name.value)).hint("declare it under the scene's `state:`"));
             }
         }
         Predicate::AllOf(ps) | Predicate::AnyOf(ps) => {
             for q in ps {
-                check_predicate(file, at, task, q, scene, landmarks, diags);
+                check_predicate(file, locate, task, q, scene, landmarks, diags);
             }
         }
     }
@@ -1839,7 +2218,7 @@ fn check_predicate(
 
 // ───────────────────────────── memory, manifest, usability ─────────────────────────────
 
-fn check_memory(root: &Root, parsed: &Parsed, diags: &mut Vec<Diagnostic>) {
+fn check_memory(root: &Root, parsed: &Parsed, sources: &Sources, diags: &mut Vec<Diagnostic>) {
     let skills: BTreeMap<&str, &Skill> = parsed
         .skills
         .iter()
@@ -1848,12 +2227,13 @@ fn check_memory(root: &Root, parsed: &Parsed, diags: &mut Vec<Diagnostic>) {
     for m in &parsed.memory {
         let e = &m.value;
         let file = m.file.as_str();
+        let text = sources.get(file).map(String::as_str);
         if e.stage != "skill_selection" && e.stage != "parameter" {
             diags.push(
                 Diagnostic::error(
                     codes::MEMORY_INVALID,
                     file,
-                    Pos::FILE,
+                    value_pos(text, "stage", 0),
                     format!(
                         "memory stage `{}` is neither `skill_selection` nor `parameter`",
                         e.stage
@@ -1863,27 +2243,39 @@ fn check_memory(root: &Root, parsed: &Parsed, diags: &mut Vec<Diagnostic>) {
             );
         }
         match e.skill.as_deref().map(|s| (s, skills.get(s))) {
-            Some((s, None)) => diags.push(
-                Diagnostic::error(
-                    codes::MEMORY_INVALID,
-                    file,
-                    Pos::FILE,
-                    format!("memory entry names unknown skill `{s}`"),
-                )
-                .hint("use a skill name from skills.d"),
-            ),
+            Some((s, None)) => diags.push(unknown(
+                codes::MEMORY_INVALID,
+                file,
+                value_pos(text, "skill", 0),
+                format!("memory entry names unknown skill `{s}`"),
+                s,
+                "skills",
+                &skills.keys().copied().collect::<Vec<_>>(),
+            )),
             Some((_, Some(skill))) => {
                 if let Some(p) = &e.parameter
                     && !skill.parameters.contains_key(p)
                 {
-                    diags.push(Diagnostic::error(codes::MEMORY_INVALID, file, Pos::FILE, format!("memory entry names parameter `{p}`, which skill `{}` does not have", skill.name.value)).hint("use a parameter of the skill"));
+                    let params: Vec<&str> = skill.parameters.keys().map(String::as_str).collect();
+                    diags.push(unknown(
+                        codes::MEMORY_INVALID,
+                        file,
+                        value_pos(text, "parameter", 0),
+                        format!(
+                            "memory entry names parameter `{p}`, which skill `{}` does not have",
+                            skill.name.value
+                        ),
+                        p,
+                        &format!("parameters of `{}`", skill.name.value),
+                        &params,
+                    ));
                 }
             }
             None if e.stage == "parameter" => diags.push(
                 Diagnostic::error(
                     codes::MEMORY_INVALID,
                     file,
-                    Pos::FILE,
+                    value_pos(text, "stage", 0),
                     "a parameter memory entry needs `skill:` and `parameter:`",
                 )
                 .hint("say which skill's parameter the lesson is for"),
@@ -1895,11 +2287,12 @@ fn check_memory(root: &Root, parsed: &Parsed, diags: &mut Vec<Diagnostic>) {
                 .parent()
                 .map(Path::to_path_buf)
                 .unwrap_or_default();
-            if let Some(rel) = resolve(root, file, Pos::FILE, &base, img, diags) {
+            let at = value_pos(text, "image", 0);
+            if let Some(rel) = resolve(root, file, at, &base, img, diags) {
                 check_image(
                     root,
                     file,
-                    Pos::FILE,
+                    at,
                     &rel,
                     "memory image",
                     codes::MEMORY_INVALID,
@@ -1912,22 +2305,39 @@ fn check_memory(root: &Root, parsed: &Parsed, diags: &mut Vec<Diagnostic>) {
 
 fn check_manifest(parsed: &Parsed, sources: &Sources, diags: &mut Vec<Diagnostic>) {
     let Some(m) = &parsed.manifest else { return };
-    let text = sources.get(&m.file);
+    let tx = sources.get(&m.file).map(String::as_str);
+    let dline = find_key(tx, "defaults", 0).map_or(0, |(l, _)| l);
+    // the top-level `vlm:` section (not `defaults.vlm`)
+    let vline = tx
+        .and_then(|t| t.lines().position(|l| l.starts_with("vlm:")))
+        .map_or(0, |i| i as u64 + 1);
     let v = &m.value;
+    if let Err(e) = crate::vlm_spec::VlmSpec::parse(&v.defaults.vlm) {
+        diags.push(
+            Diagnostic::error(
+                codes::MANIFEST_REFERENCE,
+                &m.file,
+                value_pos(tx, "vlm", dline),
+                format!("defaults.vlm: {e}"),
+            )
+            .hint("e.g. vlm: oracle, or vlm: openai:gpt-4o"),
+        );
+    }
     if !v.variants.is_empty() && !v.variants.contains_key(&v.defaults.variant) {
         diags.push(
             Diagnostic::error(
                 codes::MANIFEST_REFERENCE,
                 &m.file,
-                key_pos(text, "variant"),
+                value_pos(tx, "variant", dline),
                 format!(
                     "defaults.variant `{}` is not one of the variants",
                     v.defaults.variant
                 ),
             )
-            .hint(format!(
-                "variants: {}",
-                v.variants.keys().cloned().collect::<Vec<_>>().join(", ")
+            .hint(known_hint(
+                &v.defaults.variant,
+                "variants",
+                &v.variants.keys().map(String::as_str).collect::<Vec<_>>(),
             )),
         );
     }
@@ -1936,7 +2346,7 @@ fn check_manifest(parsed: &Parsed, sources: &Sources, diags: &mut Vec<Diagnostic
             Diagnostic::error(
                 codes::MANIFEST_REFERENCE,
                 &m.file,
-                key_pos(text, "robot"),
+                value_pos(tx, "robot", dline),
                 format!("defaults.robot `{}` is not a backend", v.defaults.robot),
             )
             .hint("robot: sim | ros2"),
@@ -1947,7 +2357,7 @@ fn check_manifest(parsed: &Parsed, sources: &Sources, diags: &mut Vec<Diagnostic
             Diagnostic::error(
                 codes::WRONG_TYPE,
                 &m.file,
-                key_pos(text, "max_steps"),
+                value_pos(tx, "max_steps", dline),
                 "defaults.max_steps must be at least 1",
             )
             .hint("e.g. max_steps: 40"),
@@ -1958,7 +2368,7 @@ fn check_manifest(parsed: &Parsed, sources: &Sources, diags: &mut Vec<Diagnostic
             Diagnostic::error(
                 codes::WRONG_TYPE,
                 &m.file,
-                key_pos(text, "max_attempts"),
+                value_pos(tx, "max_attempts", vline),
                 "vlm.max_attempts must be at least 1",
             )
             .hint("how often an invalid answer is asked again; e.g. 3"),
@@ -1969,7 +2379,7 @@ fn check_manifest(parsed: &Parsed, sources: &Sources, diags: &mut Vec<Diagnostic
             Diagnostic::error(
                 codes::WRONG_TYPE,
                 &m.file,
-                key_pos(text, "image_format"),
+                value_pos(tx, "image_format", vline),
                 format!(
                     "vlm.image_format `{}` is neither png nor jpeg",
                     v.vlm.image_format
@@ -1984,7 +2394,7 @@ fn check_manifest(parsed: &Parsed, sources: &Sources, diags: &mut Vec<Diagnostic
                 Diagnostic::error(
                     codes::WRONG_TYPE,
                     &m.file,
-                    key_pos(text, name),
+                    value_pos(tx, name, vline),
                     format!("price of `{name}` must be non-negative"),
                 )
                 .hint("USD per million tokens"),

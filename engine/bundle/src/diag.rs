@@ -16,6 +16,8 @@ pub enum Severity {
     Error,
     /// Probably a mistake, but the bundle still runs.
     Warning,
+    /// A check lint could not run, and why (so a clean report never hides one).
+    Note,
 }
 
 /// One problem found in a bundle, with where it is and how to fix it.
@@ -69,6 +71,19 @@ impl Diagnostic {
         }
     }
 
+    /// A note at a location: a check that was skipped, and why.
+    pub fn note(
+        code: &'static str,
+        file: impl Into<String>,
+        at: Pos,
+        message: impl Into<String>,
+    ) -> Self {
+        Self {
+            severity: Severity::Note,
+            ..Self::error(code, file, at, message)
+        }
+    }
+
     /// Attach a hint that says how to fix the problem.
     #[must_use]
     pub fn hint(mut self, hint: impl Into<String>) -> Self {
@@ -107,86 +122,112 @@ impl From<serde_saphyr::Location> for Pos {
 
 /// The table of diagnostic codes (one place, so docs and tests agree).
 pub mod codes {
-    /// YAML syntax error.
-    pub const YAML_SYNTAX: &str = "E001";
-    /// A key the schema does not know.
-    pub const UNKNOWN_KEY: &str = "E002";
-    /// A value of the wrong type or an invalid value.
-    pub const WRONG_TYPE: &str = "E003";
-    /// A required field is missing.
-    pub const MISSING_FIELD: &str = "E004";
-    /// The file is empty.
-    pub const EMPTY_FILE: &str = "E005";
-    /// The file cannot be read as text (I/O error, directory, too large, not UTF-8).
-    pub const UNREADABLE: &str = "E006";
-    /// Two skills with one name.
-    pub const DUPLICATE_SKILL: &str = "E010";
-    /// Two landmarks with one id in a building.
-    pub const DUPLICATE_LANDMARK: &str = "E011";
-    /// Two buildings with one name.
-    pub const DUPLICATE_BUILDING: &str = "E012";
-    /// Two tasks with one id.
-    pub const DUPLICATE_TASK: &str = "E013";
-    /// Two of something else with one id (floors, objects, doors, elevators, scenes).
-    pub const DUPLICATE_ID: &str = "E014";
-    /// A parameter names a generator that does not exist.
-    pub const UNKNOWN_GENERATOR: &str = "E020";
-    /// An executor names a primitive that does not exist.
-    pub const UNKNOWN_PRIMITIVE: &str = "E021";
-    /// A prompt template that is not in `prompts.d/`.
-    pub const UNKNOWN_TEMPLATE: &str = "E022";
-    /// An executor argument template names a parameter the skill does not declare.
-    pub const UNKNOWN_PARAMETER: &str = "E023";
-    /// `of:` names a parameter that is missing or declared later.
-    pub const BAD_OF_REFERENCE: &str = "E024";
-    /// A generator option is missing, unknown or out of range.
-    pub const GENERATOR_OPTION: &str = "E025";
-    /// A primitive argument is missing or unknown.
-    pub const PRIMITIVE_ARGUMENT: &str = "E026";
-    /// A guard is invalid.
-    pub const BAD_GUARD: &str = "E027";
-    /// A template does not compile.
-    pub const TEMPLATE_SYNTAX: &str = "E030";
-    /// A template uses a variable the engine does not provide to that stage.
-    pub const UNDECLARED_VARIABLE: &str = "E031";
-    /// The occupancy map YAML is invalid.
-    pub const MAP_INVALID: &str = "E040";
-    /// The occupancy map image is missing or unreadable.
-    pub const MAP_IMAGE: &str = "E041";
-    /// A landmark pose lies outside its floor's map.
-    pub const LANDMARK_OUTSIDE: &str = "E042";
-    /// A landmark pose lies in an occupied cell.
-    pub const LANDMARK_OCCUPIED: &str = "E043";
-    /// A landmark image is missing or not an image.
-    pub const LANDMARK_IMAGE: &str = "E044";
-    /// A landmark names a floor the building does not have.
-    pub const UNKNOWN_FLOOR: &str = "E045";
-    /// An edge names an unknown landmark.
-    pub const EDGE_UNKNOWN_LANDMARK: &str = "E050";
-    /// A floor cannot be reached from the others.
-    pub const FLOOR_UNREACHABLE: &str = "E051";
-    /// An elevator does not serve the floors its edges claim.
-    pub const ELEVATOR_FLOORS: &str = "E052";
-    /// An edge is malformed (walking edge across floors, elevator edge on one floor, unknown elevator).
-    pub const BAD_EDGE: &str = "E053";
-    /// A task names an unknown category, object, landmark or scene.
-    pub const TASK_REFERENCE: &str = "E060";
-    /// A scene entry is invalid (object off the map, unknown elevator, …).
-    pub const SCENE_INVALID: &str = "E061";
-    /// A long-term memory entry is invalid.
-    pub const MEMORY_INVALID: &str = "E062";
-    /// A path escapes the bundle.
-    pub const PATH_ESCAPES: &str = "E070";
-    /// The manifest names something that does not exist.
-    pub const MANIFEST_REFERENCE: &str = "E080";
-    /// A template in `prompts.d/` that nothing uses.
-    pub const UNUSED_TEMPLATE: &str = "W001";
-    /// A landmark without edges.
-    pub const LANDMARK_WITHOUT_EDGES: &str = "W002";
-    /// A skill no task could use.
-    pub const SKILL_UNUSABLE: &str = "W003";
-    /// A file in a config folder that bumble does not read.
-    pub const IGNORED_FILE: &str = "W004";
+    macro_rules! codes {
+        ($( $(#[doc = $doc:literal])* $name:ident = $code:literal; )*) => {
+            $( $(#[doc = $doc])* pub const $name: &str = $code; )*
+            /// Every code with what it means, in code order (for the reference page).
+            pub const ALL: &[(&str, &str)] = &[ $( ($code, concat!($($doc),*)) ),* ];
+        };
+    }
+
+    codes! {
+        /// YAML syntax error.
+        YAML_SYNTAX = "E001";
+        /// A key the schema does not know.
+        UNKNOWN_KEY = "E002";
+        /// A value of the wrong type or an invalid value.
+        WRONG_TYPE = "E003";
+        /// A required field is missing.
+        MISSING_FIELD = "E004";
+        /// The file is empty.
+        EMPTY_FILE = "E005";
+        /// The file cannot be read as text (I/O error, directory, too large, not UTF-8).
+        UNREADABLE = "E006";
+        /// Two skills with one name.
+        DUPLICATE_SKILL = "E010";
+        /// Two landmarks with one id in a building.
+        DUPLICATE_LANDMARK = "E011";
+        /// Two buildings with one name.
+        DUPLICATE_BUILDING = "E012";
+        /// Two tasks with one id.
+        DUPLICATE_TASK = "E013";
+        /// Two of something else with one id (floors, objects, doors, elevators, scenes).
+        DUPLICATE_ID = "E014";
+        /// A parameter names a generator that does not exist.
+        UNKNOWN_GENERATOR = "E020";
+        /// An executor names a primitive that does not exist.
+        UNKNOWN_PRIMITIVE = "E021";
+        /// A prompt template that is not in `prompts.d/`.
+        UNKNOWN_TEMPLATE = "E022";
+        /// An executor argument template names a parameter the skill does not declare.
+        UNKNOWN_PARAMETER = "E023";
+        /// `of:` names a parameter that is missing or declared later.
+        BAD_OF_REFERENCE = "E024";
+        /// A generator option is missing, unknown or out of range.
+        GENERATOR_OPTION = "E025";
+        /// A primitive argument is missing or unknown.
+        PRIMITIVE_ARGUMENT = "E026";
+        /// A guard is invalid.
+        BAD_GUARD = "E027";
+        /// A template does not compile.
+        TEMPLATE_SYNTAX = "E030";
+        /// A template uses a variable the engine does not provide to that stage.
+        UNDECLARED_VARIABLE = "E031";
+        /// A template uses a filter, test or imported macro the engine or template does not have.
+        TEMPLATE_NAME = "E032";
+        /// A template includes itself (directly or through others), or a macro calls itself.
+        TEMPLATE_CYCLE = "E033";
+        /// The occupancy map YAML is invalid.
+        MAP_INVALID = "E040";
+        /// The occupancy map image is missing or unreadable.
+        MAP_IMAGE = "E041";
+        /// A landmark pose lies outside its floor's map.
+        LANDMARK_OUTSIDE = "E042";
+        /// A landmark pose lies in an occupied cell.
+        LANDMARK_OCCUPIED = "E043";
+        /// A landmark image is missing or not an image.
+        LANDMARK_IMAGE = "E044";
+        /// A landmark names a floor the building does not have.
+        UNKNOWN_FLOOR = "E045";
+        /// A landmark in unknown space, or closer to a wall than the robot's footprint radius.
+        LANDMARK_SPACE = "E046";
+        /// An edge names an unknown landmark.
+        EDGE_UNKNOWN_LANDMARK = "E050";
+        /// A floor cannot be reached from the others.
+        FLOOR_UNREACHABLE = "E051";
+        /// An elevator does not serve the floors its edges claim.
+        ELEVATOR_FLOORS = "E052";
+        /// An edge is malformed (walking edge across floors, elevator edge on one floor, unknown elevator).
+        BAD_EDGE = "E053";
+        /// The planner finds no drivable path between the landmarks of a walking edge.
+        EDGE_NO_PATH = "E054";
+        /// An elevator cab, door point or panel where the robot cannot stand or reach.
+        ELEVATOR_POSE = "E055";
+        /// A task names an unknown category, object, landmark or scene.
+        TASK_REFERENCE = "E060";
+        /// A scene entry is invalid (object off the map, unknown elevator, …).
+        SCENE_INVALID = "E061";
+        /// A long-term memory entry is invalid.
+        MEMORY_INVALID = "E062";
+        /// A scene door that does not sit in a wall opening.
+        DOOR_PLACEMENT = "E063";
+        /// A path escapes the bundle.
+        PATH_ESCAPES = "E070";
+        /// The manifest names something that does not exist.
+        MANIFEST_REFERENCE = "E080";
+        /// A template in `prompts.d/` that nothing uses.
+        UNUSED_TEMPLATE = "W001";
+        /// A landmark without edges.
+        LANDMARK_WITHOUT_EDGES = "W002";
+        /// A skill no task could use.
+        SKILL_UNUSABLE = "W003";
+        /// A file in a config folder that bumble does not read.
+        IGNORED_FILE = "W004";
+        /// An object no pose the robot fits at can reach with the arm.
+        OBJECT_UNREACHABLE = "W005";
+        /// Checks that could not run (a floor whose map did not load: the positions on it).
+        CHECKS_SKIPPED = "N001";
+    }
 }
 
 /// Source texts of the files read, for snippets in human output.
@@ -207,6 +248,7 @@ pub fn render_human(diags: &[Diagnostic], sources: &Sources) -> String {
         let sev = match d.severity {
             Severity::Error => "error",
             Severity::Warning => "warning",
+            Severity::Note => "note",
         };
         let _ = writeln!(out, "{sev}[{}]: {}", d.code, d.message);
         if d.line == 0 {
@@ -240,8 +282,16 @@ pub fn render_human(diags: &[Diagnostic], sources: &Sources) -> String {
         .iter()
         .filter(|d| d.severity == Severity::Error)
         .count();
-    let warnings = diags.len() - errors;
-    let _ = writeln!(out, "{errors} error(s), {warnings} warning(s)");
+    let notes = diags
+        .iter()
+        .filter(|d| d.severity == Severity::Note)
+        .count();
+    let warnings = diags.len() - errors - notes;
+    let _ = write!(out, "{errors} error(s), {warnings} warning(s)");
+    if notes > 0 {
+        let _ = write!(out, ", {notes} check(s) skipped");
+    }
+    out.push('\n');
     out
 }
 

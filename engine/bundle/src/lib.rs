@@ -10,8 +10,12 @@ pub mod diag;
 pub mod fsio;
 pub mod load;
 pub mod model;
+pub mod reference;
 pub mod registry;
 pub mod schema;
+mod space;
+pub mod tmpl;
+pub mod vlm_spec;
 
 pub use diag::{Diagnostic, Severity, Sources};
 pub use load::FromFile;
@@ -110,7 +114,8 @@ pub struct Bundle {
     pub buildings: BTreeMap<String, BuildingBundle>,
     /// Long-term memory entries with the folder they live in (for images).
     pub memory: Vec<(PathBuf, model::MemoryEntry)>,
-    /// Warnings found while loading (errors make loading fail).
+    /// Warnings found while loading (errors make [`Bundle::load`] fail; after
+    /// [`Bundle::load_for_building`] this also holds the errors it tolerated).
     pub warnings: Vec<Diagnostic>,
 }
 
@@ -157,6 +162,50 @@ impl Bundle {
         if report.has_errors() {
             return Err(report);
         }
+        Ok(Self::assemble(root, parsed, report.diagnostics))
+    }
+
+    /// Loads a bundle for a command that works on one building and helps fix some of its
+    /// errors (`bumble sim render-landmarks` writes the missing landmark images; `bumble map`
+    /// draws the maps that show where a pose is wrong). Errors with a code in `tolerated`, and
+    /// errors outside the building's folder, do not stop it: they are returned as
+    /// `Bundle::warnings` (still errors, for the command to mention). Any other error in the
+    /// building's own files fails the load with the whole report.
+    pub fn load_for_building(
+        root: &Path,
+        building: &str,
+        tolerated: &[&str],
+    ) -> Result<Bundle, LintReport> {
+        let mut report = LintReport::default();
+        let (parsed, report) = load_parsed(root, &mut report);
+        let Some((root, parsed)) = parsed else {
+            return Err(report);
+        };
+        let folder = parsed
+            .buildings
+            .iter()
+            .find(|bf| {
+                bf.building
+                    .as_ref()
+                    .is_some_and(|b| b.value.name.value == building)
+            })
+            .map(|bf| fsio::Root::display(&bf.dir_rel));
+        let Some(folder) = folder else {
+            return Err(report);
+        };
+        let prefix = format!("{folder}/");
+        let blocking = report.diagnostics.iter().any(|d| {
+            d.severity == Severity::Error
+                && d.file.starts_with(&prefix)
+                && !tolerated.contains(&d.code)
+        });
+        if blocking {
+            return Err(report);
+        }
+        Ok(Self::assemble(root, parsed, report.diagnostics))
+    }
+
+    fn assemble(root: fsio::Root, parsed: load::Parsed, diagnostics: Vec<Diagnostic>) -> Bundle {
         let mut buildings = BTreeMap::new();
         for bf in parsed.buildings {
             let Some(b) = bf.building else { continue };
@@ -174,7 +223,7 @@ impl Bundle {
                 },
             );
         }
-        Ok(Bundle {
+        Bundle {
             manifest: parsed.manifest.map(|m| m.value).unwrap_or_default(),
             skills: parsed.skills.into_iter().map(|s| s.value).collect(),
             templates: parsed.templates,
@@ -190,9 +239,9 @@ impl Bundle {
                     )
                 })
                 .collect(),
-            warnings: report.diagnostics,
+            warnings: diagnostics,
             root: root.canonical,
-        })
+        }
     }
 
     /// The building of that name, or an error that lists the buildings there are.

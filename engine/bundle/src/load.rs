@@ -65,7 +65,52 @@ pub fn parse_yaml<T: DeserializeOwned>(
         )
         .hint(format!("write a {what} here, or delete the file")));
     }
-    serde_saphyr::from_str::<T>(text).map_err(|e| yaml_error(file, &e, what))
+    serde_saphyr::from_str::<T>(text).map_err(|e| {
+        let mut d = yaml_error(file, &e, what);
+        if d.code == codes::WRONG_TYPE
+            && let Some(m) = scalar_message(&d.message, text, d.line, d.column)
+        {
+            d.message = m;
+        }
+        d
+    })
+}
+
+/// For a bare "invalid u32" / "invalid floating point" from the YAML reader: the same in the
+/// project's words, with the field and the value written at that place.
+fn scalar_message(msg: &str, text: &str, line: u64, column: u64) -> Option<String> {
+    let kind = msg.strip_prefix("invalid ")?.trim();
+    let wanted = match kind {
+        "floating point" | "f64" | "f32" => "a number",
+        "u8" | "u16" | "u32" | "u64" | "usize" => "a whole number, 0 or more",
+        "i8" | "i16" | "i32" | "i64" | "isize" => "a whole number",
+        "boolean" | "bool" => "true or false",
+        _ => return None,
+    };
+    let src = text.lines().nth(line.checked_sub(1)? as usize)?;
+    let at = src
+        .char_indices()
+        .nth(column.checked_sub(1)? as usize)
+        .map(|(i, _)| i)?;
+    let value: String = src[at..]
+        .chars()
+        .take_while(|c| !matches!(c, ',' | '}' | ']' | '#'))
+        .collect();
+    let value = value.trim();
+    // the key: the last `name:` before the value on its line
+    let before = src[..at].trim_end().strip_suffix(':').unwrap_or("");
+    let key: String = before
+        .chars()
+        .rev()
+        .take_while(|c| c.is_alphanumeric() || *c == '_')
+        .collect::<Vec<_>>()
+        .into_iter()
+        .rev()
+        .collect();
+    if key.is_empty() {
+        return Some(format!("expected {wanted} here, got `{value}`"));
+    }
+    Some(format!("`{key}` must be {wanted}, got `{value}`"))
 }
 
 /// Classifies a serde-saphyr error into one of the YAML diagnostic codes.
@@ -158,6 +203,17 @@ fn load_one<T: DeserializeOwned>(
 
 /// Lists YAML files of a folder, warning about files bumble does not read there.
 fn yaml_files(root: &Root, rel: &Path, diags: &mut Vec<Diagnostic>) -> Vec<PathBuf> {
+    yaml_files_beside(root, rel, &[], diags)
+}
+
+/// Like [`yaml_files`], but files ending in one of `companions` belong in the folder too (the
+/// images `memory add` writes beside its entries).
+fn yaml_files_beside(
+    root: &Root,
+    rel: &Path,
+    companions: &[&str],
+    diags: &mut Vec<Diagnostic>,
+) -> Vec<PathBuf> {
     let mut out = Vec::new();
     for p in fsio::list_dir(root, rel, diags) {
         let name = p
@@ -169,7 +225,11 @@ fn yaml_files(root: &Root, rel: &Path, diags: &mut Vec<Diagnostic>) -> Vec<PathB
         }
         if is_yaml(&p) {
             out.push(p);
-        } else if !name.ends_with(".md") {
+        } else if !name.ends_with(".md")
+            && !companions
+                .iter()
+                .any(|c| name.to_ascii_lowercase().ends_with(c))
+        {
             diags.push(
                 Diagnostic::warning(
                     codes::IGNORED_FILE,
@@ -336,7 +396,7 @@ pub fn parse_bundle(root: &Root, sources: &mut Sources, diags: &mut Vec<Diagnost
     match fsio::join_config_path(Path::new(""), &memory_dir) {
         Ok(mem_rel) => {
             if fsio::exists(root, &mem_rel) {
-                for p in yaml_files(root, &mem_rel, diags) {
+                for p in yaml_files_beside(root, &mem_rel, &[".png", ".jpg", ".jpeg"], diags) {
                     if let Some(e) =
                         load_one::<MemoryEntry>(root, &p, "memory entry", sources, diags)
                     {

@@ -24,6 +24,51 @@ pub struct GeneratorInfo {
     pub options: &'static [(&'static str, Need)],
     /// Template used when neither the parameter nor the skill names one.
     pub default_template: &'static str,
+    /// What an executor argument template sees of the chosen candidate: `{{ p.FIELD }}`
+    /// (besides [`CANDIDATE_FIELDS`]). The values come from the candidate's payload.
+    pub fields: &'static [Field],
+    /// The field `{{ p }}` alone renders to in a text argument.
+    pub display: &'static str,
+}
+
+/// One field of a chosen candidate in an executor argument template.
+#[derive(Debug, Clone, Copy)]
+pub struct Field {
+    /// Field name (`p.NAME`).
+    pub name: &'static str,
+    /// What it holds.
+    pub doc: &'static str,
+}
+
+/// Fields every chosen candidate has in an executor argument template.
+pub const CANDIDATE_FIELDS: &[Field] = &[
+    Field {
+        name: "mark",
+        doc: "the candidate id the VLM answered (`3`, `B`, `left`, `2`)",
+    },
+    Field {
+        name: "explanation",
+        doc: "what choosing it means, as shown to the VLM",
+    },
+];
+
+impl GeneratorInfo {
+    /// Whether `{{ p.name }}` is defined for a candidate of this generator.
+    pub fn has_field(&self, name: &str) -> bool {
+        self.fields
+            .iter()
+            .chain(CANDIDATE_FIELDS)
+            .any(|f| f.name == name)
+    }
+
+    /// Every field name of its candidates, own fields first.
+    pub fn field_names(&self) -> Vec<&'static str> {
+        self.fields
+            .iter()
+            .chain(CANDIDATE_FIELDS)
+            .map(|f| f.name)
+            .collect()
+    }
 }
 
 /// Every generator the engine has.
@@ -33,18 +78,79 @@ pub const GENERATORS: &[GeneratorInfo] = &[
         summary: "landmark goal images of the current floor as lettered tiles; payload: map pose",
         options: &[],
         default_template: "params/landmarks.j2",
+        fields: &[
+            Field {
+                name: "landmark",
+                doc: "the landmark id (`kitchen_1`)",
+            },
+            Field {
+                name: "floor",
+                doc: "its floor number",
+            },
+            Field {
+                name: "pose",
+                doc: "its map pose `[x, y, yaw]`",
+            },
+        ],
+        display: "landmark",
     },
     GeneratorInfo {
         name: "segments",
         summary: "perception segments for a query (`all objects`, `buttons`, `door`) with marks",
         options: &[("query", Need::Required)],
         default_template: "params/segments.j2",
+        fields: &[
+            Field {
+                name: "label",
+                doc: "what perception calls the segment",
+            },
+            Field {
+                name: "distance_m",
+                doc: "distance from the camera (none = unknown)",
+            },
+            Field {
+                name: "bbox",
+                doc: "bounding box `[x0, y0, x1, y1]` in pixels",
+            },
+            Field {
+                name: "centroid_map",
+                doc: "3-D centroid in the map frame (none = unknown)",
+            },
+            Field {
+                name: "frame_seq",
+                doc: "the frame the segment was seen in",
+            },
+        ],
+        display: "label",
     },
     GeneratorInfo {
         name: "base_offsets",
         summary: "the base pose after moving step_m each way, drawn as arrows (infeasible crossed)",
         options: &[("step_m", Need::Required), ("directions", Need::Optional)],
         default_template: "params/base_offsets.j2",
+        fields: &[
+            Field {
+                name: "direction",
+                doc: "the direction name (`forward`)",
+            },
+            Field {
+                name: "dx_m",
+                doc: "forward motion in the base frame",
+            },
+            Field {
+                name: "dy_m",
+                doc: "leftward motion in the base frame",
+            },
+            Field {
+                name: "end_pose",
+                doc: "the pose after the move `[x, y, yaw]`",
+            },
+            Field {
+                name: "feasible",
+                doc: "false when the map says the move is blocked",
+            },
+        ],
+        display: "direction",
     },
     GeneratorInfo {
         name: "push_directions",
@@ -55,18 +161,47 @@ pub const GENERATORS: &[GeneratorInfo] = &[
             ("directions", Need::Optional),
         ],
         default_template: "params/push_directions.j2",
+        fields: &[
+            Field {
+                name: "direction",
+                doc: "the direction name (`left`)",
+            },
+            Field {
+                name: "distance_m",
+                doc: "how far the object is pushed",
+            },
+            Field {
+                name: "direction_map",
+                doc: "unit push direction in the map frame `[dx, dy]`",
+            },
+            Field {
+                name: "end_xy",
+                doc: "where the object ends up `[x, y]`",
+            },
+        ],
+        display: "direction",
     },
     GeneratorInfo {
         name: "fixed_marks",
         summary: "marks at fixed image positions (OpenDoor's left / right)",
         options: &[("marks", Need::Required)],
         default_template: "params/fixed_marks.j2",
+        fields: &[Field {
+            name: "id",
+            doc: "the mark id (`left`)",
+        }],
+        display: "id",
     },
     GeneratorInfo {
         name: "floors",
         summary: "the floors of the building (a target floor)",
         options: &[],
         default_template: "params/floors.j2",
+        fields: &[Field {
+            name: "floor",
+            doc: "the floor number",
+        }],
+        display: "floor",
     },
 ];
 
@@ -78,6 +213,57 @@ pub fn generator(name: &str) -> Option<&'static GeneratorInfo> {
 /// Directions the `base_offsets` and `push_directions` generators know.
 pub const DIRECTIONS: &[&str] = &["forward", "backward", "left", "right"];
 
+/// What text an executor argument accepts besides a parameter.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TextArg {
+    /// No text: the argument must be a parameter written `{{ p }}`.
+    Refused,
+    /// Any text (a template over the chosen candidates' fields).
+    Any,
+    /// Exactly one of these words, written literally.
+    OneOf(&'static [&'static str]),
+}
+
+/// One argument of a primitive: what it is, and what may fill it.
+#[derive(Debug, Clone, Copy)]
+pub struct ArgInfo {
+    /// The key under `executor.args`.
+    pub name: &'static str,
+    /// Whether it must be given.
+    pub need: Need,
+    /// What it means.
+    pub doc: &'static str,
+    /// The generators whose parameter, written alone as `{{ p }}`, fills it with the chosen
+    /// candidate itself (an object, a pose, a move).
+    pub generators: &'static [&'static str],
+    /// What text it accepts instead.
+    pub text: TextArg,
+}
+
+impl ArgInfo {
+    /// What fills the argument, in words (for hints and the reference page).
+    pub fn accepts(&self) -> String {
+        let mut parts: Vec<String> = self
+            .generators
+            .iter()
+            .map(|g| format!("a `{g}` parameter"))
+            .collect();
+        match self.text {
+            TextArg::Refused => {}
+            TextArg::Any => parts.push("text".into()),
+            TextArg::OneOf(words) => parts.push(format!(
+                "one of {}",
+                words
+                    .iter()
+                    .map(|w| format!("`{w}`"))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            )),
+        }
+        parts.join(" or ")
+    }
+}
+
 /// A built-in executor primitive.
 #[derive(Debug, Clone, Copy)]
 pub struct PrimitiveInfo {
@@ -86,57 +272,224 @@ pub struct PrimitiveInfo {
     /// What it does.
     pub summary: &'static str,
     /// Its arguments.
-    pub args: &'static [(&'static str, Need)],
+    pub args: &'static [ArgInfo],
 }
 
-/// Every primitive every backend implements.
+impl PrimitiveInfo {
+    /// The argument of that name.
+    pub fn arg(&self, name: &str) -> Option<&'static ArgInfo> {
+        self.args.iter().find(|a| a.name == name)
+    }
+}
+
+const OBJECT: &[&str] = &["segments"];
+
+/// Every primitive every backend implements, with the contract of its arguments. Lint checks
+/// skills against it and the executor builds calls with it, so the two cannot disagree.
 pub const PRIMITIVES: &[PrimitiveInfo] = &[
     PrimitiveInfo {
         name: "navigate_to_pose",
         summary: "plan and drive to a map pose (a landmark) on the current floor",
-        args: &[("target", Need::Required)],
+        args: &[ArgInfo {
+            name: "target",
+            need: Need::Required,
+            doc: "the landmark to drive to",
+            generators: &["landmarks"],
+            text: TextArg::Refused,
+        }],
     },
     PrimitiveInfo {
         name: "navigate_near",
         summary: "drive to the nearest free ground point next to an object",
-        args: &[("object", Need::Required)],
+        args: &[ArgInfo {
+            name: "object",
+            need: Need::Required,
+            doc: "the object to drive next to",
+            generators: OBJECT,
+            text: TextArg::Refused,
+        }],
     },
     PrimitiveInfo {
         name: "move_base_relative",
         summary: "move the base a short step in a direction (collision-checked)",
-        args: &[("direction", Need::Required)],
+        args: &[ArgInfo {
+            name: "direction",
+            need: Need::Required,
+            doc: "the move",
+            generators: &["base_offsets"],
+            text: TextArg::Refused,
+        }],
     },
     PrimitiveInfo {
         name: "pick",
         summary: "grasp an object within arm reach",
-        args: &[("object", Need::Required)],
+        args: &[ArgInfo {
+            name: "object",
+            need: Need::Required,
+            doc: "the object to grasp",
+            generators: OBJECT,
+            text: TextArg::Refused,
+        }],
     },
     PrimitiveInfo {
         name: "push",
         summary: "push an object on the ground in a direction",
-        args: &[("object", Need::Required), ("direction", Need::Required)],
+        args: &[
+            ArgInfo {
+                name: "object",
+                need: Need::Required,
+                doc: "the object to push",
+                generators: OBJECT,
+                text: TextArg::Refused,
+            },
+            ArgInfo {
+                name: "direction",
+                need: Need::Required,
+                doc: "where the object ends up",
+                generators: &["push_directions"],
+                text: TextArg::Refused,
+            },
+        ],
     },
     PrimitiveInfo {
         name: "open_door",
         summary: "open a push door in front of the robot with the left or right arm",
-        args: &[("side", Need::Required)],
+        args: &[ArgInfo {
+            name: "side",
+            need: Need::Required,
+            doc: "the arm that pushes (a `fixed_marks` parameter's mark ids must be these words)",
+            generators: &["fixed_marks"],
+            text: TextArg::OneOf(&["left", "right"]),
+        }],
     },
     PrimitiveInfo {
         name: "press_button",
-        summary: "press a button; `action: call` boards the elevator, `action: ride` rides it",
-        args: &[("button", Need::Required), ("action", Need::Optional)],
+        summary: "press a button; `action: call` calls the elevator and boards it, `action: ride` rides it to the floor of the button",
+        args: &[
+            ArgInfo {
+                name: "button",
+                need: Need::Required,
+                doc: "the button to press",
+                generators: OBJECT,
+                text: TextArg::Refused,
+            },
+            ArgInfo {
+                name: "action",
+                need: Need::Optional,
+                doc: "`call` (default) or `ride`",
+                generators: &[],
+                text: TextArg::OneOf(&["call", "ride"]),
+            },
+        ],
     },
     PrimitiveInfo {
         name: "set_state",
         summary: "set a named scene state (for config-only skills such as switching a light)",
-        args: &[("key", Need::Required), ("value", Need::Required)],
+        args: &[
+            ArgInfo {
+                name: "key",
+                need: Need::Required,
+                doc: "the state's name (a template: `light.{{ room }}`)",
+                generators: &[],
+                text: TextArg::Any,
+            },
+            ArgInfo {
+                name: "value",
+                need: Need::Required,
+                doc: "its new value",
+                generators: &[],
+                text: TextArg::Any,
+            },
+        ],
     },
     PrimitiveInfo {
         name: "done",
         summary: "end the trial",
-        args: &[("answer", Need::Optional)],
+        args: &[ArgInfo {
+            name: "answer",
+            need: Need::Optional,
+            doc: "a final answer",
+            generators: &[],
+            text: TextArg::Any,
+        }],
     },
 ];
+
+/// `p` when `template` is exactly `{{ p }}` (whitespace inside the braces allowed).
+pub fn sole_variable(template: &str) -> Option<&str> {
+    let inner = template
+        .trim()
+        .strip_prefix("{{")?
+        .strip_suffix("}}")?
+        .trim();
+    (!inner.is_empty() && inner.chars().all(|c| c.is_ascii_alphanumeric() || c == '_'))
+        .then_some(inner)
+}
+
+/// How an executor argument is filled, decided from the skill alone (lint and the executor
+/// call this one function, so they cannot disagree).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ArgSource<'a> {
+    /// `{{ p }}` with `p`'s generator among the argument's generators: the chosen candidate
+    /// itself.
+    Candidate(&'a str),
+    /// A template rendered to text over the chosen candidates' fields (a literal is a
+    /// template without variables).
+    Text,
+}
+
+/// Decides how `template` fills argument `arg` of primitive `primitive`; `generator_of` gives
+/// the generator of a skill parameter. The error says what is wrong in the project's words.
+pub fn classify_arg<'a>(
+    primitive: &str,
+    arg: &ArgInfo,
+    template: &'a str,
+    generator_of: impl Fn(&str) -> Option<&'a str>,
+) -> Result<ArgSource<'a>, String> {
+    if let Some(p) = sole_variable(template)
+        && let Some(g) = generator_of(p)
+    {
+        if arg.generators.contains(&g) {
+            return Ok(ArgSource::Candidate(p));
+        }
+        return match arg.text {
+            TextArg::Any => Ok(ArgSource::Text),
+            _ => Err(format!(
+                "argument `{}` of `{primitive}` takes {}, but parameter `{p}` comes from generator `{g}`",
+                arg.name,
+                arg.accepts()
+            )),
+        };
+    }
+    match arg.text {
+        TextArg::Any => Ok(ArgSource::Text),
+        TextArg::OneOf(words) => {
+            if words.contains(&template.trim()) {
+                Ok(ArgSource::Text)
+            } else {
+                Err(format!(
+                    "argument `{}` of `{primitive}` must be {}, got `{template}`",
+                    arg.name,
+                    arg.accepts()
+                ))
+            }
+        }
+        TextArg::Refused => Err(format!(
+            "argument `{}` of `{primitive}` takes {} written `{{{{ parameter }}}}`, got `{template}`",
+            arg.name,
+            arg.accepts()
+        )),
+    }
+}
+
+/// The template environment every bundle template is compiled and rendered with (prompts,
+/// executor arguments, lessons): strict about undefined values, built-in filters and tests
+/// only. Lint checks templates against this same environment.
+pub fn template_env<'s>() -> minijinja::Environment<'s> {
+    let mut env = minijinja::Environment::new();
+    env.set_undefined_behavior(minijinja::UndefinedBehavior::Strict);
+    env
+}
 
 /// The primitive of that name.
 pub fn primitive(name: &str) -> Option<&'static PrimitiveInfo> {

@@ -102,6 +102,50 @@ pub fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
     }
 }
 
+/// Errors about positions and images: what `bumble map` shows and `bumble sim
+/// render-landmarks` fixes, so they do not stop those commands.
+pub const POSITION_CODES: &[&str] = &[
+    bumble_bundle::diag::codes::LANDMARK_OUTSIDE,
+    bumble_bundle::diag::codes::LANDMARK_OCCUPIED,
+    bumble_bundle::diag::codes::LANDMARK_IMAGE,
+    bumble_bundle::diag::codes::LANDMARK_SPACE,
+    bumble_bundle::diag::codes::EDGE_NO_PATH,
+    bumble_bundle::diag::codes::ELEVATOR_POSE,
+    bumble_bundle::diag::codes::DOOR_PLACEMENT,
+    bumble_bundle::diag::codes::SCENE_INVALID,
+];
+
+/// Loads a bundle for a command on one building that helps fix some errors (`what` names the
+/// command): errors elsewhere, or with a code in `tolerated`, are reported as a warning and
+/// the command runs; other errors in the building's files stop it like [`load_bundle`].
+pub fn load_bundle_for(
+    dir: &std::path::Path,
+    building: &str,
+    tolerated: &[&str],
+    what: &str,
+) -> anyhow::Result<bumble_bundle::Bundle> {
+    let b = bumble_bundle::Bundle::load_for_building(dir, building, tolerated).map_err(|report| {
+        anyhow::anyhow!(
+            "the bundle at `{}` has errors that stop {what} on building `{building}`; fix them first (`bumble lint {}`):\n\n{}",
+            dir.display(),
+            dir.display(),
+            report.human()
+        )
+    })?;
+    let errors = b
+        .warnings
+        .iter()
+        .filter(|d| d.severity == bumble_bundle::Severity::Error)
+        .count();
+    if errors > 0 {
+        eprintln!(
+            "warning: the bundle has {errors} error(s) that do not stop {what}; running anyway (see `bumble lint {}`)",
+            dir.display()
+        );
+    }
+    Ok(b)
+}
+
 /// Loads a bundle or turns its lint report into an error that says what to fix.
 pub fn load_bundle(dir: &std::path::Path) -> anyhow::Result<bumble_bundle::Bundle> {
     bumble_bundle::Bundle::load(dir).map_err(|report| {

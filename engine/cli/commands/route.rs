@@ -58,7 +58,8 @@ pub fn map(
     out: &Path,
     route: Option<&str>,
 ) -> anyhow::Result<ExitCode> {
-    let (_, world) = load_world(bundle, building)?;
+    let b = super::load_bundle_for(bundle, building, super::POSITION_CODES, "`bumble map`")?;
+    let world = world_of(&b, building)?;
     if world.floor(floor).is_none() {
         let floors: Vec<String> = world.floors().map(|f| f.id.to_string()).collect();
         anyhow::bail!(

@@ -71,7 +71,7 @@ pub fn view(
 
 /// Renders every landmark's goal image from its pose and writes it where the building says.
 pub fn render_landmarks(bundle: &Path, building: &str) -> anyhow::Result<ExitCode> {
-    let b = super::load_bundle(bundle)?;
+    let b = super::load_bundle_for(bundle, building, super::POSITION_CODES, "render-landmarks")?;
     let written =
         bumble_sim::render_landmark_images(&b, building).map_err(|e| anyhow::anyhow!("{e}"))?;
     for p in &written {

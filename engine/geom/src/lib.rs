@@ -22,5 +22,5 @@ pub use collision::{Collision, Obstacle, PushOutcome};
 pub use error::{Error, ErrorKind, Result};
 pub use map::{Cell, MapInfo, MapMode, MapProblem, OccupancyGrid};
 pub use nalgebra;
-pub use plan::{Endpoint, InflatedMap, Path, PlanError, Planner};
+pub use plan::{Endpoint, InflatedMap, Path, PlanError, Planner, reachable_within};
 pub use shape::{Footprint, Overlay, OverlayShape};

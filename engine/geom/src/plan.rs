@@ -319,6 +319,36 @@ pub enum PlanError {
     NoPath,
 }
 
+/// Whether some pose the robot fits at (free on `map`, at least its radius plus 2 cm from every
+/// overlay) lies within `reach_m` of `p`: rings from the robot radius out to `reach_m` in 4 cm
+/// steps, 48 headings each. Lint warns about objects and panels that fail it (the simulator's
+/// random placement uses the same rule with an 8 cm margin).
+pub fn reachable_within(
+    map: &InflatedMap,
+    overlays: &[Overlay],
+    p: Point2<f64>,
+    reach_m: f64,
+) -> bool {
+    let radius = map.radius_m();
+    let mut r = radius;
+    while r <= reach_m {
+        for k in 0..48 {
+            let a = f64::from(k) * std::f64::consts::TAU / 48.0;
+            let q = Point2::new(p.x + a.cos() * r, p.y + a.sin() * r);
+            let free = map
+                .grid()
+                .world_to_cell(q.x, q.y)
+                .is_some_and(|c| !map.is_blocked(c))
+                && overlays.iter().all(|o| o.distance_m(q) >= radius + 0.02);
+            if free {
+                return true;
+            }
+        }
+        r += 0.04;
+    }
+    false
+}
+
 /// A planned path.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Path {
