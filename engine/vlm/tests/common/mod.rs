@@ -54,7 +54,11 @@ pub fn provider(
     settings: &VlmSettings,
     ctx: &ProviderContext,
 ) -> Result<Arc<dyn VlmProvider>, VlmError> {
-    build_provider(&VlmSpec::parse(spec).map_err(VlmError::Config)?, settings, ctx)
+    build_provider(
+        &VlmSpec::parse(spec).map_err(VlmError::Config)?,
+        settings,
+        ctx,
+    )
 }
 
 /// An encoded test image.
