@@ -61,14 +61,9 @@ pub enum SimError {
     /// No such landmark.
     #[error("no landmark `{0}` in this building")]
     UnknownLandmark(String),
-    /// A floor map could not be loaded.
-    #[error("floor {floor}: {message}")]
-    Map {
-        /// Floor.
-        floor: i32,
-        /// What went wrong.
-        message: String,
-    },
+    /// The building's world (floor maps, landmark graph) could not be built.
+    #[error("{0}")]
+    World(String),
     /// The scene cannot be instantiated.
     #[error("scene: {0}")]
     Scene(String),

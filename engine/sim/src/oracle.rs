@@ -18,6 +18,7 @@ use bumble_core::{FailureKind, Side, VlmError, VlmProvider, VlmResponse};
 use bumble_geom::collision::{footprint_collision, sweep_push};
 use bumble_geom::plan::PlanError;
 use bumble_geom::{Footprint, Overlay, Pose2, PushOutcome};
+use bumble_world::LandmarkNode;
 use nalgebra::{Point2, Vector2};
 use serde_json::{Value, json};
 use std::collections::{BTreeMap, BTreeSet};
@@ -170,8 +171,8 @@ fn same_pose(a: Pose2, b: Pose2) -> bool {
 
 /// The landmark of the room a point is in: the nearest landmark of the floor with a clear line
 /// of sight to it in the map (the last 0.6 m, furniture blocks, excepted), else the nearest one.
-fn room_landmark(sim: &Sim, floor: i32, p: Point2<f64>) -> Option<&crate::world::SimLandmark> {
-    let grid = &sim.floors.get(&floor)?.grid;
+fn room_landmark(sim: &Sim, floor: i32, p: Point2<f64>) -> Option<&LandmarkNode> {
+    let grid = &sim.floor(floor)?.grid;
     let clear = |a: Point2<f64>| {
         let v = p - a;
         let len = v.norm();
@@ -184,13 +185,13 @@ fn room_landmark(sim: &Sim, floor: i32, p: Point2<f64>) -> Option<&crate::world:
                     .is_some_and(|c| !grid.is_occupied(c))
         })
     };
-    let by_distance = |a: &&crate::world::SimLandmark, b: &&crate::world::SimLandmark| {
+    let by_distance = |a: &&LandmarkNode, b: &&LandmarkNode| {
         (a.pose.position() - p)
             .norm()
             .total_cmp(&(b.pose.position() - p).norm())
             .then(a.id.cmp(&b.id))
     };
-    let on_floor = || sim.landmarks.iter().filter(|l| l.floor == floor);
+    let on_floor = || sim.landmarks().iter().filter(|l| l.floor == floor);
     on_floor()
         .filter(|l| clear(l.pose.position()))
         .min_by(by_distance)
@@ -363,7 +364,7 @@ impl Oracle {
                 .any(|x| x.id == e && x.stops.contains_key(&here) && x.stops.contains_key(&floor))
         };
         let lm = sim
-            .landmarks
+            .landmarks()
             .iter()
             .filter(|l| l.floor == here && l.elevator.as_deref().is_some_and(serves))
             .min_by(|a, b| {
@@ -412,11 +413,12 @@ impl Oracle {
 
     /// The first overlay blocking the way to `goal`, along the static path.
     fn first_blocker(sim: &Sim, goal: Point2<f64>) -> Option<(String, f64)> {
-        let fl = sim.floors.get(&sim.robot.floor)?;
-        let overlays = sim.overlays(sim.robot.floor, None);
-        let mut planner = bumble_geom::Planner::new();
+        let floor = sim.robot.floor;
+        let fl = sim.floor(floor)?;
+        let overlays = sim.overlays(floor, None);
         let start = sim.robot.pose.position();
-        let by = match planner.plan(&fl.inflated, &overlays, start, goal) {
+        let to = Pose2::new(goal.x, goal.y, 0.0);
+        let by = match sim.world.plan(floor, sim.robot.pose, to, &overlays) {
             Ok(_) => return None,
             Err(PlanError::Blocked { by }) => by,
             Err(PlanError::InCollision {
@@ -426,7 +428,7 @@ impl Oracle {
             }) => vec![b],
             Err(_) => return None,
         };
-        let path = planner.plan(&fl.inflated, &[], start, goal).ok()?;
+        let path = sim.world.plan(floor, sim.robot.pose, to, &[]).ok()?;
         let r = fl.inflated.radius_m() + 0.05;
         let blocking: Vec<&Overlay> = overlays.iter().filter(|o| by.contains(&o.id)).collect();
         for p in &path.points {
@@ -512,11 +514,10 @@ impl Oracle {
                     .iter()
                     .filter(|o| valid(o))
                     .map(|o| {
-                        let reachable = sim.floors.get(&o.floor).is_some_and(|fl| {
+                        let reachable = sim.floor(o.floor).is_some_and(|fl| {
                             crate::world::arm_can_reach(
                                 fl,
                                 &sim.furniture,
-                                o.floor,
                                 o.pose.position(),
                                 reach + 0.06,
                             )
@@ -618,7 +619,7 @@ impl Oracle {
 
     /// Where `navigate_near` would take the robot for a thing (the primitive's own approach).
     fn near_pose(sim: &Sim, instance: u32) -> Option<Pose2> {
-        let fl = sim.floors.get(&sim.robot.floor)?;
+        let fl = sim.floor(sim.robot.floor)?;
         let points = sim.thing_points(sim.thing(instance)?);
         if points.is_empty() {
             return None;
@@ -671,7 +672,7 @@ impl Oracle {
             }
         }
         if self.skill_for(&Intent::GoTo(String::new())).is_some() {
-            for l in sim.landmarks.iter().filter(|l| l.floor == floor) {
+            for l in sim.landmarks().iter().filter(|l| l.floor == floor) {
                 options.push((
                     Intent::GoTo(l.id.clone()),
                     l.pose,
@@ -767,7 +768,7 @@ impl Oracle {
 
     /// Whether a base move by `delta` (map frame) is collision-free.
     fn move_free(&self, sim: &Sim, delta: Vector2<f64>) -> bool {
-        let Some(fl) = sim.floors.get(&sim.robot.floor) else {
+        let Some(fl) = sim.floor(sim.robot.floor) else {
             return false;
         };
         let overlays = sim.overlays(sim.robot.floor, None);
@@ -802,7 +803,7 @@ impl Oracle {
             }
             _ => return None,
         };
-        let fl = sim.floors.get(&sim.robot.floor)?;
+        let fl = sim.floor(sim.robot.floor)?;
         let overlays = sim.overlays(sim.robot.floor, None);
         let foot = Footprint::Circle {
             radius_m: sim.robot.footprint_radius_m,
@@ -874,7 +875,7 @@ impl Oracle {
             return None;
         };
         let obj = &sim.objects[i];
-        let fl = sim.floors.get(&sim.robot.floor)?;
+        let fl = sim.floor(sim.robot.floor)?;
         let mut obstacles = sim.overlays(sim.robot.floor, Some(&obj.id));
         obstacles.push(Overlay::disc("robot", robot, sim.robot.footprint_radius_m));
         let angle = dir.y.atan2(dir.x);
@@ -921,19 +922,18 @@ impl Oracle {
                 if hit {
                     return None;
                 }
-                let fl = sim.floors.get(&sim.robot.floor)?;
                 let mut overlays = sim.overlays(sim.robot.floor, Some(&sim.objects[i].id));
                 let mut moved = sim.objects[i].clone();
                 moved.pose = end;
                 overlays.push(moved.overlay());
-                let mut planner = bumble_geom::Planner::new();
-                let start = sim.robot.pose.position();
-                let clear = match planner.plan(&fl.inflated, &overlays, start, *goal) {
+                let floor = sim.robot.floor;
+                let to = Pose2::new(goal.x, goal.y, 0.0);
+                let clear = match sim.world.plan(floor, sim.robot.pose, to, &overlays) {
                     Ok(_) => true,
                     Err(PlanError::Blocked { by }) => !by.contains(&moved.id),
                     Err(_) => false,
                 };
-                let path = planner.plan(&fl.inflated, &[], start, *goal).ok()?;
+                let path = sim.world.plan(floor, sim.robot.pose, to, &[]).ok()?;
                 let off = path
                     .points
                     .iter()

@@ -103,8 +103,8 @@ impl Sim {
             building: self.building.clone(),
             floor: self.robot.floor,
             floor_name: self
-                .floors
-                .get(&self.robot.floor)
+                .world
+                .floor(self.robot.floor)
                 .and_then(|f| f.name.clone()),
             pose: self.robot.pose,
             nearest_landmark: self
@@ -260,15 +260,13 @@ impl Sim {
     /// the static path to about a metre before it and turns to face it, like a local planner.
     fn drive_to(&mut self, goal: Pose2) -> Outcome {
         let floor = self.robot.floor;
-        let Some(fl) = self.floors.get(&floor) else {
+        let world = Arc::clone(&self.world);
+        let Some(fl) = world.floor(floor) else {
             return Outcome::fail(FailureKind::Backend, format!("floor {floor} has no map"));
         };
         let overlays = self.overlays(floor, None);
         let start = self.robot.pose.position();
-        let blockers = match self
-            .planner
-            .plan(&fl.inflated, &overlays, start, goal.position())
-        {
+        let blockers = match world.plan(floor, self.robot.pose, goal, &overlays) {
             Ok(path) => {
                 self.robot.pose = goal;
                 return Outcome::ok().with("path_length_m", round3(path.length_m));
@@ -303,7 +301,7 @@ impl Sim {
                 );
             }
         };
-        let Ok(path) = self.planner.plan(&fl.inflated, &[], start, goal.position()) else {
+        let Ok(path) = world.plan(floor, self.robot.pose, goal, &[]) else {
             return Outcome::fail(
                 FailureKind::NoPath,
                 "no path to the goal on this floor's map",
@@ -332,10 +330,7 @@ impl Sim {
             .iter()
             .rev()
         {
-            let free = fl
-                .grid
-                .world_to_cell(p.x, p.y)
-                .is_some_and(|c| !self.planner.is_blocked(&fl.inflated, &overlays, c));
+            let free = !world.is_blocked(floor, &overlays, p.x, p.y);
             if blocker.distance_m(*p) >= STOP_BEFORE_M && free {
                 stop = *p;
                 break;
@@ -385,7 +380,8 @@ impl Sim {
             return Outcome::fail(FailureKind::NoPath, "cannot find free ground next to that");
         }
         let floor = self.robot.floor;
-        let Some(fl) = self.floors.get(&floor) else {
+        let world = Arc::clone(&self.world);
+        let Some(fl) = world.floor(floor) else {
             return Outcome::fail(FailureKind::Backend, format!("floor {floor} has no map"));
         };
         let overlays = self.overlays(floor, None);
@@ -421,7 +417,8 @@ impl Sim {
             );
         }
         let floor = self.robot.floor;
-        let Some(fl) = self.floors.get(&floor) else {
+        let world = Arc::clone(&self.world);
+        let Some(fl) = world.floor(floor) else {
             return Outcome::fail(FailureKind::Backend, format!("floor {floor} has no map"));
         };
         let overlays = self.overlays(floor, None);
@@ -543,7 +540,8 @@ impl Sim {
             .with("distance_m", round3(d));
         }
         let floor = self.robot.floor;
-        let Some(fl) = self.floors.get(&floor) else {
+        let world = Arc::clone(&self.world);
+        let Some(fl) = world.floor(floor) else {
             return Outcome::fail(FailureKind::Backend, format!("floor {floor} has no map"));
         };
         let mut obstacles = self.overlays(floor, Some(&obj.id));
@@ -729,7 +727,7 @@ impl Sim {
                 };
                 self.elevators[ei].current_floor = floor;
                 let exit = self
-                    .landmarks
+                    .landmarks()
                     .iter()
                     .find(|l| {
                         l.floor == floor && l.elevator.as_deref() == Some(button.elevator.as_str())

@@ -78,7 +78,7 @@ pub fn render_landmark_images(bundle: &Bundle, building: &str) -> Result<Vec<Pat
         &options,
     )?;
     let mut written = Vec::new();
-    let landmarks = sim.landmarks.clone();
+    let landmarks = sim.landmarks().to_vec();
     for l in &landmarks {
         let img = sim.render_at(l.floor, l.pose)?.to_image();
         if let Some(dir) = l.image.parent() {

@@ -11,14 +11,12 @@ use crate::{Clutter, SimError, SimOptions};
 use bumble_bundle::Bundle;
 use bumble_bundle::model::{ObjectSpec, Scene};
 use bumble_core::Side;
-use bumble_geom::{
-    Camera, Footprint, HeadMount, InflatedMap, Intrinsics, OccupancyGrid, Overlay, Planner, Pose2,
-};
+use bumble_geom::{Camera, Footprint, HeadMount, Intrinsics, OccupancyGrid, Overlay, Pose2};
+use bumble_world::{BuildingWorld, Floor, LandmarkNode};
 use nalgebra::{Point2, Point3, Vector2};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::collections::{BTreeMap, VecDeque};
-use std::path::PathBuf;
 use std::sync::Arc;
 
 /// How many recent frames keep their instance and depth buffers (targets name their frame).
@@ -261,23 +259,6 @@ pub struct SimPlate {
     pub normal: Vector2<f64>,
 }
 
-/// A landmark.
-#[derive(Debug, Clone, PartialEq)]
-pub struct SimLandmark {
-    /// Id.
-    pub id: String,
-    /// Floor.
-    pub floor: i32,
-    /// Pose.
-    pub pose: Pose2,
-    /// Goal image, absolute.
-    pub image: PathBuf,
-    /// Room.
-    pub room: Option<String>,
-    /// Elevator it stands in front of.
-    pub elevator: Option<String>,
-}
-
 /// The robot.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SimRobot {
@@ -297,21 +278,6 @@ pub struct SimRobot {
     pub holding: Option<String>,
     /// The elevator it is inside.
     pub in_elevator: Option<String>,
-}
-
-/// One floor.
-#[derive(Debug, Clone)]
-pub struct SimFloor {
-    /// Number.
-    pub id: i32,
-    /// Name.
-    pub name: Option<String>,
-    /// The map.
-    pub grid: OccupancyGrid,
-    /// The map inflated by the robot radius.
-    pub inflated: InflatedMap,
-    /// Walls for the renderer.
-    pub walls: FloorRaster,
 }
 
 /// What an instance id shows.
@@ -355,10 +321,11 @@ pub struct Sim {
     pub scene: String,
     /// The seed.
     pub seed: u64,
-    /// Floors by number.
-    pub floors: BTreeMap<i32, SimFloor>,
-    /// Landmarks in building order.
-    pub landmarks: Vec<SimLandmark>,
+    /// The building at run time (floors, maps, landmarks, elevators, routing and planning):
+    /// the same [`BuildingWorld`] the linter checks and `bumble route` prints.
+    pub world: Arc<BuildingWorld>,
+    /// Each floor's walls as the renderer's raster, by floor number.
+    pub walls: BTreeMap<i32, FloorRaster>,
     /// Doors.
     pub doors: Vec<SimDoor>,
     /// Furniture.
@@ -390,7 +357,6 @@ pub struct Sim {
     pub(crate) next_seq: u64,
     pub(crate) fault_rng: ChaCha8Rng,
     pub(crate) renderer: Renderer,
-    pub(crate) planner: Planner,
 }
 
 fn pt(a: [f64; 2]) -> Point2<f64> {
@@ -517,43 +483,11 @@ impl Sim {
                 known: bb.scenes.keys().cloned().collect::<Vec<_>>().join(", "),
             })?;
         let robot_cfg = &bundle.manifest.robot;
-        let mut floors = BTreeMap::new();
-        for f in &bb.config.floors {
-            let path = bb.dir.join(&f.map.value);
-            let grid = OccupancyGrid::load_yaml(&path).map_err(|e| SimError::Map {
-                floor: f.id.value,
-                message: e.to_string(),
-            })?;
-            let inflated = InflatedMap::new(&grid, robot_cfg.footprint_radius_m).map_err(|e| {
-                SimError::Map {
-                    floor: f.id.value,
-                    message: e.to_string(),
-                }
-            })?;
-            let walls = FloorRaster::new(&grid);
-            floors.insert(
-                f.id.value,
-                SimFloor {
-                    id: f.id.value,
-                    name: f.name.clone(),
-                    grid,
-                    inflated,
-                    walls,
-                },
-            );
-        }
-        let landmarks: Vec<SimLandmark> = bb
-            .config
-            .landmarks
-            .iter()
-            .map(|l| SimLandmark {
-                id: l.id.value.clone(),
-                floor: l.floor.value,
-                pose: Pose2::new(l.pose.value[0], l.pose.value[1], l.pose.value[2]),
-                image: bb.dir.join(&l.image.value),
-                room: l.room.clone(),
-                elevator: l.elevator.as_ref().map(|e| e.value.clone()),
-            })
+        let world = BuildingWorld::from_bundle(bb, robot_cfg.footprint_radius_m)
+            .map_err(|e| SimError::World(e.to_string()))?;
+        let walls: BTreeMap<i32, FloorRaster> = world
+            .floors()
+            .map(|f| (f.id, FloorRaster::new(&f.grid)))
             .collect();
         let mut ids = Ids(FIRST_DYNAMIC_INSTANCE);
         let mut things = BTreeMap::new();
@@ -680,8 +614,8 @@ impl Sim {
                         SimError::Scene(format!("slot names unknown furniture `{fid}`"))
                     })?;
                     let reachable = |p: Point2<f64>| {
-                        floors.get(&f.floor).is_some_and(|fl: &SimFloor| {
-                            arm_can_reach(fl, &furniture, f.floor, p, robot_cfg.arm_reach_m)
+                        world.floor(f.floor).is_some_and(|fl| {
+                            arm_can_reach(fl, &furniture, p, robot_cfg.arm_reach_m)
                         })
                     };
                     let Some(pose) = spot_on_top(f, &obj, &objects, &reachable, &mut rng) else {
@@ -708,10 +642,10 @@ impl Sim {
         let mut elevators = Vec::new();
         let mut buttons = Vec::new();
         let mut plates = Vec::new();
-        for e in &bb.config.elevators {
+        for e in world.elevators() {
             let mut stops = BTreeMap::new();
-            for s in &e.stops {
-                let cab = Pose2::new(s.cab.value[0], s.cab.value[1], s.cab.value[2]);
+            for (&floor, s) in &e.stops {
+                let cab = s.cab;
                 let door = pt(s.door);
                 let v = door - cab.position();
                 let normal = if v.norm() > 1e-6 {
@@ -719,17 +653,17 @@ impl Sim {
                 } else {
                     Vector2::new(cab.yaw_rad.cos(), cab.yaw_rad.sin())
                 };
-                let half = floors.get(&s.floor.value).map_or(0.5, |f: &SimFloor| {
-                    opening_half_width(&f.grid, door, normal)
-                });
+                let half = world
+                    .floor(floor)
+                    .map_or(0.5, |f| opening_half_width(&f.grid, door, normal));
                 let door_instance = ids.next();
                 things.insert(door_instance, Thing::Fixture);
                 let sign_instance = ids.next();
                 things.insert(sign_instance, Thing::Fixture);
                 stops.insert(
-                    s.floor.value,
+                    floor,
                     SimStop {
-                        floor: s.floor.value,
+                        floor,
                         cab,
                         door,
                         normal,
@@ -741,7 +675,7 @@ impl Sim {
             }
             let floor_ids: Vec<i32> = stops.keys().copied().collect();
             for stop in stops.values() {
-                let Some(fl) = floors.get(&stop.floor) else {
+                let Some(fl) = world.floor(stop.floor) else {
                     continue;
                 };
                 // cab panel: inside, on the door wall, to the right of the doors seen from the cab
@@ -778,7 +712,7 @@ impl Sim {
                     things.insert(instance, Thing::Button(buttons.len()));
                     buttons.push(SimButton {
                         instance,
-                        elevator: e.id.value.clone(),
+                        elevator: e.id.clone(),
                         floor: stop.floor,
                         kind: ButtonKind::Cab { floor: target },
                         center: Point3::new(c.x, c.y, 1.03 + 0.05 + row as f64 * 0.1),
@@ -788,7 +722,7 @@ impl Sim {
             }
             let current_floor = floor_ids.first().copied().unwrap_or(1);
             elevators.push(SimElevator {
-                id: e.id.value.clone(),
+                id: e.id.clone(),
                 stops,
                 current_floor,
             });
@@ -803,7 +737,7 @@ impl Sim {
             let Some(stop) = elev.stops.get(&panel.floor) else {
                 continue;
             };
-            let Some(fl) = floors.get(&panel.floor) else {
+            let Some(fl) = world.floor(panel.floor) else {
                 continue;
             };
             let at = pt(panel.at);
@@ -856,21 +790,18 @@ impl Sim {
             .validate()
             .map_err(|e| SimError::Scene(format!("robot camera: {e}")))?;
         let start = match &options.start_landmark {
-            Some(id) => landmarks.iter().find(|l| &l.id == id).ok_or_else(|| {
+            Some(id) => world.landmark(id).ok_or_else(|| {
                 SimError::Scene(format!(
                     "start landmark `{id}` is not a landmark of `{building}`"
                 ))
             })?,
             None if !scene.start.is_empty() => {
                 let s = &scene.start[rng.random_range(0..scene.start.len())];
-                landmarks
-                    .iter()
-                    .find(|l| l.id == s.landmark.value)
-                    .ok_or_else(|| {
-                        SimError::Scene(format!("start landmark `{}` is unknown", s.landmark.value))
-                    })?
+                world.landmark(&s.landmark.value).ok_or_else(|| {
+                    SimError::Scene(format!("start landmark `{}` is unknown", s.landmark.value))
+                })?
             }
-            None => landmarks.first().ok_or_else(|| {
+            None => world.landmarks().first().ok_or_else(|| {
                 SimError::Scene(format!(
                     "building `{building}` has no landmarks to start at"
                 ))
@@ -911,8 +842,8 @@ impl Sim {
             building: building.to_string(),
             scene: scene_name.to_string(),
             seed,
-            floors,
-            landmarks,
+            world: Arc::new(world),
+            walls,
             doors,
             furniture,
             objects,
@@ -930,13 +861,22 @@ impl Sim {
             next_seq: 1,
             fault_rng: ChaCha8Rng::seed_from_u64(seed ^ 0x5eed_fa17_0bad_cafe),
             renderer: Renderer::new(),
-            planner: Planner::new(),
         })
     }
 
     /// The landmark with that id.
-    pub fn landmark(&self, id: &str) -> Option<&SimLandmark> {
-        self.landmarks.iter().find(|l| l.id == id)
+    pub fn landmark(&self, id: &str) -> Option<&LandmarkNode> {
+        self.world.landmark(id)
+    }
+
+    /// Every landmark, in building order.
+    pub fn landmarks(&self) -> &[LandmarkNode] {
+        self.world.landmarks()
+    }
+
+    /// A floor's map (and its inflation) by number.
+    pub fn floor(&self, floor: i32) -> Option<&Floor> {
+        self.world.floor(floor)
     }
 
     /// The object with that id.
@@ -950,15 +890,8 @@ impl Sim {
     }
 
     /// The nearest landmark on a floor to a point.
-    pub fn nearest_landmark(&self, floor: i32, p: Point2<f64>) -> Option<&SimLandmark> {
-        self.landmarks
-            .iter()
-            .filter(|l| l.floor == floor)
-            .min_by(|a, b| {
-                (a.pose.position() - p)
-                    .norm()
-                    .total_cmp(&(b.pose.position() - p).norm())
-            })
+    pub fn nearest_landmark(&self, floor: i32, p: Point2<f64>) -> Option<&LandmarkNode> {
+        self.world.nearest_landmark(floor, p.x, p.y)
     }
 
     /// Overlays on a floor for planning: furniture, objects on the floor, closed doors and the
@@ -1054,11 +987,11 @@ impl Sim {
     pub fn render_at(&mut self, floor: i32, pose: Pose2) -> Result<RenderOutput, SimError> {
         let prims = self.prims(floor, pose.position());
         let camera = self.robot.camera;
-        let fl = self
-            .floors
+        let walls = self
+            .walls
             .get(&floor)
             .ok_or(SimError::UnknownFloor(floor))?;
-        Ok(self.renderer.render(&camera, pose, &fl.walls, &prims))
+        Ok(self.renderer.render(&camera, pose, walls, &prims))
     }
 
     /// The frame kept under `seq`.
@@ -1136,16 +1069,15 @@ fn blank_object(spec: &ObjectSpec, role: &str) -> Result<SimObject, SimError> {
 /// Whether a base can stand on free ground (walls and furniture) with `p` within the arm's reach
 /// (less a margin), so an object placed there can be picked up.
 pub(crate) fn arm_can_reach(
-    fl: &SimFloor,
+    fl: &Floor,
     furniture: &[SimFurniture],
-    floor: i32,
     p: Point2<f64>,
     reach_m: f64,
 ) -> bool {
     let radius = fl.inflated.radius_m();
     let overlays: Vec<Overlay> = furniture
         .iter()
-        .filter(|f| f.floor == floor)
+        .filter(|f| f.floor == fl.id)
         .map(SimFurniture::overlay)
         .collect();
     let max_r = reach_m - 0.08;

@@ -488,6 +488,23 @@ impl BuildingWorld {
         })
     }
 
+    /// Whether the robot's centre may not stand at `(x_m, y_m)` on a floor: off the map, blocked
+    /// by the inflated map, or inside one of `overlays` (rasterised as the planner does). An
+    /// unknown floor blocks everywhere.
+    pub fn is_blocked(&self, floor: i32, overlays: &[Overlay], x_m: f64, y_m: f64) -> bool {
+        let Some(fl) = self.floors.get(&floor) else {
+            return true;
+        };
+        let Some(cell) = fl.grid.world_to_cell(x_m, y_m) else {
+            return true;
+        };
+        let mut planner = self
+            .planner
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
+        planner.is_blocked(&fl.inflated, overlays, cell)
+    }
+
     /// Runs `f` with the shared planner and the floor's inflated map; an unknown floor is
     /// reported as the start lying outside the map.
     fn with_planner(

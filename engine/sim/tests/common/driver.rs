@@ -129,7 +129,7 @@ pub fn run(
                 "landmarks" => {
                     let sim = set.handle.lock();
                     for (i, l) in sim
-                        .landmarks
+                        .landmarks()
                         .iter()
                         .filter(|l| l.floor == obs.state.floor)
                         .enumerate()
@@ -192,7 +192,9 @@ pub fn run(
                 }
                 "floors" => {
                     let sim = set.handle.lock();
-                    for f in sim.floors.keys() {
+                    let mut floors: Vec<i32> = sim.world.floors().map(|f| f.id).collect();
+                    floors.sort_unstable();
+                    for f in floors {
                         cands.push(CandidateInfo {
                             id: f.to_string(),
                             explanation: String::new(),
