@@ -18,11 +18,11 @@ use bumble_core::{FailureKind, Side, VlmError, VlmProvider, VlmResponse};
 use bumble_geom::collision::{footprint_collision, sweep_push};
 use bumble_geom::plan::PlanError;
 use bumble_geom::{Footprint, Overlay, Pose2, PushOutcome};
-use bumble_world::LandmarkNode;
+use bumble_world::{LandmarkNode, Leg, Route, RouteError};
 use nalgebra::{Point2, Vector2};
 use serde_json::{Value, json};
 use std::collections::{BTreeMap, BTreeSet};
-use std::sync::Mutex;
+use std::sync::{Arc, Mutex};
 
 /// The oracle's label.
 pub const LABEL: &str = "oracle (privileged)";
@@ -219,6 +219,14 @@ impl Oracle {
         }
     }
 
+    /// The oracle's itinerary between two landmarks: the route of the building's world, legs
+    /// and lengths, exactly what `bumble route` prints. The oracle boards the elevator of its
+    /// first ride when it changes floors.
+    pub fn itinerary(&self, from: &str, to: &str) -> Result<Route, RouteError> {
+        let world = Arc::clone(&self.handle.lock().world);
+        world.route(from, to)
+    }
+
     fn skill_for(&self, intent: &Intent) -> Option<&SkillInfo> {
         let has = |s: &SkillInfo, g: &str| s.generators.iter().any(|x| x == g);
         self.skills.iter().find(|s| match intent {
@@ -283,10 +291,7 @@ impl Oracle {
                 .find_map(|p| self.goal_step(p, sim, memo)),
             Predicate::AnyOf(ps) => ps.iter().find_map(|p| self.goal_step(p, sim, memo)),
             Predicate::Holding(filter) => self.hold_step(filter, sim, memo),
-            Predicate::RobotAt { landmark, .. } => {
-                let l = sim.landmark(landmark)?;
-                self.reach_landmark(sim, &l.id.clone(), l.floor)
-            }
+            Predicate::RobotAt { landmark, .. } => self.reach_landmark(sim, landmark),
             Predicate::Aligned { filter, .. } => self.row_step(filter, sim, memo),
             Predicate::ObjectsNear { filter, .. } => self.row_step(filter, sim, memo),
             Predicate::State { .. } => None,
@@ -294,16 +299,11 @@ impl Oracle {
     }
 
     /// Route to a landmark: elevator if on another floor, then walk (clearing the way).
-    fn reach_landmark(
-        &self,
-        sim: &Sim,
-        landmark: &str,
-        floor: i32,
-    ) -> Option<(Intent, String, String)> {
-        if let Some(step) = self.change_floor(sim, floor) {
+    fn reach_landmark(&self, sim: &Sim, landmark: &str) -> Option<(Intent, String, String)> {
+        let l = sim.landmark(landmark)?;
+        if let Some(step) = self.change_floor(sim, l) {
             return Some(step);
         }
-        let l = sim.landmark(landmark)?;
         if (l.pose.position() - sim.robot.pose.position()).norm() < 0.3 {
             return None;
         }
@@ -316,8 +316,10 @@ impl Oracle {
         ))
     }
 
-    /// Steps that bring the robot to `floor` (None when it is there and outside the cab).
-    fn change_floor(&self, sim: &Sim, floor: i32) -> Option<(Intent, String, String)> {
+    /// Steps that bring the robot to the floor of `goal` (None when it is there and outside the
+    /// cab), by the elevator the world's route takes from the landmark nearest the robot.
+    fn change_floor(&self, sim: &Sim, goal: &LandmarkNode) -> Option<(Intent, String, String)> {
+        let floor = goal.floor;
         let here = sim.robot.floor;
         if let Some(e) = &sim.robot.in_elevator {
             return Some((
@@ -357,22 +359,14 @@ impl Oracle {
                 format!("the call button is {d:.2} m away, too far to press"),
             ));
         }
-        // the nearest elevator landmark of an elevator that stops on both floors
-        let serves = |e: &str| {
-            sim.elevators
-                .iter()
-                .any(|x| x.id == e && x.stops.contains_key(&here) && x.stops.contains_key(&floor))
-        };
-        let lm = sim
-            .landmarks()
-            .iter()
-            .filter(|l| l.floor == here && l.elevator.as_deref().is_some_and(serves))
-            .min_by(|a, b| {
-                (a.pose.position() - p)
-                    .norm()
-                    .total_cmp(&(b.pose.position() - p).norm())
-                    .then(a.id.cmp(&b.id))
-            })?;
+        // board where the route's first ride starts
+        let start = sim.nearest_landmark(here, p)?;
+        let route = sim.world.route(&start.id, &goal.id).ok()?;
+        let board = route.legs.iter().find_map(|l| match l {
+            Leg::Elevator { from, .. } => Some(from.as_str()),
+            Leg::Walk { .. } => None,
+        })?;
+        let lm = sim.landmark(board)?;
         if (lm.pose.position() - p).norm() < 1.2 {
             // the call panel is not in view from the landmark: shift the base toward it
             let hidden = sim.buttons.iter().find(|b| {
@@ -551,7 +545,8 @@ impl Oracle {
                 .clone()
                 .unwrap_or_else(|| target.category.clone())
         );
-        if let Some(step) = self.change_floor(sim, target.floor) {
+        let room = room_landmark(sim, target.floor, target.pose.position()).cloned();
+        if let Some(step) = room.as_ref().and_then(|r| self.change_floor(sim, r)) {
             return Some((
                 step.0,
                 step.1,
@@ -593,7 +588,7 @@ impl Oracle {
             // no way to change floors from here: never walk to a landmark of another floor
             return None;
         }
-        let room = room_landmark(sim, target.floor, target.pose.position())?.clone();
+        let room = room?;
         let at_room = (room.pose.position() - p).norm() < 0.3;
         if let Some(step) = self.view_step(sim, memo, &target, &what, at_room) {
             return Some(step);
@@ -1108,7 +1103,7 @@ impl Oracle {
             || (memo.row.is_none()
                 && (room.pose.position() - sim.robot.pose.position()).norm() >= 0.3)
         {
-            return self.reach_landmark(sim, &room.id, floor);
+            return self.reach_landmark(sim, &room.id);
         }
         let step = self.push_skill()?.push_step_m;
         if memo.row.is_none() {

@@ -2,6 +2,7 @@
 //! through a minimal two-stage driver (the agent crate's loop is not available to this crate).
 mod common;
 use common::driver;
+use std::collections::BTreeSet;
 
 #[test]
 fn oracle_solves_every_fixture_task_for_seeds_1_to_10() {
@@ -149,4 +150,71 @@ fn oracle_solves_the_shipped_chairs_task() {
         .and_then(|s| s.parse().ok())
         .unwrap_or(2);
     solve_shipped(&|id| id.ends_with("_chairs"), true, seeds);
+}
+
+/// The oracle changes floors by the elevator of the world's route (what `bumble route` prints):
+/// in the two-elevator building, from every landmark of floor 1 to every landmark of floor 2,
+/// it reaches the goal and the cab that moved is the one its itinerary rides. (Not from
+/// `corridor_n_1`: the freight call buttons are in view there with fewer pixels than perception
+/// makes a segment of, and the oracle keeps asking to go next to them — a limitation of the
+/// oracle's visibility threshold, not of the route.)
+#[test]
+fn oracle_rides_the_elevator_of_the_world_route() {
+    use bumble_bundle::model::Predicate;
+    let bundle = shipped_bundle();
+    let ids = |floor: i32| -> Vec<String> {
+        bundle.buildings["b3"]
+            .config
+            .landmarks
+            .iter()
+            .filter(|l| l.floor.value == floor && l.elevator.is_none())
+            .map(|l| l.id.value.clone())
+            .collect()
+    };
+    let (mut rides, mut failures) = (BTreeSet::new(), Vec::new());
+    for a in ids(1).into_iter().filter(|a| a != "corridor_n_1") {
+        for b in ids(2) {
+            let options = bumble_sim::SimOptions {
+                start_landmark: Some(a.clone()),
+                random_obstacles: false,
+                ..Default::default()
+            };
+            let mut set = bumble_sim::build(&bundle, "b3", "default", 1, options).expect("sim");
+            let goal = Predicate::RobotAt {
+                landmark: b.clone(),
+                within_m: 0.3,
+            };
+            set.oracle = bumble_sim::Oracle::new(set.handle.clone(), &bundle, Some(goal.clone()));
+            set.judge = bumble_sim::SimJudge::new(set.handle.clone(), Some(goal));
+            let route = set.oracle.itinerary(&a, &b).expect("itinerary");
+            let planned: Vec<&str> = route
+                .legs
+                .iter()
+                .filter_map(|l| match l {
+                    bumble_world::Leg::Elevator { elevator, .. } => Some(elevator.as_str()),
+                    bumble_world::Leg::Walk { .. } => None,
+                })
+                .collect();
+            let (log, ok) = driver::run(&bundle, &mut set, "go there", 20);
+            let sim = set.handle.lock();
+            let moved: Vec<&str> = sim
+                .elevators
+                .iter()
+                .filter(|e| e.current_floor == 2)
+                .map(|e| e.id.as_str())
+                .collect();
+            if !ok || moved != planned {
+                failures.push(format!(
+                    "{a} → {b}: planned {planned:?}, rode {moved:?}, {log:?}"
+                ));
+            }
+            rides.extend(moved.iter().map(|s| s.to_string()));
+        }
+    }
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+    assert_eq!(
+        rides.len(),
+        2,
+        "both elevators are taken by some pair: {rides:?}"
+    );
 }
