@@ -34,14 +34,9 @@ use std::sync::{Arc, Mutex, MutexGuard};
 /// Why a simulator could not be built.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum SimError {
-    /// No such building in the bundle.
-    #[error("building `{building}` is not in the bundle (buildings: {known})")]
-    UnknownBuilding {
-        /// The name asked for.
-        building: String,
-        /// The names there are.
-        known: String,
-    },
+    /// No such building in the bundle (the names there are, and the closest one).
+    #[error(transparent)]
+    UnknownBuilding(#[from] bumble_bundle::UnknownName),
     /// No such scene in the building.
     #[error("building `{building}` has no scene `{scene}` (scenes: {known})")]
     UnknownScene {

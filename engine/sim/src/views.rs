@@ -10,18 +10,7 @@ use std::path::PathBuf;
 
 /// The scene used for views when none is named: `default`, else the first by name.
 pub fn default_scene(bundle: &Bundle, building: &str) -> Result<String, SimError> {
-    let bb = bundle
-        .buildings
-        .get(building)
-        .ok_or_else(|| SimError::UnknownBuilding {
-            building: building.to_string(),
-            known: bundle
-                .buildings
-                .keys()
-                .cloned()
-                .collect::<Vec<_>>()
-                .join(", "),
-        })?;
+    let bb = bundle.building(building)?;
     if bb.scenes.contains_key("default") {
         return Ok("default".into());
     }

@@ -462,18 +462,7 @@ impl Sim {
         seed: u64,
         options: &SimOptions,
     ) -> Result<Sim, SimError> {
-        let bb = bundle
-            .buildings
-            .get(building)
-            .ok_or_else(|| SimError::UnknownBuilding {
-                building: building.to_string(),
-                known: bundle
-                    .buildings
-                    .keys()
-                    .cloned()
-                    .collect::<Vec<_>>()
-                    .join(", "),
-            })?;
+        let bb = bundle.building(building)?;
         let scene: &Scene = bb
             .scenes
             .get(scene_name)
