@@ -121,6 +121,15 @@ pub enum Command {
         #[arg(long)]
         out: Option<PathBuf>,
     },
+    /// Evaluate a decider on a suite of trials (evals.d/) or on the offline skill dataset.
+    ///
+    /// Writes DIR/results.jsonl (one line per finished trial, appended as it finishes),
+    /// summary.json, table.md and table.csv (the paper's Table I with 95 % Wilson intervals),
+    /// report.html (plots, failure analysis, every trial linked) and every trace under
+    /// DIR/trials/. Exit 0 when the evaluation ran (whatever the success rate), 2 on bad input,
+    /// 3 when more trials failed for infrastructure reasons than the suite allows, 130 when
+    /// interrupted (continue with --resume DIR).
+    Eval(EvalFlags),
     /// The built-in simulator: render views and landmark goal images.
     #[command(subcommand)]
     Sim(SimCommand),
@@ -183,6 +192,41 @@ pub struct RunFlags {
     /// Start landmark (default: drawn from the seed among the scene's starts).
     #[arg(long)]
     pub start: Option<String>,
+}
+
+/// `bumble eval` flags.
+#[derive(Debug, clap::Args)]
+pub struct EvalFlags {
+    /// The bundle folder.
+    #[arg(long, default_value = ".")]
+    pub bundle: PathBuf,
+    /// The suite: a name in evals.d/ (smoke, paper) or a suite file.
+    #[arg(long, conflicts_with_all = ["resume", "dataset"])]
+    pub suite: Option<String>,
+    /// Continue an evaluation folder: trials already in results.jsonl are skipped.
+    #[arg(long, conflicts_with = "dataset")]
+    pub resume: Option<PathBuf>,
+    /// Evaluate on an offline skill dataset (`bumble dataset build`) instead of trials.
+    #[arg(long)]
+    pub dataset: Option<PathBuf>,
+    /// VLM: oracle, noisy:P[:SEED], openai:MODEL[@URL], anthropic:MODEL, gemini:MODEL (default: the suite's, else bumble.yaml's).
+    #[arg(long)]
+    pub vlm: Option<String>,
+    /// Decision variants to compare, comma-separated (default: the suite's).
+    #[arg(long)]
+    pub variants: Option<String>,
+    /// Seeds: 1..N (inclusive) or 1,2,5 (default: the suite's).
+    #[arg(long)]
+    pub seeds: Option<String>,
+    /// Trials in flight at once; they share one VLM concurrency limit (default 4).
+    #[arg(long)]
+    pub concurrency: Option<usize>,
+    /// Output folder (default: out/eval-<suite>, never overwritten).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Output format of the summary on stdout.
+    #[arg(long, value_enum, default_value_t = Format::Human)]
+    pub format: Format,
 }
 
 /// `bumble sim …`

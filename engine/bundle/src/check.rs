@@ -119,6 +119,7 @@ pub fn check(root: &Root, parsed: &Parsed, sources: &mut Sources, diags: &mut Ve
         }
     }
     check_memory(root, parsed, sources, diags);
+    check_suites(parsed, diags);
     check_manifest(parsed, sources, diags);
     check_skill_usability(parsed, diags);
 }
@@ -2470,5 +2471,28 @@ fn check_skill_usability(parsed: &Parsed, diags: &mut Vec<Diagnostic>) {
                 .hint("add what it needs to a building or scene, or remove the skill"),
             );
         }
+    }
+}
+
+// ───────────────────────────── evals.d ─────────────────────────────
+
+fn check_suites(parsed: &Parsed, diags: &mut Vec<Diagnostic>) {
+    if parsed.suites.is_empty() {
+        return;
+    }
+    let ctx = crate::suite::SuiteContext {
+        tasks: parsed
+            .buildings
+            .iter()
+            .flat_map(|b| b.tasks.iter())
+            .map(|t| (t.value.id.value.clone(), t.value.instructions.len()))
+            .collect(),
+        variants: match &parsed.manifest {
+            Some(m) if !m.value.variants.is_empty() => m.value.variants.keys().cloned().collect(),
+            _ => ["bumble".to_string()].into_iter().collect(),
+        },
+    };
+    for s in &parsed.suites {
+        diags.extend(crate::suite::check_suite(&s.file, &s.value, &ctx));
     }
 }

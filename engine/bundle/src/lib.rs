@@ -14,6 +14,7 @@ pub mod reference;
 pub mod registry;
 pub mod schema;
 mod space;
+pub mod suite;
 pub mod tmpl;
 pub mod vlm_spec;
 
@@ -114,6 +115,8 @@ pub struct Bundle {
     pub buildings: BTreeMap<String, BuildingBundle>,
     /// Long-term memory entries with the folder they live in (for images).
     pub memory: Vec<(PathBuf, model::MemoryEntry)>,
+    /// Evaluation suites of `evals.d/` by file stem.
+    pub suites: BTreeMap<String, suite::Suite>,
     /// Warnings found while loading (errors make [`Bundle::load`] fail; after
     /// [`Bundle::load_for_building`] this also holds the errors it tolerated).
     pub warnings: Vec<Diagnostic>,
@@ -228,6 +231,11 @@ impl Bundle {
             skills: parsed.skills.into_iter().map(|s| s.value).collect(),
             templates: parsed.templates,
             buildings,
+            suites: parsed
+                .suites
+                .iter()
+                .map(|s| (suite_name(&s.file), s.value.clone()))
+                .collect(),
             memory: parsed
                 .memory
                 .into_iter()
@@ -249,6 +257,23 @@ impl Bundle {
         self.buildings.get(name).ok_or_else(|| {
             UnknownName::new("building", name, self.buildings.keys().map(String::as_str))
         })
+    }
+
+    /// What suites may refer to in this bundle (tasks, variants).
+    pub fn suite_context(&self) -> suite::SuiteContext {
+        suite::SuiteContext {
+            tasks: self
+                .buildings
+                .values()
+                .flat_map(|b| b.tasks.iter())
+                .map(|t| (t.id.value.clone(), t.instructions.len()))
+                .collect(),
+            variants: if self.manifest.variants.is_empty() {
+                ["bumble".to_string()].into_iter().collect()
+            } else {
+                self.manifest.variants.keys().cloned().collect()
+            },
+        }
     }
 
     /// The skill of that name.
@@ -284,6 +309,14 @@ impl Bundle {
         }
         self.manifest.variants.get(name).cloned()
     }
+}
+
+/// The suite name of an `evals.d/` file: its stem.
+fn suite_name(file: &str) -> String {
+    Path::new(file)
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default()
 }
 
 #[cfg(test)]

@@ -45,6 +45,8 @@ pub struct Parsed {
     pub buildings: Vec<BuildingFiles>,
     /// Memory entries with their file.
     pub memory: Vec<FromFile<MemoryEntry>>,
+    /// Evaluation suites of `evals.d/`.
+    pub suites: Vec<FromFile<crate::suite::Suite>>,
 }
 
 /// Parses a YAML text into `T`, turning parse errors into a located diagnostic.
@@ -411,6 +413,15 @@ pub fn parse_bundle(root: &Root, sources: &mut Sources, diags: &mut Vec<Diagnost
             Pos::FILE,
             format!("memory.dir: {m}"),
         )),
+    }
+    let evals = Path::new("evals.d");
+    if fsio::exists(root, evals) {
+        for p in yaml_files(root, evals, diags) {
+            if let Some(s) = load_one::<crate::suite::Suite>(root, &p, "eval suite", sources, diags)
+            {
+                parsed.suites.push(s);
+            }
+        }
     }
     parsed
 }

@@ -12,6 +12,7 @@ pub const KINDS: &[(&str, &str)] = &[
     ("scene", "buildings.d/<id>/scenes/*.yaml"),
     ("tasks", "buildings.d/<id>/tasks/*.yaml"),
     ("memory", "memory.d/*.yaml"),
+    ("eval", "evals.d/*.yaml"),
 ];
 
 /// The JSON Schema of a kind, pretty-printed, or `None` for an unknown kind.
@@ -23,6 +24,7 @@ pub fn schema_json(kind: &str) -> Option<String> {
         "scene" => schemars::schema_for!(model::Scene),
         "tasks" => schemars::schema_for!(model::TaskFile),
         "memory" => schemars::schema_for!(model::MemoryEntry),
+        "eval" => schemars::schema_for!(crate::suite::Suite),
         _ => return None,
     };
     serde_json::to_string_pretty(&schema).ok().map(|s| s + "\n")

@@ -1,5 +1,6 @@
 //! One module per command; `dispatch` routes a parsed command to it.
 
+pub mod eval;
 pub mod lint;
 pub mod memory;
 pub mod route;
@@ -82,6 +83,18 @@ pub fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
         }) => memory::add(
             &bundle, &trace, step, &correct, lesson, stage, parameter, vlm,
         ),
+        Command::Eval(f) => eval::eval(eval::EvalArgs {
+            bundle: f.bundle,
+            suite: f.suite,
+            resume: f.resume,
+            dataset: f.dataset,
+            vlm: f.vlm,
+            variants: f.variants,
+            seeds: f.seeds,
+            concurrency: f.concurrency.unwrap_or(0),
+            out: f.out,
+            format: f.format,
+        }),
         Command::Map {
             bundle,
             building,

@@ -1,0 +1,307 @@
+//! `bumble eval`, `bumble dataset build` and `bumble memory collect`: wiring of `bumble-eval`.
+//!
+//! Exit codes of `bumble eval`: 0 the evaluation ran (whatever the success rate), 2 bad input
+//! (suite, flags, spec, folder), 3 more trials failed for infrastructure reasons than the
+//! suite's `max_infrastructure_fraction` allows, 130 interrupted (Ctrl-C; `--resume DIR`
+//! continues).
+
+use crate::cli::Format;
+use bumble_bundle::Bundle;
+use bumble_eval::progress::Progress;
+use bumble_eval::runner::{EvalError, EvalPlan, RunOptions};
+use bumble_eval::{DeciderSpec, Overrides};
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::sync::Arc;
+
+/// Exit code: bad input.
+pub const EXIT_INPUT: u8 = 2;
+/// Exit code: too many infrastructure failures.
+pub const EXIT_INFRA: u8 = 3;
+/// Exit code: interrupted.
+pub const EXIT_INTERRUPTED: u8 = 130;
+
+/// The flags of `bumble eval`.
+#[derive(Debug, Clone)]
+pub struct EvalArgs {
+    /// Bundle folder.
+    pub bundle: PathBuf,
+    /// Suite name or file.
+    pub suite: Option<String>,
+    /// Folder to resume.
+    pub resume: Option<PathBuf>,
+    /// Dataset folder to evaluate on.
+    pub dataset: Option<PathBuf>,
+    /// VLM spec.
+    pub vlm: Option<String>,
+    /// Variants.
+    pub variants: Option<String>,
+    /// Seeds.
+    pub seeds: Option<String>,
+    /// Trials in flight.
+    pub concurrency: usize,
+    /// Output folder.
+    pub out: Option<PathBuf>,
+    /// Output format.
+    pub format: Format,
+}
+
+fn input_error(msg: impl std::fmt::Display) -> anyhow::Result<ExitCode> {
+    eprintln!("error: {msg}");
+    Ok(ExitCode::from(EXIT_INPUT))
+}
+
+/// Finds a suite by name (`evals.d/NAME.yaml`) or reads it from a file and checks it.
+pub fn load_suite(
+    bundle: &Bundle,
+    name: &str,
+) -> Result<(String, bumble_bundle::suite::Suite), String> {
+    if let Some(s) = bundle.suites.get(name) {
+        return Ok((name.to_string(), s.clone()));
+    }
+    let path = Path::new(name);
+    if path.is_file() {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| format!("cannot read `{}`: {e}", path.display()))?;
+        let file = path.display().to_string();
+        let suite: bumble_bundle::suite::Suite =
+            bumble_bundle::load::parse_yaml(&file, &text, "eval suite")
+                .map_err(|d| render(&[d], &file, &text))?;
+        let diags = bumble_bundle::suite::check_suite(&file, &suite, &bundle.suite_context());
+        if !diags.is_empty() {
+            return Err(render(&diags, &file, &text));
+        }
+        let stem = path
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_else(|| name.to_string());
+        return Ok((stem, suite));
+    }
+    let known: Vec<&str> = bundle.suites.keys().map(String::as_str).collect();
+    Err(format!(
+        "no suite `{name}`: suites in evals.d/: {}; or give a path to a suite file",
+        if known.is_empty() {
+            "(none)".to_string()
+        } else {
+            known.join(", ")
+        }
+    ))
+}
+
+fn render(diags: &[bumble_bundle::diag::Diagnostic], file: &str, text: &str) -> String {
+    let mut sources = bumble_bundle::diag::Sources::new();
+    sources.insert(file.to_string(), text.to_string());
+    bumble_bundle::diag::render_human(diags, &sources)
+}
+
+/// Parses `--seeds 1..N` or `--seeds 1,2,5`.
+pub fn parse_seeds(text: &str) -> Result<Vec<u64>, String> {
+    if text.contains("..") {
+        return bumble_bundle::suite::parse_seed_range(text);
+    }
+    text.split(',')
+        .map(|s| {
+            s.trim()
+                .parse::<u64>()
+                .map_err(|_| format!("--seeds `{text}`: write 1..N or a list like 1,2,5"))
+        })
+        .collect()
+}
+
+fn parse_variants(text: &str) -> Vec<String> {
+    text.split(',')
+        .map(|s| s.trim().to_string())
+        .filter(|s| !s.is_empty())
+        .collect()
+}
+
+fn fresh_out(suite: &str) -> PathBuf {
+    let base = PathBuf::from("out").join(format!("eval-{suite}"));
+    if !base.exists() {
+        return base;
+    }
+    (2..)
+        .map(|i| PathBuf::from(format!("{}-{i}", base.display())))
+        .find(|p| !p.exists())
+        .unwrap_or(base)
+}
+
+/// Ctrl-C cancels the run: a small runtime listens for the signal.
+fn ctrl_c_cancel() -> anyhow::Result<(bumble_vlm::Cancel, tokio::runtime::Runtime)> {
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(1)
+        .enable_all()
+        .build()?;
+    let cancel = bumble_vlm::Cancel::new();
+    {
+        let _g = rt.enter();
+        cancel.cancel_on_ctrl_c();
+    }
+    Ok((cancel, rt))
+}
+
+/// `bumble eval …`.
+pub fn eval(args: EvalArgs) -> anyhow::Result<ExitCode> {
+    if let Some(ds) = &args.dataset {
+        return eval_dataset(&args, ds);
+    }
+    let (plan, dir, bundle) = match (&args.resume, &args.suite) {
+        (Some(_), Some(_)) => return input_error("give --suite NAME or --resume DIR, not both"),
+        (None, None) => {
+            return input_error(
+                "give --suite NAME|FILE (suites live in evals.d/), --resume DIR or --dataset DIR",
+            );
+        }
+        (Some(dir), None) => {
+            if args.vlm.is_some() || args.variants.is_some() || args.seeds.is_some() {
+                return input_error(
+                    "--resume continues the plan in DIR/plan.json; --vlm, --variants and --seeds cannot change it",
+                );
+            }
+            let mut plan = match EvalPlan::read(dir) {
+                Ok(p) => p,
+                Err(e) => return input_error(e),
+            };
+            if args.concurrency > 0 {
+                plan.concurrency = args.concurrency;
+            }
+            let bundle = super::load_bundle(&plan.bundle)?;
+            (plan, dir.clone(), bundle)
+        }
+        (None, Some(name)) => {
+            let bundle = super::load_bundle(&args.bundle)?;
+            let (suite_name, suite) = match load_suite(&bundle, name) {
+                Ok(s) => s,
+                Err(e) => return input_error(e),
+            };
+            let over = Overrides {
+                variants: args.variants.as_deref().map(parse_variants),
+                seeds: match args.seeds.as_deref().map(parse_seeds).transpose() {
+                    Ok(s) => s,
+                    Err(e) => return input_error(e),
+                },
+            };
+            let trials = match bumble_eval::expand(&bundle, &suite, &over) {
+                Ok(t) => t,
+                Err(e) => return input_error(e),
+            };
+            let vlm = args
+                .vlm
+                .clone()
+                .or(suite.vlm.clone())
+                .unwrap_or_else(|| bundle.manifest.defaults.vlm.clone());
+            if let Err(e) = DeciderSpec::parse(&vlm) {
+                return input_error(e);
+            }
+            let dir = args.out.clone().unwrap_or_else(|| fresh_out(&suite_name));
+            if dir.join("plan.json").exists() || dir.join("results.jsonl").exists() {
+                return input_error(format!(
+                    "`{}` already holds an evaluation; continue it with `bumble eval --resume {}` or choose another --out",
+                    dir.display(),
+                    dir.display()
+                ));
+            }
+            if let Err(e) = std::fs::create_dir_all(&dir) {
+                return input_error(format!("cannot create `{}`: {e}", dir.display()));
+            }
+            let variants = over
+                .variants
+                .clone()
+                .unwrap_or_else(|| suite.variants.iter().map(|v| v.value.clone()).collect());
+            let plan = EvalPlan {
+                suite: suite_name,
+                bundle: args.bundle.clone(),
+                vlm,
+                concurrency: if args.concurrency == 0 {
+                    4
+                } else {
+                    args.concurrency
+                },
+                max_infrastructure_fraction: suite.max_infrastructure_fraction,
+                rows: suite
+                    .rows
+                    .iter()
+                    .map(|r| (r.id.value.clone(), r.label()))
+                    .collect(),
+                variants,
+                trials,
+            };
+            if let Err(e) = plan.write(&dir) {
+                return input_error(e);
+            }
+            (plan, dir, bundle)
+        }
+    };
+    let json = args.format == Format::Json;
+    let spec = DeciderSpec::parse(&plan.vlm).map_err(|e| anyhow::anyhow!(e))?;
+    let done_before = bumble_eval::results::read(&dir)
+        .map(|(r, _)| r.len() as u64)
+        .unwrap_or(0);
+    if !json {
+        println!(
+            "bumble eval: suite {} · {} trials ({} done before) · {} at a time · VLM {}{}\nresults: {}",
+            plan.suite,
+            plan.trials.len(),
+            done_before,
+            plan.concurrency,
+            plan.vlm,
+            if spec.privileged() {
+                " — PRIVILEGED: reads simulator ground truth"
+            } else {
+                ""
+            },
+            dir.display()
+        );
+    }
+    let progress = Arc::new(Progress::new(plan.trials.len() as u64, done_before, json));
+    let (cancel, _rt) = ctrl_c_cancel()?;
+    let p2 = progress.clone();
+    let opts = RunOptions {
+        cancel: cancel.clone(),
+        on_trial: Some(Arc::new(move |r, t| p2.trial(r, t))),
+        ..RunOptions::default()
+    };
+    let outcome = match bumble_eval::run(&bundle, &plan, &dir, &opts) {
+        Ok(o) => o,
+        Err(EvalError::Input(e)) => return input_error(e),
+        Err(e) => {
+            progress.finish();
+            eprintln!("error: {e}");
+            return Ok(ExitCode::from(EXIT_INFRA));
+        }
+    };
+    progress.finish();
+    if json {
+        println!("{}", serde_json::to_string_pretty(&outcome.summary)?);
+    } else {
+        println!("\n{}", bumble_eval::stats::table_md(&outcome.summary));
+        println!(
+            "wrote {}/results.jsonl, summary.json, table.md, table.csv, report.html",
+            dir.display()
+        );
+    }
+    if outcome.interrupted {
+        eprintln!(
+            "interrupted: {} of {} trials finished; continue with `bumble eval --resume {}`",
+            outcome.records.len(),
+            plan.trials.len(),
+            dir.display()
+        );
+        return Ok(ExitCode::from(EXIT_INTERRUPTED));
+    }
+    if outcome.infrastructure_fraction > plan.max_infrastructure_fraction {
+        eprintln!(
+            "error: {:.0} % of the trials failed for infrastructure reasons (VLM, robot, timeouts), more than the suite allows ({:.0} %); see the `infrastructure` rows of {}/results.jsonl",
+            outcome.infrastructure_fraction * 100.0,
+            plan.max_infrastructure_fraction * 100.0,
+            dir.display()
+        );
+        return Ok(ExitCode::from(EXIT_INFRA));
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn eval_dataset(args: &EvalArgs, _ds: &Path) -> anyhow::Result<ExitCode> {
+    let _ = args;
+    input_error("--dataset is not available yet")
+}

@@ -1,0 +1,294 @@
+//! Failure analysis (the paper's Fig. 5, automatic): a failed trial gets one category and the
+//! first wrong step, from the shadow oracle's labels ([`crate::decider::Label`]) and the
+//! journal's `execute` lines.
+//!
+//! Order of the rules (first that applies):
+//! 1. the trial ended on an error or a timeout → `infrastructure`;
+//! 2. the earliest step where something went wrong decides: the skill disagrees with the
+//!    oracle's → `wrong_skill`; the oracle found no candidate showing its target, or the call
+//!    failed on invalid depth or an empty segmentation → `perception`; a parameter disagrees →
+//!    `wrong_parameter`;
+//! 3. every decision agreed but a call failed → `execution` (at the first failed call);
+//! 4. every decision agreed, every call worked, the budget ran out → `budget`;
+//! 5. otherwise (the oracle's own plan ended without success) → `execution`.
+
+use crate::decider::Label;
+use serde::{Deserialize, Serialize};
+
+/// Why a trial failed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize, Hash)]
+#[serde(rename_all = "snake_case")]
+pub enum Category {
+    /// Stage 1 chose another skill than the oracle would.
+    WrongSkill,
+    /// Stage 2 chose another candidate than the oracle would.
+    WrongParameter,
+    /// The target was not segmented (or its depth was invalid).
+    Perception,
+    /// A primitive failed although the call was right.
+    Execution,
+    /// Right decisions, but the step budget ran out.
+    Budget,
+    /// The VLM, the robot or the harness failed (errors, timeouts).
+    Infrastructure,
+}
+
+impl Category {
+    /// Every category, in table order.
+    pub const ALL: [Category; 6] = [
+        Category::WrongSkill,
+        Category::WrongParameter,
+        Category::Perception,
+        Category::Execution,
+        Category::Budget,
+        Category::Infrastructure,
+    ];
+
+    /// The snake_case name.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Category::WrongSkill => "wrong_skill",
+            Category::WrongParameter => "wrong_parameter",
+            Category::Perception => "perception",
+            Category::Execution => "execution",
+            Category::Budget => "budget",
+            Category::Infrastructure => "infrastructure",
+        }
+    }
+
+    /// Words for tables.
+    pub fn title(self) -> &'static str {
+        match self {
+            Category::WrongSkill => "wrong skill",
+            Category::WrongParameter => "wrong parameter",
+            Category::Perception => "perception",
+            Category::Execution => "execution",
+            Category::Budget => "budget",
+            Category::Infrastructure => "infrastructure",
+        }
+    }
+}
+
+/// What one executed (or refused) call did, from the journal.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StepOutcome {
+    /// Step.
+    pub step: u32,
+    /// Whether the call worked.
+    pub success: bool,
+    /// The failure code (`depth_invalid`, `invalid_call`, …).
+    pub failure: Option<String>,
+    /// Why, in words.
+    pub reason: Option<String>,
+}
+
+impl StepOutcome {
+    fn is_perception(&self) -> bool {
+        !self.success
+            && (self.failure.as_deref() == Some("depth_invalid")
+                || self
+                    .reason
+                    .as_deref()
+                    .is_some_and(|r| r.contains("perception found nothing")))
+    }
+}
+
+/// How a trial ended, as the analysis needs it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Ending {
+    /// `done` was selected.
+    Done,
+    /// Budget spent.
+    StepBudget,
+    /// An error, a cancellation or a timeout.
+    Error,
+}
+
+/// The result of the analysis.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Analysis {
+    /// The category (None for a successful trial).
+    pub category: Option<Category>,
+    /// The first step where the decider went wrong or a call failed (also for successful
+    /// trials that recovered).
+    pub first_wrong_step: Option<u32>,
+    /// Questions the shadow labelled.
+    pub decisions: u32,
+    /// Of those, answered as the oracle would.
+    pub agreed: u32,
+}
+
+/// Analyses a trial.
+pub fn analyse(
+    success: Option<bool>,
+    ending: Ending,
+    labels: &[Label],
+    outcomes: &[StepOutcome],
+) -> Analysis {
+    let decisions = labels.len() as u32;
+    let agreed = labels.iter().filter(|l| l.agrees()).count() as u32;
+    // the earliest decision problem, per step, in question order
+    let mut first: Option<(u32, Category)> = None;
+    let mut steps: Vec<u32> = labels
+        .iter()
+        .map(|l| l.step)
+        .chain(outcomes.iter().map(|o| o.step))
+        .collect();
+    steps.sort_unstable();
+    steps.dedup();
+    'steps: for s in steps {
+        let mut skill_right = true;
+        for l in labels.iter().filter(|l| l.step == s) {
+            if l.stage == "skill_selection" {
+                if !l.agrees() {
+                    first = Some((s, Category::WrongSkill));
+                    break 'steps;
+                }
+            } else if skill_right {
+                if !l.expected_found && l.generator.as_deref() == Some("segments") {
+                    first = Some((s, Category::Perception));
+                    break 'steps;
+                }
+                if !l.agrees() {
+                    first = Some((s, Category::WrongParameter));
+                    break 'steps;
+                }
+            }
+            skill_right &= l.agrees() || l.stage != "skill_selection";
+        }
+        if let Some(o) = outcomes.iter().find(|o| o.step == s)
+            && o.is_perception()
+        {
+            first = Some((s, Category::Perception));
+            break 'steps;
+        }
+    }
+    let first_failed_call = outcomes.iter().find(|o| !o.success).map(|o| o.step);
+    let first_wrong_step = match (first, first_failed_call) {
+        (Some((s, _)), Some(f)) => Some(s.min(f)),
+        (Some((s, _)), None) => Some(s),
+        (None, f) => f,
+    };
+    let category = if success == Some(true) {
+        None
+    } else if ending == Ending::Error {
+        Some(Category::Infrastructure)
+    } else if let Some((_, c)) = first {
+        Some(c)
+    } else if first_failed_call.is_some() {
+        Some(Category::Execution)
+    } else if ending == Ending::StepBudget {
+        Some(Category::Budget)
+    } else {
+        Some(Category::Execution)
+    };
+    Analysis {
+        category,
+        first_wrong_step,
+        decisions,
+        agreed,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn skill(step: u32, expected: &str, actual: &str) -> Label {
+        Label {
+            step,
+            stage: "skill_selection".into(),
+            parameter: None,
+            skill: None,
+            generator: None,
+            expected: Some(expected.into()),
+            expected_found: true,
+            actual: Some(actual.into()),
+            valid: true,
+        }
+    }
+
+    fn param(step: u32, expected: &str, actual: &str, found: bool) -> Label {
+        Label {
+            step,
+            stage: "parameter".into(),
+            parameter: Some("object".into()),
+            skill: Some("pick".into()),
+            generator: Some("segments".into()),
+            expected: Some(expected.into()),
+            expected_found: found,
+            actual: Some(actual.into()),
+            valid: true,
+        }
+    }
+
+    fn ok(step: u32) -> StepOutcome {
+        StepOutcome {
+            step,
+            success: true,
+            failure: None,
+            reason: None,
+        }
+    }
+
+    fn failed(step: u32, failure: &str) -> StepOutcome {
+        StepOutcome {
+            step,
+            success: false,
+            failure: Some(failure.into()),
+            reason: Some("x".into()),
+        }
+    }
+
+    #[test]
+    fn categories_follow_the_rules() {
+        let labels = [skill(1, "goto", "goto"), skill(2, "pick", "goto")];
+        let a = analyse(Some(false), Ending::Done, &labels, &[ok(1), ok(2)]);
+        assert_eq!(a.category, Some(Category::WrongSkill));
+        assert_eq!(a.first_wrong_step, Some(2));
+        assert_eq!((a.decisions, a.agreed), (2, 1));
+
+        let labels = [skill(1, "pick", "pick"), param(1, "3", "4", true)];
+        let a = analyse(Some(false), Ending::StepBudget, &labels, &[ok(1)]);
+        assert_eq!(a.category, Some(Category::WrongParameter));
+
+        let labels = [skill(1, "pick", "pick"), param(1, "1", "1", false)];
+        let a = analyse(
+            Some(false),
+            Ending::StepBudget,
+            &labels,
+            &[failed(1, "not_graspable")],
+        );
+        assert_eq!(a.category, Some(Category::Perception));
+
+        let labels = [skill(1, "pick", "pick"), param(1, "1", "1", true)];
+        let a = analyse(
+            Some(false),
+            Ending::StepBudget,
+            &labels,
+            &[failed(1, "out_of_reach")],
+        );
+        assert_eq!(a.category, Some(Category::Execution));
+        let a = analyse(Some(false), Ending::StepBudget, &labels, &[ok(1)]);
+        assert_eq!(a.category, Some(Category::Budget));
+        let a = analyse(Some(false), Ending::Error, &labels, &[ok(1)]);
+        assert_eq!(a.category, Some(Category::Infrastructure));
+        let a = analyse(Some(true), Ending::Done, &labels, &[ok(1)]);
+        assert_eq!(a.category, None);
+
+        let a = analyse(
+            Some(false),
+            Ending::StepBudget,
+            &labels,
+            &[failed(1, "depth_invalid")],
+        );
+        assert_eq!(a.category, Some(Category::Perception));
+    }
+
+    #[test]
+    fn a_wrong_skill_makes_its_parameters_irrelevant() {
+        let labels = [skill(1, "pick", "goto"), param(1, "1", "2", false)];
+        let a = analyse(Some(false), Ending::StepBudget, &labels, &[ok(1)]);
+        assert_eq!(a.category, Some(Category::WrongSkill));
+    }
+}
