@@ -130,6 +130,9 @@ pub enum Command {
     /// 3 when more trials failed for infrastructure reasons than the suite allows, 130 when
     /// interrupted (continue with --resume DIR).
     Eval(EvalFlags),
+    /// The offline skill dataset: decision points of oracle trials with the correct answers.
+    #[command(subcommand)]
+    Dataset(DatasetCommand),
     /// The built-in simulator: render views and landmark goal images.
     #[command(subcommand)]
     Sim(SimCommand),
@@ -229,6 +232,28 @@ pub struct EvalFlags {
     pub format: Format,
 }
 
+/// `bumble dataset …`
+#[derive(Debug, Subcommand)]
+pub enum DatasetCommand {
+    /// Run a suite's trials with the privileged oracle and save every decision point of the
+    /// successful ones (frame, prompt, options, the correct skill or parameter, distractor
+    /// level) into DIR/dataset.json with the traces under DIR/trials/.
+    Build {
+        /// The bundle folder.
+        #[arg(long, default_value = ".")]
+        bundle: PathBuf,
+        /// The suite (a name in evals.d/ or a file); its rows, seeds and perturbations.
+        #[arg(long)]
+        suite: String,
+        /// Seeds (default: the suite's).
+        #[arg(long)]
+        seeds: Option<String>,
+        /// The dataset folder (must not exist yet).
+        #[arg(long)]
+        out: PathBuf,
+    },
+}
+
 /// `bumble sim …`
 #[derive(Debug, Subcommand)]
 pub enum SimCommand {
@@ -302,6 +327,29 @@ pub enum MemoryCommand {
         #[arg(long)]
         vlm: Option<String>,
     },
+    /// Ask a VLM every item of an offline skill dataset and write a lesson into memory.d/ for
+    /// each wrong answer (up to --per-skill per skill), with the item's image.
+    Collect(CollectFlags),
+}
+
+/// `bumble memory collect` flags.
+#[derive(Debug, clap::Args)]
+pub struct CollectFlags {
+    /// The bundle folder (lessons go to its memory.d/).
+    #[arg(long, default_value = ".")]
+    pub bundle: PathBuf,
+    /// The dataset folder (`bumble dataset build`).
+    #[arg(long)]
+    pub dataset: PathBuf,
+    /// The VLM whose mistakes become lessons (it also writes them with prompts.d/lesson.j2).
+    #[arg(long)]
+    pub vlm: String,
+    /// At most this many lessons per skill and stage.
+    #[arg(long, default_value_t = 3)]
+    pub per_skill: usize,
+    /// The variant the VLM is asked under.
+    #[arg(long, default_value = "bumble")]
+    pub variant: String,
 }
 
 /// Parses the command line and runs the command; returns the process exit code.

@@ -301,7 +301,133 @@ pub fn eval(args: EvalArgs) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-fn eval_dataset(args: &EvalArgs, _ds: &Path) -> anyhow::Result<ExitCode> {
-    let _ = args;
-    input_error("--dataset is not available yet")
+fn eval_dataset(args: &EvalArgs, ds: &Path) -> anyhow::Result<ExitCode> {
+    if args.suite.is_some() || args.resume.is_some() || args.seeds.is_some() {
+        return input_error(
+            "--dataset evaluates the dataset's items: --suite, --resume and --seeds do not apply",
+        );
+    }
+    let bundle = super::load_bundle(&args.bundle)?;
+    let vlm = args
+        .vlm
+        .clone()
+        .unwrap_or_else(|| bundle.manifest.defaults.vlm.clone());
+    if let Err(e) = DeciderSpec::parse(&vlm) {
+        return input_error(e);
+    }
+    let variants = args
+        .variants
+        .as_deref()
+        .map(parse_variants)
+        .unwrap_or_else(|| vec!["bumble".to_string()]);
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| ds.join(format!("eval-{}", vlm.replace([':', '/', '@'], "_"))));
+    let json = args.format == Format::Json;
+    let mut log = |l: &str| {
+        if !json {
+            println!("{l}");
+        }
+    };
+    match bumble_eval::dataset::evaluate(&bundle, ds, &vlm, &variants, &out, None, &mut log) {
+        Ok(s) => {
+            if json {
+                println!("{}", serde_json::to_string_pretty(&s)?);
+            } else {
+                println!("\n{}", bumble_eval::dataset::table_md(&s));
+                println!(
+                    "wrote {}/answers.jsonl, summary.json, table.md",
+                    out.display()
+                );
+            }
+            Ok(ExitCode::SUCCESS)
+        }
+        Err(e) => input_error(e),
+    }
+}
+
+/// `bumble dataset build`.
+pub fn dataset_build(
+    bundle_dir: &Path,
+    suite: &str,
+    seeds: Option<&str>,
+    out: &Path,
+) -> anyhow::Result<ExitCode> {
+    let bundle = super::load_bundle(bundle_dir)?;
+    let (name, s) = match load_suite(&bundle, suite) {
+        Ok(s) => s,
+        Err(e) => return input_error(e),
+    };
+    if out.join("dataset.json").exists() {
+        return input_error(format!("`{}` already holds a dataset", out.display()));
+    }
+    let over = Overrides {
+        variants: Some(vec!["bumble".to_string()]),
+        seeds: match seeds.map(parse_seeds).transpose() {
+            Ok(s) => s,
+            Err(e) => return input_error(e),
+        },
+    };
+    let trials = match bumble_eval::expand(&bundle, &s, &over) {
+        Ok(t) => t,
+        Err(e) => return input_error(e),
+    };
+    println!(
+        "bumble dataset build: {} oracle trials of suite {name} → {}",
+        trials.len(),
+        out.display()
+    );
+    let mut log = |l: &str| println!("{l}");
+    match bumble_eval::dataset::build(&bundle, &name, trials, out, &mut log) {
+        Ok(ds) => {
+            let mut per: std::collections::BTreeMap<String, usize> = Default::default();
+            for i in &ds.items {
+                *per.entry(format!(
+                    "{} {}{}",
+                    i.stage,
+                    i.skill,
+                    i.parameter
+                        .as_ref()
+                        .map(|p| format!(".{p}"))
+                        .unwrap_or_default()
+                ))
+                .or_default() += 1;
+            }
+            println!("{} items from {} trials:", ds.items.len(), ds.trials.len());
+            for (k, n) in per {
+                println!("  {n:>4}  {k}");
+            }
+            Ok(ExitCode::SUCCESS)
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            Ok(ExitCode::from(EXIT_INFRA))
+        }
+    }
+}
+
+/// `bumble memory collect`.
+pub fn memory_collect(
+    bundle_dir: &Path,
+    dataset: &Path,
+    vlm: &str,
+    per_skill: usize,
+    variant: &str,
+) -> anyhow::Result<ExitCode> {
+    let bundle = super::load_bundle(bundle_dir)?;
+    if let Err(e) = DeciderSpec::parse(vlm) {
+        return input_error(e);
+    }
+    let dir = bumble_memory::add::memory_dir(&bundle);
+    let mut log = |l: &str| println!("{l}");
+    match bumble_eval::dataset::collect(
+        &bundle, dataset, vlm, variant, per_skill, &dir, None, &mut log,
+    ) {
+        Ok(written) => {
+            println!("{} lesson(s) written into {}", written.len(), dir.display());
+            Ok(ExitCode::SUCCESS)
+        }
+        Err(e) => input_error(e),
+    }
 }

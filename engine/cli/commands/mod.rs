@@ -9,7 +9,7 @@ pub mod schema;
 pub mod sim;
 pub mod tasks;
 
-use crate::cli::{Command, MemoryCommand, SimCommand};
+use crate::cli::{Command, DatasetCommand, MemoryCommand, SimCommand};
 use std::process::ExitCode;
 
 /// Runs a parsed command.
@@ -95,6 +95,15 @@ pub fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
             out: f.out,
             format: f.format,
         }),
+        Command::Dataset(DatasetCommand::Build {
+            bundle,
+            suite,
+            seeds,
+            out,
+        }) => eval::dataset_build(&bundle, &suite, seeds.as_deref(), &out),
+        Command::Memory(MemoryCommand::Collect(f)) => {
+            eval::memory_collect(&f.bundle, &f.dataset, &f.vlm, f.per_skill, &f.variant)
+        }
         Command::Map {
             bundle,
             building,

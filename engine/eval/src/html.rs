@@ -29,69 +29,66 @@ fn category_colour(c: Category) -> &'static str {
     }
 }
 
-/// Bars with 95 % whiskers: groups of (label, [(series, cell)]).
+/// Horizontal bars with 95 % whiskers: groups of (label, [(series, cell)]), one bar per series.
 fn bars_svg(title: &str, groups: &[(String, Vec<(String, &Cell)>)], series: &[String]) -> String {
-    let bar_w = 22.0;
-    let gap = 18.0;
-    let left = 46.0;
-    let top = 28.0;
-    let plot_h = 180.0;
-    let per_group = series.len() as f64 * bar_w + gap;
-    let width = left + groups.len() as f64 * per_group + 20.0;
-    let height = top + plot_h + 70.0;
+    let bar_h = 14.0;
+    let left = 200.0;
+    let top = 30.0;
+    let plot_w = 400.0;
+    let per_group = series.len() as f64 * bar_h + 12.0;
+    let width = left + plot_w + 150.0;
+    let height = top + groups.len() as f64 * per_group + 24.0;
     let mut o = String::new();
     let _ = write!(
         o,
-        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{width:.0}" height="{height:.0}" role="img" aria-label="{t}"><text x="{left}" y="16" class="t">{t}</text>"#,
+        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{width:.0}" height="{height:.0}" role="img" aria-label="{t}"><text x="10" y="16" class="t">{t}</text>"#,
         t = esc(title)
     );
+    let bottom = height - 20.0;
     for k in 0..=4 {
         let v = k as f64 / 4.0;
-        let y = top + plot_h * (1.0 - v);
+        let x = left + plot_w * v;
         let _ = write!(
             o,
-            r##"<line x1="{left}" x2="{x2:.0}" y1="{y:.1}" y2="{y:.1}" stroke="#ddd"/><text x="{lx}" y="{ty:.1}" class="a" text-anchor="end">{p:.0}%</text>"##,
-            x2 = width - 10.0,
-            lx = left - 4.0,
-            ty = y + 4.0,
+            r##"<line x1="{x:.1}" x2="{x:.1}" y1="{top}" y2="{bottom:.1}" stroke="#ddd"/><text x="{x:.1}" y="{ty:.1}" class="a" text-anchor="middle">{p:.0}%</text>"##,
+            ty = bottom + 13.0,
             p = v * 100.0
         );
     }
     for (g, (label, cells)) in groups.iter().enumerate() {
-        let gx = left + gap / 2.0 + g as f64 * per_group;
+        let gy = top + g as f64 * per_group;
+        let _ = write!(
+            o,
+            r#"<text x="{lx}" y="{ty:.1}" class="a" text-anchor="end">{l}</text>"#,
+            lx = left - 8.0,
+            ty = gy + per_group / 2.0,
+            l = esc(label)
+        );
         for (name, cell) in cells {
             let si = series.iter().position(|s| s == name).unwrap_or(0);
-            let x = gx + si as f64 * bar_w;
-            let h = plot_h * cell.rate;
+            let y = gy + si as f64 * bar_h;
+            let w = plot_w * cell.rate;
             let colour = PALETTE[si % PALETTE.len()];
             let _ = write!(
                 o,
-                r#"<rect x="{x:.1}" y="{y:.1}" width="{w:.1}" height="{h:.1}" fill="{colour}"><title>{tt}</title></rect>"#,
-                y = top + plot_h - h,
-                w = bar_w - 3.0,
+                r#"<rect x="{left}" y="{y:.1}" width="{w:.1}" height="{h:.1}" fill="{colour}"><title>{tt}</title></rect>"#,
+                h = bar_h - 2.0,
                 tt = esc(&format!("{label} / {name}: {}", cell_text(cell)))
             );
             if cell.n > 0 {
-                let cx = x + (bar_w - 3.0) / 2.0;
-                let (y1, y2) = (
-                    top + plot_h * (1.0 - cell.ci_low),
-                    top + plot_h * (1.0 - cell.ci_high),
-                );
+                let cy = y + (bar_h - 2.0) / 2.0;
+                let (x1, x2) = (left + plot_w * cell.ci_low, left + plot_w * cell.ci_high);
                 let _ = write!(
                     o,
-                    r##"<line x1="{cx:.1}" x2="{cx:.1}" y1="{y1:.1}" y2="{y2:.1}" stroke="#222"/><line x1="{a:.1}" x2="{b:.1}" y1="{y1:.1}" y2="{y1:.1}" stroke="#222"/><line x1="{a:.1}" x2="{b:.1}" y1="{y2:.1}" y2="{y2:.1}" stroke="#222"/>"##,
-                    a = cx - 4.0,
-                    b = cx + 4.0
+                    r##"<line x1="{x1:.1}" x2="{x2:.1}" y1="{cy:.1}" y2="{cy:.1}" stroke="#222"/><line x1="{x1:.1}" x2="{x1:.1}" y1="{a:.1}" y2="{b:.1}" stroke="#222"/><line x1="{x2:.1}" x2="{x2:.1}" y1="{a:.1}" y2="{b:.1}" stroke="#222"/><text x="{tx:.1}" y="{ty:.1}" class="a">{txt}</text>"##,
+                    a = cy - 4.0,
+                    b = cy + 4.0,
+                    tx = left + plot_w + 6.0,
+                    ty = cy + 4.0,
+                    txt = esc(&format!("{name} {}", cell_text(cell)))
                 );
             }
         }
-        let _ = write!(
-            o,
-            r#"<text x="{x:.1}" y="{y:.1}" class="a" text-anchor="end" transform="rotate(-30 {x:.1} {y:.1})">{l}</text>"#,
-            x = gx + per_group / 2.0,
-            y = top + plot_h + 16.0,
-            l = esc(label)
-        );
     }
     o.push_str("</svg>");
     o
@@ -114,8 +111,14 @@ fn failures_svg(s: &Summary) -> String {
     let _ = write!(
         o,
         r#"<svg xmlns="http://www.w3.org/2000/svg" width="{w:.0}" height="{height:.0}" role="img" aria-label="failure categories"><text x="10" y="16" class="t">Failed trials by category (shadow oracle)</text>"#,
-        w = left + plot_w + 40.0
+        w = (left + plot_w + 40.0_f64).max(700.0)
     );
+    if s.overall.values().all(|c| c.failures.is_empty()) {
+        let _ = write!(
+            o,
+            r#"<text x="{left}" y="44" class="a">no failed trials</text>"#
+        );
+    }
     for (i, v) in s.variants.iter().enumerate() {
         let y = 30.0 + i as f64 * (bar_h + 10.0);
         let _ = write!(
@@ -206,6 +209,7 @@ svg .t{{font:bold 13px system-ui,sans-serif}} svg .a{{font:11px system-ui,sans-s
         &overall,
         &s.variants,
     ));
+    o.push_str("<br>");
     let per_row: Vec<(String, Vec<(String, &Cell)>)> = s
         .rows
         .iter()
@@ -225,6 +229,7 @@ svg .t{{font:bold 13px system-ui,sans-serif}} svg .a{{font:11px system-ui,sans-s
         })
         .collect();
     o.push_str(&bars_svg("Success per task", &per_row, &s.variants));
+    o.push_str("<br>");
     o.push_str(&failures_svg(s));
     // Table I
     o.push_str("<h2>Table I layout</h2><table><tr><th>task</th>");

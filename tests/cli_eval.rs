@@ -1,0 +1,151 @@
+//! `bumble eval` end to end: bad input exits 2; a run killed with SIGKILL in the middle of the
+//! smoke suite and resumed finishes with every trial exactly once.
+
+use std::path::Path;
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+fn bumble() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_bumble"))
+}
+
+fn root() -> &'static Path {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn result_lines(dir: &Path) -> Vec<String> {
+    std::fs::read_to_string(dir.join("results.jsonl"))
+        .unwrap_or_default()
+        .lines()
+        .map(String::from)
+        .collect()
+}
+
+fn id_of(line: &str) -> String {
+    let v: serde_json::Value = serde_json::from_str(line).expect("a results line is JSON");
+    v["id"].as_str().expect("id").to_string()
+}
+
+#[test]
+fn bad_suite_input_exits_2_with_the_place_of_the_error() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let suite = dir.path().join("bad.yaml");
+    std::fs::write(
+        &suite,
+        "seeds: 1..2\nrows:\n  - { id: r, tasks: [b1_marker_skyy] }\n",
+    )
+    .expect("write");
+    let out = bumble()
+        .args(["eval", "--bundle"])
+        .arg(root())
+        .arg("--suite")
+        .arg(&suite)
+        .output()
+        .expect("run");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("bad.yaml:3:") && err.contains("b1_marker_sky"),
+        "{err}"
+    );
+    let out = bumble()
+        .args(["eval", "--bundle"])
+        .arg(root())
+        .args(["--suite", "no_such_suite"])
+        .output()
+        .expect("run");
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("smoke"));
+    let out = bumble()
+        .args(["eval", "--bundle"])
+        .arg(root())
+        .args(["--suite", "smoke", "--vlm", "noisy:2"])
+        .output()
+        .expect("run");
+    assert_eq!(out.status.code(), Some(2));
+}
+
+#[test]
+fn resume_after_kill_9_runs_no_trial_twice_and_misses_none() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let out = tmp.path().join("ev");
+    let mut child = bumble()
+        .args(["eval", "--bundle"])
+        .arg(root())
+        .args([
+            "--suite",
+            "smoke",
+            "--vlm",
+            "oracle",
+            "--concurrency",
+            "2",
+            "--out",
+        ])
+        .arg(&out)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("spawn");
+    let t0 = Instant::now();
+    while result_lines(&out).len() < 2 {
+        assert!(
+            t0.elapsed() < Duration::from_secs(600),
+            "no trial finished in 10 minutes"
+        );
+        if let Ok(Some(status)) = child.try_wait() {
+            panic!("bumble eval ended before it was killed: {status}");
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    child.kill().expect("SIGKILL"); // std sends SIGKILL on Unix
+    let _ = child.wait();
+    let before = result_lines(&out);
+    assert!(
+        (2..8).contains(&before.len()),
+        "killed mid-suite: {} of 8 finished",
+        before.len()
+    );
+    // a trial was in flight: its partial trace folder is there
+    let folders = std::fs::read_dir(out.join("trials"))
+        .expect("trials")
+        .count();
+    assert!(
+        folders > before.len(),
+        "an unfinished trial folder was left by the kill"
+    );
+
+    let resumed = bumble()
+        .arg("eval")
+        .arg("--resume")
+        .arg(&out)
+        .output()
+        .expect("resume");
+    let text = String::from_utf8_lossy(&resumed.stdout);
+    assert_eq!(resumed.status.code(), Some(0), "{text}");
+    let after = result_lines(&out);
+    assert_eq!(after.len(), 8, "{after:?}");
+    assert_eq!(
+        &after[..before.len()],
+        &before[..],
+        "finished trials are kept as they were"
+    );
+    let mut ids: Vec<String> = after.iter().map(|l| id_of(l)).collect();
+    ids.sort();
+    ids.dedup();
+    assert_eq!(ids.len(), 8, "no trial twice, none missing");
+    // each trace folder holds exactly one trial (the killed partial ones were cleared)
+    for id in &ids {
+        let journal = std::fs::read_to_string(out.join("trials").join(id).join("journal.jsonl"))
+            .expect("journal");
+        let starts = journal
+            .lines()
+            .filter(|l| l.contains("\"type\":\"start\""))
+            .count();
+        assert_eq!(starts, 1, "{id}");
+    }
+    assert!(out.join("report.html").is_file() && out.join("table.md").is_file());
+    assert!(
+        text.contains(&format!("8 trials ({} done before)", before.len())),
+        "{text}"
+    );
+}
