@@ -36,7 +36,7 @@ fn bars_svg(title: &str, groups: &[(String, Vec<(String, &Cell)>)], series: &[St
     let top = 30.0;
     let plot_w = 400.0;
     let per_group = series.len() as f64 * bar_h + 12.0;
-    let width = left + plot_w + 150.0;
+    let width = left + plot_w + 190.0;
     let height = top + groups.len() as f64 * per_group + 24.0;
     let mut o = String::new();
     let _ = write!(
