@@ -62,13 +62,17 @@ fn route_errors_are_clear() {
         ])
         .output()
         .expect("run");
-    assert_eq!(out.status.code(), Some(1));
+    assert_eq!(
+        out.status.code(),
+        Some(2),
+        "an unknown landmark is a usage error"
+    );
     assert!(String::from_utf8_lossy(&out.stderr).contains("kitchen_9"));
     let out = bumble()
         .args(["route", "--building", "b9", "--from", "a", "--to", "b"])
         .output()
         .expect("run");
-    assert_eq!(out.status.code(), Some(1));
+    assert_eq!(out.status.code(), Some(2));
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(stderr.contains("unknown building `b9`"), "{stderr}");
     assert!(stderr.contains("did you mean `b1`?"), "{stderr}");
@@ -106,7 +110,7 @@ fn map_renders_a_png_with_the_route() {
         .arg(&png)
         .output()
         .expect("run");
-    assert_eq!(out.status.code(), Some(1));
+    assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("no floor 7"));
 }
 

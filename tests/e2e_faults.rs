@@ -51,7 +51,10 @@ fn fast_retry_bundle(to: &Path) {
         .replace("max_retries: 4", "max_retries: 300")
         .replace("backoff_initial_secs: 1.0", "backoff_initial_secs: 0.001")
         .replace("backoff_max_secs: 30.0", "backoff_max_secs: 0.001");
-    assert!(manifest.contains("max_retries: 300"), "the manifest changed shape");
+    assert!(
+        manifest.contains("max_retries: 300"),
+        "the manifest changed shape"
+    );
     std::fs::write(to.join("bumble.yaml"), manifest).expect("manifest");
 }
 
@@ -92,7 +95,14 @@ fn run_against(bundle: &Path, out: &Path, addr: std::net::SocketAddr, extra: &[&
     bumble()
         .args(["run", "--bundle"])
         .arg(bundle)
-        .args(["--task-id", "b2_diet_soda", "--seed", "1", "--max-steps", "3"])
+        .args([
+            "--task-id",
+            "b2_diet_soda",
+            "--seed",
+            "1",
+            "--max-steps",
+            "3",
+        ])
         .args(["--vlm", &format!("openai:fake@http://{addr}/v1")])
         .arg("--out")
         .arg(out)
@@ -162,13 +172,18 @@ fn transient_faults_are_survived_and_a_permanent_one_ends_with_exit_3() {
     let end = lines.last().expect("end");
     assert_eq!(end["type"], "end");
     let reason = end["reason"].as_str().unwrap_or_default();
-    assert!(reason.contains("HTTP 401") && reason.contains("OPENAI_API_KEY"), "{reason}");
+    assert!(
+        reason.contains("HTTP 401") && reason.contains("OPENAI_API_KEY"),
+        "{reason}"
+    );
     assert!(lines.iter().any(|l| l["type"] == "error"));
     assert!(out.join("report.html").exists());
 
     // Retries run out: exit 3 with the last failure.
-    let (addr, _log, server3) =
-        rt.block_on(serve_faults(vec![Fault::status(502, "bad gateway"); 400], None));
+    let (addr, _log, server3) = rt.block_on(serve_faults(
+        vec![Fault::status(502, "bad gateway"); 400],
+        None,
+    ));
     let out = tmp.path().join("exhausted");
     let o = run_against(&bundle, &out, addr, &[]);
     assert_eq!(o.status.code(), Some(3), "{}", text(&o));
@@ -176,7 +191,10 @@ fn transient_faults_are_survived_and_a_permanent_one_ends_with_exit_3() {
         .as_str()
         .unwrap_or_default()
         .to_string();
-    assert!(reason.contains("attempt") && reason.contains("502"), "{reason}");
+    assert!(
+        reason.contains("attempt") && reason.contains("502"),
+        "{reason}"
+    );
     for s in [server, server2, server3] {
         s.abort();
     }
@@ -209,7 +227,10 @@ fn planted_keys_never_reach_any_byte_the_run_writes() {
     let mut script = Vec::new();
     for offset in 185..=215 {
         let pad = "e".repeat(offset);
-        script.push(Fault::status(500, format!("{pad}Bearer {OPENAI_KEY} and more")));
+        script.push(Fault::status(
+            500,
+            format!("{pad}Bearer {OPENAI_KEY} and more"),
+        ));
         script.push(Fault::status(
             503,
             json!({"error": {"message": format!("{pad}{GEMINI_KEY}")}}).to_string(),
@@ -246,7 +267,10 @@ fn planted_keys_never_reach_any_byte_the_run_writes() {
         }
     }
     let journal_text = std::fs::read_to_string(out.join("journal.jsonl")).expect("journal");
-    assert!(journal_text.contains("[redacted]"), "the echoed keys were redacted");
+    assert!(
+        journal_text.contains("[redacted]"),
+        "the echoed keys were redacted"
+    );
     server.abort();
 }
 
@@ -307,7 +331,12 @@ fn sigterm_and_kill_9_leave_a_valid_trace_that_reports_and_resumes_to_the_same_o
         // The trial finished before the signal arrived: nothing to check about SIGTERM.
         eprintln!("the trial ended before SIGTERM was delivered");
     } else {
-        assert_eq!(o.status.code(), Some(143), "{}", String::from_utf8_lossy(&o.stderr));
+        assert_eq!(
+            o.status.code(),
+            Some(143),
+            "{}",
+            String::from_utf8_lossy(&o.stderr)
+        );
         assert_eq!(end["type"], "end");
         assert!(
             end["reason"].as_str().unwrap_or("").contains("SIGTERM")
@@ -349,7 +378,10 @@ fn sigterm_and_kill_9_leave_a_valid_trace_that_reports_and_resumes_to_the_same_o
         .expect("report");
     assert_eq!(o.status.code(), Some(0), "{}", text(&o));
     let page = std::fs::read_to_string(killed_dir.join("report.html")).expect("report.html");
-    assert!(page.contains("unfinished"), "the page says the trial did not end");
+    assert!(
+        page.contains("unfinished"),
+        "the page says the trial did not end"
+    );
 
     let o = bumble()
         .current_dir(root())
@@ -371,7 +403,11 @@ fn sigterm_and_kill_9_leave_a_valid_trace_that_reports_and_resumes_to_the_same_o
     // replay of the killed trace is partial, not "identical".
     let keep = tmp.path().join("killed-copy");
     copy_dir(&killed_dir, &keep);
-    std::fs::rename(keep.join("journal.killed.jsonl"), keep.join("journal.jsonl")).expect("mv");
+    std::fs::rename(
+        keep.join("journal.killed.jsonl"),
+        keep.join("journal.jsonl"),
+    )
+    .expect("mv");
     let o = bumble()
         .current_dir(root())
         .arg("replay")

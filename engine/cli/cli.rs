@@ -441,8 +441,8 @@ pub struct CollectFlags {
 /// errors only; `RUST_LOG` (e.g. `bumble_vlm=debug`) wins when set. Log lines go to stderr,
 /// redacted and with control characters escaped.
 pub fn init_logging(verbose: u8, quiet: bool) {
-    use tracing_subscriber::filter::{LevelFilter, Targets};
     use tracing_subscriber::Layer as _;
+    use tracing_subscriber::filter::{LevelFilter, Targets};
     use tracing_subscriber::layer::SubscriberExt as _;
     use tracing_subscriber::util::SubscriberInitExt as _;
     let level = match (quiet, verbose) {
