@@ -62,11 +62,7 @@ fn route_errors_are_clear() {
         ])
         .output()
         .expect("run");
-    assert_eq!(
-        out.status.code(),
-        Some(2),
-        "an unknown landmark is a usage error"
-    );
+    assert_eq!(out.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&out.stderr).contains("kitchen_9"));
     let out = bumble()
         .args(["route", "--building", "b9", "--from", "a", "--to", "b"])

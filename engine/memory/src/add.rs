@@ -257,7 +257,8 @@ pub fn check_correct(
             }
         }
     };
-    if known.iter().any(|k| k == correct) {
+    // A bundle without skills (a bare fixture) has nothing to check against.
+    if known.is_empty() || known.iter().any(|k| k == correct) {
         return Ok(());
     }
     let what = match entry.parameter.as_deref() {
