@@ -31,6 +31,7 @@ fn bundle(root: &Path, lesson_template: bool) -> Bundle {
         skills: Vec::new(),
         templates,
         buildings: BTreeMap::new(),
+        suites: BTreeMap::new(),
         memory: Vec::new(),
         warnings: Vec::new(),
     }
