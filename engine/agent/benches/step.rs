@@ -98,6 +98,7 @@ fn segments25() -> Vec<Segment> {
                 bbox: b,
                 mask: Arc::new(Mask::from_box(W, H, b)),
                 tags: vec![],
+                text: None,
             }
         })
         .collect()
@@ -187,7 +188,7 @@ fn step(frame: &Frame, prompts: &Prompts, memory: &ShortTermMemory) -> VlmReques
     let perceived = bumble_perception::postprocess_on(frame, segments25(), None);
     let raw = images::frame_image(frame).unwrap();
     let mut img = raw.clone();
-    segments::draw_marks(&mut img, &perceived);
+    segments::draw_marks(&mut img, &perceived, "all objects", None);
     let part = images::encode(&img, Encoding::Png, None).unwrap();
     let (ctx, mut imgs) = ctx(&perceived, memory);
     let system = prompts.render("system.j2", &ctx).unwrap();
@@ -285,7 +286,7 @@ fn bench(c: &mut Criterion) {
     c.bench_function("draw_25_marks", |b| {
         b.iter(|| {
             let mut img = raw.clone();
-            segments::draw_marks(&mut img, &perceived);
+            segments::draw_marks(&mut img, &perceived, "all objects", None);
             img
         })
     });

@@ -93,7 +93,7 @@ async fn prompts_per_generator() {
                 vec![("object", "2"), ("direction", "left")],
             ),
             ("open_door", vec![("door_side", "right")]),
-            ("call_elevator", vec![("button", "1")]),
+            ("call_elevator", vec![("button", "A")]),
         ],
         false,
     ));

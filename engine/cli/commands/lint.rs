@@ -10,12 +10,12 @@ pub fn run(bundle: &Path, format: Format) -> anyhow::Result<ExitCode> {
     match format {
         Format::Human => {
             if report.diagnostics.is_empty() {
-                crate::term::out(&format!("{}: no problems found", bundle.display()));
+                println!("{}: no problems found", bundle.display());
             } else {
-                crate::term::out(report.human().trim_end_matches('\n'));
+                print!("{}", report.human());
             }
         }
-        Format::Json => crate::term::raw(&report.json()),
+        Format::Json => println!("{}", report.json()),
     }
     Ok(if report.has_errors() {
         ExitCode::from(1)

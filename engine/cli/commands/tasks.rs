@@ -38,19 +38,16 @@ pub fn run(bundle: &Path, building: Option<&str>, format: Format) -> anyhow::Res
         })
         .collect();
     match format {
-        Format::Json => crate::term::json(&serde_json::to_value(&rows)?),
+        Format::Json => println!("{}", serde_json::to_string_pretty(&rows)?),
         Format::Human => {
             for r in &rows {
-                crate::term::out(&format!(
-                    "{}  (building {}, scene {})",
-                    r.id, r.building, r.scene
-                ));
+                println!("{}  (building {}, scene {})", r.id, r.building, r.scene);
                 for (i, ins) in r.instructions.iter().enumerate() {
-                    crate::term::out(&format!("  [{i}] {ins}"));
+                    println!("  [{i}] {ins}");
                 }
             }
             if rows.is_empty() {
-                crate::term::out("no tasks");
+                println!("no tasks");
             }
         }
     }

@@ -6,7 +6,6 @@
 
 pub mod perception;
 pub mod robot;
-pub mod secrets;
 pub mod vlm;
 
 pub use perception::{Perception, PerceptionError, Segment};

@@ -23,6 +23,9 @@ pub struct Segment {
     /// them. The simulator's ground truth fills only these safety tags, never categories or
     /// ids; Grounded-SAM leaves them empty.
     pub tags: Vec<String>,
+    /// Printed text a reader makes out on the segment (`DIET COLA`, `3`, `▲`) when it is large
+    /// enough to read; `None` when there is none, it is too small, or the backend has no reader.
+    pub text: Option<String>,
 }
 
 /// Perception failed for this query (server down, bad response).
@@ -37,4 +40,12 @@ pub trait Perception: Send {
 
     /// The segments matching `query` in `frame`, best first.
     fn segments(&mut self, frame: &Frame, query: &str) -> Result<Vec<Segment>, PerceptionError>;
+
+    /// Where printed text (labels, digits, arrows) is in `frame`, as a text detector finds it,
+    /// so marks drawn on the image can keep clear of it. `None`: this backend has no text
+    /// detector (marks then only keep clear of small segments).
+    fn text_mask(&mut self, frame: &Frame) -> Result<Option<Mask>, PerceptionError> {
+        let _ = frame;
+        Ok(None)
+    }
 }

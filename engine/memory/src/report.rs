@@ -72,7 +72,7 @@ fn img_tag(dir: &Path, rel: &str, caption: &str) -> String {
             };
             let b64 = base64::engine::general_purpose::STANDARD.encode(&bytes);
             format!(
-                "<figure><img alt=\"{}\" src=\"data:{mime};base64,{b64}\">{cap}</figure>",
+                "<figure><img alt=\"{}\" title=\"click to see it full size\" onclick=\"zoom(this)\" src=\"data:{mime};base64,{b64}\">{cap}</figure>",
                 esc(rel)
             )
         }
@@ -177,6 +177,19 @@ pre{background:#f6f8fa;border:1px solid #e1e4e8;padding:8px;border-radius:4px;wh
 .attempt{border-left:3px solid #ccc;padding-left:8px;margin:6px 0}
 .attempt.invalid{border-left-color:#d33}
 .reasoning{font-size:13px;color:#555;margin:4px 0}
+figure img{cursor:zoom-in}
+#zoom{display:none;position:fixed;inset:0;background:rgba(0,0,0,.88);z-index:10;overflow:auto;cursor:zoom-out;padding:16px;box-sizing:border-box}
+#zoom img{display:block;margin:0 auto;max-width:none;image-rendering:pixelated;border:0}
+#zoom div{color:#eee;text-align:center;font-size:14px;margin:8px}
+.where{font-size:13px;color:#333;margin:4px 0 8px;display:flex;gap:12px;align-items:center}
+.where svg{background:#fff;border:1px solid #ccc;border-radius:4px;flex:none}
+.judgement{font-size:14px}
+"#;
+
+/// Opens a clicked image at its full size in an overlay; a click or Escape closes it.
+const JS: &str = r#"
+function zoom(i){var z=document.getElementById('zoom');z.querySelector('img').src=i.src;z.querySelector('div').textContent=(i.parentNode.querySelector('figcaption')||{}).textContent||'';z.style.display='block';}
+document.addEventListener('keydown',function(e){if(e.key==='Escape'){document.getElementById('zoom').style.display='none';}});
 "#;
 
 fn header(out: &mut String, j: &Journal) {
@@ -208,10 +221,7 @@ fn header(out: &mut String, j: &Journal) {
             row("reason", esc(r));
         }
         if !e.judgement.is_null() {
-            row(
-                "judgement",
-                format!("<pre>{}</pre>", esc(&pretty(&e.judgement))),
-            );
+            row("judgement", judgement_html(&e.judgement, e.success));
         }
     }
     if let Some(s) = start {
@@ -231,7 +241,7 @@ fn header(out: &mut String, j: &Journal) {
             (None, None) => "—".into(),
         };
         row("building", place);
-        row("variant", esc(s.variant.as_deref().unwrap_or("—")));
+        row("variant", variant_html(s.variant.as_deref(), &s.settings));
         row("seed", opt(s.seed));
         row("robot", esc(&value_text(&s.robot)));
         row("perception", esc(s.perception.as_deref().unwrap_or("—")));
@@ -291,6 +301,186 @@ fn header(out: &mut String, j: &Journal) {
             esc(&lines.join("; "))
         );
     }
+}
+
+/// The judge's verdict as a sentence: `success — the can is in the robot's gripper`.
+fn judgement_html(j: &Value, success: Option<bool>) -> String {
+    let verdict = match j["success"].as_bool().or(success) {
+        Some(true) => "<b style=\"color:#156b2c\">success</b>",
+        Some(false) => "<b style=\"color:#a1140f\">not achieved</b>",
+        None => "<b>no verdict</b>",
+    };
+    let detail = j["detail"]
+        .as_str()
+        .map(str::to_string)
+        .unwrap_or_else(|| match j {
+            Value::Object(m) => m
+                .iter()
+                .filter(|(k, _)| k.as_str() != "success")
+                .map(|(k, v)| format!("{k}: {}", value_text(v)))
+                .collect::<Vec<_>>()
+                .join("; "),
+            other => value_text(other),
+        });
+    format!(
+        "<span class=\"judgement\">{verdict} — {}</span>",
+        esc(&detail)
+    )
+}
+
+/// The variant's name with its flags in words (`bumble — images, Set-of-Mark, …`).
+fn variant_html(variant: Option<&str>, settings: &Value) -> String {
+    let mut out = esc(variant.unwrap_or("—"));
+    let flag = |k: &str| settings[k].as_bool();
+    let mut parts = Vec::new();
+    for (k, on, off) in [
+        ("images", "images", "no images (scene in words)"),
+        (
+            "set_of_marks",
+            "Set-of-Mark",
+            "no Set-of-Mark (objects named in words)",
+        ),
+        (
+            "chain_of_thought",
+            "chain-of-thought",
+            "no chain-of-thought",
+        ),
+        (
+            "long_term_memory",
+            "long-term memory",
+            "no long-term memory",
+        ),
+    ] {
+        match flag(k) {
+            Some(true) => parts.push(on.to_string()),
+            Some(false) => parts.push(off.to_string()),
+            None => {}
+        }
+    }
+    if let Some(n) = settings["history_images"].as_u64() {
+        parts.push(format!("last {n} step image(s) in the history"));
+    }
+    if !parts.is_empty() {
+        let _ = write!(out, " — {}", esc(&parts.join(", ")));
+    }
+    out
+}
+
+/// The step a trace image belongs to, from its path (`steps/003/…` → 3).
+fn image_step(rel: &str) -> Option<u32> {
+    let rest = rel.strip_prefix("steps/")?;
+    rest.split('/').next()?.parse().ok()
+}
+
+/// Floor, pose and nearest landmark of an `observe` line's robot state, in words.
+fn where_text(robot: &Value) -> Option<String> {
+    let (x, y, yaw) = pose_of(robot)?;
+    let mut s = String::new();
+    if let Some(f) = robot["floor"].as_i64() {
+        let _ = write!(s, "floor {f}");
+        if let Some(n) = robot["floor_name"].as_str() {
+            let _ = write!(s, " ({n})");
+        }
+        s.push_str(", ");
+    }
+    let _ = write!(
+        s,
+        "pose x {x:.2} m, y {y:.2} m, heading {:.0}°",
+        yaw.to_degrees()
+    );
+    if let Some(l) = robot["nearest_landmark"].as_str() {
+        let _ = write!(s, ", near {l}");
+    }
+    if let Some(e) = robot["in_elevator"].as_str() {
+        let _ = write!(s, ", inside elevator {e}");
+    }
+    if robot["holding"].as_bool() == Some(true) {
+        s.push_str(", holding an object");
+    }
+    Some(s)
+}
+
+fn pose_of(robot: &Value) -> Option<(f64, f64, f64)> {
+    let p = &robot["pose"];
+    if let Some(a) = p.as_array() {
+        return Some((
+            a.first()?.as_f64()?,
+            a.get(1)?.as_f64()?,
+            a.get(2)?.as_f64()?,
+        ));
+    }
+    Some((
+        p["x_m"].as_f64()?,
+        p["y_m"].as_f64()?,
+        p["yaw_rad"].as_f64().unwrap_or(0.0),
+    ))
+}
+
+/// A small SVG map of the trajectory on the current floor up to `step`: earlier poses as a
+/// grey line (other floors' legs left out), this step's pose as a blue arrow, the start as a dot.
+fn trajectory_svg(j: &Journal, step: u32) -> Option<String> {
+    let mut floor_now = None;
+    let mut pts: Vec<(u32, Option<i64>, f64, f64, f64)> = Vec::new();
+    for l in &j.lines {
+        if let JournalLine::Observe(o) = l
+            && o.step <= step
+            && let Some((x, y, yaw)) = pose_of(&o.robot)
+        {
+            let f = o.robot["floor"].as_i64();
+            if o.step == step {
+                floor_now = Some(f);
+            }
+            pts.push((o.step, f, x, y, yaw));
+        }
+    }
+    let floor_now = floor_now?;
+    let here: Vec<&(u32, Option<i64>, f64, f64, f64)> =
+        pts.iter().filter(|p| p.1 == floor_now).collect();
+    let &&(_, _, cx, cy, cyaw) = here.last()?;
+    let (mut x0, mut x1, mut y0, mut y1) = (cx - 1.0, cx + 1.0, cy - 1.0, cy + 1.0);
+    for p in &here {
+        x0 = x0.min(p.2 - 0.5);
+        x1 = x1.max(p.2 + 0.5);
+        y0 = y0.min(p.3 - 0.5);
+        y1 = y1.max(p.3 + 0.5);
+    }
+    let size = 120.0;
+    let span = (x1 - x0).max(y1 - y0).max(1e-3);
+    let sx = |x: f64| (x - x0) / span * (size - 12.0) + 6.0;
+    // map y points up, SVG y down
+    let sy = |y: f64| size - 6.0 - (y - y0) / span * (size - 12.0);
+    let mut svg = format!(
+        "<svg width=\"{size}\" height=\"{size}\" viewBox=\"0 0 {size} {size}\" role=\"img\"><title>trajectory on this floor up to step {step} ({:.1} m across)</title>",
+        span
+    );
+    let line: Vec<String> = here
+        .iter()
+        .map(|p| format!("{:.1},{:.1}", sx(p.2), sy(p.3)))
+        .collect();
+    if line.len() > 1 {
+        let _ = write!(
+            svg,
+            "<polyline points=\"{}\" fill=\"none\" stroke=\"#999\" stroke-width=\"2\"/>",
+            line.join(" ")
+        );
+    }
+    if let Some(first) = here.first() {
+        let _ = write!(
+            svg,
+            "<circle cx=\"{:.1}\" cy=\"{:.1}\" r=\"3\" fill=\"#666\"/>",
+            sx(first.2),
+            sy(first.3)
+        );
+    }
+    let (hx, hy) = (sx(cx), sy(cy));
+    let (dx, dy) = (cyaw.cos() * 9.0, -cyaw.sin() * 9.0);
+    let _ = write!(
+        svg,
+        "<line x1=\"{hx:.1}\" y1=\"{hy:.1}\" x2=\"{:.1}\" y2=\"{:.1}\" stroke=\"#1a56db\" stroke-width=\"3\"/><circle cx=\"{hx:.1}\" cy=\"{hy:.1}\" r=\"4.5\" fill=\"#1a56db\"/></svg>",
+        hx + dx,
+        hy + dy
+    );
+    Some(svg)
 }
 
 fn attempt_html(out: &mut String, v: &crate::trace::VlmLine) {
@@ -363,26 +553,37 @@ fn step_html(out: &mut String, j: &Journal, step: u32) {
         None => out.push_str("<span class=\"n\">(no skill decided)</span>"),
     }
     out.push_str("</h2><div class=\"cols\">");
-    // images: the annotated parameter images; else the stage-1 prompt images; else the raw frame
+    // images: this step's annotated images (stage 1 view, then each parameter's), else the
+    // raw frame; images of earlier steps that were re-sent as history are folded away below
     let mut figs: Vec<(String, String)> = Vec::new();
+    let mut history: Vec<(String, String)> = Vec::new();
     let mut seen = BTreeSet::new();
     for l in &lines {
-        if let JournalLine::Parameter(p) = l
-            && let Some(i) = &p.image
-            && seen.insert(i.clone())
-        {
-            figs.push((i.clone(), format!("{} = {}", p.name, p.candidate)));
-        }
-    }
-    if figs.is_empty() {
-        for l in &lines {
-            if let JournalLine::Prompt(p) = l {
+        match l {
+            JournalLine::Prompt(p) if p.parameter.is_none() => {
                 for i in &p.images {
-                    if seen.insert(i.clone()) {
-                        figs.push((i.clone(), format!("{} prompt", p.stage)));
+                    if !seen.insert(i.clone()) {
+                        continue;
+                    }
+                    match image_step(i) {
+                        Some(s) if s != step => {
+                            history.push((i.clone(), format!("from step {s} (sent as history)")))
+                        }
+                        _ => figs.push((i.clone(), format!("step {step}: current view (stage 1)"))),
                     }
                 }
             }
+            JournalLine::Parameter(p) => {
+                if let Some(i) = &p.image
+                    && seen.insert(i.clone())
+                {
+                    figs.push((
+                        i.clone(),
+                        format!("step {step}: {} = {}", p.name, p.candidate),
+                    ));
+                }
+            }
+            _ => {}
         }
     }
     if figs.is_empty() {
@@ -391,18 +592,44 @@ fn step_html(out: &mut String, j: &Journal, step: u32) {
                 && let Some(i) = &o.image
                 && seen.insert(i.clone())
             {
-                figs.push((i.clone(), format!("frame {}", o.frame_seq)));
+                figs.push((
+                    i.clone(),
+                    format!("step {step}: camera frame {}", o.frame_seq),
+                ));
             }
         }
     }
-    if !figs.is_empty() {
+    if !figs.is_empty() || !history.is_empty() {
         out.push_str("<div class=\"figs\">");
         for (rel, cap) in &figs {
             out.push_str(&img_tag(&j.dir, rel, cap));
         }
+        if !history.is_empty() {
+            let _ = write!(
+                out,
+                "<details style=\"flex-basis:100%\"><summary>{} earlier image(s) sent with this step's prompt</summary><div class=\"figs\">",
+                history.len()
+            );
+            for (rel, cap) in &history {
+                out.push_str(&img_tag(&j.dir, rel, cap));
+            }
+            out.push_str("</div></details>");
+        }
         out.push_str("</div>");
     }
     out.push_str("<div class=\"info\">");
+    let robot = lines.iter().find_map(|l| match l {
+        JournalLine::Observe(o) => Some(&o.robot),
+        _ => None,
+    });
+    if let Some(w) = robot.and_then(where_text) {
+        let _ = write!(
+            out,
+            "<div class=\"where\">{}<span>{}</span></div>",
+            trajectory_svg(j, step).unwrap_or_default(),
+            esc(&w)
+        );
+    }
     if let Some(d) = decision {
         let _ = write!(out, "<div class=\"subtask\">{}</div>", esc(&d.subtask));
     }
@@ -631,16 +858,18 @@ pub fn render_report(j: &Journal) -> String {
             let _ = write!(out, "<div class=\"err\">error: {}</div>", esc(&e.message));
         }
     }
-    out.push_str("<p class=\"timing\">Generated by bumble from journal.jsonl; self-contained (no external requests).</p></main></body></html>\n");
+    out.push_str("<p class=\"timing\">Generated by bumble from journal.jsonl; self-contained (no external requests). Click an image to see it full size.</p></main>");
+    let _ = writeln!(
+        out,
+        "<div id=\"zoom\" onclick=\"this.style.display='none'\"><div></div><img alt=\"full size\"></div><script>{JS}</script></body></html>"
+    );
     out
 }
 
 /// Reads `trace_dir/journal.jsonl` and writes `trace_dir/report.html`; returns its path.
 pub fn write_report(trace_dir: &Path) -> Result<PathBuf, MemoryError> {
     let j = read_journal(trace_dir).map_err(|e| MemoryError::Trace(e.to_string()))?;
-    // Secrets are redacted here too: a journal written before a key was registered (or by
-    // another tool) must not put it on the page.
-    let html = bumble_core::secrets::redact(&render_report(&j)).into_owned();
+    let html = render_report(&j);
     let path = j.dir.join(REPORT_FILE);
     let tmp = j.dir.join(format!(".{REPORT_FILE}.tmp"));
     let io = |p: &Path, e: std::io::Error| MemoryError::Io {

@@ -132,7 +132,11 @@ fn report_is_self_contained_and_shows_the_trace() {
         html.contains("tagged fragile &lt;script&gt;"),
         "text is escaped"
     );
-    assert!(!html.contains("<script>"));
+    assert_eq!(
+        html.matches("<script").count(),
+        1,
+        "only the page's own image viewer script"
+    );
     assert!(html.contains("guard veto") && html.contains("provider timed out"));
     assert!(html.contains("<details><summary>VLM attempts (2, 1 invalid)</summary>"));
     assert!(html.contains("skill_name must be one of"));
@@ -141,8 +145,17 @@ fn report_is_self_contained_and_shows_the_trace() {
         "prompt text embedded, escaped"
     );
     assert!(html.contains("2 journal line(s) could not be read"));
-    // images embedded: the stage-1 SoM image of step 1, the annotated object image of step 2
-    assert_eq!(html.matches("src=\"data:image/png;base64,").count(), 2);
+    // images embedded: the stage-1 SoM image of step 1, step 2's view and its object image;
+    // each opens full size on click and says which step it is from
+    assert_eq!(html.matches("src=\"data:image/png;base64,").count(), 3);
+    assert_eq!(html.matches("onclick=\"zoom(this)\"").count(), 3);
+    assert!(html.contains("step 1: current view (stage 1)") && html.contains("step 2: object = 3"));
+    // where the robot was: floor, pose and a small trajectory map
+    assert!(html.contains("floor 1, pose x 0.00 m, y 0.00 m, heading 0°"));
+    assert!(html.contains("<svg") && html.contains("trajectory on this floor up to step 1"));
+    // the judgement in words, the variant's flags in words
+    assert!(html.contains("not achieved") && html.contains("expected: diet soda"));
+    assert!(html.contains("bumble — images, chain-of-thought"));
     // self-contained: no external fetches of any kind
     for s in [
         "http://",
@@ -150,7 +163,7 @@ fn report_is_self_contained_and_shows_the_trace() {
         "src=\"images/",
         "<link",
         "@import",
-        "<script",
+        "<script src",
     ] {
         assert!(!html.contains(s), "report references {s}");
     }

@@ -405,6 +405,7 @@ fn to_segment(s: WireSegment, width: u32, height: u32, i: usize) -> Result<Segme
         bbox,
         mask: Arc::new(mask),
         tags: Vec::new(),
+        text: None,
     })
 }
 

@@ -9,7 +9,7 @@ pub mod post;
 
 pub use gsam::{GsamClient, GsamOptions};
 pub use overlay::{
-    ArrowStyle, MarkOptions, MarkRect, MarkRequest, PlacedMark, draw_arrow, draw_segment_marks,
-    fixed_mark, letters, tile_grid,
+    ArrowStyle, MarkOptions, MarkRect, MarkRequest, PlacedMark, TextGuard, draw_arrow,
+    draw_segment_marks, draw_segment_marks_clear_of, fixed_mark, letters, tile_grid,
 };
 pub use post::{Ground, Perceived, postprocess, postprocess_on};

@@ -1,15 +1,18 @@
 //! Set-of-Mark overlays: the numbered or lettered marks the VLM answers with, drawn on the
-//! camera image ([`draw_segment_marks`]), MoveBase and push arrows ([`draw_arrow`]), fixed marks
-//! such as a door's `left`/`right` ([`fixed_mark`]) and the lettered grid of landmark goal images
-//! ([`tile_grid`]).
+//! camera image ([`draw_segment_marks`], [`draw_segment_marks_clear_of`]), MoveBase and push
+//! arrows ([`draw_arrow`]), fixed marks such as a door's `left`/`right` ([`fixed_mark`]) and the
+//! lettered grid of landmark goal images ([`tile_grid`]).
 //!
-//! Marks are placed greedily in request order: each label tries positions at its segment's
-//! interior point and then spirals outward until it finds one inside the image that overlaps no
-//! label placed before it and covers no small segment. Small segments (buttons) get their label
-//! *beside* the segment with a leader line, never on it. Colours come from a fixed palette by
-//! mark order, so the same request always draws the same picture. Glyphs are rasterised once per
-//! size from the bundled DejaVu Sans Bold and then blitted, which keeps 25 marks well under a
-//! millisecond.
+//! Marks are placed greedily in request order (the Set-of-Mark paper's allocation, made to
+//! respect what a reader needs to see): each label tries positions at its segment's interior
+//! point and then spirals outward until it finds one inside the image that overlaps no label
+//! placed before it, covers no small segment and no printed text. Printed text comes from the
+//! perception backend's text detector as a mask ([`TextGuard`] keeps it visible under arrows and
+//! leader lines too). Small segments (buttons, cans) get their label *beside* the segment with a
+//! leader line that stops at the segment's edge, so their face stays fully visible. Colours
+//! come from a fixed palette by mark order, so the same request always draws the same picture.
+//! Glyphs are rasterised once per size from the bundled DejaVu Sans Bold and then blitted, which
+//! keeps 25 marks well under a millisecond.
 
 use ab_glyph::{Font, FontRef, PxScale, ScaleFont};
 use bumble_geom::Mask;
@@ -425,6 +428,60 @@ fn inflate(r: MarkRect, by: u32) -> MarkRect {
     }
 }
 
+/// Pixels no label may cover (printed text), with O(1) rectangle queries: a summed-area table.
+struct KeepClear {
+    w: usize,
+    sat: Vec<u32>,
+}
+
+/// Labels keep this many pixels away from printed text, so glyph edges stay crisp.
+const TEXT_MARGIN_PX: u32 = 2;
+
+impl KeepClear {
+    fn new(mask: Option<&Mask>, dims: (u32, u32)) -> Option<KeepClear> {
+        let mask = mask?;
+        let (w, h) = (dims.0 as usize, dims.1 as usize);
+        let mut sat = vec![0u32; (w + 1) * (h + 1)];
+        for y in 0..h {
+            let mut row = 0u32;
+            for x in 0..w {
+                row += u32::from(mask.get(x as u32, y as u32));
+                sat[(y + 1) * (w + 1) + x + 1] = sat[y * (w + 1) + x + 1] + row;
+            }
+        }
+        (sat[(w + 1) * (h + 1) - 1] > 0).then_some(KeepClear { w, sat })
+    }
+
+    /// Whether any kept-clear pixel lies in `r` grown by the margin.
+    fn hits(&self, r: &MarkRect) -> bool {
+        let h = self.sat.len() / (self.w + 1) - 1;
+        let x0 = r.x_px.saturating_sub(TEXT_MARGIN_PX) as usize;
+        let y0 = r.y_px.saturating_sub(TEXT_MARGIN_PX) as usize;
+        let x1 = ((r.right_px() + TEXT_MARGIN_PX) as usize).min(self.w);
+        let y1 = ((r.bottom_px() + TEXT_MARGIN_PX) as usize).min(h);
+        if x0 >= x1 || y0 >= y1 {
+            return false;
+        }
+        let at = |x: usize, y: usize| self.sat[y * (self.w + 1) + x];
+        at(x1, y1) + at(x0, y0) > at(x0, y1) + at(x1, y0)
+    }
+}
+
+/// What a candidate label position must keep clear of.
+struct Clear<'a> {
+    placed: &'a [MarkRect],
+    avoid: &'a [MarkRect],
+    text: Option<&'a KeepClear>,
+}
+
+impl Clear<'_> {
+    fn free(&self, r: &MarkRect) -> bool {
+        !self.placed.iter().any(|p| p.intersects(r))
+            && !self.avoid.iter().any(|p| p.intersects(r))
+            && !self.text.is_some_and(|t| t.hits(r))
+    }
+}
+
 /// Finds a free place for a label of `size`, trying centres best first: for an ordinary segment
 /// its anchor and then rings around it; for a small one the eight places beside its box first.
 /// Rings are generated lazily, so an uncrowded mark costs one or two tests.
@@ -433,12 +490,11 @@ fn place(
     small_box: Option<MarkRect>,
     size: (u32, u32),
     img: (u32, u32),
-    placed: &[MarkRect],
-    avoid: &[MarkRect],
+    clear: &Clear<'_>,
 ) -> Option<MarkRect> {
     let try_at = |cx: f64, cy: f64| {
         let r = rect_centred(cx, cy, size, img);
-        free(&r, placed, avoid).then_some(r)
+        clear.free(&r).then_some(r)
     };
     let (ax, ay) = (f64::from(anchor.0), f64::from(anchor.1));
     let (lw, lh) = (f64::from(size.0), f64::from(size.1));
@@ -488,19 +544,74 @@ fn place(
     None
 }
 
-fn free(r: &MarkRect, placed: &[MarkRect], avoid: &[MarkRect]) -> bool {
-    !placed.iter().any(|p| p.intersects(r)) && !avoid.iter().any(|p| p.intersects(r))
-}
-
 /// Draws `marks` on `img` and returns where each went, in request order. Labels never overlap
 /// each other and stay inside the image (unless the image cannot hold them, then `forced`);
-/// small segments are never covered by any label.
+/// small segments are never covered by any label. See [`draw_segment_marks_clear_of`] to keep
+/// printed text visible too.
 pub fn draw_segment_marks(
     img: &mut RgbImage,
     marks: &[MarkRequest<'_>],
     opts: MarkOptions,
 ) -> Vec<PlacedMark> {
+    draw_segment_marks_clear_of(img, marks, opts, None)
+}
+
+/// [`draw_segment_marks`] that also keeps every pixel of `text` (printed text and symbols, as a
+/// text detector found them) visible: no label is placed on it (a label that finds no room
+/// elsewhere overlaps another label rather than text), and leader lines and dots that cross it
+/// are drawn under it. Result: 0 mark pixels on text pixels.
+pub fn draw_segment_marks_clear_of(
+    img: &mut RgbImage,
+    marks: &[MarkRequest<'_>],
+    opts: MarkOptions,
+    text: Option<&Mask>,
+) -> Vec<PlacedMark> {
+    let guard = TextGuard::save(img, text);
+    let placed = draw_marks_inner(img, marks, opts, text);
+    guard.restore(img);
+    placed
+}
+
+/// Keeps printed text visible under whatever is drawn between [`TextGuard::save`] and
+/// [`TextGuard::restore`] (arrows, leader lines, fixed marks): it saves the pixels of the text
+/// mask and puts them back.
+#[derive(Debug, Clone, Default)]
+pub struct TextGuard {
+    saved: Vec<(u32, u32, Rgb<u8>)>,
+}
+
+impl TextGuard {
+    /// Saves the pixels of `img` under `text` (nothing when there is no mask).
+    pub fn save(img: &RgbImage, text: Option<&Mask>) -> TextGuard {
+        let Some(mask) = text else {
+            return TextGuard::default();
+        };
+        let (w, h) = img.dimensions();
+        TextGuard {
+            saved: mask
+                .iter()
+                .filter(|&(x, y)| x < w && y < h)
+                .map(|(x, y)| (x, y, *img.get_pixel(x, y)))
+                .collect(),
+        }
+    }
+
+    /// Puts the saved pixels back.
+    pub fn restore(&self, img: &mut RgbImage) {
+        for &(x, y, p) in &self.saved {
+            img.put_pixel(x, y, p);
+        }
+    }
+}
+
+fn draw_marks_inner(
+    img: &mut RgbImage,
+    marks: &[MarkRequest<'_>],
+    opts: MarkOptions,
+    text: Option<&Mask>,
+) -> Vec<PlacedMark> {
     let dims = img.dimensions();
+    let keep_clear = KeepClear::new(text, dims);
     let infos: Vec<MaskInfo> = marks.iter().map(|m| mask_info(m.mask)).collect();
     if opts.outlines {
         for (i, m) in marks.iter().enumerate() {
@@ -525,14 +636,27 @@ pub fn draw_segment_marks(
         let size = label_size(&m.id, font_px, opts.padding_px);
         let small_box = if m.small { info.bbox } else { None };
         let fits = size.0 <= dims.0 && size.1 <= dims.1;
+        let clear = Clear {
+            placed: &placed_rects,
+            avoid: &avoid,
+            text: keep_clear.as_ref(),
+        };
+        // no room anywhere: overlap another label rather than printed text or a small face
+        let crowded = Clear {
+            placed: &[],
+            avoid: &avoid,
+            text: keep_clear.as_ref(),
+        };
         let found = if fits {
-            place(info.anchor, small_box, size, dims, &placed_rects, &avoid)
-                .or_else(|| raster_search(info.anchor, size, dims, &placed_rects, &avoid))
+            place(info.anchor, small_box, size, dims, &clear)
+                .or_else(|| raster_search(info.anchor, size, dims, &clear))
+                .map(|r| (r, false))
+                .or_else(|| raster_search(info.anchor, size, dims, &crowded).map(|r| (r, true)))
         } else {
             None
         };
         let (rect, forced) = match found {
-            Some(r) => (r, false),
+            Some(found) => found,
             None => (
                 rect_centred(
                     f64::from(info.anchor.0),
@@ -551,9 +675,14 @@ pub fn draw_segment_marks(
             forced,
         });
     }
-    // leader lines first, so labels sit on top of them
-    for (i, (m, p)) in marks.iter().zip(&out).enumerate() {
-        if m.small || !p.rect.contains(p.anchor.0, p.anchor.1) {
+    // leader lines first, so labels sit on top of them; a small segment's line stops at its
+    // edge so its face stays visible
+    for (i, ((m, p), info)) in marks.iter().zip(&out).zip(&infos).enumerate() {
+        if m.small {
+            if let Some(b) = info.bbox {
+                draw_leader_to_edge(img, p.rect, inflate(b, 1), palette_colour(i));
+            }
+        } else if !p.rect.contains(p.anchor.0, p.anchor.1) {
             draw_leader(img, p, palette_colour(i));
         }
     }
@@ -581,8 +710,7 @@ fn raster_search(
     anchor: (u32, u32),
     size: (u32, u32),
     dims: (u32, u32),
-    placed: &[MarkRect],
-    avoid: &[MarkRect],
+    clear: &Clear<'_>,
 ) -> Option<MarkRect> {
     let step = 2u32;
     let mut best: Option<(u64, MarkRect)> = None;
@@ -596,7 +724,7 @@ fn raster_search(
                 width_px: size.0,
                 height_px: size.1,
             };
-            if free(&r, placed, avoid) {
+            if clear.free(&r) {
                 let dx = i64::from(x + size.0 / 2) - i64::from(anchor.0);
                 let dy = i64::from(y + size.1 / 2) - i64::from(anchor.1);
                 let d = (dx * dx + dy * dy) as u64;
@@ -620,6 +748,56 @@ fn draw_leader(img: &mut RgbImage, p: &PlacedMark, colour: Rgb<u8>) {
     draw_line_segment_mut(img, (ax + 1.0, ay), (nx + 1.0, ny), shadow);
     draw_line_segment_mut(img, (ax, ay), (nx, ny), colour);
     draw_filled_circle_mut(img, (p.anchor.0 as i32, p.anchor.1 as i32), 2, colour);
+}
+
+/// A leader line from the label `rect` to just outside `target` (a small segment's box, grown
+/// by a pixel): it points at the segment and touches none of its pixels.
+fn draw_leader_to_edge(img: &mut RgbImage, rect: MarkRect, target: MarkRect, colour: Rgb<u8>) {
+    let centre = |r: MarkRect| {
+        (
+            (f64::from(r.x_px) + f64::from(r.right_px())) / 2.0,
+            (f64::from(r.y_px) + f64::from(r.bottom_px())) / 2.0,
+        )
+    };
+    let (lx, ly) = centre(rect);
+    // the point of the target box nearest the label, one pixel outside it
+    let tx = lx.clamp(f64::from(target.x_px) - 1.0, f64::from(target.right_px()));
+    let ty = ly.clamp(f64::from(target.y_px) - 1.0, f64::from(target.bottom_px()));
+    // the label's point nearest that
+    let sx = tx.clamp(
+        f64::from(rect.x_px),
+        f64::from(rect.right_px().saturating_sub(1)),
+    );
+    let sy = ty.clamp(
+        f64::from(rect.y_px),
+        f64::from(rect.bottom_px().saturating_sub(1)),
+    );
+    if target.contains(sx as u32, sy as u32) {
+        return;
+    }
+    let (sx, sy, tx, ty) = (sx as f32, sy as f32, tx as f32, ty as f32);
+    let shadow = contrasting(colour);
+    let (w, h) = img.dimensions();
+    let mut put = |x: f32, y: f32, c: Rgb<u8>| {
+        let (xi, yi) = (x.round() as i64, y.round() as i64);
+        if xi >= 0 && yi >= 0 && (xi as u32) < w && (yi as u32) < h {
+            let (xu, yu) = (xi as u32, yi as u32);
+            if !target.contains(xu, yu) {
+                img.put_pixel(xu, yu, c);
+            }
+        }
+    };
+    let n = ((tx - sx).abs().max((ty - sy).abs()).ceil() as i32).max(1);
+    for k in 0..=n {
+        let t = k as f32 / n as f32;
+        let (x, y) = (sx + (tx - sx) * t, sy + (ty - sy) * t);
+        put(x + 1.0, y, shadow);
+        put(x, y + 1.0, shadow);
+    }
+    for k in 0..=n {
+        let t = k as f32 / n as f32;
+        put(sx + (tx - sx) * t, sy + (ty - sy) * t, colour);
+    }
 }
 
 /// Draws the outline of `mask` (pixels with a 4-neighbour outside the mask) in `colour`.
@@ -801,11 +979,14 @@ pub fn fixed_mark(img: &mut RgbImage, x_frac: f64, y_frac: f64, label: &str) -> 
 }
 
 /// A grid of labelled tiles (the lettered landmark goal images): `cols` per row, each image
-/// scaled to fit `tile_size` (width, height) keeping its aspect, its label in the top-left
-/// corner. An empty list gives one blank tile.
+/// scaled to fit `tile_size` (width, height) keeping its aspect, its label in a caption strip
+/// *above* the picture, so no label ever hides part of a landmark view (which may show printed
+/// signs). An empty list gives one blank tile.
 pub fn tile_grid(tiles: &[(String, RgbImage)], cols: u32, tile_size: (u32, u32)) -> RgbImage {
     let gap = 6u32;
     let (tw, th) = (tile_size.0.max(8), tile_size.1.max(8));
+    let font_px = (th as f32 / 8.0).clamp(14.0, 32.0);
+    let strip_h = label_size("A", font_px, 3).1;
     let cols = cols
         .max(1)
         .min(u32::try_from(tiles.len()).unwrap_or(u32::MAX).max(1));
@@ -813,11 +994,19 @@ pub fn tile_grid(tiles: &[(String, RgbImage)], cols: u32, tile_size: (u32, u32))
         .unwrap_or(u32::MAX)
         .div_ceil(cols)
         .max(1);
-    let (w, h) = (cols * tw + (cols + 1) * gap, rows * th + (rows + 1) * gap);
+    let cell_h = strip_h + th;
+    let (w, h) = (
+        cols * tw + (cols + 1) * gap,
+        rows * cell_h + (rows + 1) * gap,
+    );
     let mut out = RgbImage::from_pixel(w, h, Rgb([40, 40, 40]));
     for (i, (label, tile)) in tiles.iter().enumerate() {
         let i = u32::try_from(i).unwrap_or(u32::MAX);
-        let (cx, cy) = (gap + (i % cols) * (tw + gap), gap + (i / cols) * (th + gap));
+        let (cx, cy) = (
+            gap + (i % cols) * (tw + gap),
+            gap + (i / cols) * (cell_h + gap),
+        );
+        let py = cy + strip_h;
         if tile.width() > 0 && tile.height() > 0 {
             let s = (f64::from(tw) / f64::from(tile.width()))
                 .min(f64::from(th) / f64::from(tile.height()));
@@ -831,16 +1020,15 @@ pub fn tile_grid(tiles: &[(String, RgbImage)], cols: u32, tile_size: (u32, u32))
                 &mut out,
                 &scaled,
                 i64::from(cx + (tw - sw) / 2),
-                i64::from(cy + (th - sh) / 2),
+                i64::from(py + (th - sh) / 2),
             );
         }
-        let font_px = (th as f32 / 8.0).clamp(14.0, 32.0);
         let size = label_size(label, font_px, 3);
         let rect = MarkRect {
             x_px: cx,
             y_px: cy,
             width_px: size.0.min(tw),
-            height_px: size.1.min(th),
+            height_px: strip_h,
         };
         draw_label(
             &mut out,
@@ -852,4 +1040,20 @@ pub fn tile_grid(tiles: &[(String, RgbImage)], cols: u32, tile_size: (u32, u32))
         );
     }
     out
+}
+
+/// The picture area of tile `i` in a [`tile_grid`] of the same arguments (below its caption).
+pub fn tile_picture_rect(i: usize, cols: u32, tile_size: (u32, u32)) -> MarkRect {
+    let gap = 6u32;
+    let (tw, th) = (tile_size.0.max(8), tile_size.1.max(8));
+    let font_px = (th as f32 / 8.0).clamp(14.0, 32.0);
+    let strip_h = label_size("A", font_px, 3).1;
+    let cols = cols.max(1);
+    let i = u32::try_from(i).unwrap_or(u32::MAX);
+    MarkRect {
+        x_px: gap + (i % cols) * (tw + gap),
+        y_px: gap + (i / cols) * (strip_h + th + gap) + strip_h,
+        width_px: tw,
+        height_px: th,
+    }
 }

@@ -42,6 +42,9 @@ pub struct Perceived {
     pub pixel: (u32, u32),
     /// Safety tags copied from [`Segment::tags`].
     pub tags: Vec<String>,
+    /// The colour a captioner would name for the segment (`red`, `light grey`), from the median
+    /// of its pixels in the frame; None when the mask does not fit the image.
+    pub colour: Option<String>,
     /// Why back-projection could not run (mask or depth of the wrong size), if it could not.
     pub problem: Option<String>,
 }
@@ -82,6 +85,8 @@ impl Perceived {
             "centroid_map": self.centroid_map,
             "distance_m": self.distance_m,
             "label": self.segment.label,
+            "text": self.segment.text,
+            "colour": self.colour,
         })
     }
 }
@@ -151,9 +156,11 @@ fn one(
         nearest_ground: None,
         pixel: (0, 0),
         tags,
+        colour: None,
         problem: None,
         segment,
     };
+    out.colour = colour_of(frame, &out.segment.mask);
     let mask = out.segment.mask.clone();
     let view = match view.as_ref().map(|v| v.check_mask(&mask).map(|()| v)) {
         Ok(Ok(v)) => v,
@@ -210,6 +217,96 @@ fn one(
         }
     }
     out
+}
+
+/// Pixels sampled per segment for its colour.
+const COLOUR_SAMPLES: usize = 400;
+
+/// The colour name of the median pixel of `mask` in `frame` (per channel, so printed ink and
+/// highlights do not shift it).
+fn colour_of(frame: &Frame, mask: &bumble_geom::Mask) -> Option<String> {
+    let (w, h) = (frame.width, frame.height);
+    let n = mask.count();
+    if n == 0 || mask.width() != w || mask.height() != h || frame.rgb.len() != (w * h * 3) as usize
+    {
+        return None;
+    }
+    let stride = n.div_ceil(COLOUR_SAMPLES).max(1);
+    let mut ch: [Vec<u8>; 3] = [Vec::new(), Vec::new(), Vec::new()];
+    for (x, y) in mask.iter().step_by(stride) {
+        let i = (y * w + x) as usize * 3;
+        for (c, v) in ch.iter_mut().zip(&frame.rgb[i..i + 3]) {
+            c.push(*v);
+        }
+    }
+    let med = |v: &mut Vec<u8>| {
+        v.sort_unstable();
+        v[v.len() / 2]
+    };
+    let [mut r, mut g, mut b] = ch;
+    Some(colour_name([med(&mut r), med(&mut g), med(&mut b)]).to_string())
+}
+
+/// A plain colour name for an RGB value, the words people use for objects: greys by lightness,
+/// brown / beige for dark or pale oranges, otherwise the hue.
+pub fn colour_name(rgb: [u8; 3]) -> &'static str {
+    let [r, g, b] = rgb.map(|v| f64::from(v) / 255.0);
+    let max = r.max(g).max(b);
+    let min = r.min(g).min(b);
+    let (v, c) = (max, max - min);
+    let s = if max > 0.0 { c / max } else { 0.0 };
+    if v < 0.15 {
+        return "black";
+    }
+    if s < 0.18 || c < 0.08 {
+        return match v {
+            v if v > 0.85 => "white",
+            v if v > 0.6 => "light grey",
+            v if v > 0.35 => "grey",
+            _ => "dark grey",
+        };
+    }
+    let hue = if max == r {
+        60.0 * (((g - b) / c).rem_euclid(6.0))
+    } else if max == g {
+        60.0 * ((b - r) / c + 2.0)
+    } else {
+        60.0 * ((r - g) / c + 4.0)
+    };
+    match hue {
+        h if !(15.0..345.0).contains(&h) => {
+            if v < 0.45 && s < 0.7 {
+                "brown"
+            } else if s < 0.45 && v > 0.75 {
+                "pink"
+            } else {
+                "red"
+            }
+        }
+        h if h < 45.0 => {
+            if v < 0.65 {
+                "brown"
+            } else if s < 0.35 {
+                "beige"
+            } else {
+                "orange"
+            }
+        }
+        h if h < 70.0 => {
+            if v < 0.55 {
+                "olive"
+            } else if s < 0.35 {
+                "beige"
+            } else {
+                "yellow"
+            }
+        }
+        h if h < 160.0 => "green",
+        h if h < 200.0 => "cyan",
+        h if h < 260.0 => "blue",
+        h if h < 300.0 => "purple",
+        _ => "pink",
+    }
 }
 
 fn nearest_ground(g: Ground<'_>, points_map: &[Point3<f64>], base: Pose2) -> Option<Pose2> {

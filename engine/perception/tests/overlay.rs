@@ -142,16 +142,13 @@ fn small_segments_get_marks_beside_them_never_on_them() {
             }
         }
     }
-    // the button pixels themselves are untouched except by leader-line dots at their anchors
+    // the button pixels themselves are untouched: leader lines stop at their edge
     let b = buttons[0].bbox().expect("box");
     let untouched = (b.x_min..=b.x_max)
         .flat_map(|x| (b.y_min..=b.y_max).map(move |y| (x, y)))
         .filter(|&(x, y)| img.get_pixel(x, y) == before.get_pixel(x, y))
         .count();
-    assert!(
-        untouched > 50,
-        "button mostly visible: {untouched} of 100 pixels untouched"
-    );
+    assert_eq!(untouched, 100, "button fully visible");
     for (i, p) in placed.iter().enumerate() {
         for q in &placed[i + 1..] {
             assert!(!p.rect.intersects(&q.rect));
@@ -279,10 +276,141 @@ fn arrows_fixed_marks_and_tiles() {
         })
         .collect();
     let grid = tile_grid(&tiles, 3, (160, 120));
-    assert_eq!(grid.dimensions(), (3 * 160 + 4 * 6, 2 * 120 + 3 * 6));
+    let last = bumble_perception::overlay::tile_picture_rect(4, 3, (160, 120));
+    assert_eq!(grid.dimensions(), (3 * 160 + 4 * 6, last.bottom_px() + 6));
     // the middle of tile B (column 1, row 0) carries that tile's colour
-    assert_eq!(*grid.get_pixel(6 + 166 + 80, 6 + 60), Rgb([40, 100, 200]));
+    let b = bumble_perception::overlay::tile_picture_rect(1, 3, (160, 120));
+    assert_eq!(b.x_px, 6 + 166);
+    assert_eq!(
+        *grid.get_pixel(b.x_px + 80, b.y_px + 60),
+        Rgb([40, 100, 200])
+    );
     let _ = grid.save(std::env::temp_dir().join("bumble-tiles.png"));
     let empty = tile_grid(&[], 4, (100, 80));
-    assert_eq!(empty.dimensions(), (112, 92));
+    let e = bumble_perception::overlay::tile_picture_rect(0, 4, (100, 80));
+    assert_eq!(empty.dimensions(), (112, e.bottom_px() + 6));
+}
+
+/// A panel of three buttons whose printed digits fill most of each face: no label, leader line
+/// or dot lands on a digit pixel or inside a button, and each label is beside its button.
+#[test]
+fn marks_never_cover_printed_text_or_a_button_face() {
+    let buttons: Vec<Mask> = (0..3u32)
+        .map(|i| boxed(300, 150 + i * 60, 340, 190 + i * 60))
+        .collect();
+    // "digits": the middle of each button, and a sign to the right of the panel
+    let mut text = Mask::new(W, H);
+    for i in 0..3u32 {
+        for y in 158 + i * 60..183 + i * 60 {
+            for x in 310..330 {
+                text.set(x, y, true);
+            }
+        }
+    }
+    for y in 200..215 {
+        for x in 350..420 {
+            text.set(x, y, true);
+        }
+    }
+    let reqs: Vec<MarkRequest> = buttons
+        .iter()
+        .enumerate()
+        .map(|(i, m)| MarkRequest {
+            id: letters(i),
+            mask: m,
+            small: true,
+        })
+        .collect();
+    let before = scene();
+    let mut img = before.clone();
+    let placed = bumble_perception::draw_segment_marks_clear_of(
+        &mut img,
+        &reqs,
+        MarkOptions::default(),
+        Some(&text),
+    );
+    for p in &placed {
+        assert!(!p.forced, "mark {} forced", p.id);
+        for (x, y) in text.iter() {
+            assert!(!p.rect.contains(x, y), "label {} on text ({x}, {y})", p.id);
+        }
+    }
+    for (x, y, px) in img.enumerate_pixels() {
+        if px != before.get_pixel(x, y) {
+            assert!(!text.get(x, y), "mark pixel on text at ({x}, {y})");
+            for b in &buttons {
+                assert!(!b.get(x, y), "mark pixel on a button face at ({x}, {y})");
+            }
+        }
+    }
+    assert!(img != before, "marks were drawn");
+}
+
+/// Labels placed without a free spot keep off text even when they must overlap each other.
+#[test]
+fn a_crowded_image_overlaps_labels_rather_than_text() {
+    let mut text = Mask::new(60, 40);
+    for y in 0..40 {
+        for x in 0..30 {
+            text.set(x, y, true);
+        }
+    }
+    let seg = Mask::from_box(
+        60,
+        40,
+        PixelBox {
+            x_min: 5,
+            y_min: 5,
+            x_max: 25,
+            y_max: 35,
+        },
+    );
+    let reqs: Vec<MarkRequest> = (0..6)
+        .map(|i| MarkRequest {
+            id: (i + 1).to_string(),
+            mask: &seg,
+            small: false,
+        })
+        .collect();
+    let mut img = RgbImage::from_pixel(60, 40, Rgb([90, 90, 90]));
+    let placed = bumble_perception::draw_segment_marks_clear_of(
+        &mut img,
+        &reqs,
+        MarkOptions::default(),
+        Some(&text),
+    );
+    assert!(
+        placed.iter().any(|p| p.forced),
+        "the image is too small for six labels"
+    );
+    for p in &placed {
+        assert!(
+            p.rect.x_px >= 30,
+            "label {} at {:?} covers text",
+            p.id,
+            p.rect
+        );
+    }
+}
+
+/// Tile letters sit in a caption strip above each landmark picture, never on it.
+#[test]
+fn tile_letters_never_cover_the_landmark_picture() {
+    let tiles: Vec<(String, RgbImage)> = (0..5)
+        .map(|i| (letters(i), RgbImage::from_pixel(64, 48, Rgb([10, 200, 30]))))
+        .collect();
+    let grid = tile_grid(&tiles, 3, (120, 90));
+    for i in 0..5 {
+        let r = bumble_perception::overlay::tile_picture_rect(i, 3, (120, 90));
+        // the picture fills its rect (aspect 4:3 in 120 x 90): every pixel is the tile's green
+        for y in r.y_px..r.bottom_px() {
+            for x in r.x_px..r.right_px() {
+                assert_eq!(
+                    grid.get_pixel(x, y),
+                    &Rgb([10, 200, 30]),
+                    "tile {i} pixel ({x}, {y}) is not the picture"
+                );
+            }
+        }
+    }
 }

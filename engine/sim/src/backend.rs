@@ -57,6 +57,10 @@ impl Perception for SimPerception {
     fn segments(&mut self, frame: &Frame, query: &str) -> Result<Vec<Segment>, PerceptionError> {
         self.handle.lock().segments(frame, query)
     }
+
+    fn text_mask(&mut self, frame: &Frame) -> Result<Option<bumble_geom::Mask>, PerceptionError> {
+        self.handle.lock().text_mask(frame).map(Some)
+    }
 }
 
 /// Judges a task's success predicate on the simulator's state.

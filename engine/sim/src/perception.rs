@@ -1,7 +1,11 @@
 //! Ground-truth perception: the segments Grounded-SAM would return for the queries skills use
 //! (`all objects`, `buttons`, `door`), with masks taken from the instance buffer of the frame.
-//! A segment's label is the query's noun and its tags are only the safety tags a detector
-//! would also report, so no category, id or attribute leaks to the decider.
+//! A segment's label is the phrase an open-vocabulary detector would return for it: the
+//! object's category phrase (`soda can`) for `all objects` (as Grounded-SAM queried with the
+//! category vocabulary returns the phrase that matched), `button` / `door` for those queries,
+//! the query's own noun for a free-text query. Its text is the printed text the renderer drew on
+//! it when that is large enough to read, and its tags are only the safety tags a detector would
+//! also report; no id or hidden attribute leaks to the decider.
 
 use crate::world::{Sim, Thing};
 use bumble_core::{Frame, PerceptionError, Segment};
@@ -102,7 +106,7 @@ impl Sim {
             ))
         })?;
         let kind = QueryKind::of(query);
-        let label = query_label(query);
+        let query_phrase = query_label(query);
         let mut pixels: BTreeMap<u32, Vec<u32>> = BTreeMap::new();
         let mut relevant: BTreeMap<u32, bool> = BTreeMap::new();
         for (i, &id) in stored.instance.iter().enumerate() {
@@ -146,10 +150,24 @@ impl Sim {
                 }
                 _ => Vec::new(),
             };
+            let label = match (&kind, self.thing(id)) {
+                (QueryKind::Objects, Some(Thing::Object(i))) => {
+                    self.objects[i].category.replace('_', " ")
+                }
+                (QueryKind::Buttons, _) => "button".to_string(),
+                (QueryKind::Doors, _) => "door".to_string(),
+                _ => query_phrase.clone(),
+            };
+            let text = stored
+                .texts
+                .iter()
+                .find(|t| t.instance == id && t.legible())
+                .map(|t| t.text.clone());
             out.push((
                 id,
                 Segment {
-                    label: label.clone(),
+                    label,
+                    text,
                     score: 0.95 - 0.1 * noise,
                     bbox,
                     mask: Arc::new(mask),
@@ -159,5 +177,25 @@ impl Sim {
         }
         out.sort_by(|a, b| b.1.score.total_cmp(&a.1.score).then(a.0.cmp(&b.0)));
         Ok(out.into_iter().map(|(_, s)| s).collect())
+    }
+
+    /// The text mask of `frame`: every pixel the renderer printed text or a symbol on (the
+    /// ground truth a text detector approximates).
+    pub fn text_mask(&self, frame: &Frame) -> Result<Mask, PerceptionError> {
+        let stored = self.stored_frame(frame.seq).ok_or_else(|| {
+            PerceptionError(format!(
+                "frame {} is not one of the simulator's last frames",
+                frame.seq
+            ))
+        })?;
+        let w = stored.width.max(1);
+        let h = (stored.text_mask.len() / w as usize) as u32;
+        let mut mask = Mask::new(w, h);
+        for (i, &t) in stored.text_mask.iter().enumerate() {
+            if t {
+                mask.set(i as u32 % w, i as u32 / w, true);
+            }
+        }
+        Ok(mask)
     }
 }

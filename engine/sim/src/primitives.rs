@@ -78,6 +78,8 @@ impl Sim {
             instance: Arc::new(out.instance),
             depth_m: depth.clone(),
             width: out.width,
+            text_mask: Arc::new(out.text_mask),
+            texts: Arc::new(out.texts),
         });
         while self.frames.len() > KEPT_FRAMES {
             self.frames.pop_front();

@@ -30,6 +30,9 @@ const NEAR_M: f64 = 0.05;
 const MAX_RAY_M: f64 = 60.0;
 /// Labels smaller than this (font height in pixels) are not drawn.
 const MIN_TEXT_PX: f32 = 8.0;
+/// Printed text at least this tall (font height in pixels) is legible: a reader (OCR, a
+/// captioner, a VLM) can make it out.
+pub const LEGIBLE_TEXT_PX: f32 = 11.0;
 
 /// The walls of one floor in a form the ray caster reads quickly.
 #[derive(Debug, Clone)]
@@ -172,6 +175,26 @@ pub struct Prim {
     pub marking: Option<Marking>,
 }
 
+/// Printed text (or a printed symbol) the renderer drew on one thing's face.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DrawnText {
+    /// The thing it is printed on.
+    pub instance: u32,
+    /// What it says (`▲` / `▼` for call-button arrows).
+    pub text: String,
+    /// The font height it was drawn at, pixels (symbols: their height).
+    pub font_px: f32,
+    /// How many pixels of ink it left in the image (0 when fully hidden).
+    pub ink_px: u32,
+}
+
+impl DrawnText {
+    /// Whether it is large enough to read.
+    pub fn legible(&self) -> bool {
+        self.font_px >= LEGIBLE_TEXT_PX && self.ink_px > 0
+    }
+}
+
 /// A rendered frame.
 #[derive(Debug, Clone)]
 pub struct RenderOutput {
@@ -185,6 +208,11 @@ pub struct RenderOutput {
     pub depth_m: Vec<f32>,
     /// Instance id per pixel.
     pub instance: Vec<u32>,
+    /// Per pixel: printed text or a printed symbol was drawn there (the text mask; marks
+    /// drawn on the image later must never cover these pixels).
+    pub text_mask: Vec<bool>,
+    /// Every printed text drawn, in drawing order.
+    pub texts: Vec<DrawnText>,
 }
 
 impl RenderOutput {
@@ -423,6 +451,7 @@ struct Buffers<'a> {
     rgb: &'a mut [u8],
     depth: &'a mut [f32],
     inst: &'a mut [u32],
+    text: &'a mut [bool],
 }
 
 /// Rasterises a triangle with perspective-correct depth: vertices are (u, v, 1/z).
@@ -500,6 +529,8 @@ impl Renderer {
         let mut rgb = vec![0u8; n * 3];
         let mut depth = vec![f32::INFINITY; n];
         let mut inst = vec![INSTANCE_NONE; n];
+        let mut text_mask = vec![false; n];
+        let mut texts = Vec::new();
         if let Some(cache) = self.cache.as_ref() {
             background(cache, camera, base, walls, &mut rgb, &mut depth, &mut inst);
         }
@@ -513,6 +544,7 @@ impl Renderer {
                 rgb: &mut rgb,
                 depth: &mut depth,
                 inst: &mut inst,
+                text: &mut text_mask,
             };
             let light = Vector3::new(0.35, 0.25, 1.0).normalize();
             for prim in prims {
@@ -556,8 +588,11 @@ impl Renderer {
                 }
             }
             for prim in prims {
-                if let Some(marking) = &prim.marking {
-                    self.draw_marking(&mut buf, camera, &map_to_cam, cam_pos, prim, marking);
+                if let Some(marking) = &prim.marking
+                    && let Some(t) =
+                        self.draw_marking(&mut buf, camera, &map_to_cam, cam_pos, prim, marking)
+                {
+                    texts.push(t);
                 }
             }
         }
@@ -573,6 +608,8 @@ impl Renderer {
             rgb,
             depth_m: depth,
             instance: inst,
+            text_mask,
+            texts,
         }
     }
 
@@ -637,23 +674,19 @@ impl Renderer {
         cam: Point3<f64>,
         prim: &Prim,
         marking: &Marking,
-    ) {
-        let Some(quad) = Self::label_quad(&prim.shape, cam) else {
-            return;
-        };
+    ) -> Option<DrawnText> {
+        let quad = Self::label_quad(&prim.shape, cam)?;
         let k = camera.intrinsics;
         let mut lo = [f64::INFINITY; 2];
         let mut hi = [f64::NEG_INFINITY; 2];
         for p in quad {
-            let Some(px) = k.project(map_to_cam * p) else {
-                return;
-            };
+            let px = k.project(map_to_cam * p)?;
             lo = [lo[0].min(px.x), lo[1].min(px.y)];
             hi = [hi[0].max(px.x), hi[1].max(px.y)];
         }
         let (bw, bh) = (hi[0] - lo[0], hi[1] - lo[1]);
         if bw < MIN_TEXT_PX as f64 || bh < MIN_TEXT_PX as f64 {
-            return;
+            return None;
         }
         let lum = 0.3 * f64::from(prim.color[0])
             + 0.59 * f64::from(prim.color[1])
@@ -678,6 +711,7 @@ impl Renderer {
                     tip.min(base).floor().max(0.0) as usize,
                     (tip.max(base).ceil() as usize).min(buf.h),
                 );
+                let mut ink_px = 0u32;
                 for y in y0..y1 {
                     let fy = y as f64 + 0.5;
                     let frac = ((fy - tip) / (base - tip)).clamp(0.0, 1.0);
@@ -690,17 +724,23 @@ impl Renderer {
                         let i = y * buf.w + x;
                         if buf.inst[i] == prim.instance {
                             buf.rgb[i * 3..i * 3 + 3].copy_from_slice(&ink);
+                            buf.text[i] = true;
+                            ink_px += 1;
                         }
                     }
                 }
+                Some(DrawnText {
+                    instance: prim.instance,
+                    text: if up { "▲" } else { "▼" }.to_string(),
+                    font_px: (2.0 * s) as f32,
+                    ink_px,
+                })
             }
             Marking::Text(text) => {
-                let Some(font) = self.font.as_ref() else {
-                    return;
-                };
+                let font = self.font.as_ref()?;
                 let words: Vec<&str> = text.split_whitespace().collect();
                 if words.is_empty() {
-                    return;
+                    return None;
                 }
                 let one_line = vec![words.join(" ")];
                 let per_word: Vec<String> = words.iter().map(|s| s.to_string()).collect();
@@ -730,8 +770,9 @@ impl Renderer {
                 };
                 let px = px.min(64.0);
                 if px < MIN_TEXT_PX {
-                    return;
+                    return None;
                 }
+                let mut ink_px = 0u32;
                 let sf = font.as_scaled(PxScale::from(px));
                 let line_h = px * 1.1;
                 let total_h = line_h * lines.len() as f32;
@@ -771,9 +812,19 @@ impl Renderer {
                             for (px, ink) in buf.rgb[i * 3..i * 3 + 3].iter_mut().zip(ink) {
                                 *px = (f32::from(*px) * (1.0 - c) + f32::from(ink) * c) as u8;
                             }
+                            if !buf.text[i] {
+                                buf.text[i] = true;
+                                ink_px += 1;
+                            }
                         });
                     }
                 }
+                Some(DrawnText {
+                    instance: prim.instance,
+                    text: words.join(" "),
+                    font_px: px,
+                    ink_px,
+                })
             }
         }
     }

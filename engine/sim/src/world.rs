@@ -310,6 +310,10 @@ pub struct StoredFrame {
     pub depth_m: Arc<Vec<f32>>,
     /// Width.
     pub width: u32,
+    /// Per pixel: printed text was drawn there (see [`RenderOutput::text_mask`]).
+    pub text_mask: Arc<Vec<bool>>,
+    /// The printed texts drawn, with the thing each is on.
+    pub texts: Arc<Vec<crate::render::DrawnText>>,
 }
 
 /// The whole simulator state.

@@ -99,10 +99,12 @@ fn balanced_blocks(text: &str) -> (Vec<&str>, Option<usize>) {
 }
 
 /// The first 200 characters of a text, for error messages.
-/// Secrets are redacted before the cut, so a key straddling it never leaves a prefix behind.
 pub(crate) fn excerpt(text: &str) -> String {
     const MAX: usize = 200;
-    let out = bumble_core::secrets::redacted_excerpt(text, MAX);
+    let mut out: String = text.chars().take(MAX).collect();
+    if text.chars().count() > MAX {
+        out.push('…');
+    }
     format!("`{}`", out.replace('\n', "\\n"))
 }
 

@@ -54,7 +54,10 @@ pub fn generate(param: &Parameter, ctx: &mut GenContext<'_>) -> Result<Generated
     let step_m = param.step_m.unwrap_or(0.3);
     let base = ctx.obs.state.pose;
     let camera = ctx.obs.frame.camera;
+    let text = super::segments::text_mask(&mut *ctx.perception, &ctx.obs.frame, ctx.step);
     let mut image = ctx.image.clone();
+    // printed text stays visible under the arrows and their labels
+    let guard = bumble_perception::TextGuard::save(&image, text.as_deref());
     let (w, h) = (image.width() as f32, image.height() as f32);
     let origin = (ORIGIN_FRAC.0 * w, ORIGIN_FRAC.1 * h);
     let mut candidates = Vec::new();
@@ -103,6 +106,7 @@ pub fn generate(param: &Parameter, ctx: &mut GenContext<'_>) -> Result<Generated
             },
         });
     }
+    guard.restore(&mut image);
     Ok(Generated {
         candidates,
         image,

@@ -11,7 +11,10 @@ pub fn generate(param: &Parameter, ctx: &mut GenContext<'_>) -> Result<Generated
     if marks.is_empty() {
         return Err("a fixed_marks parameter needs at least one mark".into());
     }
+    let text = super::segments::text_mask(&mut *ctx.perception, &ctx.obs.frame, ctx.step);
     let mut image = ctx.image.clone();
+    // printed text stays visible under the arrows and their labels
+    let guard = bumble_perception::TextGuard::save(&image, text.as_deref());
     let candidates = marks
         .iter()
         .map(|m| {
@@ -26,6 +29,7 @@ pub fn generate(param: &Parameter, ctx: &mut GenContext<'_>) -> Result<Generated
             }
         })
         .collect();
+    guard.restore(&mut image);
     Ok(Generated {
         candidates,
         image,

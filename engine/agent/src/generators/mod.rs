@@ -95,6 +95,27 @@ pub struct Candidate {
     pub binding: Binding,
 }
 
+impl Candidate {
+    /// What the id stands for in a few words, when the id alone does not say: the landmark's
+    /// name (`kitchen_3`), an object's label and distance (`soda can "DIET COLA", 0.64 m`);
+    /// `None` for ids that are their own meaning (directions, floors, `left`).
+    pub fn meaning(&self) -> Option<String> {
+        if let Some(l) = self.payload.get("landmark").and_then(Value::as_str) {
+            return (l != self.id).then(|| l.to_string());
+        }
+        let label = self.payload.get("label").and_then(Value::as_str)?;
+        let mut m = label.to_string();
+        if let Some(t) = self.payload.get("text").and_then(Value::as_str) {
+            m.push_str(&format!(" \"{t}\""));
+        }
+        match self.distance_m {
+            Some(d) => m.push_str(&format!(", {d:.2} m")),
+            None => m.push_str(", distance unknown"),
+        }
+        Some(m)
+    }
+}
+
 /// A generator's result.
 #[derive(Debug, Clone)]
 pub struct Generated {
@@ -113,6 +134,8 @@ pub struct Generated {
 pub struct StepCache {
     /// Post-processed segments by query.
     pub perceived: BTreeMap<String, Vec<Perceived>>,
+    /// The frame's text mask once asked for (inner `None`: no text detector).
+    pub text_mask: Option<Option<std::sync::Arc<bumble_geom::Mask>>>,
 }
 
 /// What lives for the whole trial (decoded landmark images, tile grids per floor).

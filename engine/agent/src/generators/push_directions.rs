@@ -45,7 +45,10 @@ pub fn generate(param: &Parameter, ctx: &mut GenContext<'_>) -> Result<Generated
     };
     let camera = ctx.obs.frame.camera;
     let grid = ctx.world.floor(ctx.obs.state.floor).map(|f| &f.grid);
+    let text = super::segments::text_mask(&mut *ctx.perception, &ctx.obs.frame, ctx.step);
     let mut image = ctx.image.clone();
+    // printed text stays visible under the arrows and their labels
+    let guard = bumble_perception::TextGuard::save(&image, text.as_deref());
     let project = |x: f64, y: f64| {
         camera
             .project_map(base, Point3::new(x, y, c[2]))
@@ -97,6 +100,7 @@ pub fn generate(param: &Parameter, ctx: &mut GenContext<'_>) -> Result<Generated
             },
         });
     }
+    guard.restore(&mut image);
     Ok(Generated {
         candidates,
         image,

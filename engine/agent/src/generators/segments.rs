@@ -1,14 +1,33 @@
 //! `segments {query}`: perception segments for a query (`all objects`, `buttons`, `door`),
-//! post-processed into distances, drawn as numbered marks (`1`, `2`, … — any number of them).
-//! Small segments (buttons) get their mark beside them. Without Set-of-Mark the VLM describes
-//! the object in words and [`resolve_description`] re-queries perception with that text.
+//! post-processed into distances, drawn as marks. Objects get numbers (`1`, `2`, …); buttons get
+//! letters (`A`, `B`, …) in panel order, top to bottom then left to right, because button
+//! faces carry printed digits a numbered mark would be confused with. Small segments (buttons,
+//! cans) get their mark beside them with a leader line, and no mark covers printed text when
+//! perception has a text detector ([`text_mask`]). Without Set-of-Mark the VLM describes the
+//! object in words and [`resolve_description`] re-queries perception with that text.
 
 use super::{Binding, Candidate, GenContext, Generated};
 use bumble_bundle::model::Parameter;
-use bumble_perception::{MarkOptions, MarkRequest, Perceived, draw_segment_marks, postprocess_on};
+use bumble_core::{Frame, Perception};
+use bumble_geom::Mask;
+use bumble_perception::{
+    MarkOptions, MarkRequest, Perceived, draw_segment_marks_clear_of, letters, postprocess_on,
+};
+use std::sync::Arc;
 
 /// Segments smaller than this many pixels get their mark beside them, not on them.
 pub const SMALL_SEGMENT_PX: usize = 900;
+/// Segments whose box is smaller than this (pixels, about 90 × 90) are small objects too: a
+/// can at arm's length, whose face (label, colour) the VLM must see whole.
+pub const SMALL_BOX_PX: u32 = 8_000;
+
+/// Whether a segment's mark goes beside it with a leader line (buttons always: their face is
+/// what the VLM reads).
+pub fn mark_beside(p: &Perceived, query: &str) -> bool {
+    let b = p.segment.bbox;
+    let box_px = (b.x_max - b.x_min + 1) * (b.y_max - b.y_min + 1);
+    is_button_query(query) || p.segment.mask.count() < SMALL_SEGMENT_PX || box_px < SMALL_BOX_PX
+}
 
 /// The query of a `segments` parameter (`all objects` when absent).
 pub fn query_of(param: &Parameter) -> String {
@@ -18,14 +37,18 @@ pub fn query_of(param: &Parameter) -> String {
         .unwrap_or_else(|| "all objects".to_string())
 }
 
-/// Perceives `query` in this step's frame once; later calls reuse the result.
+/// Perceives `query` in this step's frame once; later calls reuse the result. Button queries
+/// come back in panel order (see [`panel_order`]), so mark `A` is the top button.
 pub fn perceive<'c>(ctx: &'c mut GenContext<'_>, query: &str) -> Result<&'c [Perceived], String> {
     if !ctx.step.perceived.contains_key(query) {
         let segments = ctx
             .perception
             .segments(&ctx.obs.frame, query)
             .map_err(|e| e.to_string())?;
-        let perceived = postprocess_on(&ctx.obs.frame, segments, None);
+        let mut perceived = postprocess_on(&ctx.obs.frame, segments, None);
+        if is_button_query(query) {
+            panel_order(&mut perceived);
+        }
         ctx.step.perceived.insert(query.to_string(), perceived);
     }
     Ok(ctx
@@ -36,9 +59,182 @@ pub fn perceive<'c>(ctx: &'c mut GenContext<'_>, query: &str) -> Result<&'c [Per
         .unwrap_or(&[]))
 }
 
-/// The mark id of the `i`-th segment (0-based): `1`, `2`, ….
+/// This step's text mask (printed text in the frame, from perception's text detector), asked
+/// once per step. A detector error or a backend without one gives `None`: marks then keep clear
+/// of small segments only.
+pub fn text_mask(
+    perception: &mut dyn Perception,
+    frame: &Frame,
+    cache: &mut super::StepCache,
+) -> Option<Arc<Mask>> {
+    if cache.text_mask.is_none() {
+        cache.text_mask = Some(perception.text_mask(frame).ok().flatten().map(Arc::new));
+    }
+    cache.text_mask.clone().flatten()
+}
+
+/// Whether a query asks for buttons (their marks are letters, in panel order).
+pub fn is_button_query(query: &str) -> bool {
+    query.to_lowercase().contains("button")
+}
+
+/// The mark id of the `i`-th segment (0-based) of an object query: `1`, `2`, ….
 pub fn mark_id(i: usize) -> String {
     (i + 1).to_string()
+}
+
+/// The mark id of the `i`-th segment of `query`: letters for buttons, numbers otherwise.
+pub fn mark_id_for(query: &str, i: usize) -> String {
+    if is_button_query(query) {
+        letters(i)
+    } else {
+        mark_id(i)
+    }
+}
+
+fn centre(p: &Perceived) -> (f64, f64) {
+    let b = p.segment.bbox;
+    (
+        f64::from(b.x_min + b.x_max) / 2.0,
+        f64::from(b.y_min + b.y_max) / 2.0,
+    )
+}
+
+/// Rows of a panel: segments whose centres lie within half a button's height of each other.
+fn rows(perceived: &[Perceived]) -> Vec<usize> {
+    let mut heights: Vec<u32> = perceived
+        .iter()
+        .map(|p| p.segment.bbox.y_max - p.segment.bbox.y_min + 1)
+        .collect();
+    heights.sort_unstable();
+    let tol = f64::from(heights.get(heights.len() / 2).copied().unwrap_or(1)) / 2.0;
+    let mut ys: Vec<f64> = perceived.iter().map(|p| centre(p).1).collect();
+    ys.sort_by(f64::total_cmp);
+    let mut starts: Vec<f64> = Vec::new();
+    for y in ys {
+        if starts.last().is_none_or(|&s| y - s > tol) {
+            starts.push(y);
+        }
+    }
+    perceived
+        .iter()
+        .map(|p| {
+            let y = centre(p).1;
+            starts.iter().rposition(|&s| y >= s - 1e-9).unwrap_or(0)
+        })
+        .collect()
+}
+
+/// Sorts segments the way a person reads a panel: top row first, left to right in a row.
+pub fn panel_order(perceived: &mut [Perceived]) {
+    let row = rows(perceived);
+    let mut keyed: Vec<(usize, f64, Perceived)> = perceived
+        .iter()
+        .zip(row)
+        .map(|(p, r)| (r, centre(p).0, p.clone()))
+        .collect();
+    keyed.sort_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)));
+    for (slot, (_, _, p)) in perceived.iter_mut().zip(keyed) {
+        *slot = p;
+    }
+}
+
+fn ordinal(n: usize) -> String {
+    let suffix = match (n % 10, n % 100) {
+        (1, r) if r != 11 => "st",
+        (2, r) if r != 12 => "nd",
+        (3, r) if r != 13 => "rd",
+        _ => "th",
+    };
+    format!("{n}{suffix}")
+}
+
+/// Where each button sits on its panel, as a detector's boxes say it: `top of the panel (1st
+/// of 3 rows)`, `2nd row from the top of 3, left`, `bottom of the panel (3rd of 3 rows)`.
+/// Expects panel order.
+pub fn panel_positions(perceived: &[Perceived]) -> Vec<String> {
+    let row = rows(perceived);
+    let n_rows = row.iter().max().map_or(0, |r| r + 1);
+    (0..perceived.len())
+        .map(|i| {
+            let r = row[i];
+            let in_row: Vec<usize> = (0..perceived.len()).filter(|&j| row[j] == r).collect();
+            let mut s = if n_rows <= 1 {
+                "in a single row".to_string()
+            } else if r == 0 {
+                format!("top of the panel (1st of {n_rows} rows from the top)")
+            } else if r + 1 == n_rows {
+                format!(
+                    "bottom of the panel ({} of {n_rows} rows from the top)",
+                    ordinal(r + 1)
+                )
+            } else {
+                format!("{} of {n_rows} rows from the top", ordinal(r + 1))
+            };
+            if in_row.len() > 1 {
+                let k = in_row.iter().position(|&j| j == i).unwrap_or(0);
+                let side = match (k, in_row.len()) {
+                    (0, _) => "left".to_string(),
+                    (k, n) if k + 1 == n => "right".to_string(),
+                    (k, n) => format!("{} of {n} from the left", ordinal(k + 1)),
+                };
+                s.push_str(&format!(", {side}"));
+            }
+            s
+        })
+        .collect()
+}
+
+/// Where a segment is in the view: `upper left`, `centre`, `lower right`.
+pub fn view_position(p: &Perceived, width_px: u32, height_px: u32) -> String {
+    let (cx, cy) = centre(p);
+    let (fx, fy) = (
+        cx / f64::from(width_px.max(1)),
+        cy / f64::from(height_px.max(1)),
+    );
+    let horiz = if fx < 0.33 {
+        "left"
+    } else if fx > 0.67 {
+        "right"
+    } else {
+        "centre"
+    };
+    let vert = if fy < 0.33 {
+        "upper"
+    } else if fy > 0.67 {
+        "lower"
+    } else {
+        "middle"
+    };
+    match (vert, horiz) {
+        ("middle", "centre") => "centre".to_string(),
+        ("middle", h) => h.to_string(),
+        (v, h) => format!("{v} {h}"),
+    }
+}
+
+/// `small`, `medium` or `large`, by the share of the view its box covers.
+pub fn size_word(p: &Perceived, width_px: u32, height_px: u32) -> &'static str {
+    let b = p.segment.bbox;
+    let area = f64::from(b.x_max - b.x_min + 1) * f64::from(b.y_max - b.y_min + 1)
+        / (f64::from(width_px.max(1)) * f64::from(height_px.max(1)));
+    if area > 0.1 {
+        "large"
+    } else if area > 0.01 {
+        "medium"
+    } else {
+        "small"
+    }
+}
+
+/// `reads "DIET COLA"` (call-button arrows: `shows ▲ (up)`) when perception read text on it.
+pub fn text_phrase(p: &Perceived) -> Option<String> {
+    let t = p.segment.text.as_deref()?;
+    Some(match t {
+        "▲" => "shows ▲ (up)".to_string(),
+        "▼" => "shows ▼ (down)".to_string(),
+        t => format!("reads \"{t}\""),
+    })
 }
 
 /// `1.23 m away` or `distance unknown (no valid depth)`.
@@ -49,9 +245,23 @@ pub fn distance_text(d: Option<f64>) -> String {
     }
 }
 
-/// The candidate for segment `i` of `perceived`.
-pub fn candidate(p: &Perceived, i: usize, frame_seq: u64, id: String) -> Candidate {
-    let mut explanation = format!("{} {id}, {}", p.segment.label, distance_text(p.distance_m));
+/// The candidate for segment `i` of `perceived`; `position` says where it is (on its panel
+/// for buttons, in the view otherwise).
+pub fn candidate(
+    p: &Perceived,
+    i: usize,
+    frame_seq: u64,
+    id: String,
+    position: Option<&str>,
+) -> Candidate {
+    let mut explanation = format!("{} {id}", p.segment.label);
+    if let Some(pos) = position {
+        explanation.push_str(&format!(", {pos}"));
+    }
+    if let Some(t) = text_phrase(p) {
+        explanation.push_str(&format!(", {t}"));
+    }
+    explanation.push_str(&format!(", {}", distance_text(p.distance_m)));
     if !p.tags.is_empty() {
         explanation.push_str(&format!(", tagged {}", p.tags.join(", ")));
     }
@@ -68,18 +278,23 @@ pub fn candidate(p: &Perceived, i: usize, frame_seq: u64, id: String) -> Candida
     }
 }
 
-/// Draws the numbered marks of `perceived` on `img`.
-pub fn draw_marks(img: &mut image::RgbImage, perceived: &[Perceived]) {
+/// Draws the marks of `perceived` (segments of `query`) on `img`, keeping clear of `text`.
+pub fn draw_marks(
+    img: &mut image::RgbImage,
+    perceived: &[Perceived],
+    query: &str,
+    text: Option<&Mask>,
+) {
     let requests: Vec<MarkRequest<'_>> = perceived
         .iter()
         .enumerate()
         .map(|(i, p)| MarkRequest {
-            id: mark_id(i),
+            id: mark_id_for(query, i),
             mask: &p.segment.mask,
-            small: p.segment.mask.count() < SMALL_SEGMENT_PX,
+            small: mark_beside(p, query),
         })
         .collect();
-    draw_segment_marks(img, &requests, MarkOptions::default());
+    draw_segment_marks_clear_of(img, &requests, MarkOptions::default(), text);
 }
 
 /// Runs the generator.
@@ -95,13 +310,23 @@ pub fn generate(param: &Parameter, ctx: &mut GenContext<'_>) -> Result<Generated
             free_text: true,
         });
     }
+    let text = text_mask(&mut *ctx.perception, &ctx.obs.frame, ctx.step);
+    let (w, h) = (ctx.obs.frame.width, ctx.obs.frame.height);
     let perceived = perceive(ctx, &query)?;
+    let positions: Vec<String> = if is_button_query(&query) {
+        panel_positions(perceived)
+    } else {
+        perceived
+            .iter()
+            .map(|p| format!("{} of the view", view_position(p, w, h)))
+            .collect()
+    };
     let candidates: Vec<Candidate> = perceived
         .iter()
         .enumerate()
-        .map(|(i, p)| candidate(p, i, seq, mark_id(i)))
+        .map(|(i, p)| candidate(p, i, seq, mark_id_for(&query, i), Some(&positions[i])))
         .collect();
-    draw_marks(&mut image, perceived);
+    draw_marks(&mut image, perceived, &query, text.as_deref());
     Ok(Generated {
         candidates,
         image,
@@ -120,17 +345,32 @@ pub fn resolve_description(text: &str, ctx: &mut GenContext<'_>) -> Result<Candi
         .enumerate()
         .max_by(|(ia, a), (ib, b)| a.segment.score.total_cmp(&b.segment.score).then(ib.cmp(ia)))
         .ok_or_else(|| format!("perception found nothing matching `{text}`"))?;
-    let mut c = candidate(best.1, best.0, seq, text.to_string());
+    let mut c = candidate(best.1, best.0, seq, text.to_string(), None);
     c.explanation = format!("the best match for `{text}` ({})", c.explanation);
     Ok(c)
 }
 
-/// A language description of the segments (no images: the `inner_monologue` variant).
+/// A language description of the segments (no images: the `inner_monologue` variant, and the
+/// scene the `no_som` variant's answers refer to): per segment what an open-vocabulary
+/// detector plus a captioner would give — the category phrase, the printed text when it is
+/// large enough to read, the colour, where it is in the view, its size and its distance.
+/// `numbered` prefixes each line with its mark id (only when the answers use mark ids).
 pub fn describe_scene(
     perceived: &[Perceived],
     width_px: u32,
     height_px: u32,
     query: &str,
+) -> String {
+    describe_segments(perceived, width_px, height_px, query, true)
+}
+
+/// [`describe_scene`], with or without mark ids.
+pub fn describe_segments(
+    perceived: &[Perceived],
+    width_px: u32,
+    height_px: u32,
+    query: &str,
+    numbered: bool,
 ) -> String {
     if perceived.is_empty() {
         return format!("Perception (query `{query}`) finds nothing in view.");
@@ -140,42 +380,30 @@ pub fn describe_scene(
         perceived.len()
     );
     for (i, p) in perceived.iter().enumerate() {
-        let b = p.segment.bbox;
-        let cx = f64::from(b.x_min + b.x_max) / 2.0 / f64::from(width_px.max(1));
-        let cy = f64::from(b.y_min + b.y_max) / 2.0 / f64::from(height_px.max(1));
-        let horiz = if cx < 0.33 {
-            "left"
-        } else if cx > 0.67 {
-            "right"
-        } else {
-            "centre"
+        let what = match &p.colour {
+            Some(c) => format!("{c} {}", p.segment.label),
+            None => p.segment.label.clone(),
         };
-        let vert = if cy < 0.33 {
-            "upper"
-        } else if cy > 0.67 {
-            "lower"
-        } else {
-            "middle"
-        };
-        let area = f64::from(b.x_max - b.x_min + 1) * f64::from(b.y_max - b.y_min + 1)
-            / (f64::from(width_px.max(1)) * f64::from(height_px.max(1)));
-        let size = if area > 0.1 {
-            "large"
-        } else if area > 0.01 {
-            "medium"
-        } else {
-            "small"
-        };
-        let pos = p
-            .centroid_map
-            .map(|c| format!(", at map ({:.2}, {:.2}), {:.2} m high", c[0], c[1], c[2]))
-            .unwrap_or_default();
+        out.push_str("- ");
+        if numbered {
+            out.push_str(&format!("{} ", mark_id_for(query, i)));
+        }
+        out.push_str(&what);
+        if let Some(t) = text_phrase(p) {
+            out.push_str(&format!(" ({t})"));
+        }
         out.push_str(&format!(
-            "- {} {}: {size}, {vert} {horiz} of the view, {}{pos}",
-            p.segment.label,
-            mark_id(i),
+            ": {}, {} of the view, {}",
+            size_word(p, width_px, height_px),
+            view_position(p, width_px, height_px),
             distance_text(p.distance_m)
         ));
+        if let Some(c) = p.centroid_map {
+            out.push_str(&format!(
+                ", at map ({:.2}, {:.2}), {:.2} m high",
+                c[0], c[1], c[2]
+            ));
+        }
         if !p.tags.is_empty() {
             out.push_str(&format!(", tagged {}", p.tags.join(", ")));
         }

@@ -282,6 +282,7 @@ impl Perception for ScriptedPerception {
                 bbox: *b,
                 mask: Arc::new(Mask::from_box(frame.width, frame.height, *b)),
                 tags: tags.clone(),
+                text: None,
             })
             .collect())
     }
@@ -336,7 +337,6 @@ impl VlmProvider for ScriptedVlm {
             usage: bumble_core::vlm::Usage {
                 input_tokens: 100,
                 output_tokens: 10,
-                ..Default::default()
             },
             latency_ms: 1,
             retries: 0,

@@ -1,0 +1,103 @@
+//! Golden prompts from the real simulator: what a text-only model (`inner_monologue`) and a
+//! model with marks (`bumble`) are told about the scene at the elevator panel and at the can
+//! — category phrase, printed text when legible, colour, position, size, distance — as
+//! reviewed snapshots. The trial is the oracle's, so the steps are the ones a solved trial has.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use bumble_agent::{Settings, TrialSpec, run_trial};
+use bumble_bundle::Bundle;
+use bumble_memory::LongTermMemory;
+use bumble_sim::{SimOptions, SimSet};
+use bumble_world::BuildingWorld;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+fn shipped() -> Bundle {
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..");
+    match Bundle::load(&root) {
+        Ok(b) => b,
+        Err(r) => panic!("{}", r.human()),
+    }
+}
+
+async fn run(bundle: &Bundle, variant: &str, out: &Path) {
+    let task_id = "b1_diet_soda";
+    let (bb, task) = bundle.task(task_id).unwrap();
+    let world = BuildingWorld::from_bundle(bb, bundle.manifest.robot.footprint_radius_m).unwrap();
+    let SimSet {
+        mut backend,
+        mut perception,
+        mut judge,
+        oracle,
+        ..
+    } = SimSet::for_task(bundle, task_id, 1, SimOptions::default()).unwrap();
+    let spec = TrialSpec {
+        instruction: task.instructions[0].clone(),
+        task_id: Some(task_id.into()),
+        building: bb.config.name.value.clone(),
+        scene: task.scene.value.clone(),
+        seed: 1,
+        settings: Settings::resolve(bundle, variant).unwrap(),
+        max_steps: 40,
+        out_dir: out.to_path_buf(),
+        cancel: bumble_vlm::Cancel::new(),
+    };
+    let r = run_trial(
+        bundle,
+        &world,
+        &spec,
+        &mut backend,
+        &mut perception,
+        Arc::new(oracle),
+        Some(&mut judge),
+        &LongTermMemory::from_bundle(bundle),
+        &mut |_| {},
+    )
+    .await;
+    assert_eq!(r.success, Some(true), "{variant}: {}", r.reason);
+}
+
+/// The prompt file of the first step whose decision was `skill`, for `param` (None: stage 1).
+fn prompt_of(out: &Path, skill: &str, param: Option<&str>) -> String {
+    let journal = std::fs::read_to_string(out.join("journal.jsonl")).unwrap();
+    let step = journal
+        .lines()
+        .map(|l| serde_json::from_str::<serde_json::Value>(l).unwrap())
+        .find(|v| v["type"] == "decision" && v["skill"] == skill)
+        .and_then(|v| v["step"].as_u64())
+        .unwrap_or_else(|| panic!("no {skill} step"));
+    let file = match param {
+        Some(p) => format!("steps/{step:03}/parameter_{p}.txt"),
+        None => format!("steps/{step:03}/skill_selection.txt"),
+    };
+    let text = std::fs::read_to_string(out.join(&file)).unwrap();
+    // only the part about the scene and the candidates: the rest has its own goldens
+    text.lines()
+        .skip_while(|l| {
+            !(l.starts_with("Scene")
+                || l.starts_with("What the perception")
+                || l.starts_with("Candidates")
+                || l.starts_with("Options"))
+        })
+        .take_while(|l| !l.starts_with("Answer"))
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn scene_descriptions_name_category_text_colour_position_size_distance() {
+    let bundle = shipped();
+    let tmp = tempfile::tempdir().unwrap();
+    for variant in ["inner_monologue", "bumble"] {
+        let out = tmp.path().join(variant);
+        run(&bundle, variant, &out).await;
+        for (skill, param) in [
+            ("use_elevator", Some("button")),
+            ("pick_up_object", Some("object_of_interest")),
+            ("pick_up_object", None),
+        ] {
+            let name = format!("{variant}__{skill}__{}", param.unwrap_or("stage1"));
+            insta::assert_snapshot!(name, prompt_of(&out, skill, param));
+        }
+    }
+}
