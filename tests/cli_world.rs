@@ -68,7 +68,7 @@ fn route_errors_are_clear() {
         .args(["route", "--building", "b9", "--from", "a", "--to", "b"])
         .output()
         .expect("run");
-    assert_eq!(out.status.code(), Some(1));
+    assert_eq!(out.status.code(), Some(2));
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(stderr.contains("unknown building `b9`"), "{stderr}");
     assert!(stderr.contains("did you mean `b1`?"), "{stderr}");
@@ -106,7 +106,7 @@ fn map_renders_a_png_with_the_route() {
         .arg(&png)
         .output()
         .expect("run");
-    assert_eq!(out.status.code(), Some(1));
+    assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("no floor 7"));
 }
 

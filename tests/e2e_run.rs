@@ -128,11 +128,41 @@ fn free_instruction_runs_without_a_predicate() {
 fn run_refuses_bad_arguments_clearly() {
     let out = bumble()
         .current_dir(root())
-        .args(["run", "--task-id", "no_such_task"])
+        .args(["run", "--task-id", "b1_diet_sod"])
         .output()
         .expect("run");
-    assert_eq!(out.status.code(), Some(1));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("bumble tasks"));
+    assert_eq!(out.status.code(), Some(2), "a usage error");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("bumble tasks"), "{err}");
+    assert!(err.contains("did you mean `b1_diet_soda`"), "{err}");
+    // Errors found after the bundle is read leave no trace folder behind.
+    let tmp = tempfile::tempdir().expect("tmp");
+    for bad in [
+        &["--vlm", "nonsense:model"][..],
+        &["--perception", "lidar"][..],
+        &["--start", "kitchen_99"][..],
+        &["--scene", "other"][..],
+        &["--variant", "no_comt"][..],
+    ] {
+        let dir = tmp.path().join("never");
+        let out = bumble()
+            .current_dir(root())
+            .args(["run", "--task-id", "b1_diet_soda"])
+            .args(bad)
+            .arg("--out")
+            .arg(&dir)
+            .output()
+            .expect("run");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{bad:?}: {err}");
+        assert!(!dir.exists(), "{bad:?} left a trace folder behind");
+        if bad[0] == "--variant" {
+            assert!(err.contains("did you mean `no_cot`"), "{err}");
+        }
+        if bad[0] == "--scene" {
+            assert!(err.contains("cannot change it"), "{err}");
+        }
+    }
     let out = bumble()
         .current_dir(root())
         .args(["run", "--task-id", "b1_diet_soda", "--variant-index", "7"])
@@ -303,6 +333,34 @@ fn memory_add_turns_a_trace_step_into_an_entry_that_lints_and_is_retrieved() {
         .args(["--step", "1", "--correct", "done"])
         .output()
         .expect("memory add");
-    assert_eq!(no.status.code(), Some(1));
+    assert_eq!(no.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&no.stderr).contains("--lesson"));
+    // --correct is checked against what the step could have chosen.
+    for (args, needle) in [
+        (
+            &["--step", "1", "--correct", "7"][..],
+            "is not a skill name",
+        ),
+        (
+            &["--step", "1", "--correct", "navigate_to_pont_on_ground"][..],
+            "did you mean `navigate_to_point_on_ground`",
+        ),
+        (
+            &["--step", "1", "--parameter", "landmark", "--correct", "ZZ"][..],
+            "candidates step 1 offered",
+        ),
+    ] {
+        let out = bumble()
+            .args(["memory", "add", "--bundle"])
+            .arg(&bundle)
+            .arg("--trace")
+            .arg(&trace)
+            .args(args)
+            .args(["--lesson", "x"])
+            .output()
+            .expect("memory add");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(needle), "{args:?}: {err}");
+    }
 }

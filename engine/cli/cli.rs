@@ -10,11 +10,64 @@ use std::process::ExitCode;
 /// buildings.d/, bumble.yaml); one generic two-stage VLM decision loop runs them, on the
 /// built-in simulator or on a robot.
 #[derive(Debug, Parser)]
-#[command(name = "bumble", version, propagate_version = true)]
+#[command(name = "bumble", version, propagate_version = true, after_help = EXIT_CODES)]
 pub struct Cli {
     /// What to do.
     #[command(subcommand)]
     pub command: Command,
+    /// More log output on stderr (-v: debug, -vv: trace). `RUST_LOG` overrides it.
+    #[arg(short, long, action = clap::ArgAction::Count, global = true)]
+    pub verbose: u8,
+    /// Only errors on stderr and no step lines (the exit code still tells the outcome).
+    #[arg(short, long, global = true, conflicts_with = "verbose")]
+    pub quiet: bool,
+}
+
+/// The exit codes of every command, shown in `--help`.
+pub const EXIT_CODES: &str = "Exit codes: 0 success (task succeeded, bundle clean) · 1 task \
+failed (or lint found errors, no route) · 2 usage or config error · 3 infrastructure error \
+(VLM, perception, robot unreachable or failing) · 130 interrupted (Ctrl-C) · 143 terminated \
+(SIGTERM).\n\nLogging: warnings go to stderr; -v / -vv or RUST_LOG=bumble=debug show more.";
+
+/// Process exit codes (README "Exit codes").
+pub mod exit {
+    /// The task succeeded (or the command did its job).
+    pub const SUCCESS: u8 = 0;
+    /// The task failed (lint: errors found; route: no route).
+    pub const FAILED: u8 = 1;
+    /// Bad arguments or configuration.
+    pub const USAGE: u8 = 2;
+    /// The VLM, perception or robot was unreachable or failing.
+    pub const INFRASTRUCTURE: u8 = 3;
+    /// Interrupted (SIGINT, Ctrl-C).
+    pub const INTERRUPTED: u8 = 130;
+    /// Terminated (SIGTERM).
+    pub const TERMINATED: u8 = 143;
+}
+
+/// An error that ends the process with a specific exit code (others exit 2).
+#[derive(Debug)]
+pub struct ExitError {
+    /// The exit code.
+    pub code: u8,
+    /// What happened.
+    pub message: String,
+}
+
+impl std::fmt::Display for ExitError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.message)
+    }
+}
+
+impl std::error::Error for ExitError {}
+
+/// An infrastructure error (exit 3): the VLM, perception or robot failed.
+pub fn infrastructure(message: impl Into<String>) -> anyhow::Error {
+    anyhow::Error::new(ExitError {
+        code: exit::INFRASTRUCTURE,
+        message: message.into(),
+    })
 }
 
 /// Output format of commands that print reports.
@@ -35,8 +88,11 @@ pub enum Command {
     /// allowed), 1 when any error was found, 2 on usage errors.
     Lint {
         /// The bundle folder (holds skills.d/, prompts.d/, buildings.d/).
-        #[arg(default_value = ".")]
-        bundle: PathBuf,
+        #[arg(value_name = "BUNDLE", conflicts_with = "bundle_flag")]
+        bundle: Option<PathBuf>,
+        /// The bundle folder, as every other command takes it (default `.`).
+        #[arg(long = "bundle", value_name = "DIR")]
+        bundle_flag: Option<PathBuf>,
         /// Output format.
         #[arg(long, value_enum, default_value_t = Format::Human)]
         format: Format,
@@ -108,18 +164,35 @@ pub enum Command {
         generate: bool,
     },
     /// Run one trial: prints each step as it happens, writes the trace folder (journal.jsonl,
-    /// prompts, images, report.html). Exit 0 on task success, 1 on failure.
+    /// prompts, images, report.html). Exit 0 on task success, 1 on failure, 3 when the VLM,
+    /// perception or robot failed, 130/143 when interrupted/terminated (the trace is complete:
+    /// an `end` line and the report are written).
     ///
     /// With the defaults (`--robot sim --vlm oracle`) it needs no robot, no keys and no network.
-    Run(RunFlags),
+    /// `--resume DIR` continues a killed trial: the simulator re-executes the journaled answers,
+    /// then the VLM (the recorded one, or `--vlm`) is asked again.
+    Run(Box<RunFlags>),
     /// Re-run a recorded trial from its answers (`replay:DIR`) and check that every decision and
-    /// outcome is identical. Exit 0 when identical.
+    /// outcome is identical. Exit 0 when identical, 1 when it diverged; a trace of a killed trial
+    /// replays as "partial".
     Replay {
         /// The trace folder of the recorded trial.
         dir: PathBuf,
         /// Where the replay's own trace goes (default: DIR-replay).
         #[arg(long)]
         out: Option<PathBuf>,
+        /// The bundle (default: the one the trial was run with).
+        #[arg(long)]
+        bundle: Option<PathBuf>,
+        /// Output format (json: one object on stdout, the human text on stderr).
+        #[arg(long, value_enum, default_value_t = Format::Human)]
+        format: Format,
+    },
+    /// Rebuild a trace folder's report.html from its journal (any journal: a killed trial's
+    /// torn last line is skipped and the page says the trial did not finish).
+    Report {
+        /// The trace folder (or its journal.jsonl).
+        dir: PathBuf,
     },
     /// Evaluate a decider on a suite of trials (evals.d/) or on the offline skill dataset.
     ///
@@ -144,6 +217,15 @@ pub enum Command {
 /// `bumble run` flags.
 #[derive(Debug, clap::Args)]
 pub struct RunFlags {
+    /// Continue the killed trial in this trace folder (its run.json gives every other
+    /// setting; only --vlm may be given with it).
+    #[arg(long, value_name = "DIR", conflicts_with_all = ["building", "task", "task_id", "scene",
+        "robot", "perception", "seed", "max_steps", "out", "variant", "clutter",
+        "nan_depth_prob", "lidar_dropout_prob", "start"])]
+    pub resume: Option<PathBuf>,
+    /// Output format (json: the result as one object on stdout, the steps on stderr).
+    #[arg(long, value_enum, default_value_t = Format::Human)]
+    pub format: Format,
     /// The bundle folder.
     #[arg(long, default_value = ".")]
     pub bundle: PathBuf,
@@ -326,6 +408,9 @@ pub enum MemoryCommand {
         /// VLM that writes the lesson (default from bumble.yaml).
         #[arg(long)]
         vlm: Option<String>,
+        /// Output format (json: the new entry as one object on stdout).
+        #[arg(long, value_enum, default_value_t = Format::Human)]
+        format: Format,
     },
     /// Ask a VLM every item of an offline skill dataset and write a lesson into memory.d/ for
     /// each wrong answer (up to --per-skill per skill), with the item's image.
@@ -352,14 +437,68 @@ pub struct CollectFlags {
     pub variant: String,
 }
 
+/// Installs the `tracing` subscriber: warnings by default, `-v` debug, `-vv` trace, `-q`
+/// errors only; `RUST_LOG` (e.g. `bumble_vlm=debug`) wins when set. Log lines go to stderr,
+/// redacted and with control characters escaped.
+pub fn init_logging(verbose: u8, quiet: bool) {
+    use tracing_subscriber::Layer as _;
+    use tracing_subscriber::filter::{LevelFilter, Targets};
+    use tracing_subscriber::layer::SubscriberExt as _;
+    use tracing_subscriber::util::SubscriberInitExt as _;
+    let level = match (quiet, verbose) {
+        (true, _) => LevelFilter::ERROR,
+        (false, 0) => LevelFilter::WARN,
+        (false, 1) => LevelFilter::DEBUG,
+        (false, _) => LevelFilter::TRACE,
+    };
+    // RUST_LOG takes `level` or `target=level,…` (e.g. `bumble_vlm=debug`).
+    let filter = std::env::var("RUST_LOG")
+        .ok()
+        .and_then(|v| match v.trim().parse::<Targets>() {
+            Ok(t) => Some(t),
+            Err(e) => {
+                crate::term::err(&format!("warning: RUST_LOG `{v}` is not understood ({e})"));
+                None
+            }
+        })
+        .unwrap_or_else(|| Targets::new().with_default(level));
+    let fmt = tracing_subscriber::fmt::layer()
+        .with_writer(crate::term::LogWriter)
+        .with_ansi(false)
+        .with_target(verbose > 0)
+        .without_time();
+    let _ = tracing_subscriber::registry()
+        .with(fmt.with_filter(filter))
+        .try_init();
+}
+
+/// The exit code an error ends the process with: its [`ExitError`] code, else 2 (usage or
+/// configuration).
+pub fn exit_code_of(e: &anyhow::Error) -> u8 {
+    e.chain()
+        .find_map(|c| c.downcast_ref::<ExitError>())
+        .map_or(exit::USAGE, |x| x.code)
+}
+
 /// Parses the command line and runs the command; returns the process exit code.
 pub fn main() -> ExitCode {
+    // `bumble schema | head`: a closed stdout ends the process quietly, never with a panic.
+    let default_hook = std::panic::take_hook();
+    std::panic::set_hook(Box::new(move |info| {
+        let text = info.to_string();
+        if text.contains("Broken pipe") || text.contains("failed printing to stdout") {
+            std::process::exit(0);
+        }
+        default_hook(info);
+    }));
     let cli = Cli::parse();
+    crate::term::set_verbosity(if cli.quiet { 0 } else { 1 + cli.verbose });
+    init_logging(cli.verbose, cli.quiet);
     match crate::commands::dispatch(cli.command) {
         Ok(code) => code,
         Err(e) => {
-            eprintln!("error: {e:#}");
-            ExitCode::from(1)
+            crate::term::err(&format!("error: {e:#}"));
+            ExitCode::from(exit_code_of(&e))
         }
     }
 }

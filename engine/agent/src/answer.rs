@@ -38,7 +38,10 @@ fn object_schema(props: Vec<(&str, Value)>) -> Value {
         .collect();
     let properties: Map<String, Value> =
         props.into_iter().map(|(k, v)| (k.to_string(), v)).collect();
-    json!({"type": "object", "properties": properties, "required": required, "additionalProperties": false})
+    // `propertyOrdering` keeps the order the prompt asks for (reasoning, subtask, answer) on
+    // the wire; validators ignore it, providers write `properties` in that order.
+    json!({"type": "object", "propertyOrdering": required.clone(), "properties": properties,
+        "required": required, "additionalProperties": false})
 }
 
 fn reasoning() -> Value {

@@ -73,7 +73,9 @@ impl Journal {
         if let Value::Object(f) = fields {
             obj.extend(f);
         }
-        let mut text = Value::Object(obj).to_string();
+        // Every registered secret (API keys) is redacted from every line: a key a server
+        // echoed inside an answer or an error never reaches the trace.
+        let mut text = bumble_core::secrets::redact(&Value::Object(obj).to_string()).into_owned();
         text.push('\n');
         let path = self.dir.join("journal.jsonl");
         self.file
@@ -87,8 +89,17 @@ impl Journal {
         Ok(())
     }
 
-    /// Writes a file of the trace at `rel` (creating folders); returns `rel`.
+    /// Writes a file of the trace at `rel` (creating folders); returns `rel`. Text files
+    /// (prompts) are written with every registered secret redacted.
     pub fn file(&self, rel: &str, bytes: &[u8]) -> Result<String, JournalError> {
+        let redacted;
+        let bytes = match std::str::from_utf8(bytes) {
+            Ok(text) if bumble_core::secrets::any() => {
+                redacted = bumble_core::secrets::redact(text).into_owned();
+                redacted.as_bytes()
+            }
+            _ => bytes,
+        };
         let path = self.dir.join(rel);
         if let Some(parent) = path.parent() {
             fs::create_dir_all(parent).map_err(|source| JournalError {
@@ -186,6 +197,38 @@ pub fn compare_decisions(a: &Path, b: &Path) -> Result<(), String> {
         ));
     }
     Ok(())
+}
+
+/// For a trace that did not finish (`bumble replay` of a killed trial): every decision of
+/// `recorded` is made identically by `replayed`, which may have made more or stopped where
+/// the recording does. Returns how many were compared.
+pub fn compare_decisions_prefix(recorded: &Path, replayed: &Path) -> Result<usize, String> {
+    let (da, db) = (decisions(recorded)?, decisions(replayed)?);
+    for (i, (x, y)) in da.iter().zip(&db).enumerate() {
+        if x != y {
+            return Err(format!(
+                "decision {} differs: {} made step {} skill {} params {}; {} made step {} skill {} params {}",
+                i + 1,
+                recorded.display(),
+                x.step,
+                x.skill,
+                x.params,
+                replayed.display(),
+                y.step,
+                y.skill,
+                y.params
+            ));
+        }
+    }
+    if db.len() < da.len() {
+        return Err(format!(
+            "{} recorded {} executed calls, the replay made only {}",
+            recorded.display(),
+            da.len(),
+            db.len()
+        ));
+    }
+    Ok(da.len())
 }
 
 #[cfg(test)]

@@ -24,6 +24,6 @@ pub mod prompt;
 pub mod settings;
 pub mod trial;
 
-pub use journal::compare_decisions;
+pub use journal::{compare_decisions, compare_decisions_prefix};
 pub use settings::Settings;
 pub use trial::{EndReason, StepEvent, TrialResult, TrialSpec, run_trial};

@@ -73,8 +73,10 @@ pub enum EndReason {
     StepBudget,
     /// An unrecoverable error.
     Error(String),
-    /// Cancelled (Ctrl-C).
+    /// Cancelled (SIGINT/SIGTERM).
     Cancelled,
+    /// `vlm.repeat_failure_limit` consecutive steps failed the same way.
+    RepeatingFailure(String),
 }
 
 /// The result of a trial.
@@ -130,8 +132,10 @@ impl Fatal {
     fn new(msg: impl Into<String>) -> Fatal {
         Fatal(msg.into(), false)
     }
-    fn cancelled() -> Fatal {
-        Fatal("cancelled (Ctrl-C)".into(), true)
+    /// Cancelled, with the reason the canceller gave (`interrupted (Ctrl-C)`,
+    /// `terminated (SIGTERM)`).
+    fn cancelled(cancel: &Cancel) -> Fatal {
+        Fatal(cancel.reason(), true)
     }
 }
 
@@ -139,6 +143,22 @@ impl From<JournalError> for Fatal {
     fn from(e: JournalError) -> Fatal {
         Fatal::new(format!("cannot write the trace: {e}"))
     }
+}
+
+/// The longest excerpt of an invalid answer sent back with a re-ask.
+pub const REASK_EXCERPT_CHARS: usize = 2000;
+
+/// An invalid answer as it goes back to the model in a re-ask: redacted, then at most
+/// [`REASK_EXCERPT_CHARS`] characters, saying how long it was when cut.
+fn reask_excerpt(text: &str) -> String {
+    let n = text.chars().count();
+    let mut out = bumble_core::secrets::redacted_excerpt(text, REASK_EXCERPT_CHARS);
+    if n > REASK_EXCERPT_CHARS {
+        out.push_str(&format!(
+            "\n[answer cut to {REASK_EXCERPT_CHARS} of {n} characters]"
+        ));
+    }
+    out
 }
 
 /// The outcome of asking one question.
@@ -163,6 +183,10 @@ struct Loop<'a> {
     encoding: Encoding,
     skill_names: Vec<String>,
     last_subtask: String,
+    /// The last step's failure and how many steps in a row failed that way.
+    repeat: Option<(String, u32)>,
+    /// Set when the repeat limit is reached: the trial ends after this step.
+    repeating: Option<String>,
 }
 
 enum StepEnd {
@@ -225,6 +249,8 @@ pub async fn run_trial(
         encoding,
         skill_names: bundle.skills.iter().map(|s| s.name.value.clone()).collect(),
         last_subtask: String::new(),
+        repeat: None,
+        repeating: None,
     };
     let mut warnings = Vec::new();
     if let Err(e) = lp.start_line() {
@@ -238,13 +264,21 @@ pub async fn run_trial(
             end = EndReason::Cancelled;
             let _ = lp.journal.line(
                 "error",
-                json!({"step": step, "message": "cancelled (Ctrl-C)"}),
+                json!({"step": step, "message": spec.cancel.reason()}),
             );
             break;
         }
         steps = step;
         match lp.step(step, events).await {
-            Ok(StepEnd::Continue) => {}
+            Ok(StepEnd::Continue) => {
+                if let Some(msg) = lp.repeating.take() {
+                    let _ = lp
+                        .journal
+                        .line("error", json!({"step": step, "message": msg}));
+                    end = EndReason::RepeatingFailure(msg);
+                    break;
+                }
+            }
             Ok(StepEnd::Done) => {
                 end = EndReason::Done;
                 break;
@@ -267,7 +301,8 @@ pub async fn run_trial(
         EndReason::Done => format!("the VLM selected done at step {steps}"),
         EndReason::StepBudget => format!("the step budget of {} steps was spent", spec.max_steps),
         EndReason::Error(m) => format!("stopped by an error: {m}"),
-        EndReason::Cancelled => "cancelled (Ctrl-C)".to_string(),
+        EndReason::Cancelled => spec.cancel.reason(),
+        EndReason::RepeatingFailure(m) => m.clone(),
     };
     let usage = lp.ledger.summary();
     let success = judgement.as_ref().map(|j| j.success);
@@ -450,7 +485,7 @@ impl Loop<'_> {
                 query: query.clone(),
             };
             if self.spec.cancel.is_cancelled() {
-                return Err(Fatal::cancelled());
+                return Err(Fatal::cancelled(&self.spec.cancel));
             }
             let result: Result<VlmResponse, VlmError> = tokio::select! {
                 r = self.vlm.complete(&request) => r,
@@ -465,8 +500,14 @@ impl Loop<'_> {
                             "query": query, "response": Value::Null, "valid": false, "error": e.to_string()}),
                     )?;
                     return Err(match e {
-                        VlmError::Cancelled => Fatal::cancelled(),
-                        e => Fatal::new(format!("the VLM {} failed: {e}", self.vlm.label())),
+                        VlmError::Cancelled => Fatal::cancelled(&self.spec.cancel),
+                        e => {
+                            // A call the provider billed (cut off, refused) still costs.
+                            if let VlmError::BadResponse { model, usage, .. } = &e {
+                                self.ledger.record_failure(model, usage);
+                            }
+                            Fatal::new(format!("the VLM {} failed: {e}", self.vlm.label()))
+                        }
                     });
                 }
             };
@@ -481,7 +522,12 @@ impl Loop<'_> {
             match checked {
                 Ok(answer) => return Ok(Asked::Valid(answer)),
                 Err(e) => {
-                    messages.push(Message::text(Role::Assistant, response.text.clone()));
+                    // The invalid answer goes back bounded (secrets redacted first): a runaway
+                    // answer must not make every re-ask as large as itself.
+                    messages.push(Message::text(
+                        Role::Assistant,
+                        reask_excerpt(&response.text),
+                    ));
                     messages.push(Message::text(
                         Role::User,
                         format!(

@@ -190,6 +190,14 @@ pub struct VlmSettings {
     /// Requests in flight at once, shared by everything in one process.
     #[serde(default = "VlmSettings::concurrency")]
     pub concurrency: usize,
+    /// Longest response body read from a provider; a longer one is refused with an error
+    /// naming this setting (a runaway answer is never stored or sent back).
+    #[serde(default = "VlmSettings::max_response_bytes")]
+    pub max_response_bytes: usize,
+    /// A trial ends with "repeating failure: …" after this many consecutive steps failed
+    /// with the same error (0: never).
+    #[serde(default = "VlmSettings::repeat_failure_limit")]
+    pub repeat_failure_limit: u32,
     /// Per-provider settings, keyed by provider (`openai`, `anthropic`, `gemini`).
     #[serde(default)]
     pub providers: BTreeMap<String, ProviderSettings>,
@@ -232,6 +240,12 @@ impl VlmSettings {
     fn concurrency() -> usize {
         4
     }
+    fn max_response_bytes() -> usize {
+        2 * 1024 * 1024
+    }
+    fn repeat_failure_limit() -> u32 {
+        3
+    }
 }
 
 impl Default for VlmSettings {
@@ -250,6 +264,8 @@ impl Default for VlmSettings {
             backoff_initial_secs: Self::backoff_initial_secs(),
             backoff_max_secs: Self::backoff_max_secs(),
             concurrency: Self::concurrency(),
+            max_response_bytes: Self::max_response_bytes(),
+            repeat_failure_limit: Self::repeat_failure_limit(),
             providers: BTreeMap::new(),
             prices: BTreeMap::new(),
         }
@@ -263,7 +279,9 @@ pub struct ProviderSettings {
     /// Name of the environment variable holding the API key (keys never live in files).
     #[serde(default)]
     pub api_key_env: Option<String>,
-    /// Base URL of the API (for OpenAI-compatible servers, proxies).
+    /// Base URL of the API: an OpenAI-compatible server or proxy (`…/v1`), an Anthropic proxy,
+    /// Gemini's `…/v1beta` (default) or `…/v1`. A non-default base URL needs no key unless
+    /// its server asks for one.
     #[serde(default)]
     pub base_url: Option<String>,
     /// Sampling temperature.
@@ -298,6 +316,9 @@ pub struct Price {
     pub input_per_mtok_usd: f64,
     /// Output (completion) tokens.
     pub output_per_mtok_usd: f64,
+    /// Prompt tokens served from the provider's prompt cache (default: the input price).
+    #[serde(default)]
+    pub cached_input_per_mtok_usd: Option<f64>,
 }
 
 /// The robot's body, as the simulator and the skills' guards see it.

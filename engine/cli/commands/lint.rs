@@ -10,12 +10,12 @@ pub fn run(bundle: &Path, format: Format) -> anyhow::Result<ExitCode> {
     match format {
         Format::Human => {
             if report.diagnostics.is_empty() {
-                println!("{}: no problems found", bundle.display());
+                crate::term::out(&format!("{}: no problems found", bundle.display()));
             } else {
-                print!("{}", report.human());
+                crate::term::out(report.human().trim_end_matches('\n'));
             }
         }
-        Format::Json => println!("{}", report.json()),
+        Format::Json => crate::term::raw(&report.json()),
     }
     Ok(if report.has_errors() {
         ExitCode::from(1)

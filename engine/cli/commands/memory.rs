@@ -14,7 +14,9 @@ pub fn add(
     stage: Option<String>,
     parameter: Option<String>,
     vlm: Option<String>,
+    format: crate::cli::Format,
 ) -> anyhow::Result<ExitCode> {
+    crate::term::human_to_stderr(format == crate::cli::Format::Json);
     let b = super::load_bundle(bundle)?;
     let runtime = tokio::runtime::Builder::new_current_thread()
         .enable_all()
@@ -30,6 +32,7 @@ pub fn add(
         (None, spec) => {
             let s = bumble_vlm::VlmSpec::parse(&spec).map_err(|e| anyhow::anyhow!("{e}"))?;
             let ctx = bumble_vlm::ProviderContext::new(&b.manifest.vlm);
+            bumble_vlm::register_configured_secrets(&b.manifest.vlm, &ctx);
             Some(
                 bumble_vlm::build_provider(&s, &b.manifest.vlm, &ctx)
                     .map_err(|e| anyhow::anyhow!("{e}"))?,
@@ -48,6 +51,14 @@ pub fn add(
             &b, trace, &opts, provider,
         ))
         .map_err(|e| anyhow::anyhow!("{e}"))?;
-    println!("wrote {}", path.display());
+    crate::term::out(&format!("wrote {}", path.display()));
+    if format == crate::cli::Format::Json {
+        crate::term::json(&serde_json::json!({
+            "entry": path.display().to_string(),
+            "image": path.with_extension("png").display().to_string(),
+            "step": step,
+            "correct": correct,
+        }));
+    }
     Ok(ExitCode::SUCCESS)
 }

@@ -15,7 +15,16 @@ use std::process::ExitCode;
 /// Runs a parsed command.
 pub fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
     match cmd {
-        Command::Lint { bundle, format } => lint::run(&bundle, format),
+        Command::Lint {
+            bundle,
+            bundle_flag,
+            format,
+        } => lint::run(
+            &bundle
+                .or(bundle_flag)
+                .unwrap_or_else(|| std::path::PathBuf::from(".")),
+            format,
+        ),
         Command::Schema { kind, write } => schema::run(kind.as_deref(), write.as_deref()),
         Command::Tasks {
             bundle,
@@ -29,26 +38,43 @@ pub fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
             to,
             format,
         } => route::route(&bundle, &building, &from, &to, format),
-        Command::Run(f) => run::run(run::RunArgs {
-            bundle: f.bundle,
-            building: f.building,
-            task: f.task,
-            task_id: f.task_id,
-            variant_index: f.variant_index,
-            scene: f.scene,
-            robot: f.robot,
-            vlm: f.vlm,
-            perception: f.perception,
-            seed: f.seed,
-            max_steps: f.max_steps,
-            out: f.out,
-            variant: f.variant,
-            clutter: f.clutter,
-            nan_depth_prob: f.nan_depth_prob,
-            lidar_dropout_prob: f.lidar_dropout_prob,
-            start: f.start,
-        }),
-        Command::Replay { dir, out } => run::replay(&dir, out),
+        Command::Run(f) if f.resume.is_some() => {
+            let f = *f;
+            let dir = f.resume.unwrap_or_default();
+            run::resume(&dir, f.vlm, f.format)
+        }
+        Command::Run(f) => {
+            let f = *f;
+            run::run_cli(
+                run::RunArgs {
+                    bundle: f.bundle,
+                    building: f.building,
+                    task: f.task,
+                    task_id: f.task_id,
+                    variant_index: f.variant_index,
+                    scene: f.scene,
+                    robot: f.robot,
+                    vlm: f.vlm,
+                    perception: f.perception,
+                    seed: f.seed,
+                    max_steps: f.max_steps,
+                    out: f.out,
+                    variant: f.variant,
+                    clutter: f.clutter,
+                    nan_depth_prob: f.nan_depth_prob,
+                    lidar_dropout_prob: f.lidar_dropout_prob,
+                    start: f.start,
+                },
+                f.format,
+            )
+        }
+        Command::Replay {
+            dir,
+            out,
+            bundle,
+            format,
+        } => run::replay(&dir, out, bundle, format),
+        Command::Report { dir } => run::report(&dir),
         Command::Sim(SimCommand::View {
             bundle,
             building,
@@ -80,8 +106,9 @@ pub fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
             stage,
             parameter,
             vlm,
+            format,
         }) => memory::add(
-            &bundle, &trace, step, &correct, lesson, stage, parameter, vlm,
+            &bundle, &trace, step, &correct, lesson, stage, parameter, vlm, format,
         ),
         Command::Eval(f) => eval::eval(eval::EvalArgs {
             bundle: f.bundle,

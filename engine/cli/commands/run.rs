@@ -1,8 +1,13 @@
 //! `bumble run` and `bumble replay`: one trial on a robot backend with a VLM, traced to a folder.
 //!
 //! The run's own arguments are written to `run.json` in the trace folder, so `bumble replay DIR`
-//! can rebuild the same simulator and re-run the trial from the recorded answers.
+//! can rebuild the same simulator and re-run the trial from the recorded answers, and
+//! `bumble run --resume DIR` can continue a killed trial (the simulator re-executes the
+//! journaled answers, then the VLM is asked again). The trace folder is created only once
+//! every argument was checked. Exit codes: `crate::cli::exit`.
 
+use crate::cli::{Format, exit};
+use crate::term;
 use anyhow::Context as _;
 use bumble_agent::{Settings, StepEvent, TrialResult, TrialSpec};
 use bumble_bundle::Bundle;
@@ -11,6 +16,7 @@ use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::sync::Arc;
+use std::sync::atomic::{AtomicU8, Ordering};
 
 /// Everything that defines a trial (what `run.json` holds).
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
@@ -72,7 +78,14 @@ fn resolve(bundle: &Bundle, args: &RunArgs) -> anyhow::Result<Resolved> {
         ),
         (Some(id), None) => {
             let (bb, t) = bundle.task(id).ok_or_else(|| {
-                anyhow::anyhow!("no task `{id}` in the bundle; list them with `bumble tasks`")
+                let ids = bundle
+                    .buildings
+                    .values()
+                    .flat_map(|b| b.tasks.iter().map(|t| t.id.value.as_str()));
+                anyhow::anyhow!(
+                    "no task `{id}` in the bundle{}; list them with `bumble tasks`",
+                    term::did_you_mean(id, ids)
+                )
             })?;
             let b = bb.config.name.value.clone();
             if let Some(want) = &args.building
@@ -83,12 +96,17 @@ fn resolve(bundle: &Bundle, args: &RunArgs) -> anyhow::Result<Resolved> {
             let ins = t.instructions.get(args.variant_index).cloned().ok_or_else(|| {
                 anyhow::anyhow!("task `{id}` has {} instruction variant(s); --variant-index {} is out of range", t.instructions.len(), args.variant_index)
             })?;
-            (
-                ins,
-                b,
-                args.scene.clone().unwrap_or_else(|| t.scene.value.clone()),
-                t.max_steps,
-            )
+            if let Some(scene) = &args.scene
+                && scene != &t.scene.value
+            {
+                anyhow::bail!(
+                    "task `{id}` is set in scene `{}`; --scene {scene} cannot change it (its \
+                     success predicate names that scene's objects): drop --scene, or give a free \
+                     instruction with --task and --building",
+                    t.scene.value
+                );
+            }
+            (ins, b, t.scene.value.clone(), t.max_steps)
         }
         (None, Some(text)) => {
             let b = args
@@ -105,7 +123,27 @@ fn resolve(bundle: &Bundle, args: &RunArgs) -> anyhow::Result<Resolved> {
         }
     };
     let variant = args.variant.clone().unwrap_or_else(|| d.variant.clone());
-    let settings = Settings::resolve(bundle, &variant).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let settings = Settings::resolve(bundle, &variant).map_err(|e| {
+        anyhow::anyhow!(
+            "{e}{}",
+            term::did_you_mean(&variant, e.known.split(", ").collect::<Vec<_>>())
+        )
+    })?;
+    if let Some(start) = &args.start
+        && let Some(bb) = bundle.buildings.get(&building)
+        && !bb.config.landmarks.iter().any(|l| &l.id.value == start)
+    {
+        let ids: Vec<&str> = bb
+            .config
+            .landmarks
+            .iter()
+            .map(|l| l.id.value.as_str())
+            .collect();
+        anyhow::bail!(
+            "--start `{start}` is not a landmark of building `{building}`{}",
+            term::did_you_mean(start, ids)
+        );
+    }
     let seed = args.seed.unwrap_or(d.seed);
     let max_steps = args.max_steps.or(task_steps).unwrap_or(d.max_steps);
     if max_steps == 0 {
@@ -154,7 +192,7 @@ fn print_step(e: &StepEvent) {
     } else {
         format!("FAILED: {}", e.reason.clone().unwrap_or_default())
     };
-    println!(
+    term::out(&format!(
         "step {:>2}  {:<28} {}{}  → {}",
         e.step,
         e.skill.clone().unwrap_or_else(|| "-".into()),
@@ -168,7 +206,7 @@ fn print_step(e: &StepEvent) {
             .map(|s| format!("({s})"))
             .unwrap_or_default(),
         outcome
-    );
+    ));
 }
 
 /// Builds the VLM from the simulator's oracle instead of the `--vlm` spec (tests use it to put
@@ -176,9 +214,44 @@ fn print_step(e: &StepEvent) {
 pub type VlmFactory =
     Box<dyn FnOnce(bumble_sim::Oracle, &Settings) -> anyhow::Result<Arc<dyn VlmProvider>>>;
 
-/// Runs one trial; exit 0 on task success, 1 on failure.
+/// The signal that cancelled the trial (0: none, 2: SIGINT, 15: SIGTERM).
+static SIGNAL: AtomicU8 = AtomicU8::new(0);
+
+/// The exit code of a finished trial (README "Exit codes").
+pub fn exit_code(result: &TrialResult) -> u8 {
+    use bumble_agent::EndReason;
+    match (&result.end, result.success) {
+        (EndReason::Cancelled, _) => match SIGNAL.load(Ordering::Relaxed) {
+            15 => exit::TERMINATED,
+            _ => exit::INTERRUPTED,
+        },
+        (EndReason::Error(_), _) => exit::INFRASTRUCTURE,
+        (_, Some(true)) => exit::SUCCESS,
+        (_, Some(false)) => exit::FAILED,
+        (EndReason::Done, None) => exit::SUCCESS,
+        (_, None) => exit::FAILED,
+    }
+}
+
+/// Runs one trial; the exit code says how it ended.
 pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
     run_with(args, None).map(|(code, _)| code)
+}
+
+/// `bumble run`: [`run`] with `--format` (json: the result as one object on stdout).
+pub fn run_cli(args: RunArgs, format: Format) -> anyhow::Result<ExitCode> {
+    term::human_to_stderr(format == Format::Json);
+    let (code, result) = run_with(args, None)?;
+    if format == Format::Json {
+        print_result_json(&result);
+    }
+    Ok(code)
+}
+
+fn print_result_json(result: &TrialResult) {
+    let mut v = serde_json::to_value(result).unwrap_or(serde_json::Value::Null);
+    v["exit_code"] = serde_json::json!(exit_code(result));
+    term::json(&v);
 }
 
 /// [`run`] with an optional VLM factory; also returns the trial's result.
@@ -186,9 +259,25 @@ pub fn run_with(
     args: RunArgs,
     factory: Option<VlmFactory>,
 ) -> anyhow::Result<(ExitCode, TrialResult)> {
+    run_inner(args, factory, None)
+}
+
+/// What a resumed trial replays before it asks the VLM again.
+struct ResumeFrom {
+    /// The journal of the killed run.
+    journal_text: String,
+    journal_path: PathBuf,
+}
+
+fn run_inner(
+    args: RunArgs,
+    factory: Option<VlmFactory>,
+    resume: Option<ResumeFrom>,
+) -> anyhow::Result<(ExitCode, TrialResult)> {
     let bundle = super::load_bundle(&args.bundle)?;
     let r = resolve(&bundle, &args)?;
-    if r.out.exists()
+    if resume.is_none()
+        && r.out.exists()
         && std::fs::read_dir(&r.out)
             .map(|mut d| d.next().is_some())
             .unwrap_or(false)
@@ -198,29 +287,107 @@ pub fn run_with(
             r.out.display()
         );
     }
-    std::fs::create_dir_all(&r.out)
-        .with_context(|| format!("cannot create `{}`", r.out.display()))?;
     let mut recorded = args.clone();
     recorded.out = Some(r.out.clone());
-    std::fs::write(
-        r.out.join("run.json"),
-        serde_json::to_string_pretty(&recorded)?,
-    )
-    .context("writing run.json")?;
-    let result = trial(&bundle, &args, &r, factory)?;
+    let result = trial(&bundle, &args, &r, factory, &recorded, resume)?;
     summarize(&result);
-    let code = match result.success {
-        Some(true) => ExitCode::SUCCESS,
-        Some(false) => ExitCode::from(1),
-        None => {
-            if matches!(result.end, bumble_agent::EndReason::Done) {
-                ExitCode::SUCCESS
-            } else {
-                ExitCode::from(1)
-            }
-        }
-    };
-    Ok((code, result))
+    let code = exit_code(&result);
+    Ok((ExitCode::from(code), result))
+}
+
+/// `bumble run --resume DIR [--vlm SPEC]`: continues a killed trial in DIR. The killed run's
+/// journal is kept as `journal.killed.jsonl`; the new journal replays its answers on the
+/// re-built simulator (so every state and line up to the kill comes back identical) and then
+/// asks the VLM — the recorded one, or `--vlm` — for the rest.
+pub fn resume(dir: &Path, vlm: Option<String>, format: Format) -> anyhow::Result<ExitCode> {
+    term::human_to_stderr(format == Format::Json);
+    let mut args = read_run_json(dir)?;
+    let journal_path = dir.join("journal.jsonl");
+    let journal_text = std::fs::read_to_string(&journal_path).with_context(|| {
+        format!(
+            "`{}` has no readable journal.jsonl: nothing to resume",
+            dir.display()
+        )
+    })?;
+    let j = bumble_memory::trace::read_journal(dir).map_err(|e| anyhow::anyhow!("{e}"))?;
+    if let Some(end) = j.end() {
+        anyhow::bail!(
+            "the trial in `{}` already ended ({}); nothing to resume — start a new one with \
+             `bumble run` (or `bumble replay {}`)",
+            dir.display(),
+            end.reason.as_deref().unwrap_or("no reason recorded"),
+            dir.display()
+        );
+    }
+    let kept = free_file(&dir.join("journal.killed.jsonl"));
+    std::fs::rename(&journal_path, &kept)
+        .with_context(|| format!("keeping the killed journal as `{}`", kept.display()))?;
+    let _ = std::fs::remove_file(dir.join("report.html"));
+    if let Some(spec) = vlm {
+        args.vlm = Some(spec);
+    }
+    args.out = Some(dir.to_path_buf());
+    term::out(&format!(
+        "resuming {}: replaying the journaled answers of {}, then asking the VLM",
+        dir.display(),
+        kept.display()
+    ));
+    let (code, result) = run_inner(
+        args,
+        None,
+        Some(ResumeFrom {
+            journal_text,
+            journal_path: kept,
+        }),
+    )?;
+    if format == Format::Json {
+        print_result_json(&result);
+    }
+    Ok(code)
+}
+
+/// `path`, or `stem-2.ext`, `stem-3.ext`, … — never overwrite a kept file.
+fn free_file(path: &Path) -> PathBuf {
+    if !path.exists() {
+        return path.to_path_buf();
+    }
+    let stem = path.file_stem().and_then(|s| s.to_str()).unwrap_or("file");
+    let ext = path.extension().and_then(|s| s.to_str()).unwrap_or("");
+    (2..)
+        .map(|i| path.with_file_name(format!("{stem}-{i}.{ext}")))
+        .find(|p| !p.exists())
+        .unwrap_or_else(|| path.to_path_buf())
+}
+
+fn read_run_json(dir: &Path) -> anyhow::Result<RunArgs> {
+    let text = std::fs::read_to_string(dir.join("run.json")).with_context(|| {
+        format!(
+            "`{}` has no run.json: is it a bumble trace folder?",
+            dir.display()
+        )
+    })?;
+    serde_json::from_str(&text).with_context(|| format!("reading {}/run.json", dir.display()))
+}
+
+/// `bumble report DIR`: rebuilds report.html from the journal.
+pub fn report(dir: &Path) -> anyhow::Result<ExitCode> {
+    let j = bumble_memory::trace::read_journal(dir).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let path = bumble_memory::report::write_report(dir).map_err(|e| anyhow::anyhow!("{e}"))?;
+    term::out(&format!("report: {}", path.display()));
+    if j.end().is_none() {
+        term::out(
+            "note: the journal has no `end` line: the trial did not finish (killed?); the \
+             report shows what was recorded. `bumble run --resume DIR` continues it.",
+        );
+    }
+    if !j.skipped.is_empty() {
+        term::out(&format!(
+            "note: {} unreadable journal line(s) skipped (a torn last line after a kill is \
+             normal)",
+            j.skipped.len()
+        ));
+    }
+    Ok(ExitCode::SUCCESS)
 }
 
 fn sim_options(args: &RunArgs) -> anyhow::Result<bumble_sim::SimOptions> {
@@ -249,6 +416,8 @@ fn trial(
     args: &RunArgs,
     r: &Resolved,
     factory: Option<VlmFactory>,
+    recorded: &RunArgs,
+    resume: Option<ResumeFrom>,
 ) -> anyhow::Result<TrialResult> {
     let d = &bundle.manifest.defaults;
     let robot = args.robot.clone().unwrap_or_else(|| d.robot.clone());
@@ -278,6 +447,9 @@ fn trial(
         .build()
         .context("starting the async runtime")?;
     let cancel = bumble_vlm::Cancel::new();
+    let ctx = bumble_vlm::ProviderContext::new(&r.settings.vlm).with_cancel(cancel.clone());
+    // Every configured key is redacted from everything this run writes, used or not.
+    bumble_vlm::register_configured_secrets(&r.settings.vlm, &ctx);
     let spec_str = args.vlm.clone().unwrap_or_else(|| d.vlm.clone());
     let vlm: Arc<dyn VlmProvider> = if let Some(make) = factory {
         make(oracle, &r.settings)?
@@ -285,9 +457,15 @@ fn trial(
         Arc::new(oracle)
     } else {
         let spec = bumble_vlm::VlmSpec::parse(&spec_str).map_err(|e| anyhow::anyhow!("{e}"))?;
-        let ctx = bumble_vlm::ProviderContext::new(&r.settings.vlm).with_cancel(cancel.clone());
         bumble_vlm::build_provider(&spec, &r.settings.vlm, &ctx)
             .map_err(|e| anyhow::anyhow!("{e}"))?
+    };
+    let vlm: Arc<dyn VlmProvider> = match resume {
+        Some(from) => Arc::new(
+            bumble_vlm::ReplayProvider::from_journal_text(from.journal_path, &from.journal_text)
+                .then_ask(vlm),
+        ),
+        None => vlm,
     };
     let perception_str = args
         .perception
@@ -319,7 +497,15 @@ fn trial(
         out_dir: r.out.clone(),
         cancel: cancel.clone(),
     };
-    println!(
+    // Every argument is valid: only now does the trace folder appear.
+    std::fs::create_dir_all(&r.out)
+        .with_context(|| format!("cannot create `{}`", r.out.display()))?;
+    std::fs::write(
+        r.out.join("run.json"),
+        serde_json::to_string_pretty(recorded)?,
+    )
+    .context("writing run.json")?;
+    term::out(&format!(
         "bumble run: {} in {} (scene {}, seed {}, variant {}) with {}{}",
         args.task_id
             .clone()
@@ -334,13 +520,14 @@ fn trial(
         } else {
             ""
         }
-    );
-    println!("instruction: {}", r.instruction);
+    ));
+    term::out(&format!("instruction: {}", r.instruction));
     let has_task = args.task_id.is_some();
     let backend_dyn: &mut dyn RobotBackend = &mut backend;
     let judge_dyn: Option<&mut dyn SuccessJudge> = if has_task { Some(&mut judge) } else { None };
+    let _spinner = term::Spinner::start();
     let result = runtime.block_on(async {
-        let _ctrl_c = cancel.cancel_on_ctrl_c();
+        let _signals = cancel_on_signals(cancel.clone());
         bumble_agent::run_trial(
             bundle,
             &world,
@@ -357,56 +544,138 @@ fn trial(
     Ok(result)
 }
 
+/// SIGINT and SIGTERM cancel the trial: the loop journals an `error` and the `end` line and
+/// writes the report, then the process exits 130 / 143. A second signal exits at once.
+fn cancel_on_signals(cancel: bumble_vlm::Cancel) -> tokio::task::JoinHandle<()> {
+    tokio::spawn(async move {
+        #[cfg(unix)]
+        let mut term_signal =
+            match tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) {
+                Ok(s) => Some(s),
+                Err(e) => {
+                    tracing::warn!("cannot listen for SIGTERM: {e}");
+                    None
+                }
+            };
+        let mut count = 0u8;
+        loop {
+            #[cfg(unix)]
+            let which = tokio::select! {
+                r = tokio::signal::ctrl_c() => if r.is_ok() { 2 } else { return },
+                Some(()) = async {
+                    match term_signal.as_mut() {
+                        Some(s) => s.recv().await,
+                        None => std::future::pending().await,
+                    }
+                } => 15,
+            };
+            #[cfg(not(unix))]
+            let which = if tokio::signal::ctrl_c().await.is_ok() {
+                2
+            } else {
+                return;
+            };
+            count += 1;
+            let code = if which == 15 {
+                exit::TERMINATED
+            } else {
+                exit::INTERRUPTED
+            };
+            if count > 1 {
+                term::err("second signal: exiting now");
+                std::process::exit(i32::from(code));
+            }
+            SIGNAL.store(which, Ordering::Relaxed);
+            let why = if which == 15 {
+                "terminated (SIGTERM)"
+            } else {
+                "interrupted (Ctrl-C)"
+            };
+            term::err(&format!(
+                "{why}: ending the trial (journal end line and report are written)"
+            ));
+            cancel.cancel_because(why);
+        }
+    })
+}
+
 fn summarize(result: &TrialResult) {
-    println!();
+    term::out("");
     let verdict = match result.success {
         Some(true) => "SUCCESS",
         Some(false) => "FAILURE",
         None => "ENDED (no success predicate)",
     };
-    println!(
+    term::out(&format!(
         "{verdict} after {} step(s): {}",
         result.steps, result.reason
-    );
+    ));
     if let Some(j) = &result.judgement {
-        println!("judgement: {}", j.detail);
+        term::out(&format!("judgement: {}", j.detail));
     }
-    print!("{}", result.usage);
+    term::out(result.usage.to_string().trim_end_matches('\n'));
     for w in &result.warnings {
-        println!("warning: {w}");
+        term::err(&format!("warning: {w}"));
     }
-    println!("trace: {}", result.out_dir.display());
+    term::out(&format!("trace: {}", result.out_dir.display()));
     if let Some(r) = &result.report {
-        println!("report: {}", r.display());
+        term::out(&format!("report: {}", r.display()));
     }
 }
 
-/// Re-runs a recorded trial from its answers and checks the decisions are identical.
-pub fn replay(dir: &Path, out: Option<PathBuf>) -> anyhow::Result<ExitCode> {
-    let text = std::fs::read_to_string(dir.join("run.json")).with_context(|| {
-        format!(
-            "`{}` has no run.json: is it a bumble trace folder?",
-            dir.display()
-        )
-    })?;
-    let mut args: RunArgs = serde_json::from_str(&text)
-        .with_context(|| format!("reading {}/run.json", dir.display()))?;
+/// Re-runs a recorded trial from its answers and checks the decisions are identical. A trace
+/// without an `end` line (a killed trial) replays as "partial": its recorded decisions must
+/// match, and the replay stops where the recording does.
+pub fn replay(
+    dir: &Path,
+    out: Option<PathBuf>,
+    bundle: Option<PathBuf>,
+    format: Format,
+) -> anyhow::Result<ExitCode> {
+    term::human_to_stderr(format == Format::Json);
+    let mut args = read_run_json(dir)?;
+    if let Some(b) = bundle {
+        args.bundle = b;
+    }
+    let partial = bumble_memory::trace::read_journal(dir)
+        .map(|j| j.end().is_none())
+        .unwrap_or(true);
     args.vlm = Some(format!("replay:{}", dir.display()));
     let target =
         out.unwrap_or_else(|| free_dir(&PathBuf::from(format!("{}-replay", dir.display()))));
     args.out = Some(target.clone());
-    let code = run(args)?;
-    match bumble_agent::compare_decisions(dir, &target) {
-        Ok(()) => {
-            println!(
+    let (code, result) = run_with(args, None)?;
+    let compared = if partial {
+        bumble_agent::compare_decisions_prefix(dir, &target)
+    } else {
+        bumble_agent::compare_decisions(dir, &target).map(|()| 0)
+    };
+    let (verdict, code) = match (&compared, partial) {
+        (Ok(n), true) => {
+            term::out(&format!(
+                "replay partial: {} has no `end` line (the trial did not finish); its {n} \
+                 recorded decision(s) replayed identically",
+                dir.display()
+            ));
+            ("partial", ExitCode::SUCCESS)
+        }
+        (Ok(_), false) => {
+            term::out(&format!(
                 "replay identical: every decision and outcome matches {}",
                 dir.display()
-            );
-            Ok(code)
+            ));
+            ("identical", code)
         }
-        Err(e) => {
-            eprintln!("replay DIVERGED from {}: {e}", dir.display());
-            Ok(ExitCode::from(1))
+        (Err(e), _) => {
+            term::err(&format!("replay DIVERGED from {}: {e}", dir.display()));
+            ("diverged", ExitCode::from(exit::FAILED))
         }
+    };
+    if format == Format::Json {
+        let mut v = serde_json::to_value(&result).unwrap_or(serde_json::Value::Null);
+        v["replay"] = serde_json::json!(verdict);
+        v["replay_error"] = serde_json::json!(compared.err());
+        term::json(&v);
     }
+    Ok(code)
 }

@@ -38,16 +38,19 @@ pub fn run(bundle: &Path, building: Option<&str>, format: Format) -> anyhow::Res
         })
         .collect();
     match format {
-        Format::Json => println!("{}", serde_json::to_string_pretty(&rows)?),
+        Format::Json => crate::term::json(&serde_json::to_value(&rows)?),
         Format::Human => {
             for r in &rows {
-                println!("{}  (building {}, scene {})", r.id, r.building, r.scene);
+                crate::term::out(&format!(
+                    "{}  (building {}, scene {})",
+                    r.id, r.building, r.scene
+                ));
                 for (i, ins) in r.instructions.iter().enumerate() {
-                    println!("  [{i}] {ins}");
+                    crate::term::out(&format!("  [{i}] {ins}"));
                 }
             }
             if rows.is_empty() {
-                println!("no tasks");
+                crate::term::out("no tasks");
             }
         }
     }

@@ -6,6 +6,7 @@
 
 pub mod perception;
 pub mod robot;
+pub mod secrets;
 pub mod vlm;
 
 pub use perception::{Perception, PerceptionError, Segment};

@@ -173,6 +173,14 @@ pub struct Usage {
     pub input_tokens: u64,
     /// Completion tokens.
     pub output_tokens: u64,
+    /// Of the prompt tokens, how many the provider served from its prompt cache (billed at
+    /// the cached price).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub cached_input_tokens: u64,
+}
+
+fn is_zero(n: &u64) -> bool {
+    *n == 0
 }
 
 /// A VLM's answer.
@@ -227,6 +235,10 @@ pub enum VlmError {
         provider: String,
         /// What is wrong with it.
         message: String,
+        /// The model that answered (for the ledger).
+        model: String,
+        /// What the provider billed for it (an answer cut off or refused is still paid for).
+        usage: Usage,
     },
     /// Configuration problem (missing key variable, bad spec).
     #[error("{0}")]

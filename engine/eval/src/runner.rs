@@ -616,6 +616,12 @@ async fn run_one(
     let (end, ending, reason) = match &result.end {
         EndReason::Done => ("done", Ending::Done, result.reason.clone()),
         EndReason::StepBudget => ("step_budget", Ending::StepBudget, result.reason.clone()),
+        // The same failure step after step: the task failed (not an infrastructure error).
+        EndReason::RepeatingFailure(_) => (
+            "repeating_failure",
+            Ending::StepBudget,
+            result.reason.clone(),
+        ),
         EndReason::Error(_) => ("error", Ending::Error, result.reason.clone()),
         EndReason::Cancelled => (
             "timeout",

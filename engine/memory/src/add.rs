@@ -220,6 +220,78 @@ pub fn pick_mistake(journal: &Journal, opts: &AddOptions) -> Result<Mistake, Mem
     }
 }
 
+/// `--correct` must name a skill of the bundle (skill selection) or one of the candidates the
+/// step offered for that parameter (as journaled in its `vlm` question).
+pub fn check_correct(
+    bundle: &Bundle,
+    journal: &Journal,
+    step: u32,
+    entry: &MemoryEntry,
+) -> Result<(), MemoryError> {
+    let correct = entry.correct.trim();
+    let known: Vec<String> = match entry.parameter.as_deref() {
+        None => bundle.skills.iter().map(|s| s.name.value.clone()).collect(),
+        Some(param) => {
+            let ids = journal.lines.iter().rev().find_map(|l| match l {
+                JournalLine::Vlm(v)
+                    if v.step == step
+                        && v.stage == "parameter"
+                        && v.parameter.as_deref() == Some(param) =>
+                {
+                    v.query
+                        .get("candidates")
+                        .and_then(|c| c.as_array())
+                        .map(|c| {
+                            c.iter()
+                                .filter_map(|c| c.get("id").and_then(|i| i.as_str()))
+                                .map(str::to_string)
+                                .collect::<Vec<_>>()
+                        })
+                }
+                _ => None,
+            });
+            match ids {
+                Some(ids) if !ids.is_empty() => ids,
+                // No candidate list journaled (a free-text parameter, an old trace): any text.
+                _ => return Ok(()),
+            }
+        }
+    };
+    // A bundle without skills (a bare fixture) has nothing to check against.
+    if known.is_empty() || known.iter().any(|k| k == correct) {
+        return Ok(());
+    }
+    let what = match entry.parameter.as_deref() {
+        None => format!("a skill name (step {step} is a skill selection)"),
+        Some(p) => format!("one of the candidates step {step} offered for `{p}`"),
+    };
+    let near = known
+        .iter()
+        .min_by_key(|k| edit_distance(&k.to_lowercase(), &correct.to_lowercase()))
+        .filter(|k| edit_distance(&k.to_lowercase(), &correct.to_lowercase()) <= 2)
+        .map(|k| format!("; did you mean `{k}`?"))
+        .unwrap_or_default();
+    Err(MemoryError::Usage(format!(
+        "--correct `{correct}` is not {what}{near}; valid: {}",
+        known.join(", ")
+    )))
+}
+
+fn edit_distance(a: &str, b: &str) -> usize {
+    let b: Vec<char> = b.chars().collect();
+    let mut prev: Vec<usize> = (0..=b.len()).collect();
+    for (i, ca) in a.chars().enumerate() {
+        let mut cur = vec![i + 1; b.len() + 1];
+        for (j, cb) in b.iter().enumerate() {
+            cur[j + 1] = (prev[j] + usize::from(ca != *cb))
+                .min(prev[j + 1] + 1)
+                .min(cur[j] + 1);
+        }
+        prev = cur;
+    }
+    prev[b.len()]
+}
+
 /// Renders `prompts.d/lesson.j2` for a mistake.
 pub fn render_lesson_prompt(bundle: &Bundle, m: &Mistake) -> Result<String, MemoryError> {
     if !bundle.templates.contains_key(LESSON_TEMPLATE) {
@@ -494,6 +566,7 @@ pub async fn add_from_trace_with(
     }
     let journal = read_journal(trace_dir).map_err(|e| MemoryError::Trace(e.to_string()))?;
     let mut m = pick_mistake(&journal, opts)?;
+    check_correct(bundle, &journal, opts.step, &m.entry)?;
     let png = m.image.as_deref().map(read_png).transpose()?;
     let lesson = match &opts.lesson {
         Some(l) if !l.trim().is_empty() => l.trim().to_string(),

@@ -869,7 +869,9 @@ pub fn render_report(j: &Journal) -> String {
 /// Reads `trace_dir/journal.jsonl` and writes `trace_dir/report.html`; returns its path.
 pub fn write_report(trace_dir: &Path) -> Result<PathBuf, MemoryError> {
     let j = read_journal(trace_dir).map_err(|e| MemoryError::Trace(e.to_string()))?;
-    let html = render_report(&j);
+    // Secrets are redacted here too: a journal written before a key was registered (or by
+    // another tool) must not put it on the page.
+    let html = bumble_core::secrets::redact(&render_report(&j)).into_owned();
     let path = j.dir.join(REPORT_FILE);
     let tmp = j.dir.join(format!(".{REPORT_FILE}.tmp"));
     let io = |p: &Path, e: std::io::Error| MemoryError::Io {

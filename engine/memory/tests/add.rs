@@ -31,8 +31,8 @@ fn bundle(root: &Path, lesson_template: bool) -> Bundle {
         skills: Vec::new(),
         templates,
         buildings: BTreeMap::new(),
+        suites: BTreeMap::new(),
         memory: Vec::new(),
-        suites: Default::default(),
         warnings: Vec::new(),
     }
 }

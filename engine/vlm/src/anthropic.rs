@@ -1,7 +1,7 @@
 //! Anthropic Messages API: system prompt at the top level, images as base64 `image` blocks,
 //! the answer schema as a tool that `tool_choice` forces (its input is the answer).
 
-use crate::http::{Parsed, Prepared, PreparedMessage, PreparedPart};
+use crate::http::{Failure, Parsed, Prepared, PreparedMessage, PreparedPart};
 use crate::json::excerpt;
 use bumble_core::vlm::{Role, Usage};
 use serde_json::{Value, json};
@@ -42,9 +42,11 @@ pub(crate) fn body(p: &Prepared<'_>) -> Value {
     let mut body = json!({
         "model": p.model,
         "max_tokens": p.max_tokens,
-        "temperature": p.temperature,
         "messages": messages,
     });
+    if let Some(t) = p.temperature {
+        body["temperature"] = json!(t);
+    }
     if !system.is_empty() {
         body["system"] = json!(system.join("\n\n"));
     }
@@ -52,26 +54,47 @@ pub(crate) fn body(p: &Prepared<'_>) -> Value {
         body["tools"] = json!([{
             "name": p.schema_name,
             "description": "Give your answer. The input is the answer and must satisfy the schema.",
-            "input_schema": p.schema,
+            "input_schema": crate::wire::anthropic_schema(p.schema),
         }]);
         body["tool_choice"] = json!({"type": "tool", "name": p.schema_name});
     }
     body
 }
 
-pub(crate) fn parse(body: &str, max_tokens: u32) -> Result<Parsed, String> {
+pub(crate) fn parse(body: &str, max_tokens: u32) -> Result<Parsed, Failure> {
     let v: Value = serde_json::from_str(body).map_err(|e| {
-        format!(
+        Failure::transient(format!(
             "the body is not valid JSON ({e}); it starts {}",
             excerpt(body)
-        )
+        ))
     })?;
     if v.get("type").and_then(Value::as_str) == Some("error") {
         let err = error_text(body).unwrap_or_else(|| excerpt(body));
-        return Err(format!("the server answered HTTP 200 with an error: {err}"));
+        return Err(Failure::transient(format!(
+            "the server answered HTTP 200 with an error: {err}"
+        )));
     }
+    let usage = v.get("usage");
+    let count = |k: &str| {
+        usage
+            .and_then(|u| u.get(k))
+            .and_then(Value::as_u64)
+            .unwrap_or(0)
+    };
+    // Anthropic's `input_tokens` leaves out what was read from or written to the cache.
+    let billed = Usage {
+        input_tokens: count("input_tokens")
+            + count("cache_read_input_tokens")
+            + count("cache_creation_input_tokens"),
+        output_tokens: count("output_tokens"),
+        cached_input_tokens: count("cache_read_input_tokens"),
+    };
+    let model = v.get("model").and_then(Value::as_str).map(str::to_string);
     let Some(blocks) = v.get("content").and_then(Value::as_array) else {
-        return Err(format!("the response has no `content`: {}", excerpt(body)));
+        return Err(Failure::transient(format!(
+            "the response has no `content`: {}",
+            excerpt(body)
+        )));
     };
     let stop = v.get("stop_reason").and_then(Value::as_str).unwrap_or("");
     let text: String = blocks
@@ -86,44 +109,42 @@ pub(crate) fn parse(body: &str, max_tokens: u32) -> Result<Parsed, String> {
         .and_then(|b| b.get("input"))
         .cloned();
     if stop == "max_tokens" {
-        return Err(format!(
-            "the answer was cut off at max_tokens = {max_tokens} (stop_reason `max_tokens`); \
-             raise vlm.max_tokens. It starts {}",
-            excerpt(&text)
+        return Err(Failure::billed(
+            format!(
+                "the answer was cut off at max_tokens = {max_tokens} (stop_reason `max_tokens`); \
+                 raise vlm.max_tokens. It starts {}",
+                excerpt(&text)
+            ),
+            billed,
+            model,
         ));
     }
     if stop == "refusal" {
-        return Err(format!(
-            "the model refused to answer (stop_reason `refusal`): {}",
-            excerpt(&text)
+        return Err(Failure::billed(
+            format!(
+                "the model refused to answer (stop_reason `refusal`): {}",
+                excerpt(&text)
+            ),
+            billed,
+            model,
         ));
     }
     let (text, json) = match tool_input {
         Some(input @ Value::Object(_)) => (input.to_string(), Some(input)),
         _ if text.trim().is_empty() => {
-            return Err(format!(
+            return Err(Failure::transient(format!(
                 "the answer has no text and no tool input (stop_reason `{}`, {} block(s))",
                 if stop.is_empty() { "none" } else { stop },
                 blocks.len()
-            ));
+            )));
         }
         _ => (text, None),
-    };
-    let usage = v.get("usage");
-    let count = |k: &str| {
-        usage
-            .and_then(|u| u.get(k))
-            .and_then(Value::as_u64)
-            .unwrap_or(0)
     };
     let mut parsed = Parsed {
         text,
         json,
-        model: v.get("model").and_then(Value::as_str).map(str::to_string),
-        usage: Usage {
-            input_tokens: count("input_tokens"),
-            output_tokens: count("output_tokens"),
-        },
+        model,
+        usage: billed,
         meta: Default::default(),
     };
     if !stop.is_empty() {

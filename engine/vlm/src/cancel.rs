@@ -2,13 +2,14 @@
 //! every in-flight `complete` returns [`VlmError::Cancelled`](bumble_core::vlm::VlmError)
 //! promptly (waits for a permit, HTTP requests and backoff sleeps all race against it).
 
-use std::sync::Arc;
+use std::sync::{Arc, Mutex};
 use tokio::sync::watch;
 
 /// A clonable cancellation flag; all clones see the same state.
 #[derive(Debug, Clone)]
 pub struct Cancel {
     flag: Arc<watch::Sender<bool>>,
+    reason: Arc<Mutex<Option<String>>>,
 }
 
 impl Default for Cancel {
@@ -21,12 +22,35 @@ impl Cancel {
     /// A handle that is not cancelled.
     pub fn new() -> Self {
         let (tx, _rx) = watch::channel(false);
-        Self { flag: Arc::new(tx) }
+        Self {
+            flag: Arc::new(tx),
+            reason: Arc::new(Mutex::new(None)),
+        }
     }
 
     /// Cancels every call using this handle (idempotent).
     pub fn cancel(&self) {
         self.flag.send_replace(true);
+    }
+
+    /// Cancels, saying why (`interrupted (Ctrl-C)`, `terminated (SIGTERM)`); the first reason
+    /// given is kept.
+    pub fn cancel_because(&self, reason: &str) {
+        if let Ok(mut r) = self.reason.lock()
+            && r.is_none()
+        {
+            *r = Some(reason.to_string());
+        }
+        self.cancel();
+    }
+
+    /// Why the handle was cancelled (`cancelled (Ctrl-C)` when no reason was given).
+    pub fn reason(&self) -> String {
+        self.reason
+            .lock()
+            .ok()
+            .and_then(|r| r.clone())
+            .unwrap_or_else(|| "cancelled (Ctrl-C)".to_string())
     }
 
     /// True once [`Cancel::cancel`] was called.
@@ -47,7 +71,7 @@ impl Cancel {
         tokio::spawn(async move {
             if tokio::signal::ctrl_c().await.is_ok() {
                 tracing::warn!("Ctrl-C: cancelling VLM calls in flight");
-                this.cancel();
+                this.cancel_because("interrupted (Ctrl-C)");
             }
         })
     }

@@ -89,6 +89,35 @@ pub(crate) fn is_local(url: &str) -> bool {
             .is_ok_and(|ip| ip.is_loopback())
 }
 
+/// The key variables bumble reads when nothing else is configured.
+pub const DEFAULT_KEY_VARIABLES: &[&str] = &[
+    "OPENAI_API_KEY",
+    "ANTHROPIC_API_KEY",
+    "GEMINI_API_KEY",
+    "GOOGLE_API_KEY",
+];
+
+/// Registers for redaction ([`bumble_core::secrets`]) the value of every key variable the
+/// settings name (`vlm.providers.*.api_key_env`) and of the default ones, whether or not this
+/// run uses them: a key must not reach a trace even when another provider's server echoes it.
+/// Returns how many were set.
+pub fn register_configured_secrets(settings: &VlmSettings, ctx: &ProviderContext) -> usize {
+    let mut names: Vec<&str> = DEFAULT_KEY_VARIABLES.to_vec();
+    names.extend(
+        settings
+            .providers
+            .values()
+            .filter_map(|p| p.api_key_env.as_deref()),
+    );
+    names.sort_unstable();
+    names.dedup();
+    names
+        .into_iter()
+        .filter_map(|n| ctx.var(n))
+        .inspect(|k| bumble_core::secrets::register(k))
+        .count()
+}
+
 /// Builds the provider a spec names.
 ///
 /// `oracle` is an error here: the simulator's privileged decider is built by the caller
@@ -160,6 +189,13 @@ fn build_http(
                 .clone()
                 .unwrap_or_else(|| "https://generativelanguage.googleapis.com".into());
             let versioned = base.ends_with("/v1beta") || base.ends_with("/v1");
+            if !versioned && (base.ends_with("/v1alpha") || base.contains("/v1beta/")) {
+                return Err(VlmError::Config(format!(
+                    "{spec}: base URL `{base}` names an API version bumble does not speak: end it \
+                     with `/v1beta` (default, structured output) or `/v1` (answers as JSON in \
+                     text), or give the host only"
+                )));
+            }
             let prefix = if versioned {
                 base
             } else {
@@ -184,11 +220,17 @@ fn build_http(
             .find_map(|n| ctx.var(n).map(|k| (n.to_string(), Some(k))))
             .unwrap_or_else(|| (default_envs.join(" or "), None)),
     };
-    if key.is_none() && !(dialect == Dialect::OpenAi && local) {
+    // The provider's own endpoint, and a variable named in `api_key_env`, always need a key;
+    // a server of this machine or another base URL (a proxy, a compatible server) gets one
+    // only if the default variable is set: when it asks (401), the error names the variable.
+    if key.is_none() && !local && (base.is_none() || ps.api_key_env.is_some()) {
         return Err(VlmError::Config(format!(
             "{spec} needs an API key: set the environment variable {key_env} (or name another \
              variable in vlm.providers.{key_name}.api_key_env in bumble.yaml)"
         )));
+    }
+    if let Some(k) = &key {
+        bumble_core::secrets::register(k);
     }
 
     let mut extra_headers = Vec::new();
@@ -246,6 +288,7 @@ fn build_http(
         (Dialect::Anthropic, _) => "anthropic".into(),
         (Dialect::Gemini, _) => "gemini".into(),
     };
+    let gemini_v1 = dialect == Dialect::Gemini && url.contains("/v1/models/");
     Ok(HttpProvider {
         dialect,
         provider_name,
@@ -273,6 +316,8 @@ fn build_http(
             seed: ps.seed,
         },
         max_completion_tokens: parsed_url.host_str() == Some("api.openai.com"),
+        max_response_bytes: settings.max_response_bytes.max(1024),
+        gemini_v1,
         semaphore: ctx.semaphore.clone(),
         cancel: ctx.cancel.clone(),
     })

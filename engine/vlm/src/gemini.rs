@@ -1,7 +1,7 @@
 //! Google Gemini `generateContent`: `systemInstruction`, `inline_data` images, and the answer
 //! schema as `responseSchema` in Gemini's OpenAPI subset.
 
-use crate::http::{Parsed, Prepared, PreparedMessage, PreparedPart};
+use crate::http::{Failure, Parsed, Prepared, PreparedMessage, PreparedPart};
 use crate::json::excerpt;
 use bumble_core::vlm::{Role, Usage};
 use serde_json::{Map, Value, json};
@@ -11,11 +11,15 @@ use serde_json::{Map, Value, json};
 /// Local `$ref`s (`#/$defs/…`, `#/definitions/…`) are inlined; `type: [T, "null"]` becomes
 /// `type: T, nullable: true`; `const` becomes a one-value `enum`; `oneOf` becomes `anyOf`;
 /// enums of non-strings and keywords Gemini rejects (`additionalProperties`, `$schema`,
-/// `$id`, `examples`, `not`, `if`, `patternProperties`, …) are dropped; types are upper-case.
+/// `$id`, `examples`, `not`, `if`, `patternProperties`, `minLength`, `pattern`, …) are
+/// dropped; types are upper-case; `propertyOrdering` is kept (restricted to the properties).
 pub fn to_gemini_schema(schema: &Value) -> Value {
     convert(schema, schema, 0)
 }
 
+/// The keywords Gemini's structured output documents for `responseSchema` (besides `type`,
+/// `enum`, `properties`, `required`, `items` and `anyOf`, which are converted below). String
+/// lengths and patterns are not in it: the agent validates them itself.
 const KEEP: &[&str] = &[
     "format",
     "title",
@@ -23,16 +27,8 @@ const KEEP: &[&str] = &[
     "nullable",
     "minItems",
     "maxItems",
-    "minProperties",
-    "maxProperties",
-    "minLength",
-    "maxLength",
-    "pattern",
     "minimum",
     "maximum",
-    "default",
-    "example",
-    "propertyOrdering",
 ];
 
 fn resolve<'a>(root: &'a Value, reference: &str) -> Option<&'a Value> {
@@ -112,6 +108,16 @@ fn convert(node: &Value, root: &Value, depth: usize) -> Value {
                 .collect();
             out.insert("required".into(), Value::Array(required));
         }
+        // Gemini writes keys in `propertyOrdering` order: keep the schema's order (names it
+        // has), so reasoning comes before the answer.
+        if let Some(Value::Array(order)) = o.get(crate::wire::PROPERTY_ORDERING) {
+            let order: Vec<Value> = order
+                .iter()
+                .filter(|n| n.as_str().is_some_and(|n| props.contains_key(n)))
+                .cloned()
+                .collect();
+            out.insert(crate::wire::PROPERTY_ORDERING.into(), Value::Array(order));
+        }
         out.insert("properties".into(), Value::Object(converted));
         out.entry("type").or_insert(json!("OBJECT"));
     }
@@ -149,7 +155,7 @@ pub(crate) fn body(p: &Prepared<'_>) -> Value {
         .filter(|m| m.role == Role::System)
         .flat_map(parts)
         .collect();
-    let contents: Vec<Value> = p
+    let mut contents: Vec<Value> = p
         .messages
         .iter()
         .filter(|m| m.role != Role::System)
@@ -162,7 +168,26 @@ pub(crate) fn body(p: &Prepared<'_>) -> Value {
             json!({"role": role, "parts": parts(m)})
         })
         .collect();
-    let mut config = json!({"temperature": p.temperature, "maxOutputTokens": p.max_tokens});
+    // The v1 API has no `systemInstruction`: the system text leads the first user turn.
+    let system = if p.system_inline && !system.is_empty() {
+        if let Some(first) = contents
+            .iter_mut()
+            .find(|c| c["role"] == "user")
+            .and_then(|c| c.get_mut("parts"))
+            .and_then(Value::as_array_mut)
+        {
+            let mut merged = system;
+            merged.append(first);
+            *first = merged;
+        }
+        Vec::new()
+    } else {
+        system
+    };
+    let mut config = json!({"maxOutputTokens": p.max_tokens});
+    if let Some(t) = p.temperature {
+        config["temperature"] = json!(t);
+    }
     if let Some(seed) = p.seed {
         // Gemini's seed is an int32.
         config["seed"] = json!(seed % (i32::MAX as u64));
@@ -178,26 +203,49 @@ pub(crate) fn body(p: &Prepared<'_>) -> Value {
     body
 }
 
-pub(crate) fn parse(body: &str, max_tokens: u32) -> Result<Parsed, String> {
+pub(crate) fn parse(body: &str, max_tokens: u32) -> Result<Parsed, Failure> {
     let v: Value = serde_json::from_str(body).map_err(|e| {
-        format!(
+        Failure::transient(format!(
             "the body is not valid JSON ({e}); it starts {}",
             excerpt(body)
-        )
+        ))
     })?;
     if let Some(err) = v.get("error").and_then(|_| error_text(body)) {
-        return Err(format!("the server answered HTTP 200 with an error: {err}"));
+        return Err(Failure::transient(format!(
+            "the server answered HTTP 200 with an error: {err}"
+        )));
     }
+    let usage = v.get("usageMetadata");
+    let count = |k: &str| {
+        usage
+            .and_then(|u| u.get(k))
+            .and_then(Value::as_u64)
+            .unwrap_or(0)
+    };
+    let billed = Usage {
+        input_tokens: count("promptTokenCount"),
+        // Thinking tokens are billed as output.
+        output_tokens: count("candidatesTokenCount") + count("thoughtsTokenCount"),
+        cached_input_tokens: count("cachedContentTokenCount"),
+    };
+    let model = v
+        .get("modelVersion")
+        .and_then(Value::as_str)
+        .map(str::to_string);
     let candidates = v.get("candidates").and_then(Value::as_array);
     let Some(candidate) = candidates.and_then(|c| c.first()) else {
         let block = v
             .pointer("/promptFeedback/blockReason")
             .and_then(Value::as_str);
         return Err(match block {
-            Some(reason) => {
-                format!("Gemini blocked the prompt (blockReason `{reason}`): no candidates")
+            Some(reason) => Failure::billed(
+                format!("Gemini blocked the prompt (blockReason `{reason}`): no candidates"),
+                billed,
+                model,
+            ),
+            None => {
+                Failure::transient("the response has no candidates: the server returned no answer")
             }
-            None => "the response has no candidates: the server returned no answer".into(),
         });
     };
     let finish = candidate
@@ -216,40 +264,39 @@ pub(crate) fn parse(body: &str, max_tokens: u32) -> Result<Parsed, String> {
         .unwrap_or_default();
     let text = texts.join("");
     if finish == "MAX_TOKENS" {
-        return Err(format!(
-            "the answer was cut off at max_tokens = {max_tokens} (finishReason `MAX_TOKENS`); \
-             raise vlm.max_tokens. It starts {}",
-            excerpt(&text)
+        return Err(Failure::billed(
+            format!(
+                "the answer was cut off at max_tokens = {max_tokens} (finishReason `MAX_TOKENS`); \
+                 raise vlm.max_tokens. It starts {}",
+                excerpt(&text)
+            ),
+            billed,
+            model,
         ));
     }
     if text.trim().is_empty() {
         return Err(match finish {
-            "SAFETY" | "PROHIBITED_CONTENT" | "BLOCKLIST" | "SPII" | "RECITATION" => format!(
-                "Gemini withheld the answer (finishReason `{finish}`): the candidate has no parts"
-            ),
-            "" => "the candidate has no text".into(),
-            other => format!("the candidate has no text (finishReason `{other}`)"),
+            "SAFETY" | "PROHIBITED_CONTENT" | "BLOCKLIST" | "SPII" | "RECITATION" => {
+                Failure::billed(
+                    format!(
+                        "Gemini withheld the answer (finishReason `{finish}`): the candidate has \
+                         no parts"
+                    ),
+                    billed,
+                    model,
+                )
+            }
+            "" => Failure::transient("the candidate has no text"),
+            other => Failure::transient(format!(
+                "the candidate has no text (finishReason `{other}`)"
+            )),
         });
     }
-    let usage = v.get("usageMetadata");
-    let count = |k: &str| {
-        usage
-            .and_then(|u| u.get(k))
-            .and_then(Value::as_u64)
-            .unwrap_or(0)
-    };
     let mut parsed = Parsed {
         text,
         json: None,
-        model: v
-            .get("modelVersion")
-            .and_then(Value::as_str)
-            .map(str::to_string),
-        usage: Usage {
-            input_tokens: count("promptTokenCount"),
-            // Thinking tokens are billed as output.
-            output_tokens: count("candidatesTokenCount") + count("thoughtsTokenCount"),
-        },
+        model,
+        usage: billed,
         meta: Default::default(),
     };
     if !finish.is_empty() {
@@ -304,7 +351,7 @@ mod tests {
                 "skill_name": {"type": "STRING", "enum": ["goto", "pick"]},
                 "kind": {"type": "STRING", "enum": ["stage1"]},
                 "count": {"type": "INTEGER", "minimum": 0},
-                "ids": {"type": "ARRAY", "items": {"type": "STRING", "pattern": "^[A-Z]$"}, "maxItems": 3},
+                "ids": {"type": "ARRAY", "items": {"type": "STRING"}, "maxItems": 3},
                 "choice": {"anyOf": [{"type": "STRING"}, {"type": "NUMBER"}]}
             },
             "required": ["skill_name"]

@@ -7,6 +7,7 @@
 use crate::cancel::Cancel;
 use crate::images::{self, EncodedImage, ImageOptions};
 use crate::json::{excerpt, extract_json};
+use crate::wire;
 use crate::{anthropic, gemini, openai};
 use async_trait::async_trait;
 use base64::Engine as _;
@@ -128,15 +129,51 @@ pub(crate) struct Prepared<'a> {
     pub messages: Vec<PreparedMessage>,
     pub schema: &'a Value,
     pub schema_name: String,
-    pub temperature: f64,
+    /// `None` when the model does not take a temperature (it answered 400 naming it once).
+    pub temperature: Option<f64>,
     pub max_tokens: u32,
     pub seed: Option<u64>,
+    /// Gemini v1: no `systemInstruction`; the system text leads the first user turn.
+    pub system_inline: bool,
     /// OpenAI image `detail`.
     pub detail: &'a str,
     /// Send the schema natively (false: it is in the last user message as an instruction).
     pub structured: bool,
     /// OpenAI: name the limit `max_completion_tokens` (api.openai.com) or `max_tokens`.
     pub max_completion_tokens: bool,
+}
+
+/// Why a dialect could not read a 2xx response.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct Failure {
+    pub message: String,
+    /// A malformed, truncated or empty body: worth asking again.
+    pub transient: bool,
+    /// What the provider billed for it (an answer cut at max_tokens, a refusal).
+    pub usage: Usage,
+    pub model: Option<String>,
+}
+
+impl Failure {
+    /// A body that is broken in transit or empty: retried.
+    pub fn transient(message: impl Into<String>) -> Self {
+        Self {
+            message: message.into(),
+            transient: true,
+            ..Self::default()
+        }
+    }
+
+    /// A complete answer that cannot be used (cut off, refused, withheld): not retried,
+    /// but billed.
+    pub fn billed(message: impl Into<String>, usage: Usage, model: Option<String>) -> Self {
+        Self {
+            message: message.into(),
+            transient: false,
+            usage,
+            model,
+        }
+    }
 }
 
 /// What a dialect read from a successful response.
@@ -152,7 +189,7 @@ pub(crate) struct Parsed {
 
 /// The instruction that replaces a native schema.
 pub(crate) fn schema_instruction(schema: &Value) -> String {
-    let schema = serde_json::to_string_pretty(schema).unwrap_or_else(|_| schema.to_string());
+    let schema = wire::to_string(&wire::openai_schema(schema));
     format!(
         "Answer with one JSON object and nothing else (no code fences, no prose). \
          It must satisfy this JSON schema:\n{schema}"
@@ -197,6 +234,43 @@ fn remember_fallback(key: &str) {
     }
 }
 
+/// Sampling fields a model rejected once (provider|url|model → field names); they are left
+/// out of its requests for the rest of the process.
+static SAMPLING_DROPPED: LazyLock<Mutex<BTreeMap<String, BTreeSet<&'static str>>>> =
+    LazyLock::new(|| Mutex::new(BTreeMap::new()));
+
+fn sampling_dropped(key: &str, field: &str) -> bool {
+    SAMPLING_DROPPED
+        .lock()
+        .map(|m| m.get(key).is_some_and(|s| s.contains(field)))
+        .unwrap_or(false)
+}
+
+fn remember_sampling_dropped(key: &str, field: &'static str) {
+    if let Ok(mut m) = SAMPLING_DROPPED.lock() {
+        m.entry(key.to_string()).or_default().insert(field);
+    }
+}
+
+/// The sampling field a 400 complains about (`temperature`, `seed`), if any.
+fn rejected_sampling_field(body: &str) -> Option<&'static str> {
+    let lower = body.to_ascii_lowercase();
+    ["temperature", "seed"]
+        .into_iter()
+        .find(|f| lower.contains(f))
+}
+
+/// OpenAI's reasoning models take no `temperature` (only the default).
+fn takes_temperature(dialect: Dialect, model: &str) -> bool {
+    let m = model.to_ascii_lowercase();
+    let m = m.rsplit('/').next().unwrap_or(&m);
+    !(dialect == Dialect::OpenAi
+        && (m.starts_with("o1")
+            || m.starts_with("o3")
+            || m.starts_with("o4")
+            || m.starts_with("gpt-5")))
+}
+
 /// An HTTP VLM provider.
 #[derive(Debug)]
 pub(crate) struct HttpProvider {
@@ -220,6 +294,10 @@ pub(crate) struct HttpProvider {
     pub detail: String,
     pub overrides: Overrides,
     pub max_completion_tokens: bool,
+    /// Bodies longer than this are refused (`vlm.max_response_bytes`).
+    pub max_response_bytes: usize,
+    /// Gemini's `v1` API (no `systemInstruction`, no `responseSchema`).
+    pub gemini_v1: bool,
     pub semaphore: Arc<Semaphore>,
     pub cancel: Cancel,
 }
@@ -235,21 +313,22 @@ struct Reply {
 enum AttemptError {
     Cancelled,
     Transport(String),
+    /// The body passed `max_response_bytes` (bytes read so far).
+    TooLarge(usize),
 }
 
 impl HttpProvider {
+    /// `text` without this provider's key or any other registered secret.
     fn redact(&self, text: &str) -> String {
-        match &self.key {
+        let own = match &self.key {
             Some(Secret(key)) if key.len() >= 4 => text.replace(key.as_str(), "[redacted]"),
             _ => text.to_string(),
-        }
+        };
+        bumble_core::secrets::redact(&own).into_owned()
     }
 
-    fn bad_response(&self, message: &str) -> VlmError {
-        VlmError::BadResponse {
-            provider: self.provider_name.clone(),
-            message: self.redact(message),
-        }
+    fn sampling_key(&self) -> String {
+        format!("{}|{}|{}", self.label, self.url, self.model)
     }
 
     fn headers(&self, request: &VlmRequest) -> Result<HeaderMap, VlmError> {
@@ -338,9 +417,16 @@ impl HttpProvider {
             messages,
             schema: &request.schema,
             schema_name: api_name(&request.schema_name),
-            temperature: self.overrides.temperature.unwrap_or(request.temperature),
+            temperature: (takes_temperature(self.dialect, &self.model)
+                && !sampling_dropped(&self.sampling_key(), "temperature"))
+            .then(|| self.overrides.temperature.unwrap_or(request.temperature)),
             max_tokens: self.overrides.max_tokens.unwrap_or(request.max_tokens),
-            seed: self.overrides.seed.or(request.seed),
+            seed: self
+                .overrides
+                .seed
+                .or(request.seed)
+                .filter(|_| !sampling_dropped(&self.sampling_key(), "seed")),
+            system_inline: self.gemini_v1,
             detail: &self.detail,
             structured,
             max_completion_tokens: self.max_completion_tokens,
@@ -353,11 +439,11 @@ impl HttpProvider {
             Dialect::Anthropic => anthropic::body(p),
             Dialect::Gemini => gemini::body(p),
         };
-        serde_json::to_vec(&body)
+        wire::to_vec(&body)
             .map_err(|e| VlmError::Config(format!("cannot serialise the request: {e}")))
     }
 
-    fn parse(&self, body: &str, max_tokens: u32) -> Result<Parsed, String> {
+    fn parse(&self, body: &str, max_tokens: u32) -> Result<Parsed, Failure> {
         match self.dialect {
             Dialect::OpenAi => openai::parse(body, max_tokens),
             Dialect::Anthropic => anthropic::parse(body, max_tokens),
@@ -411,13 +497,14 @@ impl HttpProvider {
                 .map_err(|_| AttemptError::Transport("the concurrency limiter was closed".into()))?,
         };
         let send = async {
-            let response = self
+            let mut response = self
                 .client
                 .post(&self.url)
                 .headers(headers)
                 .body(body.to_vec())
                 .send()
-                .await?;
+                .await
+                .map_err(|e| AttemptError::Transport(self.describe(&e)))?;
             let status = response.status().as_u16();
             let header = |name: &str| {
                 response
@@ -428,8 +515,28 @@ impl HttpProvider {
             };
             let retry_after = header("retry-after");
             let request_id = header("x-request-id").or_else(|| header("request-id"));
-            let body = response.text().await?;
-            Ok::<_, reqwest::Error>(Reply {
+            let cap = self.max_response_bytes;
+            if response.content_length().is_some_and(|n| n > cap as u64) {
+                return Err(AttemptError::TooLarge(
+                    response.content_length().unwrap_or(0) as usize,
+                ));
+            }
+            let mut bytes: Vec<u8> = Vec::new();
+            while let Some(chunk) = response.chunk().await.map_err(|e| {
+                AttemptError::Transport(format!(
+                    "the connection broke while reading the answer: {}",
+                    self.describe(&e)
+                ))
+            })? {
+                bytes.extend_from_slice(&chunk);
+                if bytes.len() > cap {
+                    return Err(AttemptError::TooLarge(bytes.len()));
+                }
+            }
+            // Redacted before anything reads it: no excerpt, error or journaled answer can
+            // hold a key the server echoed.
+            let body = self.redact(&String::from_utf8_lossy(&bytes));
+            Ok(Reply {
                 status,
                 retry_after,
                 request_id,
@@ -439,7 +546,7 @@ impl HttpProvider {
         tokio::select! {
             biased;
             _ = self.cancel.cancelled() => Err(AttemptError::Cancelled),
-            reply = send => reply.map_err(|e| AttemptError::Transport(self.describe(&e))),
+            reply = send => reply,
         }
     }
 
@@ -477,8 +584,9 @@ impl HttpProvider {
             return Err(VlmError::Cancelled);
         }
         let fallback_key = format!("{}|{}", self.label, self.url);
-        let mut structured = self.structured && !fallback_active(&fallback_key);
-        let mut mode = if !self.structured {
+        let native = self.structured && !self.gemini_v1;
+        let mut structured = native && !fallback_active(&fallback_key);
+        let mut mode = if !native {
             "instruction"
         } else if structured {
             "native"
@@ -493,11 +601,38 @@ impl HttpProvider {
             let failure = match self.attempt(self.headers(request)?, &body).await {
                 Err(AttemptError::Cancelled) => return Err(VlmError::Cancelled),
                 Err(AttemptError::Transport(e)) => (e, None),
+                Err(AttemptError::TooLarge(n)) => {
+                    return Err(VlmError::BadResponse {
+                        provider: self.provider_name.clone(),
+                        message: format!(
+                            "the answer is larger than vlm.max_response_bytes = {} bytes (at \
+                             least {n} bytes read); raise vlm.max_response_bytes in bumble.yaml \
+                             if the model is meant to answer at such length",
+                            self.max_response_bytes
+                        ),
+                        model: self.model.clone(),
+                        usage: Usage::default(),
+                    });
+                }
                 Ok(reply) if (200..300).contains(&reply.status) => {
-                    return self.finish(reply, &prepared, mode, start, retries);
+                    match self.finish(reply, &prepared, mode, start, retries) {
+                        Ok(response) => return Ok(response),
+                        Err(f) if f.transient => (
+                            format!("HTTP 200 with an unreadable answer: {}", f.message),
+                            None,
+                        ),
+                        Err(f) => {
+                            return Err(VlmError::BadResponse {
+                                provider: self.provider_name.clone(),
+                                message: self.redact(&f.message),
+                                model: f.model.unwrap_or_else(|| self.model.clone()),
+                                usage: f.usage,
+                            });
+                        }
+                    }
                 }
                 Ok(reply) => {
-                    let server = self.redact(&self.error_text(&reply.body));
+                    let server = self.error_text(&reply.body);
                     let status = reply.status;
                     if status == 400 && structured && mentions_schema(&reply.body) {
                         tracing::warn!(
@@ -509,6 +644,23 @@ impl HttpProvider {
                         structured = false;
                         mode = "fallback";
                         prepared = self.prepare(request, false)?;
+                        body = self.body(&prepared)?;
+                        retries += 1;
+                        continue;
+                    }
+                    if status == 400
+                        && let Some(field) = rejected_sampling_field(&server)
+                        && (field != "temperature" || prepared.temperature.is_some())
+                        && (field != "seed" || prepared.seed.is_some())
+                    {
+                        tracing::warn!(
+                            provider = %self.label,
+                            "model `{}` rejected `{field}` ({server}); leaving it out for the \
+                             rest of this process",
+                            self.model
+                        );
+                        remember_sampling_dropped(&self.sampling_key(), field);
+                        prepared = self.prepare(request, structured)?;
                         body = self.body(&prepared)?;
                         retries += 1;
                         continue;
@@ -552,7 +704,8 @@ impl HttpProvider {
                 Some(d) => d,
                 None => self.retry.backoff(transient_retries + 1),
             };
-            tracing::debug!(provider = %self.label, ?delay, "retrying after: {last}");
+            tracing::info!(provider = %self.label, retry = transient_retries + 1, ?delay, "retrying: {last}");
+            crate::progress::note_retry(transient_retries + 1, &last);
             self.sleep(delay).await?;
             transient_retries += 1;
             retries += 1;
@@ -566,10 +719,8 @@ impl HttpProvider {
         mode: &str,
         start: Instant,
         retries: u32,
-    ) -> Result<VlmResponse, VlmError> {
-        let parsed = self
-            .parse(&reply.body, prepared.max_tokens)
-            .map_err(|m| self.bad_response(&m))?;
+    ) -> Result<VlmResponse, Failure> {
+        let parsed = self.parse(&reply.body, prepared.max_tokens)?;
         let mut meta = parsed.meta;
         meta.insert("structured_output".into(), mode.into());
         if let Some(id) = reply.request_id {
@@ -615,6 +766,7 @@ impl VlmProvider for HttpProvider {
     }
 
     async fn complete(&self, request: &VlmRequest) -> Result<VlmResponse, VlmError> {
+        let _in_flight = crate::progress::InFlight::start();
         self.run(request).await
     }
 }

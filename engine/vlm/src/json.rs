@@ -99,12 +99,10 @@ fn balanced_blocks(text: &str) -> (Vec<&str>, Option<usize>) {
 }
 
 /// The first 200 characters of a text, for error messages.
+/// Secrets are redacted before the cut, so a key straddling it never leaves a prefix behind.
 pub(crate) fn excerpt(text: &str) -> String {
     const MAX: usize = 200;
-    let mut out: String = text.chars().take(MAX).collect();
-    if text.chars().count() > MAX {
-        out.push('…');
-    }
+    let out = bumble_core::secrets::redacted_excerpt(text, MAX);
     format!("`{}`", out.replace('\n', "\\n"))
 }
 

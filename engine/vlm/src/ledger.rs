@@ -11,7 +11,9 @@ use std::sync::Mutex;
 #[derive(Debug, Default)]
 struct Entries {
     calls: u64,
+    failed_calls: u64,
     input_tokens: u64,
+    cached_input_tokens: u64,
     output_tokens: u64,
     retries: u64,
     latencies_ms: Vec<u64>,
@@ -29,10 +31,15 @@ pub struct Ledger {
 pub struct ModelSummary {
     /// The model as the responses named it.
     pub model: String,
-    /// Calls answered.
+    /// Calls answered (billed failures included).
     pub calls: u64,
+    /// Of those, calls the provider billed that gave no usable answer (cut off at
+    /// max_tokens, refused, withheld by a safety filter).
+    pub failed_calls: u64,
     /// Prompt tokens.
     pub input_tokens: u64,
+    /// Of the prompt tokens, those served from the provider's prompt cache.
+    pub cached_input_tokens: u64,
     /// Completion tokens.
     pub output_tokens: u64,
     /// Retries needed.
@@ -75,9 +82,27 @@ impl Ledger {
         let e = models.entry(response.model.clone()).or_default();
         e.calls += 1;
         e.input_tokens += response.usage.input_tokens;
+        e.cached_input_tokens += response.usage.cached_input_tokens;
         e.output_tokens += response.usage.output_tokens;
         e.retries += u64::from(response.retries);
         e.latencies_ms.push(response.latency_ms);
+    }
+
+    /// Records a call the provider billed but that gave no usable answer
+    /// (`VlmError::BadResponse` with usage); calls without tokens are not counted.
+    pub fn record_failure(&self, model: &str, usage: &bumble_core::vlm::Usage) {
+        if usage.input_tokens == 0 && usage.output_tokens == 0 {
+            return;
+        }
+        let Ok(mut models) = self.models.lock() else {
+            return;
+        };
+        let e = models.entry(model.to_string()).or_default();
+        e.calls += 1;
+        e.failed_calls += 1;
+        e.input_tokens += usage.input_tokens;
+        e.cached_input_tokens += usage.cached_input_tokens;
+        e.output_tokens += usage.output_tokens;
     }
 
     /// The price of a model: exact name, else the longest price key the name starts with
@@ -105,14 +130,22 @@ impl Ledger {
                         lat[(lat.len() - 1) / 2]
                     };
                     let cost = self.price(model).map(|p| {
-                        (e.input_tokens as f64 * p.input_per_mtok_usd
-                            + e.output_tokens as f64 * p.output_per_mtok_usd)
-                            / 1_000_000.0
+                        let cached = e.cached_input_tokens.min(e.input_tokens);
+                        let cached_price =
+                            p.cached_input_per_mtok_usd.unwrap_or(p.input_per_mtok_usd);
+                        non_negative_zero(
+                            ((e.input_tokens - cached) as f64 * p.input_per_mtok_usd
+                                + cached as f64 * cached_price
+                                + e.output_tokens as f64 * p.output_per_mtok_usd)
+                                / 1_000_000.0,
+                        )
                     });
                     ModelSummary {
                         model: model.clone(),
                         calls: e.calls,
+                        failed_calls: e.failed_calls,
                         input_tokens: e.input_tokens,
+                        cached_input_tokens: e.cached_input_tokens,
                         output_tokens: e.output_tokens,
                         retries: e.retries,
                         p50_latency_ms: p50,
@@ -125,11 +158,16 @@ impl Ledger {
         let models = models.unwrap_or_default();
         LedgerSummary {
             total_calls: models.iter().map(|m| m.calls).sum(),
-            total_cost_usd: models.iter().filter_map(|m| m.cost_usd).sum(),
+            total_cost_usd: non_negative_zero(models.iter().filter_map(|m| m.cost_usd).sum()),
             unpriced: models.iter().any(|m| m.cost_usd.is_none()),
             models,
         }
     }
+}
+
+/// `-0.0` (and rounding noise around zero) as `0.0`, so no cost ever prints as `-0.0000`.
+fn non_negative_zero(x: f64) -> f64 {
+    if x.abs() < 5e-9 { 0.0 } else { x }
 }
 
 impl fmt::Display for LedgerSummary {
@@ -150,8 +188,16 @@ impl fmt::Display for LedgerSummary {
             .map(|m| {
                 [
                     m.model.clone(),
-                    m.calls.to_string(),
-                    m.input_tokens.to_string(),
+                    if m.failed_calls > 0 {
+                        format!("{} ({} failed)", m.calls, m.failed_calls)
+                    } else {
+                        m.calls.to_string()
+                    },
+                    if m.cached_input_tokens > 0 {
+                        format!("{} ({} cached)", m.input_tokens, m.cached_input_tokens)
+                    } else {
+                        m.input_tokens.to_string()
+                    },
                     m.output_tokens.to_string(),
                     m.retries.to_string(),
                     m.p50_latency_ms.to_string(),
@@ -234,6 +280,7 @@ mod tests {
             usage: Usage {
                 input_tokens: input,
                 output_tokens: output,
+                ..Usage::default()
             },
             latency_ms,
             retries,
@@ -249,6 +296,7 @@ mod tests {
             Price {
                 input_per_mtok_usd: 2.5,
                 output_per_mtok_usd: 10.0,
+                cached_input_per_mtok_usd: None,
             },
         );
         let ledger = Ledger::new(prices);
@@ -280,5 +328,59 @@ mod tests {
         );
         let json = serde_json::to_value(&s).expect("serialise");
         assert_eq!(json["models"][0]["cost_usd"], 3.5);
+    }
+
+    #[test]
+    fn cached_tokens_at_the_cached_price_and_billed_failures_counted() {
+        let mut prices = BTreeMap::new();
+        prices.insert(
+            "m".to_string(),
+            Price {
+                input_per_mtok_usd: 2.0,
+                output_per_mtok_usd: 10.0,
+                cached_input_per_mtok_usd: Some(0.5),
+            },
+        );
+        let ledger = Ledger::new(prices);
+        let mut r = response("m", 1_000_000, 0, 10, 0);
+        r.usage.cached_input_tokens = 500_000;
+        ledger.record(&r);
+        ledger.record_failure(
+            "m",
+            &Usage {
+                input_tokens: 0,
+                output_tokens: 100_000,
+                cached_input_tokens: 0,
+            },
+        );
+        ledger.record_failure("m", &Usage::default());
+        let s = ledger.summary();
+        let m = &s.models[0];
+        assert_eq!(
+            (m.calls, m.failed_calls, m.cached_input_tokens),
+            (2, 1, 500_000)
+        );
+        // 0.5 M at 2.0 + 0.5 M at 0.5 + 0.1 M out at 10.0
+        assert_eq!(m.cost_usd, Some(1.0 + 0.25 + 1.0));
+        let table = s.to_string();
+        assert!(table.contains("2 (1 failed)"), "{table}");
+        assert!(table.contains("(500000 cached)"), "{table}");
+    }
+
+    #[test]
+    fn no_negative_zero_cost() {
+        let mut prices = BTreeMap::new();
+        prices.insert(
+            "m".to_string(),
+            Price {
+                input_per_mtok_usd: -0.0,
+                output_per_mtok_usd: -0.0,
+                cached_input_per_mtok_usd: None,
+            },
+        );
+        let ledger = Ledger::new(prices);
+        ledger.record(&response("m", 10, 10, 1, 0));
+        let table = ledger.summary().to_string();
+        assert!(!table.contains("-0.0"), "{table}");
     }
 }

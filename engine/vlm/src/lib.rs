@@ -15,21 +15,27 @@
 mod anthropic;
 mod cancel;
 mod context;
+#[cfg(feature = "test-server")]
+pub mod fault_server;
 mod gemini;
 mod http;
 mod images;
 mod json;
 mod ledger;
 mod openai;
+pub mod progress;
 mod replay;
 mod spec;
 #[cfg(feature = "test-server")]
 pub mod test_server;
+mod wire;
 
 pub use cancel::Cancel;
-pub use context::{EnvLookup, ProviderContext, build_provider};
+pub use context::{
+    DEFAULT_KEY_VARIABLES, EnvLookup, ProviderContext, build_provider, register_configured_secrets,
+};
 pub use gemini::to_gemini_schema;
 pub use json::extract_json;
 pub use ledger::{Ledger, LedgerSummary, ModelSummary};
-pub use replay::ReplayProvider;
+pub use replay::{ReplayProvider, ResumeProvider};
 pub use spec::VlmSpec;

@@ -1,7 +1,7 @@
 //! OpenAI Chat Completions, as spoken by api.openai.com and by OpenAI-compatible servers
 //! (vLLM, Ollama, llama.cpp server, LM Studio, OpenRouter, Gemini's OpenAI endpoint).
 
-use crate::http::{Parsed, Prepared, PreparedPart};
+use crate::http::{Failure, Parsed, Prepared, PreparedPart};
 use crate::json::excerpt;
 use bumble_core::vlm::{Role, Usage};
 use serde_json::{Value, json};
@@ -75,8 +75,10 @@ pub(crate) fn body(p: &Prepared<'_>) -> Value {
     let mut body = json!({
         "model": p.model,
         "messages": messages,
-        "temperature": p.temperature,
     });
+    if let Some(t) = p.temperature {
+        body["temperature"] = json!(t);
+    }
     let limit = if p.max_completion_tokens {
         "max_completion_tokens"
     } else {
@@ -87,35 +89,57 @@ pub(crate) fn body(p: &Prepared<'_>) -> Value {
         body["seed"] = json!(seed);
     }
     if p.structured {
+        let schema = crate::wire::openai_schema(p.schema);
         body["response_format"] = json!({
             "type": "json_schema",
             "json_schema": {
                 "name": p.schema_name,
-                "schema": p.schema,
-                "strict": strict_compatible(p.schema),
+                "strict": strict_compatible(&schema),
+                "schema": schema,
             }
         });
     }
     body
 }
 
-pub(crate) fn parse(body: &str, max_tokens: u32) -> Result<Parsed, String> {
+pub(crate) fn parse(body: &str, max_tokens: u32) -> Result<Parsed, Failure> {
     let v: Value = serde_json::from_str(body).map_err(|e| {
-        format!(
+        Failure::transient(format!(
             "the body is not valid JSON ({e}); it starts {}",
             excerpt(body)
-        )
+        ))
     })?;
+    let usage = v.get("usage");
+    let count = |k: &str| {
+        usage
+            .and_then(|u| u.get(k))
+            .and_then(Value::as_u64)
+            .unwrap_or(0)
+    };
+    let billed = Usage {
+        input_tokens: count("prompt_tokens"),
+        output_tokens: count("completion_tokens"),
+        cached_input_tokens: usage
+            .and_then(|u| u.pointer("/prompt_tokens_details/cached_tokens"))
+            .and_then(Value::as_u64)
+            .unwrap_or(0),
+    };
+    let model = v.get("model").and_then(Value::as_str).map(str::to_string);
     let Some(choices) = v.get("choices").and_then(Value::as_array) else {
         if let Some(err) = error_text(body) {
-            return Err(format!("the server answered HTTP 200 with an error: {err}"));
+            return Err(Failure::transient(format!(
+                "the server answered HTTP 200 with an error: {err}"
+            )));
         }
-        return Err(format!("the response has no `choices`: {}", excerpt(body)));
+        return Err(Failure::transient(format!(
+            "the response has no `choices`: {}",
+            excerpt(body)
+        )));
     };
     let Some(choice) = choices.first() else {
-        return Err(
-            "the response has an empty `choices` list: the server returned no answer".into(),
-        );
+        return Err(Failure::transient(
+            "the response has an empty `choices` list: the server returned no answer",
+        ));
     };
     let finish = choice
         .get("finish_reason")
@@ -123,7 +147,11 @@ pub(crate) fn parse(body: &str, max_tokens: u32) -> Result<Parsed, String> {
         .unwrap_or("");
     let message = choice.get("message").unwrap_or(&Value::Null);
     if let Some(refusal) = message.get("refusal").and_then(Value::as_str) {
-        return Err(format!("the model refused to answer: {refusal}"));
+        return Err(Failure::billed(
+            format!("the model refused to answer: {refusal}"),
+            billed,
+            model,
+        ));
     }
     let text = match message.get("content") {
         Some(Value::String(s)) => s.clone(),
@@ -136,33 +164,34 @@ pub(crate) fn parse(body: &str, max_tokens: u32) -> Result<Parsed, String> {
         _ => String::new(),
     };
     if finish == "length" {
-        return Err(format!(
-            "the answer was cut off at max_tokens = {max_tokens} (finish_reason `length`); \
-             raise vlm.max_tokens. It starts {}",
-            excerpt(&text)
+        return Err(Failure::billed(
+            format!(
+                "the answer was cut off at max_tokens = {max_tokens} (finish_reason `length`); \
+                 raise vlm.max_tokens. It starts {}",
+                excerpt(&text)
+            ),
+            billed,
+            model,
+        ));
+    }
+    if finish == "content_filter" {
+        return Err(Failure::billed(
+            "the provider's content filter withheld the answer (finish_reason `content_filter`)",
+            billed,
+            model,
         ));
     }
     if text.trim().is_empty() {
-        return Err(format!(
+        return Err(Failure::transient(format!(
             "the first choice has no text (finish_reason `{}`)",
             if finish.is_empty() { "none" } else { finish }
-        ));
+        )));
     }
-    let usage = v.get("usage");
-    let count = |k: &str| {
-        usage
-            .and_then(|u| u.get(k))
-            .and_then(Value::as_u64)
-            .unwrap_or(0)
-    };
     let mut parsed = Parsed {
         text,
         json: None,
-        model: v.get("model").and_then(Value::as_str).map(str::to_string),
-        usage: Usage {
-            input_tokens: count("prompt_tokens"),
-            output_tokens: count("completion_tokens"),
-        },
+        model,
+        usage: billed,
         meta: Default::default(),
     };
     if !finish.is_empty() {

@@ -81,6 +81,57 @@ impl ReplayProvider {
     }
 }
 
+impl ReplayProvider {
+    /// Replays the recorded answers, then asks `live` (resuming a killed trial: the simulator
+    /// re-executes what was journaled, then the VLM decides again).
+    pub fn then_ask(self, live: std::sync::Arc<dyn VlmProvider>) -> ResumeProvider {
+        ResumeProvider { replay: self, live }
+    }
+
+    fn has_next(&self) -> bool {
+        self.next
+            .lock()
+            .map(|n| *n < self.recorded.len())
+            .unwrap_or(false)
+    }
+}
+
+/// Recorded answers first, then a live provider ([`ReplayProvider::then_ask`]). Its label and
+/// privilege are the live provider's.
+pub struct ResumeProvider {
+    replay: ReplayProvider,
+    live: std::sync::Arc<dyn VlmProvider>,
+}
+
+impl std::fmt::Debug for ResumeProvider {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("ResumeProvider")
+            .field("recorded", &self.replay.len())
+            .field("live", &self.live.label())
+            .finish()
+    }
+}
+
+#[async_trait]
+impl VlmProvider for ResumeProvider {
+    fn label(&self) -> String {
+        self.live.label()
+    }
+
+    fn privileged(&self) -> bool {
+        self.live.privileged()
+    }
+
+    async fn complete(&self, request: &VlmRequest) -> Result<VlmResponse, VlmError> {
+        if self.replay.has_next() {
+            let mut r = self.replay.complete(request).await?;
+            r.meta.insert("resumed".into(), "replayed".into());
+            return Ok(r);
+        }
+        self.live.complete(request).await
+    }
+}
+
 /// `kind/skill/parameter/step`, the identity a replayed query must keep.
 fn describe(q: &Query) -> String {
     match q {

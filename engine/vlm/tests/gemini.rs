@@ -185,7 +185,11 @@ async fn blocked_truncated_empty_and_malformed_are_bad_responses() {
         let server = server_with(ResponseTemplate::new(200).set_body_json(body)).await;
         let err = build(&server).complete(&request()).await.expect_err(needle);
         assert!(
-            matches!(&err, VlmError::BadResponse { message, .. } if message.contains(needle)),
+            // Complete answers that cannot be used fail at once; broken or empty bodies are
+            // transient and retried until the retries run out.
+            matches!(&err, VlmError::BadResponse { message, .. } if message.contains(needle))
+                || matches!(&err, VlmError::Exhausted { attempts: 3, last, .. }
+                    if last.contains(needle) && last.contains("HTTP 200 with an unreadable answer")),
             "{needle}: {err}"
         );
     }

@@ -454,7 +454,7 @@ async fn structured_output_off_sends_the_schema_as_an_instruction() {
 }
 
 #[tokio::test]
-async fn malformed_truncated_and_empty_bodies_are_bad_responses() {
+async fn malformed_truncated_and_empty_bodies_are_retried_cut_and_refused_ones_are_not() {
     let truncated = r#"{"id":"chatcmpl-1","choices":[{"index":0,"message":{"role":"assistant","content":"{\"subt"#;
     let mut length = completion(r#"{"reasoning": "The mug is"#);
     length["choices"][0]["finish_reason"] = json!("length");
@@ -492,10 +492,19 @@ async fn malformed_truncated_and_empty_bodies_are_bad_responses() {
         let p = provider(&spec(&server), &s, &ctx_with(&s, &[])).expect("build");
         let err = p.complete(&request()).await.expect_err(needle);
         assert!(
-            matches!(&err, VlmError::BadResponse { message, .. } if message.contains(needle)),
+            // Complete answers that cannot be used fail at once; broken or empty bodies are
+            // transient and retried until the retries run out.
+            matches!(&err, VlmError::BadResponse { message, .. } if message.contains(needle))
+                || matches!(&err, VlmError::Exhausted { attempts: 3, last, .. }
+                    if last.contains(needle) && last.contains("HTTP 200 with an unreadable answer")),
             "{needle}: {err}"
         );
-        assert_eq!(count(&server).await, 1, "bad bodies are not retried");
+        let requests = if matches!(err, VlmError::Exhausted { .. }) {
+            3
+        } else {
+            1
+        };
+        assert_eq!(count(&server).await, requests, "{needle}: requests");
     }
 }
 

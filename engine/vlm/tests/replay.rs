@@ -15,6 +15,7 @@ fn recorded(text: &str) -> VlmResponse {
         usage: Usage {
             input_tokens: 100,
             output_tokens: 10,
+            ..Default::default()
         },
         latency_ms: 1234,
         retries: 1,

@@ -42,6 +42,7 @@ impl VlmProvider for FakeOracle {
             usage: Usage {
                 input_tokens: 11,
                 output_tokens: 3,
+                ..Default::default()
             },
             latency_ms: 0,
             retries: 0,

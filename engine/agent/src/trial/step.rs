@@ -160,8 +160,9 @@ impl<'a> Loop<'a> {
         Ok(Seen { step, obs, raw })
     }
 
-    /// Perceive: segments for [`STAGE1_QUERY`], back-projected; a perception failure is kept
-    /// (said in the scene description), not fatal. Journal: `perceive`.
+    /// Perceive: segments for [`STAGE1_QUERY`], back-projected. A perception failure (server
+    /// unreachable, bad response) ends the trial as an infrastructure error right here, before
+    /// a VLM call is paid for a view without segments. Journal: `perceive`.
     fn perceive(&mut self, seen: &Seen) -> Result<Scene, Fatal> {
         let frame = &seen.obs.frame;
         let mut cache = StepCache::default();
@@ -196,6 +197,12 @@ impl<'a> Loop<'a> {
                     "score": p.segment.score, "distance_m": p.distance_m, "invalid_fraction": p.invalid_fraction(),
                 })).collect::<Vec<_>>()}),
         )?;
+        if let Some(e) = &scene.error {
+            return Err(Fatal::new(format!(
+                "{e} (perception is an infrastructure failure: the trial stops before paying \
+                 for more VLM calls)"
+            )));
+        }
         // in words when the model has no image, or no marks to answer with
         let flags = self.spec.settings.flags;
         if !(flags.images && flags.set_of_marks) {
@@ -573,6 +580,7 @@ impl<'a> Loop<'a> {
             failure: outcome.failure,
             image: Some(view),
         });
+        self.note_repeat(&skill.map(|s| s.name.value.clone()), &params, outcome);
         events(&StepEvent {
             step,
             subtask,
@@ -584,5 +592,51 @@ impl<'a> Loop<'a> {
             failure: outcome.failure,
         });
         Ok(())
+    }
+
+    /// Counts consecutive steps that failed the same way (same skill, parameters and reason);
+    /// at `vlm.repeat_failure_limit` the loop ends the trial with "repeating failure: …"
+    /// instead of paying for more calls that will fail alike.
+    fn note_repeat(
+        &mut self,
+        skill: &Option<String>,
+        params: &BTreeMap<String, String>,
+        outcome: &Outcome,
+    ) {
+        if outcome.success {
+            self.repeat = None;
+            return;
+        }
+        let key = format!(
+            "{} {:?}: {}",
+            skill.as_deref().unwrap_or("(no skill)"),
+            params,
+            outcome.reason.as_deref().unwrap_or("failed")
+        );
+        let count = match &self.repeat {
+            Some((last, n)) if *last == key => n + 1,
+            _ => 1,
+        };
+        self.repeat = Some((key, count));
+        let limit = self.spec.settings.vlm.repeat_failure_limit;
+        if limit > 0 && count >= limit {
+            self.repeating = Some(format!(
+                "repeating failure: {count} steps in a row failed the same way ({} {}: {})",
+                skill.as_deref().unwrap_or("no skill"),
+                if params.is_empty() {
+                    String::new()
+                } else {
+                    format!(
+                        "[{}]",
+                        params
+                            .iter()
+                            .map(|(k, v)| format!("{k}={v}"))
+                            .collect::<Vec<_>>()
+                            .join(", ")
+                    )
+                },
+                outcome.reason.as_deref().unwrap_or("failed")
+            ));
+        }
     }
 }

@@ -337,6 +337,7 @@ impl VlmProvider for ScriptedVlm {
             usage: bumble_core::vlm::Usage {
                 input_tokens: 100,
                 output_tokens: 10,
+                ..Default::default()
             },
             latency_ms: 1,
             retries: 0,
