@@ -244,7 +244,8 @@ pub struct RunFlags {
     /// Scene of the building (default: the task's, else `default`).
     #[arg(long)]
     pub scene: Option<String>,
-    /// Robot backend: sim (default from bumble.yaml).
+    /// Robot backend: sim, or ros2 (a ROS 2 robot with Nav2: needs --start and
+    /// --perception gsam@URL; see docs/ros2.md). Default from bumble.yaml.
     #[arg(long)]
     pub robot: Option<String>,
     /// VLM: oracle, openai:MODEL, openai:MODEL@BASE_URL, anthropic:MODEL, gemini:MODEL, replay:TRACE_DIR.
@@ -274,7 +275,8 @@ pub struct RunFlags {
     /// Probability that a navigation fails with a lidar dropout (sensor fault).
     #[arg(long)]
     pub lidar_dropout_prob: Option<f64>,
-    /// Start landmark (default: drawn from the seed among the scene's starts).
+    /// Start landmark (default: drawn from the seed among the scene's starts). On a robot
+    /// (--robot ros2) it is required: where the robot stands, which gives its floor.
     #[arg(long)]
     pub start: Option<String>,
 }
@@ -365,6 +367,43 @@ pub enum SimCommand {
         /// Also write the instance buffer (false colour PNG).
         #[arg(long)]
         instances: Option<PathBuf>,
+    },
+    /// Serve the simulator as a ROS 2 robot: camera, depth, camera_info, TF, amcl_pose, the Nav2
+    /// actions, load_map, the bumble_interfaces actions and the task verdict.
+    ///
+    /// Point RViz or Foxglove at it, or `bumble run --robot ros2 --perception gsam@http://ADDR`
+    /// with `--gsam ADDR`. DDS discovery uses multicast: on a shared network set ROS_DOMAIN_ID.
+    Serve {
+        /// The bundle folder.
+        #[arg(long, default_value = ".")]
+        bundle: PathBuf,
+        /// Serve over ROS 2 (required: the only transport).
+        #[arg(long)]
+        ros2: bool,
+        /// Building (inferred from --task-id).
+        #[arg(long)]
+        building: Option<String>,
+        /// Task whose scene and success predicate to serve.
+        #[arg(long)]
+        task_id: Option<String>,
+        /// Scene when no task is given (default: `default`).
+        #[arg(long)]
+        scene: Option<String>,
+        /// Seed of the scene randomisation.
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Start landmark (default: drawn from the seed).
+        #[arg(long)]
+        start: Option<String>,
+        /// Also answer the Grounded-SAM protocol on HOST:PORT with ground-truth segments.
+        #[arg(long)]
+        gsam: Option<String>,
+        /// Camera and TF publication rate, Hz.
+        #[arg(long, default_value_t = 10.0)]
+        rate_hz: f64,
+        /// Stop after this many seconds (default: run until Ctrl-C).
+        #[arg(long)]
+        max_secs: Option<f64>,
     },
     /// Render every landmark's goal image from its pose and write it where building.yaml says.
     RenderLandmarks {

@@ -121,6 +121,7 @@ pub fn check(root: &Root, parsed: &Parsed, sources: &mut Sources, diags: &mut Ve
     check_memory(root, parsed, sources, diags);
     check_suites(parsed, diags);
     check_manifest(parsed, sources, diags);
+    check_ros2(parsed, sources, diags);
     check_skill_usability(parsed, diags);
 }
 
@@ -2401,6 +2402,22 @@ fn check_manifest(parsed: &Parsed, sources: &Sources, diags: &mut Vec<Diagnostic
                 .hint("USD per million tokens"),
             );
         }
+    }
+}
+
+fn check_ros2(parsed: &Parsed, sources: &Sources, diags: &mut Vec<Diagnostic>) {
+    let Some(m) = &parsed.manifest else { return };
+    let text = sources.get(&m.file);
+    for p in crate::ros2::lint(&m.value.ros2) {
+        diags.push(
+            Diagnostic::error(
+                codes::ROS2_SETTING,
+                &m.file,
+                key_pos(text, p.key),
+                p.message,
+            )
+            .hint(p.hint),
+        );
     }
 }
 

@@ -215,6 +215,8 @@ pub mod codes {
         PATH_ESCAPES = "E070";
         /// The manifest names something that does not exist.
         MANIFEST_REFERENCE = "E080";
+        /// A setting of the `ros2:` section is not usable (bad ROS name, unknown type, …).
+        ROS2_SETTING = "E081";
         /// An evaluation suite (`evals.d/`) is invalid or names something that does not exist.
         SUITE_INVALID = "E090";
         /// A template in `prompts.d/` that nothing uses.

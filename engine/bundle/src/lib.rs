@@ -12,6 +12,7 @@ pub mod load;
 pub mod model;
 pub mod reference;
 pub mod registry;
+pub mod ros2;
 pub mod schema;
 mod space;
 pub mod suite;

@@ -37,6 +37,9 @@ pub struct Manifest {
     /// Named overlays chosen with `--variant` (the paper's ablations).
     #[serde(default)]
     pub variants: BTreeMap<String, Variant>,
+    /// The ROS 2 backend's mapping onto a robot (`--robot ros2`).
+    #[serde(default)]
+    pub ros2: crate::ros2::Ros2Settings,
 }
 
 /// Defaults for `bumble run`.

@@ -5,7 +5,9 @@ pub mod lint;
 pub mod memory;
 pub mod route;
 pub mod run;
+pub mod run_ros2;
 pub mod schema;
+pub mod serve;
 pub mod sim;
 pub mod tasks;
 
@@ -94,6 +96,29 @@ pub fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
             depth.as_deref(),
             instances.as_deref(),
         ),
+        Command::Sim(SimCommand::Serve {
+            bundle,
+            ros2,
+            building,
+            task_id,
+            scene,
+            seed,
+            start,
+            gsam,
+            rate_hz,
+            max_secs,
+        }) => serve::serve(serve::ServeArgs {
+            bundle,
+            building,
+            task_id,
+            scene,
+            seed,
+            start,
+            ros2,
+            gsam,
+            rate_hz,
+            max_secs,
+        }),
         Command::Sim(SimCommand::RenderLandmarks { bundle, building }) => {
             sim::render_landmarks(&bundle, &building)
         }

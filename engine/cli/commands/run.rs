@@ -421,9 +421,19 @@ fn trial(
 ) -> anyhow::Result<TrialResult> {
     let d = &bundle.manifest.defaults;
     let robot = args.robot.clone().unwrap_or_else(|| d.robot.clone());
+    if robot == "ros2" {
+        return super::run_ros2::trial(
+            bundle,
+            args,
+            &r.building,
+            &r.instruction,
+            &spec_of(args, r),
+            factory.is_some(),
+        );
+    }
     if robot != "sim" {
         anyhow::bail!(
-            "robot backend `{robot}` is not available in this build: use --robot sim (the ROS 2 backend is not built yet)"
+            "robot backend `{robot}` is not one bumble has: use --robot sim or --robot ros2"
         );
     }
     let world = super::route::world_of(bundle, &r.building)?;
@@ -597,6 +607,30 @@ fn cancel_on_signals(cancel: bumble_vlm::Cancel) -> tokio::task::JoinHandle<()> 
             cancel.cancel_because(why);
         }
     })
+}
+
+/// The parts of a trial spec that do not depend on the backend.
+pub(crate) struct SpecParts {
+    pub(crate) scene: String,
+    pub(crate) seed: u64,
+    pub(crate) settings: Settings,
+    pub(crate) max_steps: u32,
+    pub(crate) out: PathBuf,
+}
+
+fn spec_of(_args: &RunArgs, r: &Resolved) -> SpecParts {
+    SpecParts {
+        scene: r.scene.clone(),
+        seed: r.seed,
+        settings: r.settings.clone(),
+        max_steps: r.max_steps,
+        out: r.out.clone(),
+    }
+}
+
+/// Prints one step (shared with the ROS 2 arm).
+pub(crate) fn print_step_event(e: &StepEvent) {
+    print_step(e)
 }
 
 fn summarize(result: &TrialResult) {

@@ -1,0 +1,492 @@
+//! Conversions between ROS messages and bumble's types: colour and depth images to the
+//! [`bumble_core::Frame`] buffers, `CameraInfo` + the camera's extrinsics to a
+//! [`bumble_geom::Camera`], masks to run lengths and back, and a small TF buffer that composes
+//! `map → odom → base_link` from whichever publishers send its pieces.
+
+use crate::msg::{CameraInfo, Image, Time, Transform, TransformStamped};
+use bumble_geom::camera::{HeadMount, Intrinsics};
+use bumble_geom::{Camera, Mask, Pose2};
+use nalgebra::{Isometry3, Quaternion as NQuat, Translation3, UnitQuaternion};
+use std::collections::BTreeMap;
+
+/// Colour pixels as RGB8, row-major, top row first.
+pub fn color_to_rgb(img: &Image) -> Result<Vec<u8>, String> {
+    let (w, h) = (img.width as usize, img.height as usize);
+    let (channels, order): (usize, [usize; 3]) = match img.encoding.as_str() {
+        "rgb8" => (3, [0, 1, 2]),
+        "bgr8" => (3, [2, 1, 0]),
+        "rgba8" => (4, [0, 1, 2]),
+        "bgra8" => (4, [2, 1, 0]),
+        other => {
+            return Err(format!(
+                "colour image encoding `{other}` is not supported: publish rgb8, bgr8, rgba8 or bgra8"
+            ));
+        }
+    };
+    let step = img.step as usize;
+    if step < w * channels || img.data.len() < step * h {
+        return Err(format!(
+            "colour image {w}x{h} {}: step {} and {} data bytes do not hold the pixels",
+            img.encoding,
+            img.step,
+            img.data.len()
+        ));
+    }
+    let mut out = vec![0u8; w * h * 3];
+    if channels == 3 && order == [0, 1, 2] && step == w * 3 {
+        out.copy_from_slice(&img.data[..w * h * 3]);
+        return Ok(out);
+    }
+    for y in 0..h {
+        let row = &img.data[y * step..y * step + w * channels];
+        let dst = &mut out[y * w * 3..(y + 1) * w * 3];
+        for (px, d) in row.chunks_exact(channels).zip(dst.chunks_exact_mut(3)) {
+            d[0] = px[order[0]];
+            d[1] = px[order[1]];
+            d[2] = px[order[2]];
+        }
+    }
+    Ok(out)
+}
+
+/// Depth in metres, NaN where invalid (0 in `16UC1`, non-finite or ≤ 0 in `32FC1`).
+pub fn depth_to_m(img: &Image) -> Result<Vec<f32>, String> {
+    let (w, h) = (img.width as usize, img.height as usize);
+    let step = img.step as usize;
+    let big = img.is_bigendian != 0;
+    let bytes = match img.encoding.as_str() {
+        "16UC1" | "mono16" => 2,
+        "32FC1" => 4,
+        other => {
+            return Err(format!(
+                "depth image encoding `{other}` is not supported: publish 16UC1 (millimetres) or 32FC1 (metres)"
+            ));
+        }
+    };
+    if step < w * bytes || img.data.len() < step * h {
+        return Err(format!(
+            "depth image {w}x{h} {}: step {} and {} data bytes do not hold the pixels",
+            img.encoding,
+            img.step,
+            img.data.len()
+        ));
+    }
+    let mut out = Vec::with_capacity(w * h);
+    for y in 0..h {
+        let row = &img.data[y * step..y * step + w * bytes];
+        if bytes == 2 {
+            out.extend(row.chunks_exact(2).map(|b| {
+                let mm = if big {
+                    u16::from_be_bytes([b[0], b[1]])
+                } else {
+                    u16::from_le_bytes([b[0], b[1]])
+                };
+                if mm == 0 {
+                    f32::NAN
+                } else {
+                    f32::from(mm) * 0.001
+                }
+            }));
+        } else {
+            out.extend(row.chunks_exact(4).map(|b| {
+                let a = [b[0], b[1], b[2], b[3]];
+                let m = if big {
+                    f32::from_be_bytes(a)
+                } else {
+                    f32::from_le_bytes(a)
+                };
+                if m.is_finite() && m > 0.0 {
+                    m
+                } else {
+                    f32::NAN
+                }
+            }));
+        }
+    }
+    Ok(out)
+}
+
+/// An RGB8 buffer as a `rgb8` image.
+pub fn rgb_image(rgb: &[u8], width: u32, height: u32, stamp: Time, frame: &str) -> Image {
+    Image {
+        header: crate::msg::Header {
+            stamp,
+            frame_id: frame.into(),
+        },
+        height,
+        width,
+        encoding: "rgb8".into(),
+        is_bigendian: 0,
+        step: width * 3,
+        data: rgb.to_vec(),
+    }
+}
+
+/// Depth in metres as a `32FC1` image (NaN stays NaN: "no return").
+pub fn depth_image(depth_m: &[f32], width: u32, height: u32, stamp: Time, frame: &str) -> Image {
+    let mut data = Vec::with_capacity(depth_m.len() * 4);
+    for d in depth_m {
+        data.extend_from_slice(&d.to_le_bytes());
+    }
+    Image {
+        header: crate::msg::Header {
+            stamp,
+            frame_id: frame.into(),
+        },
+        height,
+        width,
+        encoding: "32FC1".into(),
+        is_bigendian: 0,
+        step: width * 4,
+        data,
+    }
+}
+
+/// Intrinsics from `CameraInfo.k`.
+pub fn intrinsics(info: &CameraInfo) -> Result<Intrinsics, String> {
+    let k = &info.k;
+    let i = Intrinsics {
+        width: info.width,
+        height: info.height,
+        fx: k[0],
+        fy: k[4],
+        cx: k[2],
+        cy: k[5],
+    };
+    i.validate()
+        .map_err(|e| format!("camera_info is not usable: {e}"))?;
+    Ok(i)
+}
+
+/// `CameraInfo` for intrinsics (no distortion).
+pub fn camera_info(i: &Intrinsics, stamp: Time, frame: &str) -> CameraInfo {
+    CameraInfo {
+        header: crate::msg::Header {
+            stamp,
+            frame_id: frame.into(),
+        },
+        height: i.height,
+        width: i.width,
+        distortion_model: "plumb_bob".into(),
+        d: vec![0.0; 5],
+        k: [i.fx, 0.0, i.cx, 0.0, i.fy, i.cy, 0.0, 0.0, 1.0],
+        r: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
+        p: [
+            i.fx, 0.0, i.cx, 0.0, 0.0, i.fy, i.cy, 0.0, 0.0, 0.0, 1.0, 0.0,
+        ],
+        binning_x: 0,
+        binning_y: 0,
+        roi: crate::msg::RegionOfInterest::default(),
+    }
+}
+
+/// A transform message's isometry.
+pub fn isometry(t: &Transform) -> Isometry3<f64> {
+    let q = UnitQuaternion::from_quaternion(NQuat::new(
+        t.rotation.w,
+        t.rotation.x,
+        t.rotation.y,
+        t.rotation.z,
+    ));
+    Isometry3::from_parts(
+        Translation3::new(t.translation.x, t.translation.y, t.translation.z),
+        q,
+    )
+}
+
+/// An isometry as a transform message.
+pub fn transform(iso: &Isometry3<f64>) -> Transform {
+    let q = iso.rotation;
+    Transform {
+        translation: crate::msg::Point {
+            x: iso.translation.x,
+            y: iso.translation.y,
+            z: iso.translation.z,
+        },
+        rotation: crate::msg::Quaternion {
+            x: q.i,
+            y: q.j,
+            z: q.k,
+            w: q.w,
+        },
+    }
+}
+
+/// The head mount (height, pan, tilt) of a camera optical frame given in the base frame: the
+/// inverse of [`HeadMount::camera_in_base`]. Its horizontal offset and roll are not part of
+/// bumble's camera model; they are returned for a check.
+pub fn head_mount(camera_in_base: &Isometry3<f64>) -> (HeadMount, f64, f64) {
+    // r = Rz(pan) * Ry(tilt) * r0, with r0 the optical-axes rotation at pan = tilt = 0
+    let r0 = HeadMount::default().camera_in_base().rotation;
+    let m = (camera_in_base.rotation * r0.inverse()).to_rotation_matrix();
+    let m = m.matrix();
+    let tilt = (-m[(2, 0)]).atan2(m[(2, 2)]);
+    let pan = (-m[(0, 1)]).atan2(m[(1, 1)]);
+    let roll = m[(2, 1)].asin();
+    let offset = camera_in_base
+        .translation
+        .x
+        .hypot(camera_in_base.translation.y);
+    (
+        HeadMount {
+            height_m: camera_in_base.translation.z,
+            pan_rad: pan,
+            tilt_rad: tilt,
+        },
+        offset,
+        roll,
+    )
+}
+
+/// The camera model from intrinsics and the optical frame in the base frame.
+pub fn camera(i: Intrinsics, camera_in_base: &Isometry3<f64>) -> Result<Camera, String> {
+    let (mount, offset_m, roll_rad) = head_mount(camera_in_base);
+    if offset_m > 0.05 || roll_rad.abs() > 0.05 {
+        return Err(format!(
+            "the camera sits {offset_m:.3} m off the base's z axis with roll {roll_rad:.3} rad: \
+             bumble's camera model is a pan/tilt head on the base axis; publish the optical frame \
+             on that axis (or within 5 cm / 0.05 rad)"
+        ));
+    }
+    Ok(Camera {
+        intrinsics: i,
+        mount,
+    })
+}
+
+/// Run lengths of a mask (alternating 0 and 1 runs in row-major order, from a 0 run).
+pub fn mask_rle(mask: &Mask) -> Vec<u32> {
+    let (w, h) = (mask.width(), mask.height());
+    let mut out = Vec::new();
+    let mut current = false;
+    let mut run = 0u32;
+    for y in 0..h {
+        for x in 0..w {
+            let v = mask.get(x, y);
+            if v != current {
+                out.push(run);
+                run = 0;
+                current = v;
+            }
+            run += 1;
+        }
+    }
+    out.push(run);
+    out
+}
+
+/// A mask from run lengths; errors when they do not cover `width × height` exactly.
+pub fn mask_from_rle(counts: &[u32], width: u32, height: u32) -> Result<Mask, String> {
+    let total: u64 = counts.iter().map(|c| u64::from(*c)).sum();
+    if total != u64::from(width) * u64::from(height) {
+        return Err(format!(
+            "mask runs cover {total} pixels, the image has {}",
+            u64::from(width) * u64::from(height)
+        ));
+    }
+    let mut mask = Mask::new(width, height);
+    let mut i = 0u64;
+    for (k, c) in counts.iter().enumerate() {
+        if k % 2 == 1 {
+            for p in i..i + u64::from(*c) {
+                mask.set(
+                    (p % u64::from(width)) as u32,
+                    (p / u64::from(width)) as u32,
+                    true,
+                );
+            }
+        }
+        i += u64::from(*c);
+    }
+    Ok(mask)
+}
+
+/// The latest transform of each child frame, dynamic and static, composed on lookup.
+#[derive(Debug, Default, Clone)]
+pub struct TfBuffer {
+    /// child → (parent, child-in-parent, stamp, static?)
+    edges: BTreeMap<String, (String, Isometry3<f64>, Time, bool)>,
+}
+
+impl TfBuffer {
+    /// Adds transforms (from `/tf` or, with `is_static`, `/tf_static`).
+    pub fn add(&mut self, transforms: &[TransformStamped], is_static: bool) {
+        for t in transforms {
+            let child = t.child_frame_id.trim_start_matches('/').to_string();
+            let parent = t.header.frame_id.trim_start_matches('/').to_string();
+            if child.is_empty() || parent.is_empty() || child == parent {
+                continue;
+            }
+            self.edges.insert(
+                child,
+                (parent, isometry(&t.transform), t.header.stamp, is_static),
+            );
+        }
+    }
+
+    /// The chain from `frame` up to its root: (frame-in-root, oldest dynamic stamp, frames).
+    fn to_root(&self, frame: &str) -> (Isometry3<f64>, Option<Time>, Vec<String>) {
+        let mut iso = Isometry3::identity();
+        let mut oldest: Option<Time> = None;
+        let mut chain = vec![frame.to_string()];
+        let mut cur = frame.to_string();
+        while let Some((parent, t, stamp, is_static)) = self.edges.get(&cur) {
+            iso = t * iso;
+            if !is_static {
+                oldest = Some(oldest.map_or(*stamp, |o| o.min(*stamp)));
+            }
+            cur = parent.clone();
+            if chain.contains(&cur) || chain.len() > 64 {
+                break;
+            }
+            chain.push(cur.clone());
+        }
+        (iso, oldest, chain)
+    }
+
+    /// `child` in `parent` and the oldest dynamic stamp on the way; a message naming the
+    /// frames each side reaches when they are not connected.
+    pub fn lookup(
+        &self,
+        parent: &str,
+        child: &str,
+    ) -> Result<(Isometry3<f64>, Option<Time>), String> {
+        let (c, cs, cchain) = self.to_root(child);
+        let (p, ps, pchain) = self.to_root(parent);
+        if cchain.last() != pchain.last() {
+            return Err(format!(
+                "no transform from `{parent}` to `{child}`: `{child}` reaches {} and `{parent}` reaches {}",
+                cchain.join(" → "),
+                pchain.join(" → ")
+            ));
+        }
+        let stamp = match (cs, ps) {
+            (Some(a), Some(b)) => Some(a.min(b)),
+            (a, b) => a.or(b),
+        };
+        Ok((p.inverse() * c, stamp))
+    }
+
+    /// The base's planar pose in `map`.
+    pub fn base_pose(&self, map: &str, base: &str) -> Result<(Pose2, Option<Time>), String> {
+        let (iso, stamp) = self.lookup(map, base)?;
+        let (_, _, yaw) = iso.rotation.euler_angles();
+        Ok((Pose2::new(iso.translation.x, iso.translation.y, yaw), stamp))
+    }
+
+    /// Whether any transform was received.
+    pub fn is_empty(&self) -> bool {
+        self.edges.is_empty()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::msg::Header;
+
+    #[test]
+    fn colour_encodings_agree() {
+        let rgb: Vec<u8> = (0..4 * 3 * 2).map(|i| i as u8).collect();
+        let base = rgb_image(&rgb, 4, 2, Time::default(), "cam");
+        assert_eq!(color_to_rgb(&base).expect("rgb8"), rgb);
+        let mut bgra = base.clone();
+        bgra.encoding = "bgra8".into();
+        bgra.step = 4 * 4 + 3; // padded rows
+        bgra.data = vec![0; (bgra.step * 2) as usize];
+        for y in 0..2 {
+            for x in 0..4 {
+                let s = (y * 4 + x) * 3;
+                let d = y * bgra.step as usize + x * 4;
+                bgra.data[d] = rgb[s + 2];
+                bgra.data[d + 1] = rgb[s + 1];
+                bgra.data[d + 2] = rgb[s];
+                bgra.data[d + 3] = 255;
+            }
+        }
+        assert_eq!(color_to_rgb(&bgra).expect("bgra8"), rgb);
+        let mut bad = base;
+        bad.encoding = "yuv422".into();
+        let e = color_to_rgb(&bad).expect_err("yuv");
+        assert!(e.contains("yuv422") && e.contains("rgb8"), "{e}");
+    }
+
+    #[test]
+    fn depth_encodings_agree() {
+        let m = [0.5f32, f32::NAN, 2.25, 1.0];
+        let img = depth_image(&m, 2, 2, Time::default(), "cam");
+        let back = depth_to_m(&img).expect("32FC1");
+        assert!(back[1].is_nan() && back[0] == 0.5 && back[2] == 2.25);
+        let mut mm = img.clone();
+        mm.encoding = "16UC1".into();
+        mm.step = 4;
+        mm.data = [500u16, 0, 2250, 1000]
+            .iter()
+            .flat_map(|v| v.to_le_bytes())
+            .collect();
+        let back = depth_to_m(&mm).expect("16UC1");
+        assert!(back[1].is_nan() && (back[2] - 2.25).abs() < 1e-6);
+        mm.encoding = "8UC1".into();
+        assert!(depth_to_m(&mm).expect_err("8UC1").contains("16UC1"));
+    }
+
+    #[test]
+    fn mask_runs_round_trip() {
+        let mut m = Mask::new(5, 3);
+        for (x, y) in [(0, 0), (1, 0), (4, 1), (0, 2), (2, 2)] {
+            m.set(x, y, true);
+        }
+        let rle = mask_rle(&m);
+        assert_eq!(rle.iter().sum::<u32>(), 15);
+        assert_eq!(mask_from_rle(&rle, 5, 3).expect("rle"), m);
+        assert!(mask_from_rle(&rle, 4, 3).is_err());
+    }
+
+    #[test]
+    fn head_mount_round_trips() {
+        let h = HeadMount {
+            height_m: 1.2,
+            pan_rad: 0.3,
+            tilt_rad: 0.35,
+        };
+        let (back, offset, roll) = head_mount(&h.camera_in_base());
+        assert!((back.height_m - 1.2).abs() < 1e-12);
+        assert!((back.pan_rad - 0.3).abs() < 1e-12, "{back:?}");
+        assert!((back.tilt_rad - 0.35).abs() < 1e-12, "{back:?}");
+        assert!(offset < 1e-12 && roll.abs() < 1e-12);
+    }
+
+    fn tf(parent: &str, child: &str, x: f64, yaw: f64, sec: i32) -> TransformStamped {
+        TransformStamped {
+            header: Header {
+                stamp: Time { sec, nanosec: 0 },
+                frame_id: parent.into(),
+            },
+            child_frame_id: child.into(),
+            transform: Transform {
+                translation: crate::msg::Point { x, y: 0.0, z: 0.0 },
+                rotation: crate::msg::Quaternion::from_yaw(yaw),
+            },
+        }
+    }
+
+    #[test]
+    fn tf_composes_map_odom_base() {
+        let mut b = TfBuffer::default();
+        assert!(b.base_pose("map", "base_link").is_err());
+        b.add(
+            &[tf("map", "odom", 1.0, std::f64::consts::FRAC_PI_2, 5)],
+            false,
+        );
+        b.add(&[tf("odom", "base_link", 2.0, 0.0, 7)], false);
+        let (p, stamp) = b.base_pose("map", "base_link").expect("chain");
+        assert!(
+            (p.x_m - 1.0).abs() < 1e-12 && (p.y_m - 2.0).abs() < 1e-12,
+            "{p:?}"
+        );
+        assert!((p.yaw_rad - std::f64::consts::FRAC_PI_2).abs() < 1e-12);
+        assert_eq!(stamp, Some(Time { sec: 5, nanosec: 0 }));
+        let e = b.lookup("map", "camera").expect_err("no camera");
+        assert!(e.contains("camera"), "{e}");
+    }
+}

@@ -1,0 +1,23 @@
+cmake_minimum_required(VERSION 3.8)
+project(bumble_interfaces)
+
+find_package(ament_cmake REQUIRED)
+find_package(rosidl_default_generators REQUIRED)
+find_package(std_msgs REQUIRED)
+find_package(geometry_msgs REQUIRED)
+find_package(sensor_msgs REQUIRED)
+find_package(action_msgs REQUIRED)
+
+rosidl_generate_interfaces(${PROJECT_NAME}
+  "msg/Target.msg"
+  "action/Pick.action"
+  "action/Push.action"
+  "action/OpenDoor.action"
+  "action/PressButton.action"
+  "action/SetState.action"
+  "action/NavigateNear.action"
+  DEPENDENCIES std_msgs geometry_msgs sensor_msgs action_msgs
+)
+
+ament_export_dependencies(rosidl_default_runtime)
+ament_package()
