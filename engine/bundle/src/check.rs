@@ -2407,13 +2407,17 @@ fn check_manifest(parsed: &Parsed, sources: &Sources, diags: &mut Vec<Diagnostic
 
 fn check_ros2(parsed: &Parsed, sources: &Sources, diags: &mut Vec<Diagnostic>) {
     let Some(m) = &parsed.manifest else { return };
-    let text = sources.get(&m.file);
+    let tx = sources.get(&m.file).map(String::as_str);
+    // keys are looked up inside the top-level `ros2:` section
+    let rline = tx
+        .and_then(|t| t.lines().position(|l| l.starts_with("ros2:")))
+        .map_or(0, |i| i as u64 + 1);
     for p in crate::ros2::lint(&m.value.ros2) {
         diags.push(
             Diagnostic::error(
                 codes::ROS2_SETTING,
                 &m.file,
-                key_pos(text, p.key),
+                value_pos(tx, p.key, rline),
                 p.message,
             )
             .hint(p.hint),
