@@ -107,13 +107,17 @@ fn segments_are_the_instance_buffer_and_carry_no_privileged_labels() {
     let f = sim.stored_frame(obs.frame.seq).expect("frame");
     let categories: Vec<String> = sim.objects.iter().map(|o| o.category.clone()).collect();
     for s in &segs {
-        assert_eq!(s.label, "objects");
-        assert!(!categories.contains(&s.label));
         assert!(s.tags.iter().all(|t| SAFETY_TAGS.contains(&t.as_str())));
         assert!((0.8..=0.95).contains(&s.score));
         let (x, y) = s.mask.iter().next().expect("pixel");
         let id = f.instance[y as usize * 640 + x as usize];
-        assert!(matches!(sim.thing(id), Some(Thing::Object(_))));
+        let Some(Thing::Object(i)) = sim.thing(id) else {
+            panic!("segment of a non-object")
+        };
+        // the phrase an open-vocabulary detector matched: the category, never the id
+        assert_eq!(s.label, sim.objects[i].category.replace('_', " "));
+        assert!(categories.iter().any(|c| c.replace('_', " ") == s.label));
+        assert_ne!(s.label, sim.objects[i].id);
         // the mask is exactly that instance's pixels
         let n = f.instance.iter().filter(|&&i| i == id).count();
         assert_eq!(n, s.mask.count());
