@@ -99,7 +99,9 @@ fn lint_reports_every_error_of_a_broken_bundle() {
 
 #[test]
 fn schema_prints_each_kind_and_rejects_unknown() {
-    for kind in ["manifest", "skill", "building", "scene", "tasks", "memory"] {
+    for kind in [
+        "manifest", "skill", "building", "layout", "scene", "tasks", "memory",
+    ] {
         let out = bumble().args(["schema", kind]).output().expect("run");
         assert_eq!(out.status.code(), Some(0));
         let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("json schema");
@@ -115,4 +117,95 @@ fn schema_prints_each_kind_and_rejects_unknown() {
     }
     let out = bumble().args(["schema", "nope"]).output().expect("run");
     assert_eq!(out.status.code(), Some(2));
+}
+
+#[test]
+fn schema_layout_describes_the_layout_keys() {
+    let out = bumble().args(["schema", "layout"]).output().expect("run");
+    assert_eq!(out.status.code(), Some(0));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("json schema");
+    assert_eq!(v["additionalProperties"], serde_json::Value::Bool(false));
+    let floor = &v["$defs"]["FloorLayout"]["properties"];
+    for key in [
+        "id",
+        "size_m",
+        "resolution_m",
+        "wall_thickness_m",
+        "rooms",
+        "openings",
+        "blocks",
+    ] {
+        assert!(floor.get(key).is_some(), "FloorLayout has {key}: {v:#}");
+    }
+}
+
+/// `bumble map --generate` runs the parser lint runs: on a broken layout it reports every
+/// problem at the real file's line and column (the same diagnostics as `bumble lint`), writes
+/// no map and exits 1; once lint is clean, it generates.
+#[test]
+fn map_generate_reports_every_layout_problem_like_lint() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    copy_dir(&root().join("tests/fixtures/lint/_base"), dir.path());
+    for case in ["layout_keys_and_types", "layout_opening_not_on_wall"] {
+        let layout = dir.path().join("buildings.d/tb/layout.yaml");
+        std::fs::copy(
+            root().join(format!(
+                "tests/fixtures/lint/{case}/buildings.d/tb/layout.yaml"
+            )),
+            &layout,
+        )
+        .expect("copy layout");
+        let lint = bumble()
+            .args(["lint", "--format", "json"])
+            .arg(dir.path())
+            .output()
+            .expect("lint");
+        let lint: Vec<serde_json::Value> = serde_json::from_slice(&lint.stdout).expect("json");
+        let from_lint: Vec<String> = lint
+            .iter()
+            .filter(|d| d["file"] == "buildings.d/tb/layout.yaml")
+            .map(|d| {
+                format!(
+                    "{}:{}:{}",
+                    d["file"].as_str().unwrap_or(""),
+                    d["line"],
+                    d["column"]
+                )
+            })
+            .collect();
+        assert!(from_lint.len() >= 3, "{case}: several problems: {lint:#?}");
+        let out = bumble()
+            .args(["map", "--generate", "--building", "tb", "--bundle"])
+            .arg(dir.path())
+            .output()
+            .expect("map --generate");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{case}: {err}");
+        assert!(!err.contains("<input>"), "{case}: names the file: {err}");
+        for at in &from_lint {
+            assert!(err.contains(&format!("--> {at}")), "{case}: {at} in {err}");
+        }
+        assert!(
+            err.contains(&format!("{} error(s)", from_lint.len())),
+            "{case}: all of them: {err}"
+        );
+    }
+    // fixed, it generates the maps lint then checks
+    std::fs::write(
+        dir.path().join("buildings.d/tb/layout.yaml"),
+        "floors:\n  - { id: 1, size_m: [4.0, 4.0], rooms: [{ name: a, rect: [0.2, 0.2, 3.8, 3.8] }] }\n  - { id: 2, size_m: [4.0, 4.0], rooms: [{ name: b, rect: [0.2, 0.2, 3.8, 3.8] }] }\n",
+    )
+    .expect("write");
+    let out = bumble()
+        .args(["map", "--generate", "--building", "tb", "--bundle"])
+        .arg(dir.path())
+        .output()
+        .expect("map --generate");
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(String::from_utf8_lossy(&out.stdout).contains("floor2.yaml"));
 }

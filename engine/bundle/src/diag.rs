@@ -191,6 +191,10 @@ pub mod codes {
         UNKNOWN_FLOOR = "E045";
         /// A landmark in unknown space, or closer to a wall than the robot's footprint radius.
         LANDMARK_SPACE = "E046";
+        /// A `layout.yaml` floor, room or block with impossible geometry (no area, off the map, rooms overlapping).
+        LAYOUT_GEOMETRY = "E047";
+        /// A `layout.yaml` opening that lies on no room's wall, or that a block closes.
+        LAYOUT_OPENING = "E048";
         /// An edge names an unknown landmark.
         EDGE_UNKNOWN_LANDMARK = "E050";
         /// A floor cannot be reached from the others.

@@ -30,6 +30,8 @@ pub struct BuildingFiles {
     pub scenes: Vec<FromFile<Scene>>,
     /// `tasks/*.yaml`, one [`FromFile`] per task.
     pub tasks: Vec<FromFile<Task>>,
+    /// `layout.yaml`, when the folder has one and it is valid (its problems are diagnostics).
+    pub layout: Option<FromFile<crate::layout::BuildingLayout>>,
 }
 
 /// Everything phase 1 parsed, whether or not it is valid yet.
@@ -337,7 +339,21 @@ pub fn parse_bundle(root: &Root, sources: &mut Sources, diags: &mut Vec<Diagnost
                 building: None,
                 scenes: Vec::new(),
                 tasks: Vec::new(),
+                layout: None,
             };
+            let lyaml = dir.join("layout.yaml");
+            if fsio::exists(root, &lyaml) {
+                let file = Root::display(&lyaml);
+                match fsio::read_text(root, &lyaml) {
+                    Ok(text) => {
+                        let (layout, found) = crate::layout::parse_layout(&file, &text);
+                        diags.extend(found);
+                        sources.insert(file.clone(), text);
+                        bf.layout = layout.map(|value| FromFile { file, value });
+                    }
+                    Err(d) => diags.push(d),
+                }
+            }
             let byaml = dir.join("building.yaml");
             if fsio::exists(root, &byaml) {
                 bf.building = load_one::<Building>(root, &byaml, "building", sources, diags);

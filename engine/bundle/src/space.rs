@@ -248,7 +248,7 @@ pub(crate) fn check_space(
                             plan_reason(&err)
                         ),
                     )
-                    .hint("the cab and its landmark must be joined by free space through the doorway"),
+                    .hint("the cab and its landmark must be joined by free space through the doorway; a SLAM map made while the doors were closed has a wall across it: clear the doorway's cells in the PGM"),
                 );
             }
         }

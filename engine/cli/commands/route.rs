@@ -95,7 +95,30 @@ pub fn map(
 /// Regenerates a building's maps from its `layout.yaml`.
 pub fn generate(bundle: &Path, building: &str) -> anyhow::Result<ExitCode> {
     let dir = bundle.join("buildings.d").join(building);
-    let written = bumble_world::generate_building_maps(&dir)
+    let shown = format!("buildings.d/{building}/layout.yaml");
+    let layout = match bumble_world::layout::load_layout(&dir.join("layout.yaml"), &shown) {
+        Ok(l) => l,
+        Err(bumble_world::WorldError::Layout {
+            mut diagnostics,
+            text,
+            ..
+        }) => {
+            bumble_bundle::diag::sort(&mut diagnostics);
+            // the same report as `bumble lint`, naming the real file, every problem
+            let sources = std::collections::BTreeMap::from([(shown.clone(), text)]);
+            eprint!(
+                "{}",
+                bumble_bundle::diag::render_human(&diagnostics, &sources)
+            );
+            eprintln!("error: `{shown}` is not a valid layout; no map was written");
+            return Ok(ExitCode::from(1));
+        }
+        Err(e) => {
+            return Err(anyhow::anyhow!("{e}"))
+                .with_context(|| format!("generating maps of `{}`", dir.display()));
+        }
+    };
+    let written = bumble_world::layout::write_maps(&layout, &dir)
         .with_context(|| format!("generating maps of `{}`", dir.display()))?;
     for p in written {
         println!("wrote {}", p.display());

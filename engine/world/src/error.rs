@@ -27,13 +27,17 @@ pub enum WorldError {
         /// What is wrong, naming the landmark, floor or elevator.
         message: String,
     },
-    /// A layout file (`layout.yaml`) is unreadable or invalid.
+    /// A layout file (`layout.yaml`) is invalid: every problem, located.
     #[error("layout {}: {message}", path.display())]
     Layout {
         /// The layout file.
         path: PathBuf,
-        /// What is wrong.
+        /// Every problem, one per line with `file:line:col`.
         message: String,
+        /// The same problems, for rendering like `bumble lint`.
+        diagnostics: Vec<bumble_bundle::Diagnostic>,
+        /// The file's text (for snippets).
+        text: String,
     },
     /// Reading or writing a file failed.
     #[error("{}: {message}", path.display())]

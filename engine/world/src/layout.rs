@@ -12,178 +12,53 @@
 use std::path::{Path, PathBuf};
 
 use bumble_geom::{Cell, OccupancyGrid, Pose2};
-use serde::{Deserialize, Serialize};
+
+pub use bumble_bundle::layout::{BuildingLayout, FloorLayout, Opening, Rect, parse_layout};
 
 use crate::error::WorldError;
 
-/// The layout of a whole building (`layout.yaml`).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct BuildingLayout {
-    /// The floors.
-    pub floors: Vec<FloorLayout>,
-}
-
-/// The layout of one floor.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct FloorLayout {
-    /// Floor number; the map is written to `maps/floor<id>.yaml`.
-    pub id: i32,
-    /// Extent of the map `[width_m, height_m]`, from the origin (0, 0).
-    pub size_m: [f64; 2],
-    /// Metres per cell.
-    #[serde(default = "FloorLayout::resolution_m")]
-    pub resolution_m: f64,
-    /// Thickness of every wall.
-    #[serde(default = "FloorLayout::wall_thickness_m")]
-    pub wall_thickness_m: f64,
-    /// Rooms (corridors too): free inside, walled on their outline.
-    pub rooms: Vec<Rect>,
-    /// Gaps cut into walls: doors, corridor openings.
-    #[serde(default)]
-    pub openings: Vec<Opening>,
-    /// Obstacles that are part of the building (pillars, fixed counters).
-    #[serde(default)]
-    pub blocks: Vec<Rect>,
-}
-
-impl FloorLayout {
-    fn resolution_m() -> f64 {
-        0.05
-    }
-    fn wall_thickness_m() -> f64 {
-        0.2
-    }
-}
-
-/// A named axis-aligned rectangle `[x0, y0, x1, y1]` in metres.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Rect {
-    /// Name (`reception`, `corridor`, `pillar_1`).
-    pub name: String,
-    /// `[x0, y0, x1, y1]`, any corner order.
-    pub rect: [f64; 4],
-}
-
-impl Rect {
-    fn bounds(&self) -> (f64, f64, f64, f64) {
-        let [a, b, c, d] = self.rect;
-        (a.min(c), b.min(d), a.max(c), b.max(d))
-    }
-}
-
-/// A gap in a wall: the segment from `from` to `to` along the wall line.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Opening {
-    /// Name (`door_kitchen`, `elevator_main`).
-    #[serde(default)]
-    pub name: Option<String>,
-    /// One end `[x_m, y_m]`.
-    pub from: [f64; 2],
-    /// The other end `[x_m, y_m]`.
-    pub to: [f64; 2],
-}
-
-impl BuildingLayout {
-    /// Reads and checks a layout file.
-    pub fn load(path: &Path) -> Result<Self, WorldError> {
-        let text = std::fs::read_to_string(path).map_err(|e| WorldError::Io {
+/// Reads and checks a layout file with the bundle's parser (the one `bumble lint` runs), so
+/// what lint accepts is what is generated. Every problem is in the error, each at its
+/// `file:line:col`; `shown` is the name used for the file in them (e.g. the path relative to
+/// the bundle root).
+pub fn load_layout(path: &Path, shown: &str) -> Result<BuildingLayout, WorldError> {
+    let text = std::fs::read_to_string(path).map_err(|e| WorldError::Io {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    })?;
+    let (layout, diags) = parse_layout(shown, &text);
+    match layout {
+        Some(l) => Ok(l),
+        None => Err(WorldError::Layout {
             path: path.to_path_buf(),
-            message: e.to_string(),
-        })?;
-        let layout: BuildingLayout =
-            serde_saphyr::from_str(&text).map_err(|e| WorldError::Layout {
-                path: path.to_path_buf(),
-                message: e.to_string(),
-            })?;
-        layout.validate().map_err(|message| WorldError::Layout {
-            path: path.to_path_buf(),
-            message,
-        })?;
-        Ok(layout)
-    }
-
-    /// Checks every floor: sizes and thicknesses positive and finite, rectangles non-empty and on
-    /// the map, floor ids unique. The first problem is returned.
-    pub fn validate(&self) -> Result<(), String> {
-        let mut ids = std::collections::BTreeSet::new();
-        if self.floors.is_empty() {
-            return Err("the layout has no floors".into());
-        }
-        for f in &self.floors {
-            if !ids.insert(f.id) {
-                return Err(format!("floor {} is listed twice", f.id));
-            }
-            f.validate().map_err(|m| format!("floor {}: {m}", f.id))?;
-        }
-        Ok(())
-    }
-}
-
-impl FloorLayout {
-    /// Checks sizes, thickness and rectangles (see [`BuildingLayout::validate`]).
-    pub fn validate(&self) -> Result<(), String> {
-        let pos = |v: f64| v.is_finite() && v > 0.0;
-        if !(pos(self.size_m[0]) && pos(self.size_m[1])) {
-            return Err(format!(
-                "size_m {:?} must be two positive numbers",
-                self.size_m
-            ));
-        }
-        if !pos(self.resolution_m) {
-            return Err(format!(
-                "resolution_m {} must be positive",
-                self.resolution_m
-            ));
-        }
-        if !(self.wall_thickness_m.is_finite() && self.wall_thickness_m >= 0.0) {
-            return Err(format!(
-                "wall_thickness_m {} must be ≥ 0",
-                self.wall_thickness_m
-            ));
-        }
-        let cells = (self.size_m[0] / self.resolution_m) * (self.size_m[1] / self.resolution_m);
-        if cells > 64e6 {
-            return Err(format!(
-                "{}×{} m at {} m per cell is {cells:.0} cells; keep maps under 64 million cells",
-                self.size_m[0], self.size_m[1], self.resolution_m
-            ));
-        }
-        if self.rooms.is_empty() {
-            return Err("no rooms".into());
-        }
-        for (what, r) in self
-            .rooms
-            .iter()
-            .map(|r| ("room", r))
-            .chain(self.blocks.iter().map(|b| ("block", b)))
-        {
-            if r.rect.iter().any(|v| !v.is_finite()) {
-                return Err(format!("{what} `{}` has a non-finite corner", r.name));
-            }
-            let (x0, y0, x1, y1) = r.bounds();
-            if x1 - x0 <= 0.0 || y1 - y0 <= 0.0 {
-                return Err(format!("{what} `{}` {:?} is empty", r.name, r.rect));
-            }
-            if x0 < 0.0 || y0 < 0.0 || x1 > self.size_m[0] || y1 > self.size_m[1] {
-                return Err(format!(
-                    "{what} `{}` {:?} reaches outside the map (0..{}, 0..{})",
-                    r.name, r.rect, self.size_m[0], self.size_m[1]
-                ));
-            }
-        }
-        for o in &self.openings {
-            if o.from.iter().chain(&o.to).any(|v| !v.is_finite()) {
-                return Err(format!(
-                    "opening `{}` has a non-finite end",
-                    o.name.as_deref().unwrap_or("?")
-                ));
-            }
-        }
-        Ok(())
+            message: format!(
+                "{} problem(s):\n{}",
+                diags.len(),
+                diags
+                    .iter()
+                    .map(|d| format!(
+                        "  {}:{}:{}: {}[{}]: {}{}",
+                        d.file,
+                        d.line,
+                        d.column,
+                        match d.severity {
+                            bumble_bundle::Severity::Error => "error",
+                            bumble_bundle::Severity::Warning => "warning",
+                            bumble_bundle::Severity::Note => "note",
+                        },
+                        d.code,
+                        d.message,
+                        d.hint
+                            .as_deref()
+                            .map(|h| format!(" (hint: {h})"))
+                            .unwrap_or_default()
+                    ))
+                    .collect::<Vec<_>>()
+                    .join("\n")
+            ),
+            diagnostics: diags,
+            text,
+        }),
     }
 }
 
@@ -321,7 +196,13 @@ pub fn generate_building_maps_into(
     building_dir: &Path,
     out_dir: &Path,
 ) -> Result<Vec<PathBuf>, WorldError> {
-    let layout = BuildingLayout::load(&building_dir.join("layout.yaml"))?;
+    let path = building_dir.join("layout.yaml");
+    let layout = load_layout(&path, &path.display().to_string())?;
+    write_maps(&layout, out_dir)
+}
+
+/// Writes every floor of a checked layout as `<out_dir>/maps/floor<id>.yaml` + `.pgm`.
+pub fn write_maps(layout: &BuildingLayout, out_dir: &Path) -> Result<Vec<PathBuf>, WorldError> {
     let maps = out_dir.join("maps");
     std::fs::create_dir_all(&maps).map_err(|e| WorldError::Io {
         path: maps.clone(),

@@ -64,16 +64,26 @@ fn the_same_layout_gives_the_same_grid() {
 
 #[test]
 fn bad_layouts_are_rejected_with_the_reason() {
+    let problems = |l: &FloorLayout| -> String {
+        BuildingLayout {
+            floors: vec![l.clone()],
+        }
+        .problems()
+        .iter()
+        .map(|d| d.message.clone())
+        .collect::<Vec<_>>()
+        .join("\n")
+    };
     let mut l = two_rooms();
     l.rooms[0].rect = [1.0, 1.0, 11.0, 5.0];
-    assert!(l.validate().unwrap_err().contains("room `a`"));
+    assert!(problems(&l).contains("room `a`"));
     let mut l = two_rooms();
     l.size_m = [0.0, 5.0];
-    assert!(l.validate().unwrap_err().contains("size_m"));
+    assert!(problems(&l).contains("size_m"));
     let mut l = two_rooms();
     l.blocks[0].rect = [2.0, 2.0, 2.0, 3.0];
-    assert!(l.validate().unwrap_err().contains("block `pillar`"));
-    assert!(two_rooms().validate().is_ok());
+    assert!(problems(&l).contains("block `pillar`"));
+    assert_eq!(problems(&two_rooms()), "");
     // generating an invalid layout does not panic
     let mut l = two_rooms();
     l.resolution_m = -1.0;
@@ -96,9 +106,9 @@ fn bad_layouts_are_rejected_with_the_reason() {
         floors: vec![two_rooms(), two_rooms()],
     };
     assert!(
-        dup.validate()
-            .unwrap_err()
-            .contains("floor 1 is listed twice")
+        dup.problems()
+            .iter()
+            .any(|d| d.message.contains("floor 1 is listed twice"))
     );
     assert!(generate_building_maps(&dir.path().join("missing")).is_err());
 }
