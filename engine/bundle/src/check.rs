@@ -1665,26 +1665,10 @@ pub(crate) fn suggest<'a>(word: &str, options: &[&'a str]) -> Option<&'a str> {
     options
         .iter()
         .copied()
-        .map(|o| (strsim(word, o), o))
+        .map(|o| (strsim::levenshtein(word, o), o))
         .filter(|(d, _)| *d <= 2)
         .min_by_key(|(d, _)| *d)
         .map(|(_, o)| o)
-}
-
-/// Levenshtein distance (small strings).
-fn strsim(a: &str, b: &str) -> usize {
-    let b: Vec<char> = b.chars().collect();
-    let mut prev: Vec<usize> = (0..=b.len()).collect();
-    for (i, ca) in a.chars().enumerate() {
-        let mut cur = vec![i + 1; b.len() + 1];
-        for (j, cb) in b.iter().enumerate() {
-            cur[j + 1] = (prev[j] + usize::from(ca != *cb))
-                .min(prev[j + 1] + 1)
-                .min(cur[j] + 1);
-        }
-        prev = cur;
-    }
-    prev[b.len()]
 }
 
 fn load_floor_map(

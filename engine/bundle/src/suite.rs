@@ -379,25 +379,10 @@ pub fn check_suite(file: &str, suite: &Suite, ctx: &SuiteContext) -> Vec<Diagnos
 
 fn closest<'a>(word: &str, options: impl Iterator<Item = &'a String>) -> Option<&'a String> {
     options
-        .map(|o| (edit_distance(word, o), o))
+        .map(|o| (strsim::levenshtein(word, o), o))
         .filter(|(d, o)| *d <= (o.len() / 3).max(2))
         .min_by_key(|(d, _)| *d)
         .map(|(_, o)| o)
-}
-
-fn edit_distance(a: &str, b: &str) -> usize {
-    let b: Vec<char> = b.chars().collect();
-    let mut prev: Vec<usize> = (0..=b.len()).collect();
-    for (i, ca) in a.chars().enumerate() {
-        let mut cur = vec![i + 1; b.len() + 1];
-        for (j, cb) in b.iter().enumerate() {
-            cur[j + 1] = (prev[j] + usize::from(ca != *cb))
-                .min(prev[j + 1] + 1)
-                .min(cur[j] + 1);
-        }
-        prev = cur;
-    }
-    prev[b.len()]
 }
 
 #[cfg(test)]

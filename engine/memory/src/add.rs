@@ -267,29 +267,14 @@ pub fn check_correct(
     };
     let near = known
         .iter()
-        .min_by_key(|k| edit_distance(&k.to_lowercase(), &correct.to_lowercase()))
-        .filter(|k| edit_distance(&k.to_lowercase(), &correct.to_lowercase()) <= 2)
+        .min_by_key(|k| strsim::levenshtein(&k.to_lowercase(), &correct.to_lowercase()))
+        .filter(|k| strsim::levenshtein(&k.to_lowercase(), &correct.to_lowercase()) <= 2)
         .map(|k| format!("; did you mean `{k}`?"))
         .unwrap_or_default();
     Err(MemoryError::Usage(format!(
         "--correct `{correct}` is not {what}{near}; valid: {}",
         known.join(", ")
     )))
-}
-
-fn edit_distance(a: &str, b: &str) -> usize {
-    let b: Vec<char> = b.chars().collect();
-    let mut prev: Vec<usize> = (0..=b.len()).collect();
-    for (i, ca) in a.chars().enumerate() {
-        let mut cur = vec![i + 1; b.len() + 1];
-        for (j, cb) in b.iter().enumerate() {
-            cur[j + 1] = (prev[j] + usize::from(ca != *cb))
-                .min(prev[j + 1] + 1)
-                .min(cur[j] + 1);
-        }
-        prev = cur;
-    }
-    prev[b.len()]
 }
 
 /// Renders `prompts.d/lesson.j2` for a mistake.

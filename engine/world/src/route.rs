@@ -135,7 +135,7 @@ impl BuildingWorld {
         let suggestion = self
             .landmarks
             .iter()
-            .map(|l| (edit_distance(id, &l.id), &l.id))
+            .map(|l| (strsim::levenshtein(id, &l.id), &l.id))
             .filter(|(d, l)| *d <= 2.max(l.len() / 3))
             .min()
             .map(|(_, l)| l.clone());
@@ -490,19 +490,4 @@ impl fmt::Display for RouteReport {
             floors.join(" → ")
         )
     }
-}
-
-fn edit_distance(a: &str, b: &str) -> usize {
-    let b: Vec<char> = b.chars().collect();
-    let mut row: Vec<usize> = (0..=b.len()).collect();
-    for (i, ca) in a.chars().enumerate() {
-        let mut prev = row[0];
-        row[0] = i + 1;
-        for (j, &cb) in b.iter().enumerate() {
-            let cur = row[j + 1];
-            row[j + 1] = (prev + usize::from(ca != cb)).min(row[j] + 1).min(cur + 1);
-            prev = cur;
-        }
-    }
-    row[b.len()]
 }
