@@ -62,8 +62,34 @@ fn route_errors_are_clear() {
         ])
         .output()
         .expect("run");
-    assert_eq!(out.status.code(), Some(1));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("kitchen_9"));
+    // an unknown landmark is a usage error (2), with the closest id; "no route" is 1
+    assert_eq!(out.status.code(), Some(2));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("unknown landmark `kitchen_9`"), "{stderr}");
+    assert!(stderr.contains("did you mean `kitchen_"), "{stderr}");
+    let out = bumble()
+        .args([
+            "route",
+            "--building",
+            "b1",
+            "--from",
+            "reception_1",
+            "--to",
+            "kitchen_9",
+            "--format",
+            "json",
+        ])
+        .output()
+        .expect("run");
+    assert_eq!(out.status.code(), Some(2));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("one JSON object");
+    assert_eq!(v["exit"], 2);
+    assert!(
+        v["error"]
+            .as_str()
+            .unwrap_or_default()
+            .contains("kitchen_9")
+    );
     let out = bumble()
         .args(["route", "--building", "b9", "--from", "a", "--to", "b"])
         .output()

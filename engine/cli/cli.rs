@@ -122,7 +122,8 @@ pub enum Command {
     },
     /// Print the route between two landmarks: landmarks, floors, elevator rides, metres per leg.
     ///
-    /// Exit 1 with the reason when no route exists (e.g. a floor joined by no elevator edge).
+    /// Exit 1 with the reason when no route exists (e.g. a floor joined by no elevator edge),
+    /// 2 when a landmark id is unknown (with the closest id).
     Route {
         /// The bundle folder.
         #[arg(long, default_value = ".")]

@@ -47,7 +47,7 @@ pub struct EvalArgs {
 }
 
 fn input_error(msg: impl std::fmt::Display) -> anyhow::Result<ExitCode> {
-    eprintln!("error: {msg}");
+    crate::term::err(&format!("error: {msg}"));
     Ok(ExitCode::from(EXIT_INPUT))
 }
 
@@ -238,7 +238,7 @@ pub fn eval(args: EvalArgs) -> anyhow::Result<ExitCode> {
         .map(|(r, _)| r.len() as u64)
         .unwrap_or(0);
     if !json {
-        println!(
+        crate::term::out(&format!(
             "bumble eval: suite {} · {} trials ({} done before) · {} at a time · VLM {}{}\nresults: {}",
             plan.suite,
             plan.trials.len(),
@@ -251,7 +251,7 @@ pub fn eval(args: EvalArgs) -> anyhow::Result<ExitCode> {
                 ""
             },
             dir.display()
-        );
+        ));
     }
     let progress = Arc::new(Progress::new(plan.trials.len() as u64, done_before, json));
     let (cancel, _rt) = ctrl_c_cancel()?;
@@ -266,36 +266,39 @@ pub fn eval(args: EvalArgs) -> anyhow::Result<ExitCode> {
         Err(EvalError::Input(e)) => return input_error(e),
         Err(e) => {
             progress.finish();
-            eprintln!("error: {e}");
+            crate::term::err(&format!("error: {e}"));
             return Ok(ExitCode::from(EXIT_INFRA));
         }
     };
     progress.finish();
     if json {
-        println!("{}", serde_json::to_string_pretty(&outcome.summary)?);
+        crate::term::raw(&serde_json::to_string_pretty(&outcome.summary)?);
     } else {
-        println!("\n{}", bumble_eval::stats::table_md(&outcome.summary));
-        println!(
+        crate::term::out(&format!(
+            "\n{}",
+            bumble_eval::stats::table_md(&outcome.summary)
+        ));
+        crate::term::out(&format!(
             "wrote {}/results.jsonl, summary.json, table.md, table.csv, report.html",
             dir.display()
-        );
+        ));
     }
     if outcome.interrupted {
-        eprintln!(
+        crate::term::err(&format!(
             "interrupted: {} of {} trials finished; continue with `bumble eval --resume {}`",
             outcome.records.len(),
             plan.trials.len(),
             dir.display()
-        );
+        ));
         return Ok(ExitCode::from(EXIT_INTERRUPTED));
     }
     if outcome.infrastructure_fraction > plan.max_infrastructure_fraction {
-        eprintln!(
+        crate::term::err(&format!(
             "error: {:.0} % of the trials failed for infrastructure reasons (VLM, robot, timeouts), more than the suite allows ({:.0} %); see the `infrastructure` rows of {}/results.jsonl",
             outcome.infrastructure_fraction * 100.0,
             plan.max_infrastructure_fraction * 100.0,
             dir.display()
-        );
+        ));
         return Ok(ExitCode::from(EXIT_INFRA));
     }
     Ok(ExitCode::SUCCESS)
@@ -327,19 +330,19 @@ fn eval_dataset(args: &EvalArgs, ds: &Path) -> anyhow::Result<ExitCode> {
     let json = args.format == Format::Json;
     let mut log = |l: &str| {
         if !json {
-            println!("{l}");
+            crate::term::out(l);
         }
     };
     match bumble_eval::dataset::evaluate(&bundle, ds, &vlm, &variants, &out, None, &mut log) {
         Ok(s) => {
             if json {
-                println!("{}", serde_json::to_string_pretty(&s)?);
+                crate::term::raw(&serde_json::to_string_pretty(&s)?);
             } else {
-                println!("\n{}", bumble_eval::dataset::table_md(&s));
-                println!(
+                crate::term::out(&format!("\n{}", bumble_eval::dataset::table_md(&s)));
+                crate::term::out(&format!(
                     "wrote {}/answers.jsonl, summary.json, table.md",
                     out.display()
-                );
+                ));
             }
             Ok(ExitCode::SUCCESS)
         }
@@ -373,12 +376,12 @@ pub fn dataset_build(
         Ok(t) => t,
         Err(e) => return input_error(e),
     };
-    println!(
+    crate::term::out(&format!(
         "bumble dataset build: {} oracle trials of suite {name} → {}",
         trials.len(),
         out.display()
-    );
-    let mut log = |l: &str| println!("{l}");
+    ));
+    let mut log = |l: &str| crate::term::out(l);
     match bumble_eval::dataset::build(&bundle, &name, trials, out, &mut log) {
         Ok(ds) => {
             let mut per: std::collections::BTreeMap<String, usize> = Default::default();
@@ -394,14 +397,18 @@ pub fn dataset_build(
                 ))
                 .or_default() += 1;
             }
-            println!("{} items from {} trials:", ds.items.len(), ds.trials.len());
+            crate::term::out(&format!(
+                "{} items from {} trials:",
+                ds.items.len(),
+                ds.trials.len()
+            ));
             for (k, n) in per {
-                println!("  {n:>4}  {k}");
+                crate::term::out(&format!("  {n:>4}  {k}"));
             }
             Ok(ExitCode::SUCCESS)
         }
         Err(e) => {
-            eprintln!("error: {e}");
+            crate::term::err(&format!("error: {e}"));
             Ok(ExitCode::from(EXIT_INFRA))
         }
     }
@@ -420,12 +427,16 @@ pub fn memory_collect(
         return input_error(e);
     }
     let dir = bumble_memory::add::memory_dir(&bundle);
-    let mut log = |l: &str| println!("{l}");
+    let mut log = |l: &str| crate::term::out(l);
     match bumble_eval::dataset::collect(
         &bundle, dataset, vlm, variant, per_skill, &dir, None, &mut log,
     ) {
         Ok(written) => {
-            println!("{} lesson(s) written into {}", written.len(), dir.display());
+            crate::term::out(&format!(
+                "{} lesson(s) written into {}",
+                written.len(),
+                dir.display()
+            ));
             Ok(ExitCode::SUCCESS)
         }
         Err(e) => input_error(e),

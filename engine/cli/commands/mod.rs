@@ -212,10 +212,10 @@ pub fn load_bundle_for(
         .filter(|d| d.severity == bumble_bundle::Severity::Error)
         .count();
     if errors > 0 {
-        eprintln!(
+        crate::term::err(&format!(
             "warning: the bundle has {errors} error(s) that do not stop {what}; running anyway (see `bumble lint {}`)",
             dir.display()
-        );
+        ));
     }
     Ok(b)
 }

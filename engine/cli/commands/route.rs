@@ -23,7 +23,8 @@ pub fn world_of(bundle: &bumble_bundle::Bundle, building: &str) -> anyhow::Resul
         .with_context(|| format!("building `{building}`"))
 }
 
-/// Prints the route between two landmarks; exit 1 when there is none.
+/// Prints the route between two landmarks; exit 1 when there is none, 2 when a landmark id is
+/// unknown (a usage error, with the closest id as a suggestion).
 pub fn route(
     bundle: &Path,
     building: &str,
@@ -35,17 +36,23 @@ pub fn route(
     match bumble_world::route_report(&world, from, to) {
         Ok(r) => {
             match format {
-                Format::Human => println!("{}", r.to_string().trim_end()),
-                Format::Json => println!("{}", serde_json::to_string_pretty(&r)?),
+                Format::Human => crate::term::out(r.to_string().trim_end()),
+                Format::Json => crate::term::json(&serde_json::to_value(&r)?),
             }
             Ok(ExitCode::SUCCESS)
         }
         Err(e) => {
+            let code = match e {
+                bumble_world::RouteError::UnknownLandmark { .. } => crate::cli::exit::USAGE,
+                _ => 1,
+            };
             match format {
-                Format::Human => eprintln!("error: {e}"),
-                Format::Json => println!("{}", serde_json::json!({ "error": e.to_string() })),
+                Format::Human => crate::term::err(&format!("error: {e}")),
+                Format::Json => {
+                    crate::term::json(&serde_json::json!({ "error": e.to_string(), "exit": code }))
+                }
             }
-            Ok(ExitCode::from(1))
+            Ok(ExitCode::from(code))
         }
     }
 }
@@ -83,12 +90,12 @@ pub fn map(
     let img = bumble_world::render_map(&world, floor, r.as_ref());
     img.save(out)
         .with_context(|| format!("cannot write `{}`", out.display()))?;
-    println!(
+    crate::term::out(&format!(
         "wrote {} ({}×{} px)",
         out.display(),
         img.width(),
         img.height()
-    );
+    ));
     Ok(ExitCode::SUCCESS)
 }
 

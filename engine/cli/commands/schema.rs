@@ -14,22 +14,23 @@ pub fn run(kind: Option<&str>, write: Option<&Path>) -> anyhow::Result<ExitCode>
             let text = schema_json(k).ok_or_else(|| anyhow::anyhow!("no schema for {k}"))?;
             std::fs::write(&path, text)
                 .map_err(|e| anyhow::anyhow!("cannot write `{}`: {e}", path.display()))?;
-            println!("wrote {}", path.display());
+            crate::term::out(&format!("wrote {}", path.display()));
         }
         return Ok(ExitCode::SUCCESS);
     }
     match kind {
         Some(k) => match schema_json(k) {
             Some(s) => {
-                print!("{s}");
+                crate::term::raw(&s);
                 Ok(ExitCode::SUCCESS)
             }
             None => {
                 let kinds: Vec<&str> = KINDS.iter().map(|(k, _)| *k).collect();
-                eprintln!(
-                    "error: unknown config kind `{k}`; kinds: {}",
-                    kinds.join(", ")
-                );
+                crate::term::err(&format!(
+                    "error: unknown config kind `{k}`; kinds: {}{}",
+                    kinds.join(", "),
+                    crate::term::did_you_mean(k, kinds.iter().copied())
+                ));
                 Ok(ExitCode::from(2))
             }
         },
@@ -40,7 +41,7 @@ pub fn run(kind: Option<&str>, write: Option<&Path>) -> anyhow::Result<ExitCode>
                     all.insert((*k).to_string(), serde_json::from_str(&s)?);
                 }
             }
-            println!("{}", serde_json::to_string_pretty(&all)?);
+            crate::term::raw(&serde_json::to_string_pretty(&all)?);
             Ok(ExitCode::SUCCESS)
         }
     }

@@ -28,7 +28,12 @@ pub fn view(
     .map_err(|e| anyhow::anyhow!("{e}"))?;
     img.save(out)
         .with_context(|| format!("cannot write `{}`", out.display()))?;
-    println!("wrote {} ({}×{})", out.display(), img.width(), img.height());
+    crate::term::out(&format!(
+        "wrote {} ({}×{})",
+        out.display(),
+        img.width(),
+        img.height()
+    ));
     if let Some(p) = depth {
         // depth as 16-bit grey in millimetres (0 = invalid), a common RGB-D convention
         let mm: Vec<u16> = raw
@@ -47,10 +52,10 @@ pub fn view(
                 .ok_or_else(|| anyhow::anyhow!("depth buffer size mismatch"))?;
         g.save(p)
             .with_context(|| format!("cannot write `{}`", p.display()))?;
-        println!(
+        crate::term::out(&format!(
             "wrote {} (depth, 16-bit millimetres, 0 = invalid)",
             p.display()
-        );
+        ));
     }
     if let Some(p) = instances {
         let mut rgb = image::RgbImage::new(raw.width, raw.height);
@@ -64,7 +69,10 @@ pub fn view(
         }
         rgb.save(p)
             .with_context(|| format!("cannot write `{}`", p.display()))?;
-        println!("wrote {} (instance ids, false colour)", p.display());
+        crate::term::out(&format!(
+            "wrote {} (instance ids, false colour)",
+            p.display()
+        ));
     }
     Ok(ExitCode::SUCCESS)
 }
@@ -75,8 +83,8 @@ pub fn render_landmarks(bundle: &Path, building: &str) -> anyhow::Result<ExitCod
     let written =
         bumble_sim::render_landmark_images(&b, building).map_err(|e| anyhow::anyhow!("{e}"))?;
     for p in &written {
-        println!("wrote {}", p.display());
+        crate::term::out(&format!("wrote {}", p.display()));
     }
-    println!("{} landmark image(s)", written.len());
+    crate::term::out(&format!("{} landmark image(s)", written.len()));
     Ok(ExitCode::SUCCESS)
 }
