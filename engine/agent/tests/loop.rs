@@ -548,6 +548,55 @@ async fn provider_failure_ends_the_trial_with_an_error_line() {
 }
 
 #[tokio::test]
+async fn an_unreachable_robot_ends_the_trial_as_an_infrastructure_error() {
+    let tmp = tempfile::tempdir().unwrap();
+    let bundle = fixture_bundle(&tmp.path().join("bundle"), &[], &[]);
+    let out = tmp.path().join("trace");
+    let spec = spec(&bundle, &out, "bumble", 10);
+    let mut backend = ScriptedBackend::new();
+    backend.unreachable.insert(
+        "navigate_to_pose",
+        "navigation: no action server /navigate_to_pose after 5 s".into(),
+    );
+    // a robot-reported failure of the same step would be retried; this one is not
+    backend.fail.insert("pick", "slipped".into());
+    let calls = backend.calls.clone();
+    let mut perception = ScriptedPerception::new(grid_boxes(3));
+    let vlm = ScriptedVlm::new(plan(vec![
+        ("pick_up_object", vec![("object_of_interest", "2")]),
+        ("goto_landmark", vec![("landmark", "B")]),
+        ("goto_landmark", vec![("landmark", "B")]),
+        ("done", vec![]),
+    ]));
+    let run = run(&bundle, &spec, &mut backend, &mut perception, vlm.clone()).await;
+    assert!(
+        matches!(&run.result.end, bumble_agent::EndReason::Error(m)
+            if m.contains("no action server /navigate_to_pose") && m.contains("infrastructure")),
+        "{:?}",
+        run.result.end
+    );
+    // the failed pick is a recorded outcome; the unreachable robot stops at its first call
+    assert_eq!(calls.lock().unwrap().len(), 2);
+    assert_eq!(run.result.steps, 2);
+    let exec = lines(&run.journal, "execute");
+    assert_eq!(
+        exec.len(),
+        2,
+        "the failing step is journaled before the trial ends"
+    );
+    assert_eq!(exec[1]["details"]["infrastructure"], true);
+    assert_eq!(lines(&run.journal, "error").len(), 1);
+    assert_eq!(run.journal.last().unwrap()["type"], "end");
+    // no VLM call after the unreachable step
+    let asked_after = vlm
+        .requests()
+        .iter()
+        .filter(|r| matches!(r.query, Query::SkillSelection { step, .. } if step > 2))
+        .count();
+    assert_eq!(asked_after, 0);
+}
+
+#[tokio::test]
 async fn cancellation_stops_between_steps() {
     let tmp = tempfile::tempdir().unwrap();
     let bundle = fixture_bundle(&tmp.path().join("bundle"), &[], &[]);

@@ -256,6 +256,24 @@ impl Outcome {
         self.details.insert(key.to_string(), value.into());
         self
     }
+
+    /// The robot could not be reached at all (its server missing, a timeout, the transport
+    /// failed): a [`FailureKind::Backend`] failure marked with the detail
+    /// [`Outcome::INFRASTRUCTURE`]. The loop journals the step and ends the trial as an
+    /// infrastructure error (exit 3) instead of paying for more VLM calls. A failure the robot
+    /// itself reports (a goal it rejected, a grasp that slipped) is a plain [`Outcome::fail`].
+    pub fn unreachable(reason: impl Into<String>) -> Self {
+        Self::fail(FailureKind::Backend, reason).with(Self::INFRASTRUCTURE, true)
+    }
+
+    /// The detail key that marks an [`Outcome::unreachable`] failure.
+    pub const INFRASTRUCTURE: &'static str = "infrastructure";
+
+    /// True for an [`Outcome::unreachable`] failure.
+    pub fn is_infrastructure(&self) -> bool {
+        !self.success
+            && self.details.get(Self::INFRASTRUCTURE) == Some(&serde_json::Value::Bool(true))
+    }
 }
 
 /// A backend that cannot observe at all (connection lost, camera gone).

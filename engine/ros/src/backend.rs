@@ -332,7 +332,16 @@ impl RosBackend {
             CallError::Cancelled(_) => "cancelled",
             CallError::Dds(_) => "dds",
         };
-        Outcome::fail(kind, format!("{what}: {e}")).with("ros_error", label)
+        let reason = format!("{what}: {e}");
+        // the robot never answered: an infrastructure failure that ends the trial (exit 3);
+        // a rejected goal is the robot's own answer, a recorded outcome
+        let out = match e {
+            CallError::NoServer(_) | CallError::Timeout(_) | CallError::Dds(_) => {
+                Outcome::unreachable(reason)
+            }
+            CallError::Rejected(_) | CallError::Cancelled(_) => Outcome::fail(kind, reason),
+        };
+        out.with("ros_error", label)
     }
 
     fn navigate(&mut self, goal_pose: Pose2, landmark: Option<&str>) -> Outcome {

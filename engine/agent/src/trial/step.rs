@@ -137,6 +137,13 @@ impl<'a> Loop<'a> {
         };
         let (outcome, ms) = self.execute(&call);
         self.remember(step, decided, &outcome, ms, events)?;
+        if outcome.is_infrastructure() {
+            return Err(Fatal::new(format!(
+                "the robot failed: {} (an infrastructure failure: the trial stops before paying \
+                 for more VLM calls)",
+                outcome.reason.as_deref().unwrap_or("unreachable")
+            )));
+        }
         Ok(if call.name() == "done" {
             StepEnd::Done
         } else {

@@ -173,6 +173,8 @@ pub struct ScriptedBackend {
     pub depth_m: f32,
     pub calls: Arc<Mutex<Vec<PrimitiveCall>>>,
     pub fail: BTreeMap<&'static str, String>,
+    /// Primitives whose call finds the robot unreachable ([`Outcome::unreachable`]).
+    pub unreachable: BTreeMap<&'static str, String>,
 }
 
 impl ScriptedBackend {
@@ -191,6 +193,7 @@ impl ScriptedBackend {
             depth_m: 1.0,
             calls: Arc::new(Mutex::new(Vec::new())),
             fail: BTreeMap::new(),
+            unreachable: BTreeMap::new(),
         }
     }
 }
@@ -210,6 +213,9 @@ impl RobotBackend for ScriptedBackend {
         self.calls.lock().unwrap().push(call.clone());
         if let Some(reason) = self.fail.get(call.name()) {
             return Outcome::fail(bumble_core::FailureKind::OutOfReach, reason.clone());
+        }
+        if let Some(reason) = self.unreachable.get(call.name()) {
+            return Outcome::unreachable(reason.clone());
         }
         match call {
             PrimitiveCall::NavigateToPose { landmark, pose, .. } => {
