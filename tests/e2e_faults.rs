@@ -420,3 +420,140 @@ fn sigterm_and_kill_9_leave_a_valid_trace_that_reports_and_resumes_to_the_same_o
     assert!(t.contains("replay partial"), "{t}");
     assert!(!t.contains("replay identical"), "{t}");
 }
+
+/// A stage-1 answer naming a skill the bundle does not have (invalid against the schema).
+fn unknown_skill_answer(filler: usize) -> Fault {
+    Fault::ok_body(answer_body(json!({
+        "reasoning": "x".repeat(filler),
+        "subtask": "fly to the can",
+        "skill_name": "fly"
+    })))
+}
+
+#[test]
+fn an_invalid_answer_is_re_asked_with_a_bounded_excerpt_and_the_validation_error() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let bundle = tmp.path().join("bundle");
+    fast_retry_bundle(&bundle);
+    let rt = runtime();
+    // a 200 kB invalid answer, then `done`
+    let (addr, log, server) = rt.block_on(serve_faults(
+        vec![
+            unknown_skill_answer(200_000),
+            done_answer("the last answer was invalid"),
+        ],
+        None,
+    ));
+    let out = tmp.path().join("reask");
+    let o = run_against(&bundle, &out, addr, &[]);
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    let bodies = log.bodies();
+    assert_eq!(bodies.len(), 2, "the invalid answer is asked again once");
+    let (first, second) = (&bodies[0], &bodies[1]);
+    // the re-ask carries the first request, a bounded excerpt of the answer and the error
+    let growth = second.len() as i64 - first.len() as i64;
+    assert!(
+        (0..8_000).contains(&growth),
+        "the re-ask grew by {growth} bytes for a 200 kB answer"
+    );
+    assert!(
+        second.contains("Your answer is invalid"),
+        "{}",
+        &second[second.len().saturating_sub(3000)..]
+    );
+    assert!(second.contains("fly"), "the error names the invalid value");
+    assert!(second.contains("[answer cut to 2000 of"), "the cut is said");
+    let lines = journal(&out);
+    let valid: Vec<bool> = lines
+        .iter()
+        .filter(|l| l["type"] == "vlm")
+        .map(|l| l["valid"].as_bool().expect("valid flag"))
+        .collect();
+    assert_eq!(valid, [false, true]);
+    // the invalid answer is stored once, in the journal (not in every later request)
+    let journal_text = std::fs::read_to_string(out.join("journal.jsonl")).expect("journal");
+    assert_eq!(
+        journal_text.matches(&"x".repeat(200_000)).count(),
+        1,
+        "the 200 kB answer is journaled exactly once"
+    );
+    server.abort();
+}
+
+#[test]
+fn the_same_failure_k_times_in_a_row_ends_the_trial_as_a_repeating_failure() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let bundle = tmp.path().join("bundle");
+    fast_retry_bundle(&bundle);
+    let rt = runtime();
+    // every answer invalid: each step spends max_attempts (3) asks and fails the same way
+    let (addr, log, server) = rt.block_on(serve_faults(vec![unknown_skill_answer(10); 60], None));
+    let out = tmp.path().join("repeat");
+    let o = bumble()
+        .args(["run", "--bundle"])
+        .arg(&bundle)
+        .args([
+            "--task-id",
+            "b2_diet_soda",
+            "--seed",
+            "1",
+            "--max-steps",
+            "15",
+        ])
+        .args(["--vlm", &format!("openai:fake@http://{addr}/v1")])
+        .arg("--out")
+        .arg(&out)
+        .env("OPENAI_API_KEY", OPENAI_KEY)
+        .output()
+        .expect("run bumble");
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    // vlm.repeat_failure_limit is 3: three steps of three asks, not fifteen steps
+    assert_eq!(log.count(), 9, "{}", text(&o));
+    let lines = journal(&out);
+    let end = lines.last().expect("end");
+    assert_eq!(end["type"], "end");
+    let reason = end["reason"].as_str().unwrap_or_default();
+    assert!(
+        reason.starts_with("repeating failure: 3 steps in a row"),
+        "{reason}"
+    );
+    assert!(out.join("report.html").exists());
+    server.abort();
+}
+
+#[test]
+fn an_unreachable_perception_server_ends_the_trial_before_any_vlm_call() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let bundle = tmp.path().join("bundle");
+    fast_retry_bundle(&bundle);
+    let rt = runtime();
+    let (addr, log, server) = rt.block_on(serve_faults(vec![done_answer("unused")], None));
+    // a port nothing listens on: bind one, then drop it
+    let dead = std::net::TcpListener::bind("127.0.0.1:0")
+        .expect("bind")
+        .local_addr()
+        .expect("addr");
+    let out = tmp.path().join("dead-gsam");
+    let o = run_against(
+        &bundle,
+        &out,
+        addr,
+        &["--perception", &format!("gsam@http://{dead}")],
+    );
+    assert_eq!(o.status.code(), Some(3), "{}", text(&o));
+    assert_eq!(
+        log.count(),
+        0,
+        "no VLM call is paid for a view without segments"
+    );
+    let lines = journal(&out);
+    let end = lines.last().expect("end");
+    assert_eq!(end["type"], "end");
+    let reason = end["reason"].as_str().unwrap_or_default();
+    assert!(reason.contains("perception"), "{reason}");
+    assert!(
+        reason.contains(&dead.port().to_string()),
+        "names the server: {reason}"
+    );
+    server.abort();
+}

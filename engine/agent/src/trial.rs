@@ -145,6 +145,20 @@ impl From<JournalError> for Fatal {
     }
 }
 
+/// A response as the journal stores it: its parsed `json` is left out when it is exactly the
+/// JSON of its `text` (replay and the report parse the text again), so an answer is stored
+/// once, not twice.
+fn journaled_response(response: &VlmResponse) -> Value {
+    let mut v = json!(response);
+    let derivable = response.json.as_ref().is_some_and(|j| {
+        serde_json::from_str::<Value>(response.text.trim()).is_ok_and(|t| &t == j)
+    });
+    if derivable && let Some(o) = v.as_object_mut() {
+        o.remove("json");
+    }
+    v
+}
+
 /// The longest excerpt of an invalid answer sent back with a re-ask.
 pub const REASK_EXCERPT_CHARS: usize = 2000;
 
@@ -516,7 +530,7 @@ impl Loop<'_> {
             self.journal.line(
                 "vlm",
                 json!({"step": step, "stage": stage.as_str(), "parameter": parameter, "attempt": attempt,
-                    "query": query, "response": response, "valid": checked.is_ok(),
+                    "query": query, "response": journaled_response(&response), "valid": checked.is_ok(),
                     "error": checked.as_ref().err()}),
             )?;
             match checked {
