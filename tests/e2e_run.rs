@@ -125,6 +125,70 @@ fn free_instruction_runs_without_a_predicate() {
 }
 
 #[test]
+fn a_noisy_oracle_runs_in_bumble_run_too() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    // P = 1: every answer a wrong valid option, marked as such in the journal
+    let out = tmp.path().join("noisy");
+    let run = bumble()
+        .current_dir(root())
+        .args([
+            "run",
+            "--task-id",
+            "b1_diet_soda",
+            "--vlm",
+            "noisy:1:7",
+            "--max-steps",
+            "3",
+        ])
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .expect("run bumble");
+    assert_eq!(
+        run.status.code(),
+        Some(1),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let j = journal(&out);
+    let vlm: Vec<_> = j.iter().filter(|l| l["type"] == "vlm").collect();
+    assert!(!vlm.is_empty());
+    assert!(
+        vlm.iter()
+            .all(|l| l["response"]["meta"]["noisy"] == "wrong"),
+        "every answer is a deliberate mistake"
+    );
+    // P = 0 is the oracle itself
+    let out0 = tmp.path().join("noisy0");
+    let run = bumble()
+        .current_dir(root())
+        .args(["run", "--task-id", "b1_diet_soda", "--vlm", "noisy:0"])
+        .arg("--out")
+        .arg(&out0)
+        .output()
+        .expect("run bumble");
+    assert_eq!(
+        run.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&run.stdout)
+    );
+    let bad = bumble()
+        .current_dir(root())
+        .args(["run", "--task-id", "b1_diet_soda", "--vlm", "noisy:1.5"])
+        .arg("--out")
+        .arg(tmp.path().join("never"))
+        .output()
+        .expect("run bumble");
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("not a probability"));
+    assert!(
+        !tmp.path().join("never").exists(),
+        "no trace folder for a bad argument"
+    );
+}
+
+#[test]
 fn run_refuses_bad_arguments_clearly() {
     let out = bumble()
         .current_dir(root())

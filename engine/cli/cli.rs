@@ -249,7 +249,8 @@ pub struct RunFlags {
     /// --perception gsam@URL; see docs/ros2.md). Default from bumble.yaml.
     #[arg(long)]
     pub robot: Option<String>,
-    /// VLM: oracle, openai:MODEL, openai:MODEL@BASE_URL, anthropic:MODEL, gemini:MODEL, replay:TRACE_DIR.
+    /// VLM: oracle, noisy:P[:SEED] (the oracle, wrong with probability P), openai:MODEL,
+    /// openai:MODEL@BASE_URL, anthropic:MODEL, gemini:MODEL, replay:TRACE_DIR.
     #[arg(long)]
     pub vlm: Option<String>,
     /// Perception: sim (ground truth) or gsam@URL (a Grounded-SAM server, docs/gsam-protocol.md).

@@ -465,6 +465,14 @@ fn trial(
         make(oracle, &r.settings)?
     } else if spec_str == "oracle" {
         Arc::new(oracle)
+    } else if spec_str.trim().starts_with("noisy:") {
+        // the oracle answering a wrong valid option with probability P (as in `bumble eval`)
+        match bumble_eval::decider::DeciderSpec::parse(&spec_str).map_err(|e| anyhow::anyhow!(e))? {
+            bumble_eval::decider::DeciderSpec::Noisy { p, seed } => Arc::new(
+                bumble_eval::decider::Noisy::new(Arc::new(oracle), p, seed ^ r.seed),
+            ),
+            _ => anyhow::bail!("VLM spec `{spec_str}`: write noisy:P[:SEED]"),
+        }
     } else {
         let spec = bumble_vlm::VlmSpec::parse(&spec_str).map_err(|e| anyhow::anyhow!("{e}"))?;
         bumble_vlm::build_provider(&spec, &r.settings.vlm, &ctx)

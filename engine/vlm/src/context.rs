@@ -22,6 +22,9 @@ pub type EnvLookup = Arc<dyn Fn(&str) -> Option<String> + Send + Sync>;
 pub struct ProviderContext {
     /// Limits requests in flight across every provider built with this context.
     pub semaphore: Arc<Semaphore>,
+    /// The backoff every provider of this context shares: a 429 or 503 seen by one call
+    /// delays the next attempt of every call (concurrent eval trials slow down together).
+    pub pacer: Arc<Pacer>,
     /// Cancels every call in flight (Ctrl-C).
     pub cancel: Cancel,
     /// Reads environment variables (API keys).
@@ -34,6 +37,7 @@ impl ProviderContext {
     pub fn new(settings: &VlmSettings) -> Self {
         Self {
             semaphore: Arc::new(Semaphore::new(settings.concurrency.max(1))),
+            pacer: Arc::new(Pacer::default()),
             cancel: Cancel::new(),
             env: Arc::new(|name| std::env::var(name).ok()),
         }
@@ -60,6 +64,12 @@ impl ProviderContext {
         self
     }
 
+    /// Replaces the shared backoff (to share one between several contexts).
+    pub fn with_pacer(mut self, pacer: Arc<Pacer>) -> Self {
+        self.pacer = pacer;
+        self
+    }
+
     fn var(&self, name: &str) -> Option<String> {
         (self.env)(name).filter(|v| !v.trim().is_empty())
     }
@@ -71,6 +81,34 @@ impl fmt::Debug for ProviderContext {
             .field("available_permits", &self.semaphore.available_permits())
             .field("cancel", &self.cancel)
             .finish_non_exhaustive()
+    }
+}
+
+/// Backoff shared by every call of one [`ProviderContext`]: when a server says it is
+/// overloaded (429, 503) the wait it asks for, or the retry's backoff, holds back the next
+/// attempt of every call, not only the one that saw it.
+#[derive(Debug, Default)]
+pub struct Pacer {
+    not_before: std::sync::Mutex<Option<tokio::time::Instant>>,
+}
+
+impl Pacer {
+    /// No attempt starts before `now + delay` (a later hold already set stays).
+    pub fn hold_for(&self, delay: std::time::Duration) {
+        let until = tokio::time::Instant::now() + delay;
+        if let Ok(mut nb) = self.not_before.lock() {
+            *nb = Some(nb.map_or(until, |t| t.max(until)));
+        }
+    }
+
+    /// How long an attempt starting now must wait.
+    pub fn wait(&self) -> std::time::Duration {
+        self.not_before
+            .lock()
+            .ok()
+            .and_then(|nb| *nb)
+            .map(|t| t.saturating_duration_since(tokio::time::Instant::now()))
+            .unwrap_or_default()
     }
 }
 
@@ -319,6 +357,7 @@ fn build_http(
         max_response_bytes: settings.max_response_bytes.max(1024),
         gemini_v1,
         semaphore: ctx.semaphore.clone(),
+        pacer: ctx.pacer.clone(),
         cancel: ctx.cancel.clone(),
     })
 }

@@ -299,6 +299,8 @@ pub(crate) struct HttpProvider {
     /// Gemini's `v1` API (no `systemInstruction`, no `responseSchema`).
     pub gemini_v1: bool,
     pub semaphore: Arc<Semaphore>,
+    /// Backoff shared with every provider of the context.
+    pub pacer: Arc<crate::context::Pacer>,
     pub cancel: Cancel,
 }
 
@@ -490,6 +492,19 @@ impl HttpProvider {
     }
 
     async fn attempt(&self, headers: HeaderMap, body: &[u8]) -> Result<Reply, AttemptError> {
+        // another call was told to back off: so is this one (checked again after the wait,
+        // as the hold may have grown meanwhile)
+        loop {
+            let wait = self.pacer.wait();
+            if wait.is_zero() {
+                break;
+            }
+            tokio::select! {
+                biased;
+                _ = self.cancel.cancelled() => return Err(AttemptError::Cancelled),
+                _ = tokio::time::sleep(wait) => {}
+            }
+        }
         let _permit = tokio::select! {
             biased;
             _ = self.cancel.cancelled() => return Err(AttemptError::Cancelled),
@@ -677,6 +692,14 @@ impl HttpProvider {
                         .retry_after
                         .as_deref()
                         .and_then(|v| parse_retry_after(v, SystemTime::now()));
+                    if matches!(status, 429 | 503) {
+                        // the server is overloaded for everyone: every call of this context
+                        // waits, not only this one
+                        let hold = after
+                            .unwrap_or_else(|| self.retry.backoff(transient_retries + 1))
+                            .min(self.retry.longest_retry_after());
+                        self.pacer.hold_for(hold);
+                    }
                     (format!("HTTP {status}: {server}"), after)
                 }
             };

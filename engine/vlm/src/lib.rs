@@ -32,7 +32,8 @@ mod wire;
 
 pub use cancel::Cancel;
 pub use context::{
-    DEFAULT_KEY_VARIABLES, EnvLookup, ProviderContext, build_provider, register_configured_secrets,
+    DEFAULT_KEY_VARIABLES, EnvLookup, Pacer, ProviderContext, build_provider,
+    register_configured_secrets,
 };
 pub use gemini::to_gemini_schema;
 pub use json::extract_json;

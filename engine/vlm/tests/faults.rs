@@ -273,3 +273,48 @@ async fn planted_keys_never_come_back_whole_or_in_part() {
     assert!(all.contains("[redacted]"), "{all}");
     server.abort();
 }
+
+/// A 429 seen by one call holds back every call of the same context (concurrent eval
+/// trials share one backoff): a second provider that starts after the 429 waits out the
+/// server's Retry-After although its own request would have been answered at once.
+#[tokio::test]
+async fn a_429_holds_back_every_call_of_the_context() {
+    let (addr, log, server) = serve_faults(
+        vec![
+            Fault::Status {
+                status: 429,
+                headers: vec![("retry-after".into(), "1".into())],
+                body: r#"{"error":{"message":"rate limited"}}"#.into(),
+            },
+            good(),
+            good(),
+        ],
+        None,
+    )
+    .await;
+    let settings = settings_for("openai", &format!("http://{addr}/v1"));
+    let ctx = ctx_with(&settings, &[("OPENAI_API_KEY", KEY)]);
+    let first = provider("openai:m", &settings, &ctx).expect("provider");
+    let second = provider("openai:m", &settings, &ctx).expect("provider");
+    let a = tokio::spawn(async move { first.complete(&request()).await });
+    // the second call starts once the 429 has been answered
+    while log.count() == 0 {
+        tokio::time::sleep(std::time::Duration::from_millis(5)).await;
+    }
+    tokio::time::sleep(std::time::Duration::from_millis(50)).await;
+    let t0 = std::time::Instant::now();
+    let b = second.complete(&request()).await.expect("second call");
+    let waited = t0.elapsed();
+    assert!(
+        waited >= std::time::Duration::from_millis(800),
+        "the second call went out after {waited:?}, inside the server's Retry-After"
+    );
+    assert_eq!(b.retries, 0, "it waited; it was not refused");
+    let a = a.await.expect("join").expect("first call");
+    assert_eq!(a.retries, 1);
+    assert_eq!(log.count(), 3);
+    // a separate context is not held back
+    let other = ctx_with(&settings, &[("OPENAI_API_KEY", KEY)]);
+    assert!(other.pacer.wait().is_zero());
+    server.abort();
+}
