@@ -95,8 +95,10 @@ fn readme_demo_succeeds_and_replays_identically() {
     assert!(rs.contains("replay identical"), "{rs}");
 }
 
+/// A free instruction has no success predicate; the oracle plans only toward one, so it says
+/// so (the README's own example) instead of selecting `done` as if the task were carried out.
 #[test]
-fn free_instruction_runs_without_a_predicate() {
+fn the_oracle_refuses_a_free_instruction_it_cannot_plan() {
     let tmp = tempfile::tempdir().expect("tempdir");
     let out = tmp.path().join("free");
     let run = bumble()
@@ -106,7 +108,7 @@ fn free_instruction_runs_without_a_predicate() {
             "--building",
             "b2",
             "--task",
-            "Go to the kitchen",
+            "Go to the lounge and pick up a towel",
             "--max-steps",
             "3",
             "--out",
@@ -121,7 +123,23 @@ fn free_instruction_runs_without_a_predicate() {
         last["success"].is_null(),
         "no success predicate for a free instruction: {last}"
     );
-    assert!(run.status.code() == Some(0) || run.status.code() == Some(1));
+    let reason = last["reason"].as_str().unwrap_or_default();
+    assert!(
+        reason.contains("the oracle cannot plan this instruction")
+            && reason.contains("Go to the lounge and pick up a towel"),
+        "{last}"
+    );
+    assert_eq!(last["steps"], 1, "it stops at once: {last}");
+    assert!(
+        !lines.iter().any(|l| l["type"] == "execute"),
+        "nothing was executed"
+    );
+    assert_ne!(run.status.code(), Some(0), "not a success");
+    let said = String::from_utf8_lossy(&run.stdout);
+    assert!(
+        said.contains("the oracle cannot plan this instruction"),
+        "the terminal says why: {said}"
+    );
 }
 
 #[test]

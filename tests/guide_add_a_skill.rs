@@ -1,7 +1,8 @@
 //! Walks through `docs/add-a-skill.md`: copies the shipped bundle (one building), removes the
 //! skill the guide replaces, writes every block of the guide that starts with `# file: PATH`,
-//! lints the result (no errors) and runs the guide's task with the oracle, which must succeed
-//! with the guide's skill.
+//! lints the result (no errors) and runs the guide's tasks with the oracle, which must succeed
+//! with the guide's skills (section 1's navigation skill, section 2's config-only `set_state`
+//! skill).
 
 mod common;
 
@@ -47,7 +48,8 @@ fn the_add_a_skill_guide_builds_a_skill_that_lints_clean_and_runs() {
         [
             "skills.d/walk_to_room.yaml",
             "buildings.d/b1/tasks/guide.yaml",
-            "skills.d/switch_on_light.yaml"
+            "skills.d/switch_off_light.yaml",
+            "buildings.d/b1/tasks/guide_light.yaml"
         ],
         "the guide's files"
     );
@@ -77,30 +79,45 @@ fn the_add_a_skill_guide_builds_a_skill_that_lints_clean_and_runs() {
     );
     assert_eq!(lint.status.code(), Some(0));
 
-    let out = tmp.path().join("trace");
-    let run = bumble()
-        .args(["run", "--bundle"])
-        .arg(&bundle)
-        .args(["--task-id", "guide_walk_to_kitchen", "--out"])
-        .arg(&out)
-        .output()
-        .expect("run");
-    assert_eq!(
-        run.status.code(),
-        Some(0),
-        "the guide's task succeeds with the oracle:\n{}\n{}",
-        String::from_utf8_lossy(&run.stdout),
-        String::from_utf8_lossy(&run.stderr)
-    );
-    let lines = journal(&out);
-    assert!(
-        lines.iter().any(|l| l["type"] == "execute"
-            && l["skill"] == "walk_to_room"
-            && l["success"] == true),
-        "the oracle drove with the guide's skill"
-    );
-    assert_eq!(
-        lines.last().map(|l| l["success"].clone()),
-        Some(serde_json::Value::Bool(true))
-    );
+    // section 1: the oracle walks with the guide's skill; section 2: it switches the light off
+    // with the config-only set_state skill, at the kitchen
+    for (task, skill) in [
+        ("guide_walk_to_kitchen", "walk_to_room"),
+        ("guide_kitchen_light_off", "switch_off_light"),
+    ] {
+        let out = tmp.path().join(task);
+        let run = bumble()
+            .args(["run", "--bundle"])
+            .arg(&bundle)
+            .args(["--task-id", task, "--out"])
+            .arg(&out)
+            .output()
+            .expect("run");
+        assert_eq!(
+            run.status.code(),
+            Some(0),
+            "{task} succeeds with the oracle:\n{}\n{}",
+            String::from_utf8_lossy(&run.stdout),
+            String::from_utf8_lossy(&run.stderr)
+        );
+        let lines = journal(&out);
+        assert!(
+            lines
+                .iter()
+                .any(|l| l["type"] == "execute" && l["skill"] == skill && l["success"] == true),
+            "{task}: the oracle used the guide's skill {skill}"
+        );
+        assert_eq!(
+            lines.last().map(|l| l["success"].clone()),
+            Some(serde_json::Value::Bool(true)),
+            "{task}: judged a success"
+        );
+    }
+    // the light of the kitchen it asked for (the simulator refuses a switch far from it)
+    let lines = journal(&tmp.path().join("guide_kitchen_light_off"));
+    let switched = lines
+        .iter()
+        .find(|l| l["type"] == "execute" && l["skill"] == "switch_off_light")
+        .expect("the switch step");
+    assert_eq!(switched["details"]["key"], "light.kitchen_1", "{switched}");
 }

@@ -220,6 +220,7 @@ async fn sweep(keep: &dyn Fn(&str) -> bool, variants: &[&str], all_instructions:
                         ok += 1;
                         e.0 += 1;
                     } else {
+                        eprintln!("{what}: not solved: {}", r.reason);
                         failures.push(format!("{what}: not solved: {}", r.reason));
                     }
                     if r.images.covered_px > 0 {
@@ -252,17 +253,11 @@ async fn sweep(keep: &dyn Fn(&str) -> bool, variants: &[&str], all_instructions:
 }
 
 /// CI subset: the diet-soda task of every building (elevator panels and labelled cans), first
-/// instruction, seed 1, every agent variant the oracle can answer (`no_som` asks for objects in
-/// words, which the oracle does not yet do).
+/// instruction, seed 1, every agent variant (`no_som`: the oracle names the can and the buttons
+/// in words, which perception resolves).
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn oracle_sweep_subset_solves_every_variant_and_no_mark_covers_text() {
-    sweep(
-        &|id| id.ends_with("_diet_soda"),
-        &["bumble", "come", "inner_monologue", "no_cot"],
-        false,
-        1,
-    )
-    .await;
+    sweep(&|id| id.ends_with("_diet_soda"), &VARIANTS, false, 1).await;
 }
 
 /// The full sweep: every shipped task, every instruction, every agent variant, seeds 1–3

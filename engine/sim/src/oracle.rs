@@ -10,6 +10,7 @@
 
 use crate::SimHandle;
 use crate::judge::{self, matches};
+use crate::perception::QueryKind;
 use crate::world::{ButtonKind, Sim, Thing};
 use bumble_bundle::Bundle;
 use bumble_bundle::model::{ObjectFilter, Predicate};
@@ -42,6 +43,8 @@ struct SkillInfo {
     push_directions: Vec<String>,
     move_step_m: f64,
     move_directions: Vec<String>,
+    /// The executor's argument templates.
+    args: BTreeMap<String, String>,
 }
 
 /// What the oracle means to do this step.
@@ -62,6 +65,12 @@ enum Intent {
         mode: PushMode,
     },
     Open(Side),
+    /// A `set_state` skill that sets `key` to `value`.
+    SetState {
+        skill: String,
+        key: String,
+        value: String,
+    },
     Done,
 }
 
@@ -134,6 +143,12 @@ fn skill_infos(bundle: &Bundle) -> Vec<SkillInfo> {
                 push_directions: push
                     .and_then(|p| p.directions.clone())
                     .unwrap_or_else(|| vec!["forward".into(), "left".into(), "right".into()]),
+                args: s
+                    .executor
+                    .args
+                    .iter()
+                    .map(|(k, v)| (k.clone(), v.value.clone()))
+                    .collect(),
                 move_step_m: offsets.and_then(|p| p.step_m).unwrap_or(0.3),
                 move_directions: offsets
                     .and_then(|p| p.directions.clone())
@@ -208,6 +223,98 @@ fn visible_counts(sim: &Sim) -> BTreeMap<u32, usize> {
     counts
 }
 
+/// Why the oracle refuses a free instruction.
+pub fn cannot_plan(instruction: &str) -> String {
+    format!(
+        "the oracle cannot plan this instruction: `{instruction}` comes with no success predicate, \
+         and the oracle plans only toward a task's predicate; run a task (`--task-id`, see \
+         `bumble tasks`) or give a real VLM (`--vlm`)"
+    )
+}
+
+/// The text of a JSON value as a template prints it.
+fn value_text(v: &Value) -> String {
+    match v {
+        Value::String(s) => s.clone(),
+        Value::Null => String::new(),
+        other => other.to_string(),
+    }
+}
+
+/// An executor argument template with `{{ parameter }}` and `{{ parameter.FIELD }}` filled from
+/// candidate `c` (the fields a template sees: its mark, explanation and the generator's payload
+/// fields; alone, the generator's display field). Other expressions are left as they are.
+fn fill_template(tmpl: &str, parameter: &str, generator: &str, c: &CandidateInfo) -> String {
+    let field = |name: &str| -> Option<String> {
+        match name {
+            "mark" => Some(c.id.clone()),
+            "explanation" => Some(c.explanation.clone()),
+            f => c.payload.get(f).map(value_text),
+        }
+    };
+    let mut out = String::new();
+    let mut rest = tmpl;
+    while let Some(start) = rest.find("{{") {
+        let Some(len) = rest[start..].find("}}") else {
+            break;
+        };
+        out.push_str(&rest[..start]);
+        let whole = &rest[start..start + len + 2];
+        let expr = whole[2..whole.len() - 2].trim();
+        let filled = if expr == parameter {
+            bumble_bundle::registry::generator(generator)
+                .and_then(|g| field(g.display))
+                .or_else(|| Some(c.id.clone()))
+        } else {
+            expr.strip_prefix(parameter)
+                .and_then(|r| r.strip_prefix('.'))
+                .and_then(field)
+        };
+        out.push_str(filled.as_deref().unwrap_or(whole));
+        rest = &rest[start + len + 2..];
+    }
+    out.push_str(rest);
+    out
+}
+
+/// A template with every remaining `{{ … }}` turned into `\u{0}` (a wildcard for
+/// [`glob_match`]), trimmed as the executor trims rendered text.
+fn blanked(tmpl: &str) -> String {
+    let mut out = String::new();
+    let mut rest = tmpl;
+    while let Some(start) = rest.find("{{") {
+        let Some(len) = rest[start..].find("}}") else {
+            break;
+        };
+        out.push_str(&rest[..start]);
+        out.push('\u{0}');
+        rest = &rest[start + len + 2..];
+    }
+    out.push_str(rest);
+    out.trim().to_string()
+}
+
+/// Whether `text` can be what `pattern` renders to, `\u{0}` standing for any text.
+fn glob_match(pattern: &str, text: &str) -> bool {
+    let parts: Vec<&str> = pattern.split('\u{0}').collect();
+    if parts.len() == 1 {
+        return pattern == text;
+    }
+    let (first, last) = (parts[0], parts[parts.len() - 1]);
+    if !text.starts_with(first) || !text[first.len()..].ends_with(last) {
+        return false;
+    }
+    let mut at = first.len();
+    let end = text.len() - last.len();
+    for mid in &parts[1..parts.len() - 1] {
+        match text[at..end].find(mid) {
+            Some(i) => at += i + mid.len(),
+            None => return false,
+        }
+    }
+    at <= end
+}
+
 impl Oracle {
     /// An oracle over a shared simulator, for a task's predicate (None: it answers `done`).
     pub fn new(handle: SimHandle, bundle: &Bundle, predicate: Option<Predicate>) -> Self {
@@ -240,6 +347,7 @@ impl Oracle {
             Intent::MoveToward(_) | Intent::Move(_) => s.primitive == "move_base_relative",
             Intent::Push { .. } => s.primitive == "push",
             Intent::Open(_) => s.primitive == "open_door",
+            Intent::SetState { skill, .. } => s.primitive == "set_state" && s.name == *skill,
             Intent::Done => s.primitive == "done",
         })
     }
@@ -255,8 +363,8 @@ impl Oracle {
         let Some(pred) = &self.predicate else {
             return (
                 Intent::Done,
-                "nothing to do".into(),
-                "no success predicate: a free instruction the oracle cannot judge".into(),
+                "stop".into(),
+                "no success predicate: the oracle cannot plan this instruction".into(),
             );
         };
         if judge::evaluate(pred, sim).success {
@@ -294,8 +402,47 @@ impl Oracle {
             Predicate::RobotAt { landmark, .. } => self.reach_landmark(sim, landmark),
             Predicate::Aligned { filter, .. } => self.row_step(filter, sim, memo),
             Predicate::ObjectsNear { filter, .. } => self.row_step(filter, sim, memo),
-            Predicate::State { .. } => None,
+            Predicate::State { key, value } => self.state_step(sim, key, value),
         }
+    }
+
+    /// A `state` goal: a `set_state` skill whose key and value templates can render the wanted
+    /// key and value, used where the key's landmark is (the simulator changes a state only
+    /// near it, as a real switch is).
+    fn state_step(&self, sim: &Sim, key: &str, value: &str) -> Option<(Intent, String, String)> {
+        let skill = self.skills.iter().find(|s| {
+            s.primitive == "set_state"
+                && s.args
+                    .get("key")
+                    .is_some_and(|t| glob_match(&blanked(t), key))
+                && s.args
+                    .get("value")
+                    .is_some_and(|t| glob_match(&blanked(t), value))
+        })?;
+        if let Some(l) = sim.state_landmark(key) {
+            let d = (l.pose.position() - sim.robot.pose.position()).norm();
+            if l.floor != sim.robot.floor
+                || sim.robot.in_elevator.is_some()
+                || d > crate::primitives::STATE_REACH_M - 0.3
+            {
+                let id = l.id.clone();
+                return self
+                    .reach_landmark(sim, &id)
+                    .map(|(i, sub, why)| (i, sub, format!("{why}; `{key}` is changed at {id}")));
+            }
+        }
+        Some((
+            Intent::SetState {
+                skill: skill.name.clone(),
+                key: key.to_string(),
+                value: value.to_string(),
+            },
+            format!("set {key} to {value}"),
+            format!(
+                "the task wants state `{key}` = `{value}`; skill {} sets it",
+                skill.name
+            ),
+        ))
     }
 
     /// Route to a landmark: elevator if on another floor, then walk (clearing the way).
@@ -353,11 +500,8 @@ impl Oracle {
                     ),
                 ));
             }
-            return Some((
-                Intent::Near(b.instance),
-                "get close to the elevator call buttons".into(),
-                format!("the call button is {d:.2} m away, too far to press"),
-            ));
+            // too far to press: on to the elevator landmark of the route (below); a
+            // `navigate_near` skill cannot take a button (its candidates are objects)
         }
         // board where the route's first ride starts
         let start = sim.nearest_landmark(here, p)?;
@@ -1404,6 +1548,152 @@ impl Oracle {
         }
     }
 
+    /// The candidate of `parameter` (of a `set_state` skill) with which the key and value
+    /// templates can still render the wanted key and value (the other parameters' placeholders
+    /// left open).
+    fn choose_state(
+        &self,
+        skill: &str,
+        parameter: &str,
+        generator: &str,
+        candidates: &[CandidateInfo],
+        key: &str,
+        value: &str,
+    ) -> (Option<usize>, String) {
+        let Some(info) = self.skills.iter().find(|s| s.name == skill) else {
+            return (None, format!("skill {skill} is not known"));
+        };
+        let fits = |c: &CandidateInfo| {
+            [("key", key), ("value", value)].iter().all(|(arg, want)| {
+                info.args.get(*arg).is_none_or(|t| {
+                    glob_match(&blanked(&fill_template(t, parameter, generator, c)), want)
+                })
+            })
+        };
+        (
+            candidates.iter().position(fits),
+            format!("with it the skill sets `{key}` to `{value}`"),
+        )
+    }
+
+    /// The thing of the latest frame a segments question is about: the instance of the intent,
+    /// or the call / floor button a press means.
+    fn intended_instance(sim: &Sim, intent: &Intent) -> Option<u32> {
+        match intent {
+            Intent::Near(i)
+            | Intent::Pick(i)
+            | Intent::MoveToward(i)
+            | Intent::Push { instance: i, .. } => Some(*i),
+            Intent::Call { .. } | Intent::Ride(_) => {
+                let counts = visible_counts(sim);
+                sim.buttons
+                    .iter()
+                    .filter(|b| match (intent, b.kind) {
+                        (Intent::Call { up }, ButtonKind::Call { up: u }) => *up == u,
+                        (Intent::Ride(f), ButtonKind::Cab { floor }) => *f == floor,
+                        _ => false,
+                    })
+                    .max_by_key(|b| (counts.get(&b.instance).copied().unwrap_or(0), b.instance))
+                    .map(|b| b.instance)
+            }
+            _ => None,
+        }
+    }
+
+    /// Words for the intended thing (`no_som`): its category phrase, then with its colour, its
+    /// printed label and its other attributes, until the simulator's perception queried with
+    /// them ranks that thing alone first among the segments of the latest frame (the most
+    /// specific words when none does). The reasoning says what was checked.
+    fn words_answer(sim: &Sim, intent: &Intent) -> Option<(String, String)> {
+        let instance = Self::intended_instance(sim, intent)?;
+        let seq = sim.latest_frame()?.seq;
+        let mut options: Vec<String> = Vec::new();
+        match sim.thing(instance)? {
+            Thing::Object(i) => {
+                let o = &sim.objects[i];
+                let cat = o.category.replace('_', " ");
+                let colour = o
+                    .attributes
+                    .get("colour")
+                    .or_else(|| o.attributes.get("color"));
+                let label = o.label.as_deref();
+                options.push(cat.clone());
+                if let Some(c) = colour {
+                    options.push(format!("{c} {cat}"));
+                }
+                if let Some(l) = label {
+                    options.push(format!("{l} {cat}"));
+                    if let Some(c) = colour {
+                        options.push(format!("{c} {l} {cat}"));
+                    }
+                }
+                let rest: Vec<&str> = o
+                    .attributes
+                    .iter()
+                    .filter(|(k, _)| k.as_str() != "colour" && k.as_str() != "color")
+                    .map(|(_, v)| v.as_str())
+                    .collect();
+                if !rest.is_empty() {
+                    let mut all = options.last().cloned().unwrap_or(cat);
+                    for v in rest {
+                        all = format!("{all} {}", v.replace('_', " "));
+                    }
+                    options.push(all);
+                }
+            }
+            Thing::Button(b) => match sim.buttons[b].kind {
+                ButtonKind::Call { up } => {
+                    let dir = if up { "up" } else { "down" };
+                    options.push(format!("{dir} button"));
+                    options.push(format!("elevator call button {dir}"));
+                }
+                ButtonKind::Cab { floor } => {
+                    options.push(format!("button {floor}"));
+                    options.push(format!("elevator button for floor {floor}"));
+                }
+            },
+            Thing::Door(_) => options.push("door".into()),
+            Thing::Furniture(_) | Thing::Fixture => return None,
+        };
+        let mut first_ranked: Option<String> = None;
+        for words in &options {
+            let Ok(found) = sim.segments_with_instances(seq, words) else {
+                continue;
+            };
+            let Some(top) = found.first() else { continue };
+            if top.0 != instance {
+                continue;
+            }
+            let share = |id: u32| sim.match_share(id, &QueryKind::of(words)).unwrap_or(0.0);
+            let alone = found
+                .iter()
+                .skip(1)
+                .all(|(id, _)| share(*id) < share(instance));
+            if alone {
+                return Some((
+                    words.clone(),
+                    format!(
+                        "`{words}` finds the intended thing alone among {} segment(s) in view",
+                        found.len()
+                    ),
+                ));
+            }
+            first_ranked.get_or_insert_with(|| words.clone());
+        }
+        match first_ranked {
+            Some(w) => Some((
+                w.clone(),
+                format!("`{w}` ranks the intended thing first (others in view answer it as well)"),
+            )),
+            None => options.pop().map(|w| {
+                (
+                    w,
+                    "the most specific words for the intended thing (perception may not rank it first)".into(),
+                )
+            }),
+        }
+    }
+
     fn parameter(
         &self,
         sim: &mut Sim,
@@ -1420,7 +1710,29 @@ impl Oracle {
             memo.intent = Some(intent);
         }
         let intent = memo.intent.clone().unwrap_or(Intent::Done);
-        let (pick, why) = self.choose(sim, generator, candidates, &intent, &memo);
+        if generator == "segments" && candidates.is_empty() {
+            // no Set-of-Mark: the answer names the thing in words, which perception resolves
+            let (words, why) = match Self::words_answer(sim, &intent) {
+                Some((w, why)) => (w, why),
+                None => (
+                    String::new(),
+                    "nothing in view is what the oracle meant to act on".into(),
+                ),
+            };
+            let mut out = serde_json::Map::new();
+            out.insert(
+                "reasoning".into(),
+                Value::String(format!("[privileged oracle] {why}")),
+            );
+            out.insert(parameter.to_string(), Value::String(words));
+            return Value::Object(out);
+        }
+        let (pick, why) = match &intent {
+            Intent::SetState { skill, key, value } => {
+                self.choose_state(skill, parameter, generator, candidates, key, value)
+            }
+            _ => self.choose(sim, generator, candidates, &intent, &memo),
+        };
         let (id, reasoning) = match pick.and_then(|k| candidates.get(k)) {
             Some(c) => (
                 c.id.clone(),
@@ -1460,6 +1772,12 @@ impl VlmProvider for Oracle {
     }
 
     async fn complete(&self, request: &VlmRequest) -> Result<VlmResponse, VlmError> {
+        if self.predicate.is_none()
+            && let Query::SkillSelection { instruction, .. } | Query::Parameter { instruction, .. } =
+                &request.query
+        {
+            return Err(VlmError::Config(cannot_plan(instruction)));
+        }
         let answer = {
             let mut sim = self.handle.lock();
             match &request.query {

@@ -3,14 +3,16 @@
 //! A segment's label is the phrase an open-vocabulary detector would return for it: the
 //! object's category phrase (`soda can`) for `all objects` (as Grounded-SAM queried with the
 //! category vocabulary returns the phrase that matched), `button` / `door` for those queries,
-//! the query's own noun for a free-text query. Its text is the printed text the renderer drew on
-//! it when that is large enough to read, and its tags are only the safety tags a detector would
-//! also report; no id or hidden attribute leaks to the decider.
+//! the query's own phrase for a free-text query (which matches objects, buttons and doors by
+//! their words and ranks them by the share of the query's words they carry). Its text is the
+//! printed text the renderer drew on it when that is large enough to read, and its tags are
+//! only the safety tags a detector would also report; no id or hidden attribute leaks to the
+//! decider.
 
-use crate::world::{Sim, Thing};
+use crate::world::{ButtonKind, Sim, Thing};
 use bumble_core::{Frame, PerceptionError, Segment};
 use bumble_geom::Mask;
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 use std::sync::Arc;
 
 /// Safety tags perception reports (guards veto on them).
@@ -25,7 +27,9 @@ pub enum QueryKind {
     Buttons,
     /// Push doors.
     Doors,
-    /// Objects whose category, label or attributes contain one of these words.
+    /// Things carrying one of these words (an object's category, label or attributes; a
+    /// button's printed text and what it does, `up`, `2`; a door), ranked by the share of the
+    /// words they carry.
     Words(Vec<String>),
 }
 
@@ -37,13 +41,32 @@ impl QueryKind {
             "all objects" | "objects" | "object" | "all object" => QueryKind::Objects,
             "buttons" | "button" | "elevator buttons" | "all buttons" => QueryKind::Buttons,
             "door" | "doors" | "the door" => QueryKind::Doors,
-            _ => QueryKind::Words(
-                q.split(|c: char| !c.is_alphanumeric())
-                    .filter(|w| w.len() > 2)
-                    .map(str::to_string)
-                    .collect(),
-            ),
+            _ => QueryKind::Words(words_of(&q)),
         }
+    }
+}
+
+/// Words that say nothing about which thing is meant (articles, prepositions, politeness).
+const STOP_WORDS: &[&str] = &[
+    "a", "an", "the", "of", "on", "in", "to", "with", "and", "or", "for", "at", "from", "near",
+    "that", "this", "its", "is", "one", "which", "please", "labelled", "labeled", "saying",
+];
+
+/// The words of a phrase: lower case, split at anything not alphanumeric, stop words dropped,
+/// a plural `s` dropped (`cans` is `can`), digits and short words such as `up` kept.
+pub fn words_of(phrase: &str) -> Vec<String> {
+    phrase
+        .to_lowercase()
+        .split(|c: char| !c.is_alphanumeric())
+        .filter(|w| !w.is_empty() && !STOP_WORDS.contains(w))
+        .map(singular)
+        .collect()
+}
+
+fn singular(w: &str) -> String {
+    match w.strip_suffix('s') {
+        Some(stem) if stem.len() >= 3 && !stem.ends_with('s') => stem.to_string(),
+        _ => w.to_string(),
     }
 }
 
@@ -58,10 +81,10 @@ pub fn query_label(query: &str) -> String {
 }
 
 /// Minimum pixels for a segment to be reported.
-fn min_pixels(kind: &QueryKind) -> usize {
-    match kind {
-        QueryKind::Buttons => 12,
-        QueryKind::Doors => 300,
+fn min_pixels(kind: &QueryKind, thing: Option<Thing>) -> usize {
+    match (kind, thing) {
+        (QueryKind::Buttons, _) | (QueryKind::Words(_), Some(Thing::Button(_))) => 12,
+        (QueryKind::Doors, _) | (QueryKind::Words(_), Some(Thing::Door(_))) => 300,
         _ => 30,
     }
 }
@@ -74,45 +97,89 @@ fn splitmix(mut x: u64) -> u64 {
 }
 
 impl Sim {
-    /// Whether the thing under `instance` answers `kind`.
-    fn matches(&self, instance: u32, kind: &QueryKind) -> bool {
-        match (self.thing(instance), kind) {
-            (Some(Thing::Object(_)), QueryKind::Objects) => true,
-            (Some(Thing::Button(_)), QueryKind::Buttons) => true,
-            (Some(Thing::Door(_)), QueryKind::Doors) => true,
-            (Some(Thing::Object(i)), QueryKind::Words(words)) => {
+    /// The words a detector and a reader would attach to the thing under `instance` (its
+    /// category phrase, printed label, attributes; a button's printed text and what it does; a
+    /// door), for free-text queries. None for walls, furniture and fixtures.
+    pub fn thing_words(&self, instance: u32) -> Option<BTreeSet<String>> {
+        let mut text = String::new();
+        match self.thing(instance)? {
+            Thing::Object(i) => {
                 let o = &self.objects[i];
-                let mut text = o.category.replace('_', " ").to_lowercase();
+                text.push_str(&o.category.replace('_', " "));
                 if let Some(l) = &o.label {
                     text.push(' ');
-                    text.push_str(&l.to_lowercase());
+                    text.push_str(l);
                 }
                 for v in o.attributes.values() {
                     text.push(' ');
-                    text.push_str(&v.to_lowercase());
+                    text.push_str(v);
                 }
-                words.iter().any(|w| text.contains(w.as_str()))
             }
-            _ => false,
+            Thing::Button(b) => {
+                text.push_str("elevator button");
+                match self.buttons[b].kind {
+                    ButtonKind::Call { up } => {
+                        text.push_str(if up {
+                            " call up arrow"
+                        } else {
+                            " call down arrow"
+                        });
+                    }
+                    ButtonKind::Cab { floor } => text.push_str(&format!(" floor {floor}")),
+                }
+            }
+            Thing::Door(_) => text.push_str("door"),
+            Thing::Furniture(_) | Thing::Fixture => return None,
+        }
+        Some(words_of(&text).into_iter().collect())
+    }
+
+    /// How well the thing under `instance` answers `kind`: 1 for the fixed queries, the share of
+    /// the query's words it carries for a free-text query (None: not at all).
+    pub(crate) fn match_share(&self, instance: u32, kind: &QueryKind) -> Option<f32> {
+        match (self.thing(instance), kind) {
+            (Some(Thing::Object(_)), QueryKind::Objects)
+            | (Some(Thing::Button(_)), QueryKind::Buttons)
+            | (Some(Thing::Door(_)), QueryKind::Doors) => Some(1.0),
+            (Some(_), QueryKind::Words(words)) if !words.is_empty() => {
+                let have = self.thing_words(instance)?;
+                let hits = words.iter().filter(|w| have.contains(*w)).count();
+                (hits > 0).then(|| hits as f32 / words.len() as f32)
+            }
+            _ => None,
         }
     }
 
     /// Segments of `frame` for `query`, best first.
     pub fn segments(&self, frame: &Frame, query: &str) -> Result<Vec<Segment>, PerceptionError> {
-        let stored = self.stored_frame(frame.seq).ok_or_else(|| {
+        Ok(self
+            .segments_with_instances(frame.seq, query)?
+            .into_iter()
+            .map(|(_, s)| s)
+            .collect())
+    }
+
+    /// [`Self::segments`] of the stored frame `seq`, each with the instance it shows (for the
+    /// oracle, which checks what its words would find).
+    pub fn segments_with_instances(
+        &self,
+        seq: u64,
+        query: &str,
+    ) -> Result<Vec<(u32, Segment)>, PerceptionError> {
+        let stored = self.stored_frame(seq).ok_or_else(|| {
             PerceptionError(format!(
-                "frame {} is not one of the simulator's last frames",
-                frame.seq
+                "frame {seq} is not one of the simulator's last frames"
             ))
         })?;
         let kind = QueryKind::of(query);
         let query_phrase = query_label(query);
         let mut pixels: BTreeMap<u32, Vec<u32>> = BTreeMap::new();
-        let mut relevant: BTreeMap<u32, bool> = BTreeMap::new();
+        let mut relevant: BTreeMap<u32, Option<f32>> = BTreeMap::new();
         for (i, &id) in stored.instance.iter().enumerate() {
-            let ok = *relevant
+            let ok = relevant
                 .entry(id)
-                .or_insert_with(|| self.matches(id, &kind));
+                .or_insert_with(|| self.match_share(id, &kind))
+                .is_some();
             if ok {
                 pixels.entry(id).or_default().push(i as u32);
             }
@@ -123,7 +190,7 @@ impl Sim {
         );
         let mut out = Vec::new();
         for (id, px) in pixels {
-            if px.len() < min_pixels(&kind) {
+            if px.len() < min_pixels(&kind, self.thing(id)) {
                 continue;
             }
             let mut mask = Mask::new(w, h);
@@ -131,7 +198,7 @@ impl Sim {
                 mask.set(i % w, i / w, true);
             }
             let Some(bbox) = mask.bbox() else { continue };
-            let noise = (splitmix(self.seed ^ splitmix(frame.seq ^ splitmix(u64::from(id)))) % 1000)
+            let noise = (splitmix(self.seed ^ splitmix(seq ^ splitmix(u64::from(id)))) % 1000)
                 as f32
                 / 1000.0;
             let tags = match self.thing(id) {
@@ -168,7 +235,13 @@ impl Sim {
                 Segment {
                     label,
                     text,
-                    score: 0.95 - 0.1 * noise,
+                    // a free-text query ranks by the share of its words matched first
+                    score: match relevant.get(&id).copied().flatten() {
+                        Some(share) if matches!(kind, QueryKind::Words(_)) => {
+                            0.5 + 0.45 * share - 0.02 * noise
+                        }
+                        _ => 0.95 - 0.1 * noise,
+                    },
                     bbox,
                     mask: Arc::new(mask),
                     tags,
@@ -176,7 +249,7 @@ impl Sim {
             ));
         }
         out.sort_by(|a, b| b.1.score.total_cmp(&a.1.score).then(a.0.cmp(&b.0)));
-        Ok(out.into_iter().map(|(_, s)| s).collect())
+        Ok(out)
     }
 
     /// The text mask of `frame`: every pixel the renderer printed text or a symbol on (the

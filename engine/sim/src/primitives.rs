@@ -23,6 +23,8 @@ const STOP_BEFORE_M: f64 = 1.0;
 const BUTTON_REACH_M: f64 = 1.5;
 /// How far in front a door may be opened from.
 const DOOR_REACH_M: f64 = 1.5;
+/// How near the landmark a `set_state` key names the robot must be to change that state.
+pub(crate) const STATE_REACH_M: f64 = 2.0;
 
 /// What a target's pixels show in its frame.
 pub(crate) struct Resolved {
@@ -207,13 +209,7 @@ impl Sim {
             } => self.push(target, direction, *direction_map, *distance_m),
             PrimitiveCall::OpenDoor { side } => self.open_door(*side),
             PrimitiveCall::PressButton { target, action } => self.press_button(target, *action),
-            PrimitiveCall::SetState { key, value } => {
-                let old = self.state.insert(key.clone(), value.clone());
-                Outcome::ok().with("key", key.clone()).with(
-                    "previous",
-                    old.map_or(serde_json::Value::Null, serde_json::Value::from),
-                )
-            }
+            PrimitiveCall::SetState { key, value } => self.set_state(key, value),
             PrimitiveCall::Done { answer } => {
                 self.finished = Some(answer.clone());
                 Outcome::ok()
@@ -221,6 +217,43 @@ impl Sim {
         };
         self.last = Some((call.name().to_string(), out.clone()));
         out
+    }
+
+    /// `set_state`: a state whose key names a landmark (`light.kitchen_1`) is changed there, as
+    /// a real switch is: the robot must be on that floor (else `WrongFloor`) and within
+    /// [`STATE_REACH_M`] of the landmark (else `OutOfReach`). A key naming no landmark has no
+    /// place and is changed from anywhere.
+    fn set_state(&mut self, key: &str, value: &str) -> Outcome {
+        if let Some(o) = self.not_in_cab() {
+            return o;
+        }
+        if let Some(l) = self.state_landmark(key) {
+            if l.floor != self.robot.floor {
+                return Outcome::fail(
+                    FailureKind::WrongFloor,
+                    format!(
+                        "`{key}` is changed at {} on floor {}, but the robot is on floor {}: take the elevator first",
+                        l.id, l.floor, self.robot.floor
+                    ),
+                );
+            }
+            let d = (l.pose.position() - self.robot.pose.position()).norm();
+            if d > STATE_REACH_M {
+                return Outcome::fail(
+                    FailureKind::OutOfReach,
+                    format!(
+                        "`{key}` is changed at {}, {d:.2} m away: go within {STATE_REACH_M} m of it first",
+                        l.id
+                    ),
+                )
+                .with("distance_m", round3(d));
+            }
+        }
+        let old = self.state.insert(key.to_string(), value.to_string());
+        Outcome::ok().with("key", key.to_string()).with(
+            "previous",
+            old.map_or(serde_json::Value::Null, serde_json::Value::from),
+        )
     }
 
     fn not_in_cab(&self) -> Option<Outcome> {
@@ -239,7 +272,7 @@ impl Sim {
         if floor != self.robot.floor {
             let what = landmark.map_or("that pose".to_string(), |l| format!("landmark {l}"));
             return Outcome::fail(
-                FailureKind::InvalidCall,
+                FailureKind::WrongFloor,
                 format!(
                     "{what} is on floor {floor}, but the robot is on floor {}; take the elevator",
                     self.robot.floor

@@ -344,6 +344,8 @@ pub struct Sim {
     pub plates: Vec<SimPlate>,
     /// The robot.
     pub robot: SimRobot,
+    /// The clutter level the run asked for (None: the scene's own distractor counts).
+    pub clutter: Option<crate::Clutter>,
     /// Probability of a NaN depth region per observation.
     pub nan_depth_prob: f64,
     /// Probability of a lidar dropout per navigation.
@@ -844,6 +846,7 @@ impl Sim {
             buttons,
             plates,
             robot,
+            clutter: options.clutter,
             nan_depth_prob,
             lidar_dropout_prob,
             state: scene.state.clone(),
@@ -860,6 +863,15 @@ impl Sim {
     /// The landmark with that id.
     pub fn landmark(&self, id: &str) -> Option<&LandmarkNode> {
         self.world.landmark(id)
+    }
+
+    /// The landmark a `set_state` key names (`light.kitchen_1` → `kitchen_1`): the longest
+    /// landmark id among the key's `.`-, `/`- or `:`-separated parts. The robot changes that
+    /// state there.
+    pub fn state_landmark(&self, key: &str) -> Option<&LandmarkNode> {
+        key.split(['.', '/', ':'])
+            .filter_map(|part| self.landmark(part))
+            .max_by_key(|l| l.id.len())
     }
 
     /// Every landmark, in building order.

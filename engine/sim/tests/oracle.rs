@@ -154,10 +154,10 @@ fn oracle_solves_the_shipped_chairs_task() {
 
 /// The oracle changes floors by the elevator of the world's route (what `bumble route` prints):
 /// in the two-elevator building, from every landmark of floor 1 to every landmark of floor 2,
-/// it reaches the goal and the cab that moved is the one its itinerary rides. (Not from
-/// `corridor_n_1`: the freight call buttons are in view there with fewer pixels than perception
-/// makes a segment of, and the oracle keeps asking to go next to them — a limitation of the
-/// oracle's visibility threshold, not of the route.)
+/// it reaches the goal and the cab that moved is the one its itinerary rides. (From
+/// `corridor_n_1` the freight call buttons are in view, 12 px each and too far to press: the
+/// oracle walks on to the elevator landmark of its route instead of asking to go next to
+/// them, which no skill can do.)
 #[test]
 fn oracle_rides_the_elevator_of_the_world_route() {
     use bumble_bundle::model::Predicate;
@@ -172,7 +172,7 @@ fn oracle_rides_the_elevator_of_the_world_route() {
             .collect()
     };
     let (mut rides, mut failures) = (BTreeSet::new(), Vec::new());
-    for a in ids(1).into_iter().filter(|a| a != "corridor_n_1") {
+    for a in ids(1) {
         for b in ids(2) {
             let options = bumble_sim::SimOptions {
                 start_landmark: Some(a.clone()),

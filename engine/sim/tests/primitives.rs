@@ -377,7 +377,7 @@ fn navigation_to_another_floor_and_lidar_dropout_fail_with_reasons() {
     .expect("sim");
     assert_fail(
         &goto(&mut set, "office_2"),
-        FailureKind::InvalidCall,
+        FailureKind::WrongFloor,
         "take the elevator",
     );
     assert_fail(
@@ -402,5 +402,51 @@ fn a_target_from_a_forgotten_frame_is_an_invalid_call() {
         &set.backend.execute(&PrimitiveCall::Pick { target: t }),
         FailureKind::InvalidCall,
         "no longer available",
+    );
+}
+
+#[test]
+fn set_state_needs_the_robot_near_the_landmark_its_key_names() {
+    let (_d, _b, mut set) = set_with(&scene_with("", false), "t1_soda", "lobby_1");
+    let switch = |set: &mut SimSet, key: &str| {
+        set.backend.execute(&PrimitiveCall::SetState {
+            key: key.into(),
+            value: "off".into(),
+        })
+    };
+    // kitchen_1 is 6.8 m from the lobby
+    assert_fail(
+        &switch(&mut set, "light.kitchen_1"),
+        FailureKind::OutOfReach,
+        "is changed at kitchen_1",
+    );
+    assert_eq!(
+        set.handle
+            .lock()
+            .state
+            .get("light.kitchen_1")
+            .map(String::as_str),
+        Some("on"),
+        "a refused switch changes nothing"
+    );
+    // a landmark of another floor
+    assert_fail(
+        &switch(&mut set, "light.office_2"),
+        FailureKind::WrongFloor,
+        "on floor 2",
+    );
+    // a key that names no landmark has no place
+    assert!(switch(&mut set, "machine.coffee").success);
+    // at the landmark it works
+    assert!(goto(&mut set, "kitchen_1").success);
+    let o = switch(&mut set, "light.kitchen_1");
+    assert!(o.success, "{o:?}");
+    assert_eq!(
+        set.handle
+            .lock()
+            .state
+            .get("light.kitchen_1")
+            .map(String::as_str),
+        Some("off")
     );
 }
