@@ -380,6 +380,7 @@ impl Loop<'_> {
                 "vlm": self.vlm.label(),
                 "privileged": self.vlm.privileged(),
                 "robot": self.backend.label(),
+                "robot_settings": self.backend.settings(),
                 "perception": self.perception.label(),
                 "max_steps": self.spec.max_steps,
                 "bumble_version": env!("CARGO_PKG_VERSION"),

@@ -286,6 +286,12 @@ pub trait RobotBackend: Send {
     /// A label for journals (`sim b1 seed 3`, `ros2 /tiago`).
     fn label(&self) -> String;
 
+    /// The run's settings of this robot a trace should show (the simulator: clutter and sensor
+    /// faults), by name; none by default.
+    fn settings(&self) -> std::collections::BTreeMap<String, serde_json::Value> {
+        std::collections::BTreeMap::new()
+    }
+
     /// Captures a frame and the robot state.
     fn observe(&mut self) -> Result<Observation, BackendError>;
 

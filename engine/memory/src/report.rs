@@ -244,6 +244,19 @@ fn header(out: &mut String, j: &Journal) {
         row("variant", variant_html(s.variant.as_deref(), &s.settings));
         row("seed", opt(s.seed));
         row("robot", esc(&value_text(&s.robot)));
+        let rs = &s.robot_settings;
+        if let Some(c) = rs["clutter"].as_str() {
+            row("clutter", esc(c));
+        }
+        let pct = |k: &str| rs[k].as_f64().map(|p| format!("{:.0} %", p * 100.0));
+        if let (Some(nan), Some(lidar)) = (pct("nan_depth_prob"), pct("lidar_dropout_prob")) {
+            row(
+                "sensor faults",
+                esc(&format!(
+                    "NaN depth {nan} of observations; lidar dropout {lidar} of navigations"
+                )),
+            );
+        }
         row("perception", esc(s.perception.as_deref().unwrap_or("—")));
         if let Some(id) = &s.task_id {
             row("task id", esc(id));

@@ -42,6 +42,9 @@ pub struct StartLine {
     pub privileged: bool,
     /// The robot backend.
     pub robot: Value,
+    /// The robot's run settings (the simulator: `clutter`, `nan_depth_prob`,
+    /// `lidar_dropout_prob`); null in older traces.
+    pub robot_settings: Value,
     /// The perception's label.
     pub perception: Option<String>,
     /// The step budget.

@@ -115,6 +115,18 @@ fn report_is_self_contained_and_shows_the_trace() {
     ] {
         assert!(html.contains(s), "header lacks {s}");
     }
+    // the run's settings: scene, variant, clutter, sensor faults
+    assert!(html.contains("b1 (scene default)"), "scene");
+    assert!(
+        html.contains("<td>clutter</td><td>many (20–25 distractors): 23 distractor(s) placed</td>"),
+        "clutter"
+    );
+    assert!(
+        html.contains(
+            "<td>sensor faults</td><td>NaN depth 20 % of observations; lidar dropout 0 % of navigations</td>"
+        ),
+        "sensor faults"
+    );
     assert!(
         html.contains("3 VLM call(s) (1 invalid)")
             && html.contains("3400 input + 70 output tokens"),

@@ -27,6 +27,34 @@ impl RobotBackend for SimBackend {
         format!("sim {} scene {} seed {}", sim.building, sim.scene, sim.seed)
     }
 
+    fn settings(&self) -> std::collections::BTreeMap<String, serde_json::Value> {
+        let sim = self.handle.lock();
+        let distractors = sim
+            .objects
+            .iter()
+            .filter(|o| o.role == "distractors")
+            .count();
+        let clutter = match sim.clutter {
+            Some(crate::Clutter::Few) => "few (5–10 distractors)",
+            Some(crate::Clutter::Many) => "many (20–25 distractors)",
+            None => "the scene's own count",
+        };
+        let mut out = std::collections::BTreeMap::new();
+        out.insert(
+            "clutter".to_string(),
+            serde_json::Value::from(format!("{clutter}: {distractors} distractor(s) placed")),
+        );
+        out.insert(
+            "nan_depth_prob".to_string(),
+            serde_json::Value::from(sim.nan_depth_prob),
+        );
+        out.insert(
+            "lidar_dropout_prob".to_string(),
+            serde_json::Value::from(sim.lidar_dropout_prob),
+        );
+        out
+    }
+
     fn observe(&mut self) -> Result<Observation, BackendError> {
         self.handle.lock().observe()
     }
