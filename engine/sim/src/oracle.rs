@@ -629,8 +629,40 @@ impl Oracle {
         let here = sim.robot.floor;
         let p = sim.robot.pose.position();
         let reach = sim.robot.arm_reach_m;
-        let valid =
+        // out of the arm's reach from every free spot around it (its half-extent allowed for):
+        // never a target, however close the robot gets
+        let unreachable = |o: &crate::world::SimObject| {
+            !sim.floor(o.floor).is_some_and(|fl| {
+                crate::world::arm_can_reach(
+                    fl,
+                    &sim.furniture,
+                    o.pose.position(),
+                    reach + 0.06 + o.size_m[0].max(o.size_m[1]) / 2.0,
+                )
+            })
+        };
+        let wanted =
             |o: &crate::world::SimObject| !o.held && matches(filter, o) && o.has_tag("graspable");
+        let valid = |o: &crate::world::SimObject| wanted(o) && !unreachable(o);
+        if !sim.objects.iter().any(valid) {
+            let out_of_reach: Vec<String> = sim
+                .objects
+                .iter()
+                .filter(|o| wanted(o))
+                .map(|o| o.id.clone())
+                .collect();
+            if out_of_reach.is_empty() {
+                return None;
+            }
+            return Some((
+                Intent::Done,
+                "report that the object is out of reach".into(),
+                format!(
+                    "unreachable: {} is beyond the arm's reach ({reach:.2} m) from every free spot around it",
+                    out_of_reach.join(", ")
+                ),
+            ));
+        }
         let counts = visible_counts(sim);
         let seen = |o: &crate::world::SimObject| {
             o.floor == here && counts.get(&o.instance).copied().unwrap_or(0) >= VISIBLE_PX

@@ -218,3 +218,45 @@ fn oracle_rides_the_elevator_of_the_world_route() {
         "both elevators are taken by some pair: {rides:?}"
     );
 }
+
+/// An object in the middle of a large table is out of the arm's reach from every free spot: the
+/// oracle says so and stops, instead of shuffling the base along the table edge until the step
+/// budget runs out.
+#[test]
+fn the_oracle_reports_an_object_beyond_reach_from_everywhere_instead_of_oscillating() {
+    let scene = common::SCENE
+        .replace(
+            "center: [16.5, 8.8], size_m: [1.4, 0.8, 0.75]",
+            "center: [16.5, 8.8], size_m: [2.4, 1.6, 0.75]",
+        )
+        .replace("role: target\n    count: [1, 1]", "role: target\n    count: [0, 0]")
+        .replace(
+            "objects:\n",
+            "objects:\n  - { id: diet_far, category: soda_can, label: DIET COLA, shape: cylinder, size_m: [0.066, 0.066, 0.122], on: kitchen_table, at: [0.0, 0.0], color: silver, attributes: { brand: cola, diet: \"true\" }, tags: [graspable] }\n",
+        );
+    let dir = tempfile::tempdir().expect("tmp");
+    let bundle = common::bundle_with_scene(dir.path(), &scene);
+    let mut set =
+        bumble_sim::SimSet::for_task(&bundle, "t1_soda", 1, Default::default()).expect("sim");
+    let (log, ok) = driver::run(&bundle, &mut set, "a diet soda", 40);
+    assert!(!ok, "not solvable: {log:#?}");
+    let last = log.last().expect("steps");
+    assert_eq!(last.skill, "done", "{log:#?}");
+    assert!(
+        last.reasoning.contains("unreachable") && last.reasoning.contains("diet_far"),
+        "{log:#?}"
+    );
+    assert!(log.len() <= 3, "it stops at once: {log:#?}");
+    // the same object at the table's edge is fetched
+    let near = scene.replace(
+        "on: kitchen_table, at: [0.0, 0.0]",
+        "on: kitchen_table, at: [0.0, -0.6]",
+    );
+    let dir = tempfile::tempdir().expect("tmp");
+    let bundle = common::bundle_with_scene(dir.path(), &near);
+    let mut set =
+        bumble_sim::SimSet::for_task(&bundle, "t1_soda", 1, Default::default()).expect("sim");
+    let (log, ok) = driver::run(&bundle, &mut set, "a diet soda", 40);
+    assert!(ok, "{log:#?}");
+    assert!(log.len() <= 8, "{log:#?}");
+}

@@ -21,6 +21,8 @@ pub struct StepLog {
     pub params: BTreeMap<String, String>,
     pub success: bool,
     pub reason: Option<String>,
+    /// The oracle's stage-1 reasoning.
+    pub reasoning: String,
 }
 
 fn block_on<F: std::future::Future>(f: F) -> F::Output {
@@ -116,6 +118,7 @@ pub fn run(
         );
         let name = ans["skill_name"].as_str().expect("skill_name").to_string();
         let subtask = ans["subtask"].as_str().unwrap_or_default().to_string();
+        let reasoning = ans["reasoning"].as_str().unwrap_or_default().to_string();
         let skill = bundle.skill(&name).expect("a skill of the bundle");
         let mut chosen: BTreeMap<String, Chosen> = BTreeMap::new();
         let mut params = BTreeMap::new();
@@ -348,6 +351,7 @@ pub fn run(
                 params,
                 success: false,
                 reason: Some("no candidates".into()),
+                reasoning: reasoning.clone(),
             });
             continue;
         };
@@ -358,6 +362,7 @@ pub fn run(
             params,
             success: out.success,
             reason: out.reason,
+            reasoning,
         });
         if is_done {
             break;
