@@ -1845,3 +1845,40 @@ impl VlmProvider for Oracle {
         })
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn landmark(id: &str, mark: &str) -> CandidateInfo {
+        CandidateInfo {
+            id: mark.into(),
+            explanation: format!("landmark {id}"),
+            payload: json!({"landmark": id, "floor": 1, "pose": [0.0, 0.0, 0.0]}),
+        }
+    }
+
+    #[test]
+    fn set_state_templates_are_filled_from_one_parameter_and_matched_with_the_rest_open() {
+        let c = landmark("kitchen_1", "B");
+        let key = "light.{{ room.landmark }}";
+        assert_eq!(
+            fill_template(key, "room", "landmarks", &c),
+            "light.kitchen_1"
+        );
+        // alone, the generator's display field (the landmark id); the mark by its field name
+        assert_eq!(
+            fill_template("{{room}}/{{ room.mark }}", "room", "landmarks", &c),
+            "kitchen_1/B"
+        );
+        // another parameter's placeholder stays open
+        let two = fill_template("{{ dev }}.{{ room.landmark }}", "room", "landmarks", &c);
+        assert!(glob_match(&blanked(&two), "light.kitchen_1"));
+        assert!(!glob_match(&blanked(&two), "light.kitchen_2"));
+        assert!(glob_match(&blanked(" off "), "off"));
+        assert!(!glob_match(&blanked("off"), "on"));
+        assert!(glob_match(&blanked("a{{ x }}b{{ y }}c"), "aXbYc"));
+        assert!(!glob_match(&blanked("a{{ x }}b{{ y }}c"), "aXYc"));
+        assert!(!glob_match(&blanked("ab{{ x }}ba"), "aba"), "no overlap");
+    }
+}

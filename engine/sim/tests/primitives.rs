@@ -450,3 +450,38 @@ fn set_state_needs_the_robot_near_the_landmark_its_key_names() {
         Some("off")
     );
 }
+
+/// Free-text queries (the `no_som` variant's answers) find buttons by their words: `up`, `2`,
+/// `button 3`, not only objects by category and label.
+#[test]
+fn free_text_queries_find_buttons_by_their_words() {
+    let (_d, _b, mut set) = set_with(&scene_with("", false), "t1_marker_sky", "elevator_1");
+    let top = |set: &mut SimSet, q: &str| -> Option<ButtonKind> {
+        let obs = set.backend.observe().expect("observe");
+        let sim = set.handle.lock();
+        let found = sim
+            .segments_with_instances(obs.frame.seq, q)
+            .expect("segments");
+        match sim.thing(found.first()?.0)? {
+            Thing::Button(b) => Some(sim.buttons[b].kind),
+            _ => None,
+        }
+    };
+    for q in ["up", "the up button", "elevator call button up"] {
+        assert_eq!(top(&mut set, q), Some(ButtonKind::Call { up: true }), "{q}");
+    }
+    let up = button(&mut set, ButtonKind::Call { up: true }).expect("up button");
+    assert!(
+        set.backend
+            .execute(&PrimitiveCall::PressButton {
+                target: up,
+                action: ButtonAction::Call
+            })
+            .success
+    );
+    for (q, floor) in [("2", 2), ("button 3", 3), ("the button for floor 1", 1)] {
+        assert_eq!(top(&mut set, q), Some(ButtonKind::Cab { floor }), "{q}");
+    }
+    // words nothing carries find nothing
+    assert_eq!(top(&mut set, "giraffe"), None);
+}
