@@ -13,7 +13,7 @@ fn content(m: &PreparedMessage) -> Vec<Value> {
             PreparedPart::Text(t) => json!({"type": "text", "text": t}),
             PreparedPart::Image(img) => json!({
                 "type": "image",
-                "source": {"type": "base64", "media_type": img.mime.as_str(), "data": img.base64},
+                "source": {"type": "base64", "media_type": img.mime.as_str(), "data": crate::wire::image_slot(img, false)},
             }),
         })
         .collect()

@@ -173,7 +173,7 @@ pub fn build_provider(
     }
 }
 
-fn build_http(
+pub(crate) fn build_http(
     spec: &VlmSpec,
     settings: &VlmSettings,
     ctx: &ProviderContext,

@@ -142,7 +142,7 @@ fn parts(m: &PreparedMessage) -> Vec<Value> {
         .map(|part| match part {
             PreparedPart::Text(t) => json!({"text": t}),
             PreparedPart::Image(img) => {
-                json!({"inline_data": {"mime_type": img.mime.as_str(), "data": img.base64}})
+                json!({"inline_data": {"mime_type": img.mime.as_str(), "data": crate::wire::image_slot(img, false)}})
             }
         })
         .collect()

@@ -383,7 +383,7 @@ impl HttpProvider {
         Ok(h)
     }
 
-    fn prepare<'a>(
+    pub(crate) fn prepare<'a>(
         &'a self,
         request: &'a VlmRequest,
         structured: bool,
@@ -435,14 +435,39 @@ impl HttpProvider {
         })
     }
 
-    fn body(&self, p: &Prepared<'_>) -> Result<Vec<u8>, VlmError> {
+    /// The body to POST: the dialect's JSON with each image's cached base64 written straight
+    /// into it (no `Value` or `String` holding the images on the way), as shared bytes that
+    /// every attempt sends without copying.
+    pub(crate) fn body(&self, p: &Prepared<'_>) -> Result<bytes::Bytes, VlmError> {
         let body = match self.dialect {
             Dialect::OpenAi => openai::body(p),
             Dialect::Anthropic => anthropic::body(p),
             Dialect::Gemini => gemini::body(p),
         };
-        wire::to_vec(&body)
+        let images: Vec<Arc<EncodedImage>> = p
+            .messages
+            .iter()
+            .flat_map(|m| &m.parts)
+            .filter_map(|part| match part {
+                PreparedPart::Image(img) => Some(img.clone()),
+                PreparedPart::Text(_) => None,
+            })
+            .collect();
+        wire::to_vec_with_images(&body, &images)
+            .map(bytes::Bytes::from)
             .map_err(|e| VlmError::Config(format!("cannot serialise the request: {e}")))
+    }
+
+    /// The request exactly as [`run`](Self::run)'s first attempt would POST it: headers and
+    /// body (structured output or the schema as an instruction, as the provider stands now).
+    pub(crate) fn wire_request(
+        &self,
+        request: &VlmRequest,
+    ) -> Result<(HeaderMap, bytes::Bytes), VlmError> {
+        let fallback_key = format!("{}|{}", self.label, self.url);
+        let structured = self.structured && !self.gemini_v1 && !fallback_active(&fallback_key);
+        let prepared = self.prepare(request, structured)?;
+        Ok((self.headers(request)?, self.body(&prepared)?))
     }
 
     fn parse(&self, body: &str, max_tokens: u32) -> Result<Parsed, Failure> {
@@ -491,7 +516,11 @@ impl HttpProvider {
         }
     }
 
-    async fn attempt(&self, headers: HeaderMap, body: &[u8]) -> Result<Reply, AttemptError> {
+    async fn attempt(
+        &self,
+        headers: HeaderMap,
+        body: &bytes::Bytes,
+    ) -> Result<Reply, AttemptError> {
         // another call was told to back off: so is this one (checked again after the wait,
         // as the hold may have grown meanwhile)
         loop {
@@ -516,7 +545,7 @@ impl HttpProvider {
                 .client
                 .post(&self.url)
                 .headers(headers)
-                .body(body.to_vec())
+                .body(body.clone())
                 .send()
                 .await
                 .map_err(|e| AttemptError::Transport(self.describe(&e)))?;

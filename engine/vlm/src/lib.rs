@@ -15,6 +15,7 @@
 mod anthropic;
 mod cancel;
 mod context;
+mod dry_run;
 #[cfg(feature = "test-server")]
 pub mod fault_server;
 mod gemini;
@@ -35,6 +36,7 @@ pub use context::{
     DEFAULT_KEY_VARIABLES, EnvLookup, Pacer, ProviderContext, build_provider,
     register_configured_secrets,
 };
+pub use dry_run::DryRun;
 pub use gemini::to_gemini_schema;
 pub use json::extract_json;
 pub use ledger::{Ledger, LedgerSummary, ModelSummary};

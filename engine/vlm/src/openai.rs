@@ -63,7 +63,8 @@ pub(crate) fn body(p: &Prepared<'_>) -> Value {
                     PreparedPart::Image(img) => json!({
                         "type": "image_url",
                         "image_url": {
-                            "url": format!("data:{};base64,{}", img.mime.as_str(), img.base64),
+                            // `data:MIME;base64,…`, written straight into the body
+                            "url": crate::wire::image_slot(img, true),
                             "detail": p.detail,
                         }
                     }),

@@ -12,14 +12,22 @@
 //! the rest (`minLength`, `maxLength`, …) stay in the agent's own validation of the answer,
 //! which always checks the full schema.
 
+use crate::images::EncodedImage;
 use serde_json::{Map, Value};
 use std::io::Write as _;
+use std::sync::Arc;
 
 /// Gemini's keyword for the order of `properties`.
 pub(crate) const PROPERTY_ORDERING: &str = "propertyOrdering";
 
 /// Where the order goes for providers that do not take `propertyOrdering`: never written.
 const ORDER_MARKER: &str = "\u{0}bumble_property_order";
+
+/// Where an image goes in a body built as a [`Value`]: the body holds this short placeholder
+/// (the image's address), and [`to_vec_with_images`] writes the image's cached base64 in its
+/// place, straight into the body — megabytes of base64 are copied once, never through an
+/// intermediate `String` or `Value`.
+const IMAGE_MARKER: &str = "\u{0}bumble_image:";
 
 /// Keywords OpenAI's strict structured outputs accept (its "supported schemas" list: types,
 /// `enum`, `const`, `anyOf`, `$ref`/`$defs`, string `pattern` and `format`, numeric bounds
@@ -124,13 +132,66 @@ fn keep_only(node: &Value, allowed: &[&str]) -> Value {
     Value::Object(out)
 }
 
+/// The placeholder of `img` in a body: `data_url` writes `data:MIME;base64,…` (OpenAI's
+/// `image_url`), otherwise the bare base64 (Anthropic, Gemini).
+pub(crate) fn image_slot(img: &Arc<EncodedImage>, data_url: bool) -> Value {
+    let kind = if data_url { "url" } else { "raw" };
+    Value::String(format!(
+        "{IMAGE_MARKER}{:x}:{kind}",
+        Arc::as_ptr(img) as usize
+    ))
+}
+
+/// Writes the image a placeholder names, as a JSON string; false when `s` is no placeholder.
+fn write_image(
+    out: &mut Vec<u8>,
+    s: &str,
+    images: &[Arc<EncodedImage>],
+) -> Result<bool, serde_json::Error> {
+    let Some(rest) = s.strip_prefix(IMAGE_MARKER) else {
+        return Ok(false);
+    };
+    let Some((addr, kind)) = rest.split_once(':') else {
+        return Ok(false);
+    };
+    let Some(img) = images
+        .iter()
+        .find(|i| format!("{:x}", Arc::as_ptr(i) as usize) == addr)
+    else {
+        return Err(serde::ser::Error::custom(
+            "internal: an image placeholder names no image of the request",
+        ));
+    };
+    out.reserve(img.base64.len() + 32);
+    out.push(b'"');
+    if kind == "url" {
+        out.extend_from_slice(b"data:");
+        out.extend_from_slice(img.mime.as_str().as_bytes());
+        out.extend_from_slice(b";base64,");
+    }
+    // Base64 (standard alphabet) and MIME types need no JSON escaping.
+    out.extend_from_slice(img.base64.as_bytes());
+    out.push(b'"');
+    Ok(true)
+}
+
 /// A request body as bytes: like `serde_json::to_vec`, except that an object holding
 /// `properties` and an order list (`propertyOrdering` or the private marker) writes its
 /// properties in that order (names missing from the list follow, sorted), and the private
 /// marker itself is never written.
 pub(crate) fn to_vec(value: &Value) -> Result<Vec<u8>, serde_json::Error> {
-    let mut out = Vec::with_capacity(1024);
-    write_value(&mut out, value, None)?;
+    to_vec_with_images(value, &[])
+}
+
+/// [`to_vec`] for a body whose images are [`image_slot`] placeholders: each is written as the
+/// image's base64, copied once into the body.
+pub(crate) fn to_vec_with_images(
+    value: &Value,
+    images: &[Arc<EncodedImage>],
+) -> Result<Vec<u8>, serde_json::Error> {
+    let image_bytes: usize = images.iter().map(|i| i.base64.len() + 32).sum();
+    let mut out = Vec::with_capacity(16 * 1024 + image_bytes);
+    write_value(&mut out, value, None, images)?;
     Ok(out)
 }
 
@@ -138,20 +199,22 @@ fn write_value(
     out: &mut Vec<u8>,
     value: &Value,
     order: Option<&Vec<Value>>,
+    images: &[Arc<EncodedImage>],
 ) -> Result<(), serde_json::Error> {
     match value {
-        Value::Object(map) => write_object(out, map, order),
+        Value::Object(map) => write_object(out, map, order, images),
         Value::Array(items) => {
             out.push(b'[');
             for (i, item) in items.iter().enumerate() {
                 if i > 0 {
                     out.push(b',');
                 }
-                write_value(out, item, None)?;
+                write_value(out, item, None, images)?;
             }
             out.push(b']');
             Ok(())
         }
+        Value::String(s) if !images.is_empty() && write_image(out, s, images)? => Ok(()),
         scalar => serde_json::to_writer(&mut *out, scalar),
     }
 }
@@ -161,6 +224,7 @@ fn write_object(
     out: &mut Vec<u8>,
     map: &Map<String, Value>,
     order: Option<&Vec<Value>>,
+    images: &[Arc<EncodedImage>],
 ) -> Result<(), serde_json::Error> {
     let mut keys: Vec<&String> = Vec::with_capacity(map.len());
     if let Some(order) = order {
@@ -195,7 +259,7 @@ fn write_object(
         } else {
             None
         };
-        write_value(out, v, sub_order)?;
+        write_value(out, v, sub_order, images)?;
     }
     out.push(b'}');
     Ok(())
@@ -250,6 +314,37 @@ mod tests {
         // Still valid JSON with the same content.
         let back: Value = serde_json::from_str(&text).expect("json");
         assert_eq!(back["properties"]["subtask"], json!({"type": "string"}));
+    }
+
+    #[test]
+    fn image_placeholders_are_written_as_the_base64_serde_json_would_write() {
+        use bumble_core::vlm::ImageMime;
+        let img = |mime, b64: &str| {
+            Arc::new(EncodedImage {
+                mime,
+                base64: b64.into(),
+                width_px: 4,
+                height_px: 3,
+            })
+        };
+        let (a, b) = (
+            img(ImageMime::Png, "iVBORw0K+/=="),
+            img(ImageMime::Jpeg, "/9j/4AAQ"),
+        );
+        let slots = json!({"m": [{"url": image_slot(&a, true), "d": "auto"}, {"data": image_slot(&b, false)}],
+            "text": "\u{0}bumble_image: looks like one but is text"});
+        let inline = json!({"m": [{"url": "data:image/png;base64,iVBORw0K+/==", "d": "auto"}, {"data": "/9j/4AAQ"}],
+            "text": "\u{0}bumble_image: looks like one but is text"});
+        let written = to_vec_with_images(&slots, &[a, b.clone()]).expect("body");
+        assert_eq!(written, serde_json::to_vec(&inline).expect("json"));
+        // A placeholder whose image is not in the list is an error, never a silent hole.
+        assert!(
+            to_vec_with_images(
+                &json!({"data": image_slot(&img(ImageMime::Png, "x"), false)}),
+                &[b]
+            )
+            .is_err()
+        );
     }
 
     #[test]
