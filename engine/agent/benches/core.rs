@@ -1,3 +1,7 @@
+//! "Engine core without I/O" (`cargo bench -p bumble-agent --bench core`): the old step figure,
+//! a re-assembly of the step's pieces — no request body, no trace writes, no loop. The real
+//! step, through the loop's own phases, request serialisation and trace, is `--bench step`.
+//!
 //! Engine overhead of one decision step without the VLM and the robot: perception
 //! post-processing, Set-of-Mark overlays, prompt rendering, image encoding and request building
 //! for a 640×480 frame with 25 segments; and the request size at history lengths 1, 5 and 20
@@ -271,11 +275,11 @@ fn bench(c: &mut Criterion) {
     let frame = sim_frame().unwrap_or_else(|| noisy.clone());
     let prompts = prompts();
     let empty = ShortTermMemory::new();
-    c.bench_function("step_overhead_640x480_25_segments", |b| {
+    c.bench_function("engine_core_without_io_640x480_25_segments", |b| {
         b.iter(|| step(&frame, &prompts, &empty))
     });
     let h20 = memory_of(&frame, 20);
-    c.bench_function("step_overhead_history_20", |b| {
+    c.bench_function("engine_core_without_io_history_20", |b| {
         b.iter(|| step(&frame, &prompts, &h20))
     });
     let perceived = bumble_perception::postprocess_on(&frame, segments25(), None);

@@ -26,4 +26,4 @@ pub mod trial;
 
 pub use journal::{compare_decisions, compare_decisions_prefix};
 pub use settings::Settings;
-pub use trial::{EndReason, StepEvent, TrialResult, TrialSpec, run_trial};
+pub use trial::{EndReason, StepEvent, Stepper, TrialResult, TrialSpec, run_trial};

@@ -195,6 +195,10 @@ struct Loop<'a> {
     memory: ShortTermMemory,
     trial_cache: TrialCache,
     encoding: Encoding,
+    /// The images encoded this step (as encoded) and their parts: the same pixels again (a
+    /// parameter image equal to the stage-1 view, the view without marks equal to the frame)
+    /// reuse the bytes instead of a second encode.
+    step_images: Vec<(RgbImage, ImagePart)>,
     skill_names: Vec<String>,
     last_subtask: String,
     /// The last step's failure and how many steps in a row failed that way.
@@ -235,41 +239,11 @@ pub async fn run_trial(
         report: None,
         warnings: Vec::new(),
     };
-    let journal = match Journal::create(&spec.out_dir) {
-        Ok(j) => j,
-        Err(e) => return failed(format!("cannot create the trace folder: {e}"), &ledger),
-    };
-    let prompts = match Prompts::from_bundle(bundle) {
-        Ok(p) => p,
-        Err(e) => return failed(e, &ledger),
-    };
-    let encoding = match Encoding::from_setting(&spec.settings.vlm.image_format) {
-        Ok(e) => e,
-        Err(e) => return failed(e, &ledger),
-    };
-    let mut lp = Loop {
-        bundle,
-        world,
-        spec,
-        backend,
-        perception,
-        vlm,
-        ltm,
-        prompts,
-        journal,
-        ledger,
-        memory: ShortTermMemory::new(),
-        trial_cache: TrialCache::default(),
-        encoding,
-        skill_names: bundle.skills.iter().map(|s| s.name.value.clone()).collect(),
-        last_subtask: String::new(),
-        repeat: None,
-        repeating: None,
+    let mut lp = match Loop::open(bundle, world, spec, backend, perception, vlm, ltm, ledger) {
+        Ok(lp) => lp,
+        Err((msg, ledger)) => return failed(msg, &ledger),
     };
     let mut warnings = Vec::new();
-    if let Err(e) = lp.start_line() {
-        return failed(format!("cannot write the trace: {e}"), &lp.ledger);
-    }
 
     let mut steps = 0;
     let mut end = EndReason::StepBudget;
@@ -347,6 +321,51 @@ pub async fn run_trial(
     }
 }
 
+/// The loop one step at a time, for benchmarks and tools that drive the steps themselves
+/// (the step benchmark measures [`Stepper::step`]): the same trace folder, journal, prompts,
+/// short-term memory and phases as [`run_trial`], without the step budget, the judge, the
+/// `end` line or `report.html`.
+pub struct Stepper<'a> {
+    lp: Loop<'a>,
+    next: u32,
+}
+
+impl<'a> Stepper<'a> {
+    /// Opens the trace folder and writes the `start` line, as [`run_trial`] does.
+    #[allow(clippy::too_many_arguments)]
+    pub fn start(
+        bundle: &'a Bundle,
+        world: &'a BuildingWorld,
+        spec: &'a TrialSpec,
+        backend: &'a mut dyn RobotBackend,
+        perception: &'a mut dyn Perception,
+        vlm: Arc<dyn VlmProvider>,
+        ltm: &'a LongTermMemory,
+    ) -> Result<Stepper<'a>, String> {
+        let ledger = Ledger::new(spec.settings.vlm.prices.clone());
+        let lp = Loop::open(bundle, world, spec, backend, perception, vlm, ltm, ledger)
+            .map_err(|(msg, _)| msg)?;
+        Ok(Stepper { lp, next: 1 })
+    }
+
+    /// Runs the next step through every phase; true when the `done` primitive ran. An error
+    /// ends the trial in [`run_trial`] (it is journaled there; here it is only returned).
+    pub async fn step(&mut self, events: &mut dyn FnMut(&StepEvent)) -> Result<bool, String> {
+        let step = self.next;
+        self.next += 1;
+        match self.lp.step(step, events).await {
+            Ok(StepEnd::Done) => Ok(true),
+            Ok(StepEnd::Continue) => Ok(false),
+            Err(Fatal(msg, _)) => Err(msg),
+        }
+    }
+
+    /// Steps taken so far.
+    pub fn steps(&self) -> u32 {
+        self.next - 1
+    }
+}
+
 fn robot_ctx(obs: &Observation) -> RobotCtx {
     RobotCtx::from_state(&obs.state)
 }
@@ -355,7 +374,57 @@ fn round2(v: Option<f64>) -> Option<f64> {
     v.map(|d| (d * 100.0).round() / 100.0)
 }
 
-impl Loop<'_> {
+impl<'a> Loop<'a> {
+    /// The trace folder, prompts and encoding of a trial, its `start` line written.
+    #[allow(clippy::too_many_arguments)]
+    fn open(
+        bundle: &'a Bundle,
+        world: &'a BuildingWorld,
+        spec: &'a TrialSpec,
+        backend: &'a mut dyn RobotBackend,
+        perception: &'a mut dyn Perception,
+        vlm: Arc<dyn VlmProvider>,
+        ltm: &'a LongTermMemory,
+        ledger: Ledger,
+    ) -> Result<Loop<'a>, (String, Ledger)> {
+        let journal = match Journal::create(&spec.out_dir) {
+            Ok(j) => j,
+            Err(e) => return Err((format!("cannot create the trace folder: {e}"), ledger)),
+        };
+        let prompts = match Prompts::from_bundle(bundle) {
+            Ok(p) => p,
+            Err(e) => return Err((e, ledger)),
+        };
+        let encoding = match Encoding::from_setting(&spec.settings.vlm.image_format) {
+            Ok(e) => e,
+            Err(e) => return Err((e, ledger)),
+        };
+        let mut lp = Loop {
+            bundle,
+            world,
+            spec,
+            backend,
+            perception,
+            vlm,
+            ltm,
+            prompts,
+            journal,
+            ledger,
+            memory: ShortTermMemory::new(),
+            trial_cache: TrialCache::default(),
+            encoding,
+            step_images: Vec::new(),
+            skill_names: bundle.skills.iter().map(|s| s.name.value.clone()).collect(),
+            last_subtask: String::new(),
+            repeat: None,
+            repeating: None,
+        };
+        if let Err(e) = lp.start_line() {
+            return Err((format!("cannot write the trace: {e}"), lp.ledger));
+        }
+        Ok(lp)
+    }
+
     fn start_line(&mut self) -> Result<(), JournalError> {
         let s = &self.spec.settings;
         self.journal.line(
@@ -432,9 +501,32 @@ impl Loop<'_> {
         }
     }
 
-    fn encode(&self, img: &RgbImage, rel_stem: &str) -> Result<ImagePart, Fatal> {
+    /// An image as it is sent: fitted to `vlm.image_max_side_px`, encoded once in the sent
+    /// format, and those same bytes written to the trace.
+    fn encode(&mut self, img: &RgbImage, rel_stem: &str) -> Result<ImagePart, Fatal> {
+        let fitted = images::fit(img, self.spec.settings.vlm.image_max_side_px);
+        self.encode_as_is(&fitted, rel_stem)
+    }
+
+    /// An image encoded at its own size, written to the trace. Pixels already encoded this
+    /// step are not encoded again: their bytes (shared) are written under the new name.
+    fn encode_as_is(&mut self, img: &RgbImage, rel_stem: &str) -> Result<ImagePart, Fatal> {
         let rel = format!("{rel_stem}.{}", self.encoding.extension());
-        let part = images::encode(img, self.encoding, Some(rel.clone())).map_err(Fatal::new)?;
+        let known = self.step_images.iter().find(|(seen, _)| {
+            seen.dimensions() == img.dimensions() && seen.as_raw() == img.as_raw()
+        });
+        let part = match known {
+            Some((_, part)) => ImagePart {
+                trace_path: Some(rel.clone()),
+                ..part.clone()
+            },
+            None => {
+                let part =
+                    images::encode(img, self.encoding, Some(rel.clone())).map_err(Fatal::new)?;
+                self.step_images.push((img.clone(), part.clone()));
+                part
+            }
+        };
         self.journal.file(&rel, &part.data)?;
         Ok(part)
     }

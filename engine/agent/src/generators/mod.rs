@@ -136,6 +136,9 @@ pub struct StepCache {
     pub perceived: BTreeMap<String, Vec<Perceived>>,
     /// The frame's text mask once asked for (inner `None`: no text detector).
     pub text_mask: Option<Option<std::sync::Arc<bumble_geom::Mask>>>,
+    /// The camera image with a query's marks drawn, by query: a `segments` parameter asking
+    /// the query stage 1 drew shows that same image, not drawn again.
+    pub marked: BTreeMap<String, RgbImage>,
 }
 
 /// What lives for the whole trial (decoded landmark images, tile grids per floor).

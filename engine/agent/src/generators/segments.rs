@@ -301,15 +301,17 @@ pub fn draw_marks(
 pub fn generate(param: &Parameter, ctx: &mut GenContext<'_>) -> Result<Generated, String> {
     let query = query_of(param);
     let seq = ctx.obs.frame.seq;
-    let mut image = ctx.image.clone();
     if !ctx.settings.flags.set_of_marks {
         // The VLM names the object in words; perception is queried with them afterwards.
         return Ok(Generated {
             candidates: Vec::new(),
-            image,
+            image: ctx.image.clone(),
             free_text: true,
         });
     }
+    // the marks of this query are drawn once a step (stage 1 drew `all objects` already)
+    let drawn = ctx.step.marked.get(&query).cloned();
+    let raw = ctx.image;
     let text = text_mask(&mut *ctx.perception, &ctx.obs.frame, ctx.step);
     let (w, h) = (ctx.obs.frame.width, ctx.obs.frame.height);
     let perceived = perceive(ctx, &query)?;
@@ -326,7 +328,15 @@ pub fn generate(param: &Parameter, ctx: &mut GenContext<'_>) -> Result<Generated
         .enumerate()
         .map(|(i, p)| candidate(p, i, seq, mark_id_for(&query, i), Some(&positions[i])))
         .collect();
-    draw_marks(&mut image, perceived, &query, text.as_deref());
+    let image = match drawn {
+        Some(image) => image,
+        None => {
+            let mut image = raw.clone();
+            draw_marks(&mut image, perceived, &query, text.as_deref());
+            ctx.step.marked.insert(query, image.clone());
+            image
+        }
+    };
     Ok(Generated {
         candidates,
         image,

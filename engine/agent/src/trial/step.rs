@@ -107,7 +107,7 @@ impl<'a> Loop<'a> {
     ) -> Result<StepEnd, Fatal> {
         let seen = self.observe(step)?;
         let mut scene = self.perceive(&seen)?;
-        let (view, selected) = self.select_skill(&seen, &scene).await?;
+        let (view, selected) = self.select_skill(&seen, &mut scene).await?;
         let mut decided = Decided {
             view,
             subtask: None,
@@ -159,7 +159,9 @@ impl<'a> Loop<'a> {
             .observe()
             .map_err(|e| Fatal::new(e.to_string()))?;
         let raw = images::frame_image(&obs.frame).map_err(Fatal::new)?;
-        let raw_part = self.encode(&raw, &format!("{}/observe", step_dir(step)))?;
+        self.step_images.clear();
+        // the frame as captured (full size: it is never sent, the trace keeps what was seen)
+        let raw_part = self.encode_as_is(&raw, &format!("{}/observe", step_dir(step)))?;
         self.journal.line(
             "observe",
             json!({"step": step, "frame_seq": obs.frame.seq, "image": raw_part.trace_path, "robot": obs.state}),
@@ -235,17 +237,21 @@ impl<'a> Loop<'a> {
     async fn select_skill(
         &mut self,
         seen: &Seen,
-        scene: &Scene,
+        scene: &mut Scene,
     ) -> Result<(ImagePart, Result<Selected<'a>, Stop>), Fatal> {
         let step = seen.step;
         let flags = self.spec.settings.flags;
-        let perceived = scene.stage1();
         let mut marked = seen.raw.clone();
         if flags.set_of_marks {
             let text = scene.cache.text_mask.clone().flatten();
-            segments::draw_marks(&mut marked, perceived, STAGE1_QUERY, text.as_deref());
+            segments::draw_marks(&mut marked, scene.stage1(), STAGE1_QUERY, text.as_deref());
         }
         let view = self.encode(&marked, &format!("{}/skill_selection", step_dir(step)))?;
+        if flags.set_of_marks {
+            scene.cache.marked.insert(STAGE1_QUERY.to_string(), marked);
+        }
+        let scene: &Scene = scene;
+        let perceived = scene.stage1();
         let history = self.memory.view(
             self.spec.settings.memory.history_steps,
             self.spec.settings.memory.history_images,
