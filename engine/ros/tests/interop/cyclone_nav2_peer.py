@@ -1,0 +1,405 @@
+#!/usr/bin/env python3
+"""A Nav2 robot on an independent DDS implementation (Eclipse Cyclone DDS, PyPI `cyclonedds`).
+
+It speaks ROS 2 on the wire the way `rmw_cyclonedds_cpp` does, without any ROS installation:
+standard DDS type names (`sensor_msgs::msg::dds_::Image_`,
+`nav2_msgs::action::dds_::NavigateToPose_SendGoal_Request_`, ...), topic names with the `rt/`,
+`rq/...Request` and `rr/...Reply` prefixes, XCDR1 (classic CDR, as ROS 2 uses), and the
+Cyclone request header (client guid + sequence number, 16 bytes before the payload of every
+service request and reply).
+
+It publishes a 640x480 `bgr8` colour image, a `16UC1` depth image, camera_info, `/tf`
+(map -> odom -> base_link) and `/tf_static` (base_link -> camera optical frame), and serves the
+`/navigate_to_pose` action (send_goal, get_result, feedback, status). When a goal has been
+answered it checks the goal's pose and frame_id against what it was told to expect, prints one
+line `PEER_REPORT {json}` and exits 0 when everything matched, 1 when not, 2 when no goal came.
+
+Usage: cyclone_nav2_peer.py CONFIG_JSON   (keys: see `main`). DDS traffic stays on loopback:
+the configuration names interface `lo`, disables multicast and has 127.0.0.1 as its only peer.
+Run it only inside a private network namespace (`unshare -n`), as the tests do.
+"""
+
+import json
+import math
+import os
+import sys
+import time
+from dataclasses import dataclass, field
+
+LOOPBACK_ONLY = """<CycloneDDS><Domain Id="any">
+  <General>
+    <Interfaces><NetworkInterface name="lo"/></Interfaces>
+    <AllowMulticast>false</AllowMulticast>
+  </General>
+  <Discovery>
+    <ParticipantIndex>auto</ParticipantIndex>
+    <MaxAutoParticipantIndex>20</MaxAutoParticipantIndex>
+    <Peers><Peer Address="127.0.0.1"/></Peers>
+  </Discovery>
+</Domain></CycloneDDS>"""
+os.environ["CYCLONEDDS_URI"] = LOOPBACK_ONLY
+
+from cyclonedds.core import Policy, Qos  # noqa: E402
+from cyclonedds.domain import DomainParticipant  # noqa: E402
+from cyclonedds.idl import IdlStruct  # noqa: E402
+from cyclonedds.idl.types import array, float32, float64, int8, int16, int32, int64  # noqa: E402
+from cyclonedds.idl.types import sequence, uint8, uint16, uint32, uint64  # noqa: E402
+from cyclonedds.pub import DataWriter  # noqa: E402
+from cyclonedds.sub import DataReader  # noqa: E402
+from cyclonedds.topic import Topic  # noqa: E402
+from cyclonedds.util import duration  # noqa: E402
+from cyclonedds.idl import _machinery  # noqa: E402
+
+# cyclonedds-python packs a uint8[] element by element (~0.2 s for a 640x480 image); a camera
+# must do better. Same bytes on the wire: a uint32 length, then the octets.
+_pack_seq = _machinery.PlainCdrV2SequenceOfPrimitiveMachine.serialize
+
+
+def _pack_octets(self, buffer, value, *args, **kwargs):
+    if self.size == 1 and isinstance(value, (bytes, bytearray)):
+        buffer.align(4)
+        buffer.write("I", 4, len(value))
+        buffer.write_bytes(bytes(value))
+        return
+    _pack_seq(self, buffer, value, *args, **kwargs)
+
+
+_machinery.PlainCdrV2SequenceOfPrimitiveMachine.serialize = _pack_octets
+
+
+# ─────────────── ROS 2 types, as rosidl generates them for DDS (field order matters) ───────────────
+
+@dataclass
+class Time(IdlStruct, typename="builtin_interfaces::msg::dds_::Time_"):
+    sec: int32
+    nanosec: uint32
+
+
+@dataclass
+class Duration(IdlStruct, typename="builtin_interfaces::msg::dds_::Duration_"):
+    sec: int32
+    nanosec: uint32
+
+
+@dataclass
+class Header(IdlStruct, typename="std_msgs::msg::dds_::Header_"):
+    stamp: Time
+    frame_id: str
+
+
+@dataclass
+class Point(IdlStruct, typename="geometry_msgs::msg::dds_::Point_"):
+    x: float64
+    y: float64
+    z: float64
+
+
+@dataclass
+class Vector3(IdlStruct, typename="geometry_msgs::msg::dds_::Vector3_"):
+    x: float64
+    y: float64
+    z: float64
+
+
+@dataclass
+class Quaternion(IdlStruct, typename="geometry_msgs::msg::dds_::Quaternion_"):
+    x: float64
+    y: float64
+    z: float64
+    w: float64
+
+
+@dataclass
+class Pose(IdlStruct, typename="geometry_msgs::msg::dds_::Pose_"):
+    position: Point
+    orientation: Quaternion
+
+
+@dataclass
+class PoseStamped(IdlStruct, typename="geometry_msgs::msg::dds_::PoseStamped_"):
+    header: Header
+    pose: Pose
+
+
+@dataclass
+class Transform(IdlStruct, typename="geometry_msgs::msg::dds_::Transform_"):
+    translation: Vector3
+    rotation: Quaternion
+
+
+@dataclass
+class TransformStamped(IdlStruct, typename="geometry_msgs::msg::dds_::TransformStamped_"):
+    header: Header
+    child_frame_id: str
+    transform: Transform
+
+
+@dataclass
+class TFMessage(IdlStruct, typename="tf2_msgs::msg::dds_::TFMessage_"):
+    transforms: sequence[TransformStamped]
+
+
+@dataclass
+class Image(IdlStruct, typename="sensor_msgs::msg::dds_::Image_"):
+    header: Header
+    height: uint32
+    width: uint32
+    encoding: str
+    is_bigendian: uint8
+    step: uint32
+    data: sequence[uint8]  # given as bytes (see _pack_octets)
+
+
+@dataclass
+class RegionOfInterest(IdlStruct, typename="sensor_msgs::msg::dds_::RegionOfInterest_"):
+    x_offset: uint32
+    y_offset: uint32
+    height: uint32
+    width: uint32
+    do_rectify: bool
+
+
+@dataclass
+class CameraInfo(IdlStruct, typename="sensor_msgs::msg::dds_::CameraInfo_"):
+    header: Header
+    height: uint32
+    width: uint32
+    distortion_model: str
+    d: sequence[float64]
+    k: array[float64, 9]
+    r: array[float64, 9]
+    p: array[float64, 12]
+    binning_x: uint32
+    binning_y: uint32
+    roi: RegionOfInterest
+
+
+@dataclass
+class UUID(IdlStruct, typename="unique_identifier_msgs::msg::dds_::UUID_"):
+    uuid: array[uint8, 16]
+
+
+@dataclass
+class GoalInfo(IdlStruct, typename="action_msgs::msg::dds_::GoalInfo_"):
+    goal_id: UUID
+    stamp: Time
+
+
+@dataclass
+class GoalStatus(IdlStruct, typename="action_msgs::msg::dds_::GoalStatus_"):
+    goal_info: GoalInfo
+    status: int8
+
+
+@dataclass
+class GoalStatusArray(IdlStruct, typename="action_msgs::msg::dds_::GoalStatusArray_"):
+    status_list: sequence[GoalStatus]
+
+
+# rmw_cyclonedds_cpp writes a request header before every request and reply payload:
+# struct { uint64 guid; int64 seq; } (the client's guid and the request's sequence number);
+# the server copies it into the reply so the client can match it.
+
+@dataclass
+class SendGoalRequest(IdlStruct, typename="nav2_msgs::action::dds_::NavigateToPose_SendGoal_Request_"):
+    client_guid: uint64
+    seq: int64
+    goal_id: UUID
+    pose: PoseStamped
+    behavior_tree: str
+
+
+@dataclass
+class SendGoalResponse(IdlStruct, typename="nav2_msgs::action::dds_::NavigateToPose_SendGoal_Response_"):
+    client_guid: uint64
+    seq: int64
+    accepted: bool
+    stamp: Time
+
+
+@dataclass
+class GetResultRequest(IdlStruct, typename="nav2_msgs::action::dds_::NavigateToPose_GetResult_Request_"):
+    client_guid: uint64
+    seq: int64
+    goal_id: UUID
+
+
+@dataclass
+class GetResultResponse(IdlStruct, typename="nav2_msgs::action::dds_::NavigateToPose_GetResult_Response_"):
+    client_guid: uint64
+    seq: int64
+    status: int8
+    error_code: uint16  # Jazzy's NavigateToPose result: uint16 error_code, string error_msg
+    error_msg: str
+
+
+@dataclass
+class Feedback(IdlStruct, typename="nav2_msgs::action::dds_::NavigateToPose_FeedbackMessage_"):
+    goal_id: UUID
+    current_pose: PoseStamped
+    navigation_time: Duration
+    estimated_time_remaining: Duration
+    number_of_recoveries: int16
+    distance_remaining: float32
+
+
+STATUS_EXECUTING = 2
+STATUS_SUCCEEDED = 4
+
+
+def now() -> Time:
+    t = time.time()
+    return Time(sec=int(t), nanosec=int((t - int(t)) * 1e9))
+
+
+def transform(parent: str, child: str, v, stamp: Time) -> TransformStamped:
+    x, y, z, qx, qy, qz, qw = v
+    return TransformStamped(
+        header=Header(stamp=stamp, frame_id=parent),
+        child_frame_id=child,
+        transform=Transform(Vector3(x, y, z), Quaternion(qx, qy, qz, qw)),
+    )
+
+
+def yaw_of(q: Quaternion) -> float:
+    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+
+
+def qos(reliable: bool, transient_local: bool = False, depth: int = 10) -> Qos:
+    return Qos(
+        Policy.Reliability.Reliable(duration(seconds=1)) if reliable else Policy.Reliability.BestEffort,
+        Policy.Durability.TransientLocal if transient_local else Policy.Durability.Volatile,
+        Policy.History.KeepLast(depth),
+        Policy.DataRepresentation(use_cdrv0_representation=True),
+    )
+
+
+def main() -> int:
+    cfg = json.loads(sys.argv[1])
+    domain = int(cfg["domain"])
+    w, h = int(cfg.get("width", 640)), int(cfg.get("height", 480))
+    cam_frame = cfg.get("camera_frame", "camera_color_optical_frame")
+    expect = cfg["expect_goal"]
+    deadline = time.time() + float(cfg.get("timeout_secs", 60))
+
+    dp = DomainParticipant(domain)
+
+    def writer(name, ty, q):
+        return DataWriter(dp, Topic(dp, name, ty, qos=q), qos=q)
+
+    def reader(name, ty, q):
+        return DataReader(dp, Topic(dp, name, ty, qos=q), qos=q)
+
+    sensor = qos(False, depth=2)
+    color_w = writer("rt/camera/color/image_raw", Image, sensor)
+    depth_w = writer("rt/camera/aligned_depth_to_color/image_raw", Image, sensor)
+    info_w = writer("rt/camera/color/camera_info", CameraInfo, sensor)
+    tf_w = writer("rt/tf", TFMessage, qos(True, depth=100))
+    tf_static_w = writer("rt/tf_static", TFMessage, qos(True, transient_local=True, depth=1))
+
+    svc = qos(True, depth=10)
+    goal_r = reader("rq/navigate_to_pose/_action/send_goalRequest", SendGoalRequest, svc)
+    goal_w = writer("rr/navigate_to_pose/_action/send_goalReply", SendGoalResponse, svc)
+    result_r = reader("rq/navigate_to_pose/_action/get_resultRequest", GetResultRequest, svc)
+    result_w = writer("rr/navigate_to_pose/_action/get_resultReply", GetResultResponse, svc)
+    feedback_w = writer("rt/navigate_to_pose/_action/feedback", Feedback, svc)
+    status_w = writer("rt/navigate_to_pose/_action/status", GoalStatusArray,
+                      qos(True, transient_local=True, depth=1))
+
+    # a still scene: B = x, G = y, R = 77; depth (1000 + (x + y) % 1000) mm, 0 (no return) at (0, 0)
+    bgr = bytes(b for y in range(h) for x in range(w) for b in (x % 256, y % 256, 77))
+    mm = bytearray()
+    for y in range(h):
+        for x in range(w):
+            mm += (0 if x == 0 and y == 0 else 1000 + (x + y) % 1000).to_bytes(2, "little")
+    depth_bytes = bytes(mm)
+    fx = fy = 500.0
+    cx, cy = (w - 1) / 2.0, (h - 1) / 2.0
+
+    tf_static_w.write(TFMessage([transform("base_link", cam_frame, cfg["base_camera"], now())]))
+    print("PEER up", flush=True)
+
+    goals = {}  # goal uuid bytes -> (status, goal request)
+    report = {"goal": None, "requests": []}
+    answered_result = None
+    next_pub = 0.0
+    while time.time() < deadline:
+        t = time.time()
+        if t >= next_pub:
+            next_pub = t + 0.1
+            stamp = now()
+            tf_w.write(TFMessage([
+                transform("map", "odom", cfg["map_odom"], stamp),
+                transform("odom", "base_link", cfg["odom_base"], stamp),
+            ]))
+            info_w.write(CameraInfo(
+                header=Header(stamp, cam_frame), height=h, width=w, distortion_model="plumb_bob",
+                d=[0.0] * 5, k=[fx, 0.0, cx, 0.0, fy, cy, 0.0, 0.0, 1.0],
+                r=[1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
+                p=[fx, 0.0, cx, 0.0, 0.0, fy, cy, 0.0, 0.0, 0.0, 1.0, 0.0],
+                binning_x=0, binning_y=0, roi=RegionOfInterest(0, 0, 0, 0, False),
+            ))
+            color_w.write(Image(Header(stamp, cam_frame), h, w, "bgr8", 0, w * 3, bgr))
+            depth_w.write(Image(Header(stamp, cam_frame), h, w, "16UC1", 0, w * 2, depth_bytes))
+
+        for req in goal_r.take(10):
+            key = bytes(req.goal_id.uuid)
+            p = req.pose
+            report["goal"] = {
+                "frame_id": p.header.frame_id,
+                "x": p.pose.position.x,
+                "y": p.pose.position.y,
+                "z": p.pose.position.z,
+                "yaw": yaw_of(p.pose.orientation),
+                "behavior_tree": req.behavior_tree,
+            }
+            report["requests"].append({"service": "send_goal", "guid": req.client_guid, "seq": req.seq})
+            goals[key] = req
+            stamp = now()
+            goal_w.write(SendGoalResponse(req.client_guid, req.seq, True, stamp))
+            info = GoalInfo(UUID(list(key)), stamp)
+            status_w.write(GoalStatusArray([GoalStatus(info, STATUS_EXECUTING)]))
+            feedback_w.write(Feedback(
+                goal_id=UUID(list(key)),
+                current_pose=PoseStamped(Header(stamp, "map"), p.pose),
+                navigation_time=Duration(0, 500_000_000),
+                estimated_time_remaining=Duration(1, 0),
+                number_of_recoveries=0,
+                distance_remaining=1.25,
+            ))
+            status_w.write(GoalStatusArray([GoalStatus(info, STATUS_SUCCEEDED)]))
+
+        for req in result_r.take(10):
+            key = bytes(req.goal_id.uuid)
+            report["requests"].append({"service": "get_result", "guid": req.client_guid, "seq": req.seq})
+            known = key in goals
+            result_w.write(GetResultResponse(req.client_guid, req.seq,
+                                             STATUS_SUCCEEDED if known else 0, 0, ""))
+            if known:
+                answered_result = time.time()
+
+        if answered_result is not None and time.time() - answered_result > 1.0:
+            break  # the reply had time to arrive; the client has what it needs
+        time.sleep(0.005)
+
+    g = report["goal"]
+    if g is None:
+        report["ok"] = False
+        report["why"] = "no NavigateToPose goal arrived"
+        print("PEER_REPORT " + json.dumps(report), flush=True)
+        return 2
+    checks = {
+        "frame_id": g["frame_id"] == expect["frame_id"],
+        "x": abs(g["x"] - expect["x"]) < 1e-9,
+        "y": abs(g["y"] - expect["y"]) < 1e-9,
+        "yaw": abs(g["yaw"] - expect["yaw"]) < 1e-9,
+        "result_requested": answered_result is not None,
+    }
+    report["checks"] = checks
+    report["ok"] = all(checks.values())
+    print("PEER_REPORT " + json.dumps(report), flush=True)
+    return 0 if report["ok"] else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
