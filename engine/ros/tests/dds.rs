@@ -444,3 +444,399 @@ fn a_succeeded_goal_journals_its_feedback() {
     assert!(o.success, "{o:?}");
     assert!(o.details.contains_key("feedback_count"), "{o:?}");
 }
+
+/// Runs `body` on its own link in a thread until the returned peer is dropped.
+fn serve_thread(
+    s: &Ros2Settings,
+    name: &'static str,
+    body: impl FnOnce(Link, Arc<AtomicBool>) + Send + 'static,
+) -> Peer {
+    let stop = Arc::new(AtomicBool::new(false));
+    let (sp, s) = (stop.clone(), s.clone());
+    let thread = std::thread::spawn(move || {
+        let l = Link::new(&s, name, "/").expect("peer link");
+        body(l, sp);
+    });
+    Peer {
+        stop,
+        thread: Some(thread),
+    }
+}
+
+type Shared<T> = Arc<std::sync::Mutex<Vec<T>>>;
+
+fn move_call(direction: &str, dx_m: f64, dy_m: f64) -> PrimitiveCall {
+    PrimitiveCall::MoveBaseRelative {
+        direction: direction.into(),
+        dx_m,
+        dy_m,
+    }
+}
+
+#[test]
+#[ignore = "opens DDS sockets: run by .ci/run under unshare -n"]
+fn move_base_relative_drives_the_nav2_behaviours() {
+    if !in_namespace() {
+        return;
+    }
+    let s = settings(20);
+    let spins: Shared<SpinGoal> = Arc::default();
+    let drives: Shared<(String, DriveOnHeadingGoal)> = Arc::default();
+    let (sg, dg) = (spins.clone(), drives.clone());
+    let _p = serve_thread(&s, "fake_behaviors", move |mut l, stop| {
+        let mut spin: Endpoint<SpinGoal, BehaviorResult, SpinFeedback> =
+            Endpoint::new(&mut l, "/spin", "nav2_msgs/action/Spin").expect("spin");
+        let mut drive: Endpoint<DriveOnHeadingGoal, BehaviorResult, DriveOnHeadingFeedback> =
+            Endpoint::new(
+                &mut l,
+                "/drive_on_heading",
+                "nav2_msgs/action/DriveOnHeading",
+            )
+            .expect("drive");
+        let mut backup: Endpoint<DriveOnHeadingGoal, BehaviorResult, DriveOnHeadingFeedback> =
+            Endpoint::new(&mut l, "/backup", "nav2_msgs/action/BackUp").expect("backup");
+        while !stop.load(Ordering::Relaxed) {
+            spin.poll(|g| {
+                sg.lock().expect("lock").push(g);
+                (GoalStatusEnum::Succeeded, BehaviorResult::default(), None)
+            });
+            drive.poll(|g| {
+                let mut d = dg.lock().expect("lock");
+                d.push(("drive".into(), g));
+                if d.len() == 1 {
+                    (GoalStatusEnum::Succeeded, BehaviorResult::default(), None)
+                } else {
+                    // the second drive meets an obstacle: Nav2's COLLISION_AHEAD
+                    let r = BehaviorResult {
+                        error_code: 704,
+                        error_msg: "collision ahead".into(),
+                        ..Default::default()
+                    };
+                    (GoalStatusEnum::Aborted, r, None)
+                }
+            });
+            backup.poll(|g| {
+                dg.lock().expect("lock").push(("backup".into(), g));
+                (GoalStatusEnum::Succeeded, BehaviorResult::default(), None)
+            });
+            std::thread::sleep(Duration::from_millis(2));
+        }
+    });
+    let mut b = backend(&s);
+    // left: turn a quarter, then drive 0.5 m
+    let o = b.execute(&move_call("left", 0.0, 0.5));
+    assert!(o.success, "{o:?}");
+    assert_eq!(o.details.get("moved_m").and_then(|v| v.as_f64()), Some(0.5));
+    {
+        let sp = spins.lock().expect("lock");
+        assert_eq!(sp.len(), 1);
+        assert!((f64::from(sp[0].target_yaw) - std::f64::consts::FRAC_PI_2).abs() < 1e-6);
+        let d = drives.lock().expect("lock");
+        assert_eq!(d.len(), 1);
+        assert_eq!(d[0].0, "drive");
+        assert!((d[0].1.target.x - 0.5).abs() < 1e-12 && d[0].1.target.y == 0.0);
+        assert!((f64::from(d[0].1.speed) - 0.2).abs() < 1e-6);
+        assert!(d[0].1.time_allowance.sec > 0);
+    }
+    // straight back: BackUp with a negative x, no turn
+    let o = b.execute(&move_call("backward", -0.3, 0.0));
+    assert!(o.success, "{o:?}");
+    assert_eq!(spins.lock().expect("lock").len(), 1, "no spin to back up");
+    {
+        let d = drives.lock().expect("lock");
+        assert_eq!(d[1].0, "backup");
+        assert!((d[1].1.target.x + 0.3).abs() < 1e-12);
+    }
+    // forward into an obstacle: a recorded collision with its Nav2 code
+    let o = b.execute(&move_call("forward", 0.4, 0.0));
+    assert!(!o.success);
+    assert_eq!(o.failure, Some(FailureKind::Collision));
+    assert_eq!(
+        o.details.get("nav2_error_code").and_then(|v| v.as_u64()),
+        Some(704)
+    );
+    assert!(o.reason.unwrap_or_default().contains("collision ahead"));
+    // a step longer than a metre is refused before anything is sent
+    let o = b.execute(&move_call("forward", 2.0, 0.0));
+    assert_eq!(o.failure, Some(FailureKind::InvalidCall));
+    assert_eq!(drives.lock().expect("lock").len(), 3);
+}
+
+#[test]
+#[ignore = "opens DDS sockets: run by .ci/run under unshare -n"]
+fn move_base_relative_by_cmd_vel_publishes_a_timed_twist() {
+    if !in_namespace() {
+        return;
+    }
+    let mut s = settings(21);
+    s.move_base = bumble_bundle::ros2::MoveBaseMode::CmdVel;
+    let twists: Shared<Twist> = Arc::default();
+    let tw = twists.clone();
+    let _p = serve_thread(&s, "fake_base", move |mut l, stop| {
+        let sub = sensors::subscribe::<Twist>(
+            &mut l,
+            "/cmd_vel",
+            "geometry_msgs",
+            "Twist",
+            &link::reliable(100),
+        )
+        .expect("sub");
+        while !stop.load(Ordering::Relaxed) {
+            while let Ok(Some((t, _))) = sub.take() {
+                tw.lock().expect("lock").push(t);
+            }
+            std::thread::sleep(Duration::from_millis(2));
+        }
+    });
+    let mut b = backend(&s);
+    let o = b.execute(&move_call("left", 0.0, 0.1));
+    assert!(o.success, "{o:?}");
+    std::thread::sleep(Duration::from_millis(500));
+    let t = twists.lock().expect("lock");
+    // 0.1 m at 0.2 m/s: half a second of 0.2 m/s sideways at 20 Hz, then a stop
+    assert!(t.len() >= 5, "{} twists", t.len());
+    let moving = &t[..t.len() - 1];
+    assert!(
+        moving
+            .iter()
+            .all(|m| (m.linear.y - 0.2).abs() < 1e-12 && m.linear.x.abs() < 1e-12),
+        "{moving:?}"
+    );
+    assert_eq!(
+        t.last().copied(),
+        Some(Twist::default()),
+        "ends with a stop"
+    );
+}
+
+#[test]
+#[ignore = "opens DDS sockets: run by .ci/run under unshare -n"]
+fn a_cmd_vel_without_subscriber_is_a_recorded_failure() {
+    if !in_namespace() {
+        return;
+    }
+    let mut s = settings(22);
+    s.move_base = bumble_bundle::ros2::MoveBaseMode::CmdVel;
+    s.timeouts.discovery_secs = 1.0;
+    let mut b = backend(&s);
+    let o = b.execute(&move_call("forward", 0.1, 0.0));
+    assert!(!o.success);
+    let r = o.reason.unwrap_or_default();
+    assert!(
+        r.contains("/cmd_vel") && r.contains("ROS_DOMAIN_ID=22"),
+        "{r}"
+    );
+}
+
+fn bind(s: &mut Ros2Settings, primitive: &str, kind: &str, name: &str, ty: &str, data: &str) {
+    let b: bumble_bundle::ros2::Binding = serde_json::from_value(serde_json::json!({
+        "kind": kind, "name": name, "type": ty, "fields": {"data": data},
+    }))
+    .expect("binding");
+    s.bindings.insert(primitive.into(), b);
+}
+
+#[test]
+#[ignore = "opens DDS sockets: run by .ci/run under unshare -n"]
+fn a_generic_topic_binding_publishes_the_rendered_template() {
+    if !in_namespace() {
+        return;
+    }
+    let mut s = settings(23);
+    bind(
+        &mut s,
+        "set_state",
+        "topic",
+        "/lights",
+        "std_msgs/msg/String",
+        "{{ key }}={{ value }}",
+    );
+    let got: Shared<String> = Arc::default();
+    let g = got.clone();
+    let _p = serve_thread(&s, "fake_lights", move |mut l, stop| {
+        let sub = sensors::subscribe::<StringMsg>(
+            &mut l,
+            "/lights",
+            "std_msgs",
+            "String",
+            &link::reliable(10),
+        )
+        .expect("sub");
+        while !stop.load(Ordering::Relaxed) {
+            while let Ok(Some((m, _))) = sub.take() {
+                g.lock().expect("lock").push(m.data);
+            }
+            std::thread::sleep(Duration::from_millis(2));
+        }
+    });
+    let mut b = backend(&s);
+    let o = b.execute(&PrimitiveCall::SetState {
+        key: "lamp".into(),
+        value: "on".into(),
+    });
+    assert!(o.success, "{o:?}");
+    let end = std::time::Instant::now() + Duration::from_secs(3);
+    while got.lock().expect("lock").is_empty() && std::time::Instant::now() < end {
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    assert_eq!(*got.lock().expect("lock"), vec!["lamp=on".to_string()]);
+}
+
+/// A `std_srvs/Trigger` server at `name` answering with `reply` (None: never answers).
+fn trigger_server(s: &Ros2Settings, name: &'static str, reply: Option<TriggerResponse>) -> Peer {
+    serve_thread(s, "fake_trigger", move |mut l, stop| {
+        let mapping = l.mapping();
+        let server: ros2_client::Server<Empty, TriggerResponse> = l
+            .node
+            .create_server(
+                mapping,
+                &link::ros_name(name).expect("name"),
+                &srv_type("std_srvs", "Trigger"),
+                link::reliable(10),
+                link::reliable(10),
+            )
+            .expect("server");
+        while !stop.load(Ordering::Relaxed) {
+            while let Ok(Some((id, _))) = server.receive_request() {
+                if let Some(r) = &reply {
+                    let _ = server.send_response(id, r.clone());
+                }
+            }
+            std::thread::sleep(Duration::from_millis(2));
+        }
+    })
+}
+
+#[test]
+#[ignore = "opens DDS sockets: run by .ci/run under unshare -n"]
+fn a_generic_service_binding_reports_the_reply() {
+    if !in_namespace() {
+        return;
+    }
+    let mut s = settings(24);
+    bind(
+        &mut s,
+        "open_door",
+        "service",
+        "/door/open",
+        "std_srvs/srv/Trigger",
+        "",
+    );
+    let _p = trigger_server(
+        &s,
+        "/door/open",
+        Some(TriggerResponse {
+            success: false,
+            message: "the door is locked".into(),
+        }),
+    );
+    let mut b = backend(&s);
+    let o = b.execute(&PrimitiveCall::OpenDoor {
+        side: bumble_core::Side::Left,
+    });
+    assert!(!o.success);
+    assert!(
+        o.reason.unwrap_or_default().contains("the door is locked"),
+        "the robot's message reaches the VLM"
+    );
+}
+
+#[test]
+#[ignore = "opens DDS sockets: run by .ci/run under unshare -n"]
+fn a_silent_service_is_a_timeout_not_a_hang() {
+    if !in_namespace() {
+        return;
+    }
+    let mut s = settings(25);
+    s.timeouts.service_secs = 1.0;
+    bind(
+        &mut s,
+        "open_door",
+        "service",
+        "/door/open",
+        "std_srvs/srv/Trigger",
+        "",
+    );
+    let _p = trigger_server(&s, "/door/open", None);
+    let mut b = backend(&s);
+    let o = b.execute(&PrimitiveCall::OpenDoor {
+        side: bumble_core::Side::Right,
+    });
+    assert!(!o.success);
+    assert_eq!(
+        o.details.get("ros_error").and_then(|v| v.as_str()),
+        Some("timeout")
+    );
+    let r = o.reason.unwrap_or_default();
+    assert!(r.contains("/door/open did not reply within 1 s"), "{r}");
+    assert!(r.contains("RMW"), "names the usual cause: {r}");
+}
+
+#[test]
+#[ignore = "opens DDS sockets: run by .ci/run under unshare -n"]
+fn a_goal_without_result_is_cancelled_at_the_timeout() {
+    if !in_namespace() {
+        return;
+    }
+    let mut s = settings(26);
+    s.timeouts.navigation_secs = 2.0;
+    let cancels: Shared<()> = Arc::default();
+    let c = cancels.clone();
+    // a Nav2 that accepts every goal and never finishes one
+    let _p = serve_thread(&s, "stuck_nav2", move |mut l, stop| {
+        let mapping = l.mapping();
+        let server: ros2_client::action::ActionServer<
+            NavigateToPoseGoal,
+            NavigateToPoseResult,
+            NavigateToPoseFeedback,
+        > = l
+            .node
+            .create_action_server(
+                mapping,
+                &link::ros_name("/navigate_to_pose").expect("name"),
+                &action_type("nav2_msgs", "NavigateToPose"),
+                link::action_server_qos(),
+            )
+            .expect("server");
+        while !stop.load(Ordering::Relaxed) {
+            while let Ok(Some((req, _))) = server.receive_goal() {
+                let _ = server.send_goal_response(
+                    req,
+                    ros2_client::action::SendGoalResponse {
+                        accepted: true,
+                        stamp: ros2_client::builtin_interfaces::Time::now(),
+                    },
+                );
+            }
+            while let Ok(Some(_)) = server.receive_result_request() {}
+            while let Ok(Some((req, _))) = server.receive_cancel_request() {
+                c.lock().expect("lock").push(());
+                let _ = server.send_cancel_response(
+                    req,
+                    ros2_client::action_msgs::CancelGoalResponse {
+                        return_code: ros2_client::action_msgs::CancelGoalResponseEnum::None,
+                        goals_canceling: Vec::new(),
+                    },
+                );
+            }
+            std::thread::sleep(Duration::from_millis(2));
+        }
+    });
+    let mut b = backend(&s);
+    let o = b.execute(&nav_call());
+    assert!(!o.success);
+    assert_eq!(
+        o.details.get("ros_error").and_then(|v| v.as_str()),
+        Some("timeout")
+    );
+    let r = o.reason.unwrap_or_default();
+    assert!(
+        r.contains("gave no result within 2 s") && r.contains("cancelled"),
+        "{r}"
+    );
+    assert_eq!(
+        cancels.lock().expect("lock").len(),
+        1,
+        "the goal was cancelled on the robot"
+    );
+}
