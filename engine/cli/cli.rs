@@ -213,6 +213,29 @@ pub enum Command {
     /// Long-term memory (memory.d/): lessons from flagged mistakes.
     #[command(subcommand)]
     Memory(MemoryCommand),
+    /// Convert a finished trace to other formats (MCAP for Foxglove).
+    #[command(subcommand)]
+    Export(ExportCommand),
+}
+
+/// `bumble export …`
+#[derive(Debug, Subcommand)]
+pub enum ExportCommand {
+    /// A trace folder as MCAP with ROS 2 message encodings (camera images as
+    /// sensor_msgs/CompressedImage, the pose as /tf and geometry_msgs/PoseStamped, decisions and
+    /// outcomes as JSON channels), for Foxglove. A trace of a killed trial exports what it has
+    /// and says what is missing. Exit 0 when written, 2 when TRACE is not a trace.
+    Mcap {
+        /// The trace folder (`bumble run --out DIR`).
+        #[arg(value_name = "TRACE")]
+        trace: PathBuf,
+        /// The MCAP file to write (overwritten).
+        #[arg(long)]
+        out: PathBuf,
+        /// Output format of the summary.
+        #[arg(long, value_enum, default_value_t = Format::Human)]
+        format: Format,
+    },
 }
 
 /// `bumble run` flags.

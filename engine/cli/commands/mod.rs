@@ -1,6 +1,7 @@
 //! One module per command; `dispatch` routes a parsed command to it.
 
 pub mod eval;
+pub mod export;
 pub mod lint;
 pub mod memory;
 pub mod route;
@@ -11,7 +12,7 @@ pub mod serve;
 pub mod sim;
 pub mod tasks;
 
-use crate::cli::{Command, DatasetCommand, MemoryCommand, SimCommand};
+use crate::cli::{Command, DatasetCommand, ExportCommand, MemoryCommand, SimCommand};
 use std::process::ExitCode;
 
 /// Runs a parsed command.
@@ -147,6 +148,9 @@ pub fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
             out: f.out,
             format: f.format,
         }),
+        Command::Export(ExportCommand::Mcap { trace, out, format }) => {
+            export::mcap(&trace, &out, format)
+        }
         Command::Dataset(DatasetCommand::Build {
             bundle,
             suite,

@@ -8,6 +8,7 @@
 //! - [`call`]: actions and services with discovery and deadlines.
 //! - [`backend`]: [`RosBackend`], a [`bumble_core::RobotBackend`] on Nav2 + `bumble_interfaces`.
 //! - [`serve`]: the simulator as a ROS 2 robot.
+//! - [`mcap_export`]: a trace folder as MCAP with ROS 2 encodings (`bumble export mcap`).
 //! - [`nav2`]: Nav2 error codes ↔ bumble's failure kinds.
 //!
 //! Every DDS test runs in a private network namespace (see [`net::private_namespace`]).
@@ -19,6 +20,7 @@ pub mod convert;
 pub mod gsam_server;
 pub mod judge;
 pub mod link;
+pub mod mcap_export;
 pub mod msg;
 pub mod nav2;
 pub mod net;

@@ -330,6 +330,18 @@ pub struct Image {
     pub data: Vec<u8>,
 }
 
+/// `sensor_msgs/CompressedImage`.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct CompressedImage {
+    /// Stamp and optical frame.
+    pub header: Header,
+    /// `png` or `jpeg` (image_transport also writes e.g. `rgb8; jpeg compressed bgr8`).
+    pub format: String,
+    /// The encoded image.
+    #[serde(with = "serde_bytes_vec")]
+    pub data: Vec<u8>,
+}
+
 /// `sensor_msgs/RegionOfInterest`.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 pub struct RegionOfInterest {
@@ -652,6 +664,7 @@ message!(
     Twist,
     TfMessage,
     Image,
+    CompressedImage,
     RegionOfInterest,
     CameraInfo,
     MapMetaData,

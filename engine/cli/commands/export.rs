@@ -1,0 +1,40 @@
+//! `bumble export mcap TRACE --out FILE`: a trace as MCAP (see `bumble_ros::mcap_export`).
+
+use crate::cli::{ExitError, Format, exit};
+use std::path::Path;
+use std::process::ExitCode;
+
+/// Writes the MCAP file and prints what it holds; warnings (a partial trace) go to stderr.
+pub fn mcap(trace: &Path, out: &Path, format: Format) -> anyhow::Result<ExitCode> {
+    let e = bumble_ros::mcap_export::export(trace, out).map_err(|e| {
+        anyhow::Error::new(ExitError {
+            code: exit::USAGE,
+            message: e.0,
+        })
+    })?;
+    for w in &e.warnings {
+        eprintln!("warning: {w}");
+    }
+    match format {
+        Format::Json => println!("{}", serde_json::to_string_pretty(&e)?),
+        Format::Human => {
+            let total: u64 = e.messages.values().sum();
+            println!(
+                "wrote {}: {total} messages over {:.1} s from {} journal lines{}",
+                e.out.display(),
+                e.duration_ms as f64 / 1000.0,
+                e.journal_lines,
+                if e.complete {
+                    ""
+                } else {
+                    " (partial trace: see the warnings above)"
+                }
+            );
+            for (topic, n) in &e.messages {
+                println!("  {topic:<40} {n}");
+            }
+            println!("open it in Foxglove (File → Open local file) to play the trial back");
+        }
+    }
+    Ok(ExitCode::from(exit::SUCCESS))
+}
