@@ -2401,7 +2401,14 @@ fn check_ros2(parsed: &Parsed, sources: &Sources, diags: &mut Vec<Diagnostic>) {
             Diagnostic::error(
                 codes::ROS2_SETTING,
                 &m.file,
-                value_pos(tx, p.key, rline),
+                // the enclosing keys first (`bindings:` → `pick:`), then the key in them
+                value_pos(
+                    tx,
+                    p.key,
+                    p.within.iter().fold(rline, |line, k| {
+                        find_key(tx, k, line).map_or(line, |(l, _)| l)
+                    }),
+                ),
                 p.message,
             )
             .hint(p.hint),

@@ -425,6 +425,9 @@ pub struct Problem {
     pub message: String,
     /// How to fix it.
     pub hint: String,
+    /// The keys enclosing `key` (`["bindings", "pick"]`), outermost first; empty when `key`
+    /// is unique in the section.
+    pub within: Vec<String>,
 }
 
 /// The primitives a `bindings:` entry may name.
@@ -440,6 +443,7 @@ pub fn lint(s: &Ros2Settings) -> Vec<Problem> {
                 key,
                 message: format!("ros2 {what} `{value}` is not a valid ROS name: it {e}"),
                 hint: "ROS names are `/`-separated tokens of letters, digits and `_`, e.g. /camera/color/image_raw".into(),
+within: Vec::new(),
             });
         }
     };
@@ -473,6 +477,7 @@ pub fn lint(s: &Ros2Settings) -> Vec<Problem> {
             key: "node_name",
             message: format!("ros2 node_name `{}` is not a valid node name", s.node_name),
             hint: "one token of letters, digits and `_`, e.g. bumble".into(),
+            within: Vec::new(),
         });
     }
     if !s.namespace.starts_with('/')
@@ -485,6 +490,7 @@ pub fn lint(s: &Ros2Settings) -> Vec<Problem> {
                 s.namespace
             ),
             hint: "e.g. namespace: / or namespace: /robot1".into(),
+            within: Vec::new(),
         });
     }
     for (key, v) in [
@@ -499,6 +505,7 @@ pub fn lint(s: &Ros2Settings) -> Vec<Problem> {
                     "ros2 frame `{v}` must be a non-empty frame id without a leading `/`"
                 ),
                 hint: "REP-105 names: map, odom, base_link".into(),
+                within: Vec::new(),
             });
         }
     }
@@ -518,6 +525,7 @@ pub fn lint(s: &Ros2Settings) -> Vec<Problem> {
                     "ros2 timeouts.{key} must be a positive number of seconds, got {v}"
                 ),
                 hint: "e.g. discovery_secs: 10".into(),
+                within: Vec::new(),
             });
         }
     }
@@ -529,6 +537,7 @@ pub fn lint(s: &Ros2Settings) -> Vec<Problem> {
                 s.move_speed_mps
             ),
             hint: "e.g. move_speed_mps: 0.2".into(),
+            within: Vec::new(),
         });
     }
     if s.qos.sensor_depth == 0 {
@@ -536,6 +545,7 @@ pub fn lint(s: &Ros2Settings) -> Vec<Problem> {
             key: "sensor_depth",
             message: "ros2 qos.sensor_depth must be at least 1".into(),
             hint: "e.g. sensor_depth: 5".into(),
+            within: Vec::new(),
         });
     }
     for (floor, f) in &s.floors {
@@ -544,96 +554,118 @@ pub fn lint(s: &Ros2Settings) -> Vec<Problem> {
                 key: "map_url",
                 message: format!("ros2 floors.{floor}.map_url is empty"),
                 hint: "the map YAML path on the robot, e.g. /maps/floor2.yaml".into(),
+                within: Vec::new(),
             });
         }
     }
     for (prim, b) in &s.bindings {
-        if !BINDABLE_PRIMITIVES.contains(&prim.as_str()) {
-            out.push(Problem {
-                key: "bindings",
-                message: format!("ros2 bindings: `{prim}` is not a primitive that can be bound"),
-                hint: format!("bindable primitives: {}", BINDABLE_PRIMITIVES.join(", ")),
-            });
-        }
-        let what = match b.kind {
-            EndpointKind::Action => "action",
-            EndpointKind::Service => "service",
-            EndpointKind::Topic => "topic",
-        };
-        name("bindings", what, &b.name, &mut out);
-        let interface = INTERFACE_ACTIONS.iter().any(|(_, t)| *t == b.type_name);
-        let generic = GENERIC_TYPES.contains(&b.type_name.as_str());
-        if !(interface || generic) {
-            out.push(Problem {
-                key: "bindings",
-                message: format!(
-                    "ros2 bindings.{prim}: type `{}` is not supported",
-                    b.type_name
-                ),
-                hint: format!(
-                    "supported: the bumble_interfaces actions ({}) and {}",
-                    INTERFACE_ACTIONS
-                        .iter()
-                        .map(|(_, t)| *t)
-                        .collect::<Vec<_>>()
-                        .join(", "),
-                    GENERIC_TYPES.join(", ")
-                ),
-            });
-            continue;
-        }
-        let kind_ok = match b.kind {
-            EndpointKind::Action => b.type_name.contains("/action/"),
-            EndpointKind::Service => b.type_name.contains("/srv/"),
-            EndpointKind::Topic => b.type_name.contains("/msg/"),
-        };
-        if !kind_ok {
-            out.push(Problem {
-                key: "bindings",
-                message: format!(
-                    "ros2 bindings.{prim}: a {what} cannot have type `{}`",
-                    b.type_name
-                ),
-                hint: "actions have `pkg/action/T`, services `pkg/srv/T`, topics `pkg/msg/T`"
-                    .into(),
-            });
-        }
-        let allowed = generic_fields(&b.type_name);
-        for (field, template) in &b.fields {
-            if interface {
-                out.push(Problem {
-                    key: "fields",
-                    message: format!("ros2 bindings.{prim}: `{}` fills its goal itself; field `{field}` is not used", b.type_name),
-                    hint: "remove `fields:` for bumble_interfaces actions".into(),
-                });
-                break;
-            }
-            if !allowed.contains(&field.as_str()) {
-                out.push(Problem {
-                    key: "fields",
-                    message: format!(
-                        "ros2 bindings.{prim}: `{}` has no field `{field}`",
-                        b.type_name
-                    ),
-                    hint: if allowed.is_empty() {
-                        "this type has no fields".into()
-                    } else {
-                        format!("fields: {}", allowed.join(", "))
-                    },
-                });
-            }
-            if let Err(e) = minijinja::Environment::new().template_from_str(template) {
-                out.push(Problem {
-                    key: "fields",
-                    message: format!(
-                        "ros2 bindings.{prim}.fields.{field}: template does not parse: {e}"
-                    ),
-                    hint: "templates use the call's arguments, e.g. \"{{ value }}\"".into(),
-                });
-            }
+        let first = out.len();
+        check_binding(prim, b, &mut out);
+        for p in &mut out[first..] {
+            p.within = vec!["bindings".into(), prim.clone()];
         }
     }
     out
+}
+
+/// The problems of one `bindings:` entry (keys relative to the entry).
+fn check_binding(prim: &str, b: &Binding, out: &mut Vec<Problem>) {
+    let problem = |key: &'static str, message: String, hint: String| Problem {
+        key,
+        message,
+        hint,
+        within: Vec::new(),
+    };
+    if !BINDABLE_PRIMITIVES.contains(&prim) {
+        out.push(problem(
+            "kind",
+            format!("ros2 bindings: `{prim}` is not a primitive that can be bound"),
+            format!("bindable primitives: {}", BINDABLE_PRIMITIVES.join(", ")),
+        ));
+    }
+    let what = match b.kind {
+        EndpointKind::Action => "action",
+        EndpointKind::Service => "service",
+        EndpointKind::Topic => "topic",
+    };
+    if let Err(e) = check_ros_name(&b.name) {
+        out.push(problem(
+            "name",
+            format!("ros2 {what} `{}` is not a valid ROS name: it {e}", b.name),
+            "ROS names are `/`-separated tokens of letters, digits and `_`, e.g. /camera/color/image_raw".into(),
+        ));
+    }
+    let interface = INTERFACE_ACTIONS.iter().any(|(_, t)| *t == b.type_name);
+    let generic = GENERIC_TYPES.contains(&b.type_name.as_str());
+    if !(interface || generic) {
+        out.push(problem(
+            "type",
+            format!(
+                "ros2 bindings.{prim}: type `{}` is not supported",
+                b.type_name
+            ),
+            format!(
+                "supported: the bumble_interfaces actions ({}) and {}",
+                INTERFACE_ACTIONS
+                    .iter()
+                    .map(|(_, t)| *t)
+                    .collect::<Vec<_>>()
+                    .join(", "),
+                GENERIC_TYPES.join(", ")
+            ),
+        ));
+        return;
+    }
+    let kind_ok = match b.kind {
+        EndpointKind::Action => b.type_name.contains("/action/"),
+        EndpointKind::Service => b.type_name.contains("/srv/"),
+        EndpointKind::Topic => b.type_name.contains("/msg/"),
+    };
+    if !kind_ok {
+        out.push(problem(
+            "type",
+            format!(
+                "ros2 bindings.{prim}: a {what} cannot have type `{}`",
+                b.type_name
+            ),
+            "actions have `pkg/action/T`, services `pkg/srv/T`, topics `pkg/msg/T`".into(),
+        ));
+    }
+    let allowed = generic_fields(&b.type_name);
+    for (field, template) in &b.fields {
+        if interface {
+            out.push(problem(
+                "fields",
+                format!(
+                    "ros2 bindings.{prim}: `{}` fills its goal itself; field `{field}` is not used",
+                    b.type_name
+                ),
+                "remove `fields:` for bumble_interfaces actions".into(),
+            ));
+            break;
+        }
+        if !allowed.contains(&field.as_str()) {
+            out.push(problem(
+                "fields",
+                format!(
+                    "ros2 bindings.{prim}: `{}` has no field `{field}`",
+                    b.type_name
+                ),
+                if allowed.is_empty() {
+                    "this type has no fields".into()
+                } else {
+                    format!("fields: {}", allowed.join(", "))
+                },
+            ));
+        }
+        if let Err(e) = minijinja::Environment::new().template_from_str(template) {
+            out.push(problem(
+                "fields",
+                format!("ros2 bindings.{prim}.fields.{field}: template does not parse: {e}"),
+                "templates use the call's arguments, e.g. \"{{ value }}\"".into(),
+            ));
+        }
+    }
 }
 
 /// The fields of a generic binding type's message or request.
