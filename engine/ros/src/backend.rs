@@ -566,13 +566,11 @@ impl RosBackend {
         if !self.link.wait_until(self.discovery(), || {
             self.link.remote_readers(&link::dds_topic(&topic)) > 0
         }) {
-            return Outcome::fail(
-                FailureKind::Backend,
-                format!(
-                    "nobody subscribes to {topic} (geometry_msgs/msg/Twist) on ROS_DOMAIN_ID={}: is the base controller running?",
-                    self.link.domain_id
-                ),
-            );
+            // no base controller: the robot is not reachable (the trial ends, exit 3)
+            return Outcome::unreachable(format!(
+                "nobody subscribes to {topic} (geometry_msgs/msg/Twist) on ROS_DOMAIN_ID={}: is the base controller running?",
+                self.link.domain_id
+            ));
         }
         let Some(p) = &self.cmd_vel else {
             return Outcome::fail(FailureKind::Backend, "no cmd_vel publisher");
@@ -1062,14 +1060,11 @@ fn publish_once<M: serde::Serialize + std::fmt::Debug>(
     if !link.wait_until(discovery, || {
         link.remote_readers(&link::dds_topic(name)) > 0
     }) {
-        return Outcome::fail(
-            FailureKind::Backend,
-            format!(
-                "nobody subscribes to {name} on ROS_DOMAIN_ID={} after {:.0} s",
-                link.domain_id,
-                discovery.as_secs_f64()
-            ),
-        );
+        return Outcome::unreachable(format!(
+            "nobody subscribes to {name} on ROS_DOMAIN_ID={} after {:.0} s",
+            link.domain_id,
+            discovery.as_secs_f64()
+        ));
     }
     match p.publish(m) {
         Ok(()) => Outcome::ok(),

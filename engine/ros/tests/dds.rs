@@ -335,6 +335,7 @@ fn a_missing_action_server_is_a_recorded_failure() {
     let mut b = backend(&s);
     let o = b.execute(&nav_call());
     assert!(!o.success);
+    assert!(o.is_infrastructure(), "no Nav2 ends the trial (exit 3)");
     assert_eq!(o.failure, Some(FailureKind::Backend));
     let r = o.reason.unwrap_or_default();
     assert!(
@@ -404,6 +405,7 @@ fn a_rejected_goal_is_a_recorded_failure() {
     let mut b = backend(&s);
     let o = b.execute(&nav_call());
     assert!(!o.success);
+    assert!(!o.is_infrastructure(), "a rejection is the robot's answer");
     let r = o.reason.unwrap_or_default();
     assert!(r.contains("rejected"), "{r}");
 }
@@ -621,6 +623,7 @@ fn a_cmd_vel_without_subscriber_is_a_recorded_failure() {
     let mut b = backend(&s);
     let o = b.execute(&move_call("forward", 0.1, 0.0));
     assert!(!o.success);
+    assert!(o.is_infrastructure(), "no base controller ends the trial");
     let r = o.reason.unwrap_or_default();
     assert!(
         r.contains("/cmd_vel") && r.contains("ROS_DOMAIN_ID=22"),
@@ -763,6 +766,10 @@ fn a_silent_service_is_a_timeout_not_a_hang() {
         side: bumble_core::Side::Right,
     });
     assert!(!o.success);
+    assert!(
+        o.is_infrastructure(),
+        "a robot that never answers ends the trial"
+    );
     assert_eq!(
         o.details.get("ros_error").and_then(|v| v.as_str()),
         Some("timeout")
@@ -825,6 +832,7 @@ fn a_goal_without_result_is_cancelled_at_the_timeout() {
     let mut b = backend(&s);
     let o = b.execute(&nav_call());
     assert!(!o.success);
+    assert!(o.is_infrastructure());
     assert_eq!(
         o.details.get("ros_error").and_then(|v| v.as_str()),
         Some("timeout")
