@@ -717,7 +717,8 @@ mod tests {
         );
         let p = lint(&s);
         let keys: Vec<&str> = p.iter().map(|p| p.key).collect();
-        assert_eq!(keys, ["color", "discovery_secs", "bindings"], "{p:?}");
+        assert_eq!(keys, ["color", "discovery_secs", "type"], "{p:?}");
         assert!(p[2].message.contains("std_msgs/msg/Float64"));
+        assert_eq!(p[2].within, ["bindings", "set_state"]);
     }
 }

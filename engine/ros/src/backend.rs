@@ -456,7 +456,7 @@ impl RosBackend {
                 let ty = "bumble_interfaces/action/NavigateNear";
                 if self.near.is_none() {
                     match call::action_client(&mut self.link, &name, ty) {
-                        Ok(c) => self.near = Some(c),
+                        Ok(c) => self.near = Some(call::settled(c)),
                         Err(e) => return Outcome::fail(FailureKind::Backend, e.0),
                     }
                 }
@@ -558,7 +558,7 @@ impl RosBackend {
                 "Twist",
                 &link::reliable(1),
             ) {
-                Ok(p) => self.cmd_vel = Some(p),
+                Ok(p) => self.cmd_vel = Some(call::settled(p)),
                 Err(e) => return Outcome::fail(FailureKind::Backend, e.0),
             }
         }
@@ -615,7 +615,7 @@ impl RosBackend {
             let name = self.s.actions.spin.clone();
             if self.spin.is_none() {
                 match behavior_client(&mut self.link, &name, "nav2_msgs/action/Spin", distro) {
-                    Ok(c) => self.spin = Some(c),
+                    Ok(c) => self.spin = Some(call::settled(c)),
                     Err(e) => return Outcome::fail(FailureKind::Backend, e.0),
                 }
             }
@@ -645,7 +645,7 @@ impl RosBackend {
         };
         if slot.is_none() {
             match behavior_client(&mut self.link, &name, ty, distro) {
-                Ok(c) => *slot = Some(c),
+                Ok(c) => *slot = Some(call::settled(c)),
                 Err(e) => return Outcome::fail(FailureKind::Backend, e.0),
             }
         }
@@ -774,7 +774,8 @@ impl RosBackend {
                 ));
             }
         };
-        self.endpoints.insert(primitive.to_string(), ep);
+        self.endpoints
+            .insert(primitive.to_string(), call::settled(ep));
         Ok(())
     }
 
@@ -969,7 +970,7 @@ impl RosBackend {
         let ty = "nav2_msgs/srv/LoadMap";
         if self.load_map.is_none() {
             match call::service_client(&mut self.link, &name, ty) {
-                Ok(c) => self.load_map = Some(c),
+                Ok(c) => self.load_map = Some(call::settled(c)),
                 Err(e) => return Err(Outcome::fail(FailureKind::Backend, e.0)),
             }
         }

@@ -54,6 +54,17 @@ pub fn missing_server(
     )
 }
 
+/// How long a new endpoint needs to match peers that were discovered before it existed. A
+/// request or message sent before that is lost (a reliable, volatile writer only delivers to
+/// matched readers), and `wait_action_server` / `wait_service` see the peer already there.
+pub const MATCH_PAUSE: Duration = Duration::from_millis(300);
+
+/// Returns `endpoint` after [`MATCH_PAUSE`]: for clients and publishers created on first use.
+pub fn settled<T>(endpoint: T) -> T {
+    std::thread::sleep(MATCH_PAUSE);
+    endpoint
+}
+
 /// Waits until an action server is discovered for `name`; after the first discovery pauses
 /// briefly so the server's reply writer matches too (a reply sent before it matched is lost).
 pub fn wait_action_server(
@@ -71,7 +82,7 @@ pub fn wait_action_server(
             link, "action", name, type_name, timeout,
         )));
     }
-    std::thread::sleep(Duration::from_millis(300));
+    std::thread::sleep(MATCH_PAUSE);
     Ok(())
 }
 
@@ -91,7 +102,7 @@ pub fn wait_service(
             link, "service", name, type_name, timeout,
         )));
     }
-    std::thread::sleep(Duration::from_millis(300));
+    std::thread::sleep(MATCH_PAUSE);
     Ok(())
 }
 
