@@ -20,7 +20,7 @@ vlm:
   temperature: 0.0
   max_tokens: 1024
   image_max_side_px: 1024
-  image_format: png
+  image_format: jpeg    # png: lossless but ~2.8 MB per camera-frame request with history
   image_detail: auto
   connect_timeout_secs: 10
   request_timeout_secs: 120

@@ -385,11 +385,13 @@ fn main() {
     );
     println!("| frame | size | segments | ms h=0 | ms h=5 | ms h=20 | MB h=0 | MB h=5 | MB h=20 |");
     println!("|---|---|---|---|---|---|---|---|---|");
-    let mut keys: Vec<(&str, u32, u32, u32)> = rows
-        .iter()
-        .map(|(c, _)| (c.frame, c.w, c.h, c.segments))
-        .collect();
-    keys.dedup();
+    let mut keys: Vec<(&str, u32, u32, u32)> = Vec::new();
+    for (c, _) in &rows {
+        let key = (c.frame, c.w, c.h, c.segments);
+        if !keys.contains(&key) {
+            keys.push(key);
+        }
+    }
     for (frame, w, h, segments) in keys {
         let cell = |history: u32, f: &dyn Fn(&Measured) -> String| {
             rows.iter()

@@ -83,6 +83,13 @@ struct ImageCheck {
     covered_px: usize,
 }
 
+/// The settings with lossless trace images: marks are found as the pixels that differ from
+/// the raw frame, which JPEG (the default format) would blur into every pixel.
+fn lossless(mut settings: Settings) -> Settings {
+    settings.vlm.image_format = "png".into();
+    settings
+}
+
 /// Compares every stage image of a trace with its step's raw frame and text mask.
 fn check_images(out: &Path, masks: &BTreeMap<u64, Mask>, what: &str) -> ImageCheck {
     let journal = std::fs::read_to_string(out.join("journal.jsonl")).unwrap();
@@ -164,7 +171,7 @@ async fn trial(
         building: bb.config.name.value.clone(),
         scene: task.scene.value.clone(),
         seed,
-        settings: Settings::resolve(bundle, variant).expect("variant"),
+        settings: lossless(Settings::resolve(bundle, variant).expect("variant")),
         max_steps: task.max_steps.unwrap_or(bundle.manifest.defaults.max_steps),
         out_dir: out.to_path_buf(),
         cancel: bumble_vlm::Cancel::new(),
@@ -303,7 +310,7 @@ async fn write_som_fixture() {
         building: "b1".into(),
         scene: task.scene.value.clone(),
         seed: 1,
-        settings: Settings::resolve(&bundle, "bumble").unwrap(),
+        settings: lossless(Settings::resolve(&bundle, "bumble").unwrap()),
         max_steps: 40,
         out_dir: out.clone(),
         cancel: bumble_vlm::Cancel::new(),

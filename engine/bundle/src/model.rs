@@ -220,7 +220,9 @@ impl VlmSettings {
         1024
     }
     fn image_format() -> String {
-        "png".into()
+        // JPEG keeps a camera frame with 3 history images under 1.5 MB (PNG: ~2.8 MB at
+        // 640x480) at ~2 ms an encode; see the step benchmark (engine/agent/benches/step.rs)
+        "jpeg".into()
     }
     fn image_detail() -> String {
         "auto".into()

@@ -101,8 +101,8 @@ async fn openai_provider_against_the_oracle_server() {
             Part::Text { .. } => None,
         })
         .collect();
-    // The default image_format is png: both images arrive as 8x6 PNGs.
-    assert_eq!(images, [(bumble_core::vlm::ImageMime::Png, 8, 6); 2]);
+    // The default image_format is jpeg: both images (a PNG and a JPEG) arrive as 8x6 JPEGs.
+    assert_eq!(images, [(bumble_core::vlm::ImageMime::Jpeg, 8, 6); 2]);
 
     // A final error of the answerer is a final error for the client, with its text.
     let mut lesson = request();
