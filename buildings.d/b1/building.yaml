@@ -14,15 +14,15 @@ landmarks:
   - { id: shower_room_1, floor: 1, pose: [19.5, 5.4, -1.571], image: landmarks/shower_room_1.png, room: shower room }
   - { id: storage_1, floor: 1, pose: [25.75, 5.4, -1.571], image: landmarks/storage_1.png, room: storage }
   - { id: kitchen_1, floor: 1, pose: [9.6, 10.2, 1.372], image: landmarks/kitchen_1.png, room: kitchen }
-  - { id: office_101, floor: 1, pose: [17.0, 11.0, 1.571], image: landmarks/office_101.png, room: office }
-  - { id: office_102, floor: 1, pose: [25.25, 11.0, 1.571], image: landmarks/office_102.png, room: office }
+  - { id: office_101, floor: 1, pose: [17.0, 11.0, 2.171], image: landmarks/office_101.png, room: office }
+  - { id: office_102, floor: 1, pose: [25.25, 11.0, 0.971], image: landmarks/office_102.png, room: office }
   - { id: elevator_1, floor: 1, pose: [2.9, 8.2, 1.371], image: landmarks/elevator_1.png, room: elevator lobby, elevator: main }
   - { id: corridor_w_2, floor: 2, pose: [7.5, 8.2, 0.0], image: landmarks/corridor_w_2.png, room: corridor }
   - { id: corridor_m_2, floor: 2, pose: [15.0, 8.2, 0.0], image: landmarks/corridor_m_2.png, room: corridor }
   - { id: corridor_e_2, floor: 2, pose: [23.0, 8.2, 0.0], image: landmarks/corridor_e_2.png, room: corridor }
   - { id: break_room_2, floor: 2, pose: [4.25, 5.4, -1.571], image: landmarks/break_room_2.png, room: break room }
-  - { id: office_201, floor: 2, pose: [11.5, 5.4, -1.571], image: landmarks/office_201.png, room: office }
-  - { id: office_202, floor: 2, pose: [18.5, 5.4, -1.571], image: landmarks/office_202.png, room: office }
+  - { id: office_201, floor: 2, pose: [11.5, 5.4, -0.971], image: landmarks/office_201.png, room: office }
+  - { id: office_202, floor: 2, pose: [18.5, 5.4, -2.171], image: landmarks/office_202.png, room: office }
   - { id: conference_room_2, floor: 2, pose: [25.75, 5.4, -1.571], image: landmarks/conference_room_2.png, room: conference room }
   - { id: kitchen_2, floor: 2, pose: [10.1, 10.2, 1.372], image: landmarks/kitchen_2.png, room: kitchen }
   - { id: lounge_2, floor: 2, pose: [18.0, 11.0, 1.571], image: landmarks/lounge_2.png, room: lounge }
@@ -31,9 +31,9 @@ landmarks:
   - { id: corridor_w_3, floor: 3, pose: [7.5, 8.2, 0.0], image: landmarks/corridor_w_3.png, room: corridor }
   - { id: corridor_m_3, floor: 3, pose: [15.0, 8.2, 0.0], image: landmarks/corridor_m_3.png, room: corridor }
   - { id: corridor_e_3, floor: 3, pose: [23.0, 8.2, 0.0], image: landmarks/corridor_e_3.png, room: corridor }
-  - { id: art_studio_3, floor: 3, pose: [5.0, 5.4, -1.571], image: landmarks/art_studio_3.png, room: art studio }
+  - { id: art_studio_3, floor: 3, pose: [5.0, 5.4, -0.971], image: landmarks/art_studio_3.png, room: art studio }
   - { id: office_301, floor: 3, pose: [12.5, 5.4, -1.571], image: landmarks/office_301.png, room: office }
-  - { id: office_302, floor: 3, pose: [19.5, 5.4, -1.571], image: landmarks/office_302.png, room: office }
+  - { id: office_302, floor: 3, pose: [19.5, 5.4, -2.171], image: landmarks/office_302.png, room: office }
   - { id: print_room_3, floor: 3, pose: [26.25, 5.4, -1.571], image: landmarks/print_room_3.png, room: print room }
   - { id: kitchen_3, floor: 3, pose: [9.6, 10.2, 1.372], image: landmarks/kitchen_3.png, room: kitchen }
   - { id: lounge_3, floor: 3, pose: [17.0, 11.0, 1.571], image: landmarks/lounge_3.png, room: lounge }

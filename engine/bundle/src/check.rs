@@ -1341,6 +1341,7 @@ fn check_building(
     }
 
     let mut landmarks: BTreeMap<&str, (i32, Pos)> = BTreeMap::new();
+    let mut hashes: Vec<(i32, &str, Pos, crate::imghash::DHash)> = Vec::new();
     for l in &bld.landmarks {
         let id = &l.id;
         if let Some((_, p)) = landmarks.get(id.value.as_str()) {
@@ -1419,16 +1420,22 @@ fn check_building(
             &bf.dir_rel,
             &l.image.value,
             diags,
-        ) {
-            check_image(
-                root,
-                file,
+        ) && check_image(
+            root,
+            file,
+            pos(&l.image),
+            &rel,
+            &format!("landmark `{}` image", id.value),
+            codes::LANDMARK_IMAGE,
+            diags,
+        ) && let Ok(img) = image::open(root.canonical.join(&rel))
+        {
+            hashes.push((
+                l.floor.value,
+                &id.value,
                 pos(&l.image),
-                &rel,
-                &format!("landmark `{}` image", id.value),
-                codes::LANDMARK_IMAGE,
-                diags,
-            );
+                crate::imghash::DHash::of(&img),
+            ));
         }
         if let Some(e) = &l.elevator
             && !elevators.contains_key(e.value.as_str())
@@ -1446,6 +1453,30 @@ fn check_building(
                 "elevators",
                 &known,
             ));
+        }
+    }
+
+    // goal images of one floor are shown side by side as tiles: they must look different
+    for (i, (fa, a, _, ha)) in hashes.iter().enumerate() {
+        for (fb, b, pb, hb) in hashes.iter().skip(i + 1) {
+            let d = ha.distance(hb);
+            if fa == fb && ha.near_duplicate(hb) {
+                diags.push(
+                    Diagnostic::warning(
+                        codes::LANDMARK_LOOKALIKE,
+                        file,
+                        *pb,
+                        format!(
+                            "the images of landmarks `{a}` and `{b}` (floor {fa}) are near-duplicates: their perceptual hashes differ in {d} of {} bits (fewer than {}) and their colours by {:.1} (less than {})",
+                            crate::imghash::HASH_BITS,
+                            crate::imghash::NEAR_DUPLICATE_BITS,
+                            ha.colour_distance(hb),
+                            crate::imghash::NEAR_DUPLICATE_COLOUR
+                        ),
+                    )
+                    .hint("a model picks a landmark by its tile: turn or move one of them to face what identifies the place (its door sign, its furniture, a window), then re-render with `bumble sim render-landmarks` or take a new photo"),
+                );
+            }
         }
     }
 
@@ -1779,7 +1810,7 @@ fn check_image(
     what: &str,
     code: &'static str,
     diags: &mut Vec<Diagnostic>,
-) {
+) -> bool {
     let shown = Root::display(rel);
     if !fsio::exists(root, rel) {
         diags.push(
@@ -1791,7 +1822,7 @@ fn check_image(
                 },
             ),
         );
-        return;
+        return false;
     }
     let abs = root.canonical.join(rel);
     let ok = image::ImageReader::open(&abs)
@@ -1799,16 +1830,19 @@ fn check_image(
         .ok()
         .and_then(|r| r.into_dimensions().ok());
     match ok {
-        Some((w, h)) if w > 0 && h > 0 => {}
-        _ => diags.push(
-            Diagnostic::error(
-                code,
-                file,
-                at,
-                format!("{what} `{shown}` is not a readable image"),
-            )
-            .hint("use a PNG or JPEG file"),
-        ),
+        Some((w, h)) if w > 0 && h > 0 => true,
+        _ => {
+            diags.push(
+                Diagnostic::error(
+                    code,
+                    file,
+                    at,
+                    format!("{what} `{shown}` is not a readable image"),
+                )
+                .hint("use a PNG or JPEG file"),
+            );
+            false
+        }
     }
 }
 

@@ -233,6 +233,8 @@ pub mod codes {
         IGNORED_FILE = "W004";
         /// An object no pose the robot fits at can reach with the arm.
         OBJECT_UNREACHABLE = "W005";
+        /// Two landmark images of one floor that look alike, so a model cannot tell their tiles apart: a 256-bit difference hash of the image's upper part fewer than 40 bits apart and an 8×6 colour thumbnail less than 3 (of 255) apart; thresholds chosen on the shipped renders (`cargo run -p bumble-bundle --example landmark_hashes`).
+        LANDMARK_LOOKALIKE = "W006";
         /// Checks that could not run (a floor whose map did not load: the positions on it).
         CHECKS_SKIPPED = "N001";
     }

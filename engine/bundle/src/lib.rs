@@ -8,6 +8,7 @@
 pub mod check;
 pub mod diag;
 pub mod fsio;
+pub mod imghash;
 pub mod layout;
 pub mod load;
 pub mod model;
