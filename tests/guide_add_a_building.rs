@@ -1,8 +1,15 @@
-//! Walks through route 1 of `docs/add-a-building.md` from scratch: a temporary bundle with the
-//! shipped skills and prompts and no building, the guide's files (every block that starts
-//! with `# file: PATH`), `bumble map --generate`, `bumble sim render-landmarks` (which must run
-//! while lint still reports the missing images), then `bumble lint` (0 errors, 0 warnings) and
-//! the guide's task with the oracle, which must succeed.
+//! Walks through both routes of `docs/add-a-building.md` from scratch, each in a temporary
+//! bundle with the shipped skills and prompts and no building.
+//!
+//! Route 1: the guide's files (every block that starts with `# file: PATH`),
+//! `bumble map --generate`, `bumble sim render-landmarks` (which must run while lint still
+//! reports the missing images), then `bumble lint` (0 errors, 0 warnings) and the guide's task
+//! with the oracle, which must succeed.
+//!
+//! Route 2: a real gmapping map (the Willow Garage floor of the shared maps) for both floors,
+//! the guide's `# route-2 file:` blocks, photos as landmark images, the elevator doorway cut
+//! into the PGM as the guide says (lint reports the closed doorway before), then lint clean
+//! and the guide's task with the oracle, riding the elevator.
 
 mod common;
 
@@ -11,6 +18,11 @@ use std::path::Path;
 
 /// (path in the bundle, text) of every fenced block whose first line is `# file: PATH`.
 fn guide_files(guide: &str) -> Vec<(String, String)> {
+    guide_files_marked(guide, "# file: ")
+}
+
+/// (path in the bundle, text) of every fenced block whose first line is `MARKER PATH`.
+fn guide_files_marked(guide: &str, marker: &str) -> Vec<(String, String)> {
     let mut out = Vec::new();
     let mut lines = guide.lines();
     while let Some(l) = lines.next() {
@@ -21,7 +33,7 @@ fn guide_files(guide: &str) -> Vec<(String, String)> {
             .by_ref()
             .take_while(|l| !l.trim_start().starts_with("```"))
             .collect();
-        if let Some(path) = body.first().and_then(|f| f.trim().strip_prefix("# file: ")) {
+        if let Some(path) = body.first().and_then(|f| f.trim().strip_prefix(marker)) {
             out.push((path.trim().to_string(), body[1..].join("\n") + "\n"));
         }
     }
@@ -111,6 +123,161 @@ fn the_add_a_building_guide_builds_a_building_that_lints_clean_and_runs() {
     assert_eq!(
         lines.last().map(|l| l["success"].clone()),
         Some(serde_json::Value::Bool(true))
+    );
+    assert!(
+        lines.iter().any(|l| l["type"] == "execute"
+            && l["skill"] == "use_elevator"
+            && l["success"] == true),
+        "the trial rode the guide's elevator"
+    );
+}
+
+/// The shared real maps (`../shared/maps` beside the repository).
+fn shared_maps() -> std::path::PathBuf {
+    root().join("../shared/maps")
+}
+
+/// Paints the cells of a map_server PGM (binary P5, origin 0, 0) within a rectangle free (254):
+/// centred at `centre`, `half_along_m` either side along `dir_rad`, `half_across_m` across.
+fn clear_cells(
+    pgm: &Path,
+    resolution_m: f64,
+    centre: [f64; 2],
+    dir_rad: f64,
+    half_along_m: f64,
+    half_across_m: f64,
+) {
+    let bytes = std::fs::read(pgm).expect("read pgm");
+    // the shared maps are read-only, and a copy keeps the mode
+    use std::os::unix::fs::PermissionsExt as _;
+    std::fs::set_permissions(pgm, std::fs::Permissions::from_mode(0o644))
+        .expect("make the copy writable");
+    // header: P5, (comments), width, height, maxval, one whitespace byte
+    let mut fields = Vec::new();
+    let mut i = 0;
+    while fields.len() < 4 {
+        while bytes[i].is_ascii_whitespace() {
+            i += 1;
+        }
+        if bytes[i] == b'#' {
+            while bytes[i] != b'\n' {
+                i += 1;
+            }
+            continue;
+        }
+        let start = i;
+        while !bytes[i].is_ascii_whitespace() {
+            i += 1;
+        }
+        fields.push(String::from_utf8_lossy(&bytes[start..i]).into_owned());
+    }
+    let data_at = i + 1;
+    let (w, h): (usize, usize) = (fields[1].parse().expect("w"), fields[2].parse().expect("h"));
+    let mut out = bytes.clone();
+    let (ux, uy) = (dir_rad.cos(), dir_rad.sin());
+    for row in 0..h {
+        for col in 0..w {
+            let x = (col as f64 + 0.5) * resolution_m - centre[0];
+            let y = ((h - 1 - row) as f64 + 0.5) * resolution_m - centre[1];
+            let along = x * ux + y * uy;
+            let across = -x * uy + y * ux;
+            if along.abs() <= half_along_m && across.abs() <= half_across_m {
+                out[data_at + row * w + col] = 254;
+            }
+        }
+    }
+    std::fs::write(pgm, out).expect("write pgm");
+}
+
+#[test]
+fn the_slam_map_route_of_the_guide_builds_a_building_that_lints_clean_and_runs() {
+    let guide = std::fs::read_to_string(root().join("docs/add-a-building.md")).expect("guide");
+    let files = guide_files_marked(&guide, "# route-2 file: ");
+    assert_eq!(files.len(), 3, "building, scene, tasks");
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let bundle = tmp.path().join("bundle");
+    for d in ["skills.d", "prompts.d"] {
+        copy_dir(&root().join(d), &bundle.join(d));
+    }
+    std::fs::copy(root().join("bumble.yaml"), bundle.join("bumble.yaml")).expect("manifest");
+    for (path, text) in &files {
+        let p = bundle.join(path);
+        std::fs::create_dir_all(p.parent().expect("parent")).expect("mkdir");
+        std::fs::write(&p, text).expect("write guide file");
+    }
+    // the map as gmapping saved it, for both floors
+    let w1 = bundle.join("buildings.d/w1");
+    let maps = w1.join("maps");
+    let willow = shared_maps().join("willow");
+    std::fs::create_dir_all(&maps).expect("mkdir maps");
+    std::fs::copy(
+        willow.join("willow-2010-02-18-0.10.pgm"),
+        maps.join("willow-2010-02-18-0.10.pgm"),
+    )
+    .expect("the shared willow map");
+    for f in ["floor1.yaml", "floor2.yaml"] {
+        std::fs::copy(willow.join("willow-2010-02-18-0.10.yaml"), maps.join(f)).expect("map yaml");
+    }
+    // photos: real pictures of distinct places (the shipped renders stand in for the camera)
+    let b1 = root().join("buildings.d/b1/landmarks");
+    let photos = [
+        ("hall_1", "reception_1"),
+        ("lab_1", "lounge_1"),
+        ("office_1", "office_101"),
+        ("elevator_1", "elevator_1"),
+        ("hall_2", "break_room_2"),
+        ("kitchen_2", "kitchen_2"),
+        ("office_2", "office_201"),
+        ("elevator_2", "elevator_2"),
+    ];
+    std::fs::create_dir_all(w1.join("landmarks")).expect("mkdir");
+    for (id, from) in photos {
+        std::fs::copy(
+            b1.join(format!("{from}.png")),
+            w1.join(format!("landmarks/{id}.png")),
+        )
+        .expect("photo");
+    }
+
+    // the SLAM run saw the elevator doors closed: lint says so, at the door point
+    let before = lint_json(&bundle);
+    assert!(
+        before
+            .iter()
+            .any(|d| d["code"] == "E055"
+                && d["message"].as_str().is_some_and(|m| m.contains("door"))),
+        "the closed doorway is reported: {before:#?}"
+    );
+    // the guide's fix: paint the doorway free
+    clear_cells(
+        &maps.join("willow-2010-02-18-0.10.pgm"),
+        0.1,
+        [26.36, 13.42],
+        1.309 - std::f64::consts::FRAC_PI_2,
+        0.6,
+        0.25,
+    );
+    let after = lint_json(&bundle);
+    assert!(
+        after.is_empty(),
+        "the guide's SLAM building lints clean: {after:#?}"
+    );
+
+    let out = tmp.path().join("trace");
+    ok(
+        bumble()
+            .args(["run", "--bundle"])
+            .arg(&bundle)
+            .args(["--task-id", "w1_kitchen", "--out"])
+            .arg(&out),
+        "the guide's SLAM task with the oracle",
+    );
+    let lines = journal(&out);
+    assert_eq!(
+        lines.last().map(|l| l["success"].clone()),
+        Some(serde_json::Value::Bool(true)),
+        "{:#?}",
+        lines.last()
     );
     assert!(
         lines.iter().any(|l| l["type"] == "execute"
