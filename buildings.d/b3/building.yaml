@@ -6,7 +6,7 @@ floors:
   - { id: 2, name: First floor, map: maps/floor2.yaml }
 landmarks:
   - { id: corridor_s_1, floor: 1, pose: [12.0, 5.0, 1.571], image: landmarks/corridor_s_1.png, room: corridor }
-  - { id: corridor_m_1, floor: 1, pose: [12.0, 14.5, 0.0], image: landmarks/corridor_m_1.png, room: corridor }
+  - { id: corridor_m_1, floor: 1, pose: [12.0, 14.5, -1.571], image: landmarks/corridor_m_1.png, room: corridor }
   - { id: corridor_n_1, floor: 1, pose: [12.0, 23.5, 1.571], image: landmarks/corridor_n_1.png, room: corridor }
   - { id: reception_1, floor: 1, pose: [9.2, 4.25, 3.142], image: landmarks/reception_1.png, room: reception }
   - { id: lounge_1, floor: 1, pose: [9.2, 12.0, 3.142], image: landmarks/lounge_1.png, room: lounge }
@@ -18,7 +18,7 @@ landmarks:
   - { id: elevator_main_1, floor: 1, pose: [12.0, 1.4, 0.2], image: landmarks/elevator_main_1.png, room: elevator lobby, elevator: main }
   - { id: elevator_freight_1, floor: 1, pose: [12.0, 26.1, 2.942], image: landmarks/elevator_freight_1.png, room: elevator lobby, elevator: freight }
   - { id: corridor_s_2, floor: 2, pose: [12.0, 5.0, 1.571], image: landmarks/corridor_s_2.png, room: corridor }
-  - { id: corridor_m_2, floor: 2, pose: [12.0, 14.5, 0.0], image: landmarks/corridor_m_2.png, room: corridor }
+  - { id: corridor_m_2, floor: 2, pose: [12.0, 14.5, -1.571], image: landmarks/corridor_m_2.png, room: corridor }
   - { id: corridor_n_2, floor: 2, pose: [12.0, 23.5, 1.571], image: landmarks/corridor_n_2.png, room: corridor }
   - { id: break_room_2, floor: 2, pose: [9.2, 4.25, 3.142], image: landmarks/break_room_2.png, room: break room }
   - { id: office_201, floor: 2, pose: [5.1, 12.0, 3.142], image: landmarks/office_201.png, room: office }
