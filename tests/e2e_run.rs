@@ -95,51 +95,41 @@ fn readme_demo_succeeds_and_replays_identically() {
     assert!(rs.contains("replay identical"), "{rs}");
 }
 
-/// A free instruction has no success predicate; the oracle plans only toward one, so it says
-/// so (the README's own example) instead of selecting `done` as if the task were carried out.
+/// A free instruction has no success predicate; the oracle plans only toward one, so
+/// `bumble run` says so (the README's own example) as a usage error, before any trace folder
+/// exists, instead of selecting `done` as if the task were carried out.
 #[test]
 fn the_oracle_refuses_a_free_instruction_it_cannot_plan() {
     let tmp = tempfile::tempdir().expect("tempdir");
     let out = tmp.path().join("free");
-    let run = bumble()
-        .current_dir(root())
-        .args([
-            "run",
-            "--building",
-            "b2",
-            "--task",
-            "Go to the lounge and pick up a towel",
-            "--max-steps",
-            "3",
-            "--out",
-        ])
-        .arg(&out)
-        .output()
-        .expect("run");
-    let lines = journal(&out);
-    let last = lines.last().expect("end line");
-    assert_eq!(last["type"], "end");
-    assert!(
-        last["success"].is_null(),
-        "no success predicate for a free instruction: {last}"
-    );
-    let reason = last["reason"].as_str().unwrap_or_default();
-    assert!(
-        reason.contains("the oracle cannot plan this instruction")
-            && reason.contains("Go to the lounge and pick up a towel"),
-        "{last}"
-    );
-    assert_eq!(last["steps"], 1, "it stops at once: {last}");
-    assert!(
-        !lines.iter().any(|l| l["type"] == "execute"),
-        "nothing was executed"
-    );
-    assert_ne!(run.status.code(), Some(0), "not a success");
-    let said = String::from_utf8_lossy(&run.stdout);
-    assert!(
-        said.contains("the oracle cannot plan this instruction"),
-        "the terminal says why: {said}"
-    );
+    for vlm in ["oracle", "noisy:0.2"] {
+        let run = bumble()
+            .current_dir(root())
+            .args([
+                "run",
+                "--building",
+                "b2",
+                "--task",
+                "Go to the lounge and pick up a towel",
+                "--max-steps",
+                "3",
+                "--vlm",
+                vlm,
+                "--out",
+            ])
+            .arg(&out)
+            .output()
+            .expect("run");
+        assert_eq!(run.status.code(), Some(2), "a usage error with --vlm {vlm}");
+        let said = String::from_utf8_lossy(&run.stderr);
+        assert!(
+            said.contains("the oracle cannot plan this instruction")
+                && said.contains("Go to the lounge and pick up a towel")
+                && said.contains("--task-id"),
+            "the terminal says why and what to do: {said}"
+        );
+        assert!(!out.exists(), "no trace folder for a refused run");
+    }
 }
 
 #[test]

@@ -276,6 +276,16 @@ fn run_inner(
 ) -> anyhow::Result<(ExitCode, TrialResult)> {
     let bundle = super::load_bundle(&args.bundle)?;
     let r = resolve(&bundle, &args)?;
+    // the oracle plans only toward a task's success predicate: a free instruction with it is a
+    // usage error, said before any trace folder exists
+    let vlm_spec = args
+        .vlm
+        .clone()
+        .unwrap_or_else(|| bundle.manifest.defaults.vlm.clone());
+    let oracle_decides = vlm_spec.trim() == "oracle" || vlm_spec.trim().starts_with("noisy:");
+    if factory.is_none() && resume.is_none() && oracle_decides && args.task_id.is_none() {
+        anyhow::bail!("{}", bumble_sim::oracle::cannot_plan(&r.instruction));
+    }
     if resume.is_none()
         && r.out.exists()
         && std::fs::read_dir(&r.out)

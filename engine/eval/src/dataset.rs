@@ -512,8 +512,9 @@ async fn probe_variant(
     let settings = Settings::resolve(bundle, variant).map_err(|e| e.to_string())?;
     if !settings.flags.set_of_marks {
         return Err(format!(
-            "variant `{variant}` turns Set-of-Mark off: its parameters are free text, which the \
-             oracle cannot act on, so the dataset's decision points cannot be replayed under it"
+            "variant `{variant}` turns Set-of-Mark off: its parameters are free text with no \
+             candidate id to grade against the dataset's, so it is not evaluated on the offline \
+             dataset; run it as trials (`bumble eval --suite … --variants {variant}`)"
         ));
     }
     let worlds = worlds(bundle)?;
