@@ -71,7 +71,7 @@ pub(crate) fn trial(
             cancel: Some(Arc::new(move || flag.is_cancelled())),
         },
     )
-    .map_err(|e| anyhow::anyhow!("{e}"))?;
+    .map_err(|e| crate::cli::infrastructure(format!("cannot reach the robot over ROS 2: {e}")))?;
     let mut judge =
         bumble_ros::judge::RosJudge::new(&settings).map_err(|e| anyhow::anyhow!("{e}"))?;
     let ltm = bumble_memory::LongTermMemory::from_bundle(bundle);
@@ -86,15 +86,15 @@ pub(crate) fn trial(
         out_dir: p.out.clone(),
         cancel: cancel.clone(),
     };
-    println!(
+    crate::term::out(&format!(
         "bumble run: {} in {building} on {} with {}",
         args.task_id
             .clone()
             .unwrap_or_else(|| "free instruction".into()),
         backend.label(),
         vlm.label()
-    );
-    println!("instruction: {instruction}");
+    ));
+    crate::term::out(&format!("instruction: {instruction}"));
     let has_task = args.task_id.is_some();
     let backend_dyn: &mut dyn RobotBackend = &mut backend;
     let judge_dyn: Option<&mut dyn SuccessJudge> = if has_task { Some(&mut judge) } else { None };
