@@ -876,11 +876,21 @@ pub fn collect(
                     .answer
                     .clone()
                     .unwrap_or_else(|| "(no valid answer)".into());
-                let png = item
-                    .image
-                    .as_ref()
-                    .and_then(|rel| std::fs::read(ds_dir.join(rel)).ok())
-                    .filter(|b| b.starts_with(&[0x89, b'P', b'N', b'G']));
+                // the item's image as PNG (trace images may be JPEG); a lesson without its
+                // image is still written, but the user is told
+                let png = match &item.image {
+                    None => None,
+                    Some(rel) => match bumble_memory::add::read_png(&ds_dir.join(rel)) {
+                        Ok(b) => Some(b),
+                        Err(e) => {
+                            progress(&format!(
+                                "warning: {}: its image cannot be kept with the lesson: {e}",
+                                item.id
+                            ));
+                            None
+                        }
+                    },
+                };
                 let mut entry = MemoryEntry {
                     stage: item.stage.clone(),
                     skill: Some(item.skill.clone()),

@@ -362,7 +362,9 @@ pub fn extract_lesson(json: Option<&serde_json::Value>, text: &str) -> Option<St
     None
 }
 
-fn read_png(path: &Path) -> Result<Vec<u8>, MemoryError> {
+/// An image file as PNG bytes (a JPEG or other trace image is transcoded): memory images are
+/// always PNG.
+pub fn read_png(path: &Path) -> Result<Vec<u8>, MemoryError> {
     let bytes = std::fs::read(path).map_err(|e| MemoryError::Io {
         path: path.to_path_buf(),
         message: e.to_string(),
