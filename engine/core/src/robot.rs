@@ -3,7 +3,7 @@
 
 use bumble_geom::camera::PixelBox;
 use bumble_geom::{Camera, Mask, Pose2};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::sync::Arc;
 
@@ -181,7 +181,7 @@ impl PrimitiveCall {
 }
 
 /// Why a call failed, as a stable code (reports count failures by it).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum FailureKind {
     /// An obstacle overlay (chair, sign, box, closed door) blocks every path.

@@ -100,28 +100,10 @@ pub fn kind_name(kind: FailureKind) -> String {
         .unwrap_or_else(|| "backend".into())
 }
 
-/// The failure kind of a name (`path_blocked`); None when unknown.
+/// The failure kind of a name (`path_blocked`); None when unknown. The inverse of
+/// [`kind_name`], from the same serde names.
 pub fn kind_of(name: &str) -> Option<FailureKind> {
-    use FailureKind::*;
-    [
-        PathBlocked,
-        NoPath,
-        Collision,
-        OutOfReach,
-        DepthInvalid,
-        NotGraspable,
-        PushBlocked,
-        DoorNotOpened,
-        NoButton,
-        WrongFloor,
-        ElevatorState,
-        SensorFault,
-        Vetoed,
-        InvalidCall,
-        Backend,
-    ]
-    .into_iter()
-    .find(|k| kind_name(*k) == name)
+    serde_json::from_value(serde_json::Value::String(name.to_string())).ok()
 }
 
 #[cfg(test)]
