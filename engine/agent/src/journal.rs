@@ -11,6 +11,11 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
+/// The journal format the `start` line names (`journal_format`). 2: a step that stopped because
+/// perception returned no segment for a query says so in its `execute` line's
+/// `details.perception_miss` (the query). Journals without the field were written before.
+pub const JOURNAL_FORMAT: u32 = 2;
+
 /// Writes one trial's trace folder.
 #[derive(Debug)]
 pub struct Journal {

@@ -453,6 +453,7 @@ impl<'a> Loop<'a> {
                 "perception": self.perception.label(),
                 "max_steps": self.spec.max_steps,
                 "bumble_version": env!("CARGO_PKG_VERSION"),
+                "journal_format": crate::journal::JOURNAL_FORMAT,
             }),
         )
     }

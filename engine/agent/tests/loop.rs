@@ -498,6 +498,60 @@ async fn without_set_of_marks_the_vlm_describes_and_perception_is_re_queried() {
 }
 
 #[tokio::test]
+async fn a_step_stopped_by_a_perception_miss_records_the_query_as_a_detail() {
+    let tmp = tempfile::tempdir().unwrap();
+    let bundle = fixture_bundle(&tmp.path().join("bundle"), &[], &[]);
+    let pick = r#"{"reasoning": "r", "subtask": "pick the can", "skill_name": "pick_up_object"}"#;
+    // one step of `variant` into trace `name`: the answers after stage 1's, what perception finds
+    let one_step =
+        async |name: &str, variant: &str, answers: &[&str], mut perception: ScriptedPerception| {
+            let out = tmp.path().join(name);
+            let mut seq = vec![pick.to_string()];
+            seq.extend(answers.iter().map(|a| a.to_string()));
+            let r = run(
+                &bundle,
+                &spec(&bundle, &out, variant, 1),
+                &mut ScriptedBackend::new(),
+                &mut perception,
+                ScriptedVlm::sequence(seq),
+            )
+            .await;
+            r.journal
+        };
+    // Set-of-Mark: the parameter's query finds no segment, so it has no candidates
+    let j = one_step("som", "bumble", &[], ScriptedPerception::new(vec![])).await;
+    let e = lines(&j, "execute")[0];
+    assert_eq!(e["success"], false);
+    assert_eq!(e["details"]["perception_miss"], "all objects", "{e}");
+    // no Set-of-Mark: the words find nothing
+    let mut perception = ScriptedPerception::new(grid_boxes(2));
+    perception
+        .by_query
+        .insert("a purple elephant".into(), Vec::new());
+    let elephant = r#"{"reasoning": "r", "object_of_interest": "a purple elephant"}"#;
+    let j = one_step("nothing", "no_som", &[elephant], perception).await;
+    let e = lines(&j, "execute")[0];
+    assert_eq!(e["success"], false);
+    assert_eq!(e["details"]["perception_miss"], "a purple elephant", "{e}");
+    assert_eq!(
+        lines(&j, "start")[0]["journal_format"],
+        bumble_agent::journal::JOURNAL_FORMAT
+    );
+    // words that find something: no miss, the call goes to the robot
+    let can = r#"{"reasoning": "r", "object_of_interest": "the can"}"#;
+    let j = one_step(
+        "found",
+        "no_som",
+        &[can],
+        ScriptedPerception::new(grid_boxes(2)),
+    )
+    .await;
+    let e = lines(&j, "execute")[0];
+    assert_eq!(e["success"], true, "{e}");
+    assert!(e["details"].get("perception_miss").is_none(), "{e}");
+}
+
+#[tokio::test]
 async fn inner_monologue_sends_no_images_but_a_scene_description() {
     let tmp = tempfile::tempdir().unwrap();
     let bundle = fixture_bundle(&tmp.path().join("bundle"), &[], &[]);

@@ -274,6 +274,11 @@ impl Outcome {
         !self.success
             && self.details.get(Self::INFRASTRUCTURE) == Some(&serde_json::Value::Bool(true))
     }
+
+    /// The detail key of a step that ended because perception returned no segment for a query
+    /// (a `segments` parameter with no candidates, or free-text words that found nothing); its
+    /// value is the query. The failure analysis reads it (category `perception`).
+    pub const PERCEPTION_MISS: &'static str = "perception_miss";
 }
 
 /// A backend that cannot observe at all (connection lost, camera gone).

@@ -6,8 +6,9 @@
 //! 1. the trial ended on an error or a timeout → `infrastructure`;
 //! 2. the earliest step where something went wrong decides: the skill disagrees with the
 //!    oracle's → `wrong_skill`; the oracle found no candidate showing its target, or the call
-//!    failed on invalid depth or an empty segmentation → `perception`; a parameter disagrees →
-//!    `wrong_parameter`;
+//!    failed on invalid depth, or the step stopped because perception returned no segment for
+//!    its query (the `execute` line's `perception_miss` detail) → `perception`; a parameter
+//!    disagrees → `wrong_parameter`;
 //! 3. every decision agreed but a call failed → `execution` (at the first failed call);
 //! 4. every decision agreed, every call worked, the budget ran out → `budget`;
 //! 5. otherwise (the oracle's own plan ended without success) → `execution`.
@@ -78,19 +79,53 @@ pub struct StepOutcome {
     pub success: bool,
     /// The failure code (`depth_invalid`, `invalid_call`, …).
     pub failure: Option<String>,
-    /// Why, in words.
-    pub reason: Option<String>,
+    /// The query perception returned no segment for, when that stopped the step (the
+    /// outcome's `perception_miss` detail, [`bumble_core::Outcome::PERCEPTION_MISS`]).
+    pub perception_miss: Option<String>,
 }
 
 impl StepOutcome {
     fn is_perception(&self) -> bool {
         !self.success
-            && (self.failure.as_deref() == Some("depth_invalid")
-                || self
-                    .reason
-                    .as_deref()
-                    .is_some_and(|r| r.contains("perception found nothing")))
+            && (self.failure.as_deref() == Some("depth_invalid") || self.perception_miss.is_some())
     }
+}
+
+/// The words the loop put in a step's reason when perception found nothing, before journals
+/// recorded it as a detail (format 1).
+const LEGACY_PERCEPTION_MISS: &str = "perception found nothing";
+
+/// The `execute` lines of a journal as the analysis needs them.
+pub fn outcomes(journal: &bumble_memory::trace::Journal) -> Vec<StepOutcome> {
+    // Journals written before `journal_format` 2 have no `perception_miss` detail: for them
+    // (and only for them) a perception miss is read from the reason text the loop wrote then.
+    let legacy = journal.start().is_none_or(|s| s.journal_format.is_none());
+    journal
+        .lines
+        .iter()
+        .filter_map(|l| match l {
+            bumble_memory::trace::JournalLine::Execute(e) => {
+                let detail = e
+                    .details
+                    .get(bumble_core::Outcome::PERCEPTION_MISS)
+                    .and_then(serde_json::Value::as_str)
+                    .map(String::from);
+                let perception_miss = detail.or_else(|| {
+                    e.reason
+                        .as_ref()
+                        .filter(|r| legacy && !e.success && r.contains(LEGACY_PERCEPTION_MISS))
+                        .cloned()
+                });
+                Some(StepOutcome {
+                    step: e.step,
+                    success: e.success,
+                    failure: e.failure.clone(),
+                    perception_miss,
+                })
+            }
+            _ => None,
+        })
+        .collect()
 }
 
 /// How a trial ended, as the analysis needs it.
@@ -227,7 +262,7 @@ mod tests {
             step,
             success: true,
             failure: None,
-            reason: None,
+            perception_miss: None,
         }
     }
 
@@ -236,7 +271,7 @@ mod tests {
             step,
             success: false,
             failure: Some(failure.into()),
-            reason: Some("x".into()),
+            perception_miss: None,
         }
     }
 
@@ -283,6 +318,62 @@ mod tests {
             &[failed(1, "depth_invalid")],
         );
         assert_eq!(a.category, Some(Category::Perception));
+    }
+
+    fn journal(lines: &[serde_json::Value]) -> bumble_memory::trace::Journal {
+        bumble_memory::trace::Journal {
+            dir: std::path::PathBuf::from("trace"),
+            lines: lines
+                .iter()
+                .map(|l| bumble_memory::trace::parse_line(&l.to_string()).expect("line"))
+                .collect(),
+            skipped: Vec::new(),
+        }
+    }
+
+    fn refused(reason: &str, details: serde_json::Value) -> serde_json::Value {
+        serde_json::json!({"type": "execute", "t_ms": 5, "step": 1, "skill": "pick_up_object",
+            "params": {}, "success": false, "reason": reason, "failure": "invalid_call",
+            "details": details})
+    }
+
+    #[test]
+    fn a_perception_miss_is_read_from_the_outcome_detail_not_the_reason_text() {
+        let start = serde_json::json!({"type": "start", "t_ms": 0, "instruction": "x",
+            "journal_format": bumble_agent::journal::JOURNAL_FORMAT});
+        let labels = [skill(1, "pick_up_object", "pick_up_object")];
+        let category = |j: &bumble_memory::trace::Journal| {
+            analyse(Some(false), Ending::StepBudget, &labels, &outcomes(j)).category
+        };
+        // the detail decides, whatever the words
+        let j = journal(&[
+            start.clone(),
+            refused(
+                "parameter `object`: no candidates",
+                serde_json::json!({"perception_miss": "soda can"}),
+            ),
+        ]);
+        assert_eq!(outcomes(&j)[0].perception_miss.as_deref(), Some("soda can"));
+        assert_eq!(category(&j), Some(Category::Perception));
+        // a current journal without the detail is no perception miss, even with those words
+        let j = journal(&[
+            start,
+            refused(
+                "the user wrote: perception found nothing",
+                serde_json::json!({}),
+            ),
+        ]);
+        assert_eq!(category(&j), Some(Category::Execution));
+        // a journal from before `journal_format`: the reason text of the time is read
+        let old_start = serde_json::json!({"type": "start", "t_ms": 0, "instruction": "x"});
+        let j = journal(&[
+            old_start,
+            refused(
+                "parameter `object`: no candidates for `object` (generator `segments`, query `can`: perception found nothing)",
+                serde_json::json!({}),
+            ),
+        ]);
+        assert_eq!(category(&j), Some(Category::Perception));
     }
 
     #[test]

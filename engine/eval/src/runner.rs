@@ -7,7 +7,7 @@
 //! `summary.json`, `table.md`, `table.csv`, `report.html`, `trials/<trial id>/` (each trial's
 //! trace folder with its own `report.html` and the shadow oracle's `shadow.jsonl`).
 
-use crate::analysis::{self, Ending, StepOutcome};
+use crate::analysis::{self, Ending};
 use crate::decider::{DeciderSpec, Noisy, Shadow, shadow_log, stable_hash};
 use crate::html;
 use crate::plan::TrialPlan;
@@ -18,7 +18,6 @@ use bumble_bundle::Bundle;
 use bumble_bundle::suite::ClutterLevel;
 use bumble_core::vlm::VlmProvider;
 use bumble_core::{Perception, RobotBackend, SuccessJudge};
-use bumble_memory::trace::JournalLine;
 use bumble_vlm::{Cancel, ProviderContext};
 use bumble_world::BuildingWorld;
 use serde::{Deserialize, Serialize};
@@ -633,19 +632,7 @@ async fn run_one(
         ),
     };
     let outcomes = match bumble_memory::trace::read_journal(&out_dir) {
-        Ok(j) => j
-            .lines
-            .iter()
-            .filter_map(|l| match l {
-                JournalLine::Execute(e) => Some(StepOutcome {
-                    step: e.step,
-                    success: e.success,
-                    failure: e.failure.clone(),
-                    reason: e.reason.clone(),
-                }),
-                _ => None,
-            })
-            .collect(),
+        Ok(j) => analysis::outcomes(&j),
         Err(_) => Vec::new(),
     };
     let labels = shadow.labels();

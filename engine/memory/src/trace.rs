@@ -51,6 +51,9 @@ pub struct StartLine {
     pub max_steps: Option<u32>,
     /// The engine version.
     pub bumble_version: Option<String>,
+    /// The journal format (`bumble_agent::journal::JOURNAL_FORMAT`); None in journals written
+    /// before it was recorded (format 1).
+    pub journal_format: Option<u32>,
 }
 
 /// `observe`: a frame was captured.

@@ -75,6 +75,9 @@ pub(super) struct Selected<'a> {
 pub(super) struct Stop {
     kind: FailureKind,
     reason: String,
+    /// The query perception returned no segment for, when that is why the step stopped
+    /// (journaled as the outcome's [`Outcome::PERCEPTION_MISS`] detail).
+    perception_miss: Option<String>,
 }
 
 impl Stop {
@@ -82,8 +85,33 @@ impl Stop {
         Stop {
             kind: FailureKind::InvalidCall,
             reason,
+            perception_miss: None,
         }
     }
+
+    fn missed(mut self, query: Option<String>) -> Stop {
+        self.perception_miss = query;
+        self
+    }
+}
+
+/// The query perception returned no segment for among `queries` asked this step (from the
+/// step's cache, which holds what perception returned for each query): `Some` only when every
+/// one of them came back empty.
+fn perception_missed<'q>(
+    cache: &StepCache,
+    queries: impl IntoIterator<Item = &'q str>,
+) -> Option<String> {
+    let mut first = None;
+    for q in queries {
+        match cache.perceived.get(q) {
+            Some(found) if found.is_empty() => {
+                first.get_or_insert_with(|| q.to_string());
+            }
+            _ => return None,
+        }
+    }
+    first
 }
 
 /// What the step has decided so far; `remember` records it however the step ended.
@@ -385,15 +413,21 @@ impl<'a> Loop<'a> {
         );
         let generated = match generated {
             Ok(g) if g.candidates.is_empty() && !g.free_text => {
-                return stop(format!(
-                    "no candidates for `{name}` (generator `{}`{})",
+                let query =
+                    (param.generator.value == "segments").then(|| segments::query_of(param));
+                let missed = query
+                    .as_deref()
+                    .and_then(|q| perception_missed(&scene.cache, [q]));
+                return Ok(Err(Stop::invalid(format!(
+                    "parameter `{name}`: no candidates for `{name}` (generator `{}`{})",
                     param.generator.value,
                     param
                         .query
                         .as_ref()
                         .map(|q| format!(", query `{q}`: perception found nothing"))
                         .unwrap_or_default()
-                ));
+                ))
+                .missed(missed)));
             }
             Ok(g) => g,
             Err(e) => return stop(e),
@@ -480,6 +514,7 @@ impl<'a> Loop<'a> {
         };
         let value = string_field(&answer, name);
         let candidate = if generated.free_text {
+            let asked: Vec<String> = scene.cache.perceived.keys().cloned().collect();
             let resolved = generators::resolve_free_text(
                 param,
                 &value,
@@ -487,7 +522,24 @@ impl<'a> Loop<'a> {
             );
             match resolved {
                 Ok(c) => c,
-                Err(e) => return stop(e),
+                Err(e) => {
+                    // the queries the resolution asked perception (new this step, else the
+                    // words themselves when asked before): a miss when all came back empty
+                    let mut queries: Vec<&str> = scene
+                        .cache
+                        .perceived
+                        .keys()
+                        .map(String::as_str)
+                        .filter(|k| !asked.iter().any(|a| a == k))
+                        .collect();
+                    if queries.is_empty() {
+                        queries.push(value.trim());
+                    }
+                    let missed = perception_missed(&scene.cache, queries);
+                    return Ok(Err(
+                        Stop::invalid(format!("parameter `{name}`: {e}")).missed(missed)
+                    ));
+                }
             }
         } else {
             match generated.candidates.into_iter().find(|c| c.id == value) {
@@ -524,6 +576,7 @@ impl<'a> Loop<'a> {
             return Ok(Err(Stop {
                 kind: FailureKind::Vetoed,
                 reason: format!("vetoed by a guard: {reason}"),
+                perception_miss: None,
             }));
         }
         Ok(build_call(skill, chosen).map_err(Stop::invalid))
@@ -544,7 +597,10 @@ impl<'a> Loop<'a> {
         stop: Stop,
         events: &mut dyn FnMut(&StepEvent),
     ) -> Result<StepEnd, Fatal> {
-        let outcome = Outcome::fail(stop.kind, stop.reason);
+        let mut outcome = Outcome::fail(stop.kind, stop.reason);
+        if let Some(query) = stop.perception_miss {
+            outcome = outcome.with(Outcome::PERCEPTION_MISS, query);
+        }
         self.remember(step, decided, &outcome, 0, events)?;
         Ok(StepEnd::Continue)
     }
