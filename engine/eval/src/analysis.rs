@@ -240,6 +240,8 @@ mod tests {
             expected_found: true,
             actual: Some(actual.into()),
             valid: true,
+            expected_words: None,
+            actual_words: None,
         }
     }
 
@@ -254,6 +256,8 @@ mod tests {
             expected_found: found,
             actual: Some(actual.into()),
             valid: true,
+            expected_words: None,
+            actual_words: None,
         }
     }
 

@@ -6,9 +6,12 @@
 //! - [`Shadow`]: wraps the decider under test; before each question reaches it, the
 //!   simulator's oracle answers the same question *without acting*, and the pair (what the
 //!   oracle would do, what the decider did) is recorded as a [`Label`] — the raw material of
-//!   the failure analysis ([`crate::analysis`]).
+//!   the failure analysis ([`crate::analysis`]). Free-text answers (`no_som`) are labelled by
+//!   the mark their words resolve to ([`crate::words`]): the oracle's words and the decider's
+//!   agree when they resolve to the same segment.
 //! - [`Delayed`]: a decider with a fixed latency per call (benchmarks of concurrency).
 
+use crate::words::FreeText;
 use bumble_core::vlm::{Query, VlmError, VlmProvider, VlmRequest, VlmResponse};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -228,6 +231,14 @@ pub struct Label {
     pub actual: Option<String>,
     /// Whether the decider's answer is one of the valid options.
     pub valid: bool,
+    /// Free-text questions (`no_som`): the oracle's words; `expected` is then the mark id the
+    /// words resolve to ([`crate::words`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub expected_words: Option<String>,
+    /// Free-text questions: the decider's words; `actual` is then the mark id they resolve to,
+    /// and `valid` says whether they resolve to one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub actual_words: Option<String>,
 }
 
 impl Label {
@@ -245,6 +256,7 @@ pub struct Shadow {
     oracle: Option<Arc<dyn VlmProvider>>,
     labels: Mutex<Vec<Label>>,
     file: Option<Mutex<std::fs::File>>,
+    free_text: Option<FreeText>,
 }
 
 impl Shadow {
@@ -268,7 +280,16 @@ impl Shadow {
             oracle,
             labels: Mutex::new(Vec::new()),
             file,
+            free_text: None,
         })
+    }
+
+    /// Grades free-text answers (`no_som`) by the segment their words resolve to; without it
+    /// a free-text answer is no valid option and never agrees.
+    #[must_use]
+    pub fn with_free_text(mut self, free_text: FreeText) -> Self {
+        self.free_text = Some(free_text);
+        self
     }
 
     /// The labels so far; for each question only its last attempt counts.
@@ -365,7 +386,7 @@ impl VlmProvider for Shadow {
         };
         let actual_choice = actual.as_ref().ok().and_then(|r| chosen(q, r));
         let valid = actual_choice.as_ref().is_some_and(|a| opts.contains(a));
-        self.push(Label {
+        let mut label = Label {
             step,
             stage: stage.to_string(),
             parameter,
@@ -375,9 +396,42 @@ impl VlmProvider for Shadow {
             expected_found,
             actual: actual_choice,
             valid,
-        });
+            expected_words: None,
+            actual_words: None,
+        };
+        if let (Some(ft), Query::Parameter { candidates, .. }) = (&self.free_text, q)
+            && candidates.is_empty()
+        {
+            grade_words(ft, &mut label);
+        }
+        self.push(label);
         actual
     }
+}
+
+/// A free-text question's label graded by segments: the words move to `*_words`, `expected`
+/// and `actual` become the marks they resolve to. The oracle's words that resolve to nothing
+/// mean it found nothing in view to act on (`expected_found` false: a perception miss).
+fn grade_words(ft: &FreeText, label: &mut Label) {
+    let (Some(skill), Some(parameter)) = (label.skill.clone(), label.parameter.clone()) else {
+        return;
+    };
+    // None: no words to resolve, or the grader could not look (no frame yet)
+    let resolve = |words: &Option<String>| {
+        words
+            .as_ref()
+            .and_then(|w| ft.resolve(&skill, &parameter, w).ok())
+    };
+    let expected = resolve(&label.expected);
+    let actual = resolve(&label.actual);
+    label.expected_words = label.expected.take();
+    label.actual_words = label.actual.take();
+    if let Some(r) = &expected {
+        label.expected_found &= r.mark.is_some();
+    }
+    label.expected = expected.and_then(|r| r.mark);
+    label.actual = actual.and_then(|r| r.mark);
+    label.valid = label.actual.is_some();
 }
 
 #[cfg(test)]

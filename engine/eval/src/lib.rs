@@ -8,7 +8,8 @@
 //! [`results`] appends one line per finished trial (resume reads it back); [`stats`] writes
 //! Table I with 95 % Wilson intervals; [`html`] the self-contained report; [`progress`] the
 //! progress bar or plain lines. [`dataset`] builds and evaluates the offline skill dataset and
-//! collects long-term memory from its mistakes.
+//! collects long-term memory from its mistakes. [`words`] grades free-text (`no_som`) answers
+//! by the segment they resolve to, for the shadow and the dataset alike.
 #![deny(missing_docs)]
 
 pub mod analysis;
@@ -20,6 +21,7 @@ pub mod progress;
 pub mod results;
 pub mod runner;
 pub mod stats;
+pub mod words;
 
 pub use decider::DeciderSpec;
 pub use plan::{Overrides, TrialPlan, expand};

@@ -13,11 +13,12 @@ use crate::html;
 use crate::plan::TrialPlan;
 use crate::results::{self, Appender, TrialRecord};
 use crate::stats::{self, Summary};
+use crate::words::{FreeText, LastSeen, Watched};
 use bumble_agent::{EndReason, Settings, TrialSpec};
 use bumble_bundle::Bundle;
 use bumble_bundle::suite::ClutterLevel;
+use bumble_core::SuccessJudge;
 use bumble_core::vlm::VlmProvider;
-use bumble_core::{Perception, RobotBackend, SuccessJudge};
 use bumble_vlm::{Cancel, ProviderContext};
 use bumble_world::BuildingWorld;
 use serde::{Deserialize, Serialize};
@@ -361,7 +362,8 @@ fn worker(
     }
 }
 
-fn sim_options(p: &TrialPlan) -> bumble_sim::SimOptions {
+/// The simulator options of a trial's perturbations.
+pub(crate) fn sim_options(p: &TrialPlan) -> bumble_sim::SimOptions {
     bumble_sim::SimOptions {
         clutter: p.perturbations.clutter.map(|c| match c {
             ClutterLevel::Few => bumble_sim::Clutter::Few,
@@ -494,10 +496,104 @@ pub async fn deciders(
     })
 }
 
+/// The simulator's faces a trial runs on, and the robot's latest observation (what
+/// [`FreeText`] grades words on).
+pub(crate) struct SimFaces {
+    pub(crate) backend: bumble_sim::SimBackend,
+    pub(crate) perception: bumble_sim::SimPerception,
+    pub(crate) judge: bumble_sim::SimJudge,
+    pub(crate) seen: LastSeen,
+}
+
+/// The loop's spec of a planned trial.
+pub(crate) fn trial_spec(
+    bundle: &Bundle,
+    plan: &TrialPlan,
+    settings: Settings,
+    out_dir: &Path,
+    cancel: &Cancel,
+) -> TrialSpec {
+    TrialSpec {
+        instruction: plan.instruction.clone(),
+        task_id: Some(plan.task.clone()),
+        building: plan.building.clone(),
+        scene: bundle
+            .task(&plan.task)
+            .map(|(_, t)| t.scene.value.clone())
+            .unwrap_or_default(),
+        seed: plan.seed,
+        settings,
+        max_steps: plan.max_steps,
+        out_dir: out_dir.to_path_buf(),
+        cancel: cancel.clone(),
+    }
+}
+
+/// A planned trial's simulator (its task, seed and perturbations): the faces the loop runs on,
+/// the acting oracle and the shared state.
+pub(crate) fn open_sim(
+    bundle: &Bundle,
+    plan: &TrialPlan,
+) -> Result<(SimFaces, bumble_sim::Oracle, bumble_sim::SimHandle), String> {
+    let set = bumble_sim::SimSet::for_task(bundle, &plan.task, plan.seed, sim_options(plan))
+        .map_err(|e| format!("trial {}: simulator: {e}", plan.id))?;
+    let faces = SimFaces {
+        backend: set.backend,
+        perception: set.perception,
+        judge: set.judge,
+        seen: LastSeen::default(),
+    };
+    Ok((faces, set.oracle, set.handle))
+}
+
+/// A grader of free-text answers on a trial's simulator, looking at the frames `seen` holds.
+pub(crate) fn free_text(
+    bundle: &Bundle,
+    world: &Arc<BuildingWorld>,
+    settings: &Settings,
+    handle: &bumble_sim::SimHandle,
+    seen: &LastSeen,
+) -> FreeText {
+    FreeText::new(
+        bundle,
+        world.clone(),
+        settings.clone(),
+        Box::new(bumble_sim::SimPerception::new(handle.clone())),
+        seen.clone(),
+    )
+}
+
+/// Runs a trial on the simulator with the bundle's long-term memory; the robot's observations
+/// go to `sim.seen`.
+pub(crate) async fn run_in_sim(
+    bundle: &Bundle,
+    world: &BuildingWorld,
+    spec: &TrialSpec,
+    sim: &mut SimFaces,
+    vlm: Arc<dyn VlmProvider>,
+    events: &mut dyn FnMut(&bumble_agent::StepEvent),
+) -> bumble_agent::TrialResult {
+    let ltm = bumble_memory::LongTermMemory::from_bundle(bundle);
+    let mut backend = Watched::new(&mut sim.backend, sim.seen.clone());
+    let judge: &mut dyn SuccessJudge = &mut sim.judge;
+    bumble_agent::run_trial(
+        bundle,
+        world,
+        spec,
+        &mut backend,
+        &mut sim.perception,
+        vlm,
+        Some(judge),
+        &ltm,
+        events,
+    )
+    .await
+}
+
 /// Runs one trial; `Ok(None)` when the user cancelled it (it is then not recorded).
 async fn run_one(
     bundle: &Bundle,
-    world: &BuildingWorld,
+    world: &Arc<BuildingWorld>,
     spec: &DeciderSpec,
     dir: &Path,
     plan: &TrialPlan,
@@ -510,17 +606,10 @@ async fn run_one(
         Ok(s) => s,
         Err(e) => return Ok(Some(infra_record(plan, dir, e.to_string()))),
     };
-    let set = match bumble_sim::SimSet::for_task(bundle, &plan.task, plan.seed, sim_options(plan)) {
+    let (mut sim, oracle, handle) = match open_sim(bundle, plan) {
         Ok(s) => s,
-        Err(e) => return Ok(Some(infra_record(plan, dir, format!("simulator: {e}")))),
+        Err(e) => return Ok(Some(infra_record(plan, dir, e))),
     };
-    let bumble_sim::SimSet {
-        mut backend,
-        mut perception,
-        mut judge,
-        oracle,
-        handle,
-    } = set;
     let d = match deciders(
         bundle,
         spec,
@@ -539,8 +628,9 @@ async fn run_one(
     if let Err(e) = std::fs::create_dir_all(&out_dir) {
         return Err(format!("cannot create {}: {e}", out_dir.display()));
     }
+    let free_text = free_text(bundle, world, &settings, &handle, &sim.seen);
     let shadow = match Shadow::new(d.decider, d.shadow, Some(&shadow_log(&out_dir))) {
-        Ok(s) => Arc::new(s),
+        Ok(s) => Arc::new(s.with_free_text(free_text)),
         Err(e) => return Err(format!("cannot write {}: {e}", out_dir.display())),
     };
     let trial_cancel = Cancel::new();
@@ -565,21 +655,7 @@ async fn run_one(
             trial.cancel();
         })
     };
-    let ltm = bumble_memory::LongTermMemory::from_bundle(bundle);
-    let tspec = TrialSpec {
-        instruction: plan.instruction.clone(),
-        task_id: Some(plan.task.clone()),
-        building: plan.building.clone(),
-        scene: bundle
-            .task(&plan.task)
-            .map(|(_, t)| t.scene.value.clone())
-            .unwrap_or_default(),
-        seed: plan.seed,
-        settings,
-        max_steps: plan.max_steps,
-        out_dir: out_dir.clone(),
-        cancel: trial_cancel.clone(),
-    };
+    let tspec = trial_spec(bundle, plan, settings, &out_dir, &trial_cancel);
     // steps of an oracle never yield to the watcher: check the clock between steps too
     let mut events = |_: &bumble_agent::StepEvent| {
         if opts.cancel.is_cancelled() {
@@ -592,21 +668,7 @@ async fn run_one(
             trial_cancel.cancel();
         }
     };
-    let backend_dyn: &mut dyn RobotBackend = &mut backend;
-    let perception_dyn: &mut dyn Perception = &mut perception;
-    let judge_dyn: &mut dyn SuccessJudge = &mut judge;
-    let result = bumble_agent::run_trial(
-        bundle,
-        world,
-        &tspec,
-        backend_dyn,
-        perception_dyn,
-        shadow.clone(),
-        Some(judge_dyn),
-        &ltm,
-        &mut events,
-    )
-    .await;
+    let result = run_in_sim(bundle, world, &tspec, &mut sim, shadow.clone(), &mut events).await;
     watcher.abort();
     let timed_out = timed_out.load(Ordering::SeqCst);
     if matches!(result.end, EndReason::Cancelled) && !timed_out {

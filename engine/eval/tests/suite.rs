@@ -2,8 +2,11 @@
 //! failure analysis, a provider answering 429 under concurrency. The sweeps that take minutes
 //! are `#[ignore]`d: `cargo test -p bumble-eval --test suite -- --ignored`.
 
+mod common;
+
 use bumble_bundle::Bundle;
 use bumble_eval::analysis::Category;
+use bumble_eval::decider::Label;
 use bumble_eval::runner::{EvalPlan, RunOptions};
 use bumble_eval::{Overrides, expand};
 use std::path::{Path, PathBuf};
@@ -124,6 +127,76 @@ fn a_decider_that_is_always_wrong_fails_on_its_first_decision_as_wrong_skill() {
                 >= 4
         );
     }
+}
+
+fn labels(dir: &Path, r: &bumble_eval::results::TrialRecord) -> Vec<Label> {
+    std::fs::read_to_string(dir.join(&r.trace).join("shadow.jsonl"))
+        .expect("shadow")
+        .lines()
+        .map(|l| serde_json::from_str(l).expect("label"))
+        .collect()
+}
+
+#[test]
+fn no_som_trials_are_graded_by_the_segment_their_words_resolve_to() {
+    let b = bundle();
+    let no_som = |vlm: &str, max_steps: Option<u32>| {
+        let mut p = plan(
+            &b,
+            "smoke",
+            vlm,
+            Overrides {
+                variants: Some(vec!["no_som".into()]),
+                seeds: Some(vec![1]),
+            },
+            1,
+        );
+        p.trials.retain(|t| t.row == "soda_b1");
+        assert_eq!(p.trials.len(), 1);
+        if let Some(m) = max_steps {
+            p.trials[0].max_steps = m;
+        }
+        p
+    };
+    let run = |p: &EvalPlan, hook: bumble_eval::runner::DeciderHook| {
+        let dir = tempfile::tempdir().expect("tmp");
+        let opts = RunOptions {
+            decider: Some(hook),
+            ..RunOptions::default()
+        };
+        let out = bumble_eval::run(&b, p, dir.path(), &opts).expect("run");
+        assert_eq!(out.records.len(), 1);
+        let r = out.records[0].clone();
+        let l = labels(dir.path(), &r);
+        (r, l)
+    };
+    // the oracle (shadowed by a second oracle) names every object in words, and succeeds
+    let (r, l) = run(&no_som("oracle", None), common::oracle_hook());
+    assert!(r.success, "{r:?}");
+    let words: Vec<&Label> = l.iter().filter(|l| l.expected_words.is_some()).collect();
+    assert!(!words.is_empty(), "the soda task names objects: {l:?}");
+    for w in &words {
+        assert!(w.agrees(), "the same words resolve to the same mark: {w:?}");
+        assert!(w.expected.is_some() && w.actual_words.is_some());
+    }
+    assert_eq!(r.agreed, r.decisions);
+    // a trial the same decider fails for another reason (its step budget ends at the first
+    // object it names) is no wrong parameter
+    let first_named = words.iter().map(|w| w.step).min();
+    let (short, l) = run(&no_som("oracle", first_named), common::oracle_hook());
+    assert!(!short.success, "{short:?}");
+    assert_eq!(short.category, Some(Category::Budget), "{short:?}");
+    assert!(l.iter().any(|l| l.expected_words.is_some() && l.agrees()));
+    // a wrong description is a wrong parameter, at the first object named
+    let (wrong, l) = run(&no_som("oracle", None), common::wrong_words_hook());
+    assert!(!wrong.success, "{wrong:?}");
+    assert_eq!(wrong.category, Some(Category::WrongParameter), "{wrong:?}");
+    assert_eq!(wrong.first_wrong_step, first_named, "{wrong:?}");
+    let bad = l
+        .iter()
+        .find(|l| l.expected_words.is_some() && !l.agrees())
+        .expect("a disagreeing free-text label");
+    assert_ne!(bad.actual_words, bad.expected_words, "{bad:?}");
 }
 
 /// A local OpenAI-compatible server that refuses every other request with 429 and otherwise
