@@ -12,6 +12,10 @@
 //! it gets the prompt the variant renders at that point (its own images, chain-of-thought,
 //! lessons from `memory.d/`), and its answer is graded against the item. An item whose options
 //! differ from the recorded ones (the bundle changed since the build) counts as `diverged`.
+//! Without Set-of-Mark (`no_som`) an object is answered in words: they are resolved the way the
+//! loop resolves them ([`crate::words`]) and the answer is right when they resolve to the
+//! item's correct segment; such an item diverged when the parameter's query no longer finds
+//! the segments the item recorded.
 //! The result is the parameter table (rows skill × parameter × distractor level, columns
 //! variants) and skill-selection accuracy per skill, overall and per variant.
 //!
@@ -22,13 +26,12 @@
 
 use crate::decider::{DeciderSpec, Noisy, chosen, options};
 use crate::plan::TrialPlan;
-use crate::runner::DeciderHook;
-use bumble_agent::{Settings, TrialResult, TrialSpec};
+use crate::runner::{DeciderHook, free_text, open_sim, run_in_sim, trial_spec};
+use crate::words::{FreeText, MarkedSegment};
+use bumble_agent::Settings;
 use bumble_bundle::Bundle;
 use bumble_bundle::model::MemoryEntry;
-use bumble_bundle::suite::ClutterLevel;
 use bumble_core::vlm::{Query, VlmError, VlmProvider, VlmRequest, VlmResponse};
-use bumble_core::{Perception, RobotBackend, SuccessJudge};
 use bumble_memory::trace::JournalLine;
 use bumble_vlm::{Cancel, ProviderContext};
 use bumble_world::BuildingWorld;
@@ -64,6 +67,12 @@ pub struct Item {
     pub correct: String,
     /// The valid options when it was recorded.
     pub options: Vec<String>,
+    /// A `segments` parameter: the frame's segments for the parameter's query, as the options
+    /// marked them (what a free-text answer of `no_som` is graded against: it is right when its
+    /// words resolve to the segment of `correct`). Empty for other questions, and in datasets
+    /// built before it was recorded.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub segments: Vec<MarkedSegment>,
     /// The instruction.
     pub instruction: String,
     /// The subtask (stage 2; stage 1 items carry the oracle's).
@@ -100,19 +109,6 @@ impl Dataset {
     }
 }
 
-fn sim_options(p: &TrialPlan) -> bumble_sim::SimOptions {
-    bumble_sim::SimOptions {
-        clutter: p.perturbations.clutter.map(|c| match c {
-            ClutterLevel::Few => bumble_sim::Clutter::Few,
-            ClutterLevel::Many => bumble_sim::Clutter::Many,
-        }),
-        nan_depth_prob: p.perturbations.nan_depth_prob,
-        lidar_dropout_prob: p.perturbations.lidar_dropout_prob,
-        start_landmark: None,
-        random_obstacles: p.perturbations.random_obstacles.unwrap_or(true),
-    }
-}
-
 /// The key of a question within a trial.
 type QKey = (u32, String, Option<String>);
 
@@ -133,12 +129,64 @@ struct Recorded {
     query: Query,
     answer: Option<String>,
     subtask: Option<String>,
+    /// The valid options (for a free-text question: the marks its words were graded against).
+    options: Vec<String>,
+    segments: Vec<MarkedSegment>,
 }
 
-/// Records the oracle's answers while it acts (dataset build).
+/// The segments a `segments` question's candidates show (their payloads' boxes), in mark order.
+fn candidate_segments(query: &Query) -> Vec<MarkedSegment> {
+    let Query::Parameter {
+        generator,
+        candidates,
+        ..
+    } = query
+    else {
+        return Vec::new();
+    };
+    if generator != "segments" {
+        return Vec::new();
+    }
+    candidates
+        .iter()
+        .filter_map(|c| {
+            let b: Vec<u32> = c
+                .payload
+                .get("bbox")?
+                .as_array()?
+                .iter()
+                .map(|v| v.as_u64().and_then(|v| u32::try_from(v).ok()))
+                .collect::<Option<_>>()?;
+            Some(MarkedSegment {
+                id: c.id.clone(),
+                bbox: b.try_into().ok()?,
+            })
+        })
+        .collect()
+}
+
+/// A free-text question (`no_som`: a `segments` parameter asked without candidates).
+fn free_text_question(query: &Query) -> Option<(&str, &str)> {
+    match query {
+        Query::Parameter {
+            skill,
+            parameter,
+            generator,
+            candidates,
+            ..
+        } if generator == "segments" && candidates.is_empty() => {
+            Some((skill.as_str(), parameter.as_str()))
+        }
+        _ => None,
+    }
+}
+
+/// Records the oracle's answers while it acts (dataset build); a free-text answer is recorded
+/// as the mark its words resolve to.
 struct Recorder {
     inner: Arc<dyn VlmProvider>,
     log: Mutex<Vec<Recorded>>,
+    free_text: FreeText,
 }
 
 #[async_trait::async_trait]
@@ -161,14 +209,28 @@ impl VlmProvider for Recorder {
                     .and_then(|v| v.as_str())
                     .map(String::from),
             };
+            let mut answer = chosen(&request.query, &r);
+            let (options, segments) = match free_text_question(&request.query) {
+                Some((skill, parameter)) => {
+                    let resolved = answer
+                        .as_ref()
+                        .and_then(|w| self.free_text.resolve(skill, parameter, w).ok());
+                    answer = resolved.as_ref().and_then(|r| r.mark.clone());
+                    let marks = resolved.map(|r| r.marks).unwrap_or_default();
+                    (marks.iter().map(|m| m.id.clone()).collect(), marks)
+                }
+                None => (options(&request.query), candidate_segments(&request.query)),
+            };
             self.log
                 .lock()
                 .unwrap_or_else(std::sync::PoisonError::into_inner)
                 .push(Recorded {
                     key,
                     query: request.query.clone(),
-                    answer: chosen(&request.query, &r),
+                    answer,
                     subtask,
+                    options,
+                    segments,
                 });
         }
         Ok(r)
@@ -182,8 +244,12 @@ pub struct Answer {
     pub item: String,
     /// Variant.
     pub variant: String,
-    /// The decider's answer (None: unreadable or the call failed).
+    /// The decider's answer (None: unreadable or the call failed); for a free-text question the
+    /// mark its words resolve to (None: none).
     pub answer: Option<String>,
+    /// A free-text question (`no_som`): the decider's words.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub words: Option<String>,
     /// Graded correct.
     pub correct: bool,
     /// The decision point did not reproduce (options differ from the recorded ones).
@@ -199,6 +265,7 @@ struct Probe {
     items: BTreeMap<QKey, Item>,
     variant: String,
     answers: Mutex<Vec<Answer>>,
+    free_text: FreeText,
 }
 
 #[async_trait::async_trait]
@@ -227,10 +294,31 @@ impl VlmProvider for Probe {
         if already {
             return Ok(acted);
         }
-        let diverged = options(&request.query) != item.options;
-        let (answer, error) = match self.probed.complete(request).await {
+        let (mut answer, error) = match self.probed.complete(request).await {
             Ok(r) => (chosen(&request.query, &r), None),
             Err(e) => (None, Some(e.to_string())),
+        };
+        let (mut words, mut error) = (None, error);
+        let diverged = match free_text_question(&request.query) {
+            // graded by the segment the words resolve to; the point reproduced when the
+            // parameter's query finds the segments the item recorded
+            Some((skill, parameter)) => {
+                words = answer.take();
+                match self
+                    .free_text
+                    .resolve(skill, parameter, words.as_deref().unwrap_or_default())
+                {
+                    Ok(resolved) => {
+                        answer = resolved.mark;
+                        resolved.marks != item.segments
+                    }
+                    Err(e) => {
+                        error.get_or_insert(format!("cannot grade the words: {e}"));
+                        true
+                    }
+                }
+            }
+            None => options(&request.query) != item.options,
         };
         self.answers
             .lock()
@@ -240,6 +328,7 @@ impl VlmProvider for Probe {
                 variant: self.variant.clone(),
                 correct: !diverged && answer.as_deref() == Some(item.correct.as_str()),
                 answer,
+                words,
                 diverged,
                 error,
             });
@@ -247,55 +336,13 @@ impl VlmProvider for Probe {
     }
 }
 
-#[allow(clippy::too_many_arguments)]
-async fn run_sim_trial(
-    bundle: &Bundle,
-    world: &BuildingWorld,
-    plan: &TrialPlan,
-    settings: Settings,
-    out_dir: &Path,
-    backend: &mut dyn RobotBackend,
-    perception: &mut dyn Perception,
-    judge: &mut dyn SuccessJudge,
-    vlm: Arc<dyn VlmProvider>,
-    cancel: &Cancel,
-) -> TrialResult {
-    let ltm = bumble_memory::LongTermMemory::from_bundle(bundle);
-    let spec = TrialSpec {
-        instruction: plan.instruction.clone(),
-        task_id: Some(plan.task.clone()),
-        building: plan.building.clone(),
-        scene: bundle
-            .task(&plan.task)
-            .map(|(_, t)| t.scene.value.clone())
-            .unwrap_or_default(),
-        seed: plan.seed,
-        settings,
-        max_steps: plan.max_steps,
-        out_dir: out_dir.to_path_buf(),
-        cancel: cancel.clone(),
-    };
-    bumble_agent::run_trial(
-        bundle,
-        world,
-        &spec,
-        backend,
-        perception,
-        vlm,
-        Some(judge),
-        &ltm,
-        &mut |_| {},
-    )
-    .await
-}
-
-fn worlds(bundle: &Bundle) -> Result<BTreeMap<String, BuildingWorld>, String> {
+fn worlds(bundle: &Bundle) -> Result<BTreeMap<String, Arc<BuildingWorld>>, String> {
     bundle
         .buildings
         .iter()
         .map(|(name, b)| {
             BuildingWorld::from_bundle(b, bundle.manifest.robot.footprint_radius_m)
-                .map(|w| (name.clone(), w))
+                .map(|w| (name.clone(), Arc::new(w)))
                 .map_err(|e| format!("building `{name}`: {e}"))
         })
         .collect()
@@ -347,37 +394,27 @@ pub fn build(
     let mut kept = Vec::new();
     for plan in trials {
         let settings = Settings::resolve(bundle, &plan.variant).map_err(|e| e.to_string())?;
-        let set = bumble_sim::SimSet::for_task(bundle, &plan.task, plan.seed, sim_options(&plan))
-            .map_err(|e| format!("trial {}: simulator: {e}", plan.id))?;
-        let bumble_sim::SimSet {
-            mut backend,
-            mut perception,
-            mut judge,
-            oracle,
-            ..
-        } = set;
+        let world = worlds
+            .get(&plan.building)
+            .ok_or_else(|| format!("unknown building `{}`", plan.building))?;
+        let (mut sim, oracle, handle) = open_sim(bundle, &plan)?;
         let recorder = Arc::new(Recorder {
             inner: Arc::new(oracle),
             log: Mutex::new(Vec::new()),
+            free_text: free_text(bundle, world, &settings, &handle, &sim.seen),
         });
         let out = dir.join("trials").join(&plan.id);
         if out.exists() {
             std::fs::remove_dir_all(&out).map_err(|e| format!("{}: {e}", out.display()))?;
         }
-        let world = worlds
-            .get(&plan.building)
-            .ok_or_else(|| format!("unknown building `{}`", plan.building))?;
-        let result = rt.block_on(run_sim_trial(
+        let spec = trial_spec(bundle, &plan, settings, &out, &Cancel::new());
+        let result = rt.block_on(run_in_sim(
             bundle,
             world,
-            &plan,
-            settings,
-            &out,
-            &mut backend,
-            &mut perception,
-            &mut judge,
+            &spec,
+            &mut sim,
             recorder.clone(),
-            &Cancel::new(),
+            &mut |_| {},
         ));
         let success = result.success == Some(true);
         let log = recorder
@@ -438,7 +475,8 @@ pub fn build(
                 parameter: key.2.clone(),
                 generator,
                 correct,
-                options: options(&r.query),
+                options: r.options.clone(),
+                segments: r.segments.clone(),
                 instruction: plan.instruction.clone(),
                 subtask: r.subtask.clone(),
                 image,
@@ -510,11 +548,17 @@ async fn probe_variant(
         return Err(format!("unknown variant `{variant}`"));
     }
     let settings = Settings::resolve(bundle, variant).map_err(|e| e.to_string())?;
-    if !settings.flags.set_of_marks {
+    if !settings.flags.set_of_marks
+        && let Some(old) = ds
+            .items
+            .iter()
+            .find(|i| i.generator.as_deref() == Some("segments") && i.segments.is_empty())
+    {
         return Err(format!(
-            "variant `{variant}` turns Set-of-Mark off: its parameters are free text with no \
-             candidate id to grade against the dataset's, so it is not evaluated on the offline \
-             dataset; run it as trials (`bumble eval --suite … --variants {variant}`)"
+            "variant `{variant}` turns Set-of-Mark off: its object answers are words, graded by \
+             the segment they resolve to, but item `{}` has no segments recorded (the dataset \
+             was built by an older bumble); rebuild it with `bumble dataset build`",
+            old.id
         ));
     }
     let worlds = worlds(bundle)?;
@@ -530,15 +574,10 @@ async fn probe_variant(
         if items.is_empty() {
             continue;
         }
-        let set = bumble_sim::SimSet::for_task(bundle, &plan.task, plan.seed, sim_options(plan))
-            .map_err(|e| format!("trial {}: simulator: {e}", plan.id))?;
-        let bumble_sim::SimSet {
-            mut backend,
-            mut perception,
-            mut judge,
-            oracle,
-            handle,
-        } = set;
+        let world = worlds
+            .get(&plan.building)
+            .ok_or_else(|| format!("unknown building `{}`", plan.building))?;
+        let (mut sim, oracle, handle) = open_sim(bundle, plan)?;
         let probed = probed_decider(bundle, spec, plan, &handle, &settings, &ctx, hook).await?;
         let probe = Arc::new(Probe {
             acting: Arc::new(oracle),
@@ -546,27 +585,14 @@ async fn probe_variant(
             items: items.clone(),
             variant: variant.to_string(),
             answers: Mutex::new(Vec::new()),
+            free_text: free_text(bundle, world, &settings, &handle, &sim.seen),
         });
         let trace = out.join(variant).join(&plan.id);
         if trace.exists() {
             std::fs::remove_dir_all(&trace).map_err(|e| format!("{}: {e}", trace.display()))?;
         }
-        let world = worlds
-            .get(&plan.building)
-            .ok_or_else(|| format!("unknown building `{}`", plan.building))?;
-        let _ = run_sim_trial(
-            bundle,
-            world,
-            plan,
-            settings.clone(),
-            &trace,
-            &mut backend,
-            &mut perception,
-            &mut judge,
-            probe.clone(),
-            &Cancel::new(),
-        )
-        .await;
+        let tspec = trial_spec(bundle, plan, settings.clone(), &trace, &Cancel::new());
+        let _ = run_in_sim(bundle, world, &tspec, &mut sim, probe.clone(), &mut |_| {}).await;
         let mut answers = probe
             .answers
             .lock()
@@ -579,6 +605,7 @@ async fn probe_variant(
                     item: item.id.clone(),
                     variant: variant.to_string(),
                     answer: None,
+                    words: None,
                     correct: false,
                     diverged: true,
                     error: None,

@@ -4,6 +4,8 @@
 //! prompt. Before `memory collect`, BUMBLE and COME make the same mistakes on the dataset;
 //! after it, BUMBLE (which retrieves lessons) beats COME (which does not).
 
+mod common;
+
 use bumble_bundle::Bundle;
 use bumble_core::vlm::{Part, Query, VlmError, VlmProvider, VlmRequest, VlmResponse};
 use bumble_eval::runner::{DeciderHook, HookFuture};
@@ -155,17 +157,26 @@ fn load(b: &Path) -> Bundle {
     Bundle::load(b).unwrap_or_else(|r| panic!("bundle: {}", r.human()))
 }
 
+/// The dataset of the diet soda task in b1, seed 1, built with the oracle.
+fn soda_dataset(
+    b: &Bundle,
+    dir: &Path,
+    log: &mut dyn FnMut(&str),
+) -> bumble_eval::dataset::Dataset {
+    let suite: bumble_bundle::suite::Suite =
+        serde_saphyr::from_str("seeds: [1]\nrows:\n  - { id: soda, tasks: [b1_diet_soda] }\n")
+            .expect("suite");
+    let trials = expand(b, &suite, &Overrides::default()).expect("expand");
+    bumble_eval::dataset::build(b, "soda", trials, dir, log).expect("build")
+}
+
 #[test]
 fn memory_collected_from_the_systematic_fake_makes_bumble_beat_come_on_the_dataset() {
     let (tmp, root) = scratch_bundle();
     let b = load(&root);
-    let suite: bumble_bundle::suite::Suite =
-        serde_saphyr::from_str("seeds: [1]\nrows:\n  - { id: soda, tasks: [b1_diet_soda] }\n")
-            .expect("suite");
-    let trials = expand(&b, &suite, &Overrides::default()).expect("expand");
     let ds_dir = tmp.path().join("dataset");
     let mut log = |l: &str| eprintln!("{l}");
-    let ds = bumble_eval::dataset::build(&b, "soda", trials, &ds_dir, &mut log).expect("build");
+    let ds = soda_dataset(&b, &ds_dir, &mut log);
     assert!(!ds.items.is_empty());
     assert!(ds.items.iter().any(|i| i.stage == "skill_selection"));
     let picks: Vec<_> = ds
@@ -267,4 +278,76 @@ fn memory_collected_from_the_systematic_fake_makes_bumble_beat_come_on_the_datas
         "COME: the same mistakes"
     );
     assert!(all(&after, "come").0 < n_all);
+}
+
+#[test]
+fn no_som_on_the_dataset_is_graded_by_the_segment_the_words_resolve_to() {
+    let (tmp, root) = scratch_bundle();
+    let b = load(&root);
+    let ds_dir = tmp.path().join("dataset");
+    let mut log = |l: &str| eprintln!("{l}");
+    let ds = soda_dataset(&b, &ds_dir, &mut log);
+    let named: Vec<_> = ds
+        .items
+        .iter()
+        .filter(|i| i.generator.as_deref() == Some("segments"))
+        .collect();
+    assert!(named.len() >= 2, "the soda task names objects and buttons");
+    for i in &named {
+        let ids: Vec<&str> = i.segments.iter().map(|m| m.id.as_str()).collect();
+        assert_eq!(ids, i.options, "{}: its segments are its options", i.id);
+    }
+    let params = ds.items.iter().filter(|i| i.stage == "parameter").count() as u64;
+
+    // the oracle names the right object in words: every item right, and every item reproduces
+    let variants = vec!["bumble".to_string(), "no_som".to_string()];
+    let s = bumble_eval::dataset::evaluate(
+        &b,
+        &ds_dir,
+        "oracle",
+        &variants,
+        &tmp.path().join("oracle"),
+        None,
+        &mut log,
+    )
+    .expect("evaluate");
+    eprintln!("{}", bumble_eval::dataset::table_md(&s));
+    for v in &variants {
+        let a = &s.parameters_overall[v];
+        assert_eq!((a.correct, a.n, a.diverged), (params, params, 0), "{v}");
+    }
+    let answers =
+        std::fs::read_to_string(tmp.path().join("oracle/answers.jsonl")).expect("answers");
+    let answers: Vec<bumble_eval::dataset::Answer> = answers
+        .lines()
+        .map(|l| serde_json::from_str(l).expect("answer"))
+        .collect();
+    for i in &named {
+        let a = answers
+            .iter()
+            .find(|a| a.item == i.id && a.variant == "no_som")
+            .expect("no_som answer");
+        assert!(a.words.as_deref().is_some_and(|w| !w.is_empty()), "{a:?}");
+        assert_eq!(a.answer.as_deref(), Some(i.correct.as_str()), "{a:?}");
+    }
+    assert!(
+        bumble_eval::dataset::table_md(&s).contains("| no_som |"),
+        "the table has its no_som column"
+    );
+
+    // a wrong description is graded wrong: every object named, and only those
+    let s = bumble_eval::dataset::evaluate(
+        &b,
+        &ds_dir,
+        "oracle",
+        &["no_som".to_string()],
+        &tmp.path().join("wrong"),
+        Some(&common::wrong_words_hook()),
+        &mut log,
+    )
+    .expect("evaluate");
+    let a = &s.parameters_overall["no_som"];
+    assert_eq!(a.diverged, 0);
+    assert_eq!(a.n, params);
+    assert_eq!(a.correct, params - named.len() as u64, "{a:?}");
 }
