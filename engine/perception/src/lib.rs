@@ -1,12 +1,15 @@
 //! Perception for the decision loop: segment post-processing (mask → points → distance, see
-//! [`post`]), Set-of-Mark drawing (marks, arrows, fixed marks, landmark tiles, see [`overlay`])
+//! [`post`]), Set-of-Mark drawing (marks, arrows, fixed marks, landmark tiles, see [`overlay`]),
+//! the words that tell segments apart and their resolution back to a segment ([`describe`])
 //! and the Grounded-SAM HTTP client ([`gsam`], protocol in `docs/gsam-protocol.md`).
 #![deny(missing_docs)]
 
+pub mod describe;
 pub mod gsam;
 pub mod overlay;
 pub mod post;
 
+pub use describe::{Description, Qualifier, Resolution, resolve, size_word, view_position};
 pub use gsam::{GsamClient, GsamOptions};
 pub use overlay::{
     ArrowStyle, MarkOptions, MarkRect, MarkRequest, PlacedMark, TextGuard, draw_arrow,
