@@ -202,7 +202,7 @@ pub fn resolve_free_text(
     ctx: &mut GenContext<'_>,
 ) -> Result<Candidate, String> {
     match param.generator.value.as_str() {
-        "segments" => segments::resolve_description(text, ctx),
+        "segments" => segments::resolve_description(text, &segments::query_of(param), ctx),
         other => Err(format!(
             "generator `{other}` does not take a free-text answer"
         )),

@@ -4,15 +4,18 @@
 //! faces carry printed digits a numbered mark would be confused with. Small segments (buttons,
 //! cans) get their mark beside them with a leader line, and no mark covers printed text when
 //! perception has a text detector ([`text_mask`]). Without Set-of-Mark the VLM describes the
-//! object in words and [`resolve_description`] re-queries perception with that text.
+//! object in words and [`resolve_description`] queries perception with the noun phrase of that
+//! text and picks among the segments with its position and distance words.
 
 use super::{Binding, Candidate, GenContext, Generated};
 use bumble_bundle::model::Parameter;
 use bumble_core::{Frame, Perception};
 use bumble_geom::Mask;
 use bumble_perception::{
-    MarkOptions, MarkRequest, Perceived, draw_segment_marks_clear_of, letters, postprocess_on,
+    Description, MarkOptions, MarkRequest, Perceived, draw_segment_marks_clear_of, letters,
+    postprocess_on, resolve,
 };
+pub use bumble_perception::{size_word, view_position};
 use std::sync::Arc;
 
 /// Segments smaller than this many pixels get their mark beside them, not on them.
@@ -185,48 +188,6 @@ pub fn panel_positions(perceived: &[Perceived]) -> Vec<String> {
         .collect()
 }
 
-/// Where a segment is in the view: `upper left`, `centre`, `lower right`.
-pub fn view_position(p: &Perceived, width_px: u32, height_px: u32) -> String {
-    let (cx, cy) = centre(p);
-    let (fx, fy) = (
-        cx / f64::from(width_px.max(1)),
-        cy / f64::from(height_px.max(1)),
-    );
-    let horiz = if fx < 0.33 {
-        "left"
-    } else if fx > 0.67 {
-        "right"
-    } else {
-        "centre"
-    };
-    let vert = if fy < 0.33 {
-        "upper"
-    } else if fy > 0.67 {
-        "lower"
-    } else {
-        "middle"
-    };
-    match (vert, horiz) {
-        ("middle", "centre") => "centre".to_string(),
-        ("middle", h) => h.to_string(),
-        (v, h) => format!("{v} {h}"),
-    }
-}
-
-/// `small`, `medium` or `large`, by the share of the view its box covers.
-pub fn size_word(p: &Perceived, width_px: u32, height_px: u32) -> &'static str {
-    let b = p.segment.bbox;
-    let area = f64::from(b.x_max - b.x_min + 1) * f64::from(b.y_max - b.y_min + 1)
-        / (f64::from(width_px.max(1)) * f64::from(height_px.max(1)));
-    if area > 0.1 {
-        "large"
-    } else if area > 0.01 {
-        "medium"
-    } else {
-        "small"
-    }
-}
-
 /// `reads "DIET COLA"` (call-button arrows: `shows ▲ (up)`) when perception read text on it.
 pub fn text_phrase(p: &Perceived) -> Option<String> {
     let t = p.segment.text.as_deref()?;
@@ -245,6 +206,23 @@ pub fn distance_text(d: Option<f64>) -> String {
     }
 }
 
+/// `, {position}, reads "…", 1.23 m away, tagged …`: what a candidate's explanation says of
+/// its segment after its label and id.
+fn facts(p: &Perceived, position: Option<&str>) -> String {
+    let mut out = String::new();
+    if let Some(pos) = position {
+        out.push_str(&format!(", {pos}"));
+    }
+    if let Some(t) = text_phrase(p) {
+        out.push_str(&format!(", {t}"));
+    }
+    out.push_str(&format!(", {}", distance_text(p.distance_m)));
+    if !p.tags.is_empty() {
+        out.push_str(&format!(", tagged {}", p.tags.join(", ")));
+    }
+    out
+}
+
 /// The candidate for segment `i` of `perceived`; `position` says where it is (on its panel
 /// for buttons, in the view otherwise).
 pub fn candidate(
@@ -254,19 +232,8 @@ pub fn candidate(
     id: String,
     position: Option<&str>,
 ) -> Candidate {
-    let mut explanation = format!("{} {id}", p.segment.label);
-    if let Some(pos) = position {
-        explanation.push_str(&format!(", {pos}"));
-    }
-    if let Some(t) = text_phrase(p) {
-        explanation.push_str(&format!(", {t}"));
-    }
-    explanation.push_str(&format!(", {}", distance_text(p.distance_m)));
-    if !p.tags.is_empty() {
-        explanation.push_str(&format!(", tagged {}", p.tags.join(", ")));
-    }
     Candidate {
-        explanation,
+        explanation: format!("{} {id}{}", p.segment.label, facts(p, position)),
         payload: p.payload(frame_seq, i),
         distance_m: p.distance_m,
         feasible: true,
@@ -344,19 +311,52 @@ pub fn generate(param: &Parameter, ctx: &mut GenContext<'_>) -> Result<Generated
     })
 }
 
-/// No Set-of-Mark: the best segment perception finds for the VLM's description, as a candidate
-/// whose id is the description itself.
-pub fn resolve_description(text: &str, ctx: &mut GenContext<'_>) -> Result<Candidate, String> {
+/// No Set-of-Mark: the segment the VLM's description names, as a candidate whose id is the
+/// description itself. The description's noun phrase goes to perception (`query` when it has
+/// none: `the leftmost one`); its position, size and distance words — the scene description's
+/// own vocabulary (`on the left of the view`, `nearest`, `2.41 m away`) — pick among the
+/// segments perception finds ([`bumble_perception::describe`]); without them, the best match.
+pub fn resolve_description(
+    text: &str,
+    query: &str,
+    ctx: &mut GenContext<'_>,
+) -> Result<Candidate, String> {
     let text = text.trim();
     let seq = ctx.obs.frame.seq;
-    let perceived = perceive(ctx, text)?;
-    let best = perceived
-        .iter()
-        .enumerate()
-        .max_by(|(ia, a), (ib, b)| a.segment.score.total_cmp(&b.segment.score).then(ib.cmp(ia)))
-        .ok_or_else(|| format!("perception found nothing matching `{text}`"))?;
-    let mut c = candidate(best.1, best.0, seq, text.to_string(), None);
-    c.explanation = format!("the best match for `{text}` ({})", c.explanation);
+    let (w, h) = (ctx.obs.frame.width, ctx.obs.frame.height);
+    let description = Description::parse(text);
+    let noun = if description.noun_phrase.is_empty() {
+        query.to_string()
+    } else {
+        description.noun_phrase.clone()
+    };
+    let perceived = perceive(ctx, &noun)?;
+    let picked = resolve(perceived, &description.qualifiers, w, h)
+        .ok_or_else(|| format!("perception found nothing matching `{noun}`"))?;
+    let best = &perceived[picked.index];
+    let position = format!("{} of the view", view_position(best, w, h));
+    let what = format!("{}{}", best.segment.label, facts(best, Some(&position)));
+    let mut c = candidate(best, picked.index, seq, text.to_string(), None);
+    c.explanation = if description.qualifiers.is_empty() {
+        format!("the best match for `{text}` ({what})")
+    } else {
+        let said = |qs: &[bumble_perception::Qualifier]| {
+            qs.iter()
+                .map(|q| format!("`{}`", q.words()))
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        let mut e = format!(
+            "the match for `{text}`: {} segment(s) for `{noun}`, {} of them fit {}",
+            perceived.len(),
+            picked.fitting,
+            said(&description.qualifiers)
+        );
+        if !picked.unmet.is_empty() {
+            e.push_str(&format!(" ({} fit none)", said(&picked.unmet)));
+        }
+        format!("{e}; picked the {what}")
+    };
     Ok(c)
 }
 
