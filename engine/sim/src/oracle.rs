@@ -19,6 +19,7 @@ use bumble_core::{FailureKind, Side, VlmError, VlmProvider, VlmResponse};
 use bumble_geom::collision::{footprint_collision, sweep_push};
 use bumble_geom::plan::PlanError;
 use bumble_geom::{Footprint, Overlay, Pose2, PushOutcome};
+use bumble_perception::{Description, Perceived, postprocess_on, resolve, view_position};
 use bumble_world::{LandmarkNode, Leg, Route, RouteError};
 use nalgebra::{Point2, Vector2};
 use serde_json::{Value, json};
@@ -1632,13 +1633,19 @@ impl Oracle {
         }
     }
 
-    /// Words for the intended thing (`no_som`): its category phrase, then with its colour, its
-    /// printed label and its other attributes, until the simulator's perception queried with
-    /// them ranks that thing alone first among the segments of the latest frame (the most
-    /// specific words when none does). The reasoning says what was checked.
+    /// Words for the intended thing (`no_som`), the simplest that name it: its category phrase,
+    /// then with its colour, its printed label and its other attributes, until the simulator's
+    /// perception queried with them ranks that thing alone first among the segments of the
+    /// latest frame. When none does (identical chairs), each of those again with the words of
+    /// the scene description that tell the thing apart — `nearest` / `farthest`, where it is
+    /// in the view, both, its distance — until the loop's resolution of a description
+    /// ([`bumble_perception::resolve`], the same code on the same frame) picks that thing
+    /// alone. Otherwise the first words that resolve to it, else the most specific words.
+    /// The reasoning says what was checked.
     fn words_answer(sim: &Sim, intent: &Intent) -> Option<(String, String)> {
         let instance = Self::intended_instance(sim, intent)?;
-        let seq = sim.latest_frame()?.seq;
+        let frame = sim.latest_frame()?.frame.clone();
+        let seq = frame.seq;
         let mut options: Vec<String> = Vec::new();
         match sim.thing(instance)? {
             Thing::Object(i) => {
@@ -1687,35 +1694,82 @@ impl Oracle {
             Thing::Door(_) => options.push("door".into()),
             Thing::Furniture(_) | Thing::Fixture => return None,
         };
+        // what the loop resolves `words` to: (the thing, whether the words alone name it, the
+        // segments perception found, the thing's segment)
+        let resolved = |words: &str| -> Option<(u32, bool, usize, Option<Perceived>)> {
+            let d = Description::parse(words);
+            let found = sim.segments_with_instances(seq, &d.noun_phrase).ok()?;
+            let ids: Vec<u32> = found.iter().map(|(id, _)| *id).collect();
+            let segments = found.into_iter().map(|(_, s)| s).collect();
+            let perceived = postprocess_on(&frame, segments, None);
+            let r = resolve(&perceived, &d.qualifiers, frame.width, frame.height)?;
+            let picked = ids[r.index];
+            let alone = if d.qualifiers.is_empty() {
+                let kind = QueryKind::of(&d.noun_phrase);
+                let share = |id: u32| sim.match_share(id, &kind).unwrap_or(0.0);
+                ids.iter()
+                    .filter(|&&id| id != picked)
+                    .all(|&id| share(id) < share(picked))
+            } else {
+                r.fitting == 1 && r.unmet.is_empty()
+            };
+            let mine = ids
+                .iter()
+                .position(|&id| id == instance)
+                .map(|i| perceived[i].clone());
+            Some((picked, alone, ids.len(), mine))
+        };
         let mut first_ranked: Option<String> = None;
+        let mut qualified: Vec<String> = Vec::new();
         for words in &options {
-            let Ok(found) = sim.segments_with_instances(seq, words) else {
+            let Some((picked, alone, n, mine)) = resolved(words) else {
                 continue;
             };
-            let Some(top) = found.first() else { continue };
-            if top.0 != instance {
-                continue;
-            }
-            let share = |id: u32| sim.match_share(id, &QueryKind::of(words)).unwrap_or(0.0);
-            let alone = found
-                .iter()
-                .skip(1)
-                .all(|(id, _)| share(*id) < share(instance));
-            if alone {
+            if picked == instance && alone {
                 return Some((
                     words.clone(),
                     format!(
-                        "`{words}` finds the intended thing alone among {} segment(s) in view",
-                        found.len()
+                        "`{words}` finds the intended thing alone among {n} segment(s) in view"
                     ),
                 ));
             }
-            first_ranked.get_or_insert_with(|| words.clone());
+            if picked == instance {
+                first_ranked.get_or_insert_with(|| words.clone());
+            }
+            if let Some(p) = mine {
+                let pos = view_position(&p, frame.width, frame.height);
+                qualified.extend([
+                    format!("nearest {words}"),
+                    format!("farthest {words}"),
+                    format!("{words} on the {pos} of the view"),
+                    format!("nearest {words} on the {pos} of the view"),
+                    format!("farthest {words} on the {pos} of the view"),
+                ]);
+                if let Some(d) = p.distance_m {
+                    qualified.push(format!("{words} {d:.2} m away"));
+                }
+            }
+        }
+        for words in &qualified {
+            let Some((picked, alone, n, _)) = resolved(words) else {
+                continue;
+            };
+            if picked == instance && alone {
+                return Some((
+                    words.clone(),
+                    format!(
+                        "`{words}` picks the intended thing alone among {n} alike segment(s) in view"
+                    ),
+                ));
+            }
+            if picked == instance {
+                first_ranked.get_or_insert_with(|| words.clone());
+            }
         }
         match first_ranked {
             Some(w) => Some((
                 w.clone(),
-                format!("`{w}` ranks the intended thing first (others in view answer it as well)"),
+                format!("`{w}` resolves to the intended thing (others in view answer it as well)"),
             )),
             None => options.pop().map(|w| {
                 (

@@ -73,28 +73,29 @@ impl Sim {
         let seq = self.next_seq;
         self.next_seq += 1;
         let depth = Arc::new(depth);
-        self.frames.push_back(StoredFrame {
-            seq,
-            floor,
-            base_pose: pose,
-            instance: Arc::new(out.instance),
-            depth_m: depth.clone(),
-            width: out.width,
-            text_mask: Arc::new(out.text_mask),
-            texts: Arc::new(out.texts),
-        });
-        while self.frames.len() > KEPT_FRAMES {
-            self.frames.pop_front();
-        }
         let frame = Frame {
             seq,
             width: out.width,
             height: out.height,
             rgb: Arc::new(out.rgb),
-            depth_m: depth,
+            depth_m: depth.clone(),
             camera: self.robot.camera,
             base_pose: pose,
         };
+        self.frames.push_back(StoredFrame {
+            seq,
+            floor,
+            base_pose: pose,
+            instance: Arc::new(out.instance),
+            depth_m: depth,
+            width: out.width,
+            text_mask: Arc::new(out.text_mask),
+            texts: Arc::new(out.texts),
+            frame: frame.clone(),
+        });
+        while self.frames.len() > KEPT_FRAMES {
+            self.frames.pop_front();
+        }
         Ok(Observation {
             frame,
             state: self.robot_state(),

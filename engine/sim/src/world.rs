@@ -10,7 +10,7 @@ use crate::render::{
 use crate::{Clutter, SimError, SimOptions};
 use bumble_bundle::Bundle;
 use bumble_bundle::model::{ObjectSpec, Scene};
-use bumble_core::Side;
+use bumble_core::{Frame, Side};
 use bumble_geom::{Camera, Footprint, HeadMount, Intrinsics, OccupancyGrid, Overlay, Pose2};
 use bumble_world::{BuildingWorld, Floor, LandmarkNode};
 use nalgebra::{Point2, Point3, Vector2};
@@ -314,6 +314,9 @@ pub struct StoredFrame {
     pub text_mask: Arc<Vec<bool>>,
     /// The printed texts drawn, with the thing each is on.
     pub texts: Arc<Vec<crate::render::DrawnText>>,
+    /// The frame as the robot returned it (shares its buffers), for post-processing what
+    /// perception returns for it as the loop does.
+    pub frame: Frame,
 }
 
 /// The whole simulator state.
