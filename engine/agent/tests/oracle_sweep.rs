@@ -268,15 +268,31 @@ async fn oracle_sweep_subset_solves_every_variant_and_no_mark_covers_text() {
 }
 
 /// The full sweep: every shipped task, every instruction, every agent variant, seeds 1–3
-/// (`SEEDS=N` for more).
+/// (`SEEDS=N` for more; `TASKS=b1_chairs,…` and `VARIANTS=no_som,…` run only those).
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-#[ignore = "slow: every shipped task x variant x instruction; run with --ignored (SEEDS=N sets the seeds)"]
+#[ignore = "slow: every shipped task x variant x instruction; run with --ignored (SEEDS=N sets the seeds, TASKS / VARIANTS narrow it)"]
 async fn oracle_sweep_full_solves_every_variant_and_no_mark_covers_text() {
     let seeds: u64 = std::env::var("SEEDS")
         .ok()
         .and_then(|s| s.parse().ok())
         .unwrap_or(3);
-    sweep(&|_| true, &VARIANTS, true, seeds).await;
+    let only = |var: &str| -> Option<Vec<String>> {
+        std::env::var(var)
+            .ok()
+            .map(|v| v.split(',').map(|s| s.trim().to_string()).collect())
+    };
+    let tasks = only("TASKS");
+    let variants: Vec<&str> = match only("VARIANTS") {
+        Some(v) => VARIANTS
+            .iter()
+            .copied()
+            .filter(|k| v.iter().any(|x| x == k))
+            .collect(),
+        None => VARIANTS.to_vec(),
+    };
+    assert!(!variants.is_empty(), "VARIANTS names none of {VARIANTS:?}");
+    let keep = |id: &str| tasks.as_ref().is_none_or(|t| t.iter().any(|x| x == id));
+    sweep(&keep, &variants, true, seeds).await;
 }
 
 /// Writes the Set-of-Mark fixture of `engine/perception/tests/fixtures/som/`: the raw frame,

@@ -21,7 +21,12 @@ fn shipped() -> Bundle {
 }
 
 async fn run(bundle: &Bundle, variant: &str, out: &Path) {
-    let task_id = "b1_diet_soda";
+    run_task(bundle, "b1_diet_soda", 1, variant, out).await;
+}
+
+/// The oracle's trial of `task_id` (first instruction) with `seed` under `variant`; it must
+/// succeed.
+async fn run_task(bundle: &Bundle, task_id: &str, seed: u64, variant: &str, out: &Path) {
     let (bb, task) = bundle.task(task_id).unwrap();
     let world = BuildingWorld::from_bundle(bb, bundle.manifest.robot.footprint_radius_m).unwrap();
     let SimSet {
@@ -30,13 +35,13 @@ async fn run(bundle: &Bundle, variant: &str, out: &Path) {
         mut judge,
         oracle,
         ..
-    } = SimSet::for_task(bundle, task_id, 1, SimOptions::default()).unwrap();
+    } = SimSet::for_task(bundle, task_id, seed, SimOptions::default()).unwrap();
     let spec = TrialSpec {
         instruction: task.instructions[0].clone(),
         task_id: Some(task_id.into()),
         building: bb.config.name.value.clone(),
         scene: task.scene.value.clone(),
-        seed: 1,
+        seed,
         settings: Settings::resolve(bundle, variant).unwrap(),
         max_steps: 40,
         out_dir: out.to_path_buf(),
@@ -54,7 +59,7 @@ async fn run(bundle: &Bundle, variant: &str, out: &Path) {
         &mut |_| {},
     )
     .await;
-    assert_eq!(r.success, Some(true), "{variant}: {}", r.reason);
+    assert_eq!(r.success, Some(true), "{task_id} {variant}: {}", r.reason);
 }
 
 /// The prompt file of the first step whose decision was `skill`, for `param` (None: stage 1).
@@ -70,8 +75,11 @@ fn prompt_of(out: &Path, skill: &str, param: Option<&str>) -> String {
         Some(p) => format!("steps/{step:03}/parameter_{p}.txt"),
         None => format!("steps/{step:03}/skill_selection.txt"),
     };
-    let text = std::fs::read_to_string(out.join(&file)).unwrap();
-    // only the part about the scene and the candidates: the rest has its own goldens
+    scene_part(&std::fs::read_to_string(out.join(&file)).unwrap())
+}
+
+/// The part of a prompt about the scene and the candidates (the rest has its own goldens).
+fn scene_part(text: &str) -> String {
     text.lines()
         .skip_while(|l| {
             !(l.starts_with("Scene")
@@ -100,4 +108,64 @@ async fn scene_descriptions_name_category_text_colour_position_size_distance() {
             insta::assert_snapshot!(name, prompt_of(&out, skill, param));
         }
     }
+}
+
+/// `no_som` at the reception's four identical chairs (`b1_chairs`, seed 2: the trial that
+/// failed while the answer could only be "chair reception", which resolved to the chair next
+/// to the robot, and the push hit the robot). Pinned: what the model is told about the scene
+/// at the first such answer, and every answer of the trial that needed the scene
+/// description's own position or distance words, with the segment the loop's resolution
+/// picked — the oracle's target, the one chair that fits the words.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn no_som_names_one_of_identical_reception_chairs_by_where_it_is() {
+    let bundle = shipped();
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("chairs");
+    run_task(&bundle, "b1_chairs", 2, "no_som", &out).await;
+    let journal = std::fs::read_to_string(out.join("journal.jsonl")).unwrap();
+    let qualified: Vec<serde_json::Value> = journal
+        .lines()
+        .map(|l| serde_json::from_str::<serde_json::Value>(l).unwrap())
+        .filter(|v| {
+            v["type"] == "parameter"
+                && v["explanation"]
+                    .as_str()
+                    .is_some_and(|e| e.starts_with("the match for"))
+        })
+        .collect();
+    assert!(
+        !qualified.is_empty(),
+        "no answer used position or distance words"
+    );
+    let first = &qualified[0];
+    let (step, name) = (
+        first["step"].as_u64().unwrap(),
+        first["name"].as_str().unwrap(),
+    );
+    let prompt =
+        std::fs::read_to_string(out.join(format!("steps/{step:03}/parameter_{name}.txt"))).unwrap();
+    for p in &qualified {
+        let e = p["explanation"].as_str().unwrap();
+        assert!(
+            e.contains(" 1 of them fit "),
+            "the words name one chair alone: {e}"
+        );
+    }
+    // every answer in words of the trial, with the segment it resolved to
+    let answers: Vec<String> = qualified
+        .iter()
+        .map(|p| {
+            format!(
+                "step {}: {}\n  oracle: {}\n  resolved: {}",
+                p["step"],
+                p["candidate"].as_str().unwrap(),
+                p["reasoning"].as_str().unwrap_or(""),
+                p["explanation"].as_str().unwrap()
+            )
+        })
+        .collect();
+    insta::assert_snapshot!(
+        "no_som__b1_chairs_seed2__reception_chairs",
+        format!("{}\n\n{}\n", scene_part(&prompt), answers.join("\n"))
+    );
 }
