@@ -181,6 +181,9 @@ pub struct Topics {
     pub amcl_pose: String,
     /// Where a new floor's start pose is announced (Nav2 / AMCL `initialpose`).
     pub initial_pose: String,
+    /// The map server's map (`nav_msgs/OccupancyGrid`, transient-local): a new map here after
+    /// a `LoadMap` request confirms the floor change as the reply does.
+    pub map: String,
     /// Velocity commands for `move_base: cmd_vel`.
     pub cmd_vel: String,
     /// The simulator's task verdict (`std_msgs/String`, JSON), latched.
@@ -197,6 +200,7 @@ impl Default for Topics {
             tf_static: "/tf_static".into(),
             amcl_pose: "/amcl_pose".into(),
             initial_pose: "/initialpose".into(),
+            map: "/map".into(),
             cmd_vel: "/cmd_vel".into(),
             task_outcome: "/bumble/task_outcome".into(),
         }
@@ -456,6 +460,7 @@ within: Vec::new(),
         ("tf_static", &t.tf_static),
         ("amcl_pose", &t.amcl_pose),
         ("initial_pose", &t.initial_pose),
+        ("map", &t.map),
         ("cmd_vel", &t.cmd_vel),
         ("task_outcome", &t.task_outcome),
     ] {

@@ -2,7 +2,8 @@
 //! Nav2 behaviour servers (or `/cmd_vel`), manipulation to the `bumble_interfaces` actions (or
 //! a generic binding), camera and pose come from the subscriptions of [`crate::sensors`].
 //! After an elevator ride the new floor's map is loaded into the map server and the cab pose
-//! sent as `/initialpose`.
+//! sent as `/initialpose`; the load is confirmed by `LoadMap`'s reply or by the new map on
+//! `/map`, whichever arrives first.
 
 use crate::call::{self, CallError, CancelFlag};
 use crate::convert;
@@ -20,7 +21,7 @@ use bumble_world::BuildingWorld;
 use ros2_client::action::ActionClient;
 use ros2_client::action_msgs::GoalStatusEnum;
 use ros2_client::service::Client;
-use ros2_client::{Message, Publisher};
+use ros2_client::{Message, Publisher, Subscription};
 use std::collections::{BTreeMap, VecDeque};
 use std::time::{Duration, Instant};
 
@@ -78,6 +79,10 @@ pub struct RosBackend {
     spin: Option<BehaviorClient<SpinGoal, SpinFeedback>>,
     cmd_vel: Option<Publisher<Twist>>,
     load_map: Option<Client<LoadMapRequest, LoadMapResponse>>,
+    /// The map server's `/map` (transient-local): a new map there confirms a `LoadMap`.
+    map_sub: Subscription<OccupancyGridMsg>,
+    /// `map_load_time` of the newest map seen on `/map`.
+    last_map_load: Option<Time>,
     initial_pose: Publisher<PoseWithCovarianceStamped>,
     endpoints: BTreeMap<String, Endpoint>,
     seq: u64,
@@ -138,8 +143,19 @@ impl RosBackend {
             &link::reliable(1),
         )
         .map_err(le)?;
+        // subscribed from the start, so the map already loaded is known before a ride
+        let map_sub = sensors::subscribe(
+            &mut link,
+            &s.topics.map,
+            "nav_msgs",
+            "OccupancyGrid",
+            &link::latched(1),
+        )
+        .map_err(le)?;
         Ok(RosBackend {
             link,
+            map_sub,
+            last_map_load: None,
             world,
             floor: opts.start_floor,
             holding: false,
@@ -966,6 +982,7 @@ impl RosBackend {
             .get(&floor)
             .map(|f| f.map_url.clone())
             .unwrap_or_else(|| fl.map_path.display().to_string());
+        let (own_size, own_path) = ((fl.grid.width(), fl.grid.height()), fl.map_path.clone());
         let name = self.s.services.load_map.clone();
         let ty = "nav2_msgs/srv/LoadMap";
         if self.load_map.is_none() {
@@ -977,19 +994,47 @@ impl RosBackend {
         if let Err(e) = call::wait_service(&self.link, &name, ty, self.discovery()) {
             return Err(self.call_failure(e, "loading the new floor's map"));
         }
+        // the map the server had before: a map on /map only confirms the load when it is newer
+        while let Ok(Some((m, _))) = self.map_sub.take() {
+            self.last_map_load = Some(m.info.map_load_time);
+        }
         let Some(c) = &self.load_map else {
             return Err(Outcome::fail(FailureKind::Backend, "no load_map client"));
         };
-        match call::call_service(
+        let (map_sub, before) = (&self.map_sub, self.last_map_load);
+        let sent = Time::now();
+        let slack = self.s.timeouts.frame_max_age_secs.max(1.0);
+        let mut newest = None;
+        // nav2's map_server publishes the loaded map on /map before it replies; a reply large
+        // enough to be fragmented may be lost on the way (see docs/ros2.md), the map is not
+        let answer = call::call_service_or(
             c,
             &name,
             LoadMapRequest {
                 map_url: map_url.clone(),
             },
             secs(self.s.timeouts.service_secs),
-        ) {
-            Ok(r) if r.result == load_map_result::SUCCESS => {}
-            Ok(r) => {
+            || {
+                while let Ok(Some((m, _))) = map_sub.take() {
+                    let t = m.info.map_load_time;
+                    newest = Some(t);
+                    let is_new = before != Some(t) && t.as_secs_f64() >= sent.as_secs_f64() - slack;
+                    if is_new {
+                        return Some(m);
+                    }
+                }
+                None
+            },
+        );
+        if let Some(t) = newest {
+            self.last_map_load = Some(t);
+        }
+        let map = match answer {
+            Ok(call::Answer::Reply(r)) if r.result == load_map_result::SUCCESS => {
+                details.insert("map_confirmed_by".into(), "reply".into());
+                r.map
+            }
+            Ok(call::Answer::Reply(r)) => {
                 return Err(Outcome::fail(
                     FailureKind::Backend,
                     format!(
@@ -998,7 +1043,41 @@ impl RosBackend {
                     ),
                 ));
             }
+            Ok(call::Answer::Other(m)) => {
+                details.insert("map_confirmed_by".into(), self.s.topics.map.clone().into());
+                m
+            }
+            Err(CallError::Timeout(m)) => {
+                return Err(self.call_failure(
+                    CallError::Timeout(format!(
+                        "{m}; nor did a new map arrive on {}",
+                        self.s.topics.map
+                    )),
+                    "loading the new floor's map",
+                ));
+            }
             Err(e) => return Err(self.call_failure(e, "loading the new floor's map")),
+        };
+        if map.info.width > 0 {
+            details.insert(
+                "map_size".into(),
+                serde_json::json!([map.info.width, map.info.height]),
+            );
+            // the cells received (a reply may carry the metadata alone, as `sim serve`'s does)
+            details.insert("map_cells".into(), map.data.len().into());
+            let (w, h) = own_size;
+            if (map.info.width, map.info.height) != (w, h) {
+                details.insert(
+                    "map_mismatch".into(),
+                    format!(
+                        "the robot's map of floor {floor} is {}x{} cells, bumble's ({}) {w}x{h}: poses may not agree",
+                        map.info.width,
+                        map.info.height,
+                        own_path.display()
+                    )
+                    .into(),
+                );
+            }
         }
         details.insert("map_url".into(), serde_json::Value::from(map_url));
         let cab = elevator

@@ -233,6 +233,34 @@ where
     Q: Message + Clone + 'static,
     A: Message + 'static,
 {
+    match call_service_or(client, name, request, timeout, || None::<()>)? {
+        Answer::Reply(a) => Ok(a),
+        Answer::Other(()) => Err(CallError::Dds(format!("{name}: no reply"))),
+    }
+}
+
+/// How a call ended: its reply, or what `other` saw first.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Answer<A, T> {
+    /// The service's reply.
+    Reply(A),
+    /// Another sign that the request was carried out.
+    Other(T),
+}
+
+/// [`call_service`] that also ends when `other()` returns something (e.g. a topic the server
+/// publishes on when it has done what was asked), whichever comes first.
+pub fn call_service_or<Q, A, T>(
+    client: &Client<Q, A>,
+    name: &str,
+    request: Q,
+    timeout: Duration,
+    mut other: impl FnMut() -> Option<T>,
+) -> Result<Answer<A, T>, CallError>
+where
+    Q: Message + Clone + 'static,
+    A: Message + 'static,
+{
     let deadline = Instant::now() + timeout;
     let half = timeout / 2;
     for attempt in 0..2 {
@@ -246,9 +274,12 @@ where
         };
         loop {
             match client.receive_response() {
-                Ok(Some((id, resp))) if id == req => return Ok(resp),
+                Ok(Some((id, resp))) if id == req => return Ok(Answer::Reply(resp)),
                 Ok(Some(_)) | Ok(None) => {}
                 Err(e) => return Err(CallError::Dds(format!("reply of {name}: {e:?}"))),
+            }
+            if let Some(t) = other() {
+                return Ok(Answer::Other(t));
             }
             if Instant::now() >= end {
                 break;

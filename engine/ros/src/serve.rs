@@ -1,8 +1,9 @@
 //! `bumble sim serve --ros2`: the built-in simulator as a ROS 2 robot. It publishes the head
 //! camera (`rgb8`), aligned depth (`32FC1`), camera_info, TF (`map → odom → base_link` on
 //! `/tf`, `base_link → camera` on `/tf_static`) and `/amcl_pose`; serves Nav2's
-//! `/navigate_to_pose`, `/drive_on_heading`, `/backup`, `/spin`, the map server's `load_map`,
-//! and the `bumble_interfaces` actions; and latches the task verdict on
+//! `/navigate_to_pose`, `/drive_on_heading`, `/backup`, `/spin`, the map server's `load_map`
+//! (the loaded floor's map on `/map`, see [`MapServer`]), and the `bumble_interfaces` actions;
+//! and latches the task verdict on
 //! `/bumble/task_outcome` (`std_msgs/String`, JSON).
 //!
 //! A frame is rendered once at the start and once after every executed goal (before the goal
@@ -30,9 +31,6 @@ use std::collections::{BTreeMap, VecDeque};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
-
-/// The largest map whose cells a LoadMap reply carries (see `serve`).
-pub const REPLY_CELLS_MAX: usize = 60_000;
 
 /// Settings of the server.
 #[derive(Debug, Clone)]
@@ -199,6 +197,87 @@ where
     }
 }
 
+/// nav2's map server for the simulator's floors: `load_map` takes a floor's map YAML path,
+/// publishes that floor's map on `/map` (reliable, transient-local, as nav2's map_server does)
+/// and then replies with the map's header and metadata but no cells. RustDDS (0.15.1) corrupts
+/// every fragmented sample that carries inline QoS, which every ros2-client service reply does:
+/// a reply larger than one datagram (~64 kB on loopback, ~1.4 kB on a 1500-byte-MTU LAN) never
+/// arrives, while `/map`, a topic, fragments fine (docs/ros2.md, "Floors").
+pub struct MapServer {
+    name: String,
+    server: Server<LoadMapRequest, LoadMapResponse>,
+    map: Publisher<OccupancyGridMsg>,
+}
+
+impl MapServer {
+    /// Serves `services.load_map` and publishes on `topics.map` of `s`.
+    pub fn new(link: &mut Link, s: &Ros2Settings) -> Result<MapServer, LinkError> {
+        let mapping = link.mapping();
+        let server = link
+            .node
+            .create_server(
+                mapping,
+                &link::ros_name(&s.services.load_map)?,
+                &srv_type("nav2_msgs", "LoadMap"),
+                link::reliable(10),
+                link::reliable(10),
+            )
+            .map_err(|e| LinkError(format!("cannot serve {}: {e:?}", s.services.load_map)))?;
+        let map = sensors::publisher(
+            link,
+            &s.topics.map,
+            "nav_msgs",
+            "OccupancyGrid",
+            &link::latched(1),
+        )?;
+        Ok(MapServer {
+            name: s.services.load_map.clone(),
+            server,
+            map,
+        })
+    }
+
+    /// Publishes `map` on `/map` (latched: late subscribers get it too).
+    pub fn publish(&self, map: OccupancyGridMsg) -> Result<(), LinkError> {
+        self.map
+            .publish(map)
+            .map_err(|e| LinkError(format!("publishing the map: {e:?}")))
+    }
+
+    /// Answers the waiting requests; `load(map_url)` gives that map, or None when there is no
+    /// such map. True when a request was answered.
+    pub fn poll(&mut self, mut load: impl FnMut(&str) -> Option<OccupancyGridMsg>) -> bool {
+        let mut worked = false;
+        while let Ok(Some((req, r))) = self.server.receive_request() {
+            worked = true;
+            let resp = match load(&r.map_url) {
+                Some(mut map) => {
+                    let stamp = Time::now();
+                    map.header.stamp = stamp;
+                    map.info.map_load_time = stamp;
+                    if let Err(e) = self.publish(map.clone()) {
+                        tracing::warn!("{}: {e}", self.name);
+                    }
+                    map.data = Vec::new();
+                    LoadMapResponse {
+                        map,
+                        result: load_map_result::SUCCESS,
+                    }
+                }
+                None => LoadMapResponse {
+                    map: OccupancyGridMsg::default(),
+                    result: load_map_result::MAP_DOES_NOT_EXIST,
+                },
+            };
+            eprintln!("load_map {}: result {}", r.map_url, resp.result);
+            if let Err(e) = self.server.send_response(req, resp) {
+                tracing::warn!("{}: reply: {e:?}", self.name);
+            }
+        }
+        worked
+    }
+}
+
 /// What the server needs of the simulator.
 pub trait SimRobot: Send {
     /// Renders a new frame of the current state.
@@ -272,7 +351,8 @@ impl SimRobot for SimAdapter {
     }
 }
 
-fn grid_msg(g: &bumble_geom::OccupancyGrid) -> OccupancyGridMsg {
+/// A map as `nav_msgs/OccupancyGrid` in frame `map`, stamped now.
+pub fn grid_msg(g: &bumble_geom::OccupancyGrid) -> OccupancyGridMsg {
     let (w, h) = (g.width(), g.height());
     let data = g.data().to_vec();
     let origin = g.origin();
@@ -488,17 +568,11 @@ pub fn serve(
             &b("set_state"),
             "bumble_interfaces/action/SetState",
         )?;
-    let mapping = link.mapping();
-    let load_map: Server<LoadMapRequest, LoadMapResponse> = link
-        .node
-        .create_server(
-            mapping,
-            &link::ros_name(&s.services.load_map)?,
-            &srv_type("nav2_msgs", "LoadMap"),
-            link::reliable(10),
-            link::reliable(10),
-        )
-        .map_err(|e| LinkError(format!("cannot serve {}: {e:?}", s.services.load_map)))?;
+    let mut map_server = MapServer::new(&mut link, s)?;
+    let start_floor = robot.pose().1;
+    if let Some((_, map)) = robot.floor_map(start_floor) {
+        map_server.publish(map)?;
+    }
 
     let frames = s.frames.clone();
     let cam_frame = opts.camera_frame.clone();
@@ -759,36 +833,17 @@ pub fn serve(
             let (st, r) = outcome_result(&o);
             (st, r, None)
         });
-        while let Ok(Some((req, r))) = load_map.receive_request() {
-            worked = true;
-            let want = std::path::Path::new(&r.map_url);
+        worked |= map_server.poll(|url| {
+            let want = std::path::Path::new(url);
             let floor = robot
                 .floor_maps()
                 .into_iter()
                 .find(|(_, p)| {
                     p == want || p.file_name() == want.file_name() && want.file_name().is_some()
                 })
-                .map(|(f, _)| f);
-            let resp = match floor.and_then(|f| robot.floor_map(f)) {
-                Some((_, mut map)) => {
-                    // rustdds 0.15 loses service replies that need fragmentation (> ~64 KiB):
-                    // the reply carries the map's header and metadata; the cells are on disk
-                    if map.data.len() > REPLY_CELLS_MAX {
-                        map.data.clear();
-                    }
-                    LoadMapResponse {
-                        map,
-                        result: load_map_result::SUCCESS,
-                    }
-                }
-                None => LoadMapResponse {
-                    map: OccupancyGridMsg::default(),
-                    result: load_map_result::MAP_DOES_NOT_EXIST,
-                },
-            };
-            eprintln!("load_map {}: result {}", r.map_url, resp.result);
-            let _ = load_map.send_response(req, resp);
-        }
+                .map(|(f, _)| f)?;
+            robot.floor_map(floor).map(|(_, m)| m)
+        });
         while let Ok(Some((m, _))) = initial_pose.take() {
             worked = true;
             tracing::info!(

@@ -848,3 +848,144 @@ fn a_goal_without_result_is_cancelled_at_the_timeout() {
         "the goal was cancelled on the robot"
     );
 }
+
+mod real_maps;
+
+/// A press of the floor button in the cab, on `frame`.
+fn ride_call(frame: &bumble_core::Frame) -> PrimitiveCall {
+    let bbox = bumble_geom::camera::PixelBox {
+        x_min: 10,
+        y_min: 10,
+        x_max: 19,
+        y_max: 19,
+    };
+    PrimitiveCall::PressButton {
+        target: bumble_core::Target {
+            frame_seq: frame.seq,
+            bbox,
+            mask: Arc::new(bumble_geom::Mask::from_box(frame.width, frame.height, bbox)),
+            centroid_map: None,
+            distance_m: None,
+            valid_points: 100,
+            invalid_points: 0,
+        },
+        action: bumble_core::ButtonAction::Ride,
+    }
+}
+
+/// Rides the elevator of the real-map building (Willow Garage 566×608 cells, Nav2's depot
+/// 604×307) up and down against the map server `sim serve` runs (`serve::MapServer`: the
+/// floor's map on `/map`, then the reply) and an elevator whose rides arrive at 2, then 1.
+#[test]
+#[ignore = "opens DDS sockets: run by .ci/run under unshare -n"]
+fn a_ride_loads_a_real_size_map_from_the_simulators_map_server() {
+    if !in_namespace() {
+        return;
+    }
+    let s = settings(27);
+    let rb = real_maps::building();
+    let maps: Vec<(String, OccupancyGridMsg)> = [1, 2]
+        .iter()
+        .map(|f| {
+            let fl = rb.world.floor(*f).expect("floor");
+            (
+                fl.map_path.display().to_string(),
+                bumble_ros::serve::grid_msg(&fl.grid),
+            )
+        })
+        .collect();
+    let urls: Vec<String> = maps.iter().map(|(u, _)| u.clone()).collect();
+    let served: Shared<String> = Arc::default();
+    let log = served.clone();
+    let _cam = peer(&s, GOOD);
+    let ss = s.clone();
+    let _robot = serve_thread(&s, "fake_map_server", move |mut l, stop| {
+        let mut map_server = bumble_ros::serve::MapServer::new(&mut l, &ss).expect("map server");
+        map_server.publish(maps[0].1.clone()).expect("floor 1 map");
+        let mut button: Endpoint<PressButtonGoal, ManipulationResult, ManipulationFeedback> =
+            Endpoint::new(
+                &mut l,
+                "/bumble/press_button",
+                "bumble_interfaces/action/PressButton",
+            )
+            .expect("press_button");
+        let mut rides = vec![2, 1].into_iter();
+        while !stop.load(Ordering::Relaxed) {
+            button.poll(|_| {
+                let details = serde_json::json!({"arrived_floor": rides.next()});
+                (
+                    GoalStatusEnum::Succeeded,
+                    ManipulationResult {
+                        success: true,
+                        details_json: details.to_string(),
+                        ..Default::default()
+                    },
+                    None,
+                )
+            });
+            map_server.poll(|url| {
+                log.lock().expect("log").push(url.to_string());
+                maps.iter().find(|(u, _)| u == url).map(|(_, m)| m.clone())
+            });
+            std::thread::sleep(Duration::from_millis(2));
+        }
+    });
+    let cabs = rb.cabs;
+    let mut b = RosBackend::connect(
+        rb.world,
+        RosOptions {
+            settings: s.clone(),
+            start_floor: 1,
+            cancel: None,
+        },
+    )
+    .expect("backend");
+    let o = b.observe().expect("a frame");
+    let up = b.execute(&ride_call(&o.frame));
+    assert!(up.success, "{up:?}");
+    assert_eq!(
+        up.details.get("map_url").and_then(|v| v.as_str()),
+        Some(urls[1].as_str())
+    );
+    assert_eq!(
+        up.details.get("map_size"),
+        Some(&serde_json::json!([604, 307])),
+        "{up:?}"
+    );
+    assert!(!up.details.contains_key("map_mismatch"), "{up:?}");
+    // whichever came first: the map on /map (all its cells) or the reply (metadata only)
+    let cells = |o: &bumble_core::Outcome| {
+        (
+            o.details["map_confirmed_by"].as_str().map(str::to_string),
+            o.details["map_cells"].as_u64(),
+        )
+    };
+    let want = |n: u64| {
+        [
+            (Some("/map".to_string()), Some(n)),
+            (Some("reply".to_string()), Some(0)),
+        ]
+    };
+    assert!(want(604 * 307).contains(&cells(&up)), "{up:?}");
+    let cab2 = cabs[1];
+    assert_eq!(
+        up.details.get("initial_pose"),
+        Some(&serde_json::json!([cab2.x_m, cab2.y_m, cab2.yaw_rad]))
+    );
+    let o = b.observe().expect("a frame");
+    assert_eq!(o.state.floor, 2);
+    let down = b.execute(&ride_call(&o.frame));
+    assert!(down.success, "{down:?}");
+    assert_eq!(
+        down.details.get("map_size"),
+        Some(&serde_json::json!([566, 608])),
+        "{down:?}"
+    );
+    assert!(want(566 * 608).contains(&cells(&down)), "{down:?}");
+    assert_eq!(b.observe().expect("a frame").state.floor, 1);
+    eprintln!("up: {:?}\ndown: {:?}", up.details, down.details);
+    assert_eq!(
+        *served.lock().expect("log"),
+        [urls[1].clone(), urls[0].clone()]
+    );
+}

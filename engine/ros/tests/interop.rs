@@ -73,6 +73,93 @@ impl Drop for Peer {
     }
 }
 
+/// Starts the peer with `cfg`; its stdout lines come through the receiver.
+fn start_peer(cfg: &serde_json::Value) -> (Peer, std::sync::mpsc::Receiver<String>) {
+    let mut child = Command::new("python3")
+        .arg(peer_script())
+        .arg(cfg.to_string())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::inherit())
+        .spawn()
+        .expect("python3 starts the peer");
+    let stdout = child.stdout.take().expect("peer stdout");
+    let (tx, rx) = std::sync::mpsc::channel::<String>();
+    std::thread::spawn(move || {
+        for line in BufReader::new(stdout).lines().map_while(Result::ok) {
+            eprintln!("peer: {}", line.chars().take(400).collect::<String>());
+            let _ = tx.send(line);
+        }
+    });
+    (Peer(child), rx)
+}
+
+/// The peer's `PEER_REPORT` and its exit status.
+fn peer_report(
+    peer: &mut Peer,
+    rx: &std::sync::mpsc::Receiver<String>,
+) -> (serde_json::Value, std::process::ExitStatus) {
+    let end = Instant::now() + Duration::from_secs(20);
+    let report = loop {
+        let left = end.saturating_duration_since(Instant::now());
+        match rx.recv_timeout(left) {
+            Ok(l) => {
+                if let Some(j) = l.strip_prefix("PEER_REPORT ") {
+                    break serde_json::from_str::<serde_json::Value>(j).expect("report is JSON");
+                }
+            }
+            Err(_) => panic!("the peer gave no report within 20 s"),
+        }
+    };
+    (report, peer.0.wait().expect("peer exits"))
+}
+
+fn world() -> bumble_world::BuildingWorld {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let bundle = bumble_bundle::Bundle::load(&root).expect("repo bundle loads");
+    bumble_world::BuildingWorld::from_bundle(bundle.buildings.get("b1").expect("b1"), 0.3)
+        .expect("world")
+}
+
+/// The backend on building b1, speaking as `rmw_cyclonedds_cpp`.
+fn cyclone_backend(domain: u16, edit: impl FnOnce(&mut Ros2Settings)) -> RosBackend {
+    let mut s = Ros2Settings {
+        domain_id: Some(domain),
+        rmw: Some(Rmw::CycloneDds),
+        ..Default::default()
+    };
+    s.timeouts.discovery_secs = 20.0;
+    s.timeouts.service_secs = 10.0;
+    s.timeouts.navigation_secs = 20.0;
+    s.timeouts.frame_max_age_secs = 3.0;
+    edit(&mut s);
+    RosBackend::connect(
+        world(),
+        RosOptions {
+            settings: s,
+            start_floor: 1,
+            cancel: None,
+        },
+    )
+    .expect("backend")
+}
+
+/// The first frame from the peer (30 s for its startup and discovery).
+fn first_observation(b: &mut RosBackend, peer: &mut Peer) -> bumble_core::Observation {
+    let t0 = Instant::now();
+    loop {
+        match b.observe() {
+            Ok(o) => break o,
+            Err(e) if t0.elapsed() < Duration::from_secs(30) => {
+                if let Ok(Some(st)) = peer.0.try_wait() {
+                    panic!("the Cyclone DDS peer exited ({st}) before bumble got a frame: {e}");
+                }
+                eprintln!("no frame yet: {e}");
+            }
+            Err(e) => panic!("no frame from the Cyclone DDS peer: {e}"),
+        }
+    }
+}
+
 #[test]
 #[ignore = "opens DDS sockets: run by .ci/run under unshare -n"]
 fn a_cyclone_dds_nav2_robot_gives_frames_and_tf_and_takes_a_goal() {
@@ -99,61 +186,11 @@ fn a_cyclone_dds_nav2_robot_gives_frames_and_tf_and_takes_a_goal() {
         "expect_goal": {"frame_id": "map", "x": goal.x_m, "y": goal.y_m, "yaw": goal.yaw_rad},
         "timeout_secs": 60,
     });
-    let mut child = Command::new("python3")
-        .arg(peer_script())
-        .arg(cfg.to_string())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::inherit())
-        .spawn()
-        .expect("python3 starts the peer");
-    let stdout = child.stdout.take().expect("peer stdout");
-    let mut peer = Peer(child);
-    let (tx, rx) = std::sync::mpsc::channel::<String>();
-    std::thread::spawn(move || {
-        for line in BufReader::new(stdout).lines().map_while(Result::ok) {
-            eprintln!("peer: {}", line.chars().take(400).collect::<String>());
-            let _ = tx.send(line);
-        }
-    });
-
-    let mut s = Ros2Settings {
-        domain_id: Some(domain),
-        rmw: Some(Rmw::CycloneDds),
-        ..Default::default()
-    };
-    s.timeouts.discovery_secs = 20.0;
-    s.timeouts.service_secs = 10.0;
-    s.timeouts.navigation_secs = 20.0;
-    s.timeouts.frame_max_age_secs = 3.0;
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
-    let bundle = bumble_bundle::Bundle::load(&root).expect("repo bundle loads");
-    let world =
-        bumble_world::BuildingWorld::from_bundle(bundle.buildings.get("b1").expect("b1"), 0.3)
-            .expect("world");
-    let mut b = RosBackend::connect(
-        world,
-        RosOptions {
-            settings: s,
-            start_floor: 1,
-            cancel: None,
-        },
-    )
-    .expect("backend");
+    let (mut peer, rx) = start_peer(&cfg);
+    let mut b = cyclone_backend(domain, |_| {});
 
     // frames and TF from the Cyclone peer
-    let t0 = Instant::now();
-    let o = loop {
-        match b.observe() {
-            Ok(o) => break o,
-            Err(e) if t0.elapsed() < Duration::from_secs(30) => {
-                if let Ok(Some(st)) = peer.0.try_wait() {
-                    panic!("the Cyclone DDS peer exited ({st}) before bumble got a frame: {e}");
-                }
-                eprintln!("no frame yet: {e}");
-            }
-            Err(e) => panic!("no frame from the Cyclone DDS peer: {e}"),
-        }
-    };
+    let o = first_observation(&mut b, &mut peer);
     let f = &o.frame;
     assert_eq!((f.width, f.height), (640, 480));
     let px = |x: usize, y: usize| {
@@ -209,19 +246,7 @@ fn a_cyclone_dds_nav2_robot_gives_frames_and_tf_and_takes_a_goal() {
     );
 
     // the peer's own verdict on what it received
-    let end = Instant::now() + Duration::from_secs(20);
-    let report = loop {
-        let left = end.saturating_duration_since(Instant::now());
-        match rx.recv_timeout(left) {
-            Ok(l) => {
-                if let Some(j) = l.strip_prefix("PEER_REPORT ") {
-                    break serde_json::from_str::<serde_json::Value>(j).expect("report is JSON");
-                }
-            }
-            Err(_) => panic!("the peer gave no report within 20 s"),
-        }
-    };
-    let status = peer.0.wait().expect("peer exits");
+    let (report, status) = peer_report(&mut peer, &rx);
     assert!(report["ok"] == true, "peer report: {report}");
     assert!(status.success(), "peer exit {status:?}: {report}");
     assert_eq!(report["goal"]["frame_id"], "map");
@@ -236,4 +261,140 @@ fn a_cyclone_dds_nav2_robot_gives_frames_and_tf_and_takes_a_goal() {
         services.contains(&"send_goal") && services.contains(&"get_result"),
         "{report}"
     );
+}
+
+mod real_maps;
+
+fn button(frame: &bumble_core::Frame) -> PrimitiveCall {
+    let bbox = bumble_geom::camera::PixelBox {
+        x_min: 300,
+        y_min: 200,
+        x_max: 309,
+        y_max: 209,
+    };
+    PrimitiveCall::PressButton {
+        target: bumble_core::Target {
+            frame_seq: frame.seq,
+            bbox,
+            mask: std::sync::Arc::new(bumble_geom::Mask::from_box(frame.width, frame.height, bbox)),
+            centroid_map: None,
+            distance_m: None,
+            valid_points: 100,
+            invalid_points: 0,
+        },
+        action: bumble_core::ButtonAction::Ride,
+    }
+}
+
+/// A floor change on real-size maps against an independent map server: the Cyclone DDS peer
+/// loads real map_server maps (Willow Garage, 344 128 cells; Nav2's depot, 185 428 cells) and
+/// answers `LoadMap` with the whole grid as nav2's map_server does (a reply of a few hundred
+/// kB, fragmented on the wire) and publishes it on `/map`. Ride 1 → 2: only `/map` (the peer
+/// never replies) — bumble confirms the floor by the new map. Ride 2 → 1: only the reply (the
+/// peer publishes nothing on `/map`) — RustDDS's reader reassembles a Cyclone writer's
+/// fragmented 344 kB reply: what a real robot's rclcpp map_server sends arrives.
+#[test]
+#[ignore = "opens DDS sockets: run by .ci/run under unshare -n"]
+fn a_cyclone_dds_map_server_loads_real_maps_after_rides() {
+    if let Some(why) = skip_reason() {
+        eprintln!("{why}");
+        return;
+    }
+    let rb = real_maps::building();
+    let (willow, depot) = (real_maps::willow(), real_maps::depot());
+    let (ws, ds) = (willow.display().to_string(), depot.display().to_string());
+    let domain = 32u16;
+    let mount = HeadMount {
+        height_m: 1.1,
+        pan_rad: 0.0,
+        tilt_rad: 0.4,
+    };
+    let cab = |p: Pose2| serde_json::json!({"x": p.x_m, "y": p.y_m, "yaw": p.yaw_rad});
+    let cfg = serde_json::json!({
+        "domain": domain,
+        "camera_frame": "camera_color_optical_frame",
+        "map_odom": seven(&planar(0.0, 0.0, 0.0)),
+        "odom_base": seven(&planar(rb.cabs[0].x_m, rb.cabs[0].y_m, 0.0)),
+        "base_camera": seven(&mount.camera_in_base()),
+        "floors": {
+            ds.clone(): {"yaml": ds, "reply": false},
+            ws.clone(): {"yaml": ws, "reply": true, "publish": false},
+        },
+        "start_map": ws,
+        "rides": [2, 1],
+        "expect_events": ["load_map", "initialpose"],
+        "expect_map_urls": [ds, ws],
+        "expect_initialposes": [cab(rb.cabs[1]), cab(rb.cabs[0])],
+        "timeout_secs": 90,
+    });
+    let (mut peer, rx) = start_peer(&cfg);
+    let s = {
+        let mut s = Ros2Settings {
+            domain_id: Some(domain),
+            rmw: Some(Rmw::CycloneDds),
+            ..Default::default()
+        };
+        s.timeouts.discovery_secs = 20.0;
+        s.timeouts.service_secs = 10.0;
+        s.timeouts.frame_max_age_secs = 3.0;
+        s
+    };
+    let mut b = RosBackend::connect(
+        rb.world,
+        RosOptions {
+            settings: s,
+            start_floor: 1,
+            cancel: None,
+        },
+    )
+    .expect("backend");
+    let o = first_observation(&mut b, &mut peer);
+    assert_eq!(o.state.floor, 1);
+
+    // 1 → 2: no reply; the new depot map on /map (185 428 cells) confirms the load
+    let up = b.execute(&button(&o.frame));
+    assert!(up.success, "{up:?}");
+    assert_eq!(
+        up.details.get("map_url").and_then(|v| v.as_str()),
+        Some(ds.as_str())
+    );
+    assert_eq!(
+        up.details.get("map_confirmed_by").and_then(|v| v.as_str()),
+        Some("/map")
+    );
+    assert_eq!(
+        up.details.get("map_cells").and_then(|v| v.as_u64()),
+        Some(604 * 307)
+    );
+    let o = first_observation(&mut b, &mut peer);
+    assert_eq!(o.state.floor, 2, "{up:?}");
+    eprintln!("ride 1 → 2: {:?}", up.details);
+
+    // 2 → 1: the reply carries the whole Willow Garage map (344 128 cells)
+    let down = b.execute(&button(&o.frame));
+    assert!(down.success, "{down:?}");
+    assert_eq!(
+        down.details.get("map_url").and_then(|v| v.as_str()),
+        Some(ws.as_str())
+    );
+    assert_eq!(
+        down.details
+            .get("map_confirmed_by")
+            .and_then(|v| v.as_str()),
+        Some("reply")
+    );
+    assert_eq!(
+        down.details.get("map_cells").and_then(|v| v.as_u64()),
+        Some(566 * 608)
+    );
+    let o = first_observation(&mut b, &mut peer);
+    assert_eq!(o.state.floor, 1, "{down:?}");
+    eprintln!("ride 2 → 1: {:?}", down.details);
+
+    let (report, status) = peer_report(&mut peer, &rx);
+    assert!(report["ok"] == true, "peer report: {report}");
+    assert!(status.success(), "peer exit {status:?}: {report}");
+    assert_eq!(report["load_map"][0]["cells"], 604 * 307);
+    assert_eq!(report["load_map"][1]["cells"], 566 * 608);
+    assert_eq!(report["load_map"][1]["replied"], true);
 }

@@ -10,9 +10,16 @@ service request and reply).
 
 It publishes a 640x480 `bgr8` colour image, a `16UC1` depth image, camera_info, `/tf`
 (map -> odom -> base_link) and `/tf_static` (base_link -> camera optical frame), and serves the
-`/navigate_to_pose` action (send_goal, get_result, feedback, status). When a goal has been
-answered it checks the goal's pose and frame_id against what it was told to expect, prints one
-line `PEER_REPORT {json}` and exits 0 when everything matched, 1 when not, 2 when no goal came.
+`/navigate_to_pose` action (send_goal, get_result, feedback, status). With `floors` in its
+configuration it is also a map server and an elevator: it serves `/bumble/press_button`
+(bumble_interfaces PressButton; each `ride` arrives at the next floor of `rides`), `/map_server/load_map`
+(nav2_msgs LoadMap, which loads a real map_server map, YAML + PGM, replies with the whole grid as
+nav2's map_server does and publishes it on `/map`, reliable and transient-local), publishes the
+start floor's map on `/map` at start, and takes `/initialpose`.
+
+When everything in `expect_events` happened (default: a NavigateToPose goal whose result was
+asked for) it checks what it received against what it was told to expect, prints one line
+`PEER_REPORT {json}` and exits 0 when everything matched, 1 when not, 2 when no goal came.
 
 Usage: cyclone_nav2_peer.py CONFIG_JSON   (keys: see `main`). DDS traffic stays on loopback:
 the configuration names interface `lo`, disables multicast and has 127.0.0.1 as its only peer.
@@ -196,6 +203,53 @@ class GoalStatusArray(IdlStruct, typename="action_msgs::msg::dds_::GoalStatusArr
     status_list: sequence[GoalStatus]
 
 
+@dataclass
+class PointStamped(IdlStruct, typename="geometry_msgs::msg::dds_::PointStamped_"):
+    header: Header
+    point: Point
+
+
+@dataclass
+class PoseWithCovariance(IdlStruct, typename="geometry_msgs::msg::dds_::PoseWithCovariance_"):
+    pose: Pose
+    covariance: array[float64, 36]
+
+
+@dataclass
+class PoseWithCovarianceStamped(IdlStruct,
+                                typename="geometry_msgs::msg::dds_::PoseWithCovarianceStamped_"):
+    header: Header
+    pose: PoseWithCovariance
+
+
+@dataclass
+class MapMetaData(IdlStruct, typename="nav_msgs::msg::dds_::MapMetaData_"):
+    map_load_time: Time
+    resolution: float32
+    width: uint32
+    height: uint32
+    origin: Pose
+
+
+@dataclass
+class OccupancyGrid(IdlStruct, typename="nav_msgs::msg::dds_::OccupancyGrid_"):
+    header: Header
+    info: MapMetaData
+    data: sequence[int8]  # given as bytes (see _pack_octets)
+
+
+@dataclass
+class Target(IdlStruct, typename="bumble_interfaces::msg::dds_::Target_"):
+    image_header: Header
+    point: PointStamped
+    point_valid: bool
+    distance_m: float64
+    bbox: RegionOfInterest
+    mask_rle: sequence[uint32]
+    valid_points: uint32
+    invalid_points: uint32
+
+
 # rmw_cyclonedds_cpp writes a request header before every request and reply payload:
 # struct { uint64 guid; int64 seq; } (the client's guid and the request's sequence number);
 # the server copies it into the reply so the client can match it.
@@ -243,6 +297,60 @@ class Feedback(IdlStruct, typename="nav2_msgs::action::dds_::NavigateToPose_Feed
     distance_remaining: float32
 
 
+@dataclass
+class LoadMapRequest(IdlStruct, typename="nav2_msgs::srv::dds_::LoadMap_Request_"):
+    client_guid: uint64
+    seq: int64
+    map_url: str
+
+
+@dataclass
+class LoadMapResponse(IdlStruct, typename="nav2_msgs::srv::dds_::LoadMap_Response_"):
+    client_guid: uint64
+    seq: int64
+    map: OccupancyGrid
+    result: uint8
+
+
+@dataclass
+class PressSendGoalRequest(IdlStruct,
+                           typename="bumble_interfaces::action::dds_::PressButton_SendGoal_Request_"):
+    client_guid: uint64
+    seq: int64
+    goal_id: UUID
+    target: Target
+    action: str
+
+
+@dataclass
+class PressSendGoalResponse(IdlStruct,
+                            typename="bumble_interfaces::action::dds_::PressButton_SendGoal_Response_"):
+    client_guid: uint64
+    seq: int64
+    accepted: bool
+    stamp: Time
+
+
+@dataclass
+class PressGetResultRequest(IdlStruct,
+                            typename="bumble_interfaces::action::dds_::PressButton_GetResult_Request_"):
+    client_guid: uint64
+    seq: int64
+    goal_id: UUID
+
+
+@dataclass
+class PressGetResultResponse(IdlStruct,
+                             typename="bumble_interfaces::action::dds_::PressButton_GetResult_Response_"):
+    client_guid: uint64
+    seq: int64
+    status: int8
+    success: bool
+    failure_kind: str
+    message: str
+    details_json: str
+
+
 STATUS_EXECUTING = 2
 STATUS_SUCCEEDED = 4
 
@@ -274,12 +382,86 @@ def qos(reliable: bool, transient_local: bool = False, depth: int = 10) -> Qos:
     )
 
 
+def read_map_yaml(path: str) -> dict:
+    """The keys of a map_server YAML (flat `key: value` lines, `origin` a list)."""
+    meta = {}
+    with open(path) as f:
+        for line in f:
+            line = line.split("#", 1)[0].strip()
+            if ":" not in line:
+                continue
+            k, v = (x.strip() for x in line.split(":", 1))
+            meta[k] = json.loads(v) if v.startswith("[") else v.strip("'\"")
+    return meta
+
+
+def read_pgm(path: str):
+    """width, height and the pixels of a binary (P5, 8-bit) PGM."""
+    with open(path, "rb") as f:
+        raw = f.read()
+    fields, pos = [], 0
+    while len(fields) < 4:
+        while raw[pos:pos + 1].isspace():
+            pos += 1
+        if raw[pos:pos + 1] == b"#":
+            pos = raw.index(b"\n", pos) + 1
+            continue
+        end = pos
+        while not raw[end:end + 1].isspace():
+            end += 1
+        fields.append(raw[pos:end])
+        pos = end
+    if fields[0] != b"P5" or int(fields[3]) != 255:
+        raise ValueError(f"{path}: only 8-bit binary PGM (P5) is read here")
+    w, h = int(fields[1]), int(fields[2])
+    pixels = raw[pos + 1:pos + 1 + w * h]
+    if len(pixels) != w * h:
+        raise ValueError(f"{path}: {len(pixels)} pixel bytes for {w}x{h}")
+    return w, h, pixels
+
+
+def load_grid(yaml_path: str) -> OccupancyGrid:
+    """A map as nav2's map_server loads it in trinary mode: p = (255 - pixel) / 255 (negate 0),
+    occupied (100) when p > occupied_thresh, free (0) when p < free_thresh, else unknown (-1);
+    image row 0 is the top of the map, grid row 0 its bottom."""
+    meta = read_map_yaml(yaml_path)
+    mode = meta.get("mode", "trinary")
+    if mode != "trinary":
+        raise ValueError(f"{yaml_path}: mode {mode}: only trinary maps are served here")
+    image = os.path.join(os.path.dirname(yaml_path), meta["image"])
+    w, h, pixels = read_pgm(image)
+    negate = int(meta.get("negate", 0))
+    occ_t, free_t = float(meta["occupied_thresh"]), float(meta["free_thresh"])
+    table = bytearray(256)
+    for v in range(256):
+        p = (v if negate else 255 - v) / 255.0
+        table[v] = 100 if p > occ_t else 0 if p < free_t else 0xFF  # 0xFF = int8 -1
+    cells = pixels.translate(bytes(table))
+    flipped = b"".join(cells[(h - 1 - y) * w:(h - y) * w] for y in range(h))
+    ox, oy, oyaw = (float(x) for x in meta["origin"])
+    stamp = now()
+    return OccupancyGrid(
+        header=Header(stamp, "map"),
+        info=MapMetaData(
+            map_load_time=stamp, resolution=float(meta["resolution"]), width=w, height=h,
+            origin=Pose(Point(ox, oy, 0.0),
+                        Quaternion(0.0, 0.0, math.sin(oyaw / 2), math.cos(oyaw / 2))),
+        ),
+        data=flipped,
+    )
+
+
 def main() -> int:
     cfg = json.loads(sys.argv[1])
     domain = int(cfg["domain"])
     w, h = int(cfg.get("width", 640)), int(cfg.get("height", 480))
     cam_frame = cfg.get("camera_frame", "camera_color_optical_frame")
-    expect = cfg["expect_goal"]
+    expect = cfg.get("expect_goal")
+    expect_events = set(cfg.get("expect_events", ["nav_result"]))
+    # map_url -> {"yaml": the map YAML on this "robot", "reply": false to leave the request
+    # unanswered, "publish": false not to publish the loaded map on /map}
+    floors = cfg.get("floors")
+    rides = list(cfg.get("rides", []))  # the floor each `ride` press arrives at, in order
     deadline = time.time() + float(cfg.get("timeout_secs", 60))
 
     dp = DomainParticipant(domain)
@@ -305,6 +487,20 @@ def main() -> int:
     feedback_w = writer("rt/navigate_to_pose/_action/feedback", Feedback, svc)
     status_w = writer("rt/navigate_to_pose/_action/status", GoalStatusArray,
                       qos(True, transient_local=True, depth=1))
+    if floors is not None:
+        # nav2's map_server: `map` is reliable + transient-local, so a late subscriber gets it
+        map_w = writer("rt/map", OccupancyGrid, qos(True, transient_local=True, depth=1))
+        load_r = reader("rq/map_server/load_mapRequest", LoadMapRequest, svc)
+        load_w = writer("rr/map_server/load_mapReply", LoadMapResponse, svc)
+        press_r = reader("rq/bumble/press_button/_action/send_goalRequest", PressSendGoalRequest, svc)
+        press_w = writer("rr/bumble/press_button/_action/send_goalReply", PressSendGoalResponse, svc)
+        press_res_r = reader("rq/bumble/press_button/_action/get_resultRequest",
+                             PressGetResultRequest, svc)
+        press_res_w = writer("rr/bumble/press_button/_action/get_resultReply",
+                             PressGetResultResponse, svc)
+        initial_r = reader("rt/initialpose", PoseWithCovarianceStamped, qos(True, depth=10))
+        if cfg.get("start_map"):
+            map_w.write(load_grid(cfg["start_map"]))
 
     # a still scene: B = x, G = y, R = 77; depth (1000 + (x + y) % 1000) mm, 0 (no return) at (0, 0)
     bgr = bytes(b for y in range(h) for x in range(w) for b in (x % 256, y % 256, 77))
@@ -320,8 +516,9 @@ def main() -> int:
     print("PEER up", flush=True)
 
     goals = {}  # goal uuid bytes -> (status, goal request)
-    report = {"goal": None, "requests": []}
-    answered_result = None
+    presses = {}  # goal uuid bytes -> details_json of its result
+    report = {"goal": None, "requests": [], "load_map": [], "initialpose": []}
+    events = {}  # event -> time it happened
     next_pub = 0.0
     while time.time() < deadline:
         t = time.time()
@@ -376,29 +573,89 @@ def main() -> int:
             result_w.write(GetResultResponse(req.client_guid, req.seq,
                                              STATUS_SUCCEEDED if known else 0, 0, ""))
             if known:
-                answered_result = time.time()
+                events["nav_result"] = time.time()
 
-        if answered_result is not None and time.time() - answered_result > 1.0:
-            break  # the reply had time to arrive; the client has what it needs
+        if floors is not None:
+            for req in press_r.take(10):
+                key = bytes(req.goal_id.uuid)
+                report["requests"].append({"service": "press_button", "action": req.action})
+                details = {"arrived_floor": rides.pop(0)} if req.action == "ride" and rides else {}
+                presses[key] = json.dumps(details)
+                press_w.write(PressSendGoalResponse(req.client_guid, req.seq, True, now()))
+            for req in press_res_r.take(10):
+                details = presses.get(bytes(req.goal_id.uuid))
+                press_res_w.write(PressGetResultResponse(
+                    req.client_guid, req.seq, STATUS_SUCCEEDED if details else 0,
+                    details is not None, "", "", details or ""))
+            for req in load_r.take(10):
+                floor = floors.get(req.map_url)
+                entry = {"url": req.map_url}
+                if floor is None:
+                    resp = LoadMapResponse(req.client_guid, req.seq, empty_grid(), 1)  # MAP_DOES_NOT_EXIST
+                else:
+                    grid = load_grid(floor["yaml"])
+                    entry["cells"] = len(grid.data)
+                    entry["size"] = [grid.info.width, grid.info.height]
+                    # map_server publishes the new map, then answers with it
+                    if floor.get("publish", True):
+                        map_w.write(grid)
+                    resp = LoadMapResponse(req.client_guid, req.seq, grid, 0)  # RESULT_SUCCESS
+                entry["result"] = resp.result
+                entry["replied"] = floor is None or floor.get("reply", True)
+                if entry["replied"]:
+                    load_w.write(resp)
+                report["load_map"].append(entry)
+                events["load_map"] = time.time()
+            for m in initial_r.take(10):
+                report["initialpose"].append({
+                    "frame_id": m.header.frame_id,
+                    "x": m.pose.pose.position.x,
+                    "y": m.pose.pose.position.y,
+                    "yaw": yaw_of(m.pose.pose.orientation),
+                })
+                events["initialpose"] = time.time()
+
+        done = expect_events <= events.keys() and (
+            "load_map" not in expect_events
+            or len(report["load_map"]) >= len(cfg["expect_map_urls"])) and (
+            len(report["initialpose"]) >= len(cfg.get("expect_initialposes", [])))
+        if done and time.time() - max(events.values()) > 1.0:
+            break  # the last reply had time to arrive; the client has what it needs
         time.sleep(0.005)
 
-    g = report["goal"]
-    if g is None:
-        report["ok"] = False
-        report["why"] = "no NavigateToPose goal arrived"
-        print("PEER_REPORT " + json.dumps(report), flush=True)
-        return 2
-    checks = {
-        "frame_id": g["frame_id"] == expect["frame_id"],
-        "x": abs(g["x"] - expect["x"]) < 1e-9,
-        "y": abs(g["y"] - expect["y"]) < 1e-9,
-        "yaw": abs(g["yaw"] - expect["yaw"]) < 1e-9,
-        "result_requested": answered_result is not None,
-    }
+    checks = {}
+    if "nav_result" in expect_events:
+        g = report["goal"]
+        if g is None:
+            report["ok"] = False
+            report["why"] = "no NavigateToPose goal arrived"
+            print("PEER_REPORT " + json.dumps(report), flush=True)
+            return 2
+        checks.update({
+            "frame_id": g["frame_id"] == expect["frame_id"],
+            "x": abs(g["x"] - expect["x"]) < 1e-9,
+            "y": abs(g["y"] - expect["y"]) < 1e-9,
+            "yaw": abs(g["yaw"] - expect["yaw"]) < 1e-9,
+            "result_requested": "nav_result" in events,
+        })
+    if "load_map" in expect_events:
+        checks["load_map"] = [e["url"] for e in report["load_map"]] == cfg["expect_map_urls"]
+    if "initialpose" in expect_events:
+        got, want = report["initialpose"], cfg["expect_initialposes"]
+        checks["initialpose"] = len(got) == len(want) and all(
+            ip["frame_id"] == "map" and all(abs(ip[k] - w[k]) < 1e-6 for k in ("x", "y", "yaw"))
+            for ip, w in zip(got, want))
+    report["events"] = sorted(events)
     report["checks"] = checks
-    report["ok"] = all(checks.values())
+    report["ok"] = all(checks.values()) and expect_events <= events.keys()
     print("PEER_REPORT " + json.dumps(report), flush=True)
     return 0 if report["ok"] else 1
+
+
+def empty_grid() -> OccupancyGrid:
+    zero = Time(0, 0)
+    return OccupancyGrid(Header(zero, ""), MapMetaData(
+        zero, 0.0, 0, 0, Pose(Point(0.0, 0.0, 0.0), Quaternion(0.0, 0.0, 0.0, 1.0))), b"")
 
 
 if __name__ == "__main__":
