@@ -121,8 +121,12 @@ pub fn serve(a: ServeArgs) -> anyhow::Result<ExitCode> {
         });
     }
     let domain = bumble_ros::link::domain_id(&settings).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let distro = match settings.distro {
+        bumble_bundle::ros2::Distro::Jazzy => "jazzy",
+        bumble_bundle::ros2::Distro::Humble => "humble",
+    };
     println!(
-        "serving {building} (task {}, seed {seed}) as a ROS 2 robot on ROS_DOMAIN_ID={domain}; Ctrl-C stops",
+        "serving {building} (task {}, seed {seed}) as a ROS 2 {distro} robot (ros2.distro) on ROS_DOMAIN_ID={domain}; Ctrl-C stops",
         a.task_id.as_deref().unwrap_or("none")
     );
     let n = bumble_ros::serve::serve(&mut robot, &serve_opts, published, stop)

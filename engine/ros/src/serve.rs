@@ -15,7 +15,7 @@ use crate::link::{self, Link, LinkError};
 use crate::msg::*;
 use crate::nav2;
 use crate::sensors;
-use bumble_bundle::ros2::Ros2Settings;
+use bumble_bundle::ros2::{Distro, Ros2Settings};
 use bumble_core::{
     ButtonAction, FailureKind, Frame, Outcome, PrimitiveCall, Side, SuccessJudge, Target,
 };
@@ -194,6 +194,61 @@ where
             );
         }
         worked
+    }
+}
+
+/// A Nav2 action whose result differs between distros: served with Jazzy's result `R`, or
+/// with Humble's `H`, made from `R` (Humble's `NavigateToPose` result is empty, its behaviours
+/// return only `total_elapsed_time`).
+pub enum Nav2Endpoint<G, R, H, F>
+where
+    G: Message + Clone + 'static,
+    R: Message + Clone + 'static,
+    H: Message + Clone + 'static,
+    F: Message + 'static,
+{
+    /// Jazzy's messages.
+    Jazzy(Endpoint<G, R, F>),
+    /// Humble's messages.
+    Humble(Endpoint<G, H, F>, fn(&R) -> H),
+}
+
+/// A Nav2 behaviour (`Spin`, `DriveOnHeading`, `BackUp`) of either distro.
+pub type Behavior<G, F> = Nav2Endpoint<G, BehaviorResult, BehaviorResultHumble, F>;
+
+impl<G, R, H, F> Nav2Endpoint<G, R, H, F>
+where
+    G: Message + Clone + 'static,
+    R: Message + Clone + 'static,
+    H: Message + Clone + 'static,
+    F: Message + Clone + 'static,
+{
+    /// Serves the action `name` of type `ty` with the messages of `distro`.
+    pub fn new(
+        link: &mut Link,
+        name: &str,
+        ty: &str,
+        distro: Distro,
+        humble: fn(&R) -> H,
+    ) -> Result<Self, LinkError> {
+        Ok(match distro {
+            Distro::Jazzy => Nav2Endpoint::Jazzy(Endpoint::new(link, name, ty)?),
+            Distro::Humble => Nav2Endpoint::Humble(Endpoint::new(link, name, ty)?, humble),
+        })
+    }
+
+    /// [`Endpoint::poll`] with Jazzy's result, sent as the distro's.
+    pub fn poll(&mut self, mut exec: impl FnMut(G) -> (GoalStatusEnum, R, Option<F>)) -> bool {
+        match self {
+            Nav2Endpoint::Jazzy(e) => e.poll(exec),
+            Nav2Endpoint::Humble(e, humble) => {
+                let humble = *humble;
+                e.poll(|g| {
+                    let (status, r, f) = exec(g);
+                    (status, humble(&r), f)
+                })
+            }
+        }
     }
 }
 
@@ -520,22 +575,43 @@ pub fn serve(
         &link::reliable(1),
     )?;
     let a = &s.actions;
-    let mut nav: Endpoint<NavigateToPoseGoal, NavigateToPoseResult, NavigateToPoseFeedback> =
-        Endpoint::new(
-            &mut link,
-            &a.navigate_to_pose,
-            "nav2_msgs/action/NavigateToPose",
-        )?;
-    let mut drive: Endpoint<DriveOnHeadingGoal, BehaviorResult, DriveOnHeadingFeedback> =
-        Endpoint::new(
-            &mut link,
-            &a.drive_on_heading,
-            "nav2_msgs/action/DriveOnHeading",
-        )?;
-    let mut backup: Endpoint<DriveOnHeadingGoal, BehaviorResult, DriveOnHeadingFeedback> =
-        Endpoint::new(&mut link, &a.backup, "nav2_msgs/action/BackUp")?;
-    let mut spin: Endpoint<SpinGoal, BehaviorResult, SpinFeedback> =
-        Endpoint::new(&mut link, &a.spin, "nav2_msgs/action/Spin")?;
+    let d = s.distro;
+    let mut nav: Nav2Endpoint<
+        NavigateToPoseGoal,
+        NavigateToPoseResult,
+        Empty,
+        NavigateToPoseFeedback,
+    > = Nav2Endpoint::new(
+        &mut link,
+        &a.navigate_to_pose,
+        "nav2_msgs/action/NavigateToPose",
+        d,
+        |_| Empty::default(),
+    )?;
+    let humble_behavior = |r: &BehaviorResult| BehaviorResultHumble {
+        total_elapsed_time: r.total_elapsed_time,
+    };
+    let mut drive: Behavior<DriveOnHeadingGoal, DriveOnHeadingFeedback> = Nav2Endpoint::new(
+        &mut link,
+        &a.drive_on_heading,
+        "nav2_msgs/action/DriveOnHeading",
+        d,
+        humble_behavior,
+    )?;
+    let mut backup: Behavior<DriveOnHeadingGoal, DriveOnHeadingFeedback> = Nav2Endpoint::new(
+        &mut link,
+        &a.backup,
+        "nav2_msgs/action/BackUp",
+        d,
+        humble_behavior,
+    )?;
+    let mut spin: Behavior<SpinGoal, SpinFeedback> = Nav2Endpoint::new(
+        &mut link,
+        &a.spin,
+        "nav2_msgs/action/Spin",
+        d,
+        humble_behavior,
+    )?;
     let mut near: Endpoint<NavigateNearGoal, ManipulationResult, ManipulationFeedback> =
         Endpoint::new(
             &mut link,
