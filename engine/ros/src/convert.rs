@@ -10,13 +10,17 @@ use nalgebra::{Isometry3, Quaternion as NQuat, Translation3, UnitQuaternion};
 use std::collections::BTreeMap;
 
 /// Colour pixels as RGB8, row-major, top row first.
+///
+/// One allocation, one pass: each encoding has its own loop over exact-size rows and pixels
+/// with constant channel offsets, so the compiler drops the bounds checks and unrolls it
+/// (this is most of the cost of a frame, see `benches/frame.rs`).
 pub fn color_to_rgb(img: &Image) -> Result<Vec<u8>, String> {
     let (w, h) = (img.width as usize, img.height as usize);
-    let (channels, order): (usize, [usize; 3]) = match img.encoding.as_str() {
-        "rgb8" => (3, [0, 1, 2]),
-        "bgr8" => (3, [2, 1, 0]),
-        "rgba8" => (4, [0, 1, 2]),
-        "bgra8" => (4, [2, 1, 0]),
+    let (channels, swap) = match img.encoding.as_str() {
+        "rgb8" => (3, false),
+        "bgr8" => (3, true),
+        "rgba8" => (4, false),
+        "bgra8" => (4, true),
         other => {
             return Err(format!(
                 "colour image encoding `{other}` is not supported: publish rgb8, bgr8, rgba8 or bgra8"
@@ -33,23 +37,43 @@ pub fn color_to_rgb(img: &Image) -> Result<Vec<u8>, String> {
         ));
     }
     let mut out = vec![0u8; w * h * 3];
-    if channels == 3 && order == [0, 1, 2] && step == w * 3 {
-        out.copy_from_slice(&img.data[..w * h * 3]);
+    if w == 0 || h == 0 {
         return Ok(out);
     }
-    for y in 0..h {
-        let row = &img.data[y * step..y * step + w * channels];
-        let dst = &mut out[y * w * 3..(y + 1) * w * 3];
-        for (px, d) in row.chunks_exact(channels).zip(dst.chunks_exact_mut(3)) {
-            d[0] = px[order[0]];
-            d[1] = px[order[1]];
-            d[2] = px[order[2]];
+    // rows without their padding; when there is none, the image is one long row
+    let (src, dst_row) = if step == w * channels {
+        (
+            img.data[..w * h * channels].chunks_exact(w * h * channels),
+            w * h * 3,
+        )
+    } else {
+        (img.data[..step * h].chunks_exact(step), w * 3)
+    };
+    for (s, d) in src.zip(out.chunks_exact_mut(dst_row)) {
+        match (channels, swap) {
+            (3, false) => d.copy_from_slice(&s[..d.len()]),
+            (3, true) => swizzle::<3, true>(s, d),
+            (4, false) => swizzle::<4, false>(s, d),
+            _ => swizzle::<4, true>(s, d),
         }
     }
     Ok(out)
 }
 
+/// RGB from `C`-byte pixels (RGB order, or BGR when `SWAP`).
+#[inline(always)]
+fn swizzle<const C: usize, const SWAP: bool>(src: &[u8], dst: &mut [u8]) {
+    for (s, d) in src.chunks_exact(C).zip(dst.chunks_exact_mut(3)) {
+        let (r, b) = if SWAP { (s[2], s[0]) } else { (s[0], s[2]) };
+        d[0] = r;
+        d[1] = s[1];
+        d[2] = b;
+    }
+}
+
 /// Depth in metres, NaN where invalid (0 in `16UC1`, non-finite or ≤ 0 in `32FC1`).
+///
+/// One allocation, one branch-free pass per row (see [`color_to_rgb`]).
 pub fn depth_to_m(img: &Image) -> Result<Vec<f32>, String> {
     let (w, h) = (img.width as usize, img.height as usize);
     let step = img.step as usize;
@@ -71,39 +95,55 @@ pub fn depth_to_m(img: &Image) -> Result<Vec<f32>, String> {
             img.data.len()
         ));
     }
-    let mut out = Vec::with_capacity(w * h);
-    for y in 0..h {
-        let row = &img.data[y * step..y * step + w * bytes];
-        if bytes == 2 {
-            out.extend(row.chunks_exact(2).map(|b| {
-                let mm = if big {
-                    u16::from_be_bytes([b[0], b[1]])
-                } else {
-                    u16::from_le_bytes([b[0], b[1]])
-                };
-                if mm == 0 {
-                    f32::NAN
-                } else {
-                    f32::from(mm) * 0.001
-                }
-            }));
-        } else {
-            out.extend(row.chunks_exact(4).map(|b| {
-                let a = [b[0], b[1], b[2], b[3]];
-                let m = if big {
-                    f32::from_be_bytes(a)
-                } else {
-                    f32::from_le_bytes(a)
-                };
-                if m.is_finite() && m > 0.0 {
-                    m
-                } else {
-                    f32::NAN
-                }
-            }));
+    let mut out = vec![0f32; w * h];
+    if w == 0 || h == 0 {
+        return Ok(out);
+    }
+    let (src, dst_row) = if step == w * bytes {
+        (img.data[..w * h * bytes].chunks_exact(w * h * bytes), w * h)
+    } else {
+        (img.data[..step * h].chunks_exact(step), w)
+    };
+    for (s, d) in src.zip(out.chunks_exact_mut(dst_row)) {
+        match (bytes, big) {
+            (2, false) => depth_row::<2>(s, d, |b| mm_to_m(u16::from_le_bytes([b[0], b[1]]))),
+            (2, true) => depth_row::<2>(s, d, |b| mm_to_m(u16::from_be_bytes([b[0], b[1]]))),
+            (_, false) => depth_row::<4>(s, d, |b| {
+                metres(f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+            }),
+            _ => depth_row::<4>(s, d, |b| {
+                metres(f32::from_be_bytes([b[0], b[1], b[2], b[3]]))
+            }),
         }
     }
     Ok(out)
+}
+
+#[inline(always)]
+fn depth_row<const B: usize>(src: &[u8], dst: &mut [f32], f: impl Fn(&[u8]) -> f32) {
+    for (s, d) in src.chunks_exact(B).zip(dst.iter_mut()) {
+        *d = f(s);
+    }
+}
+
+/// Millimetres to metres; 0 is "no return".
+#[inline(always)]
+fn mm_to_m(mm: u16) -> f32 {
+    if mm == 0 {
+        f32::NAN
+    } else {
+        f32::from(mm) * 0.001
+    }
+}
+
+/// Metres, NaN unless finite and positive.
+#[inline(always)]
+fn metres(m: f32) -> f32 {
+    if m.is_finite() && m > 0.0 {
+        m
+    } else {
+        f32::NAN
+    }
 }
 
 /// An RGB8 buffer as a `rgb8` image.
@@ -405,6 +445,42 @@ mod tests {
             }
         }
         assert_eq!(color_to_rgb(&bgra).expect("bgra8"), rgb);
+        // every encoding, tight and with padded rows
+        for (enc, c, order) in [
+            ("rgb8", 3, [0, 1, 2]),
+            ("bgr8", 3, [2, 1, 0]),
+            ("rgba8", 4, [0, 1, 2]),
+            ("bgra8", 4, [2, 1, 0]),
+        ] {
+            for pad in [0usize, 5] {
+                let step = 4 * c + pad;
+                let mut data = vec![7u8; step * 2];
+                for y in 0..2 {
+                    for x in 0..4 {
+                        let (s, d) = ((y * 4 + x) * 3, y * step + x * c);
+                        for k in 0..3 {
+                            data[d + order[k]] = rgb[s + k];
+                        }
+                        if c == 4 {
+                            data[d + 3] = 255;
+                        }
+                    }
+                }
+                let img = Image {
+                    encoding: enc.into(),
+                    step: step as u32,
+                    data,
+                    ..base.clone()
+                };
+                assert_eq!(color_to_rgb(&img).expect(enc), rgb, "{enc}, padding {pad}");
+                let short = Image {
+                    data: img.data[..img.data.len() - 1].to_vec(),
+                    ..img.clone()
+                };
+                let e = color_to_rgb(&short).expect_err("short");
+                assert!(e.contains("do not hold"), "{e}");
+            }
+        }
         let mut bad = base;
         bad.encoding = "yuv422".into();
         let e = color_to_rgb(&bad).expect_err("yuv");
@@ -426,6 +502,40 @@ mod tests {
             .collect();
         let back = depth_to_m(&mm).expect("16UC1");
         assert!(back[1].is_nan() && (back[2] - 2.25).abs() < 1e-6);
+        assert!((back[0] - 0.5).abs() < 1e-6 && (back[3] - 1.0).abs() < 1e-6);
+        // big-endian, padded rows
+        let mut be = mm.clone();
+        be.is_bigendian = 1;
+        be.step = 6;
+        be.data = [[500u16, 0], [2250, 1000]]
+            .iter()
+            .flat_map(|row| {
+                row.iter()
+                    .flat_map(|v| v.to_be_bytes())
+                    .chain([9, 9])
+                    .collect::<Vec<u8>>()
+            })
+            .collect();
+        let back = depth_to_m(&be).expect("16UC1 big-endian");
+        assert!((back[0] - 0.5).abs() < 1e-6 && back[1].is_nan(), "{back:?}");
+        assert!((back[2] - 2.25).abs() < 1e-6 && (back[3] - 1.0).abs() < 1e-6);
+        let mut f = img.clone();
+        f.is_bigendian = 1;
+        f.data = [0.5f32, -1.0, f32::INFINITY, 1.0]
+            .iter()
+            .flat_map(|v| v.to_be_bytes())
+            .collect();
+        let back = depth_to_m(&f).expect("32FC1 big-endian");
+        assert!(back[0] == 0.5 && back[1].is_nan() && back[2].is_nan() && back[3] == 1.0);
+        let short = Image {
+            data: f.data[..15].to_vec(),
+            ..f
+        };
+        assert!(
+            depth_to_m(&short)
+                .expect_err("short")
+                .contains("do not hold")
+        );
         mm.encoding = "8UC1".into();
         assert!(depth_to_m(&mm).expect_err("8UC1").contains("16UC1"));
     }
