@@ -190,13 +190,66 @@ pub struct Camera {
     pub mount: HeadMount,
 }
 
-/// A binary pixel mask (bitset), e.g. one segment.
-#[derive(Debug, Clone, PartialEq, Eq)]
+/// A binary pixel mask (bitset), e.g. one segment. It keeps the range of 64-bit words that may
+/// hold set pixels, so walking a segment ([`Mask::iter`], [`Mask::bbox`]) costs its rows, not
+/// the whole image's.
+#[derive(Debug, Clone)]
 pub struct Mask {
     width: u32,
     height: u32,
     bits: Vec<u64>,
     count: usize,
+    /// Words outside `span.0..span.1` are zero (a superset of the set words; empty: `(0, 0)`).
+    span: (usize, usize),
+}
+
+impl PartialEq for Mask {
+    fn eq(&self, other: &Mask) -> bool {
+        (self.width, self.height, self.count) == (other.width, other.height, other.count)
+            && self.bits == other.bits
+    }
+}
+
+impl Eq for Mask {}
+
+/// The set pixels of a [`Mask`] as (x, y), row by row ([`Mask::iter`]).
+#[derive(Debug, Clone)]
+pub struct MaskPixels<'a> {
+    bits: &'a [u64],
+    width: usize,
+    /// The next word to load, and one past the last.
+    next_word: usize,
+    end_word: usize,
+    /// The loaded word's remaining bits and the pixel index of its bit 0.
+    word: u64,
+    base: usize,
+    /// The row of the last pixel returned and the pixel index of that row's start.
+    y: usize,
+    row_start: usize,
+}
+
+impl Iterator for MaskPixels<'_> {
+    type Item = (u32, u32);
+
+    #[inline]
+    fn next(&mut self) -> Option<(u32, u32)> {
+        while self.word == 0 {
+            if self.next_word >= self.end_word {
+                return None;
+            }
+            self.word = self.bits[self.next_word];
+            self.base = self.next_word * 64;
+            self.next_word += 1;
+        }
+        let i = self.base + self.word.trailing_zeros() as usize;
+        self.word &= self.word - 1;
+        // rows advance as the index grows: no division per pixel
+        while i >= self.row_start + self.width {
+            self.row_start += self.width;
+            self.y += 1;
+        }
+        Some(((i - self.row_start) as u32, self.y as u32))
+    }
 }
 
 /// An inclusive pixel bounding box.
@@ -221,7 +274,18 @@ impl Mask {
             height,
             bits: vec![0; n.div_ceil(64)],
             count: 0,
+            span: (0, 0),
         }
+    }
+
+    /// Widens the span of words that may hold set pixels to cover words `lo..hi`.
+    #[inline]
+    fn cover(&mut self, lo: usize, hi: usize) {
+        self.span = if self.span.0 == self.span.1 {
+            (lo, hi)
+        } else {
+            (self.span.0.min(lo), self.span.1.max(hi))
+        };
     }
 
     /// A mask from row-major booleans; fails when `values.len() != width * height`.
@@ -236,6 +300,7 @@ impl Mask {
         for (i, _) in values.iter().enumerate().filter(|(_, v)| **v) {
             m.bits[i >> 6] |= 1 << (i & 63);
             m.count += 1;
+            m.cover(i >> 6, (i >> 6) + 1);
         }
         Ok(m)
     }
@@ -243,9 +308,11 @@ impl Mask {
     /// A mask with every pixel of the inclusive box set (clipped to the image).
     pub fn from_box(width: u32, height: u32, b: PixelBox) -> Self {
         let mut m = Mask::new(width, height);
-        for y in b.y_min..=b.y_max.min(height.saturating_sub(1)) {
-            for x in b.x_min..=b.x_max.min(width.saturating_sub(1)) {
-                m.set(x, y, true);
+        let x_max = b.x_max.min(width.saturating_sub(1));
+        if b.x_min <= x_max {
+            for y in b.y_min..=b.y_max.min(height.saturating_sub(1)) {
+                let start = y as usize * width as usize + b.x_min as usize;
+                m.fill_run(start, (x_max - b.x_min) as usize + 1);
             }
         }
         m
@@ -287,27 +354,29 @@ impl Mask {
         if value && !was {
             self.bits[i >> 6] |= 1 << (i & 63);
             self.count += 1;
+            self.cover(i >> 6, (i >> 6) + 1);
         } else if !value && was {
             self.bits[i >> 6] &= !(1 << (i & 63));
             self.count -= 1;
         }
     }
 
-    /// The set pixels as (x, y), row by row.
-    pub fn iter(&self) -> impl Iterator<Item = (u32, u32)> + '_ {
-        let w = self.width as usize;
-        self.bits.iter().enumerate().flat_map(move |(wi, &word)| {
-            let mut word = word;
-            std::iter::from_fn(move || {
-                if word == 0 {
-                    return None;
-                }
-                let b = word.trailing_zeros() as usize;
-                word &= word - 1;
-                let i = wi * 64 + b;
-                Some(((i % w) as u32, (i / w) as u32))
-            })
-        })
+    /// The set pixels as (x, y), row by row; the walk covers only the words that may hold
+    /// set pixels.
+    pub fn iter(&self) -> MaskPixels<'_> {
+        let width = self.width as usize;
+        let (lo, hi) = if width == 0 { (0, 0) } else { self.span };
+        let y = (lo * 64).checked_div(width).unwrap_or(0);
+        MaskPixels {
+            bits: &self.bits,
+            width,
+            next_word: lo,
+            end_word: hi,
+            word: 0,
+            base: 0,
+            y,
+            row_start: y * width,
+        }
     }
 
     /// Sets the `len` pixels from row-major index `start` on (a run of a run-length mask), a
@@ -315,6 +384,10 @@ impl Mask {
     pub fn fill_run(&mut self, start: usize, len: usize) {
         let n = self.width as usize * self.height as usize;
         let end = start.saturating_add(len).min(n);
+        if start >= end {
+            return;
+        }
+        self.cover(start >> 6, ((end - 1) >> 6) + 1);
         let mut i = start;
         while i < end {
             let bit = i & 63;
@@ -331,22 +404,89 @@ impl Mask {
         }
     }
 
-    /// Bounding box of the set pixels, None when empty.
+    /// Bounding box of the set pixels, None when empty; a word at a time (each row's part of a
+    /// word gives its leftmost and rightmost pixel), so it costs the mask's words, not pixels.
     pub fn bbox(&self) -> Option<PixelBox> {
-        let mut it = self.iter();
-        let (x, y) = it.next()?;
-        let mut b = PixelBox {
-            x_min: x,
-            y_min: y,
-            x_max: x,
-            y_max: y,
-        };
-        for (x, y) in it {
-            b.x_min = b.x_min.min(x);
-            b.x_max = b.x_max.max(x);
-            b.y_max = y;
+        let mut b: Option<PixelBox> = None;
+        self.for_each_row_part(|y, x0, x1, _| {
+            b = Some(match b {
+                None => PixelBox {
+                    x_min: x0,
+                    y_min: y,
+                    x_max: x1,
+                    y_max: y,
+                },
+                Some(b) => PixelBox {
+                    x_min: b.x_min.min(x0),
+                    y_min: b.y_min,
+                    x_max: b.x_max.max(x1),
+                    y_max: y,
+                },
+            });
+        });
+        b
+    }
+
+    /// The number of set pixels and the sums of their x and of their y (the centroid is
+    /// `(sum_x / n, sum_y / n)`), a word at a time: the x of a word's pixels sum from popcounts.
+    pub fn pixel_sums(&self) -> (usize, u64, u64) {
+        let (mut n, mut sx, mut sy) = (0usize, 0u64, 0u64);
+        self.for_each_row_part(|y, _, _, (bits, x_of_bit0)| {
+            let c = u64::from(bits.count_ones());
+            // the sum of the indices of the set bits: bit k of each index, weighted 2^k
+            const BIT_OF_INDEX: [u64; 6] = [
+                0xAAAA_AAAA_AAAA_AAAA,
+                0xCCCC_CCCC_CCCC_CCCC,
+                0xF0F0_F0F0_F0F0_F0F0,
+                0xFF00_FF00_FF00_FF00,
+                0xFFFF_0000_FFFF_0000,
+                0xFFFF_FFFF_0000_0000,
+            ];
+            let index_sum: u64 = BIT_OF_INDEX
+                .iter()
+                .enumerate()
+                .map(|(k, m)| u64::from((bits & m).count_ones()) << k)
+                .sum();
+            n += c as usize;
+            // x = x_of_bit0 + index (x_of_bit0 may be negative for a word that began a row earlier)
+            sx = sx.wrapping_add(index_sum.wrapping_add(c.wrapping_mul(x_of_bit0 as u64)));
+            sy += c * u64::from(y);
+        });
+        (n, sx, sy)
+    }
+
+    /// Calls `f(y, x_first, x_last, (bits, x_of_bit0))` for each row's part of each nonzero
+    /// word: the row, its first and last set pixel in the part, the part's bits (in the word's
+    /// positions) and the x that bit 0 of the word has on that row.
+    fn for_each_row_part(&self, mut f: impl FnMut(u32, u32, u32, (u64, i64))) {
+        let w = self.width as usize;
+        if w == 0 {
+            return;
         }
-        Some(b)
+        for wi in self.span.0..self.span.1 {
+            let mut word = self.bits[wi];
+            let base = wi * 64;
+            while word != 0 {
+                let first = base + word.trailing_zeros() as usize;
+                let y = first / w;
+                let row_start = y * w;
+                // the bits of this word that lie on row y
+                let in_row_bits = (row_start + w).saturating_sub(base);
+                let part = if in_row_bits >= 64 {
+                    word
+                } else {
+                    word & ((1u64 << in_row_bits) - 1)
+                };
+                let last = base + 63 - part.leading_zeros() as usize;
+                f(
+                    y as u32,
+                    (first - row_start) as u32,
+                    (last - row_start) as u32,
+                    (part, base as i64 - row_start as i64),
+                );
+                word &= !part;
+            }
+        }
     }
 }
 

@@ -5,6 +5,7 @@ use bumble_geom::nalgebra::{Point2, Point3};
 use bumble_geom::{
     Camera, HeadMount, InflatedMap, Intrinsics, Mask, OccupancyGrid, Overlay, Pose2,
 };
+use rand::{Rng, SeedableRng};
 
 fn cam(tilt_rad: f64, pan_rad: f64) -> Camera {
     Camera {
@@ -166,6 +167,72 @@ fn mask_bitset_basics() {
     assert!(Mask::from_bools(2, 2, &[true, false, true]).is_err());
     let b = Mask::from_bools(2, 2, &[true, false, false, true]).expect("mask");
     assert!(b.get(0, 0) && b.get(1, 1) && !b.get(1, 0) && !b.get(5, 5));
+}
+
+#[test]
+fn mask_walks_only_its_rows_and_agrees_with_a_full_scan() {
+    // pixels set every way (set, runs, boxes, bools), some cleared again: the walk, the box and
+    // equality agree with a scan of every pixel
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+    for case in 0..60 {
+        // narrow masks put several rows in one word, wide ones one row across many
+        let (w, h) = [(97u32, 61u32), (5, 40), (200, 9)][case % 3];
+        let mut m = Mask::new(w, h);
+        for _ in 0..rng.random_range(0..6) {
+            let start = rng.random_range(0..(w * h) as usize);
+            m.fill_run(start, rng.random_range(0..300));
+        }
+        for _ in 0..rng.random_range(0..20) {
+            let (x, y) = (rng.random_range(0..w + 3), rng.random_range(0..h + 3));
+            m.set(x, y, rng.random_bool(0.7));
+        }
+        let scan: Vec<(u32, u32)> = (0..h)
+            .flat_map(|y| (0..w).map(move |x| (x, y)))
+            .filter(|&(x, y)| m.get(x, y))
+            .collect();
+        assert_eq!(m.iter().collect::<Vec<_>>(), scan, "case {case}");
+        assert_eq!(m.count(), scan.len(), "case {case}");
+        let bbox = (!scan.is_empty()).then(|| PixelBox {
+            x_min: scan.iter().map(|p| p.0).min().unwrap_or(0),
+            y_min: scan[0].1,
+            x_max: scan.iter().map(|p| p.0).max().unwrap_or(0),
+            y_max: scan[scan.len() - 1].1,
+        });
+        assert_eq!(m.bbox(), bbox, "case {case}");
+        let sums = (
+            scan.len(),
+            scan.iter().map(|p| u64::from(p.0)).sum::<u64>(),
+            scan.iter().map(|p| u64::from(p.1)).sum::<u64>(),
+        );
+        assert_eq!(m.pixel_sums(), sums, "case {case}");
+        let bools: Vec<bool> = (0..h)
+            .flat_map(|y| (0..w).map(move |x| (x, y)))
+            .map(|(x, y)| m.get(x, y))
+            .collect();
+        assert_eq!(
+            Mask::from_bools(w, h, &bools).expect("mask"),
+            m,
+            "case {case}"
+        );
+    }
+    let (w, h) = (97u32, 61u32);
+    let b = PixelBox {
+        x_min: 90,
+        y_min: 59,
+        x_max: 200,
+        y_max: 300,
+    };
+    let clipped = Mask::from_box(w, h, b);
+    assert_eq!(clipped.count(), 7 * 2);
+    assert_eq!(
+        clipped.bbox(),
+        Some(PixelBox {
+            x_min: 90,
+            y_min: 59,
+            x_max: 96,
+            y_max: 60
+        })
+    );
 }
 
 #[test]

@@ -383,11 +383,8 @@ fn mask_info(mask: &Mask) -> MaskInfo {
             bbox: None,
         };
     };
-    let (mut sx, mut sy) = (0u64, 0u64);
-    for (x, y) in mask.iter() {
-        sx += u64::from(x);
-        sy += u64::from(y);
-    }
+    // sums a word at a time: a mark costs its mask's words, not its pixels
+    let (_, sx, sy) = mask.pixel_sums();
     let (cx, cy) = (sx as f64 / n as f64, sy as f64 / n as f64);
     let (cxi, cyi) = (cx.round() as u32, cy.round() as u32);
     // the centroid itself when it is on the mask (cheap, the common case); else the nearest pixel

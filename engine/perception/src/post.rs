@@ -160,21 +160,24 @@ fn one(
         problem: None,
         segment,
     };
-    out.colour = colour_of(frame, &out.segment.mask);
     let mask = out.segment.mask.clone();
     let view = match view.as_ref().map(|v| v.check_mask(&mask).map(|()| v)) {
         Ok(Ok(v)) => v,
         Ok(Err(e)) => {
+            out.colour = colour_of(frame, &mask);
             out.pixel = central_pixel(&out.segment);
             out.problem = Some(e.to_string());
             return out;
         }
         Err(e) => {
+            out.colour = colour_of(frame, &mask);
             out.pixel = central_pixel(&out.segment);
             out.problem = Some(e.clone());
             return out;
         }
     };
+    // the colour's samples are taken in the same walk over the mask (see `colour_of`)
+    let mut colour = ColourSamples::new(frame, &mask);
     let stride = mask.count().div_ceil(MAX_POINTS_PER_SEGMENT).max(1);
     let (mut sx, mut sy) = (0u64, 0u64);
     let mut valid = 0usize;
@@ -186,6 +189,9 @@ fn one(
     for (x, y) in mask.iter() {
         sx += u64::from(x);
         sy += u64::from(y);
+        if let Some(c) = colour.as_mut() {
+            c.offer(frame, x, y);
+        }
         let Some(z) = view.depth_at(x, y) else {
             continue;
         };
@@ -201,6 +207,7 @@ fn one(
         points_map.push(p.map);
     }
     let n = mask.count();
+    out.colour = colour.map(ColourSamples::name);
     out.valid_points = valid;
     out.invalid_points = n - valid;
     out.pixel = if n == 0 {
@@ -223,28 +230,68 @@ fn one(
 const COLOUR_SAMPLES: usize = 400;
 
 /// The colour name of the median pixel of `mask` in `frame` (per channel, so printed ink and
-/// highlights do not shift it).
+/// highlights do not shift it), from every `n / COLOUR_SAMPLES`-th mask pixel.
 fn colour_of(frame: &Frame, mask: &bumble_geom::Mask) -> Option<String> {
-    let (w, h) = (frame.width, frame.height);
-    let n = mask.count();
-    if n == 0 || mask.width() != w || mask.height() != h || frame.rgb.len() != (w * h * 3) as usize
-    {
-        return None;
+    let mut samples = ColourSamples::new(frame, mask)?;
+    for (x, y) in mask.iter() {
+        samples.offer(frame, x, y);
     }
-    let stride = n.div_ceil(COLOUR_SAMPLES).max(1);
-    let mut ch: [Vec<u8>; 3] = [Vec::new(), Vec::new(), Vec::new()];
-    for (x, y) in mask.iter().step_by(stride) {
-        let i = (y * w + x) as usize * 3;
-        for (c, v) in ch.iter_mut().zip(&frame.rgb[i..i + 3]) {
+    Some(samples.name())
+}
+
+/// The pixels a segment's colour is named from: every `stride`-th pixel of its mask, in walk
+/// order; None when the mask is empty or does not fit the frame.
+struct ColourSamples {
+    stride: usize,
+    skip: usize,
+    channels: [Vec<u8>; 3],
+}
+
+impl ColourSamples {
+    fn new(frame: &Frame, mask: &bumble_geom::Mask) -> Option<ColourSamples> {
+        let (w, h) = (frame.width, frame.height);
+        let n = mask.count();
+        if n == 0
+            || mask.width() != w
+            || mask.height() != h
+            || frame.rgb.len() != (w * h * 3) as usize
+        {
+            return None;
+        }
+        let cap = COLOUR_SAMPLES + 1;
+        Some(ColourSamples {
+            stride: n.div_ceil(COLOUR_SAMPLES).max(1),
+            skip: 0,
+            channels: [
+                Vec::with_capacity(cap),
+                Vec::with_capacity(cap),
+                Vec::with_capacity(cap),
+            ],
+        })
+    }
+
+    /// The next mask pixel of the walk.
+    #[inline]
+    fn offer(&mut self, frame: &Frame, x: u32, y: u32) {
+        if self.skip > 0 {
+            self.skip -= 1;
+            return;
+        }
+        self.skip = self.stride - 1;
+        let i = (y * frame.width + x) as usize * 3;
+        for (c, v) in self.channels.iter_mut().zip(&frame.rgb[i..i + 3]) {
             c.push(*v);
         }
     }
-    let med = |v: &mut Vec<u8>| {
-        v.sort_unstable();
-        v[v.len() / 2]
-    };
-    let [mut r, mut g, mut b] = ch;
-    Some(colour_name([med(&mut r), med(&mut g), med(&mut b)]).to_string())
+
+    fn name(self) -> String {
+        let med = |mut v: Vec<u8>| {
+            v.sort_unstable();
+            v.get(v.len() / 2).copied().unwrap_or(0)
+        };
+        let [r, g, b] = self.channels;
+        colour_name([med(r), med(g), med(b)]).to_string()
+    }
 }
 
 /// A plain colour name for an RGB value, the words people use for objects: greys by lightness,
@@ -334,11 +381,7 @@ pub fn central_pixel(segment: &Segment) -> (u32, u32) {
             b.y_min + (b.y_max.saturating_sub(b.y_min)) / 2,
         );
     }
-    let (mut sx, mut sy) = (0u64, 0u64);
-    for (x, y) in mask.iter() {
-        sx += u64::from(x);
-        sy += u64::from(y);
-    }
+    let (_, sx, sy) = mask.pixel_sums();
     nearest_on_mask(mask, sx as f64 / n as f64, sy as f64 / n as f64)
 }
 
