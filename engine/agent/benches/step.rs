@@ -6,8 +6,10 @@
 //! real photo (`fixtures/coffee.png`, CC0) and noise — at 640×480 and 1280×720, with 0 / 5 / 20
 //! steps of history and 5 / 25 / 100 segments. What stands in for the outside world answers
 //! from memory: the camera returns the frame (a fresh buffer each step, as a robot's does),
-//! the segments come as a Grounded-SAM answer (run-length masks, decoded by the real client
-//! code), the VLM's answers are canned (pick up the first object). The step is measured from
+//! Grounded-SAM is asked through the real client's body building and JSON serialisation
+//! ([`bumble_perception::gsam::DryRun`]: the frame as the trace's encode of it, base64) and
+//! answers with run-length masks decoded by the client's own code, the VLM's answers are
+//! canned (pick up the first object). The step is measured from
 //! observe to remember; `ms` is the median over the measured steps, `bytes` the stage-1
 //! request body (the one that carries history images).
 //!
@@ -22,10 +24,7 @@ use async_trait::async_trait;
 use bumble_agent::{Settings, Stepper, TrialSpec};
 use bumble_bundle::Bundle;
 use bumble_core::vlm::{Query, Usage, VlmError, VlmProvider, VlmRequest, VlmResponse};
-use bumble_core::{
-    BackendError, Frame, Observation, Outcome, Perception, PerceptionError, PrimitiveCall,
-    RobotBackend, Segment,
-};
+use bumble_core::{BackendError, Observation, Outcome, PrimitiveCall, RobotBackend};
 use bumble_geom::Mask;
 use bumble_geom::camera::PixelBox;
 use bumble_memory::LongTermMemory;
@@ -60,21 +59,6 @@ impl RobotBackend for Camera {
     }
     fn execute(&mut self, _call: &PrimitiveCall) -> Outcome {
         Outcome::ok()
-    }
-}
-
-/// Grounded-SAM's answer from memory, decoded by the client's own code (RLE → mask + box).
-struct GsamAnswer {
-    response: SegmentResponse,
-}
-
-impl Perception for GsamAnswer {
-    fn label(&self) -> String {
-        "bench gsam answer from memory".into()
-    }
-    fn segments(&mut self, frame: &Frame, _query: &str) -> Result<Vec<Segment>, PerceptionError> {
-        gsam::parse_response(self.response.clone(), frame.width, frame.height)
-            .map_err(PerceptionError)
     }
 }
 
@@ -235,9 +219,10 @@ fn measure(
         template: template.clone(),
         seq: 0,
     };
-    let mut perception = GsamAnswer {
-        response: gsam_response(cfg.w, cfg.h, cfg.segments),
-    };
+    let mut perception = gsam::DryRun::new(
+        &gsam::GsamOptions::default(),
+        gsam_response(cfg.w, cfg.h, cfg.segments),
+    );
     let ctx = ProviderContext::new(&settings.vlm).with_env(|_| None);
     let vlm = Arc::new(
         DryRun::new(

@@ -48,4 +48,11 @@ pub trait Perception: Send {
         let _ = frame;
         Ok(None)
     }
+
+    /// `image` is `frame` as the loop encoded it for the trace (PNG or JPEG, full size): a
+    /// backend that sends the frame over the wire sends these bytes instead of encoding it
+    /// again. Called before the step's first [`Perception::segments`]; ignored by default.
+    fn frame_encoded(&mut self, frame: &Frame, image: &crate::vlm::ImagePart) {
+        let _ = (frame, image);
+    }
 }

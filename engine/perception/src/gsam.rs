@@ -1,6 +1,10 @@
-//! The Grounded-SAM HTTP client (`--perception gsam@URL`): sends the frame as PNG and the text
-//! query to `POST {URL}/segment` and turns the answer (boxes, scores, run-length masks) into
-//! [`Segment`]s. The protocol is documented in `docs/gsam-protocol.md`.
+//! The Grounded-SAM HTTP client (`--perception gsam@URL`): sends the frame and the text query to
+//! `POST {URL}/segment` and turns the answer (boxes, scores, run-length masks) into
+//! [`Segment`]s. The protocol is documented in `docs/gsam-protocol.md`. The frame goes as the
+//! bytes the loop already encoded for the trace ([`Perception::frame_encoded`]: PNG or JPEG, at
+//! full size), so it is not encoded a second time; a frame without them is encoded as PNG here.
+//! [`RequestBuilder`] makes the bodies for the client and for [`DryRun`] (the step benchmark),
+//! which serialises them as the client does and answers from memory.
 //!
 //! [`Perception`] is a synchronous trait but reqwest here is async. The client owns one helper
 //! thread with its own current-thread tokio runtime and reqwest client; calls are handed to it
@@ -12,6 +16,7 @@
 //! them).
 
 use base64::Engine as _;
+use bumble_core::vlm::{ImageMime, ImagePart};
 use bumble_core::{Frame, Perception, PerceptionError, Segment};
 use bumble_geom::Mask;
 use bumble_geom::camera::PixelBox;
@@ -44,11 +49,16 @@ impl Default for GsamOptions {
     }
 }
 
-/// The request body of `POST /segment`.
+/// The request body of `POST /segment`: the frame in exactly one of `image_png_base64` and
+/// `image_jpeg_base64`.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct SegmentRequest {
-    /// The RGB frame, PNG, base64 (standard alphabet, padded).
-    pub image_png_base64: String,
+    /// The RGB frame as PNG, base64 (standard alphabet, padded).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub image_png_base64: Option<String>,
+    /// The RGB frame as JPEG, base64 (standard alphabet, padded).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub image_jpeg_base64: Option<String>,
     /// The text query (`objects`, `button . door`).
     pub query: String,
     /// Box threshold.
@@ -94,6 +104,122 @@ pub struct SegmentResponse {
     pub error: Option<String>,
 }
 
+impl SegmentRequest {
+    /// The frame's encoded bytes (decoded from base64) and their format; an error naming the
+    /// fields when neither or both are given, or the base64 is bad.
+    pub fn image(&self) -> Result<(ImageMime, Vec<u8>), String> {
+        let (mime, b64) = match (&self.image_png_base64, &self.image_jpeg_base64) {
+            (Some(b), None) => (ImageMime::Png, b),
+            (None, Some(b)) => (ImageMime::Jpeg, b),
+            _ => {
+                return Err(
+                    "give the frame in exactly one of image_png_base64 and image_jpeg_base64"
+                        .into(),
+                );
+            }
+        };
+        base64::engine::general_purpose::STANDARD
+            .decode(b64)
+            .map(|bytes| (mime, bytes))
+            .map_err(|e| format!("the frame's base64 is not valid: {e}"))
+    }
+}
+
+/// A frame's image as sent: PNG or JPEG, base64.
+#[derive(Debug, Clone)]
+struct SentImage {
+    mime: ImageMime,
+    base64: String,
+}
+
+/// Builds the bodies of `POST /segment` (for [`GsamClient`] and [`DryRun`]): the frame as the
+/// bytes offered for it ([`RequestBuilder::offer`], the trace's encode of the frame) or else as
+/// PNG encoded here, base64-encoded once per frame — the queries of one step (stage 1, then
+/// each `segments` parameter) share it.
+#[derive(Debug, Clone, Default)]
+pub struct RequestBuilder {
+    box_threshold: f64,
+    text_threshold: f64,
+    /// The frame whose encoded bytes were offered.
+    offered: Option<Offered>,
+    /// The last frame sent and its image.
+    last: Option<(Weak<Vec<u8>>, SentImage)>,
+}
+
+/// A frame's encoded bytes, offered by the loop: the frame (its RGB bytes, weakly), the format
+/// and the bytes.
+#[derive(Debug, Clone)]
+struct Offered {
+    rgb: Weak<Vec<u8>>,
+    mime: ImageMime,
+    bytes: Arc<Vec<u8>>,
+}
+
+/// Whether `weak` still points at `frame`'s RGB buffer (a live weak reference with the same
+/// address is the same frame buffer).
+fn same_buffer(weak: &Weak<Vec<u8>>, frame: &Frame) -> bool {
+    weak.strong_count() > 0 && weak.as_ptr() == Arc::as_ptr(&frame.rgb)
+}
+
+impl RequestBuilder {
+    /// A builder sending `options`' thresholds.
+    pub fn new(options: &GsamOptions) -> RequestBuilder {
+        RequestBuilder {
+            box_threshold: options.box_threshold,
+            text_threshold: options.text_threshold,
+            offered: None,
+            last: None,
+        }
+    }
+
+    /// `image` is `frame` already encoded (PNG or JPEG at the frame's full size): requests
+    /// for this frame send these bytes instead of a PNG encoded again. An image of another size
+    /// is ignored.
+    pub fn offer(&mut self, frame: &Frame, image: &ImagePart) {
+        if (image.width_px, image.height_px) == (frame.width, frame.height) {
+            self.offered = Some(Offered {
+                rgb: Arc::downgrade(&frame.rgb),
+                mime: image.mime,
+                bytes: image.data.clone(),
+            });
+        }
+    }
+
+    /// The body asking `query` of `frame`.
+    pub fn body(&mut self, frame: &Frame, query: &str) -> Result<SegmentRequest, PerceptionError> {
+        let image = match &self.last {
+            Some((rgb, image)) if same_buffer(rgb, frame) => image.clone(),
+            _ => {
+                let b64 = |bytes: &[u8]| base64::engine::general_purpose::STANDARD.encode(bytes);
+                let image = match &self.offered {
+                    Some(o) if same_buffer(&o.rgb, frame) => SentImage {
+                        mime: o.mime,
+                        base64: b64(&o.bytes),
+                    },
+                    _ => SentImage {
+                        mime: ImageMime::Png,
+                        base64: b64(&frame_png(frame)?),
+                    },
+                };
+                self.offered = None;
+                self.last = Some((Arc::downgrade(&frame.rgb), image.clone()));
+                image
+            }
+        };
+        let (png, jpeg) = match image.mime {
+            ImageMime::Png => (Some(image.base64), None),
+            ImageMime::Jpeg => (None, Some(image.base64)),
+        };
+        Ok(SegmentRequest {
+            image_png_base64: png,
+            image_jpeg_base64: jpeg,
+            query: query.to_string(),
+            box_threshold: self.box_threshold,
+            text_threshold: self.text_threshold,
+        })
+    }
+}
+
 type Reply = Result<SegmentResponse, String>;
 
 struct Job {
@@ -107,9 +233,7 @@ pub struct GsamClient {
     options: GsamOptions,
     jobs: Option<mpsc::Sender<Job>>,
     worker: Option<std::thread::JoinHandle<()>>,
-    /// The last frame sent (its RGB bytes, weakly) and its PNG in base64: the queries of one
-    /// step (stage 1, then each `segments` parameter) share one frame and one encode.
-    last_frame: Option<(Weak<Vec<u8>>, String)>,
+    requests: RequestBuilder,
 }
 
 impl std::fmt::Debug for GsamClient {
@@ -172,10 +296,10 @@ impl GsamClient {
             .map_err(|e| err(&base_url, format!("cannot start the client thread: {e}")))?;
         Ok(GsamClient {
             base_url,
+            requests: RequestBuilder::new(&options),
             options,
             jobs: Some(tx),
             worker: Some(worker),
-            last_frame: None,
         })
     }
 
@@ -435,26 +559,58 @@ impl Perception for GsamClient {
     }
 
     fn segments(&mut self, frame: &Frame, query: &str) -> Result<Vec<Segment>, PerceptionError> {
-        let image_png_base64 = match &self.last_frame {
-            // A live weak reference with the same address is the same frame buffer.
-            Some((rgb, b64))
-                if rgb.strong_count() > 0 && rgb.as_ptr() == Arc::as_ptr(&frame.rgb) =>
-            {
-                b64.clone()
-            }
-            _ => {
-                let b64 = base64::engine::general_purpose::STANDARD.encode(frame_png(frame)?);
-                self.last_frame = Some((Arc::downgrade(&frame.rgb), b64.clone()));
-                b64
-            }
-        };
-        let body = SegmentRequest {
-            image_png_base64,
-            query: query.to_string(),
-            box_threshold: self.options.box_threshold,
-            text_threshold: self.options.text_threshold,
-        };
+        let body = self.requests.body(frame, query)?;
         let resp = self.call(body)?;
         parse_response(resp, frame.width, frame.height).map_err(|m| err(&self.base_url, m))
+    }
+
+    fn frame_encoded(&mut self, frame: &Frame, image: &ImagePart) {
+        self.requests.offer(frame, image);
+    }
+}
+
+/// Grounded-SAM asked exactly as [`GsamClient`] asks — the same [`RequestBuilder`], the body
+/// serialised to the JSON bytes the client would POST — and answered from memory with a fixed
+/// response, decoded by the client's own code (the step benchmark; nothing is sent).
+#[derive(Debug)]
+pub struct DryRun {
+    requests: RequestBuilder,
+    response: SegmentResponse,
+    body_bytes: Vec<u64>,
+}
+
+impl DryRun {
+    /// A dry run with `options`' thresholds answering every query with `response`.
+    pub fn new(options: &GsamOptions, response: SegmentResponse) -> DryRun {
+        DryRun {
+            requests: RequestBuilder::new(options),
+            response,
+            body_bytes: Vec::new(),
+        }
+    }
+
+    /// The sizes of the bodies built since the last call, in order.
+    pub fn take_body_bytes(&mut self) -> Vec<u64> {
+        std::mem::take(&mut self.body_bytes)
+    }
+}
+
+impl Perception for DryRun {
+    fn label(&self) -> String {
+        "gsam dry run (answers from memory)".into()
+    }
+
+    fn segments(&mut self, frame: &Frame, query: &str) -> Result<Vec<Segment>, PerceptionError> {
+        let body = self.requests.body(frame, query)?;
+        // what reqwest's `.json(body)` does
+        let bytes = serde_json::to_vec(&body)
+            .map_err(|e| PerceptionError(format!("gsam dry run: cannot serialise: {e}")))?;
+        self.body_bytes.push(bytes.len() as u64);
+        parse_response(self.response.clone(), frame.width, frame.height)
+            .map_err(|m| PerceptionError(format!("gsam dry run: {m}")))
+    }
+
+    fn frame_encoded(&mut self, frame: &Frame, image: &ImagePart) {
+        self.requests.offer(frame, image);
     }
 }

@@ -1,11 +1,13 @@
 //! The Grounded-SAM client against a local wiremock server on 127.0.0.1 (no other network).
 
 use base64::Engine as _;
+use bumble_core::vlm::{ImageMime, ImagePart};
 use bumble_core::{Frame, Perception};
 use bumble_geom::camera::PixelBox;
 use bumble_geom::{Camera, HeadMount, Intrinsics, Mask, Pose2};
 use bumble_perception::gsam::{
-    GsamClient, GsamOptions, MaskRle, SegmentRequest, decode_rle, decode_rle_with_bbox, encode_rle,
+    DryRun, GsamClient, GsamOptions, MaskRle, SegmentRequest, SegmentResponse, decode_rle,
+    decode_rle_with_bbox, encode_rle,
 };
 use serde_json::json;
 use std::sync::Arc;
@@ -119,7 +121,7 @@ fn works_from_a_plain_thread_and_sends_the_documented_request() {
     assert_eq!(body.query, "button . door");
     assert_eq!((body.box_threshold, body.text_threshold), (0.3, 0.25));
     let png = base64::engine::general_purpose::STANDARD
-        .decode(body.image_png_base64)
+        .decode(body.image_png_base64.expect("a PNG frame"))
         .expect("base64");
     let img = image::load_from_memory(&png).expect("a PNG").to_rgb8();
     assert_eq!(img.dimensions(), (W, H));
@@ -306,7 +308,7 @@ fn the_queries_of_one_frame_share_one_encode_and_a_new_frame_is_encoded_anew() {
     let image = |i: usize| -> Vec<u8> {
         let body: SegmentRequest = serde_json::from_slice(&reqs[i].body).expect("JSON");
         let png = base64::engine::general_purpose::STANDARD
-            .decode(body.image_png_base64)
+            .decode(body.image_png_base64.expect("a PNG frame"))
             .expect("base64");
         image::load_from_memory(&png)
             .expect("a PNG")
@@ -316,4 +318,78 @@ fn the_queries_of_one_frame_share_one_encode_and_a_new_frame_is_encoded_anew() {
     assert_eq!(image(0), *first.rgb);
     assert_eq!(image(1), *first.rgb);
     assert_eq!(image(2), *second.rgb, "the new frame's own pixels");
+}
+
+#[test]
+fn the_client_sends_the_frames_trace_encode_and_a_dry_run_serialises_the_same_body() {
+    let rt = server_runtime();
+    let server = rt.block_on(server_with(
+        ResponseTemplate::new(200).set_body_json(good_body()),
+    ));
+    let mut client = GsamClient::new(&server.uri(), opts()).expect("client");
+    let first = frame();
+    // the loop's encode of the frame for the trace (JPEG, full size)
+    let mut jpeg = Vec::new();
+    image::codecs::jpeg::JpegEncoder::new_with_quality(&mut jpeg, 85)
+        .encode(&first.rgb, W, H, image::ExtendedColorType::Rgb8)
+        .expect("jpeg");
+    let part = ImagePart {
+        mime: ImageMime::Jpeg,
+        data: Arc::new(jpeg.clone()),
+        width_px: W,
+        height_px: H,
+        trace_path: Some("steps/001/observe.jpg".into()),
+    };
+    client.frame_encoded(&first, &part);
+    client.segments(&first, "all objects").expect("segments");
+    client.segments(&first, "buttons").expect("segments");
+    // bytes of another size (a fitted image) are not the frame: PNG of the frame's own pixels
+    let second = frame();
+    client.frame_encoded(
+        &second,
+        &ImagePart {
+            width_px: W / 2,
+            height_px: H / 2,
+            ..part.clone()
+        },
+    );
+    client.segments(&second, "all objects").expect("segments");
+    let reqs = rt.block_on(server.received_requests()).expect("recorded");
+    let sent = |i: usize| {
+        let body: SegmentRequest = serde_json::from_slice(&reqs[i].body).expect("JSON");
+        body.image().expect("one image")
+    };
+    assert_eq!(
+        sent(0),
+        (ImageMime::Jpeg, jpeg.clone()),
+        "the trace's bytes"
+    );
+    assert_eq!(sent(1), (ImageMime::Jpeg, jpeg.clone()));
+    let (mime, png) = sent(2);
+    assert_eq!(mime, ImageMime::Png);
+    let img = image::load_from_memory(&png).expect("a PNG").to_rgb8();
+    assert_eq!(img.as_raw(), second.rgb.as_ref());
+
+    // the dry run: the same body, the same answer decoded by the same code
+    let response: SegmentResponse = serde_json::from_value(good_body()).expect("response");
+    let mut dry = DryRun::new(&opts(), response);
+    dry.frame_encoded(&first, &part);
+    let segs = dry.segments(&first, "all objects").expect("segments");
+    check_segments(&segs);
+    assert_eq!(dry.take_body_bytes(), vec![reqs[0].body.len() as u64]);
+    assert!(dry.take_body_bytes().is_empty());
+
+    // a body must carry exactly one image
+    let both = SegmentRequest {
+        image_png_base64: Some(String::new()),
+        image_jpeg_base64: Some(String::new()),
+        query: "door".into(),
+        box_threshold: 0.3,
+        text_threshold: 0.25,
+    };
+    assert!(
+        both.image()
+            .expect_err("two images")
+            .contains("exactly one")
+    );
 }

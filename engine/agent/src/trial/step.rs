@@ -190,6 +190,8 @@ impl<'a> Loop<'a> {
         self.step_images.clear();
         // the frame as captured (full size: it is never sent, the trace keeps what was seen)
         let raw_part = self.encode_as_is(&raw, &format!("{}/observe", step_dir(step)))?;
+        // perception sends these bytes (a Grounded-SAM request) rather than encoding the frame again
+        self.perception.frame_encoded(&obs.frame, &raw_part);
         self.journal.line(
             "observe",
             json!({"step": step, "frame_seq": obs.frame.seq, "image": raw_part.trace_path, "robot": obs.state}),
