@@ -7,6 +7,7 @@
 
 use bumble_core::Frame;
 use bumble_core::vlm::{ImageMime, ImagePart};
+use fast_image_resize as fir;
 use image::RgbImage;
 use image::codecs::png::{CompressionType, FilterType, PngEncoder};
 use image::{ExtendedColorType, ImageEncoder};
@@ -100,111 +101,30 @@ pub fn fitted_size(w: u32, h: u32, max_side_px: u32) -> (u32, u32) {
 
 /// `img` at the size it is sent ([`fitted_size`]): borrowed when it already fits, otherwise
 /// downscaled with a triangle (area-weighted linear) filter — the filter the providers used —
-/// in 14-bit fixed point, one horizontal and one vertical pass (a few milliseconds at
-/// 1280×720, where the `image` crate's float resize took tens).
-pub fn fit(img: &RgbImage, max_side_px: u32) -> Cow<'_, RgbImage> {
+/// by `fast_image_resize` (fixed-point, SIMD: AVX2 / SSE4.1 / NEON chosen at run time; about a
+/// millisecond at 1280×720, where a scalar pass took several and the `image` crate's float
+/// resize tens).
+pub fn fit(img: &RgbImage, max_side_px: u32) -> Result<Cow<'_, RgbImage>, String> {
     let (w, h) = img.dimensions();
     let (nw, nh) = fitted_size(w, h, max_side_px);
     if (nw, nh) == (w, h) {
-        return Cow::Borrowed(img);
+        return Ok(Cow::Borrowed(img));
     }
-    Cow::Owned(resize_triangle(img, nw, nh))
-}
-
-/// Fixed-point weights: 1.0 is `1 << SHIFT`.
-const SHIFT: u32 = 14;
-
-/// The taps of a triangle filter from `src` samples to `dst`: for each output sample, the
-/// first source sample and `n` weights (summing to exactly `1 << SHIFT`).
-fn taps(src: u32, dst: u32) -> (Vec<usize>, usize, Vec<i32>) {
-    let scale = f64::from(src) / f64::from(dst);
-    let support = scale.max(1.0);
-    let n = ((2.0 * support).ceil() as usize + 1)
-        .min(src as usize)
-        .max(1);
-    let mut starts = Vec::with_capacity(dst as usize);
-    let mut weights = Vec::with_capacity(dst as usize * n);
-    for i in 0..dst {
-        let center = (f64::from(i) + 0.5) * scale;
-        let left = (center - support).floor() as i64;
-        let start = left.clamp(0, i64::from(src) - n as i64) as usize;
-        let raw: Vec<f64> = (0..n)
-            .map(|k| {
-                let x = ((start + k) as f64 + 0.5 - center) / support;
-                (1.0 - x.abs()).max(0.0)
-            })
-            .collect();
-        let sum: f64 = raw.iter().sum();
-        let mut fixed: Vec<i32> = raw
-            .iter()
-            .map(|r| {
-                if sum > 0.0 {
-                    (r / sum * f64::from(1 << SHIFT)).round() as i32
-                } else {
-                    0
-                }
-            })
-            .collect();
-        // the rounding error goes to the largest tap, so every output keeps the input's level
-        let total: i32 = fixed.iter().sum();
-        if let Some(max) = (0..n).max_by_key(|&k| fixed[k]) {
-            fixed[max] += (1 << SHIFT) - total;
-        }
-        starts.push(start);
-        weights.extend(fixed);
-    }
-    (starts, n, weights)
-}
-
-fn to_u8(acc: i32) -> u8 {
-    ((acc + (1 << (SHIFT - 1))) >> SHIFT).clamp(0, 255) as u8
-}
-
-/// Downscales (or upscales) an RGB image to `nw`×`nh` with a separable triangle filter.
-fn resize_triangle(img: &RgbImage, nw: u32, nh: u32) -> RgbImage {
-    let (w, h) = img.dimensions();
-    let src = img.as_raw();
-    let (xs, xn, xw) = taps(w, nw);
-    let (ys, yn, yw) = taps(h, nh);
-    // horizontal: h rows of nw pixels
-    let (nwu, wu) = (nw as usize, w as usize);
-    let mut tmp = vec![0u8; nwu * h as usize * 3];
-    for (row, out) in src.chunks_exact(wu * 3).zip(tmp.chunks_exact_mut(nwu * 3)) {
-        for (x, px) in out.chunks_exact_mut(3).enumerate() {
-            let (start, ws) = (xs[x], &xw[x * xn..(x + 1) * xn]);
-            let mut acc = [0i32; 3];
-            for (k, &wk) in ws.iter().enumerate() {
-                let p = &row[(start + k) * 3..(start + k) * 3 + 3];
-                acc[0] += wk * i32::from(p[0]);
-                acc[1] += wk * i32::from(p[1]);
-                acc[2] += wk * i32::from(p[2]);
-            }
-            px[0] = to_u8(acc[0]);
-            px[1] = to_u8(acc[1]);
-            px[2] = to_u8(acc[2]);
-        }
-    }
-    // vertical: each output row is a weighted sum of whole rows (vectorises)
-    let stride = nwu * 3;
-    let mut out = vec![0u8; stride * nh as usize];
-    let mut acc = vec![0i32; stride];
-    for (y, dst) in out.chunks_exact_mut(stride).enumerate() {
-        acc.iter_mut().for_each(|a| *a = 0);
-        for (k, &wk) in yw[y * yn..(y + 1) * yn].iter().enumerate() {
-            if wk == 0 {
-                continue;
-            }
-            let row = &tmp[(ys[y] + k) * stride..(ys[y] + k + 1) * stride];
-            for (a, &v) in acc.iter_mut().zip(row) {
-                *a += wk * i32::from(v);
-            }
-        }
-        for (d, &a) in dst.iter_mut().zip(&acc) {
-            *d = to_u8(a);
-        }
-    }
-    // the buffer is exactly nw × nh × 3
-    RgbImage::from_raw(nw, nh, out).unwrap_or_else(|| RgbImage::new(nw, nh))
+    let cannot =
+        |e: &dyn std::fmt::Display| format!("cannot resize a {w}x{h} image to {nw}x{nh}: {e}");
+    let src = fir::images::TypedImageRef::<fir::pixels::U8x3>::from_buffer(w, h, img.as_raw())
+        .map_err(|e| cannot(&e))?;
+    let mut out = vec![0u8; nw as usize * nh as usize * 3];
+    let mut dst = fir::images::TypedImage::<fir::pixels::U8x3>::from_buffer(nw, nh, &mut out)
+        .map_err(|e| cannot(&e))?;
+    let triangle = fir::ResizeOptions::new()
+        .resize_alg(fir::ResizeAlg::Convolution(fir::FilterType::Bilinear));
+    fir::Resizer::new()
+        .resize_typed(&src, &mut dst, &triangle)
+        .map_err(|e| cannot(&e))?;
+    RgbImage::from_raw(nw, nh, out)
+        .map(Cow::Owned)
+        .ok_or_else(|| cannot(&"the buffer does not match the size"))
 }
 
 /// The frame's RGB buffer as an image; an error when the buffer does not match the size.
@@ -261,9 +181,9 @@ mod tests {
     #[test]
     fn fit_borrows_what_fits_and_downscales_like_the_image_crate() {
         let small = RgbImage::from_pixel(64, 48, image::Rgb([1, 2, 3]));
-        assert!(matches!(fit(&small, 64), Cow::Borrowed(_)));
+        assert!(matches!(fit(&small, 64).expect("fits"), Cow::Borrowed(_)));
         let flat = RgbImage::from_pixel(1280, 720, image::Rgb([37, 200, 255]));
-        let out = fit(&flat, 1024);
+        let out = fit(&flat, 1024).expect("resized");
         assert_eq!(out.dimensions(), (1024, 576));
         assert!(out.pixels().all(|p| p.0 == [37, 200, 255]), "levels kept");
         // a busy pattern: within two levels of the image crate's own triangle filter
@@ -274,7 +194,7 @@ mod tests {
                 ((x / 9 + y / 5) * 40) as u8,
             ])
         });
-        let ours = fit(&busy, 1024);
+        let ours = fit(&busy, 1024).expect("resized");
         let theirs =
             image::imageops::resize(&busy, 1024, 576, image::imageops::FilterType::Triangle);
         let mut worst = 0u8;

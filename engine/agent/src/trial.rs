@@ -505,7 +505,8 @@ impl<'a> Loop<'a> {
     /// An image as it is sent: fitted to `vlm.image_max_side_px`, encoded once in the sent
     /// format, and those same bytes written to the trace.
     fn encode(&mut self, img: &RgbImage, rel_stem: &str) -> Result<ImagePart, Fatal> {
-        let fitted = images::fit(img, self.spec.settings.vlm.image_max_side_px);
+        let fitted =
+            images::fit(img, self.spec.settings.vlm.image_max_side_px).map_err(Fatal::new)?;
         self.encode_as_is(&fitted, rel_stem)
     }
 
