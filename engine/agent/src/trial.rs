@@ -195,9 +195,9 @@ struct Loop<'a> {
     memory: ShortTermMemory,
     trial_cache: TrialCache,
     encoding: Encoding,
-    /// The images encoded this step (as encoded) and their parts: the same pixels again (a
-    /// parameter image equal to the stage-1 view, the view without marks equal to the frame)
-    /// reuse the bytes instead of a second encode.
+    /// The images encoded this step (before they were fitted) and their parts: the same pixels
+    /// again at the same size (a parameter image equal to the stage-1 view, the view without
+    /// marks equal to the frame) reuse the bytes instead of a second resize and encode.
     step_images: Vec<(RgbImage, ImagePart)>,
     skill_names: Vec<String>,
     last_subtask: String,
@@ -505,17 +505,31 @@ impl<'a> Loop<'a> {
     /// An image as it is sent: fitted to `vlm.image_max_side_px`, encoded once in the sent
     /// format, and those same bytes written to the trace.
     fn encode(&mut self, img: &RgbImage, rel_stem: &str) -> Result<ImagePart, Fatal> {
-        let fitted =
-            images::fit(img, self.spec.settings.vlm.image_max_side_px).map_err(Fatal::new)?;
-        self.encode_as_is(&fitted, rel_stem)
+        let max_side_px = self.spec.settings.vlm.image_max_side_px;
+        self.encode_once(img, max_side_px, rel_stem)
     }
 
-    /// An image encoded at its own size, written to the trace. Pixels already encoded this
-    /// step are not encoded again: their bytes (shared) are written under the new name.
+    /// An image encoded at its own size, written to the trace.
     fn encode_as_is(&mut self, img: &RgbImage, rel_stem: &str) -> Result<ImagePart, Fatal> {
+        self.encode_once(img, 0, rel_stem)
+    }
+
+    /// `img` fitted to `max_side_px` (0: as is), encoded and written to the trace. Pixels already
+    /// encoded this step at the same size are neither resized nor encoded again: their bytes
+    /// (shared) are written under the new name.
+    fn encode_once(
+        &mut self,
+        img: &RgbImage,
+        max_side_px: u32,
+        rel_stem: &str,
+    ) -> Result<ImagePart, Fatal> {
         let rel = format!("{rel_stem}.{}", self.encoding.extension());
-        let known = self.step_images.iter().find(|(seen, _)| {
-            seen.dimensions() == img.dimensions() && seen.as_raw() == img.as_raw()
+        let (w, h) = img.dimensions();
+        let size = images::fitted_size(w, h, max_side_px);
+        let known = self.step_images.iter().find(|(seen, part)| {
+            (part.width_px, part.height_px) == size
+                && seen.dimensions() == img.dimensions()
+                && seen.as_raw() == img.as_raw()
         });
         let part = match known {
             Some((_, part)) => ImagePart {
@@ -523,8 +537,9 @@ impl<'a> Loop<'a> {
                 ..part.clone()
             },
             None => {
-                let part =
-                    images::encode(img, self.encoding, Some(rel.clone())).map_err(Fatal::new)?;
+                let fitted = images::fit(img, max_side_px).map_err(Fatal::new)?;
+                let part = images::encode(&fitted, self.encoding, Some(rel.clone()))
+                    .map_err(Fatal::new)?;
                 self.step_images.push((img.clone(), part.clone()));
                 part
             }
