@@ -464,17 +464,91 @@ impl KeepClear {
     }
 }
 
+/// Rectangles bucketed by the grid cells they touch, so "does `r` meet any of them" tests only
+/// the rectangles near `r` (with 100 marks the placement search tests thousands of positions
+/// per mark against every label placed and every small segment).
+struct Rects {
+    rects: Vec<MarkRect>,
+    cols: usize,
+    rows: usize,
+    cells: Vec<Vec<u32>>,
+}
+
+/// The side of a [`Rects`] cell, pixels (about two labels).
+const RECTS_CELL_PX: u32 = 32;
+
+impl Rects {
+    fn new(dims: (u32, u32)) -> Rects {
+        let cols = dims.0.div_ceil(RECTS_CELL_PX).max(1) as usize;
+        let rows = dims.1.div_ceil(RECTS_CELL_PX).max(1) as usize;
+        Rects {
+            rects: Vec::new(),
+            cols,
+            rows,
+            cells: vec![Vec::new(); cols * rows],
+        }
+    }
+
+    fn with(dims: (u32, u32), rects: impl IntoIterator<Item = MarkRect>) -> Rects {
+        let mut out = Rects::new(dims);
+        for r in rects {
+            out.push(r);
+        }
+        out
+    }
+
+    /// The cells `r` touches (clamped to the grid: rectangles past the image edge go to the
+    /// border cells, so every intersection is still found).
+    fn span(&self, r: &MarkRect) -> Option<(usize, usize, usize, usize)> {
+        if r.width_px == 0 || r.height_px == 0 {
+            return None;
+        }
+        let c = |v: u32, n: usize| ((v / RECTS_CELL_PX) as usize).min(n - 1);
+        Some((
+            c(r.x_px, self.cols),
+            c(r.right_px() - 1, self.cols),
+            c(r.y_px, self.rows),
+            c(r.bottom_px() - 1, self.rows),
+        ))
+    }
+
+    fn push(&mut self, r: MarkRect) {
+        let i = self.rects.len() as u32;
+        self.rects.push(r);
+        if let Some((x0, x1, y0, y1)) = self.span(&r) {
+            for y in y0..=y1 {
+                for x in x0..=x1 {
+                    self.cells[y * self.cols + x].push(i);
+                }
+            }
+        }
+    }
+
+    fn meets(&self, r: &MarkRect) -> bool {
+        let Some((x0, x1, y0, y1)) = self.span(r) else {
+            return false;
+        };
+        (y0..=y1).any(|y| {
+            (x0..=x1).any(|x| {
+                self.cells[y * self.cols + x]
+                    .iter()
+                    .any(|&i| self.rects[i as usize].intersects(r))
+            })
+        })
+    }
+}
+
 /// What a candidate label position must keep clear of.
 struct Clear<'a> {
-    placed: &'a [MarkRect],
-    avoid: &'a [MarkRect],
+    placed: Option<&'a Rects>,
+    avoid: &'a Rects,
     text: Option<&'a KeepClear>,
 }
 
 impl Clear<'_> {
     fn free(&self, r: &MarkRect) -> bool {
-        !self.placed.iter().any(|p| p.intersects(r))
-            && !self.avoid.iter().any(|p| p.intersects(r))
+        !self.placed.is_some_and(|p| p.meets(r))
+            && !self.avoid.meets(r)
             && !self.text.is_some_and(|t| t.hits(r))
     }
 }
@@ -616,13 +690,15 @@ fn draw_marks_inner(
         }
     }
     // small segments' boxes are kept clear of every label
-    let avoid: Vec<MarkRect> = marks
-        .iter()
-        .zip(&infos)
-        .filter(|(m, _)| m.small)
-        .filter_map(|(_, i)| i.bbox.map(|b| inflate(b, 1)))
-        .collect();
-    let mut placed_rects: Vec<MarkRect> = Vec::with_capacity(marks.len());
+    let avoid = Rects::with(
+        dims,
+        marks
+            .iter()
+            .zip(&infos)
+            .filter(|(m, _)| m.small)
+            .filter_map(|(_, i)| i.bbox.map(|b| inflate(b, 1))),
+    );
+    let mut placed_rects = Rects::new(dims);
     let mut out = Vec::with_capacity(marks.len());
     for (m, info) in marks.iter().zip(&infos) {
         let font_px = if m.small {
@@ -634,13 +710,13 @@ fn draw_marks_inner(
         let small_box = if m.small { info.bbox } else { None };
         let fits = size.0 <= dims.0 && size.1 <= dims.1;
         let clear = Clear {
-            placed: &placed_rects,
+            placed: Some(&placed_rects),
             avoid: &avoid,
             text: keep_clear.as_ref(),
         };
         // no room anywhere: overlap another label rather than printed text or a small face
         let crowded = Clear {
-            placed: &[],
+            placed: None,
             avoid: &avoid,
             text: keep_clear.as_ref(),
         };
