@@ -8,12 +8,13 @@
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use std::sync::Mutex;
+use std::sync::{Arc, Mutex};
 
 use bumble_bundle::model::Building;
 use bumble_geom::{
     InflatedMap, OccupancyGrid, Overlay, Path as GeomPath, PlanError, Planner, Pose2,
 };
+use image::RgbImage;
 use petgraph::graph::{EdgeIndex, NodeIndex, UnGraph};
 use serde::Serialize;
 
@@ -141,8 +142,10 @@ impl EdgeInfo {
     }
 }
 
-/// A building at run time. Build it once per trial with [`BuildingWorld::from_bundle`]; it is
-/// `Sync` (the planner scratch is behind a mutex).
+/// A building at run time. Build it once with [`BuildingWorld::from_bundle`] and share it (an
+/// `Arc`) between the loop, the simulator and every trial of the building: it is `Sync` (the
+/// planner scratch and the landmark-grid cache are behind mutexes) and nothing a trial does
+/// changes it.
 #[derive(Debug)]
 pub struct BuildingWorld {
     pub(crate) name: String,
@@ -157,6 +160,9 @@ pub struct BuildingWorld {
     /// Nodes carry the index into `landmarks`.
     pub(crate) graph: UnGraph<usize, EdgeInfo>,
     pub(crate) planner: Mutex<Planner>,
+    /// The landmarks generator's lettered tile grid per floor, built once (see
+    /// [`BuildingWorld::landmark_grid`]).
+    pub(crate) landmark_grids: Mutex<BTreeMap<i32, Arc<RgbImage>>>,
 }
 
 impl BuildingWorld {
@@ -387,6 +393,7 @@ impl BuildingWorld {
             elevators,
             graph,
             planner: Mutex::new(planner),
+            landmark_grids: Mutex::new(BTreeMap::new()),
         })
     }
 
@@ -428,6 +435,27 @@ impl BuildingWorld {
     /// The landmarks of one floor, in the order building.yaml lists them.
     pub fn landmarks_on_floor(&self, floor: i32) -> Vec<&LandmarkNode> {
         self.landmarks.iter().filter(|l| l.floor == floor).collect()
+    }
+
+    /// The lettered grid of `floor`'s landmark goal images that the `landmarks` generator shows:
+    /// `make` builds it the first time (decoding and scaling every goal image), later calls of
+    /// any trial sharing this world get the same pixels without that work. The goal images are
+    /// read once per world: a file changed after that is not seen until the world is rebuilt.
+    pub fn landmark_grid(&self, floor: i32, make: impl FnOnce() -> RgbImage) -> Arc<RgbImage> {
+        let cached = self
+            .landmark_grids
+            .lock()
+            .ok()
+            .and_then(|m| m.get(&floor).cloned());
+        if let Some(grid) = cached {
+            return grid;
+        }
+        // built outside the lock: two trials racing build the same pixels, the first one is kept
+        let grid = Arc::new(make());
+        match self.landmark_grids.lock() {
+            Ok(mut m) => m.entry(floor).or_insert(grid).clone(),
+            Err(_) => grid,
+        }
     }
 
     /// The landmark of `floor` closest (straight line) to a point; ties go to the one listed

@@ -1,5 +1,6 @@
 //! `landmarks`: the landmark goal images of the robot's current floor as a lettered grid of
-//! tiles (`A`, `B`, …, `Z`, `AA`, …). The grid is built once per floor per trial.
+//! tiles (`A`, `B`, …, `Z`, `AA`, …). The grid is built once per floor per
+//! [`bumble_world::BuildingWorld`] (so once for all trials of a building that share it).
 
 use super::{Binding, Candidate, GenContext, Generated};
 use bumble_perception::{letters, tile_grid};
@@ -43,28 +44,26 @@ pub fn generate(ctx: &mut GenContext<'_>) -> Result<Generated, String> {
             }
         })
         .collect();
-    let image = match ctx.trial.tiles.get(&floor) {
-        Some(img) => img.clone(),
-        None => {
-            let tiles: Vec<(String, RgbImage)> = landmarks
-                .iter()
-                .enumerate()
-                .map(|(i, l)| {
-                    // A missing or broken goal image (lint warns about it) becomes a grey tile:
-                    // the letter and the explanation still identify the landmark.
-                    let img = image::open(&l.image)
-                        .map(|i| i.to_rgb8())
-                        .unwrap_or_else(|_| {
-                            RgbImage::from_pixel(TILE_SIZE_PX.0, TILE_SIZE_PX.1, Rgb([90, 90, 90]))
-                        });
-                    (letters(i), img)
-                })
-                .collect();
-            let grid = tile_grid(&tiles, TILE_COLUMNS, TILE_SIZE_PX);
-            ctx.trial.tiles.insert(floor, grid.clone());
-            grid
-        }
-    };
+    // The grid depends only on the floor's goal images: built once per world (shared by every
+    // trial of the building in `bumble eval`), not once per step or per trial.
+    let grid = ctx.world.landmark_grid(floor, || {
+        let tiles: Vec<(String, RgbImage)> = landmarks
+            .iter()
+            .enumerate()
+            .map(|(i, l)| {
+                // A missing or broken goal image (lint warns about it) becomes a grey tile:
+                // the letter and the explanation still identify the landmark.
+                let img = image::open(&l.image)
+                    .map(|i| i.to_rgb8())
+                    .unwrap_or_else(|_| {
+                        RgbImage::from_pixel(TILE_SIZE_PX.0, TILE_SIZE_PX.1, Rgb([90, 90, 90]))
+                    });
+                (letters(i), img)
+            })
+            .collect();
+        tile_grid(&tiles, TILE_COLUMNS, TILE_SIZE_PX)
+    });
+    let image = RgbImage::clone(&grid);
     Ok(Generated {
         candidates,
         image,

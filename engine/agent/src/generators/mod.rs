@@ -18,7 +18,7 @@ use bumble_perception::Perceived;
 use bumble_world::BuildingWorld;
 use image::RgbImage;
 use serde_json::Value;
-use std::collections::{BTreeMap, HashMap};
+use std::collections::BTreeMap;
 
 /// What choosing a candidate means to the executor.
 #[derive(Debug, Clone)]
@@ -141,12 +141,11 @@ pub struct StepCache {
     pub marked: BTreeMap<String, RgbImage>,
 }
 
-/// What lives for the whole trial (decoded landmark images, tile grids per floor).
+/// Generator state that lives for the whole trial. Empty today: the landmark tile grids, the
+/// one thing kept here before, are built once per world ([`BuildingWorld::landmark_grid`]) and
+/// so shared by every trial of a building.
 #[derive(Debug, Default)]
-pub struct TrialCache {
-    /// The landmark tile grid per floor, with the tile ids.
-    pub tiles: HashMap<i32, RgbImage>,
-}
+pub struct TrialCache {}
 
 /// Everything a generator may look at.
 pub struct GenContext<'a> {
