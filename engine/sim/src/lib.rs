@@ -168,6 +168,18 @@ pub fn build(
     Ok(assemble(bundle, sim, None))
 }
 
+/// [`build`] on an already built world of the building (see [`Sim::in_world`]).
+pub fn build_in(
+    bundle: &Bundle,
+    world: std::sync::Arc<bumble_world::BuildingWorld>,
+    scene: &str,
+    seed: u64,
+    options: SimOptions,
+) -> Result<SimSet, SimError> {
+    let sim = Sim::in_world(bundle, world, scene, seed, &options)?;
+    Ok(assemble(bundle, sim, None))
+}
+
 fn assemble(
     bundle: &Bundle,
     sim: Sim,
@@ -202,6 +214,30 @@ impl SimSet {
             seed,
             &options,
         )?;
+        Ok(assemble(bundle, sim, Some(task.success.clone())))
+    }
+
+    /// [`SimSet::for_task`] on an already built world of the task's building (see
+    /// [`Sim::in_world`]): what `bumble eval` uses, so the trials of one building share its
+    /// loaded and inflated maps and its landmark grids.
+    pub fn for_task_in(
+        bundle: &Bundle,
+        world: std::sync::Arc<bumble_world::BuildingWorld>,
+        task_id: &str,
+        seed: u64,
+        options: SimOptions,
+    ) -> Result<SimSet, SimError> {
+        let (bb, task) = bundle
+            .task(task_id)
+            .ok_or_else(|| SimError::UnknownTask(task_id.to_string()))?;
+        if world.name() != bb.config.name.value {
+            return Err(SimError::World(format!(
+                "task `{task_id}` is in building `{}`, the world given is building `{}`",
+                bb.config.name.value,
+                world.name()
+            )));
+        }
+        let sim = Sim::in_world(bundle, world, &task.scene.value, seed, &options)?;
         Ok(assemble(bundle, sim, Some(task.success.clone())))
     }
 }

@@ -215,11 +215,20 @@ fn room_landmark(sim: &Sim, floor: i32, p: Point2<f64>) -> Option<&LandmarkNode>
 }
 
 fn visible_counts(sim: &Sim) -> BTreeMap<u32, usize> {
+    sim.latest_frame()
+        .map(|f| pixel_counts(&f.instance))
+        .unwrap_or_default()
+}
+
+/// Pixels per instance id in an instance buffer. Counted a run of equal ids at a time (a row
+/// of one thing is one map update, not one per pixel).
+fn pixel_counts(ids: &[u32]) -> BTreeMap<u32, usize> {
     let mut counts = BTreeMap::new();
-    if let Some(f) = sim.latest_frame() {
-        for &id in f.instance.iter() {
-            *counts.entry(id).or_insert(0usize) += 1;
-        }
+    let mut rest = ids;
+    while let Some(&id) = rest.first() {
+        let run = rest.iter().position(|&i| i != id).unwrap_or(rest.len());
+        *counts.entry(id).or_insert(0usize) += run;
+        rest = &rest[run..];
     }
     counts
 }
@@ -809,8 +818,8 @@ impl Oracle {
     /// Pixels of `instance` a frame taken from `pose` on the robot's floor would show.
     fn pixels_from(sim: &mut Sim, pose: Pose2, instance: u32) -> usize {
         let floor = sim.robot.floor;
-        sim.render_at(floor, pose)
-            .map(|out| out.instance.iter().filter(|&&i| i == instance).count())
+        sim.instances_at(floor, pose)
+            .map(|ids| ids.iter().filter(|&&i| i == instance).count())
             .unwrap_or(0)
     }
 
@@ -1344,14 +1353,8 @@ impl Oracle {
             // one more hop: the options from there (the robot put there for the prediction)
             let saved = sim.robot.pose;
             sim.robot.pose = *pose;
-            let counts_there: BTreeMap<u32, usize> = match sim.render_at(floor, *pose) {
-                Ok(out) => {
-                    let mut m = BTreeMap::new();
-                    for &i in out.instance.iter() {
-                        *m.entry(i).or_insert(0usize) += 1;
-                    }
-                    m
-                }
+            let counts_there: BTreeMap<u32, usize> = match sim.instances_at(floor, *pose) {
+                Ok(ids) => pixel_counts(&ids),
                 Err(_) => BTreeMap::new(),
             };
             let second = self.view_options_with(sim, &counts_there);

@@ -175,13 +175,23 @@ impl Sim {
         let query_phrase = query_label(query);
         let mut pixels: BTreeMap<u32, Vec<u32>> = BTreeMap::new();
         let mut relevant: BTreeMap<u32, Option<f32>> = BTreeMap::new();
+        // neighbouring pixels mostly show the same thing: look an id up once per run of it
+        let mut run: Option<(u32, bool)> = None;
+        let mut run_pixels: Option<&mut Vec<u32>> = None;
         for (i, &id) in stored.instance.iter().enumerate() {
-            let ok = relevant
-                .entry(id)
-                .or_insert_with(|| self.match_share(id, &kind))
-                .is_some();
-            if ok {
-                pixels.entry(id).or_default().push(i as u32);
+            if run.is_none_or(|(last, _)| last != id) {
+                let ok = relevant
+                    .entry(id)
+                    .or_insert_with(|| self.match_share(id, &kind))
+                    .is_some();
+                run = Some((id, ok));
+                run_pixels = None;
+                if ok {
+                    run_pixels = Some(pixels.entry(id).or_default());
+                }
+            }
+            if let Some(px) = run_pixels.as_mut() {
+                px.push(i as u32);
             }
         }
         let (w, h) = (

@@ -3,15 +3,17 @@
 //!
 //! Two passes keep it fast enough for the frame budget. Walls, floor and ceiling come from the
 //! occupancy grid by ray casting: one 2-D DDA per azimuth bin (bins are precomputed per camera,
-//! so a tilted head still works), then a per-pixel choice between wall, floor and ceiling. Then
-//! furniture, objects, doors, elevator doors and buttons are z-buffered convex polygons (boxes
-//! and cylinders), and printed labels ("DIET COLA", "ELEVATOR", floor numbers, ▲/▼) are drawn
-//! on their front faces where they are large enough to read.
+//! so a tilted head still works; every renderer of the process shares them), then a per-pixel
+//! choice between wall, floor and ceiling. Then furniture, objects, doors, elevator doors and
+//! buttons are z-buffered convex polygons (boxes and cylinders), and printed labels ("DIET
+//! COLA", "ELEVATOR", floor numbers, ▲/▼) are drawn on their front faces where they are large
+//! enough to read.
 
 use ab_glyph::{Font, FontRef, PxScale, ScaleFont, point};
 use bumble_geom::{Camera, OccupancyGrid, Pose2};
 use image::RgbImage;
 use nalgebra::{Isometry3, Point3, Vector3};
+use std::sync::{Arc, Mutex};
 
 /// Instance id of pixels that show nothing (never written by the renderer itself).
 pub const INSTANCE_NONE: u32 = 0;
@@ -285,7 +287,26 @@ impl RayCache {
 /// The renderer; keeps per-camera caches and the label font between frames.
 pub struct Renderer {
     font: Option<FontRef<'static>>,
-    cache: Option<RayCache>,
+    cache: Option<Arc<RayCache>>,
+}
+
+/// The ray caches built so far in this process, one per camera: every simulator (every trial of
+/// an evaluation) with the same camera reads the same precomputed rays instead of building them.
+fn shared_ray_cache(camera: &Camera) -> Arc<RayCache> {
+    static CACHES: Mutex<Vec<Arc<RayCache>>> = Mutex::new(Vec::new());
+    let Ok(mut caches) = CACHES.lock() else {
+        return Arc::new(RayCache::new(camera));
+    };
+    if let Some(c) = caches.iter().find(|c| c.camera == *camera) {
+        return c.clone();
+    }
+    let c = Arc::new(RayCache::new(camera));
+    // a handful of cameras at most in one process; keep the newest few
+    if caches.len() >= 8 {
+        caches.remove(0);
+    }
+    caches.push(c.clone());
+    c
 }
 
 impl std::fmt::Debug for Renderer {
@@ -520,8 +541,36 @@ impl Renderer {
         walls: &FloorRaster,
         prims: &[Prim],
     ) -> RenderOutput {
+        self.render_with(camera, base, walls, prims, true)
+    }
+
+    /// Only the instance buffer of [`Renderer::render`] (the same ids pixel for pixel), without
+    /// shading, fog, printed markings or the text mask: for questions about what a view would
+    /// show (the oracle's predictions), at a fraction of the cost. Markings never change the
+    /// instance buffer (they are printed on a face already drawn), so leaving them out changes
+    /// no id.
+    pub fn render_instances(
+        &mut self,
+        camera: &Camera,
+        base: Pose2,
+        walls: &FloorRaster,
+        prims: &[Prim],
+    ) -> Vec<u32> {
+        self.render_with(camera, base, walls, prims, false).instance
+    }
+
+    /// [`Renderer::render`]; without `shade` the colour buffer stays black and markings are not
+    /// drawn (instances and depth are the same).
+    fn render_with(
+        &mut self,
+        camera: &Camera,
+        base: Pose2,
+        walls: &FloorRaster,
+        prims: &[Prim],
+        shade: bool,
+    ) -> RenderOutput {
         if self.cache.as_ref().is_none_or(|c| c.camera != *camera) {
-            self.cache = Some(RayCache::new(camera));
+            self.cache = Some(shared_ray_cache(camera));
         }
         let k = camera.intrinsics;
         let (w, h) = (k.width as usize, k.height as usize);
@@ -532,7 +581,9 @@ impl Renderer {
         let mut text_mask = vec![false; n];
         let mut texts = Vec::new();
         if let Some(cache) = self.cache.as_ref() {
-            background(cache, camera, base, walls, &mut rgb, &mut depth, &mut inst);
+            background(
+                cache, camera, base, walls, &mut rgb, &mut depth, &mut inst, shade,
+            );
         }
         let cam_map: Isometry3<f64> = camera.camera_in_map(base);
         let map_to_cam = cam_map.inverse();
@@ -561,16 +612,21 @@ impl Renderer {
                     if clipped.len() < 3 {
                         continue;
                     }
-                    let centroid = face
-                        .points
-                        .iter()
-                        .fold(Vector3::zeros(), |a, p| a + p.coords)
-                        / face.points.len() as f64;
-                    let view = (cam_pos.coords - centroid).normalize();
-                    let dist = (cam_pos.coords - centroid).norm();
-                    let lambert = face.normal.dot(&light).max(0.0);
-                    let f = (0.5 + 0.3 * lambert + 0.25 * face.normal.dot(&view).abs()) * fog(dist);
-                    let color = scale(prim.color, f);
+                    let color = if shade {
+                        let centroid = face
+                            .points
+                            .iter()
+                            .fold(Vector3::zeros(), |a, p| a + p.coords)
+                            / face.points.len() as f64;
+                        let view = (cam_pos.coords - centroid).normalize();
+                        let dist = (cam_pos.coords - centroid).norm();
+                        let lambert = face.normal.dot(&light).max(0.0);
+                        let f =
+                            (0.5 + 0.3 * lambert + 0.25 * face.normal.dot(&view).abs()) * fog(dist);
+                        scale(prim.color, f)
+                    } else {
+                        [0, 0, 0]
+                    };
                     let proj: Vec<[f64; 3]> = clipped
                         .iter()
                         .map(|p| [k.fx * p.x / p.z + k.cx, k.fy * p.y / p.z + k.cy, 1.0 / p.z])
@@ -587,7 +643,7 @@ impl Renderer {
                     }
                 }
             }
-            for prim in prims {
+            for prim in prims.iter().filter(|_| shade) {
                 if let Some(marking) = &prim.marking
                     && let Some(t) =
                         self.draw_marking(&mut buf, camera, &map_to_cam, cam_pos, prim, marking)
@@ -830,7 +886,8 @@ impl Renderer {
     }
 }
 
-/// Walls, floor and ceiling by per-bin ray casting.
+/// Walls, floor and ceiling by per-bin ray casting (colours only with `shade`).
+#[allow(clippy::too_many_arguments)]
 fn background(
     cache: &RayCache,
     camera: &Camera,
@@ -839,6 +896,7 @@ fn background(
     rgb: &mut [u8],
     depth: &mut [f32],
     inst: &mut [u32],
+    shade: bool,
 ) {
     let cz = camera.mount.height_m;
     let bins = cache.bin_az.len();
@@ -873,35 +931,43 @@ fn background(
         } else {
             f32::INFINITY
         };
-        let (t, id, color) = if tw <= tf && tw <= tc {
-            let z = czf + tw * dz;
-            let mut c = scale(WALL, FACE_TINT[face[b] as usize] * fog(f64::from(tw)));
-            if z < 0.09 {
-                c = scale([120, 108, 96], fog(f64::from(tw)));
-            }
-            (tw, INSTANCE_WALL, c)
+        let (t, id) = if tw <= tf && tw <= tc {
+            (tw, INSTANCE_WALL)
         } else if tf <= tc {
-            let (c, s) = cs[b];
-            let x = bx + tf * hh * c;
-            let y = by + tf * hh * s;
-            let tile = ((x / 0.6).floor() as i64 + (y / 0.6).floor() as i64) & 1;
-            let base_c = if tile == 0 {
-                [178, 172, 160]
-            } else {
-                [160, 154, 142]
-            };
-            (tf, INSTANCE_FLOOR, scale(base_c, fog(f64::from(tf))))
+            (tf, INSTANCE_FLOOR)
         } else {
-            (
-                tc,
-                INSTANCE_CEILING,
-                scale([238, 238, 234], fog(f64::from(tc))),
-            )
+            (tc, INSTANCE_CEILING)
         };
         if t.is_finite() {
             depth[i] = t;
             inst[i] = id;
         }
+        if !shade {
+            continue;
+        }
+        let color = match id {
+            INSTANCE_WALL => {
+                let z = czf + tw * dz;
+                if z < 0.09 {
+                    scale([120, 108, 96], fog(f64::from(tw)))
+                } else {
+                    scale(WALL, FACE_TINT[face[b] as usize] * fog(f64::from(tw)))
+                }
+            }
+            INSTANCE_FLOOR => {
+                let (c, s) = cs[b];
+                let x = bx + tf * hh * c;
+                let y = by + tf * hh * s;
+                let tile = ((x / 0.6).floor() as i64 + (y / 0.6).floor() as i64) & 1;
+                let base_c = if tile == 0 {
+                    [178, 172, 160]
+                } else {
+                    [160, 154, 142]
+                };
+                scale(base_c, fog(f64::from(tf)))
+            }
+            _ => scale([238, 238, 234], fog(f64::from(tc))),
+        };
         rgb[i * 3..i * 3 + 3].copy_from_slice(&color);
     }
 }

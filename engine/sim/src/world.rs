@@ -472,6 +472,25 @@ impl Sim {
         options: &SimOptions,
     ) -> Result<Sim, SimError> {
         let bb = bundle.building(building)?;
+        let world = BuildingWorld::from_bundle(bb, bundle.manifest.robot.footprint_radius_m)
+            .map_err(|e| SimError::World(e.to_string()))?;
+        Sim::in_world(bundle, Arc::new(world), scene_name, seed, options)
+    }
+
+    /// [`Sim::new`] on an already built world of the building (shared with the loop and with
+    /// other trials: the simulator never changes it), so its maps are not loaded and inflated
+    /// again. `world` must be the bundle's building of that name with the bundle's robot
+    /// footprint, as [`BuildingWorld::from_bundle`] builds it.
+    pub fn in_world(
+        bundle: &Bundle,
+        world: Arc<BuildingWorld>,
+        scene_name: &str,
+        seed: u64,
+        options: &SimOptions,
+    ) -> Result<Sim, SimError> {
+        let building = world.name().to_string();
+        let building = building.as_str();
+        let bb = bundle.building(building)?;
         let scene: &Scene = bb
             .scenes
             .get(scene_name)
@@ -481,8 +500,6 @@ impl Sim {
                 known: bb.scenes.keys().cloned().collect::<Vec<_>>().join(", "),
             })?;
         let robot_cfg = &bundle.manifest.robot;
-        let world = BuildingWorld::from_bundle(bb, robot_cfg.footprint_radius_m)
-            .map_err(|e| SimError::World(e.to_string()))?;
         let walls: BTreeMap<i32, FloorRaster> = world
             .floors()
             .map(|f| (f.id, FloorRaster::new(&f.grid)))
@@ -840,7 +857,7 @@ impl Sim {
             building: building.to_string(),
             scene: scene_name.to_string(),
             seed,
-            world: Arc::new(world),
+            world,
             walls,
             doors,
             furniture,
@@ -1000,6 +1017,18 @@ impl Sim {
             .get(&floor)
             .ok_or(SimError::UnknownFloor(floor))?;
         Ok(self.renderer.render(&camera, pose, walls, &prims))
+    }
+
+    /// The instance buffer of [`Sim::render_at`] (the same ids), without shading: what a view
+    /// from there would show, for predictions.
+    pub fn instances_at(&mut self, floor: i32, pose: Pose2) -> Result<Vec<u32>, SimError> {
+        let prims = self.prims(floor, pose.position());
+        let camera = self.robot.camera;
+        let walls = self
+            .walls
+            .get(&floor)
+            .ok_or(SimError::UnknownFloor(floor))?;
+        Ok(self.renderer.render_instances(&camera, pose, walls, &prims))
     }
 
     /// The frame kept under `seq`.

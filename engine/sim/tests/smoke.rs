@@ -80,3 +80,57 @@ fn landmark_images_and_views_render() {
         &image::RgbImage::from_raw(640, 480, obs.frame.rgb.to_vec()).expect("img"),
     );
 }
+
+#[test]
+fn the_instance_only_render_gives_the_full_renders_ids_from_every_landmark() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let bundle = common::bundle(dir.path());
+    let set =
+        bumble_sim::SimSet::for_task(&bundle, "t1_soda", 1, SimOptions::default()).expect("sim");
+    let mut sim = set.handle.lock();
+    let views: Vec<(i32, bumble_geom::Pose2)> =
+        sim.landmarks().iter().map(|l| (l.floor, l.pose)).collect();
+    assert!(views.len() >= 8, "the test building has its landmarks");
+    let mut things_seen = 0;
+    for (floor, pose) in views {
+        let full = sim.render_at(floor, pose).expect("render");
+        let ids = sim.instances_at(floor, pose).expect("instances");
+        assert_eq!(
+            ids, full.instance,
+            "instances from {pose:?} on floor {floor}"
+        );
+        if ids.iter().any(|&i| i > bumble_sim::render::INSTANCE_WALL) {
+            things_seen += 1;
+        }
+    }
+    assert!(
+        things_seen > 0,
+        "some view shows a thing, not only walls and floor"
+    );
+}
+
+#[test]
+fn a_simulator_in_a_shared_world_sees_what_one_with_its_own_world_sees() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let bundle = common::bundle(dir.path());
+    let b = bundle.building("t1").expect("building");
+    let world = std::sync::Arc::new(
+        bumble_world::BuildingWorld::from_bundle(b, bundle.manifest.robot.footprint_radius_m)
+            .expect("world"),
+    );
+    let opts = || SimOptions {
+        start_landmark: Some("kitchen_1".into()),
+        ..SimOptions::default()
+    };
+    let mut own = bumble_sim::SimSet::for_task(&bundle, "t1_soda", 3, opts()).expect("sim");
+    let mut shared = bumble_sim::SimSet::for_task_in(&bundle, world.clone(), "t1_soda", 3, opts())
+        .expect("sim in world");
+    let mut again = bumble_sim::SimSet::for_task_in(&bundle, world, "t1_soda", 3, opts())
+        .expect("second sim in the same world");
+    let a = own.backend.observe().expect("observe");
+    let b = shared.backend.observe().expect("observe");
+    let c = again.backend.observe().expect("observe");
+    assert_eq!(a.frame.rgb, b.frame.rgb);
+    assert_eq!(a.frame.rgb, c.frame.rgb);
+    assert_eq!(format!("{:?}", a.state), format!("{:?}", b.state));
+}
