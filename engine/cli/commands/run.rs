@@ -446,11 +446,12 @@ fn trial(
             "robot backend `{robot}` is not one bumble has: use --robot sim or --robot ros2"
         );
     }
-    let world = super::route::world_of(bundle, &r.building)?;
+    // one world for the loop and the simulator: the maps are loaded and inflated once
+    let world = std::sync::Arc::new(super::route::world_of(bundle, &r.building)?);
     let opts = sim_options(args)?;
     let set = match &args.task_id {
-        Some(id) => bumble_sim::SimSet::for_task(bundle, id, r.seed, opts),
-        None => bumble_sim::build(bundle, &r.building, &r.scene, r.seed, opts),
+        Some(id) => bumble_sim::SimSet::for_task_in(bundle, world.clone(), id, r.seed, opts),
+        None => bumble_sim::build_in(bundle, world.clone(), &r.scene, r.seed, opts),
     }
     .map_err(|e| anyhow::anyhow!("simulator: {e}"))?;
     let bumble_sim::SimSet {

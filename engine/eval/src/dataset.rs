@@ -397,7 +397,7 @@ pub fn build(
         let world = worlds
             .get(&plan.building)
             .ok_or_else(|| format!("unknown building `{}`", plan.building))?;
-        let (mut sim, oracle, handle) = open_sim(bundle, &plan)?;
+        let (mut sim, oracle, handle) = open_sim(bundle, world, &plan)?;
         let recorder = Arc::new(Recorder {
             inner: Arc::new(oracle),
             log: Mutex::new(Vec::new()),
@@ -577,7 +577,7 @@ async fn probe_variant(
         let world = worlds
             .get(&plan.building)
             .ok_or_else(|| format!("unknown building `{}`", plan.building))?;
-        let (mut sim, oracle, handle) = open_sim(bundle, plan)?;
+        let (mut sim, oracle, handle) = open_sim(bundle, world, plan)?;
         let probed = probed_decider(bundle, spec, plan, &handle, &settings, &ctx, hook).await?;
         let probe = Arc::new(Probe {
             acting: Arc::new(oracle),

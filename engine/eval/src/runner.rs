@@ -206,6 +206,10 @@ pub fn run(
         cost_usd: done.iter().map(|r| r.cost_usd).sum::<f64>() + 0.0,
     };
     let queue = Arc::new(Mutex::new(todo));
+    // one world per building for every worker: its maps are loaded and inflated, and its
+    // landmark grids built, once for the whole evaluation
+    let worlds: Worlds = Mutex::new(BTreeMap::new());
+    let worlds = &worlds;
     let workers = plan.concurrency.max(1).min(queue_len(&queue).max(1));
     let (tx, rx) = mpsc::channel::<Result<TrialRecord, String>>();
     let mut records = done;
@@ -217,7 +221,7 @@ pub fn run(
             let queue = queue.clone();
             let spec = spec.clone();
             let ctx = ctx.clone();
-            scope.spawn(move || worker(bundle, &spec, dir, &queue, &ctx, opts, &tx));
+            scope.spawn(move || worker(bundle, &spec, dir, &queue, worlds, &ctx, opts, &tx));
         }
         drop(tx);
         for msg in rx {
@@ -297,11 +301,40 @@ pub fn write_outputs(dir: &Path, s: &Summary, records: &[TrialRecord]) -> Result
     write("report.html", html::report_html(s, records))
 }
 
+/// The worlds of the buildings trials ran in so far, shared by the workers.
+type Worlds = Mutex<BTreeMap<String, Arc<BuildingWorld>>>;
+
+/// The world of `building`, built the first time a worker asks for it (under the lock, so
+/// never twice).
+fn world_of(
+    bundle: &Bundle,
+    worlds: &Worlds,
+    building: &str,
+) -> Result<Arc<BuildingWorld>, String> {
+    let mut worlds = worlds
+        .lock()
+        .map_err(|_| "a worker panicked while building a world".to_string())?;
+    if let Some(w) = worlds.get(building) {
+        return Ok(w.clone());
+    }
+    let b = bundle
+        .buildings
+        .get(building)
+        .ok_or_else(|| format!("unknown building `{building}`"))?;
+    let w = BuildingWorld::from_bundle(b, bundle.manifest.robot.footprint_radius_m)
+        .map_err(|e| format!("building `{building}`: {e}"))?;
+    let w = Arc::new(w);
+    worlds.insert(building.to_string(), w.clone());
+    Ok(w)
+}
+
+#[allow(clippy::too_many_arguments)]
 fn worker(
     bundle: &Bundle,
     spec: &DeciderSpec,
     dir: &Path,
     queue: &Mutex<VecDeque<TrialPlan>>,
+    worlds: &Worlds,
     ctx: &ProviderContext,
     opts: &RunOptions,
     tx: &mpsc::Sender<Result<TrialRecord, String>>,
@@ -316,7 +349,6 @@ fn worker(
             return;
         }
     };
-    let mut worlds: BTreeMap<String, Arc<BuildingWorld>> = BTreeMap::new();
     loop {
         if opts.cancel.is_cancelled() {
             return;
@@ -324,27 +356,13 @@ fn worker(
         let Some(plan) = queue.lock().ok().and_then(|mut q| q.pop_front()) else {
             return;
         };
-        let world =
-            match worlds.get(&plan.building) {
-                Some(w) => w.clone(),
-                None => match bundle.buildings.get(&plan.building).map(|b| {
-                    BuildingWorld::from_bundle(b, bundle.manifest.robot.footprint_radius_m)
-                }) {
-                    Some(Ok(w)) => {
-                        let w = Arc::new(w);
-                        worlds.insert(plan.building.clone(), w.clone());
-                        w
-                    }
-                    Some(Err(e)) => {
-                        let _ = tx.send(Err(format!("building `{}`: {e}", plan.building)));
-                        return;
-                    }
-                    None => {
-                        let _ = tx.send(Err(format!("unknown building `{}`", plan.building)));
-                        return;
-                    }
-                },
-            };
+        let world = match world_of(bundle, worlds, &plan.building) {
+            Ok(w) => w,
+            Err(e) => {
+                let _ = tx.send(Err(e));
+                return;
+            }
+        };
         let out = runtime.block_on(run_one(bundle, &world, spec, dir, &plan, ctx, opts));
         match out {
             Ok(Some(r)) => {
@@ -531,12 +549,21 @@ pub(crate) fn trial_spec(
 
 /// A planned trial's simulator (its task, seed and perturbations): the faces the loop runs on,
 /// the acting oracle and the shared state.
+/// The simulator runs in `world` (the building's, shared with the loop and the other trials of
+/// the building: its maps are loaded and inflated once, not per trial).
 pub(crate) fn open_sim(
     bundle: &Bundle,
+    world: &Arc<BuildingWorld>,
     plan: &TrialPlan,
 ) -> Result<(SimFaces, bumble_sim::Oracle, bumble_sim::SimHandle), String> {
-    let set = bumble_sim::SimSet::for_task(bundle, &plan.task, plan.seed, sim_options(plan))
-        .map_err(|e| format!("trial {}: simulator: {e}", plan.id))?;
+    let set = bumble_sim::SimSet::for_task_in(
+        bundle,
+        world.clone(),
+        &plan.task,
+        plan.seed,
+        sim_options(plan),
+    )
+    .map_err(|e| format!("trial {}: simulator: {e}", plan.id))?;
     let faces = SimFaces {
         backend: set.backend,
         perception: set.perception,
@@ -606,7 +633,7 @@ async fn run_one(
         Ok(s) => s,
         Err(e) => return Ok(Some(infra_record(plan, dir, e.to_string()))),
     };
-    let (mut sim, oracle, handle) = match open_sim(bundle, plan) {
+    let (mut sim, oracle, handle) = match open_sim(bundle, world, plan) {
         Ok(s) => s,
         Err(e) => return Ok(Some(infra_record(plan, dir, e))),
     };
