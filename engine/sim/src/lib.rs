@@ -204,17 +204,13 @@ impl SimSet {
         seed: u64,
         options: SimOptions,
     ) -> Result<SimSet, SimError> {
-        let (bb, task) = bundle
+        let (bb, _) = bundle
             .task(task_id)
             .ok_or_else(|| SimError::UnknownTask(task_id.to_string()))?;
-        let sim = Sim::new(
-            bundle,
-            &bb.config.name.value,
-            &task.scene.value,
-            seed,
-            &options,
-        )?;
-        Ok(assemble(bundle, sim, Some(task.success.clone())))
+        let world =
+            bumble_world::BuildingWorld::from_bundle(bb, bundle.manifest.robot.footprint_radius_m)
+                .map_err(|e| SimError::World(e.to_string()))?;
+        SimSet::for_task_in(bundle, std::sync::Arc::new(world), task_id, seed, options)
     }
 
     /// [`SimSet::for_task`] on an already built world of the task's building (see
