@@ -851,28 +851,6 @@ fn a_goal_without_result_is_cancelled_at_the_timeout() {
 
 mod real_maps;
 
-/// A press of the floor button in the cab, on `frame`.
-fn ride_call(frame: &bumble_core::Frame) -> PrimitiveCall {
-    let bbox = bumble_geom::camera::PixelBox {
-        x_min: 10,
-        y_min: 10,
-        x_max: 19,
-        y_max: 19,
-    };
-    PrimitiveCall::PressButton {
-        target: bumble_core::Target {
-            frame_seq: frame.seq,
-            bbox,
-            mask: Arc::new(bumble_geom::Mask::from_box(frame.width, frame.height, bbox)),
-            centroid_map: None,
-            distance_m: None,
-            valid_points: 100,
-            invalid_points: 0,
-        },
-        action: bumble_core::ButtonAction::Ride,
-    }
-}
-
 /// Rides the elevator of the real-map building (Willow Garage 566×608 cells, Nav2's depot
 /// 604×307) up and down against the map server `sim serve` runs (`serve::MapServer`: the
 /// floor's map on `/map`, then the reply) and an elevator whose rides arrive at 2, then 1.
@@ -941,7 +919,7 @@ fn a_ride_loads_a_real_size_map_from_the_simulators_map_server() {
     )
     .expect("backend");
     let o = b.observe().expect("a frame");
-    let up = b.execute(&ride_call(&o.frame));
+    let up = b.execute(&real_maps::floor_button(&o.frame));
     assert!(up.success, "{up:?}");
     assert_eq!(
         up.details.get("map_url").and_then(|v| v.as_str()),
@@ -974,7 +952,7 @@ fn a_ride_loads_a_real_size_map_from_the_simulators_map_server() {
     );
     let o = b.observe().expect("a frame");
     assert_eq!(o.state.floor, 2);
-    let down = b.execute(&ride_call(&o.frame));
+    let down = b.execute(&real_maps::floor_button(&o.frame));
     assert!(down.success, "{down:?}");
     assert_eq!(
         down.details.get("map_size"),

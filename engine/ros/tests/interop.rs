@@ -265,27 +265,6 @@ fn a_cyclone_dds_nav2_robot_gives_frames_and_tf_and_takes_a_goal() {
 
 mod real_maps;
 
-fn button(frame: &bumble_core::Frame) -> PrimitiveCall {
-    let bbox = bumble_geom::camera::PixelBox {
-        x_min: 300,
-        y_min: 200,
-        x_max: 309,
-        y_max: 209,
-    };
-    PrimitiveCall::PressButton {
-        target: bumble_core::Target {
-            frame_seq: frame.seq,
-            bbox,
-            mask: std::sync::Arc::new(bumble_geom::Mask::from_box(frame.width, frame.height, bbox)),
-            centroid_map: None,
-            distance_m: None,
-            valid_points: 100,
-            invalid_points: 0,
-        },
-        action: bumble_core::ButtonAction::Ride,
-    }
-}
-
 /// A floor change on real-size maps against an independent map server: the Cyclone DDS peer
 /// loads real map_server maps (Willow Garage, 344 128 cells; Nav2's depot, 185 428 cells) and
 /// answers `LoadMap` with the whole grid as nav2's map_server does (a reply of a few hundred
@@ -352,7 +331,7 @@ fn a_cyclone_dds_map_server_loads_real_maps_after_rides() {
     assert_eq!(o.state.floor, 1);
 
     // 1 → 2: no reply; the new depot map on /map (185 428 cells) confirms the load
-    let up = b.execute(&button(&o.frame));
+    let up = b.execute(&real_maps::floor_button(&o.frame));
     assert!(up.success, "{up:?}");
     assert_eq!(
         up.details.get("map_url").and_then(|v| v.as_str()),
@@ -371,7 +350,7 @@ fn a_cyclone_dds_map_server_loads_real_maps_after_rides() {
     eprintln!("ride 1 → 2: {:?}", up.details);
 
     // 2 → 1: the reply carries the whole Willow Garage map (344 128 cells)
-    let down = b.execute(&button(&o.frame));
+    let down = b.execute(&real_maps::floor_button(&o.frame));
     assert!(down.success, "{down:?}");
     assert_eq!(
         down.details.get("map_url").and_then(|v| v.as_str()),

@@ -7,6 +7,29 @@ use bumble_geom::{Cell, InflatedMap, Pose2};
 use bumble_world::BuildingWorld;
 use std::path::{Path, PathBuf};
 
+/// A press of the cab's floor button (a 10 px box near the top-left corner of `frame`): the
+/// call that rides the elevator in both the simulator's and the Cyclone peer's building.
+pub fn floor_button(frame: &bumble_core::Frame) -> bumble_core::PrimitiveCall {
+    let bbox = bumble_geom::camera::PixelBox {
+        x_min: 10,
+        y_min: 10,
+        x_max: 19,
+        y_max: 19,
+    };
+    bumble_core::PrimitiveCall::PressButton {
+        target: bumble_core::Target {
+            frame_seq: frame.seq,
+            bbox,
+            mask: std::sync::Arc::new(bumble_geom::Mask::from_box(frame.width, frame.height, bbox)),
+            centroid_map: None,
+            distance_m: None,
+            valid_points: 100,
+            invalid_points: 0,
+        },
+        action: bumble_core::ButtonAction::Ride,
+    }
+}
+
 /// The shared folder of real maps.
 pub fn maps() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/maps")
