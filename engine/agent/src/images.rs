@@ -12,7 +12,9 @@ use image::RgbImage;
 use image::codecs::png::{CompressionType, FilterType, PngEncoder};
 use image::{ExtendedColorType, ImageEncoder};
 use std::borrow::Cow;
-use std::sync::Arc;
+use std::sync::{Arc, OnceLock};
+
+use crate::jpeg;
 
 /// How images are encoded (from `vlm.image_format`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -50,35 +52,54 @@ pub fn encode(
     encoding: Encoding,
     trace_path: Option<String>,
 ) -> Result<ImagePart, String> {
+    encode_reusing(img, encoding, trace_path, None).map(|(part, _)| part)
+}
+
+/// [`encode`], copying from `base` what is the same: as JPEG, the bands of 16 rows whose pixels
+/// equal the base's are not encoded again ([`jpeg`](crate::jpeg)); the rest are encoded on up
+/// to [`encode_threads`] threads. Returns the layout of a JPEG, to offer as a later base.
+pub fn encode_reusing(
+    img: &RgbImage,
+    encoding: Encoding,
+    trace_path: Option<String>,
+    base: Option<jpeg::Base<'_>>,
+) -> Result<(ImagePart, Option<jpeg::Layout>), String> {
     let (w, h) = img.dimensions();
-    let mut buf = Vec::with_capacity((w * h) as usize / 2);
-    let mime = match encoding {
+    let (mime, data, layout) = match encoding {
         Encoding::Png => {
+            let mut buf = Vec::with_capacity((w * h) as usize / 2);
             PngEncoder::new_with_quality(&mut buf, CompressionType::Fast, FilterType::Adaptive)
                 .write_image(img.as_raw(), w, h, ExtendedColorType::Rgb8)
                 .map_err(|e| format!("cannot encode a {w}x{h} image as PNG: {e}"))?;
-            ImageMime::Png
+            (ImageMime::Png, buf, None)
         }
         Encoding::Jpeg(q) => {
-            // jpeg-encoder (SIMD) rather than the image crate's encoder: 3-4x faster here.
-            let too_big =
-                || format!("cannot encode a {w}x{h} image as JPEG: wider or taller than 65535 px");
-            let (w16, h16) = (
-                u16::try_from(w).map_err(|_| too_big())?,
-                u16::try_from(h).map_err(|_| too_big())?,
-            );
-            jpeg_encoder::Encoder::new(&mut buf, q)
-                .encode(img.as_raw(), w16, h16, jpeg_encoder::ColorType::Rgb)
-                .map_err(|e| format!("cannot encode a {w}x{h} image as JPEG: {e}"))?;
-            ImageMime::Jpeg
+            // jpeg-encoder (SIMD) in bands: 3-4x faster than the image crate's encoder, and
+            // the bands run in parallel and are reused
+            let (buf, layout, _) = jpeg::encode(img, q, base, encode_threads())?;
+            (ImageMime::Jpeg, buf, Some(layout))
         }
     };
-    Ok(ImagePart {
-        mime,
-        data: Arc::new(buf),
-        width_px: w,
-        height_px: h,
-        trace_path,
+    Ok((
+        ImagePart {
+            mime,
+            data: Arc::new(data),
+            width_px: w,
+            height_px: h,
+            trace_path,
+        },
+        layout,
+    ))
+}
+
+/// Threads one JPEG encode may use: the machine's cores, at most four.
+pub fn encode_threads() -> usize {
+    static THREADS: OnceLock<usize> = OnceLock::new();
+    *THREADS.get_or_init(|| {
+        std::thread::available_parallelism()
+            .map(|n| n.get())
+            .unwrap_or(1)
+            .min(4)
     })
 }
 

@@ -19,6 +19,7 @@ pub mod generators;
 pub mod guards;
 pub mod images;
 pub mod journal;
+pub mod jpeg;
 pub mod memory;
 pub mod prompt;
 pub mod settings;

@@ -17,6 +17,7 @@ use crate::answer::AnswerSpec;
 use crate::generators::TrialCache;
 use crate::images::{self, Encoding};
 use crate::journal::{Journal, JournalError, step_dir};
+use crate::jpeg;
 use crate::memory::ShortTermMemory;
 use crate::prompt::{CommonCtx, LessonCtx, Prompts, RobotCtx};
 use crate::settings::Settings;
@@ -32,6 +33,7 @@ use bumble_world::BuildingWorld;
 use image::RgbImage;
 use serde::Serialize;
 use serde_json::{Map, Value, json};
+use std::borrow::Cow;
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -195,16 +197,29 @@ struct Loop<'a> {
     memory: ShortTermMemory,
     trial_cache: TrialCache,
     encoding: Encoding,
-    /// The images encoded this step (before they were fitted) and their parts: the same pixels
-    /// again at the same size (a parameter image equal to the stage-1 view, the view without
-    /// marks equal to the frame) reuse the bytes instead of a second resize and encode.
-    step_images: Vec<(RgbImage, ImagePart)>,
+    /// The images encoded this step: the same pixels again at the same size (a parameter
+    /// image equal to the stage-1 view, the view without marks equal to the frame) reuse the
+    /// bytes instead of a second resize and encode, and an image that differs from one of them
+    /// only in places (the frame with marks) re-encodes only the JPEG bands that differ.
+    step_images: Vec<StepImage>,
     skill_names: Vec<String>,
     last_subtask: String,
     /// The last step's failure and how many steps in a row failed that way.
     repeat: Option<(String, u32)>,
     /// Set when the repeat limit is reached: the trial ends after this step.
     repeating: Option<String>,
+}
+
+/// One image encoded this step.
+struct StepImage {
+    /// The pixels given to encode.
+    source: RgbImage,
+    /// The pixels encoded, when they were downscaled from `source`.
+    fitted: Option<RgbImage>,
+    /// The encoded image.
+    part: ImagePart,
+    /// Its JPEG bands (none for PNG).
+    layout: Option<jpeg::Layout>,
 }
 
 enum StepEnd {
@@ -516,7 +531,9 @@ impl<'a> Loop<'a> {
 
     /// `img` fitted to `max_side_px` (0: as is), encoded and written to the trace. Pixels already
     /// encoded this step at the same size are neither resized nor encoded again: their bytes
-    /// (shared) are written under the new name.
+    /// (shared) are written under the new name. Otherwise the image encoded this step at the
+    /// same size that shares the most JPEG bands with it is the base its unchanged bands are
+    /// copied from.
     fn encode_once(
         &mut self,
         img: &RgbImage,
@@ -526,21 +543,44 @@ impl<'a> Loop<'a> {
         let rel = format!("{rel_stem}.{}", self.encoding.extension());
         let (w, h) = img.dimensions();
         let size = images::fitted_size(w, h, max_side_px);
-        let known = self.step_images.iter().find(|(seen, part)| {
-            (part.width_px, part.height_px) == size
-                && seen.dimensions() == img.dimensions()
-                && seen.as_raw() == img.as_raw()
+        let known = self.step_images.iter().find(|si| {
+            (si.part.width_px, si.part.height_px) == size
+                && si.source.dimensions() == img.dimensions()
+                && si.source.as_raw() == img.as_raw()
         });
         let part = match known {
-            Some((_, part)) => ImagePart {
+            Some(si) => ImagePart {
                 trace_path: Some(rel.clone()),
-                ..part.clone()
+                ..si.part.clone()
             },
             None => {
                 let fitted = images::fit(img, max_side_px).map_err(Fatal::new)?;
-                let part = images::encode(&fitted, self.encoding, Some(rel.clone()))
-                    .map_err(Fatal::new)?;
-                self.step_images.push((img.clone(), part.clone()));
+                let base = self
+                    .step_images
+                    .iter()
+                    .filter_map(|si| {
+                        let layout = si.layout.as_ref()?;
+                        let pixels = si.fitted.as_ref().unwrap_or(&si.source);
+                        (pixels.dimensions() == size).then(|| jpeg::Base {
+                            pixels,
+                            bytes: si.part.data.as_slice(),
+                            layout,
+                        })
+                    })
+                    .max_by_key(|b| jpeg::shared_bands(&fitted, b));
+                let (part, layout) =
+                    images::encode_reusing(&fitted, self.encoding, Some(rel.clone()), base)
+                        .map_err(Fatal::new)?;
+                let fitted = match fitted {
+                    Cow::Owned(f) => Some(f),
+                    Cow::Borrowed(_) => None,
+                };
+                self.step_images.push(StepImage {
+                    source: img.clone(),
+                    fitted,
+                    part: part.clone(),
+                    layout,
+                });
                 part
             }
         };
