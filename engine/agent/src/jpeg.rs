@@ -9,8 +9,11 @@
 //!   the frame plus marks) encodes only the bands whose pixels differ and copies the rest's
 //!   bytes from the earlier file.
 //!
-//! The file is byte for byte what `jpeg-encoder` writes for the whole image with the same
-//! quality, sampling and restart interval (the tests compare), so any JPEG decoder reads it:
+//! Two libraries encode ([`Backend`]): libjpeg-turbo (the system's, through the small C shim in
+//! `csrc/jpeg_turbo.c`, when `build.rs` found its headers) and the pure-Rust `jpeg-encoder`
+//! as the fallback. Either way the file is byte for byte what that library writes for the
+//! whole image with the same quality, sampling and restart interval (the tests compare, for
+//! every backend built in), so any JPEG decoder reads it:
 //! restart markers are part of baseline JPEG (ITU T.81 §B.2.1) and common in camera files.
 //! They cost about two bytes and a few bits per band (under 0.2 % at 640×480).
 
@@ -18,9 +21,61 @@ use image::RgbImage;
 use jpeg_encoder::{ColorType, Encoder, SamplingFactor};
 use std::ops::Range;
 
+/// The library that encodes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Backend {
+    /// The system's libjpeg-turbo (SIMD colour conversion, DCT and Huffman coding).
+    LibjpegTurbo,
+    /// `jpeg-encoder` (pure Rust, AVX2 colour conversion and DCT).
+    JpegEncoder,
+}
+
+impl Backend {
+    /// The fastest backend built in: libjpeg-turbo when `build.rs` found it.
+    pub fn best() -> Backend {
+        if cfg!(bumble_libjpeg) {
+            Backend::LibjpegTurbo
+        } else {
+            Backend::JpegEncoder
+        }
+    }
+
+    /// Every backend built in, the best first.
+    pub fn available() -> Vec<Backend> {
+        let mut all = vec![Backend::best()];
+        if Backend::best() != Backend::JpegEncoder {
+            all.push(Backend::JpegEncoder);
+        }
+        all
+    }
+
+    /// Its name, for benchmarks and logs.
+    pub fn name(self) -> &'static str {
+        match self {
+            Backend::LibjpegTurbo => "libjpeg-turbo",
+            Backend::JpegEncoder => "jpeg-encoder",
+        }
+    }
+
+    /// Packed RGB rows as one JPEG with a restart marker after every MCU row.
+    fn encode_rows(self, rgb: &[u8], w: u32, h: u32, quality: u8) -> Result<Vec<u8>, String> {
+        match self {
+            Backend::JpegEncoder => encode_rows(rgb, w, h, quality),
+            #[cfg(bumble_libjpeg)]
+            Backend::LibjpegTurbo => turbo::encode_rows(rgb, w, h, quality, quality < 90),
+            #[cfg(not(bumble_libjpeg))]
+            Backend::LibjpegTurbo => Err(format!(
+                "cannot encode a {w}x{h} image with libjpeg-turbo: this build has no \
+                 libjpeg-turbo (its headers were missing when it was compiled)"
+            )),
+        }
+    }
+}
+
 /// Where each band's entropy-coded segment sits in an encoded file.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Layout {
+    backend: Backend,
     width_px: u32,
     height_px: u32,
     quality: u8,
@@ -94,10 +149,21 @@ pub fn shared_bands(img: &RgbImage, base: &Base<'_>) -> usize {
 /// Fewest bands worth a thread of their own (a thread costs tens of microseconds).
 const MIN_BANDS_PER_RUN: usize = 4;
 
-/// Encodes `img` at `quality` with a restart marker after every band, on up to `threads`
-/// threads, copying the bands whose pixels equal `base`'s (same size and quality) instead of
-/// encoding them. Returns the file, its layout and what was done.
+/// Encodes `img` at `quality` with the [best](Backend::best) backend: see [`encode_with`].
 pub fn encode(
+    img: &RgbImage,
+    quality: u8,
+    base: Option<Base<'_>>,
+    threads: usize,
+) -> Result<(Vec<u8>, Layout, Work), String> {
+    encode_with(Backend::best(), img, quality, base, threads)
+}
+
+/// Encodes `img` at `quality` with a restart marker after every band, on up to `threads`
+/// threads, copying the bands whose pixels equal `base`'s (same size, quality and backend)
+/// instead of encoding them. Returns the file, its layout and what was done.
+pub fn encode_with(
+    backend: Backend,
     img: &RgbImage,
     quality: u8,
     base: Option<Base<'_>>,
@@ -124,6 +190,7 @@ pub fn encode(
     let base = base.filter(|b| {
         b.pixels.dimensions() == (w, h)
             && (b.layout.width_px, b.layout.height_px, b.layout.quality) == (w, h, quality)
+            && b.layout.backend == backend
             && b.layout.segments.len() == bands
     });
     let dirty: Vec<bool> = (0..bands)
@@ -133,7 +200,7 @@ pub fn encode(
         })
         .collect();
     let runs = plan_runs(&dirty, threads.max(1));
-    let encoded_runs = encode_runs(img, quality, &runs, threads.max(1), band_bytes)?;
+    let encoded_runs = encode_runs(backend, img, quality, &runs, threads.max(1), band_bytes)?;
 
     // the header: the base's (same size and quality), else the first run's with the full height
     let mut out = Vec::with_capacity(row_bytes * h as usize / 6);
@@ -186,6 +253,7 @@ pub fn encode(
         threads: group_runs(&runs, threads.max(1)).len(),
     };
     let layout = Layout {
+        backend,
         width_px: w,
         height_px: h,
         quality,
@@ -244,6 +312,7 @@ type EncodedRun = (Vec<u8>, Parsed);
 /// buffer: no copy), the runs spread over up to `threads` threads. The results keep the runs'
 /// order.
 fn encode_runs(
+    backend: Backend,
     img: &RgbImage,
     quality: u8,
     runs: &[Range<usize>],
@@ -254,11 +323,12 @@ fn encode_runs(
     let one = |run: &Range<usize>| -> Result<EncodedRun, String> {
         let bytes = band_bytes(run.start).start..band_bytes(run.end - 1).end;
         let rows = (bytes.len() / (w as usize * 3)) as u32;
-        let encoded = encode_rows(&img.as_raw()[bytes], w, rows, quality)?;
+        let encoded = backend.encode_rows(&img.as_raw()[bytes], w, rows, quality)?;
         let parsed = parse(&encoded)?;
         if parsed.segments.len() != run.len() {
             return Err(format!(
-                "internal: jpeg-encoder wrote {} restart segments for {} bands",
+                "internal: {} wrote {} restart segments for {} bands",
+                backend.name(),
                 parsed.segments.len(),
                 run.len()
             ));
@@ -323,6 +393,78 @@ fn encode_rows(rgb: &[u8], w: u32, h: u32, quality: u8) -> Result<Vec<u8>, Strin
     enc.encode(rgb, w16, h16, ColorType::Rgb)
         .map_err(|e| format!("cannot encode a {w}x{h} image as JPEG: {e}"))?;
     Ok(buf)
+}
+
+/// libjpeg-turbo through `csrc/jpeg_turbo.c`: the one place bumble calls C.
+#[cfg(bumble_libjpeg)]
+#[allow(unsafe_code)] // an FFI call, its contract stated at the call
+mod turbo {
+    use std::ffi::{CStr, c_char, c_int, c_uchar, c_uint, c_ulong};
+
+    unsafe extern "C" {
+        fn bumble_jpeg_encode(
+            rgb: *const c_uchar,
+            width: c_uint,
+            height: c_uint,
+            quality: c_int,
+            subsample: c_int,
+            out: *mut *mut c_uchar,
+            out_len: *mut c_ulong,
+            message: *mut c_char,
+            message_len: usize,
+        ) -> c_int;
+        fn bumble_jpeg_free(p: *mut c_uchar);
+    }
+
+    /// Packed RGB rows (`w`×`h`×3 bytes) as a JPEG, a restart marker after every MCU row.
+    pub(super) fn encode_rows(
+        rgb: &[u8],
+        w: u32,
+        h: u32,
+        quality: u8,
+        subsample: bool,
+    ) -> Result<Vec<u8>, String> {
+        if w == 0 || h == 0 || rgb.len() != w as usize * h as usize * 3 {
+            return Err(format!(
+                "cannot encode a {w}x{h} image from {} RGB bytes",
+                rgb.len()
+            ));
+        }
+        let mut out: *mut c_uchar = std::ptr::null_mut();
+        let mut len: c_ulong = 0;
+        let mut message = [0 as c_char; 256];
+        // SAFETY: `rgb` holds w×h×3 bytes (checked above) and is only read; `out`, `len` and
+        // `message` are valid for writes, and the shim writes at most `message.len() - 1`
+        // bytes of message, so it stays NUL-terminated. The shim catches libjpeg's errors
+        // itself (setjmp/longjmp in C), so nothing unwinds into Rust.
+        let rc = unsafe {
+            bumble_jpeg_encode(
+                rgb.as_ptr(),
+                w,
+                h,
+                c_int::from(quality),
+                c_int::from(subsample),
+                &mut out,
+                &mut len,
+                message.as_mut_ptr(),
+                message.len(),
+            )
+        };
+        if rc != 0 || out.is_null() {
+            // SAFETY: `message` is NUL-terminated (zeroed, and written with a NUL at most at
+            // its last byte).
+            let why = unsafe { CStr::from_ptr(message.as_ptr()) }.to_string_lossy();
+            return Err(format!(
+                "libjpeg-turbo cannot encode a {w}x{h} image: {why}"
+            ));
+        }
+        // SAFETY: on success `out` points to `len` bytes the shim malloc'd; they are copied
+        // here and freed once, below.
+        let bytes = unsafe { std::slice::from_raw_parts(out, len as usize) }.to_vec();
+        // SAFETY: `out` came from the shim's malloc and is not used after this.
+        unsafe { bumble_jpeg_free(out) };
+        Ok(bytes)
+    }
 }
 
 /// A JPEG file cut at its scan: the header and the scan's restart segments.
@@ -424,35 +566,40 @@ mod tests {
         })
     }
 
-    /// What jpeg-encoder writes for the whole image in one run.
-    fn whole(img: &RgbImage, quality: u8) -> Vec<u8> {
-        encode_rows(img.as_raw(), img.width(), img.height(), quality).expect("encodes")
+    /// What the backend writes for the whole image in one run.
+    fn whole(backend: Backend, img: &RgbImage, quality: u8) -> Vec<u8> {
+        backend
+            .encode_rows(img.as_raw(), img.width(), img.height(), quality)
+            .expect("encodes")
     }
 
     #[test]
     fn bands_in_parallel_are_the_whole_image_encode_byte_for_byte() {
-        for (w, h) in [
-            (640, 480),
-            (1024, 576),
-            (100, 37),
-            (17, 16),
-            (1, 1),
-            (33, 200),
-        ] {
-            let img = busy(w, h, u64::from(w * h));
-            for quality in [85, 95] {
-                let expected = whole(&img, quality);
-                for threads in [1, 2, 3, 8] {
-                    let (bytes, layout, work) =
-                        encode(&img, quality, None, threads).expect("encodes");
-                    assert_eq!(bytes, expected, "{w}x{h} q{quality} on {threads} threads");
-                    assert_eq!(layout.bands(), h.div_ceil(band_rows(quality)) as usize);
-                    assert_eq!(work.encoded, work.bands);
-                    if threads > 1 && work.bands >= 2 * MIN_BANDS_PER_RUN {
-                        assert!(work.runs > 1, "{w}x{h}: {work:?}");
-                        assert_eq!(work.threads, work.runs.min(threads), "{w}x{h}: {work:?}");
-                    } else {
-                        assert_eq!(work.threads, 1, "{w}x{h}: {work:?}");
+        for backend in Backend::available() {
+            for (w, h) in [
+                (640, 480),
+                (1024, 576),
+                (100, 37),
+                (17, 16),
+                (1, 1),
+                (33, 200),
+            ] {
+                let img = busy(w, h, u64::from(w * h));
+                for quality in [85, 95] {
+                    let expected = whole(backend, &img, quality);
+                    for threads in [1, 2, 3, 8] {
+                        let at = format!("{} {w}x{h} q{quality} {threads} threads", backend.name());
+                        let (bytes, layout, work) =
+                            encode_with(backend, &img, quality, None, threads).expect("encodes");
+                        assert_eq!(bytes, expected, "{at}");
+                        assert_eq!(layout.bands(), h.div_ceil(band_rows(quality)) as usize);
+                        assert_eq!(work.encoded, work.bands);
+                        if threads > 1 && work.bands >= 2 * MIN_BANDS_PER_RUN {
+                            assert!(work.runs > 1, "{at}: {work:?}");
+                            assert_eq!(work.threads, work.runs.min(threads), "{at}: {work:?}");
+                        } else {
+                            assert_eq!(work.threads, 1, "{at}: {work:?}");
+                        }
                     }
                 }
             }
@@ -461,88 +608,116 @@ mod tests {
 
     #[test]
     fn changed_bands_are_encoded_and_the_rest_copied_byte_for_byte() {
-        let raw = busy(640, 480, 7);
-        let (base_bytes, base_layout, _) = encode(&raw, 85, None, 2).expect("encodes");
-        // marks: a box across bands 3-5 and a dot in the last band
-        let mut marked = raw.clone();
-        for y in 40..90 {
-            for x in 100..180 {
-                marked.put_pixel(x, y, image::Rgb([255, 0, 0]));
+        for backend in Backend::available() {
+            let raw = busy(640, 480, 7);
+            let (base_bytes, base_layout, _) =
+                encode_with(backend, &raw, 85, None, 2).expect("encodes");
+            // marks: a box across bands 2-5 and a dot in the last band
+            let mut marked = raw.clone();
+            for y in 40..90 {
+                for x in 100..180 {
+                    marked.put_pixel(x, y, image::Rgb([255, 0, 0]));
+                }
+            }
+            marked.put_pixel(639, 479, image::Rgb([0, 255, 0]));
+            let base = Base {
+                pixels: &raw,
+                bytes: &base_bytes,
+                layout: &base_layout,
+            };
+            assert_eq!(shared_bands(&marked, &base), 25);
+            for threads in [1, 2] {
+                let (bytes, layout, work) =
+                    encode_with(backend, &marked, 85, Some(base), threads).expect("encodes");
+                assert_eq!(bytes, whole(backend, &marked, 85), "{threads} threads");
+                assert_eq!(work.bands, 30);
+                assert_eq!(work.encoded, 5, "bands 2, 3, 4, 5 and 29: {work:?}");
+                assert_eq!(layout.bands(), 30);
+            }
+            // the same pixels: every band copied
+            let (bytes, _, work) = encode_with(backend, &raw, 85, Some(base), 2).expect("encodes");
+            assert_eq!(bytes, base_bytes);
+            assert_eq!(work.encoded, 0);
+            // a base of another quality or from another library is not used
+            let (bytes, _, work) =
+                encode_with(backend, &marked, 95, Some(base), 2).expect("encodes");
+            assert_eq!(bytes, whole(backend, &marked, 95));
+            assert_eq!(work.encoded, work.bands);
+            for other in Backend::available().into_iter().filter(|b| *b != backend) {
+                let (bytes, _, work) =
+                    encode_with(other, &marked, 85, Some(base), 2).expect("encodes");
+                assert_eq!(bytes, whole(other, &marked, 85));
+                assert_eq!(work.encoded, work.bands);
             }
         }
-        marked.put_pixel(639, 479, image::Rgb([0, 255, 0]));
-        let base = Base {
-            pixels: &raw,
-            bytes: &base_bytes,
-            layout: &base_layout,
-        };
-        for threads in [1, 2] {
-            let (bytes, layout, work) = encode(&marked, 85, Some(base), threads).expect("encodes");
-            assert_eq!(bytes, whole(&marked, 85), "{threads} threads");
-            assert_eq!(work.bands, 30);
-            assert_eq!(work.encoded, 5, "bands 2, 3, 4, 5 and 29: {work:?}");
-            assert_eq!(layout.bands(), 30);
+    }
+
+    #[test]
+    fn libjpeg_turbo_is_built_in_where_its_headers_are() {
+        // CI installs libjpeg62-turbo-dev (.ci/run): there the fast path must not be lost
+        // silently; elsewhere BUMBLE_NO_LIBJPEG or missing headers choose the fallback
+        if std::path::Path::new("/usr/include/jpeglib.h").exists()
+            && option_env!("BUMBLE_NO_LIBJPEG").is_none()
+        {
+            assert_eq!(Backend::best(), Backend::LibjpegTurbo);
         }
-        // the same pixels: every band copied
-        let (bytes, _, work) = encode(&raw, 85, Some(base), 2).expect("encodes");
-        assert_eq!(bytes, base_bytes);
-        assert_eq!(work.encoded, 0);
-        // a base of another size or quality is not used
-        let (bytes, _, work) = encode(&marked, 95, Some(base), 2).expect("encodes");
-        assert_eq!(bytes, whole(&marked, 95));
-        assert_eq!(work.encoded, work.bands);
+        assert!(Backend::available().contains(&Backend::JpegEncoder));
     }
 
     #[test]
     fn another_decoder_reads_the_stitched_file() {
-        // smooth, so the decoded pixels are close to the encoded ones
-        let raw = RgbImage::from_fn(320, 200, |x, y| {
-            image::Rgb([(x * 255 / 320) as u8, (y * 255 / 200) as u8, 128])
-        });
-        let (base_bytes, base_layout, _) = encode(&raw, 85, None, 4).expect("encodes");
-        let mut marked = raw.clone();
-        for y in 98..102 {
-            for x in 0..320 {
-                marked.put_pixel(x, y, image::Rgb([0, 0, 0]));
-            }
-        }
-        let base = Base {
-            pixels: &raw,
-            bytes: &base_bytes,
-            layout: &base_layout,
-        };
-        let (bytes, _, work) = encode(&marked, 85, Some(base), 2).expect("encodes");
-        assert_eq!(work.encoded, 1, "{work:?}");
-        // the image crate's decoder (zune-jpeg), not jpeg-encoder
-        let decoded = image::load_from_memory_with_format(&bytes, image::ImageFormat::Jpeg)
-            .expect("decodes")
-            .to_rgb8();
-        assert_eq!(decoded.dimensions(), (320, 200));
-        let mut worst_band_mean = 0.0f64;
-        for band in 0..(200 / 16 + 1) {
-            let (y0, y1) = (band * 16, ((band + 1) * 16).min(200));
-            let (mut sum, mut n) = (0.0, 0.0);
-            for y in y0..y1 {
+        for backend in Backend::available() {
+            // smooth, so the decoded pixels are close to the encoded ones
+            let raw = RgbImage::from_fn(320, 200, |x, y| {
+                image::Rgb([(x * 255 / 320) as u8, (y * 255 / 200) as u8, 128])
+            });
+            let (base_bytes, base_layout, _) =
+                encode_with(backend, &raw, 85, None, 4).expect("encodes");
+            let mut marked = raw.clone();
+            for y in 98..102 {
                 for x in 0..320 {
-                    for c in 0..3 {
-                        let a = decoded.get_pixel(x, y).0[c];
-                        let b = marked.get_pixel(x, y).0[c];
-                        sum += f64::from(a.abs_diff(b));
-                        n += 1.0;
-                    }
+                    marked.put_pixel(x, y, image::Rgb([0, 0, 0]));
                 }
             }
-            worst_band_mean = worst_band_mean.max(sum / n);
+            let base = Base {
+                pixels: &raw,
+                bytes: &base_bytes,
+                layout: &base_layout,
+            };
+            let (bytes, _, work) =
+                encode_with(backend, &marked, 85, Some(base), 2).expect("encodes");
+            assert_eq!(work.encoded, 1, "{work:?}");
+            // the image crate's decoder (zune-jpeg), not jpeg-encoder
+            let decoded = image::load_from_memory_with_format(&bytes, image::ImageFormat::Jpeg)
+                .expect("decodes")
+                .to_rgb8();
+            assert_eq!(decoded.dimensions(), (320, 200));
+            let mut worst_band_mean = 0.0f64;
+            for band in 0..(200 / 16 + 1) {
+                let (y0, y1) = (band * 16, ((band + 1) * 16).min(200));
+                let (mut sum, mut n) = (0.0, 0.0);
+                for y in y0..y1 {
+                    for x in 0..320 {
+                        for c in 0..3 {
+                            let a = decoded.get_pixel(x, y).0[c];
+                            let b = marked.get_pixel(x, y).0[c];
+                            sum += f64::from(a.abs_diff(b));
+                            n += 1.0;
+                        }
+                    }
+                }
+                worst_band_mean = worst_band_mean.max(sum / n);
+            }
+            assert!(
+                worst_band_mean < 6.0,
+                "every band decodes close to its pixels: {worst_band_mean}"
+            );
+            let line = (0..320)
+                .map(|x| f64::from(decoded.get_pixel(x, 100).0[1]))
+                .sum::<f64>()
+                / 320.0;
+            assert!(line < 20.0, "the black line is where it was drawn: {line}");
         }
-        assert!(
-            worst_band_mean < 6.0,
-            "every band decodes close to its pixels: {worst_band_mean}"
-        );
-        let line = (0..320)
-            .map(|x| f64::from(decoded.get_pixel(x, 100).0[1]))
-            .sum::<f64>()
-            / 320.0;
-        assert!(line < 20.0, "the black line is where it was drawn: {line}");
     }
 
     #[test]
