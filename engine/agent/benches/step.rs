@@ -359,10 +359,13 @@ fn main() {
     println!();
     let load = std::fs::read_to_string("/proc/loadavg").unwrap_or_default();
     println!(
-        "vlm.image_format {}, {steps} measured steps per configuration, load average {}",
+        "vlm.image_format {} (JPEG by {} on up to {} threads), {steps} measured steps per \
+         configuration, load average {}",
         format
             .as_deref()
             .unwrap_or(&bundle.manifest.vlm.image_format),
+        bumble_agent::jpeg::Backend::best().name(),
+        bumble_agent::images::encode_threads(),
         load.split_whitespace()
             .take(3)
             .collect::<Vec<_>>()
