@@ -51,17 +51,22 @@ robot:
 
 variants:
   bumble:
+    label: BUMBLE
     description: BUMBLE, full (images, Set-of-Mark, chain-of-thought, long-term memory)
   come:
+    label: COME
     description: COME baseline (images and short-term memory, no long-term memory)
     long_term_memory: false
   inner_monologue:
+    label: Inner Monologue
     description: Inner-Monologue baseline (a language scene description, no images, no long-term memory)
     images: false
     long_term_memory: false
   no_cot:
+    label: BUMBLE w/o CoT
     description: BUMBLE without chain-of-thought
     chain_of_thought: false
   no_som:
+    label: BUMBLE w/o SoM
     description: BUMBLE without Set-of-Mark (the VLM names the object; perception is re-queried)
     set_of_marks: false

@@ -158,6 +158,21 @@ fn load_parsed(
 }
 
 impl Bundle {
+    /// Variant name → its heading in tables (`label`, else the name), for every variant of
+    /// `bumble.yaml`.
+    pub fn variant_labels(&self) -> BTreeMap<String, String> {
+        self.manifest
+            .variants
+            .iter()
+            .map(|(name, v)| {
+                (
+                    name.clone(),
+                    v.label.clone().unwrap_or_else(|| name.clone()),
+                )
+            })
+            .collect()
+    }
+
     /// Loads and validates a bundle; on any error returns the whole report.
     pub fn load(root: &Path) -> Result<Bundle, LintReport> {
         let mut report = LintReport::default();

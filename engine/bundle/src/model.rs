@@ -429,6 +429,10 @@ pub struct Variant {
     /// What the variant is, for tables and reports.
     #[serde(default)]
     pub description: Option<String>,
+    /// Its column heading in evaluation tables and plots (the paper's names: `BUMBLE w/o CoT`);
+    /// the variant's name when not given.
+    #[serde(default)]
+    pub label: Option<String>,
     /// Use long-term memory lessons.
     #[serde(default)]
     pub long_term_memory: Option<bool>,

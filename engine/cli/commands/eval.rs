@@ -166,6 +166,10 @@ pub fn eval(args: EvalArgs) -> anyhow::Result<ExitCode> {
                 plan.concurrency = args.concurrency;
             }
             let bundle = super::load_bundle(&plan.bundle)?;
+            if plan.variant_labels.is_empty() {
+                // a plan written before variants had labels
+                plan.variant_labels = bundle.variant_labels();
+            }
             (plan, dir.clone(), bundle)
         }
         (None, Some(name)) => {
@@ -224,6 +228,7 @@ pub fn eval(args: EvalArgs) -> anyhow::Result<ExitCode> {
                     .map(|r| (r.id.value.clone(), r.label()))
                     .collect(),
                 variants,
+                variant_labels: bundle.variant_labels(),
                 trials,
             };
             if let Err(e) = plan.write(&dir) {

@@ -32,6 +32,7 @@ fn plan(b: &Bundle, suite: &str, seeds: Option<Vec<u64>>, concurrency: usize) ->
             .map(|r| (r.id.value.clone(), r.label()))
             .collect(),
         variants: vec!["bumble".into()],
+        variant_labels: b.variant_labels(),
         trials: expand(b, s, &over).expect("expand"),
     }
 }
@@ -87,6 +88,7 @@ fn main() {
                 .map(|r| (r.id.value.clone(), r.label()))
                 .collect(),
             variants: s.variants.iter().map(|v| v.value.clone()).collect(),
+            variant_labels: b.variant_labels(),
             trials: expand(&b, s, &Overrides::default()).expect("expand"),
         };
         let dir = tempfile::tempdir().expect("tmp");

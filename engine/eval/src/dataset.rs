@@ -674,6 +674,8 @@ pub struct DatasetSummary {
     pub vlm: String,
     /// Variants in column order.
     pub variants: Vec<String>,
+    /// Variant → its column heading (`label` in `bumble.yaml`, else the name).
+    pub variant_labels: BTreeMap<String, String>,
     /// "skill / parameter / clutter" → variant → accuracy.
     pub parameters: BTreeMap<String, BTreeMap<String, Acc>>,
     /// correct skill → variant → skill-selection accuracy.
@@ -684,17 +686,27 @@ pub struct DatasetSummary {
     pub parameters_overall: BTreeMap<String, Acc>,
 }
 
-/// Tabulates answers.
+/// Tabulates answers; `labels` head the variants' columns (missing: the name).
 pub fn summarize(
     ds: &Dataset,
     vlm: &str,
     variants: &[String],
+    labels: &BTreeMap<String, String>,
     answers: &[Answer],
 ) -> DatasetSummary {
     let items: BTreeMap<&str, &Item> = ds.items.iter().map(|i| (i.id.as_str(), i)).collect();
     let mut s = DatasetSummary {
         vlm: vlm.to_string(),
         variants: variants.to_vec(),
+        variant_labels: variants
+            .iter()
+            .map(|v| {
+                (
+                    v.clone(),
+                    labels.get(v).cloned().unwrap_or_else(|| v.clone()),
+                )
+            })
+            .collect(),
         parameters: BTreeMap::new(),
         skill_selection: BTreeMap::new(),
         skill_selection_overall: BTreeMap::new(),
@@ -741,7 +753,12 @@ pub fn summarize(
 pub fn table_md(s: &DatasetSummary) -> String {
     let mut o = String::new();
     let head = |o: &mut String, first: &str| {
-        let _ = writeln!(o, "| {first} | {} |", s.variants.join(" | "));
+        let headings: Vec<&str> = s
+            .variants
+            .iter()
+            .map(|v| s.variant_labels.get(v).map(String::as_str).unwrap_or(v))
+            .collect();
+        let _ = writeln!(o, "| {first} | {} |", headings.join(" | "));
         let _ = writeln!(o, "|---|{}", "---|".repeat(s.variants.len()));
     };
     let cells = |m: Option<&BTreeMap<String, Acc>>| -> String {
@@ -830,7 +847,7 @@ pub fn evaluate(
             .map_err(|e| format!("cannot write {}/{name}: {e}", out.display()))
     };
     w("answers.jsonl", lines)?;
-    let s = summarize(&ds, vlm, variants, &answers);
+    let s = summarize(&ds, vlm, variants, &bundle.variant_labels(), &answers);
     w(
         "summary.json",
         serde_json::to_string_pretty(&s).map_err(|e| e.to_string())? + "\n",

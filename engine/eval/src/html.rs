@@ -126,7 +126,7 @@ fn failures_svg(s: &Summary) -> String {
             r#"<text x="{lx}" y="{ty:.1}" class="a" text-anchor="end">{v}</text>"#,
             lx = left - 6.0,
             ty = y + bar_h * 0.7,
-            v = esc(v)
+            v = esc(s.variant_label(v))
         );
         let mut x = left;
         if let Some(c) = s.overall.get(v) {
@@ -140,7 +140,7 @@ fn failures_svg(s: &Summary) -> String {
                     o,
                     r#"<rect x="{x:.1}" y="{y:.1}" width="{w:.1}" height="{bar_h}" fill="{col}"><title>{v}: {n} × {t}</title></rect><text x="{tx:.1}" y="{ty:.1}" class="n">{n}</text>"#,
                     col = category_colour(cat),
-                    v = esc(v),
+                    v = esc(s.variant_label(v)),
                     t = cat.title(),
                     tx = x + 3.0,
                     ty = y + bar_h * 0.7
@@ -193,7 +193,7 @@ svg .t{{font:bold 13px system-ui,sans-serif}} svg .a{{font:11px system-ui,sans-s
             o,
             r#"<span style="background:{}"></span>{}"#,
             PALETTE[i % PALETTE.len()],
-            esc(v)
+            esc(s.variant_label(v))
         );
     }
     o.push_str("</div>");
@@ -201,13 +201,18 @@ svg .t{{font:bold 13px system-ui,sans-serif}} svg .a{{font:11px system-ui,sans-s
         "all tasks".to_string(),
         s.variants
             .iter()
-            .filter_map(|v| s.overall.get(v).map(|c| (v.clone(), c)))
+            .filter_map(|v| {
+                s.overall
+                    .get(v)
+                    .map(|c| (s.variant_label(v).to_string(), c))
+            })
             .collect(),
     )];
+    let headings: Vec<String> = s.headings().into_iter().map(String::from).collect();
     o.push_str(&bars_svg(
         "Success per variant (95 % Wilson interval)",
         &overall,
-        &s.variants,
+        &headings,
     ));
     o.push_str("<br>");
     let per_row: Vec<(String, Vec<(String, &Cell)>)> = s
@@ -222,19 +227,19 @@ svg .t{{font:bold 13px system-ui,sans-serif}} svg .a{{font:11px system-ui,sans-s
                         s.cells
                             .get(id)
                             .and_then(|m| m.get(v))
-                            .map(|c| (v.clone(), c))
+                            .map(|c| (s.variant_label(v).to_string(), c))
                     })
                     .collect(),
             )
         })
         .collect();
-    o.push_str(&bars_svg("Success per task", &per_row, &s.variants));
+    o.push_str(&bars_svg("Success per task", &per_row, &headings));
     o.push_str("<br>");
     o.push_str(&failures_svg(s));
     // Table I
     o.push_str("<h2>Table I layout</h2><table><tr><th>task</th>");
     for v in &s.variants {
-        let _ = write!(o, "<th>{}</th>", esc(v));
+        let _ = write!(o, "<th>{}</th>", esc(s.variant_label(v)));
     }
     o.push_str("</tr>");
     for (id, label) in &s.rows {

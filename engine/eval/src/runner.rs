@@ -46,6 +46,10 @@ pub struct EvalPlan {
     pub rows: Vec<(String, String)>,
     /// Variants in table order.
     pub variants: Vec<String>,
+    /// Variant → its heading in tables ([`Bundle::variant_labels`]); a variant missing here is
+    /// headed by its name (plans written before labels existed).
+    #[serde(default)]
+    pub variant_labels: BTreeMap<String, String>,
     /// The trials.
     pub trials: Vec<TrialPlan>,
 }
@@ -281,7 +285,13 @@ pub fn summarize(plan: &EvalPlan, spec: &DeciderSpec, records: &[TrialRecord]) -
         spec.privileged(),
         plan.trials.len() as u64,
         plan.rows.clone(),
-        plan.variants.clone(),
+        plan.variants
+            .iter()
+            .map(|v| {
+                let label = plan.variant_labels.get(v).unwrap_or(v);
+                (v.clone(), label.clone())
+            })
+            .collect(),
         records,
     )
 }

@@ -113,6 +113,9 @@ pub struct Summary {
     pub rows: Vec<(String, String)>,
     /// Variants in suite order.
     pub variants: Vec<String>,
+    /// Variant → its heading in tables and plots (missing: the name).
+    #[serde(default)]
+    pub variant_labels: BTreeMap<String, String>,
     /// row id → variant → cell.
     pub cells: BTreeMap<String, BTreeMap<String, Cell>>,
     /// variant → all rows together.
@@ -121,16 +124,39 @@ pub struct Summary {
     pub infrastructure_failures: u64,
 }
 
-/// Summarizes finished trials. `rows` and `variants` give the order of the table.
+impl Summary {
+    /// A variant's heading in tables and plots.
+    pub fn variant_label<'a>(&'a self, variant: &'a str) -> &'a str {
+        self.variant_labels
+            .get(variant)
+            .map(String::as_str)
+            .unwrap_or(variant)
+    }
+
+    /// The variants' headings, in table order.
+    pub fn headings(&self) -> Vec<&str> {
+        self.variants
+            .iter()
+            .map(|v| self.variant_label(v))
+            .collect()
+    }
+}
+
+/// Summarizes finished trials. `rows` (id, label) and `variants` (name, heading) give the
+/// order of the table.
 pub fn summarize(
     suite: &str,
     vlm: &str,
     privileged: bool,
     planned: u64,
     rows: Vec<(String, String)>,
-    variants: Vec<String>,
+    variants: Vec<(String, String)>,
     records: &[TrialRecord],
 ) -> Summary {
+    let (variants, variant_labels): (Vec<String>, BTreeMap<String, String>) = variants
+        .into_iter()
+        .map(|(v, label)| (v.clone(), (v, label)))
+        .unzip();
     let mut cells = BTreeMap::new();
     for (row, _) in &rows {
         let mut by_v = BTreeMap::new();
@@ -158,6 +184,7 @@ pub fn summarize(
         planned,
         finished: records.len() as u64,
         rows,
+        variant_labels,
         variants,
         cells,
         overall,
@@ -207,7 +234,7 @@ pub fn table_md(s: &Summary) -> String {
         "Success rate, successes/trials (rate, 95 % Wilson interval), {} of {} trials finished.\n",
         s.finished, s.planned
     );
-    let _ = writeln!(o, "| task | {} |", s.variants.join(" | "));
+    let _ = writeln!(o, "| task | {} |", s.headings().join(" | "));
     let _ = writeln!(o, "|---|{}", "---|".repeat(s.variants.len()));
     let row =
         |o: &mut String, label: &str, cells: Vec<Option<&Cell>>, f: &dyn Fn(&Cell) -> String| {
@@ -230,7 +257,7 @@ pub fn table_md(s: &Summary) -> String {
         format!("**{}**", cell_text(c))
     });
     let _ = writeln!(o, "\nMean steps and cost per trial (all rows).\n");
-    let _ = writeln!(o, "| | {} |", s.variants.join(" | "));
+    let _ = writeln!(o, "| | {} |", s.headings().join(" | "));
     let _ = writeln!(o, "|---|{}", "---|".repeat(s.variants.len()));
     row(&mut o, "mean steps", overall.clone(), &|c| {
         format!("{:.1}", c.mean_steps)
@@ -245,7 +272,7 @@ pub fn table_md(s: &Summary) -> String {
         o,
         "\nFailure analysis: failed trials per category (shadow oracle).\n"
     );
-    let _ = writeln!(o, "| category | {} |", s.variants.join(" | "));
+    let _ = writeln!(o, "| category | {} |", s.headings().join(" | "));
     let _ = writeln!(o, "|---|{}", "---|".repeat(s.variants.len()));
     for cat in Category::ALL {
         row(&mut o, cat.title(), overall.clone(), &|c| {
@@ -266,7 +293,7 @@ fn csv_field(s: &str) -> String {
 /// `table.csv`: one line per (row, variant), then the overall lines (row `all`).
 pub fn table_csv(s: &Summary) -> String {
     let mut o = String::from(
-        "row,label,variant,n,successes,rate,ci95_low,ci95_high,mean_steps,mean_cost_usd,decision_agreement",
+        "row,label,variant,variant_label,n,successes,rate,ci95_low,ci95_high,mean_steps,mean_cost_usd,decision_agreement",
     );
     for c in Category::ALL {
         o.push(',');
@@ -276,10 +303,11 @@ pub fn table_csv(s: &Summary) -> String {
     let mut line = |id: &str, label: &str, v: &str, c: &Cell| {
         let _ = write!(
             o,
-            "{},{},{},{},{},{:.4},{:.4},{:.4},{:.2},{:.6},{:.4}",
+            "{},{},{},{},{},{},{:.4},{:.4},{:.4},{:.2},{:.6},{:.4}",
             csv_field(id),
             csv_field(label),
             csv_field(v),
+            csv_field(s.variant_label(v)),
             c.n,
             c.successes,
             c.rate,

@@ -331,8 +331,8 @@ fn no_som_on_the_dataset_is_graded_by_the_segment_the_words_resolve_to() {
         assert_eq!(a.answer.as_deref(), Some(i.correct.as_str()), "{a:?}");
     }
     assert!(
-        bumble_eval::dataset::table_md(&s).contains("| no_som |"),
-        "the table has its no_som column"
+        bumble_eval::dataset::table_md(&s).contains("| BUMBLE w/o SoM |"),
+        "the table has its no_som column, headed by the variant's label"
     );
 
     // a wrong description is graded wrong: every object named, and only those

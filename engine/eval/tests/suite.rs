@@ -36,6 +36,7 @@ fn plan(b: &Bundle, suite: &str, vlm: &str, over: Overrides, concurrency: usize)
             .variants
             .clone()
             .unwrap_or_else(|| s.variants.iter().map(|v| v.value.clone()).collect()),
+        variant_labels: b.variant_labels(),
         trials: expand(b, s, &over).expect("expand"),
     }
 }
@@ -72,11 +73,16 @@ fn smoke_suite_with_the_oracle_succeeds_everywhere_and_writes_every_output() {
     assert_eq!(ids.len(), 8);
     let md = std::fs::read_to_string(dir.path().join("table.md")).expect("table.md");
     assert!(
+        md.contains("| task | BUMBLE | COME |"),
+        "variants are headed by their labels in bumble.yaml: {md}"
+    );
+    assert!(
         md.contains("| Retrieve marker (B1) | 2/2 (100 %, 34–100) | 2/2 (100 %, 34–100) |"),
         "{md}"
     );
     let csv = std::fs::read_to_string(dir.path().join("table.csv")).expect("table.csv");
     assert_eq!(csv.lines().count(), 1 + 4 + 2, "{csv}");
+    assert!(csv.contains(",bumble,BUMBLE,") && csv.contains(",come,COME,"), "{csv}");
     let html = std::fs::read_to_string(dir.path().join("report.html")).expect("report.html");
     assert!(html.contains("<svg") && html.contains("PRIVILEGED"));
     for r in &out.records {
