@@ -4,10 +4,13 @@
 //! Two passes keep it fast enough for the frame budget. Walls, floor and ceiling come from the
 //! occupancy grid by ray casting: one 2-D DDA per azimuth bin (bins are precomputed per camera,
 //! so a tilted head still works; every renderer of the process shares them), then a per-pixel
-//! choice between wall, floor and ceiling. Then furniture, objects, doors, elevator doors and
-//! buttons are z-buffered convex polygons (boxes and cylinders), and printed labels ("DIET
-//! COLA", "ELEVATOR", floor numbers, ▲/▼) are drawn on their front faces where they are large
-//! enough to read.
+//! choice between wall, floor and ceiling. Floor and ceiling are planes, so where each pixel's
+//! ray meets them, and their fogged colour there, are precomputed per camera with the bins; a
+//! frame only casts its walls. Then furniture, objects, doors, elevator doors and buttons are
+//! z-buffered convex polygons (boxes and cylinders, each triangle tested only over the columns
+//! of each row it can cover), walls, floor and ceiling are coloured where no thing covers them,
+//! and printed labels ("DIET COLA", "ELEVATOR", floor numbers, ▲/▼) are drawn on the things'
+//! front faces where they are large enough to read.
 
 use ab_glyph::{Font, FontRef, PxScale, ScaleFont, point};
 use bumble_geom::{Camera, OccupancyGrid, Pose2};
@@ -225,7 +228,10 @@ impl RenderOutput {
     }
 }
 
-/// Per-camera precomputation: each pixel's ray in the base frame and its azimuth bin.
+/// Per-camera precomputation: each pixel's ray in the base frame and its azimuth bin, and what
+/// of a frame does not depend on where the base stands: floor and ceiling are planes at fixed
+/// heights, so the optical depth at which a pixel's ray meets them, its fog and its shaded colour
+/// are the same in every frame (only walls and things move with the base).
 #[derive(Debug, Clone)]
 struct RayCache {
     camera: Camera,
@@ -236,6 +242,46 @@ struct RayCache {
     pixel_h: Vec<f32>,
     /// Vertical component of the ray per metre of optical depth.
     pixel_dz: Vec<f32>,
+    /// Per pixel: where its ray meets the floor or the ceiling, whichever comes first.
+    pixel_plane: Vec<PlaneHit>,
+}
+
+/// Where a pixel's ray meets the floor or the ceiling (whichever is nearer), with the colours it
+/// is shaded in there.
+#[derive(Debug, Clone, Copy)]
+struct PlaneHit {
+    /// Optical depth of the hit, metres (∞: the ray is level and meets neither).
+    t_m: f32,
+    /// Horizontal distance from the camera to the hit per unit of the heading (`t_m` times the
+    /// ray's horizontal length): the floor tile under a pixel is the base position plus this
+    /// along the pixel's heading.
+    reach_m: f32,
+    /// The floor (else the ceiling).
+    floor: bool,
+    /// Shaded colour: on the floor, for even and odd tiles; on the ceiling, twice the same.
+    rgb: [[u8; 3]; 2],
+}
+
+/// The ceiling's colour, the floor tiles' colours (even, odd) and the walls' colour.
+const CEILING_RGB: [u8; 3] = [238, 238, 234];
+const FLOOR_RGB: [[u8; 3]; 2] = [[178, 172, 160], [160, 154, 142]];
+const WALL_RGB: [u8; 3] = [226, 221, 206];
+/// The skirting board at the foot of the walls.
+const SKIRTING_RGB: [u8; 3] = [120, 108, 96];
+/// Shade of each wall face (see [`FloorRaster::cast`] for the face numbers).
+const FACE_TINT: [f64; 4] = [1.0, 0.84, 0.93, 0.76];
+
+/// Optical depths at which a ray with vertical component `dz` per metre of optical depth, from a
+/// camera `cz` above the floor, meets the floor and the ceiling (∞ when it does not).
+fn plane_depths(cz: f32, dz: f32) -> (f32, f32) {
+    let wall_h = WALL_HEIGHT_M as f32;
+    let tf = if dz < -1e-7 { -cz / dz } else { f32::INFINITY };
+    let tc = if dz > 1e-7 {
+        (wall_h - cz) / dz
+    } else {
+        f32::INFINITY
+    };
+    (tf, tc)
 }
 
 impl RayCache {
@@ -243,9 +289,11 @@ impl RayCache {
         let k = &camera.intrinsics;
         let rot = camera.mount.camera_in_base().rotation;
         let n = k.width as usize * k.height as usize;
+        let cz = camera.mount.height_m as f32;
         let mut az = Vec::with_capacity(n);
         let mut pixel_h = Vec::with_capacity(n);
         let mut pixel_dz = Vec::with_capacity(n);
+        let mut pixel_plane = Vec::with_capacity(n);
         for v in 0..k.height {
             for u in 0..k.width {
                 let dc = Vector3::new(
@@ -255,8 +303,27 @@ impl RayCache {
                 );
                 let db = rot * dc;
                 az.push(db.y.atan2(db.x));
-                pixel_h.push(db.x.hypot(db.y) as f32);
+                let hh = db.x.hypot(db.y) as f32;
+                pixel_h.push(hh);
                 pixel_dz.push(db.z as f32);
+                let (tf, tc) = plane_depths(cz, db.z as f32);
+                pixel_plane.push(if tf <= tc {
+                    let f = fog(f64::from(tf));
+                    PlaneHit {
+                        t_m: tf,
+                        reach_m: tf * hh,
+                        floor: true,
+                        rgb: [scale(FLOOR_RGB[0], f), scale(FLOOR_RGB[1], f)],
+                    }
+                } else {
+                    let c = scale(CEILING_RGB, fog(f64::from(tc)));
+                    PlaneHit {
+                        t_m: tc,
+                        reach_m: tc * hh,
+                        floor: false,
+                        rgb: [c, c],
+                    }
+                });
             }
         }
         let lo = az.iter().copied().fold(f64::INFINITY, f64::min);
@@ -280,6 +347,7 @@ impl RayCache {
             pixel_bin,
             pixel_h,
             pixel_dz,
+            pixel_plane,
         }
     }
 }
@@ -288,6 +356,10 @@ impl RayCache {
 pub struct Renderer {
     font: Option<FontRef<'static>>,
     cache: Option<Arc<RayCache>>,
+    /// Render the way the renderer did before the pose-independent floor and ceiling, the
+    /// deferred background colours and the row spans (the tests compare the two pixel for pixel).
+    #[cfg(test)]
+    reference: bool,
 }
 
 /// The ray caches built so far in this process, one per camera: every simulator (every trial of
@@ -325,6 +397,18 @@ impl Default for Renderer {
 
 fn fog(t_m: f64) -> f64 {
     0.55 + 0.45 * (-t_m / 9.0).exp()
+}
+
+/// `v.floor() as i64`, without a call to `floorf` (this build's target has no SSE4.1 `roundss`):
+/// the same value for every `f32`, NaN and infinities included.
+#[inline]
+fn floor_i64(v: f32) -> i64 {
+    let t = v as i64; // toward zero, saturating; NaN → 0
+    if (t as f32) > v && t != i64::MIN {
+        t - 1
+    } else {
+        t
+    }
 }
 
 fn scale(c: [u8; 3], f: f64) -> [u8; 3] {
@@ -475,7 +559,63 @@ struct Buffers<'a> {
     text: &'a mut [bool],
 }
 
+/// The columns `[xs, xe)` of row `py` (within `[x0, x1)`) that can hold pixels of triangle
+/// `a b c` by the inside test of [`raster_triangle`]: a conservative bound, so testing only those
+/// columns draws exactly the pixels testing the whole bounding box draws.
+///
+/// Along a row each barycentric weight is linear in the column, `w(px) = w(p0) + s·(px − p0)`.
+/// The test computes each weight with rounding error at most `eps` (a few units in the last
+/// place of the largest product it forms: `mag` bounds `|x|·|y|` over the coordinates involved),
+/// so a pixel it accepts has exact weights ≥ −eps, which puts it within `eps / |s|` of the
+/// exact edge. The bound keeps one more pixel of margin on each side; a weight that changes too
+/// little along the row to place its edge to within half a pixel bounds nothing.
+#[allow(clippy::too_many_arguments)]
+#[inline]
+fn span(
+    a: [f64; 3],
+    b: [f64; 3],
+    c: [f64; 3],
+    inv: f64,
+    py: f64,
+    mag: f64,
+    x0: usize,
+    x1: usize,
+) -> (usize, usize) {
+    let eps = 256.0 * f64::EPSILON * (4.0 * mag * inv.abs() + 1.0);
+    let p0 = x0 as f64 + 0.5;
+    // the weights at the row's first column and their change per column
+    let w0 = ((b[0] - p0) * (c[1] - py) - (b[1] - py) * (c[0] - p0)) * inv;
+    let w1 = ((c[0] - p0) * (a[1] - py) - (c[1] - py) * (a[0] - p0)) * inv;
+    let w2 = 1.0 - w0 - w1;
+    let s0 = (b[1] - c[1]) * inv;
+    let s1 = (c[1] - a[1]) * inv;
+    let s2 = (a[1] - b[1]) * inv;
+    let (mut lo, mut hi) = (x0 as f64, x1 as f64);
+    for (w, s) in [(w0, s0), (w1, s1), (w2, s2)] {
+        let slack = eps / s.abs();
+        if slack.is_nan() || slack > 0.5 {
+            continue; // flat along the row (or not finite): no bound from this edge
+        }
+        // the column where the weight crosses zero, as a pixel centre's offset from p0
+        let root = p0 - w / s;
+        if s > 0.0 {
+            lo = lo.max(root - 0.5 - slack - 1.0);
+        } else {
+            hi = hi.min(root - 0.5 + slack + 2.0);
+        }
+    }
+    if lo.is_nan() || hi.is_nan() || lo >= hi {
+        return (x0, x0);
+    }
+    let xs = (lo.floor().max(x0 as f64) as usize).min(x1);
+    let xe = (hi.ceil().min(x1 as f64) as usize).max(xs);
+    (xs, xe)
+}
+
+type RasterFn = fn(&mut Buffers<'_>, [f64; 3], [f64; 3], [f64; 3], u32, [u8; 3]);
+
 /// Rasterises a triangle with perspective-correct depth: vertices are (u, v, 1/z).
+#[inline(never)]
 fn raster_triangle(
     buf: &mut Buffers<'_>,
     a: [f64; 3],
@@ -496,10 +636,14 @@ fn raster_triangle(
         return;
     }
     let inv = 1.0 / area;
+    // Bounds on the coordinates in the edge functions, for their rounding error (see `span`).
+    let mag_x = a[0].abs().max(b[0].abs()).max(c[0].abs()).max(x1 as f64) + 1.0;
     for y in y0..y1 {
         let py = y as f64 + 0.5;
         let row = y * buf.w;
-        for x in x0..x1 {
+        let mag_y = a[1].abs().max(b[1].abs()).max(c[1].abs()).max(py) + 1.0;
+        let (xs, xe) = span(a, b, c, inv, py, mag_x * mag_y, x0, x1);
+        for x in xs..xe {
             let px = x as f64 + 0.5;
             let w0 = ((b[0] - px) * (c[1] - py) - (b[1] - py) * (c[0] - px)) * inv;
             let w1 = ((c[0] - px) * (a[1] - py) - (c[1] - py) * (a[0] - px)) * inv;
@@ -529,6 +673,8 @@ impl Renderer {
         Renderer {
             font: FontRef::try_from_slice(dejavu::sans::bold()).ok(),
             cache: None,
+            #[cfg(test)]
+            reference: false,
         }
     }
 
@@ -580,11 +726,26 @@ impl Renderer {
         let mut inst = vec![INSTANCE_NONE; n];
         let mut text_mask = vec![false; n];
         let mut texts = Vec::new();
-        if let Some(cache) = self.cache.as_ref() {
-            background(
-                cache, camera, base, walls, &mut rgb, &mut depth, &mut inst, shade,
-            );
-        }
+        let cache = self.cache.clone();
+        let rays = match cache.as_ref() {
+            #[cfg(test)]
+            Some(cache) if self.reference => {
+                tests::reference_background(
+                    cache, camera, base, walls, &mut rgb, &mut depth, &mut inst, shade,
+                );
+                None
+            }
+            Some(cache) => Some(background(cache, base, walls, &mut depth, &mut inst)),
+            None => None,
+        };
+        #[cfg(test)]
+        let raster: RasterFn = if self.reference {
+            tests::reference_raster_triangle
+        } else {
+            raster_triangle
+        };
+        #[cfg(not(test))]
+        let raster: RasterFn = raster_triangle;
         let cam_map: Isometry3<f64> = camera.camera_in_map(base);
         let map_to_cam = cam_map.inverse();
         let cam_pos = Point3::from(cam_map.translation.vector);
@@ -632,7 +793,7 @@ impl Renderer {
                         .map(|p| [k.fx * p.x / p.z + k.cx, k.fy * p.y / p.z + k.cy, 1.0 / p.z])
                         .collect();
                     for i in 1..proj.len() - 1 {
-                        raster_triangle(
+                        raster(
                             &mut buf,
                             proj[0],
                             proj[i],
@@ -642,6 +803,9 @@ impl Renderer {
                         );
                     }
                 }
+            }
+            if shade && let (Some(cache), Some(rays)) = (cache.as_ref(), rays.as_ref()) {
+                shade_background(cache, rays, camera, base, buf.rgb, buf.depth);
             }
             for prim in prims.iter().filter(|_| shade) {
                 if let Some(marking) = &prim.marking
@@ -886,88 +1050,486 @@ impl Renderer {
     }
 }
 
-/// Walls, floor and ceiling by per-bin ray casting (colours only with `shade`).
-#[allow(clippy::too_many_arguments)]
+/// The walls one frame sees: per azimuth bin of the ray cache, the distance to the first wall,
+/// the face it hits and the bin's map-frame heading.
+struct WallRays {
+    dist: Vec<f32>,
+    face: Vec<u8>,
+    heading: Vec<(f32, f32)>,
+}
+
+impl WallRays {
+    /// Optical depth at which pixel `i`'s ray meets its bin's wall (∞ when it never does).
+    #[inline]
+    fn wall_depth(&self, cache: &RayCache, i: usize) -> f32 {
+        let hh = cache.pixel_h[i];
+        if hh > 1e-6 {
+            self.dist[cache.pixel_bin[i] as usize] / hh
+        } else {
+            f32::INFINITY
+        }
+    }
+}
+
+/// Walls, floor and ceiling by per-bin ray casting: depth and instance ids (the colours come
+/// later, from [`shade_background`], for the pixels no thing covers).
+#[inline(never)]
 fn background(
     cache: &RayCache,
-    camera: &Camera,
     base: Pose2,
     walls: &FloorRaster,
-    rgb: &mut [u8],
     depth: &mut [f32],
     inst: &mut [u32],
-    shade: bool,
-) {
-    let cz = camera.mount.height_m;
+) -> WallRays {
     let bins = cache.bin_az.len();
-    let mut dist = vec![0f32; bins];
-    let mut face = vec![0u8; bins];
-    let mut cs = vec![(0f32, 0f32); bins];
+    let mut rays = WallRays {
+        dist: vec![0f32; bins],
+        face: vec![0u8; bins],
+        heading: vec![(0f32, 0f32); bins],
+    };
     for b in 0..bins {
         let a = base.yaw_rad + cache.bin_az[b];
         let (s, c) = a.sin_cos();
         let (d, f) = walls.cast(base.x_m, base.y_m, c, s);
-        dist[b] = d as f32;
-        face[b] = f;
-        cs[b] = (c as f32, s as f32);
+        rays.dist[b] = d as f32;
+        rays.face[b] = f;
+        rays.heading[b] = (c as f32, s as f32);
     }
-    const WALL: [u8; 3] = [226, 221, 206];
-    const FACE_TINT: [f64; 4] = [1.0, 0.84, 0.93, 0.76];
-    let wall_h = WALL_HEIGHT_M as f32;
-    let czf = cz as f32;
-    let (bx, by) = (base.x_m as f32, base.y_m as f32);
-    for i in 0..cache.pixel_bin.len() {
-        let b = cache.pixel_bin[i] as usize;
-        let hh = cache.pixel_h[i];
-        let dz = cache.pixel_dz[i];
-        let tw = if hh > 1e-6 {
-            dist[b] / hh
-        } else {
-            f32::INFINITY
-        };
-        let tf = if dz < -1e-7 { -czf / dz } else { f32::INFINITY };
-        let tc = if dz > 1e-7 {
-            (wall_h - czf) / dz
-        } else {
-            f32::INFINITY
-        };
-        let (t, id) = if tw <= tf && tw <= tc {
+    for (i, plane) in cache.pixel_plane.iter().enumerate() {
+        let tw = rays.wall_depth(cache, i);
+        let (t, id) = if tw <= plane.t_m {
             (tw, INSTANCE_WALL)
-        } else if tf <= tc {
-            (tf, INSTANCE_FLOOR)
+        } else if plane.floor {
+            (plane.t_m, INSTANCE_FLOOR)
         } else {
-            (tc, INSTANCE_CEILING)
+            (plane.t_m, INSTANCE_CEILING)
         };
         if t.is_finite() {
             depth[i] = t;
             inst[i] = id;
         }
-        if !shade {
+    }
+    rays
+}
+
+/// The colours of walls, floor and ceiling, for the pixels that still show them after the
+/// things were drawn (a thing's pixel took its own colour and never shows the background's).
+/// Floor and ceiling colours come shaded from the ray cache; walls are fogged by distance.
+#[inline(never)]
+fn shade_background(
+    cache: &RayCache,
+    rays: &WallRays,
+    camera: &Camera,
+    base: Pose2,
+    rgb: &mut [u8],
+    depth: &[f32],
+) {
+    let czf = camera.mount.height_m as f32;
+    let (bx, by) = (base.x_m as f32, base.y_m as f32);
+    for (i, plane) in cache.pixel_plane.iter().enumerate() {
+        let tw = rays.wall_depth(cache, i);
+        let wall = tw <= plane.t_m;
+        let t = if wall { tw } else { plane.t_m };
+        // a thing drawn here is nearer than the background (only things lower the depth)
+        let background_depth = if t.is_finite() { t } else { f32::INFINITY };
+        if depth[i] < background_depth {
             continue;
         }
-        let color = match id {
-            INSTANCE_WALL => {
-                let z = czf + tw * dz;
-                if z < 0.09 {
-                    scale([120, 108, 96], fog(f64::from(tw)))
-                } else {
-                    scale(WALL, FACE_TINT[face[b] as usize] * fog(f64::from(tw)))
-                }
+        let b = cache.pixel_bin[i] as usize;
+        let color = if wall {
+            let z = czf + tw * cache.pixel_dz[i];
+            if z < 0.09 {
+                scale(SKIRTING_RGB, fog(f64::from(tw)))
+            } else {
+                scale(
+                    WALL_RGB,
+                    FACE_TINT[rays.face[b] as usize] * fog(f64::from(tw)),
+                )
             }
-            INSTANCE_FLOOR => {
-                let (c, s) = cs[b];
-                let x = bx + tf * hh * c;
-                let y = by + tf * hh * s;
-                let tile = ((x / 0.6).floor() as i64 + (y / 0.6).floor() as i64) & 1;
-                let base_c = if tile == 0 {
-                    [178, 172, 160]
-                } else {
-                    [160, 154, 142]
-                };
-                scale(base_c, fog(f64::from(tf)))
-            }
-            _ => scale([238, 238, 234], fog(f64::from(tc))),
+        } else if plane.floor {
+            let (c, s) = rays.heading[b];
+            let x = bx + plane.reach_m * c;
+            let y = by + plane.reach_m * s;
+            let tile = floor_i64(x / 0.6).wrapping_add(floor_i64(y / 0.6)) & 1;
+            plane.rgb[tile as usize]
+        } else {
+            plane.rgb[0]
         };
         rgb[i * 3..i * 3 + 3].copy_from_slice(&color);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    //! The renderer against the way it rendered before its speed-ups (floor and ceiling from the
+    //! ray cache, background colours only where no thing covers them, row spans in the
+    //! rasteriser): the same pixels, depths, ids, text mask and texts, compared, over many
+    //! random views of a random building.
+    use super::*;
+    use bumble_geom::camera::{HeadMount, Intrinsics};
+    use rand::{Rng, SeedableRng};
+
+    /// The background pass as it was: every pixel shaded, floor and ceiling computed per frame.
+    #[allow(clippy::too_many_arguments)]
+    pub(super) fn reference_background(
+        cache: &RayCache,
+        camera: &Camera,
+        base: Pose2,
+        walls: &FloorRaster,
+        rgb: &mut [u8],
+        depth: &mut [f32],
+        inst: &mut [u32],
+        shade: bool,
+    ) {
+        let cz = camera.mount.height_m;
+        let bins = cache.bin_az.len();
+        let mut dist = vec![0f32; bins];
+        let mut face = vec![0u8; bins];
+        let mut cs = vec![(0f32, 0f32); bins];
+        for b in 0..bins {
+            let a = base.yaw_rad + cache.bin_az[b];
+            let (s, c) = a.sin_cos();
+            let (d, f) = walls.cast(base.x_m, base.y_m, c, s);
+            dist[b] = d as f32;
+            face[b] = f;
+            cs[b] = (c as f32, s as f32);
+        }
+        const WALL: [u8; 3] = [226, 221, 206];
+        const FACE_TINT: [f64; 4] = [1.0, 0.84, 0.93, 0.76];
+        let wall_h = WALL_HEIGHT_M as f32;
+        let czf = cz as f32;
+        let (bx, by) = (base.x_m as f32, base.y_m as f32);
+        for i in 0..cache.pixel_bin.len() {
+            let b = cache.pixel_bin[i] as usize;
+            let hh = cache.pixel_h[i];
+            let dz = cache.pixel_dz[i];
+            let tw = if hh > 1e-6 {
+                dist[b] / hh
+            } else {
+                f32::INFINITY
+            };
+            let tf = if dz < -1e-7 { -czf / dz } else { f32::INFINITY };
+            let tc = if dz > 1e-7 {
+                (wall_h - czf) / dz
+            } else {
+                f32::INFINITY
+            };
+            let (t, id) = if tw <= tf && tw <= tc {
+                (tw, INSTANCE_WALL)
+            } else if tf <= tc {
+                (tf, INSTANCE_FLOOR)
+            } else {
+                (tc, INSTANCE_CEILING)
+            };
+            if t.is_finite() {
+                depth[i] = t;
+                inst[i] = id;
+            }
+            if !shade {
+                continue;
+            }
+            let color = match id {
+                INSTANCE_WALL => {
+                    let z = czf + tw * dz;
+                    if z < 0.09 {
+                        scale([120, 108, 96], fog(f64::from(tw)))
+                    } else {
+                        scale(WALL, FACE_TINT[face[b] as usize] * fog(f64::from(tw)))
+                    }
+                }
+                INSTANCE_FLOOR => {
+                    let (c, s) = cs[b];
+                    let x = bx + tf * hh * c;
+                    let y = by + tf * hh * s;
+                    let tile = ((x / 0.6).floor() as i64 + (y / 0.6).floor() as i64) & 1;
+                    let base_c = if tile == 0 {
+                        [178, 172, 160]
+                    } else {
+                        [160, 154, 142]
+                    };
+                    scale(base_c, fog(f64::from(tf)))
+                }
+                _ => scale([238, 238, 234], fog(f64::from(tc))),
+            };
+            rgb[i * 3..i * 3 + 3].copy_from_slice(&color);
+        }
+    }
+
+    /// The rasteriser as it was: every pixel of the bounding box tested.
+    pub(super) fn reference_raster_triangle(
+        buf: &mut Buffers<'_>,
+        a: [f64; 3],
+        b: [f64; 3],
+        c: [f64; 3],
+        id: u32,
+        color: [u8; 3],
+    ) {
+        let area = (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]);
+        if area.abs() < 1e-9 {
+            return;
+        }
+        let x0 = a[0].min(b[0]).min(c[0]).floor().max(0.0) as usize;
+        let x1 = (a[0].max(b[0]).max(c[0]).ceil().min(buf.w as f64)) as usize;
+        let y0 = a[1].min(b[1]).min(c[1]).floor().max(0.0) as usize;
+        let y1 = (a[1].max(b[1]).max(c[1]).ceil().min(buf.h as f64)) as usize;
+        if x0 >= x1 || y0 >= y1 {
+            return;
+        }
+        let inv = 1.0 / area;
+        for y in y0..y1 {
+            let py = y as f64 + 0.5;
+            let row = y * buf.w;
+            for x in x0..x1 {
+                let px = x as f64 + 0.5;
+                let w0 = ((b[0] - px) * (c[1] - py) - (b[1] - py) * (c[0] - px)) * inv;
+                let w1 = ((c[0] - px) * (a[1] - py) - (c[1] - py) * (a[0] - px)) * inv;
+                let w2 = 1.0 - w0 - w1;
+                if w0 < 0.0 || w1 < 0.0 || w2 < 0.0 {
+                    continue;
+                }
+                let iz = w0 * a[2] + w1 * b[2] + w2 * c[2];
+                if iz <= 0.0 {
+                    continue;
+                }
+                let z = (1.0 / iz) as f32;
+                let i = row + x;
+                if z < buf.depth[i] {
+                    buf.depth[i] = z;
+                    buf.inst[i] = id;
+                    buf.rgb[i * 3..i * 3 + 3].copy_from_slice(&color);
+                }
+            }
+        }
+    }
+
+    /// A 12 m × 10 m floor: outer walls, a few wall blocks and a corridor, on a rotated grid.
+    fn walls(rng: &mut impl Rng) -> FloorRaster {
+        let (w, h) = (240u32, 200u32);
+        let mut data = vec![0i8; (w * h) as usize];
+        for y in 0..h {
+            for x in 0..w {
+                if x < 3 || y < 3 || x >= w - 3 || y >= h - 3 || (x == 120 && y % 50 > 8) {
+                    data[(y * w + x) as usize] = 100;
+                }
+            }
+        }
+        for _ in 0..12 {
+            let (bx, by) = (rng.random_range(10..w - 20), rng.random_range(10..h - 20));
+            let (bw, bh) = (rng.random_range(1..12), rng.random_range(1..12));
+            for y in by..by + bh {
+                for x in bx..bx + bw {
+                    data[(y * w + x) as usize] = 100;
+                }
+            }
+        }
+        let grid = OccupancyGrid::new(w, h, 0.05, Pose2::new(-0.3, 0.2, 0.05), data).expect("grid");
+        FloorRaster::new(&grid)
+    }
+
+    /// Boxes, cylinders, printed labels and call-button arrows, some on furniture, and a lintel
+    /// that shares the walls' instance id.
+    fn things(rng: &mut impl Rng) -> Vec<Prim> {
+        let mut out = Vec::new();
+        for i in 0..40u32 {
+            let center = [rng.random_range(-0.2..11.5), rng.random_range(0.3..10.0)];
+            let z0_m = if i % 4 == 0 { 0.75 } else { 0.0 };
+            let shape = if i % 3 == 0 {
+                PrimShape::Cylinder {
+                    center,
+                    radius_m: rng.random_range(0.03..0.4),
+                    z0_m,
+                    height_m: rng.random_range(0.1..1.8),
+                }
+            } else {
+                PrimShape::Box {
+                    center,
+                    yaw_rad: rng.random_range(-3.2..3.2),
+                    size_m: [
+                        rng.random_range(0.05..1.6),
+                        rng.random_range(0.02..1.0),
+                        rng.random_range(0.05..2.2),
+                    ],
+                    z0_m,
+                }
+            };
+            let marking = match i % 5 {
+                0 => Some(Marking::Text("DIET COLA".into())),
+                1 => Some(Marking::ArrowUp),
+                2 => Some(Marking::ArrowDown),
+                3 => Some(Marking::Text("3".into())),
+                _ => None,
+            };
+            out.push(Prim {
+                instance: FIRST_DYNAMIC_INSTANCE + i,
+                shape,
+                color: [rng.random(), rng.random(), rng.random()],
+                marking,
+            });
+        }
+        out.push(Prim {
+            instance: INSTANCE_WALL,
+            shape: PrimShape::Box {
+                center: [6.0, 5.0],
+                yaw_rad: 0.3,
+                size_m: [1.2, 0.1, 0.4],
+                z0_m: 2.1,
+            },
+            color: [220, 215, 200],
+            marking: None,
+        });
+        out
+    }
+
+    fn camera(tilt_deg: f64, height_m: f64) -> Camera {
+        Camera {
+            intrinsics: Intrinsics::from_hfov(320, 240, 70f64.to_radians()),
+            mount: HeadMount {
+                height_m,
+                pan_rad: 0.1,
+                tilt_rad: tilt_deg.to_radians(),
+            },
+        }
+    }
+
+    fn same(a: &RenderOutput, b: &RenderOutput, what: &str) {
+        assert_eq!(a.rgb, b.rgb, "colours of {what}");
+        let bits = |d: &[f32]| d.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&a.depth_m), bits(&b.depth_m), "depths of {what}");
+        assert_eq!(a.instance, b.instance, "ids of {what}");
+        assert_eq!(a.text_mask, b.text_mask, "text mask of {what}");
+        assert_eq!(a.texts, b.texts, "texts of {what}");
+    }
+
+    #[test]
+    fn renders_the_same_frames_as_the_unoptimised_renderer() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let (mut fast, mut slow) = (Renderer::new(), Renderer::new());
+        slow.reference = true;
+        let (mut things_px, mut floor_px, mut ceiling_px, mut text_px) = (0, 0, 0, 0);
+        // looking down, level (rays that meet neither floor nor ceiling) and up
+        for (tilt_deg, height_m) in [(20.0, 1.2), (0.0, 1.0), (-15.0, 0.6)] {
+            let cam = camera(tilt_deg, height_m);
+            for _ in 0..4 {
+                let floor = walls(&mut rng);
+                let prims = things(&mut rng);
+                for _ in 0..6 {
+                    let base = Pose2::new(
+                        rng.random_range(0.5..11.0),
+                        rng.random_range(0.5..9.5),
+                        rng.random_range(-3.2..3.2),
+                    );
+                    let what = format!("the view from {base:?}, tilt {tilt_deg}°");
+                    let a = fast.render(&cam, base, &floor, &prims);
+                    let b = slow.render(&cam, base, &floor, &prims);
+                    same(&a, &b, &what);
+                    assert_eq!(
+                        fast.render_instances(&cam, base, &floor, &prims),
+                        b.instance,
+                        "instance-only render of {what}"
+                    );
+                    things_px += a
+                        .instance
+                        .iter()
+                        .filter(|&&i| i >= FIRST_DYNAMIC_INSTANCE)
+                        .count();
+                    floor_px += a.instance.iter().filter(|&&i| i == INSTANCE_FLOOR).count();
+                    ceiling_px += a
+                        .instance
+                        .iter()
+                        .filter(|&&i| i == INSTANCE_CEILING)
+                        .count();
+                    text_px += a.text_mask.iter().filter(|&&t| t).count();
+                }
+            }
+        }
+        // the views really show things, floor, ceiling and printed text
+        assert!(things_px > 100_000, "{things_px} pixels of things");
+        assert!(floor_px > 100_000, "{floor_px} floor pixels");
+        assert!(ceiling_px > 10_000, "{ceiling_px} ceiling pixels");
+        assert!(text_px > 100, "{text_px} text pixels");
+    }
+
+    #[test]
+    fn floor_without_floorf_is_floor() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        let special = [
+            0.0f32,
+            -0.0,
+            0.5,
+            -0.5,
+            -1.0,
+            1.0,
+            -2.5,
+            2.5,
+            1e-30,
+            -1e-30,
+            8_388_607.5,
+            -8_388_607.5,
+            16_777_217.0,
+            -9.3e18,
+            9.3e18,
+            -9.223_372e18,
+            f32::MAX,
+            f32::MIN,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            f32::NAN,
+        ];
+        let random = (0..100_000).map(|_| f32::from_bits(rng.random()));
+        for v in special.into_iter().chain(random) {
+            assert_eq!(floor_i64(v), v.floor() as i64, "floor of {v:e}");
+        }
+    }
+
+    #[test]
+    fn rows_spans_hold_every_pixel_of_thin_steep_and_huge_triangles() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let (w, h) = (97usize, 61usize);
+        let mut drawn = 0;
+        for k in 0..3000 {
+            let mut v = || -> [f64; 3] {
+                let spread = match k % 3 {
+                    0 => 60.0,
+                    1 => 400.0,
+                    _ => 1.0e5,
+                };
+                [
+                    rng.random_range(-spread..spread) + 48.0,
+                    rng.random_range(-spread..spread) + 30.0,
+                    rng.random_range(0.01..5.0),
+                ]
+            };
+            let (a, mut b, c) = (v(), v(), v());
+            if k % 7 == 0 {
+                // nearly degenerate: b almost on the line a–c
+                b = [
+                    (a[0] + c[0]) / 2.0 + 1e-3,
+                    (a[1] + c[1]) / 2.0,
+                    (a[2] + c[2]) / 2.0,
+                ];
+            }
+            let run = |f: RasterFn| {
+                let (mut rgb, mut depth) = (vec![0u8; w * h * 3], vec![f32::INFINITY; w * h]);
+                let (mut inst, mut text) = (vec![0u32; w * h], vec![false; w * h]);
+                let mut buf = Buffers {
+                    w,
+                    h,
+                    rgb: &mut rgb,
+                    depth: &mut depth,
+                    inst: &mut inst,
+                    text: &mut text,
+                };
+                f(&mut buf, a, b, c, 42, [1, 2, 3]);
+                inst
+            };
+            let fast = run(raster_triangle);
+            assert_eq!(
+                fast,
+                run(reference_raster_triangle),
+                "triangle {a:?} {b:?} {c:?}"
+            );
+            drawn += fast.iter().filter(|&&i| i == 42).count();
+        }
+        assert!(drawn > 100_000, "{drawn} pixels drawn");
     }
 }
