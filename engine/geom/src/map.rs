@@ -318,10 +318,7 @@ impl OccupancyGrid {
         let colour = img.color();
         let has_alpha = colour.has_alpha();
         let is_colour = colour.has_color();
-        let rgba = img.to_rgba8();
-        let mut data = vec![UNKNOWN; w as usize * h as usize];
-        for (x, y, px) in rgba.enumerate_pixels() {
-            let [r, g, b, a] = px.0;
+        let value = |[r, g, b, a]: [u8; 4]| -> i8 {
             let (sum, n) = if is_colour {
                 (u32::from(r) + u32::from(g) + u32::from(b), 3u32)
             } else {
@@ -334,7 +331,7 @@ impl OccupancyGrid {
             };
             let shade = f64::from(sum) / f64::from(n) / 255.0;
             let occ = if info.negate { shade } else { 1.0 - shade };
-            let v = match info.mode {
+            match info.mode {
                 MapMode::Trinary => trinary(occ, info),
                 MapMode::Scale => {
                     if has_alpha && a != 255 {
@@ -357,8 +354,25 @@ impl OccupancyGrid {
                         UNKNOWN
                     }
                 }
-            };
-            data[(w as usize) * (h - y - 1) as usize + x as usize] = v;
+            }
+        };
+        let (wu, hu) = (w as usize, h as usize);
+        let mut data = vec![UNKNOWN; wu * hu];
+        if let Some(grey) = img.as_luma8() {
+            // 8-bit greyscale (PGM, most PNG maps): a cell depends on its grey level alone, as
+            // the RGBA pixel (l, l, l, 255) — one table of 256 values instead of the rule per cell
+            let table: Vec<i8> = (0..=255u8).map(|l| value([l, l, l, 255])).collect();
+            for (y, row) in grey.as_raw().chunks_exact(wu).take(hu).enumerate() {
+                let out = &mut data[wu * (hu - y - 1)..wu * (hu - y)];
+                for (cell, &l) in out.iter_mut().zip(row) {
+                    *cell = table[usize::from(l)];
+                }
+            }
+        } else {
+            let rgba = img.to_rgba8();
+            for (x, y, px) in rgba.enumerate_pixels() {
+                data[wu * (h - y - 1) as usize + x as usize] = value(px.0);
+            }
         }
         let origin = Pose2::new(info.origin[0], info.origin[1], info.origin[2]);
         Self::new(w, h, info.resolution_m, origin, data)

@@ -217,6 +217,32 @@ fn modes_follow_map_server_rules() {
 }
 
 #[test]
+fn a_greyscale_map_reads_the_same_cells_as_its_rgb_copy_in_every_mode() {
+    // 8-bit grey maps are read through a table of the 256 grey levels; the rule per pixel (the
+    // RGB image of the same levels) must give the same cells, rows flipped the same way
+    let (w, h) = (37u32, 23u32);
+    let levels: Vec<u8> = (0..w * h).map(|i| ((i * 97 + i / 7) % 256) as u8).collect();
+    let grey =
+        image::DynamicImage::ImageLuma8(image::GrayImage::from_raw(w, h, levels).expect("img"));
+    let rgb = image::DynamicImage::ImageRgb8(grey.to_rgb8());
+    let mut info = MapInfo::from_yaml_str("image: x.pgm\nresolution: 1\norigin: [0,0,0]\nnegate: 0\noccupied_thresh: 0.65\nfree_thresh: 0.196\n", None).expect("info");
+    for mode in [MapMode::Trinary, MapMode::Scale, MapMode::Raw] {
+        for negate in [false, true] {
+            info.mode = mode;
+            info.negate = negate;
+            let a = OccupancyGrid::from_image(&grey, &info).expect("grey");
+            let b = OccupancyGrid::from_image(&rgb, &info).expect("rgb");
+            assert_eq!(a.data(), b.data(), "{mode:?}, negate {negate}");
+            let kinds: std::collections::BTreeSet<i8> = a.data().iter().copied().collect();
+            assert!(
+                kinds.len() >= 2,
+                "{mode:?}: the levels map to several values"
+            );
+        }
+    }
+}
+
+#[test]
 fn cell_world_conversions_with_rotated_origin() {
     let g = OccupancyGrid::filled(10, 10, 0.1, Pose2::new(2.0, 3.0, 1.0), 0).expect("grid");
     for cell in [
