@@ -15,12 +15,23 @@ use image::imageops::FilterType;
 /// `min_w` × `min_h`; an image already that small is returned as it is.
 fn prereduce(img: &image::DynamicImage, min_w: u32, min_h: u32) -> image::DynamicImage {
     let (w, h) = (img.width(), img.height());
+    reduce(&img.to_rgb8(), w, h, min_w, min_h).unwrap_or_else(|| img.clone())
+}
+
+/// [`prereduce`] of the top-left `w` × `h` pixels of `rgb`; None when they are already that
+/// small (no reduction).
+fn reduce(
+    rgb: &image::RgbImage,
+    w: u32,
+    h: u32,
+    min_w: u32,
+    min_h: u32,
+) -> Option<image::DynamicImage> {
     let fx = (w / min_w.max(1)).max(1);
     let fy = (h / min_h.max(1)).max(1);
     if fx == 1 && fy == 1 {
-        return img.clone();
+        return None;
     }
-    let rgb = img.to_rgb8();
     let (ow, oh) = (w / fx, h / fy);
     let n = fx * fy;
     let out = image::RgbImage::from_fn(ow, oh, |x, y| {
@@ -35,7 +46,7 @@ fn prereduce(img: &image::DynamicImage, min_w: u32, min_h: u32) -> image::Dynami
         }
         image::Rgb(sum.map(|s| ((s + n / 2) / n) as u8))
     });
-    image::DynamicImage::ImageRgb8(out)
+    Some(image::DynamicImage::ImageRgb8(out))
 }
 
 /// Bits of a hash.
@@ -58,12 +69,23 @@ impl DHash {
     /// Hashes a decoded image.
     pub fn of(img: &image::DynamicImage) -> Self {
         let (w, h) = (img.width(), img.height());
-        let upper = img.crop_imm(0, 0, w, (h * UPPER_NUM / UPPER_DEN).max(1));
+        let upper_h = (h * UPPER_NUM / UPPER_DEN).max(1);
         // An area average down to a few times the hash size first, then the triangle filter:
         // the same thumbnail as a triangle filter over the whole image, for a fraction of the
         // cost (a triangle filter's support grows with the reduction, which made this hash a
-        // fifth of a whole `bumble run`, paid at every bundle load).
-        let upper = prereduce(&upper, W * 4, H * 4);
+        // fifth of a whole `bumble run`, paid at every bundle load). An RGB image is averaged
+        // in place over its upper rows, without copying them out first (the copy cost as much
+        // as the rest of the hash).
+        let upper = match img.as_rgb8() {
+            Some(rgb) if upper_h <= h => reduce(rgb, w, upper_h, W * 4, H * 4)
+                .unwrap_or_else(|| img.crop_imm(0, 0, w, upper_h)),
+            _ => prereduce(&img.crop_imm(0, 0, w, upper_h), W * 4, H * 4),
+        };
+        Self::of_reduced(&upper)
+    }
+
+    /// The hash of the upper part of an image, reduced by [`prereduce`].
+    fn of_reduced(upper: &image::DynamicImage) -> Self {
         let small = upper.resize_exact(W, H, FilterType::Triangle).to_luma8();
         let mut bits = [0u64; 4];
         let mut i = 0usize;
@@ -167,5 +189,24 @@ mod tests {
         assert!(a.colour_distance(&blue) >= NEAR_DUPLICATE_COLOUR);
         assert!(!a.near_duplicate(&blue));
         assert_eq!(a.distance(&a), 0);
+    }
+
+    #[test]
+    fn an_rgb_image_hashes_as_its_copied_upper_part_does() {
+        // the in-place average over the upper rows against the path that copies them out (the
+        // one every non-RGB image takes): same bits, same colours, at sizes that reduce by
+        // uneven factors and at sizes too small to reduce
+        for (w, h) in [(640, 480), (333, 251), (97, 61), (60, 40), (17, 2)] {
+            let img = DynamicImage::ImageRgb8(RgbImage::from_fn(w, h, |x, y| {
+                Rgb([
+                    ((x * 7 + y * 3) % 256) as u8,
+                    ((x * y) % 251) as u8,
+                    ((x / 5 + y * y) % 256) as u8,
+                ])
+            }));
+            let upper_h = (h * UPPER_NUM / UPPER_DEN).max(1);
+            let copied = prereduce(&img.crop_imm(0, 0, w, upper_h), W * 4, H * 4);
+            assert_eq!(DHash::of(&img), DHash::of_reduced(&copied), "{w}×{h}");
+        }
     }
 }
