@@ -39,48 +39,67 @@ const MIN_TEXT_PX: f32 = 8.0;
 /// captioner, a VLM) can make it out.
 pub const LEGIBLE_TEXT_PX: f32 = 11.0;
 
-/// The walls of one floor in a form the ray caster reads quickly.
+/// The walls of one floor in a form the ray caster reads quickly: free cells as booleans, with a
+/// border of wall cells around the grid (outside the grid is wall to the caster), so a ray's
+/// walk needs no bounds test per cell.
 #[derive(Debug, Clone)]
 pub struct FloorRaster {
     width: i64,
     height: i64,
     res_m: f64,
     origin: Pose2,
+    /// `origin.yaw_rad`'s cosine and sine.
+    origin_cs: (f64, f64),
+    /// `(width + 2) × (height + 2)` cells, row-major: the grid's cells at `(x + 1, y + 1)`, the
+    /// border not free.
     free: Vec<bool>,
 }
 
 impl FloorRaster {
     /// From an occupancy grid: every cell that is not free is a wall.
     pub fn new(grid: &OccupancyGrid) -> Self {
-        let free = grid.data().iter().map(|v| (0..=25).contains(v)).collect();
+        let (w, h) = (grid.width() as usize, grid.height() as usize);
+        let mut free = vec![false; (w + 2) * (h + 2)];
+        if w > 0 {
+            for (y, row) in grid.data().chunks_exact(w).take(h).enumerate() {
+                let out = &mut free[(y + 1) * (w + 2) + 1..(y + 1) * (w + 2) + 1 + w];
+                for (f, v) in out.iter_mut().zip(row) {
+                    *f = (0..=25).contains(v);
+                }
+            }
+        }
+        let origin = grid.origin();
         FloorRaster {
-            width: i64::from(grid.width()),
-            height: i64::from(grid.height()),
+            width: w as i64,
+            height: h as i64,
             res_m: grid.resolution_m(),
-            origin: grid.origin(),
+            origin,
+            origin_cs: (origin.yaw_rad.cos(), origin.yaw_rad.sin()),
             free,
         }
     }
 
+    /// Whether grid cell `(x, y)` is free (outside the grid is not).
     fn is_free(&self, x: i64, y: i64) -> bool {
         x >= 0
             && y >= 0
             && x < self.width
             && y < self.height
-            && self.free[(y * self.width + x) as usize]
+            && self.free[((y + 1) * (self.width + 2) + x + 1) as usize]
     }
 
     /// Horizontal distance from `(x_m, y_m)` along map-frame heading `(c, s)` to the first wall,
     /// and which face was hit (0: -x face, 1: +x face, 2: -y face, 3: +y face, grid-local).
+    #[inline(never)]
     fn cast(&self, x_m: f64, y_m: f64, c: f64, s: f64) -> (f64, u8) {
-        let (oc, os) = (self.origin.yaw_rad.cos(), self.origin.yaw_rad.sin());
+        let (oc, os) = self.origin_cs;
         let (dx, dy) = (x_m - self.origin.x_m, y_m - self.origin.y_m);
         let px = (oc * dx + os * dy) / self.res_m;
         let py = (-os * dx + oc * dy) / self.res_m;
         let rx = oc * c + os * s;
         let ry = -os * c + oc * s;
-        let mut ix = px.floor() as i64;
-        let mut iy = py.floor() as i64;
+        let ix = px.floor() as i64;
+        let iy = py.floor() as i64;
         if !self.is_free(ix, iy) {
             return (0.0, 0);
         }
@@ -107,22 +126,31 @@ impl FloorRaster {
             (py - iy as f64) * t_dy
         };
         let max_t = MAX_RAY_M / self.res_m;
+        // the walk in padded cells: it stops at the first cell that is not free, the border at
+        // the latest, so it never leaves the padded grid
+        let stride = self.width + 2;
+        let mut at = (iy + 1) * stride + ix + 1;
+        let (dx_at, dy_at) = (step_x, step_y * stride);
+        let (face_x, face_y) = (
+            if step_x > 0 { 0 } else { 1 },
+            if step_y > 0 { 2 } else { 3 },
+        );
         loop {
             let (t, face) = if t_mx < t_my {
-                ix += step_x;
+                at += dx_at;
                 let t = t_mx;
                 t_mx += t_dx;
-                (t, if step_x > 0 { 0 } else { 1 })
+                (t, face_x)
             } else {
-                iy += step_y;
+                at += dy_at;
                 let t = t_my;
                 t_my += t_dy;
-                (t, if step_y > 0 { 2 } else { 3 })
+                (t, face_y)
             };
             if t > max_t {
                 return (MAX_RAY_M, face);
             }
-            if !self.is_free(ix, iy) {
+            if !self.free.get(at as usize).copied().unwrap_or(false) {
                 return (t * self.res_m, face);
             }
         }
@@ -1189,7 +1217,7 @@ mod tests {
         for b in 0..bins {
             let a = base.yaw_rad + cache.bin_az[b];
             let (s, c) = a.sin_cos();
-            let (d, f) = walls.cast(base.x_m, base.y_m, c, s);
+            let (d, f) = reference_cast(walls, base.x_m, base.y_m, c, s);
             dist[b] = d as f32;
             face[b] = f;
             cs[b] = (c as f32, s as f32);
@@ -1255,6 +1283,63 @@ mod tests {
         }
     }
 
+    /// The ray cast as it was: bounds tested at every cell.
+    fn reference_cast(walls: &FloorRaster, x_m: f64, y_m: f64, c: f64, s: f64) -> (f64, u8) {
+        let (oc, os) = (walls.origin.yaw_rad.cos(), walls.origin.yaw_rad.sin());
+        let (dx, dy) = (x_m - walls.origin.x_m, y_m - walls.origin.y_m);
+        let px = (oc * dx + os * dy) / walls.res_m;
+        let py = (-os * dx + oc * dy) / walls.res_m;
+        let rx = oc * c + os * s;
+        let ry = -os * c + oc * s;
+        let mut ix = px.floor() as i64;
+        let mut iy = py.floor() as i64;
+        if !walls.is_free(ix, iy) {
+            return (0.0, 0);
+        }
+        let step_x: i64 = if rx > 0.0 { 1 } else { -1 };
+        let step_y: i64 = if ry > 0.0 { 1 } else { -1 };
+        let t_dx = if rx.abs() > 1e-12 {
+            1.0 / rx.abs()
+        } else {
+            f64::INFINITY
+        };
+        let t_dy = if ry.abs() > 1e-12 {
+            1.0 / ry.abs()
+        } else {
+            f64::INFINITY
+        };
+        let mut t_mx = if rx > 0.0 {
+            (ix as f64 + 1.0 - px) * t_dx
+        } else {
+            (px - ix as f64) * t_dx
+        };
+        let mut t_my = if ry > 0.0 {
+            (iy as f64 + 1.0 - py) * t_dy
+        } else {
+            (py - iy as f64) * t_dy
+        };
+        let max_t = MAX_RAY_M / walls.res_m;
+        loop {
+            let (t, face) = if t_mx < t_my {
+                ix += step_x;
+                let t = t_mx;
+                t_mx += t_dx;
+                (t, if step_x > 0 { 0 } else { 1 })
+            } else {
+                iy += step_y;
+                let t = t_my;
+                t_my += t_dy;
+                (t, if step_y > 0 { 2 } else { 3 })
+            };
+            if t > max_t {
+                return (MAX_RAY_M, face);
+            }
+            if !walls.is_free(ix, iy) {
+                return (t * walls.res_m, face);
+            }
+        }
+    }
+
     /// The rasteriser as it was: every pixel of the bounding box tested.
     pub(super) fn reference_raster_triangle(
         buf: &mut Buffers<'_>,
@@ -1308,7 +1393,10 @@ mod tests {
         let mut data = vec![0i8; (w * h) as usize];
         for y in 0..h {
             for x in 0..w {
-                if x < 3 || y < 3 || x >= w - 3 || y >= h - 3 || (x == 120 && y % 50 > 8) {
+                // outer walls with gaps (rays that leave the grid), an inner wall with doorways
+                let outer =
+                    ((x < 3 || x >= w - 3) && y % 40 > 6) || ((y < 3 || y >= h - 3) && x % 60 > 6);
+                if outer || (x == 120 && y % 50 > 8) {
                     data[(y * w + x) as usize] = 100;
                 }
             }
@@ -1447,6 +1535,31 @@ mod tests {
         assert!(floor_px > 100_000, "{floor_px} floor pixels");
         assert!(ceiling_px > 10_000, "{ceiling_px} ceiling pixels");
         assert!(text_px > 100, "{text_px} text pixels");
+    }
+
+    #[test]
+    fn rays_hit_the_same_walls_as_with_bounds_tests_at_every_cell() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let floor = walls(&mut rng);
+        let (mut hits, mut outside) = (0, 0);
+        for _ in 0..20_000 {
+            // inside, next to and outside the grid
+            let (x, y) = (rng.random_range(-1.0..13.0), rng.random_range(-1.0..11.0));
+            let a: f64 = rng.random_range(-3.2..3.2);
+            let (s, c) = a.sin_cos();
+            let got = floor.cast(x, y, c, s);
+            assert_eq!(
+                got,
+                reference_cast(&floor, x, y, c, s),
+                "from ({x}, {y}) at {a}"
+            );
+            hits += usize::from(got.0 > 0.0);
+            outside += usize::from(got.0 == 0.0);
+        }
+        assert!(
+            hits > 10_000 && outside > 1_000,
+            "{hits} hits, {outside} from walls"
+        );
     }
 
     #[test]
