@@ -173,39 +173,40 @@ impl Sim {
         })?;
         let kind = QueryKind::of(query);
         let query_phrase = query_label(query);
-        let mut pixels: BTreeMap<u32, Vec<u32>> = BTreeMap::new();
+        // the runs of equal ids along the rows (a row of one thing is one run): each id is looked
+        // up once per run, and its mask filled a run at a time
+        let mut runs: BTreeMap<u32, (usize, Vec<(usize, usize)>)> = BTreeMap::new();
         let mut relevant: BTreeMap<u32, Option<f32>> = BTreeMap::new();
-        // neighbouring pixels mostly show the same thing: look an id up once per run of it
-        let mut run: Option<(u32, bool)> = None;
-        let mut run_pixels: Option<&mut Vec<u32>> = None;
-        for (i, &id) in stored.instance.iter().enumerate() {
-            if run.is_none_or(|(last, _)| last != id) {
-                let ok = relevant
-                    .entry(id)
-                    .or_insert_with(|| self.match_share(id, &kind))
-                    .is_some();
-                run = Some((id, ok));
-                run_pixels = None;
-                if ok {
-                    run_pixels = Some(pixels.entry(id).or_default());
-                }
+        let ids = stored.instance.as_slice();
+        let mut start = 0;
+        while let Some(&id) = ids.get(start) {
+            let len = ids[start..]
+                .iter()
+                .position(|&i| i != id)
+                .unwrap_or(ids.len() - start);
+            let ok = relevant
+                .entry(id)
+                .or_insert_with(|| self.match_share(id, &kind))
+                .is_some();
+            if ok {
+                let (count, id_runs) = runs.entry(id).or_default();
+                *count += len;
+                id_runs.push((start, len));
             }
-            if let Some(px) = run_pixels.as_mut() {
-                px.push(i as u32);
-            }
+            start += len;
         }
         let (w, h) = (
             stored.width,
             (stored.instance.len() / stored.width.max(1) as usize) as u32,
         );
         let mut out = Vec::new();
-        for (id, px) in pixels {
-            if px.len() < min_pixels(&kind, self.thing(id)) {
+        for (id, (count, id_runs)) in runs {
+            if count < min_pixels(&kind, self.thing(id)) {
                 continue;
             }
             let mut mask = Mask::new(w, h);
-            for &i in &px {
-                mask.set(i % w, i / w, true);
+            for (start, len) in id_runs {
+                mask.fill_run(start, len);
             }
             let Some(bbox) = mask.bbox() else { continue };
             let noise = (splitmix(self.seed ^ splitmix(seq ^ splitmix(u64::from(id)))) % 1000)
@@ -274,10 +275,17 @@ impl Sim {
         let w = stored.width.max(1);
         let h = (stored.text_mask.len() / w as usize) as u32;
         let mut mask = Mask::new(w, h);
-        for (i, &t) in stored.text_mask.iter().enumerate() {
-            if t {
-                mask.set(i as u32 % w, i as u32 / w, true);
-            }
+        // a run of printed pixels at a time
+        let text = stored.text_mask.as_slice();
+        let mut start = 0;
+        while let Some(off) = text[start..].iter().position(|&t| t) {
+            let from = start + off;
+            let len = text[from..]
+                .iter()
+                .position(|&t| !t)
+                .unwrap_or(text.len() - from);
+            mask.fill_run(from, len);
+            start = from + len;
         }
         Ok(mask)
     }

@@ -134,3 +134,46 @@ fn a_simulator_in_a_shared_world_sees_what_one_with_its_own_world_sees() {
     assert_eq!(a.frame.rgb, c.frame.rgb);
     assert_eq!(format!("{:?}", a.state), format!("{:?}", b.state));
 }
+
+#[test]
+fn segment_and_text_masks_are_exactly_their_pixels_in_the_frame() {
+    // perception builds masks a run of pixels at a time: each segment's mask must be exactly
+    // the pixels of its thing in the frame's instance buffer, the text mask exactly the pixels
+    // the renderer printed on
+    let dir = tempfile::tempdir().expect("tmp");
+    let bundle = common::bundle(dir.path());
+    let set =
+        bumble_sim::SimSet::for_task(&bundle, "t1_soda", 1, SimOptions::default()).expect("sim");
+    let mut sim = set.handle.lock();
+    let views: Vec<(i32, bumble_geom::Pose2)> =
+        sim.landmarks().iter().map(|l| (l.floor, l.pose)).collect();
+    let (mut segments, mut text_px) = (0, 0);
+    for (floor, pose) in views {
+        sim.robot.floor = floor;
+        sim.robot.pose = pose;
+        let obs = sim.observe().expect("observe");
+        let stored = sim.stored_frame(obs.frame.seq).expect("stored").clone();
+        for query in ["all objects", "buttons", "door", "diet soda can"] {
+            for (id, seg) in sim
+                .segments_with_instances(obs.frame.seq, query)
+                .expect("segments")
+            {
+                let want: Vec<bool> = stored.instance.iter().map(|&i| i == id).collect();
+                let got: Vec<bool> = (0..stored.instance.len() as u32)
+                    .map(|i| seg.mask.get(i % 640, i / 640))
+                    .collect();
+                assert_eq!(got, want, "mask of {id} for `{query}` from {pose:?}");
+                assert_eq!(seg.mask.count(), want.iter().filter(|&&b| b).count());
+                segments += 1;
+            }
+        }
+        let text = sim.text_mask(&obs.frame).expect("text mask");
+        let got: Vec<bool> = (0..stored.text_mask.len() as u32)
+            .map(|i| text.get(i % 640, i / 640))
+            .collect();
+        assert_eq!(&got, stored.text_mask.as_ref(), "text mask from {pose:?}");
+        text_px += text.count();
+    }
+    assert!(segments >= 5, "{segments} segments compared");
+    assert!(text_px > 0, "some view shows printed text");
+}
