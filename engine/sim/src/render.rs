@@ -439,11 +439,13 @@ fn floor_i64(v: f32) -> i64 {
     }
 }
 
+/// `c` times `f`, each channel clamped to 0–255 (a float-to-int `as` saturates, and NaN goes
+/// to 0, exactly as clamping first would give).
 fn scale(c: [u8; 3], f: f64) -> [u8; 3] {
     [
-        (f64::from(c[0]) * f).clamp(0.0, 255.0) as u8,
-        (f64::from(c[1]) * f).clamp(0.0, 255.0) as u8,
-        (f64::from(c[2]) * f).clamp(0.0, 255.0) as u8,
+        (f64::from(c[0]) * f) as u8,
+        (f64::from(c[1]) * f) as u8,
+        (f64::from(c[2]) * f) as u8,
     ]
 }
 
@@ -1087,12 +1089,12 @@ struct WallRays {
 }
 
 impl WallRays {
-    /// Optical depth at which pixel `i`'s ray meets its bin's wall (∞ when it never does).
+    /// Optical depth at which a pixel's ray (of bin `b`, horizontal length `hh` per metre of
+    /// optical depth) meets its bin's wall (∞ when it never does).
     #[inline]
-    fn wall_depth(&self, cache: &RayCache, i: usize) -> f32 {
-        let hh = cache.pixel_h[i];
+    fn wall_depth(&self, b: u32, hh: f32) -> f32 {
         if hh > 1e-6 {
-            self.dist[cache.pixel_bin[i] as usize] / hh
+            self.dist.get(b as usize).copied().unwrap_or(0.0) / hh
         } else {
             f32::INFINITY
         }
@@ -1123,8 +1125,14 @@ fn background(
         rays.face[b] = f;
         rays.heading[b] = (c as f32, s as f32);
     }
-    for (i, plane) in cache.pixel_plane.iter().enumerate() {
-        let tw = rays.wall_depth(cache, i);
+    let pixels = cache
+        .pixel_plane
+        .iter()
+        .zip(&cache.pixel_bin)
+        .zip(&cache.pixel_h)
+        .zip(depth.iter_mut().zip(inst.iter_mut()));
+    for (((plane, &b), &hh), (depth, inst)) in pixels {
+        let tw = rays.wall_depth(b, hh);
         let (t, id) = if tw <= plane.t_m {
             (tw, INSTANCE_WALL)
         } else if plane.floor {
@@ -1133,8 +1141,8 @@ fn background(
             (plane.t_m, INSTANCE_CEILING)
         };
         if t.is_finite() {
-            depth[i] = t;
-            inst[i] = id;
+            *depth = t;
+            *inst = id;
         }
     }
     rays
@@ -1154,28 +1162,35 @@ fn shade_background(
 ) {
     let czf = camera.mount.height_m as f32;
     let (bx, by) = (base.x_m as f32, base.y_m as f32);
-    for (i, plane) in cache.pixel_plane.iter().enumerate() {
-        let tw = rays.wall_depth(cache, i);
+    let pixels = cache
+        .pixel_plane
+        .iter()
+        .zip(&cache.pixel_bin)
+        .zip(cache.pixel_h.iter().zip(&cache.pixel_dz))
+        .zip(rgb.chunks_exact_mut(3).zip(depth));
+    for (((plane, &b), (&hh, &dz)), (rgb, &depth)) in pixels {
+        let tw = rays.wall_depth(b, hh);
         let wall = tw <= plane.t_m;
         let t = if wall { tw } else { plane.t_m };
         // a thing drawn here is nearer than the background (only things lower the depth)
         let background_depth = if t.is_finite() { t } else { f32::INFINITY };
-        if depth[i] < background_depth {
+        if depth < background_depth {
             continue;
         }
-        let b = cache.pixel_bin[i] as usize;
+        let b = b as usize;
         let color = if wall {
-            let z = czf + tw * cache.pixel_dz[i];
+            let z = czf + tw * dz;
             if z < 0.09 {
                 scale(SKIRTING_RGB, fog(f64::from(tw)))
             } else {
+                let face = rays.face.get(b).copied().unwrap_or(0);
                 scale(
                     WALL_RGB,
-                    FACE_TINT[rays.face[b] as usize] * fog(f64::from(tw)),
+                    FACE_TINT[usize::from(face & 3)] * fog(f64::from(tw)),
                 )
             }
         } else if plane.floor {
-            let (c, s) = rays.heading[b];
+            let (c, s) = rays.heading.get(b).copied().unwrap_or((0.0, 0.0));
             let x = bx + plane.reach_m * c;
             let y = by + plane.reach_m * s;
             let tile = floor_i64(x / 0.6).wrapping_add(floor_i64(y / 0.6)) & 1;
@@ -1183,7 +1198,7 @@ fn shade_background(
         } else {
             plane.rgb[0]
         };
-        rgb[i * 3..i * 3 + 3].copy_from_slice(&color);
+        rgb.copy_from_slice(&color);
     }
 }
 
@@ -1560,6 +1575,29 @@ mod tests {
             hits > 10_000 && outside > 1_000,
             "{hits} hits, {outside} from walls"
         );
+    }
+
+    #[test]
+    fn scaling_saturates_like_clamping() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(13);
+        let special = [
+            0.0,
+            -0.0,
+            1.0,
+            -1.0,
+            2.0,
+            1e300,
+            -1e300,
+            f64::INFINITY,
+            f64::NAN,
+        ];
+        let random = (0..100_000).map(|_| rng.random_range(-0.5..1.5));
+        for f in special.into_iter().chain(random) {
+            for c in [[0u8, 1, 255], [226, 221, 206], [127, 128, 129]] {
+                let clamped = c.map(|v| (f64::from(v) * f).clamp(0.0, 255.0) as u8);
+                assert_eq!(scale(c, f), clamped, "{c:?} × {f}");
+            }
+        }
     }
 
     #[test]
