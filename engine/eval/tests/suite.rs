@@ -82,7 +82,10 @@ fn smoke_suite_with_the_oracle_succeeds_everywhere_and_writes_every_output() {
     );
     let csv = std::fs::read_to_string(dir.path().join("table.csv")).expect("table.csv");
     assert_eq!(csv.lines().count(), 1 + 4 + 2, "{csv}");
-    assert!(csv.contains(",bumble,BUMBLE,") && csv.contains(",come,COME,"), "{csv}");
+    assert!(
+        csv.contains(",bumble,BUMBLE,") && csv.contains(",come,COME,"),
+        "{csv}"
+    );
     let html = std::fs::read_to_string(dir.path().join("report.html")).expect("report.html");
     assert!(html.contains("<svg") && html.contains("PRIVILEGED"));
     for r in &out.records {
