@@ -2,16 +2,25 @@
 //! behind a 200 ms sleep per call, a stand-in for a remote VLM), and the wall time of the
 //! paper suite with the oracle.
 //!
+//! Two figures per concurrency, both against `c` × concurrency 1:
+//! - **sustained**: VLM calls answered per second while the queue still holds trials (from the
+//!   start to the moment the last trial starts), i.e. while all `c` slots are busy — what a
+//!   long evaluation (the paper suite's 210 trials) runs at. Calls, not trials, because the
+//!   trials differ in length and the concurrency-1 run sees only four of them;
+//! - **makespan**: trials over the wall time of the whole run, drain included. With four waves
+//!   of `c` trials of uneven length the last wave's stragglers leave slots idle, so this one
+//!   stays below linear even with free CPU.
+//!
 //! `cargo bench -p bumble-eval --bench concurrency` (env `BUMBLE_BENCH_LATENCY_MS`, default
 //! 200; `BUMBLE_BENCH_PAPER=0` skips the paper suite). Prints one line per measurement.
 
 use bumble_bundle::Bundle;
-use bumble_core::vlm::VlmProvider;
+use bumble_core::vlm::{VlmError, VlmProvider, VlmRequest, VlmResponse};
 use bumble_eval::decider::Delayed;
 use bumble_eval::runner::{DeciderHook, EvalPlan, HookFuture, RunOptions};
 use bumble_eval::{Overrides, expand};
 use std::path::Path;
-use std::sync::Arc;
+use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 fn plan(b: &Bundle, suite: &str, seeds: Option<Vec<u64>>, concurrency: usize) -> EvalPlan {
@@ -37,6 +46,29 @@ fn plan(b: &Bundle, suite: &str, seeds: Option<Vec<u64>>, concurrency: usize) ->
     }
 }
 
+/// The decider, noting when each answer arrived.
+struct Timed {
+    inner: Arc<dyn VlmProvider>,
+    answered: Arc<Mutex<Vec<Instant>>>,
+}
+
+#[async_trait::async_trait]
+impl VlmProvider for Timed {
+    fn label(&self) -> String {
+        self.inner.label()
+    }
+
+    fn privileged(&self) -> bool {
+        self.inner.privileged()
+    }
+
+    async fn complete(&self, request: &VlmRequest) -> Result<VlmResponse, VlmError> {
+        let r = self.inner.complete(request).await;
+        self.answered.lock().expect("lock").push(Instant::now());
+        r
+    }
+}
+
 fn main() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
     let b = Bundle::load(&root).unwrap_or_else(|r| panic!("{}", r.human()));
@@ -45,20 +77,31 @@ fn main() {
         .and_then(|v| v.parse().ok())
         .unwrap_or(200);
     let latency = Duration::from_millis(latency_ms);
-    let hook: DeciderHook = Arc::new(move |_p, oracle, _h| -> HookFuture {
-        Box::pin(async move {
-            Ok(Arc::new(Delayed::new(Arc::new(oracle), latency)) as Arc<dyn VlmProvider>)
-        })
-    });
-    let mut base = None;
+    let mut base: Option<(f64, f64)> = None;
     for c in [1usize, 8, 32] {
-        // the smoke rows (2 tasks) with enough seeds for two waves of `c` trials
-        let seeds: Vec<u64> = (1..=(c.max(2) as u64)).collect();
+        // the smoke rows (2 tasks), four waves of `c` trials (concurrency 1: four trials)
+        let seeds: Vec<u64> = (1..=(2 * c).max(2) as u64).collect();
         let p = plan(&b, "smoke", Some(seeds), c);
         let n = p.trials.len();
         let dir = tempfile::tempdir().expect("tmp");
+        let starts: Arc<Mutex<Vec<Instant>>> = Arc::default();
+        let answered: Arc<Mutex<Vec<Instant>>> = Arc::default();
+        let hook: DeciderHook = {
+            let (starts, answered) = (starts.clone(), answered.clone());
+            Arc::new(move |_p, oracle, _h| -> HookFuture {
+                starts.lock().expect("lock").push(Instant::now());
+                let answered = answered.clone();
+                Box::pin(async move {
+                    let delayed = Arc::new(Delayed::new(Arc::new(oracle), latency));
+                    Ok(Arc::new(Timed {
+                        inner: delayed,
+                        answered,
+                    }) as Arc<dyn VlmProvider>)
+                })
+            })
+        };
         let opts = RunOptions {
-            decider: Some(hook.clone()),
+            decider: Some(hook),
             write_outputs: false,
             ..RunOptions::default()
         };
@@ -67,11 +110,27 @@ fn main() {
         let secs = t0.elapsed().as_secs_f64();
         let rate = n as f64 / secs;
         let calls: u64 = out.records.iter().map(|r| r.vlm_calls).sum();
-        let b1 = *base.get_or_insert(rate);
+        let last_start = starts
+            .lock()
+            .expect("lock")
+            .iter()
+            .copied()
+            .max()
+            .unwrap_or(t0);
+        let window = last_start.duration_since(t0).as_secs_f64().max(1e-9);
+        let in_window = answered
+            .lock()
+            .expect("lock")
+            .iter()
+            .filter(|t| **t <= last_start)
+            .count();
+        let sustained = in_window as f64 / window;
+        let (b_sustained, b_rate) = *base.get_or_insert((sustained, rate));
         println!(
-            "concurrency {c:>2}: {n} trials, {calls} calls of {latency_ms} ms, {secs:.1} s → {rate:.3} trials/s = {:.2}× concurrency 1 ({:.0} % of linear)",
-            rate / b1,
-            100.0 * rate / (b1 * c as f64)
+            "concurrency {c:>2}: sustained {sustained:.2} calls/s over {window:.1} s = {:.0} % of linear; \
+             makespan {n} trials, {calls} calls of {latency_ms} ms in {secs:.1} s → {rate:.3} trials/s = {:.0} % of linear",
+            100.0 * sustained / (b_sustained * c as f64),
+            100.0 * rate / (b_rate * c as f64)
         );
     }
     if std::env::var("BUMBLE_BENCH_PAPER").as_deref() != Ok("0") {
