@@ -12,7 +12,11 @@
 //! leader line that stops at the segment's edge, so their face stays fully visible. Colours
 //! come from a fixed palette by mark order, so the same request always draws the same picture.
 //! Glyphs are rasterised once per size from the bundled DejaVu Sans Bold and then blitted, which
-//! keeps 25 marks well under a millisecond.
+//! keeps 25 marks well under a millisecond. In a crowded image (a hundred small segments) the
+//! search would test hundreds of thousands of positions per mark; once a mark needs more than a
+//! few hundred, the positions of its label size that meet a small segment or a placed label are
+//! kept as a byte map with counts (`Blocked`), so a search that cannot succeed is not run and a
+//! position costs one load: the same places, found without the walk.
 
 use ab_glyph::{Font, FontRef, PxScale, ScaleFont};
 use bumble_geom::Mask;
@@ -553,19 +557,152 @@ impl Clear<'_> {
     }
 }
 
+/// The label positions (top-left corners) of one label size that meet a small segment's box
+/// or a placed label, a byte per position: the placement search's free test in one load instead
+/// of a walk over the nearby rectangles, and counts of the open positions, so a search that
+/// cannot succeed anywhere is not run. Built for a size the first time a mark of that size needs
+/// a long search, then kept up to date as labels are placed. Printed text is not in it (the
+/// text test is O(1) already and is made on the positions found open).
+struct Blocked {
+    size: (u32, u32),
+    /// Positions per row (`x` in `0..nx`) and rows (`y` in `0..ny`).
+    nx: usize,
+    ny: usize,
+    /// [`NEAR_SMALL`] | [`NEAR_PLACED`] per position.
+    cells: Vec<u8>,
+    /// Positions that meet no small segment and no placed label.
+    open: usize,
+    /// Positions that meet no small segment (labels may overlap: the crowded search).
+    open_crowded: usize,
+}
+
+/// A label here would meet a small segment's box.
+const NEAR_SMALL: u8 = 1;
+/// A label here would meet a label placed before.
+const NEAR_PLACED: u8 = 2;
+
+impl Blocked {
+    /// The positions of a `size` label in a `dims` image; None when it does not fit.
+    fn new(size: (u32, u32), dims: (u32, u32), avoid: &Rects, placed: &Rects) -> Option<Blocked> {
+        if size.0 == 0 || size.1 == 0 || size.0 > dims.0 || size.1 > dims.1 {
+            return None;
+        }
+        let (nx, ny) = (
+            (dims.0 - size.0 + 1) as usize,
+            (dims.1 - size.1 + 1) as usize,
+        );
+        let mut b = Blocked {
+            size,
+            nx,
+            ny,
+            cells: vec![0; nx * ny],
+            open: nx * ny,
+            open_crowded: nx * ny,
+        };
+        for r in &avoid.rects {
+            b.paint(r, NEAR_SMALL);
+        }
+        for r in &placed.rects {
+            b.paint(r, NEAR_PLACED);
+        }
+        Some(b)
+    }
+
+    /// Marks the positions where a label would share a pixel with `o` (a label at `x` meets
+    /// `o` when `x < o.right` and `o.x < x + width`, and likewise down).
+    fn paint(&mut self, o: &MarkRect, bit: u8) {
+        if o.width_px == 0 || o.height_px == 0 {
+            return; // an empty rectangle meets nothing (as in `Rects`)
+        }
+        let span = |lo: u32, len: u32, end: u32, n: usize| {
+            let first = (i64::from(lo) - i64::from(len) + 1).max(0);
+            let last = (i64::from(end) - 1).min(n as i64 - 1);
+            (first <= last).then_some((first as usize, last as usize))
+        };
+        let (Some((x0, x1)), Some((y0, y1))) = (
+            span(o.x_px, self.size.0, o.right_px(), self.nx),
+            span(o.y_px, self.size.1, o.bottom_px(), self.ny),
+        ) else {
+            return;
+        };
+        for y in y0..=y1 {
+            let row = &mut self.cells[y * self.nx + x0..=y * self.nx + x1];
+            let open = row.iter().filter(|&&c| c == 0).count();
+            let open_crowded = row.iter().filter(|&&c| c & NEAR_SMALL == 0).count();
+            for c in row.iter_mut() {
+                *c |= bit;
+            }
+            self.open -= open - row.iter().filter(|&&c| c == 0).count();
+            self.open_crowded -=
+                open_crowded - row.iter().filter(|&&c| c & NEAR_SMALL == 0).count();
+        }
+    }
+
+    /// [`Clear::free`] for `r` (labels placed count unless `crowded`); None when `r` is not a
+    /// position of this map (another size, or not inside the image).
+    fn free(&self, r: &MarkRect, crowded: bool, text: Option<&KeepClear>) -> Option<bool> {
+        let (x, y) = (r.x_px as usize, r.y_px as usize);
+        if (r.width_px, r.height_px) != self.size || x >= self.nx || y >= self.ny {
+            return None;
+        }
+        let c = self.cells[y * self.nx + x];
+        let near = if crowded { c & NEAR_SMALL } else { c };
+        Some(near == 0 && !text.is_some_and(|t| t.hits(r)))
+    }
+}
+
+/// `cos` and `sin` of the ring positions [`place`] tries (ring `k` has `8k` angles), computed
+/// once per drawing rather than once per try.
+#[derive(Default)]
+struct Rings {
+    rings: Vec<Vec<(f64, f64)>>,
+}
+
+impl Rings {
+    fn ring(&mut self, k: u32) -> &[(f64, f64)] {
+        let k = k as usize;
+        while self.rings.len() <= k {
+            let n = 8 * self.rings.len() as u32;
+            self.rings.push(
+                (0..n)
+                    .map(|j| {
+                        let a = std::f64::consts::TAU * f64::from(j) / f64::from(n);
+                        (a.cos(), a.sin())
+                    })
+                    .collect(),
+            );
+        }
+        &self.rings[k]
+    }
+}
+
+/// What a placement search came to.
+enum Search {
+    Found(MarkRect),
+    /// Every position was tried: none is free.
+    Nowhere,
+    /// The try budget ran out first.
+    GaveUp,
+}
+
 /// Finds a free place for a label of `size`, trying centres best first: for an ordinary segment
 /// its anchor and then rings around it; for a small one the eight places beside its box first.
-/// Rings are generated lazily, so an uncrowded mark costs one or two tests.
+/// Rings are generated lazily, so an uncrowded mark costs one or two tests. `free` is the test
+/// ([`Clear::free`] or its [`Blocked`] map); after `budget` tries the search gives up.
 fn place(
     anchor: (u32, u32),
     small_box: Option<MarkRect>,
     size: (u32, u32),
     img: (u32, u32),
-    clear: &Clear<'_>,
-) -> Option<MarkRect> {
+    free: &dyn Fn(&MarkRect) -> bool,
+    rings: &mut Rings,
+    budget: usize,
+) -> Search {
+    let tries = std::cell::Cell::new(0usize);
     let try_at = |cx: f64, cy: f64| {
+        tries.set(tries.get() + 1);
         let r = rect_centred(cx, cy, size, img);
-        clear.free(&r).then_some(r)
+        free(&r).then_some(r)
     };
     let (ax, ay) = (f64::from(anchor.0), f64::from(anchor.1));
     let (lw, lh) = (f64::from(size.0), f64::from(size.1));
@@ -592,27 +729,167 @@ fn place(
                 (x0 - dx, y1 + dy),
             ];
             if let Some(r) = beside.iter().find_map(|&(cx, cy)| try_at(cx, cy)) {
-                return Some(r);
+                return Search::Found(r);
             }
         }
     } else if let Some(r) = try_at(ax, ay) {
-        return Some(r);
+        return Search::Found(r);
     }
     let step = (lh / 2.0).max(4.0);
     let max_r = f64::from(img.0.max(img.1));
     let mut k = 1u32;
     while f64::from(k) * step <= max_r {
         let r = f64::from(k) * step;
-        let n = 8 * k;
-        for j in 0..n {
-            let a = std::f64::consts::TAU * f64::from(j) / f64::from(n);
-            if let Some(found) = try_at(ax + r * a.cos(), ay + r * a.sin()) {
-                return Some(found);
+        for &(cos, sin) in rings.ring(k) {
+            if let Some(found) = try_at(ax + r * cos, ay + r * sin) {
+                return Search::Found(found);
             }
+        }
+        if tries.get() > budget {
+            return Search::GaveUp;
         }
         k += 1;
     }
-    None
+    Search::Nowhere
+}
+
+/// Plain searches try at most this many positions before the mark's [`Blocked`] map is built
+/// (an uncrowded mark needs one or two; a crowded one thousands).
+const PLAIN_TRIES: usize = 200;
+
+/// How a mark's label is placed: the plain tests, or (`fast`) the [`Blocked`] maps.
+struct Placer<'a> {
+    dims: (u32, u32),
+    avoid: &'a Rects,
+    text: Option<&'a KeepClear>,
+    rings: Rings,
+    /// Maps by label size, kept up to date as labels are placed.
+    maps: Vec<Blocked>,
+    fast: bool,
+}
+
+impl Placer<'_> {
+    /// Where the label of `size` for a segment anchored at `anchor` goes, and whether it had to
+    /// overlap another label (same result whether `fast` or not).
+    fn find(
+        &mut self,
+        anchor: (u32, u32),
+        small_box: Option<MarkRect>,
+        size: (u32, u32),
+        placed: &Rects,
+    ) -> Option<(MarkRect, bool)> {
+        let dims = self.dims;
+        let clear = Clear {
+            placed: Some(placed),
+            avoid: self.avoid,
+            text: self.text,
+        };
+        // no room anywhere: overlap another label rather than printed text or a small face
+        let crowded = Clear {
+            placed: None,
+            avoid: self.avoid,
+            text: self.text,
+        };
+        if !self.fast {
+            return self.plain(anchor, small_box, size, placed);
+        }
+        let mut ring_done = false;
+        if !self.maps.iter().any(|m| m.size == size) {
+            match place(
+                anchor,
+                small_box,
+                size,
+                dims,
+                &|r| clear.free(r),
+                &mut self.rings,
+                PLAIN_TRIES,
+            ) {
+                Search::Found(r) => return Some((r, false)),
+                Search::Nowhere => ring_done = true,
+                Search::GaveUp => {}
+            }
+            match Blocked::new(size, dims, self.avoid, placed) {
+                Some(map) => self.maps.push(map),
+                None => return self.plain(anchor, small_box, size, placed),
+            }
+        }
+        let map = self.maps.iter().find(|m| m.size == size)?;
+        let text = self.text;
+        let free = |r: &MarkRect| map.free(r, false, text).unwrap_or_else(|| clear.free(r));
+        let free_crowded =
+            |r: &MarkRect| map.free(r, true, text).unwrap_or_else(|| crowded.free(r));
+        let found = if map.open == 0 {
+            None
+        } else {
+            let ring = if ring_done {
+                None
+            } else {
+                match place(
+                    anchor,
+                    small_box,
+                    size,
+                    dims,
+                    &free,
+                    &mut self.rings,
+                    usize::MAX,
+                ) {
+                    Search::Found(r) => Some(r),
+                    Search::Nowhere | Search::GaveUp => None,
+                }
+            };
+            ring.or_else(|| raster_search(anchor, size, dims, &free))
+        };
+        found.map(|r| (r, false)).or_else(|| {
+            (map.open_crowded > 0)
+                .then(|| raster_search(anchor, size, dims, &free_crowded))
+                .flatten()
+                .map(|r| (r, true))
+        })
+    }
+
+    /// [`Placer::find`] with the plain tests only: every position tested against the
+    /// rectangles themselves.
+    fn plain(
+        &mut self,
+        anchor: (u32, u32),
+        small_box: Option<MarkRect>,
+        size: (u32, u32),
+        placed: &Rects,
+    ) -> Option<(MarkRect, bool)> {
+        let dims = self.dims;
+        let clear = Clear {
+            placed: Some(placed),
+            avoid: self.avoid,
+            text: self.text,
+        };
+        let crowded = Clear {
+            placed: None,
+            ..clear
+        };
+        let ring = place(
+            anchor,
+            small_box,
+            size,
+            dims,
+            &|r| clear.free(r),
+            &mut self.rings,
+            usize::MAX,
+        );
+        let ring = match ring {
+            Search::Found(r) => Some(r),
+            Search::Nowhere | Search::GaveUp => None,
+        };
+        ring.or_else(|| raster_search(anchor, size, dims, &|r| clear.free(r)))
+            .map(|r| (r, false))
+            .or_else(|| raster_search(anchor, size, dims, &|r| crowded.free(r)).map(|r| (r, true)))
+    }
+
+    /// Records a placed label in the maps.
+    fn placed(&mut self, r: &MarkRect) {
+        for m in &mut self.maps {
+            m.paint(r, NEAR_PLACED);
+        }
+    }
 }
 
 /// Draws `marks` on `img` and returns where each went, in request order. Labels never overlap
@@ -638,7 +915,7 @@ pub fn draw_segment_marks_clear_of(
     text: Option<&Mask>,
 ) -> Vec<PlacedMark> {
     let guard = TextGuard::save(img, text);
-    let placed = draw_marks_inner(img, marks, opts, text);
+    let placed = draw_marks_inner(img, marks, opts, text, true);
     guard.restore(img);
     placed
 }
@@ -675,11 +952,14 @@ impl TextGuard {
     }
 }
 
+/// Places and draws the marks; `fast` (always, but for the tests that compare the two) finds
+/// the same places with the [`Blocked`] maps.
 fn draw_marks_inner(
     img: &mut RgbImage,
     marks: &[MarkRequest<'_>],
     opts: MarkOptions,
     text: Option<&Mask>,
+    fast: bool,
 ) -> Vec<PlacedMark> {
     let dims = img.dimensions();
     let keep_clear = KeepClear::new(text, dims);
@@ -699,6 +979,14 @@ fn draw_marks_inner(
             .filter_map(|(_, i)| i.bbox.map(|b| inflate(b, 1))),
     );
     let mut placed_rects = Rects::new(dims);
+    let mut placer = Placer {
+        dims,
+        avoid: &avoid,
+        text: keep_clear.as_ref(),
+        rings: Rings::default(),
+        maps: Vec::new(),
+        fast,
+    };
     let mut out = Vec::with_capacity(marks.len());
     for (m, info) in marks.iter().zip(&infos) {
         let font_px = if m.small {
@@ -709,22 +997,8 @@ fn draw_marks_inner(
         let size = label_size(&m.id, font_px, opts.padding_px);
         let small_box = if m.small { info.bbox } else { None };
         let fits = size.0 <= dims.0 && size.1 <= dims.1;
-        let clear = Clear {
-            placed: Some(&placed_rects),
-            avoid: &avoid,
-            text: keep_clear.as_ref(),
-        };
-        // no room anywhere: overlap another label rather than printed text or a small face
-        let crowded = Clear {
-            placed: None,
-            avoid: &avoid,
-            text: keep_clear.as_ref(),
-        };
         let found = if fits {
-            place(info.anchor, small_box, size, dims, &clear)
-                .or_else(|| raster_search(info.anchor, size, dims, &clear))
-                .map(|r| (r, false))
-                .or_else(|| raster_search(info.anchor, size, dims, &crowded).map(|r| (r, true)))
+            placer.find(info.anchor, small_box, size, &placed_rects)
         } else {
             None
         };
@@ -741,6 +1015,7 @@ fn draw_marks_inner(
             ),
         };
         placed_rects.push(rect);
+        placer.placed(&rect);
         out.push(PlacedMark {
             id: m.id.clone(),
             rect,
@@ -783,7 +1058,7 @@ fn raster_search(
     anchor: (u32, u32),
     size: (u32, u32),
     dims: (u32, u32),
-    clear: &Clear<'_>,
+    free: &dyn Fn(&MarkRect) -> bool,
 ) -> Option<MarkRect> {
     let step = 2u32;
     let mut best: Option<(u64, MarkRect)> = None;
@@ -797,7 +1072,7 @@ fn raster_search(
                 width_px: size.0,
                 height_px: size.1,
             };
-            if clear.free(&r) {
+            if free(&r) {
                 let dx = i64::from(x + size.0 / 2) - i64::from(anchor.0);
                 let dy = i64::from(y + size.1 / 2) - i64::from(anchor.1);
                 let d = (dx * dx + dy * dy) as u64;
@@ -1128,5 +1403,238 @@ pub fn tile_picture_rect(i: usize, cols: u32, tile_size: (u32, u32)) -> MarkRect
         y_px: gap + (i / cols) * (strip_h + th + gap) + strip_h,
         width_px: tw,
         height_px: th,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use bumble_geom::camera::PixelBox;
+
+    /// A small seeded generator (xorshift64*), so the scenes are the same on every run.
+    struct Rng(u64);
+
+    impl Rng {
+        fn below(&mut self, n: u32) -> u32 {
+            self.0 ^= self.0 >> 12;
+            self.0 ^= self.0 << 25;
+            self.0 ^= self.0 >> 27;
+            ((self.0.wrapping_mul(0x2545_F491_4F6C_DD1D) >> 33) % u64::from(n.max(1))) as u32
+        }
+    }
+
+    fn boxed(w: u32, h: u32, x: u32, y: u32, bw: u32, bh: u32) -> Mask {
+        Mask::from_box(
+            w,
+            h,
+            PixelBox {
+                x_min: x.min(w - 1),
+                y_min: y.min(h - 1),
+                x_max: (x + bw).min(w - 1),
+                y_max: (y + bh).min(h - 1),
+            },
+        )
+    }
+
+    /// A scene: segment masks (some small, some on a crowded grid like the step benchmark's,
+    /// some piled up in one place) and, for some, printed text as rectangles of text pixels.
+    fn scene(seed: u64, w: u32, h: u32, n: u32) -> (Vec<Mask>, Vec<bool>, Option<Mask>) {
+        let mut rng = Rng(seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1);
+        let grid = rng.below(2) == 0;
+        let cols = (f64::from(n).sqrt().ceil() as u32).max(1);
+        let rows = n.div_ceil(cols);
+        let mut masks = Vec::new();
+        let mut small = Vec::new();
+        for i in 0..n {
+            let m = if grid {
+                let (cw, ch) = (w / cols, h / rows);
+                let (c, r) = (i % cols, i / cols);
+                boxed(
+                    w,
+                    h,
+                    c * cw + cw / 5,
+                    r * ch + ch / 5,
+                    cw * 3 / 5,
+                    ch * 3 / 5,
+                )
+            } else if rng.below(4) == 0 {
+                // piled up near one spot
+                boxed(w, h, w / 2 + rng.below(20), h / 2 + rng.below(20), 20, 15)
+            } else {
+                let (bw, bh) = (5 + rng.below(w / 3), 5 + rng.below(h / 3));
+                boxed(w, h, rng.below(w), rng.below(h), bw, bh)
+            };
+            let b = m
+                .bbox()
+                .map_or(0, |b| (b.x_max - b.x_min + 1) * (b.y_max - b.y_min + 1));
+            small.push(m.count() < 900 || b < 8_000 || rng.below(5) == 0);
+            masks.push(m);
+        }
+        let text = (rng.below(2) == 0).then(|| {
+            let mut t = Mask::new(w, h);
+            for _ in 0..1 + rng.below(12) {
+                let (x, y) = (rng.below(w), rng.below(h));
+                let (tw, th) = (3 + rng.below(40), 3 + rng.below(12));
+                for yy in y..(y + th).min(h) {
+                    for xx in x..(x + tw).min(w) {
+                        if rng.below(3) > 0 {
+                            t.set(xx, yy, true);
+                        }
+                    }
+                }
+            }
+            t
+        });
+        (masks, small, text)
+    }
+
+    fn draw(
+        masks: &[Mask],
+        small: &[bool],
+        text: Option<&Mask>,
+        letters_ids: bool,
+        fast: bool,
+        dims: (u32, u32),
+    ) -> (RgbImage, Vec<PlacedMark>) {
+        let reqs: Vec<MarkRequest<'_>> = masks
+            .iter()
+            .zip(small)
+            .enumerate()
+            .map(|(i, (m, &s))| MarkRequest {
+                id: if letters_ids {
+                    letters(i)
+                } else {
+                    (i + 1).to_string()
+                },
+                mask: m,
+                small: s,
+            })
+            .collect();
+        let mut img = RgbImage::from_fn(dims.0, dims.1, |x, y| {
+            Rgb([(x % 251) as u8, (y % 241) as u8, ((x ^ y) % 256) as u8])
+        });
+        let guard = TextGuard::save(&img, text);
+        let placed = draw_marks_inner(&mut img, &reqs, MarkOptions::default(), text, fast);
+        guard.restore(&mut img);
+        (img, placed)
+    }
+
+    #[test]
+    fn the_blocked_maps_place_every_mark_where_the_plain_search_does() {
+        let mut compared = 0;
+        let mut forced = 0;
+        for (seed, (w, h), n) in [
+            (1, (640, 480), 100),
+            (2, (640, 480), 100),
+            (3, (640, 480), 25),
+            (4, (640, 480), 60),
+            (5, (320, 240), 40),
+            (6, (320, 240), 80),
+            (7, (200, 150), 30),
+            (8, (160, 120), 12),
+            (9, (640, 480), 5),
+            (10, (1280, 720), 100),
+            (11, (320, 240), 120),
+            (12, (64, 48), 6),
+        ] {
+            let (masks, small, text) = scene(seed, w, h, n);
+            for letters_ids in [false, true] {
+                let plain = draw(&masks, &small, text.as_ref(), letters_ids, false, (w, h));
+                let fast = draw(&masks, &small, text.as_ref(), letters_ids, true, (w, h));
+                assert_eq!(plain.1, fast.1, "scene {seed}: placements differ");
+                assert!(
+                    plain.0.as_raw() == fast.0.as_raw(),
+                    "scene {seed}: the images differ"
+                );
+                compared += plain.1.len();
+                forced += plain.1.iter().filter(|p| p.forced).count();
+            }
+        }
+        // the scenes exercise both the easy and the crowded searches
+        assert!(
+            compared > 1000 && forced > 100,
+            "{compared} marks, {forced} forced"
+        );
+    }
+
+    #[test]
+    fn a_blocked_map_agrees_with_the_rectangles_at_every_position() {
+        let dims = (120, 90);
+        let avoid = Rects::with(
+            dims,
+            [
+                MarkRect {
+                    x_px: 10,
+                    y_px: 10,
+                    width_px: 30,
+                    height_px: 20,
+                },
+                MarkRect {
+                    x_px: 0,
+                    y_px: 70,
+                    width_px: 121,
+                    height_px: 25,
+                },
+                MarkRect {
+                    x_px: 100,
+                    y_px: 0,
+                    width_px: 1,
+                    height_px: 1,
+                },
+            ],
+        );
+        let mut placed = Rects::with(
+            dims,
+            [MarkRect {
+                x_px: 50,
+                y_px: 30,
+                width_px: 24,
+                height_px: 22,
+            }],
+        );
+        let size = (24, 22);
+        let mut map = Blocked::new(size, dims, &avoid, &placed).expect("fits");
+        let late = MarkRect {
+            x_px: 80,
+            y_px: 40,
+            width_px: 24,
+            height_px: 22,
+        };
+        placed.push(late);
+        map.paint(&late, NEAR_PLACED);
+        let (mut open, mut open_crowded) = (0, 0);
+        for y in 0..=dims.1 - size.1 {
+            for x in 0..=dims.0 - size.0 {
+                let r = MarkRect {
+                    x_px: x,
+                    y_px: y,
+                    width_px: size.0,
+                    height_px: size.1,
+                };
+                let clear = Clear {
+                    placed: Some(&placed),
+                    avoid: &avoid,
+                    text: None,
+                };
+                let crowded = Clear {
+                    placed: None,
+                    avoid: &avoid,
+                    text: None,
+                };
+                assert_eq!(map.free(&r, false, None), Some(clear.free(&r)), "{r:?}");
+                assert_eq!(map.free(&r, true, None), Some(crowded.free(&r)), "{r:?}");
+                open += usize::from(clear.free(&r));
+                open_crowded += usize::from(crowded.free(&r));
+            }
+        }
+        assert_eq!((map.open, map.open_crowded), (open, open_crowded));
+        assert!(open > 0 && open < open_crowded);
+        let outside = MarkRect {
+            x_px: dims.0 - size.0 + 1,
+            y_px: 0,
+            width_px: size.0,
+            height_px: size.1,
+        };
+        assert_eq!(map.free(&outside, false, None), None);
     }
 }
