@@ -379,6 +379,13 @@ impl Mask {
         }
     }
 
+    /// The words that may hold set pixels and the index of the first: bit `k` of word `i` is the
+    /// pixel at row-major index `64 * i + k` (the words [`Mask::iter`] walks, in its order).
+    pub fn words(&self) -> (usize, &[u64]) {
+        let (lo, hi) = self.span;
+        (lo, &self.bits[lo..hi])
+    }
+
     /// Sets the `len` pixels from row-major index `start` on (a run of a run-length mask), a
     /// 64-bit word at a time; pixels past the end are ignored.
     pub fn fill_run(&mut self, start: usize, len: usize) {
@@ -664,6 +671,19 @@ impl DepthView<'_> {
         let i = y as usize * self.width() as usize + x as usize;
         let z = f64::from(*self.depth_m.get(i)?);
         (z.is_finite() && z > 0.0).then_some(z)
+    }
+
+    /// Which of the 64 pixels from row-major index `64 * word` on have valid depth (bit `k`:
+    /// pixel `64 * word + k`; pixels past the image have none): [`DepthView::depth_at`]'s test,
+    /// 64 pixels at a time.
+    pub fn valid_word(&self, word: usize) -> u64 {
+        let start = word.saturating_mul(64);
+        let Some(rest) = self.depth_m.get(start..) else {
+            return 0;
+        };
+        rest.iter().take(64).enumerate().fold(0u64, |bits, (k, z)| {
+            bits | (u64::from(z.is_finite() && *z > 0.0) << k)
+        })
     }
 
     /// The point at pixel (x, y) (its centre) with depth `z_m`, in every frame.

@@ -176,35 +176,50 @@ fn one(
             return out;
         }
     };
-    // the colour's samples are taken in the same walk over the mask (see `colour_of`)
+    // one walk over the mask in row-major order, a 64-pixel word at a time: every
+    // `stride`-th pixel with valid depth is back-projected and every colour-stride-th pixel
+    // sampled for the colour (see `colour_of`); the rest is counted, not visited
     let mut colour = ColourSamples::new(frame, &mask);
     let stride = mask.count().div_ceil(MAX_POINTS_PER_SEGMENT).max(1);
-    let (mut sx, mut sy) = (0u64, 0u64);
+    let (_, sx, sy) = mask.pixel_sums();
     let mut valid = 0usize;
     let mut points_map: Vec<Point3<f64>> =
         Vec::with_capacity(mask.count().min(MAX_POINTS_PER_SEGMENT + 1));
     let mut sum = bumble_geom::nalgebra::Vector3::zeros();
     let mut nearest = f64::INFINITY;
-    let mut skip = 0usize;
-    for (x, y) in mask.iter() {
-        sx += u64::from(x);
-        sy += u64::from(y);
+    let w = mask.width() as usize;
+    // the index (among the mask's pixels, among its valid ones) of the next one taken
+    let (mut walked, mut next_sample, mut next_point) = (0usize, 0usize, 0usize);
+    let (first, words) = mask.words();
+    for (k, &bits) in words.iter().enumerate() {
+        if bits == 0 {
+            continue;
+        }
+        let base = (first + k) * 64;
         if let Some(c) = colour.as_mut() {
-            c.offer(frame, x, y);
+            let n = bits.count_ones() as usize;
+            let mut set = SetBits::new(bits);
+            while next_sample < walked + n {
+                c.take(frame, base + set.take(next_sample - walked));
+                next_sample += c.stride;
+            }
+            walked += n;
         }
-        let Some(z) = view.depth_at(x, y) else {
-            continue;
-        };
-        valid += 1;
-        if skip > 0 {
-            skip -= 1;
-            continue;
+        let with_depth = bits & view.valid_word(first + k);
+        let n = with_depth.count_ones() as usize;
+        let mut set = SetBits::new(with_depth);
+        while next_point < valid + n {
+            let i = base + set.take(next_point - valid);
+            let (x, y) = ((i % w) as u32, (i / w) as u32);
+            if let Some(z) = view.depth_at(x, y) {
+                let p = view.point(x, y, z);
+                nearest = nearest.min(p.base.x.hypot(p.base.y));
+                sum += p.map.coords;
+                points_map.push(p.map);
+            }
+            next_point += stride;
         }
-        skip = stride - 1;
-        let p = view.point(x, y, z);
-        nearest = nearest.min(p.base.x.hypot(p.base.y));
-        sum += p.map.coords;
-        points_map.push(p.map);
+        valid += n;
     }
     let n = mask.count();
     out.colour = colour.map(ColourSamples::name);
@@ -278,17 +293,20 @@ impl ColourSamples {
             return;
         }
         self.skip = self.stride - 1;
-        let i = (y * frame.width + x) as usize * 3;
+        self.take(frame, (y * frame.width + x) as usize);
+    }
+
+    /// Samples the pixel at row-major index `i` (a mask pixel the walk takes).
+    #[inline]
+    fn take(&mut self, frame: &Frame, i: usize) {
+        let i = i * 3;
         for (c, v) in self.channels.iter_mut().zip(&frame.rgb[i..i + 3]) {
             c.push(*v);
         }
     }
 
     fn name(self) -> String {
-        let med = |mut v: Vec<u8>| {
-            v.sort_unstable();
-            v.get(v.len() / 2).copied().unwrap_or(0)
-        };
+        let med = |v: Vec<u8>| median(&v);
         let [r, g, b] = self.channels;
         colour_name([med(r), med(g), med(b)]).to_string()
     }
@@ -356,6 +374,51 @@ pub fn colour_name(rgb: [u8; 3]) -> &'static str {
     }
 }
 
+/// The value at index `len / 2` of `v` sorted (0 when empty), counted rather than sorted.
+fn median(v: &[u8]) -> u8 {
+    let mut counts = [0usize; 256];
+    for &c in v {
+        counts[usize::from(c)] += 1;
+    }
+    let mut below = 0;
+    for (value, &n) in counts.iter().enumerate() {
+        below += n;
+        if below > v.len() / 2 {
+            return value as u8;
+        }
+    }
+    0
+}
+
+/// The set bits of a word, taken in increasing order.
+struct SetBits {
+    /// The bits not taken or passed yet, and how many were taken or passed.
+    rest: u64,
+    passed: usize,
+}
+
+impl SetBits {
+    fn new(bits: u64) -> SetBits {
+        SetBits {
+            rest: bits,
+            passed: 0,
+        }
+    }
+
+    /// The index of the `k`-th set bit of the word (from bit 0; `k` at least the last `k` taken
+    /// plus one and below the popcount); the bits before it are passed.
+    #[inline]
+    fn take(&mut self, k: usize) -> usize {
+        for _ in self.passed..k {
+            self.rest &= self.rest - 1;
+        }
+        let i = self.rest.trailing_zeros() as usize;
+        self.rest &= self.rest.wrapping_sub(1);
+        self.passed = k + 1;
+        i
+    }
+}
+
 fn nearest_ground(g: Ground<'_>, points_map: &[Point3<f64>], base: Pose2) -> Option<Pose2> {
     if points_map.is_empty() {
         return None;
@@ -402,4 +465,248 @@ fn nearest_on_mask(mask: &bumble_geom::Mask, cx: f64, cy: f64) -> (u32, u32) {
         }
     }
     best
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use bumble_geom::camera::PixelBox;
+    use bumble_geom::{Camera, HeadMount, Intrinsics, Mask};
+    use std::sync::Arc;
+
+    /// The walk `one` made before it went a word at a time: every pixel visited (the
+    /// reference the word-at-a-time walk must agree with exactly).
+    #[allow(clippy::too_many_lines)]
+    fn one_plain(
+        view: &Result<DepthView<'_>, String>,
+        frame: &Frame,
+        segment: Segment,
+        ground: Option<Ground<'_>>,
+    ) -> Perceived {
+        let tags = segment.tags.clone();
+        let mut out = Perceived {
+            valid_points: 0,
+            invalid_points: segment.mask.count(),
+            centroid_map: None,
+            distance_m: None,
+            nearest_ground: None,
+            pixel: (0, 0),
+            tags,
+            colour: None,
+            problem: None,
+            segment,
+        };
+        let mask = out.segment.mask.clone();
+        let view = match view.as_ref().map(|v| v.check_mask(&mask).map(|()| v)) {
+            Ok(Ok(v)) => v,
+            Ok(Err(e)) => {
+                out.colour = colour_of(frame, &mask);
+                out.pixel = central_pixel(&out.segment);
+                out.problem = Some(e.to_string());
+                return out;
+            }
+            Err(e) => {
+                out.colour = colour_of(frame, &mask);
+                out.pixel = central_pixel(&out.segment);
+                out.problem = Some(e.clone());
+                return out;
+            }
+        };
+        // the colour's samples are taken in the same walk over the mask (see `colour_of`)
+        let mut colour = ColourSamples::new(frame, &mask);
+        let stride = mask.count().div_ceil(MAX_POINTS_PER_SEGMENT).max(1);
+        let (mut sx, mut sy) = (0u64, 0u64);
+        let mut valid = 0usize;
+        let mut points_map: Vec<Point3<f64>> =
+            Vec::with_capacity(mask.count().min(MAX_POINTS_PER_SEGMENT + 1));
+        let mut sum = bumble_geom::nalgebra::Vector3::zeros();
+        let mut nearest = f64::INFINITY;
+        let mut skip = 0usize;
+        for (x, y) in mask.iter() {
+            sx += u64::from(x);
+            sy += u64::from(y);
+            if let Some(c) = colour.as_mut() {
+                c.offer(frame, x, y);
+            }
+            let Some(z) = view.depth_at(x, y) else {
+                continue;
+            };
+            valid += 1;
+            if skip > 0 {
+                skip -= 1;
+                continue;
+            }
+            skip = stride - 1;
+            let p = view.point(x, y, z);
+            nearest = nearest.min(p.base.x.hypot(p.base.y));
+            sum += p.map.coords;
+            points_map.push(p.map);
+        }
+        let n = mask.count();
+        out.colour = colour.map(ColourSamples::name);
+        out.valid_points = valid;
+        out.invalid_points = n - valid;
+        out.pixel = if n == 0 {
+            central_pixel(&out.segment)
+        } else {
+            nearest_on_mask(&mask, sx as f64 / n as f64, sy as f64 / n as f64)
+        };
+        if !points_map.is_empty() {
+            let c = sum / points_map.len() as f64;
+            out.centroid_map = Some([c.x, c.y, c.z]);
+            out.distance_m = Some(nearest);
+            if let Some(g) = ground {
+                out.nearest_ground = nearest_ground(g, &points_map, frame.base_pose);
+            }
+        }
+        out
+    }
+
+    /// xorshift64*: the same frames and masks on every run.
+    struct Rng(u64);
+
+    impl Rng {
+        fn next(&mut self) -> u64 {
+            self.0 ^= self.0 >> 12;
+            self.0 ^= self.0 << 25;
+            self.0 ^= self.0 >> 27;
+            self.0.wrapping_mul(0x2545_F491_4F6C_DD1D)
+        }
+        fn below(&mut self, n: u32) -> u32 {
+            ((self.next() >> 33) % u64::from(n.max(1))) as u32
+        }
+    }
+
+    fn frame(rng: &mut Rng, w: u32, h: u32) -> Frame {
+        let n = (w * h) as usize;
+        let depth = (0..n)
+            .map(|i| match rng.below(40) {
+                0 => f32::NAN,
+                1 => f32::INFINITY,
+                2 => -0.5,
+                3 => 0.0,
+                4 => f32::MIN_POSITIVE / 4.0, // subnormal, still positive
+                _ => 0.4 + (i % 97) as f32 * 0.03 + rng.below(100) as f32 * 0.001,
+            })
+            .collect();
+        Frame {
+            seq: 3,
+            width: w,
+            height: h,
+            rgb: Arc::new((0..n * 3).map(|_| rng.below(256) as u8).collect()),
+            depth_m: Arc::new(depth),
+            camera: Camera {
+                intrinsics: Intrinsics::from_hfov(w, h, 1.1),
+                mount: HeadMount {
+                    height_m: 1.1,
+                    pan_rad: 0.1,
+                    tilt_rad: 0.35,
+                },
+            },
+            base_pose: bumble_geom::Pose2::new(1.5, -2.0, 0.7),
+        }
+    }
+
+    fn masks(rng: &mut Rng, w: u32, h: u32) -> Vec<Mask> {
+        let mut out = vec![Mask::new(w, h)];
+        // every pixel, the last pixel only, a whole last row
+        out.push(Mask::from_box(
+            w,
+            h,
+            PixelBox {
+                x_min: 0,
+                y_min: 0,
+                x_max: w - 1,
+                y_max: h - 1,
+            },
+        ));
+        let mut last = Mask::new(w, h);
+        last.set(w - 1, h - 1, true);
+        out.push(last);
+        out.push(Mask::from_box(
+            w,
+            h,
+            PixelBox {
+                x_min: 0,
+                y_min: h - 1,
+                x_max: w - 1,
+                y_max: h - 1,
+            },
+        ));
+        for _ in 0..40 {
+            let (x0, y0) = (rng.below(w), rng.below(h));
+            let b = PixelBox {
+                x_min: x0,
+                y_min: y0,
+                x_max: (x0 + rng.below(w / 2 + 1)).min(w - 1),
+                y_max: (y0 + rng.below(h / 2 + 1)).min(h - 1),
+            };
+            let mut m = Mask::from_box(w, h, b);
+            // holes and speckle: rows that straddle words, runs of every length
+            for _ in 0..rng.below(2000) {
+                m.set(rng.below(w), rng.below(h), rng.below(3) == 0);
+            }
+            out.push(m);
+        }
+        out
+    }
+
+    fn segment(mask: Mask) -> Segment {
+        Segment {
+            label: "object".into(),
+            score: 0.5,
+            bbox: mask.bbox().unwrap_or(PixelBox {
+                x_min: 0,
+                y_min: 0,
+                x_max: 0,
+                y_max: 0,
+            }),
+            mask: Arc::new(mask),
+            tags: vec!["fragile".into()],
+            text: None,
+        }
+    }
+
+    #[test]
+    fn the_word_walk_gives_what_the_pixel_walk_gave() {
+        let mut rng = Rng(0x5EED_1234_ABCD_0001);
+        let mut compared = 0;
+        for (w, h) in [
+            (640, 480),
+            (100, 37),
+            (63, 65),
+            (1280, 720),
+            (1, 1),
+            (64, 1),
+        ] {
+            let frame = frame(&mut rng, w, h);
+            let view = frame
+                .camera
+                .depth_view(frame.base_pose, &frame.depth_m)
+                .map_err(|e| e.to_string());
+            for mask in masks(&mut rng, w, h) {
+                let fast = one(&view, &frame, segment(mask.clone()), None);
+                let plain = one_plain(&view, &frame, segment(mask), None);
+                assert_eq!(format!("{fast:?}"), format!("{plain:?}"), "{w}x{h}");
+                compared += usize::from(plain.distance_m.is_some());
+            }
+        }
+        assert!(compared > 100, "{compared} segments with a distance");
+    }
+
+    #[test]
+    fn the_counted_median_is_the_sorted_one() {
+        let mut rng = Rng(77);
+        assert_eq!(median(&[]), 0);
+        for len in [1usize, 2, 3, 4, 5, 399, 400, 401] {
+            for spread in [1u32, 7, 256] {
+                let v: Vec<u8> = (0..len)
+                    .map(|_| (rng.below(spread) * 3 % 256) as u8)
+                    .collect();
+                let mut sorted = v.clone();
+                sorted.sort_unstable();
+                assert_eq!(median(&v), sorted[len / 2], "{v:?}");
+            }
+        }
+    }
 }
