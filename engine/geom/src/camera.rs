@@ -190,23 +190,31 @@ pub struct Camera {
     pub mount: HeadMount,
 }
 
-/// A binary pixel mask (bitset), e.g. one segment. It keeps the range of 64-bit words that may
-/// hold set pixels, so walking a segment ([`Mask::iter`], [`Mask::bbox`]) costs its rows, not
-/// the whole image's.
+/// A binary pixel mask (bitset), e.g. one segment. It stores only the range of 64-bit words
+/// that may hold set pixels, so making a segment's mask costs its rows, not the whole image's
+/// (a hundred segments of a 1280×720 frame are not a hundred 115 KB buffers to zero), and so
+/// does walking it ([`Mask::iter`], [`Mask::bbox`]).
 #[derive(Debug, Clone)]
 pub struct Mask {
     width: u32,
     height: u32,
+    /// Words `span.0..span.1` of the row-major bitset (bit `k` of word `i`: pixel `64 i + k`).
     bits: Vec<u64>,
     count: usize,
-    /// Words outside `span.0..span.1` are zero (a superset of the set words; empty: `(0, 0)`).
+    /// The words stored; all others are zero (a superset of the set words; empty: `(0, 0)`).
     span: (usize, usize),
 }
 
 impl PartialEq for Mask {
     fn eq(&self, other: &Mask) -> bool {
-        (self.width, self.height, self.count) == (other.width, other.height, other.count)
-            && self.bits == other.bits
+        if (self.width, self.height, self.count) != (other.width, other.height, other.count) {
+            return false;
+        }
+        let spans = [self.span, other.span];
+        let stored = spans.iter().filter(|(lo, hi)| lo < hi);
+        let lo = stored.clone().map(|s| s.0).min().unwrap_or(0);
+        let hi = stored.map(|s| s.1).max().unwrap_or(0);
+        (lo..hi).all(|wi| self.word(wi) == other.word(wi))
     }
 }
 
@@ -215,9 +223,11 @@ impl Eq for Mask {}
 /// The set pixels of a [`Mask`] as (x, y), row by row ([`Mask::iter`]).
 #[derive(Debug, Clone)]
 pub struct MaskPixels<'a> {
+    /// The mask's stored words; the first is word `first` of the bitset.
     bits: &'a [u64],
+    first: usize,
     width: usize,
-    /// The next word to load, and one past the last.
+    /// The next stored word to load, and one past the last.
     next_word: usize,
     end_word: usize,
     /// The loaded word's remaining bits and the pixel index of its bit 0.
@@ -238,7 +248,7 @@ impl Iterator for MaskPixels<'_> {
                 return None;
             }
             self.word = self.bits[self.next_word];
-            self.base = self.next_word * 64;
+            self.base = (self.first + self.next_word) * 64;
             self.next_word += 1;
         }
         let i = self.base + self.word.trailing_zeros() as usize;
@@ -268,24 +278,58 @@ pub struct PixelBox {
 impl Mask {
     /// An empty mask.
     pub fn new(width: u32, height: u32) -> Self {
-        let n = width as usize * height as usize;
         Mask {
             width,
             height,
-            bits: vec![0; n.div_ceil(64)],
+            bits: Vec::new(),
             count: 0,
             span: (0, 0),
         }
     }
 
-    /// Widens the span of words that may hold set pixels to cover words `lo..hi`.
+    /// Word `wi` of the bitset (zero when not stored).
+    #[inline]
+    fn word(&self, wi: usize) -> u64 {
+        if wi >= self.span.0 && wi < self.span.1 {
+            self.bits[wi - self.span.0]
+        } else {
+            0
+        }
+    }
+
+    /// Widens the stored words to cover words `lo..hi` (the new ones zero). Growing towards
+    /// the start takes at least as many words again as are stored, so a mask set from the
+    /// bottom up is not copied once per word.
     #[inline]
     fn cover(&mut self, lo: usize, hi: usize) {
-        self.span = if self.span.0 == self.span.1 {
-            (lo, hi)
-        } else {
-            (self.span.0.min(lo), self.span.1.max(hi))
-        };
+        let (a, b) = self.span;
+        if a == b {
+            self.bits.clear();
+            self.bits.resize(hi - lo, 0);
+            self.span = (lo, hi);
+            return;
+        }
+        if lo < a {
+            let new_a = lo.min(a.saturating_sub(b - a));
+            self.bits.splice(0..0, std::iter::repeat_n(0, a - new_a));
+            self.span.0 = new_a;
+        }
+        if hi > self.span.1 {
+            self.bits.resize(hi - self.span.0, 0);
+            self.span.1 = hi;
+        }
+    }
+
+    /// Sets the pixel at row-major index `i` (inside the image).
+    #[inline]
+    fn set_index(&mut self, i: usize) {
+        let wi = i >> 6;
+        self.cover(wi, wi + 1);
+        let word = &mut self.bits[wi - self.span.0];
+        if (*word >> (i & 63)) & 1 == 0 {
+            *word |= 1 << (i & 63);
+            self.count += 1;
+        }
     }
 
     /// A mask from row-major booleans; fails when `values.len() != width * height`.
@@ -298,9 +342,7 @@ impl Mask {
         }
         let mut m = Mask::new(width, height);
         for (i, _) in values.iter().enumerate().filter(|(_, v)| **v) {
-            m.bits[i >> 6] |= 1 << (i & 63);
-            m.count += 1;
-            m.cover(i >> 6, (i >> 6) + 1);
+            m.set_index(i);
         }
         Ok(m)
     }
@@ -341,7 +383,7 @@ impl Mask {
             return false;
         }
         let i = y as usize * self.width as usize + x as usize;
-        (self.bits[i >> 6] >> (i & 63)) & 1 == 1
+        (self.word(i >> 6) >> (i & 63)) & 1 == 1
     }
 
     /// Sets or clears (x, y); ignored outside the image.
@@ -350,13 +392,11 @@ impl Mask {
             return;
         }
         let i = y as usize * self.width as usize + x as usize;
-        let was = (self.bits[i >> 6] >> (i & 63)) & 1 == 1;
+        let was = (self.word(i >> 6) >> (i & 63)) & 1 == 1;
         if value && !was {
-            self.bits[i >> 6] |= 1 << (i & 63);
-            self.count += 1;
-            self.cover(i >> 6, (i >> 6) + 1);
+            self.set_index(i);
         } else if !value && was {
-            self.bits[i >> 6] &= !(1 << (i & 63));
+            self.bits[(i >> 6) - self.span.0] &= !(1 << (i & 63));
             self.count -= 1;
         }
     }
@@ -369,9 +409,10 @@ impl Mask {
         let y = (lo * 64).checked_div(width).unwrap_or(0);
         MaskPixels {
             bits: &self.bits,
+            first: lo,
             width,
-            next_word: lo,
-            end_word: hi,
+            next_word: 0,
+            end_word: hi - lo,
             word: 0,
             base: 0,
             y,
@@ -382,8 +423,7 @@ impl Mask {
     /// The words that may hold set pixels and the index of the first: bit `k` of word `i` is the
     /// pixel at row-major index `64 * i + k` (the words [`Mask::iter`] walks, in its order).
     pub fn words(&self) -> (usize, &[u64]) {
-        let (lo, hi) = self.span;
-        (lo, &self.bits[lo..hi])
+        (self.span.0, &self.bits)
     }
 
     /// Sets the `len` pixels from row-major index `start` on (a run of a run-length mask), a
@@ -404,7 +444,7 @@ impl Mask {
             } else {
                 ((1u64 << take) - 1) << bit
             };
-            let word = &mut self.bits[i >> 6];
+            let word = &mut self.bits[(i >> 6) - self.span.0];
             self.count += (ones & !*word).count_ones() as usize;
             *word |= ones;
             i += take;
@@ -470,9 +510,9 @@ impl Mask {
         if w == 0 {
             return;
         }
-        for wi in self.span.0..self.span.1 {
-            let mut word = self.bits[wi];
-            let base = wi * 64;
+        for (k, &stored) in self.bits.iter().enumerate() {
+            let mut word = stored;
+            let base = (self.span.0 + k) * 64;
             while word != 0 {
                 let first = base + word.trailing_zeros() as usize;
                 let y = first / w;

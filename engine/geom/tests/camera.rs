@@ -236,6 +236,85 @@ fn mask_walks_only_its_rows_and_agrees_with_a_full_scan() {
 }
 
 #[test]
+fn a_mask_stores_only_its_rows_and_agrees_with_a_plain_bitmap() {
+    // a mask made by any mix of operations, in any order (bottom-up grows the stored words at
+    // the front), holds exactly the pixels a plain array of booleans does, and masks with the
+    // same pixels are equal however their words were stored
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+    for case in 0..80 {
+        let (w, h) = [(97u32, 61u32), (5, 40), (200, 9), (640, 48), (1, 1)][case % 5];
+        let n = (w * h) as usize;
+        let mut m = Mask::new(w, h);
+        let mut plain = vec![false; n];
+        for _ in 0..rng.random_range(0..40) {
+            match rng.random_range(0..4) {
+                0 => {
+                    let start = rng.random_range(0..n + 10);
+                    let len = rng.random_range(0..200);
+                    m.fill_run(start, len);
+                    for p in plain.iter_mut().take((start + len).min(n)).skip(start) {
+                        *p = true;
+                    }
+                }
+                1 => {
+                    // a column from the bottom up
+                    let x = rng.random_range(0..w);
+                    for y in (0..h).rev().step_by(rng.random_range(1..4)) {
+                        m.set(x, y, true);
+                        plain[(y * w + x) as usize] = true;
+                    }
+                }
+                _ => {
+                    let (x, y) = (rng.random_range(0..w + 2), rng.random_range(0..h + 2));
+                    let v = rng.random_bool(0.6);
+                    m.set(x, y, v);
+                    if x < w && y < h {
+                        plain[(y * w + x) as usize] = v;
+                    }
+                }
+            }
+        }
+        for y in 0..h + 2 {
+            for x in 0..w + 2 {
+                let want = x < w && y < h && plain[(y * w + x) as usize];
+                assert_eq!(m.get(x, y), want, "case {case} ({x}, {y})");
+            }
+        }
+        assert_eq!(
+            m.count(),
+            plain.iter().filter(|&&p| p).count(),
+            "case {case}"
+        );
+        let (first, words) = m.words();
+        let mut from_words = vec![false; n];
+        for (k, &word) in words.iter().enumerate() {
+            for bit in 0..64 {
+                if (word >> bit) & 1 == 1 {
+                    from_words[(first + k) * 64 + bit] = true;
+                }
+            }
+        }
+        assert_eq!(from_words, plain, "case {case}: the stored words");
+        let walked: Vec<(u32, u32)> = m.iter().collect();
+        let want: Vec<(u32, u32)> = (0..n as u32)
+            .filter(|&i| plain[i as usize])
+            .map(|i| (i % w, i / w))
+            .collect();
+        assert_eq!(walked, want, "case {case}");
+        // the same pixels set top-down (other stored words): equal; one pixel more: not
+        let mut again = Mask::new(w, h);
+        for &(x, y) in &want {
+            again.set(x, y, true);
+        }
+        assert_eq!(again, m, "case {case}");
+        if let Some(i) = plain.iter().position(|&p| !p) {
+            again.set(i as u32 % w, i as u32 / w, true);
+            assert_ne!(again, m, "case {case}");
+        }
+    }
+}
+
+#[test]
 fn approach_pose_is_free_near_the_object_and_faces_it() {
     let mut g = OccupancyGrid::filled(60, 60, 0.05, Pose2::default(), FREE).expect("g");
     // a wall along x = 2.0 m
