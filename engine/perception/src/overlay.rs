@@ -429,9 +429,16 @@ fn inflate(r: MarkRect, by: u32) -> MarkRect {
     }
 }
 
-/// Pixels no label may cover (printed text), with O(1) rectangle queries: a summed-area table.
+/// Pixels no label may cover (printed text), with O(1) rectangle queries: a summed-area table
+/// over the text's bounding box (clipped to the image), so building it costs the text's area,
+/// not the image's.
 struct KeepClear {
+    /// The table's first column and row in the image, and its size in pixels.
+    x0: usize,
+    y0: usize,
     w: usize,
+    h: usize,
+    /// `(w + 1) * (h + 1)` prefix sums.
     sat: Vec<u32>,
 }
 
@@ -440,26 +447,42 @@ const TEXT_MARGIN_PX: u32 = 2;
 
 impl KeepClear {
     fn new(mask: Option<&Mask>, dims: (u32, u32)) -> Option<KeepClear> {
+        let b = mask?.bbox()?;
         let mask = mask?;
-        let (w, h) = (dims.0 as usize, dims.1 as usize);
+        let (x0, y0) = (b.x_min as usize, b.y_min as usize);
+        let x1 = (b.x_max as usize + 1).min(dims.0 as usize);
+        let y1 = (b.y_max as usize + 1).min(dims.1 as usize);
+        if x0 >= x1 || y0 >= y1 {
+            return None;
+        }
+        let (w, h) = (x1 - x0, y1 - y0);
         let mut sat = vec![0u32; (w + 1) * (h + 1)];
         for y in 0..h {
             let mut row = 0u32;
             for x in 0..w {
-                row += u32::from(mask.get(x as u32, y as u32));
+                row += u32::from(mask.get((x0 + x) as u32, (y0 + y) as u32));
                 sat[(y + 1) * (w + 1) + x + 1] = sat[y * (w + 1) + x + 1] + row;
             }
         }
-        (sat[(w + 1) * (h + 1) - 1] > 0).then_some(KeepClear { w, sat })
+        (sat[(w + 1) * (h + 1) - 1] > 0).then_some(KeepClear { x0, y0, w, h, sat })
     }
 
     /// Whether any kept-clear pixel lies in `r` grown by the margin.
     fn hits(&self, r: &MarkRect) -> bool {
-        let h = self.sat.len() / (self.w + 1) - 1;
-        let x0 = r.x_px.saturating_sub(TEXT_MARGIN_PX) as usize;
-        let y0 = r.y_px.saturating_sub(TEXT_MARGIN_PX) as usize;
-        let x1 = ((r.right_px() + TEXT_MARGIN_PX) as usize).min(self.w);
-        let y1 = ((r.bottom_px() + TEXT_MARGIN_PX) as usize).min(h);
+        // the grown rectangle in table coordinates, clipped to the table (no text outside it)
+        let clip = |v: usize, origin: usize, len: usize| v.saturating_sub(origin).min(len);
+        let x0 = clip(
+            r.x_px.saturating_sub(TEXT_MARGIN_PX) as usize,
+            self.x0,
+            self.w,
+        );
+        let y0 = clip(
+            r.y_px.saturating_sub(TEXT_MARGIN_PX) as usize,
+            self.y0,
+            self.h,
+        );
+        let x1 = clip((r.right_px() + TEXT_MARGIN_PX) as usize, self.x0, self.w);
+        let y1 = clip((r.bottom_px() + TEXT_MARGIN_PX) as usize, self.y0, self.h);
         if x0 >= x1 || y0 >= y1 {
             return false;
         }
@@ -625,16 +648,19 @@ impl Blocked {
         ) else {
             return;
         };
+        // every position painted is closed (bit is not 0); it was open if its byte was 0, and
+        // open to the crowded search if it had no NEAR_SMALL
+        let (mut closed, mut closed_crowded) = (0usize, 0usize);
         for y in y0..=y1 {
-            let row = &mut self.cells[y * self.nx + x0..=y * self.nx + x1];
-            let open = row.iter().filter(|&&c| c == 0).count();
-            let open_crowded = row.iter().filter(|&&c| c & NEAR_SMALL == 0).count();
-            for c in row.iter_mut() {
+            for c in &mut self.cells[y * self.nx + x0..=y * self.nx + x1] {
+                closed += usize::from(*c == 0);
+                closed_crowded += usize::from(*c & NEAR_SMALL == 0);
                 *c |= bit;
             }
-            self.open -= open - row.iter().filter(|&&c| c == 0).count();
-            self.open_crowded -=
-                open_crowded - row.iter().filter(|&&c| c & NEAR_SMALL == 0).count();
+        }
+        self.open -= closed;
+        if bit & NEAR_SMALL != 0 {
+            self.open_crowded -= closed_crowded;
         }
     }
 
@@ -1555,6 +1581,44 @@ mod tests {
             compared > 1000 && forced > 100,
             "{compared} marks, {forced} forced"
         );
+    }
+
+    #[test]
+    fn the_text_table_finds_exactly_the_text_pixels_a_scan_finds() {
+        let mut rng = Rng(99);
+        for case in 0..30u32 {
+            let dims = (90 + case % 7, 60 + case % 5);
+            // masks of the image's size, and some of another size (pixels outside the image)
+            let (mw, mh) = if case % 4 == 0 {
+                (dims.0 + 20, dims.1 - 10)
+            } else {
+                dims
+            };
+            let mut text = Mask::new(mw, mh);
+            for _ in 0..rng.below(30) {
+                text.set(rng.below(mw), rng.below(mh), true);
+            }
+            let table = KeepClear::new(Some(&text), dims);
+            let scan = |r: &MarkRect| {
+                let m = TEXT_MARGIN_PX;
+                let (x0, y0) = (r.x_px.saturating_sub(m), r.y_px.saturating_sub(m));
+                let x1 = (r.right_px() + m).min(dims.0);
+                let y1 = (r.bottom_px() + m).min(dims.1);
+                (y0..y1).any(|y| (x0..x1).any(|x| text.get(x, y)))
+            };
+            let in_image = (0..dims.1).any(|y| (0..dims.0).any(|x| text.get(x, y)));
+            assert_eq!(table.is_some(), in_image, "case {case}");
+            for _ in 0..300 {
+                let r = MarkRect {
+                    x_px: rng.below(dims.0 + 5),
+                    y_px: rng.below(dims.1 + 5),
+                    width_px: 1 + rng.below(30),
+                    height_px: 1 + rng.below(20),
+                };
+                let hit = table.as_ref().is_some_and(|t| t.hits(&r));
+                assert_eq!(hit, scan(&r), "case {case} {r:?}");
+            }
+        }
     }
 
     #[test]
