@@ -14,6 +14,7 @@ use bumble_geom::nalgebra::{Point2, Point3};
 use bumble_geom::{Footprint, Pose2};
 use bumble_perception::{ArrowStyle, draw_arrow};
 use serde_json::json;
+use std::sync::Arc;
 
 /// The arrow origin, as fractions of the image size.
 pub const ORIGIN_FRAC: (f32, f32) = (0.5, 0.78);
@@ -109,7 +110,7 @@ pub fn generate(param: &Parameter, ctx: &mut GenContext<'_>) -> Result<Generated
     guard.restore(&mut image);
     Ok(Generated {
         candidates,
-        image,
+        image: Arc::new(image),
         free_text: false,
     })
 }

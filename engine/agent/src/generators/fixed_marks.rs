@@ -4,6 +4,7 @@ use super::{Binding, Candidate, GenContext, Generated};
 use bumble_bundle::model::Parameter;
 use bumble_perception::fixed_mark;
 use serde_json::json;
+use std::sync::Arc;
 
 /// Runs the generator.
 pub fn generate(param: &Parameter, ctx: &mut GenContext<'_>) -> Result<Generated, String> {
@@ -32,7 +33,7 @@ pub fn generate(param: &Parameter, ctx: &mut GenContext<'_>) -> Result<Generated
     guard.restore(&mut image);
     Ok(Generated {
         candidates,
-        image,
+        image: Arc::new(image),
         free_text: false,
     })
 }

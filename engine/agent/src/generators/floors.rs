@@ -2,6 +2,7 @@
 
 use super::{Binding, Candidate, GenContext, Generated};
 use serde_json::json;
+use std::sync::Arc;
 
 /// Runs the generator.
 pub fn generate(ctx: &mut GenContext<'_>) -> Result<Generated, String> {
@@ -32,7 +33,7 @@ pub fn generate(ctx: &mut GenContext<'_>) -> Result<Generated, String> {
     }
     Ok(Generated {
         candidates,
-        image: ctx.image.clone(),
+        image: Arc::new(ctx.image.clone()),
         free_text: false,
     })
 }

@@ -63,10 +63,9 @@ pub fn generate(ctx: &mut GenContext<'_>) -> Result<Generated, String> {
             .collect();
         tile_grid(&tiles, TILE_COLUMNS, TILE_SIZE_PX)
     });
-    let image = RgbImage::clone(&grid);
     Ok(Generated {
         candidates,
-        image,
+        image: grid,
         free_text: false,
     })
 }

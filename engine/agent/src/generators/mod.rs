@@ -19,6 +19,7 @@ use bumble_world::BuildingWorld;
 use image::RgbImage;
 use serde_json::Value;
 use std::collections::BTreeMap;
+use std::sync::Arc;
 
 /// What choosing a candidate means to the executor.
 #[derive(Debug, Clone)]
@@ -121,8 +122,9 @@ impl Candidate {
 pub struct Generated {
     /// The candidates, in id order.
     pub candidates: Vec<Candidate>,
-    /// The annotated image (marks, arrows, tiles).
-    pub image: RgbImage,
+    /// The annotated image (marks, arrows, tiles); shared, so an image drawn once a step (a
+    /// query's marks) is handed on without a copy.
+    pub image: Arc<RgbImage>,
     /// True when the answer is a free-text description instead of an id (no Set-of-Mark:
     /// [`resolve_free_text`] turns it into a candidate).
     pub free_text: bool,
@@ -138,7 +140,7 @@ pub struct StepCache {
     pub text_mask: Option<Option<std::sync::Arc<bumble_geom::Mask>>>,
     /// The camera image with a query's marks drawn, by query: a `segments` parameter asking
     /// the query stage 1 drew shows that same image, not drawn again.
-    pub marked: BTreeMap<String, RgbImage>,
+    pub marked: BTreeMap<String, Arc<RgbImage>>,
 }
 
 /// Generator state that lives for the whole trial. Empty today: the landmark tile grids, the

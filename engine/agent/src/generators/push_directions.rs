@@ -9,6 +9,7 @@ use bumble_bundle::model::Parameter;
 use bumble_geom::nalgebra::Point3;
 use bumble_perception::{ArrowStyle, draw_arrow};
 use serde_json::json;
+use std::sync::Arc;
 
 /// Runs the generator.
 pub fn generate(param: &Parameter, ctx: &mut GenContext<'_>) -> Result<Generated, String> {
@@ -103,7 +104,7 @@ pub fn generate(param: &Parameter, ctx: &mut GenContext<'_>) -> Result<Generated
     guard.restore(&mut image);
     Ok(Generated {
         candidates,
-        image,
+        image: Arc::new(image),
         free_text: false,
     })
 }

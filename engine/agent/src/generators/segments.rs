@@ -272,7 +272,7 @@ pub fn generate(param: &Parameter, ctx: &mut GenContext<'_>) -> Result<Generated
         // The VLM names the object in words; perception is queried with them afterwards.
         return Ok(Generated {
             candidates: Vec::new(),
-            image: ctx.image.clone(),
+            image: Arc::new(ctx.image.clone()),
             free_text: true,
         });
     }
@@ -300,6 +300,7 @@ pub fn generate(param: &Parameter, ctx: &mut GenContext<'_>) -> Result<Generated
         None => {
             let mut image = raw.clone();
             draw_marks(&mut image, perceived, &query, text.as_deref());
+            let image = Arc::new(image);
             ctx.step.marked.insert(query, image.clone());
             image
         }

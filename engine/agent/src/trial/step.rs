@@ -278,7 +278,10 @@ impl<'a> Loop<'a> {
         }
         let view = self.encode(&marked, &format!("{}/skill_selection", step_dir(step)))?;
         if flags.set_of_marks {
-            scene.cache.marked.insert(STAGE1_QUERY.to_string(), marked);
+            scene
+                .cache
+                .marked
+                .insert(STAGE1_QUERY.to_string(), std::sync::Arc::new(marked));
         }
         let scene: &Scene = scene;
         let perceived = scene.stage1();
