@@ -717,13 +717,22 @@ impl DepthView<'_> {
     /// pixel `64 * word + k`; pixels past the image have none): [`DepthView::depth_at`]'s test,
     /// 64 pixels at a time.
     pub fn valid_word(&self, word: usize) -> u64 {
+        // positive and finite (subnormals too) are exactly the bit patterns 1 ..= 0x7f7f_ffff:
+        // one integer compare per pixel, which the compiler turns into vector code
+        let valid = |z: &f32| u64::from(z.to_bits().wrapping_sub(1) < 0x7f7f_ffff);
         let start = word.saturating_mul(64);
         let Some(rest) = self.depth_m.get(start..) else {
             return 0;
         };
-        rest.iter().take(64).enumerate().fold(0u64, |bits, (k, z)| {
-            bits | (u64::from(z.is_finite() && *z > 0.0) << k)
-        })
+        if let Some(full) = rest.first_chunk::<64>() {
+            return full
+                .iter()
+                .enumerate()
+                .fold(0u64, |bits, (k, z)| bits | (valid(z) << k));
+        }
+        rest.iter()
+            .enumerate()
+            .fold(0u64, |bits, (k, z)| bits | (valid(z) << k))
     }
 
     /// The point at pixel (x, y) (its centre) with depth `z_m`, in every frame.

@@ -586,6 +586,11 @@ mod tests {
                 2 => -0.5,
                 3 => 0.0,
                 4 => f32::MIN_POSITIVE / 4.0, // subnormal, still positive
+                5 => -0.0,
+                6 => -f32::NAN,
+                7 => f32::NEG_INFINITY,
+                8 => f32::MAX,
+                9 => f32::from_bits(1), // the smallest positive
                 _ => 0.4 + (i % 97) as f32 * 0.03 + rng.below(100) as f32 * 0.001,
             })
             .collect();
