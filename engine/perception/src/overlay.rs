@@ -622,18 +622,26 @@ impl Blocked {
             open: nx * ny,
             open_crowded: nx * ny,
         };
+        // painted uncounted, then counted once
         for r in &avoid.rects {
-            b.paint(r, NEAR_SMALL);
+            b.fill(r, NEAR_SMALL, false);
         }
         for r in &placed.rects {
-            b.paint(r, NEAR_PLACED);
+            b.fill(r, NEAR_PLACED, false);
         }
+        b.open = b.cells.iter().filter(|&&c| c == 0).count();
+        b.open_crowded = b.cells.iter().filter(|&&c| c & NEAR_SMALL == 0).count();
         Some(b)
     }
 
     /// Marks the positions where a label would share a pixel with `o` (a label at `x` meets
-    /// `o` when `x < o.right` and `o.x < x + width`, and likewise down).
+    /// `o` when `x < o.right` and `o.x < x + width`, and likewise down), keeping the counts.
     fn paint(&mut self, o: &MarkRect, bit: u8) {
+        self.fill(o, bit, true);
+    }
+
+    /// [`Blocked::paint`]; the counts are kept only when `count`.
+    fn fill(&mut self, o: &MarkRect, bit: u8, count: bool) {
         if o.width_px == 0 || o.height_px == 0 {
             return; // an empty rectangle meets nothing (as in `Rects`)
         }
@@ -648,19 +656,19 @@ impl Blocked {
         ) else {
             return;
         };
-        // every position painted is closed (bit is not 0); it was open if its byte was 0, and
+        // every position painted is closed (bit is not 0): it was open if its byte was 0, and
         // open to the crowded search if it had no NEAR_SMALL
-        let (mut closed, mut closed_crowded) = (0usize, 0usize);
         for y in y0..=y1 {
-            for c in &mut self.cells[y * self.nx + x0..=y * self.nx + x1] {
-                closed += usize::from(*c == 0);
-                closed_crowded += usize::from(*c & NEAR_SMALL == 0);
+            let row = &mut self.cells[y * self.nx + x0..=y * self.nx + x1];
+            if count {
+                self.open -= row.iter().filter(|&&c| c == 0).count();
+                if bit & NEAR_SMALL != 0 {
+                    self.open_crowded -= row.iter().filter(|&&c| c & NEAR_SMALL == 0).count();
+                }
+            }
+            for c in row.iter_mut() {
                 *c |= bit;
             }
-        }
-        self.open -= closed;
-        if bit & NEAR_SMALL != 0 {
-            self.open_crowded -= closed_crowded;
         }
     }
 
