@@ -672,6 +672,43 @@ impl Blocked {
         }
     }
 
+    /// [`raster_search`] read from the map: the same positions in the same order (every second
+    /// one, nearest the anchor wins, the first in raster order among equals), one byte each.
+    fn raster(
+        &self,
+        anchor: (u32, u32),
+        crowded: bool,
+        text: Option<&KeepClear>,
+    ) -> Option<MarkRect> {
+        let (sw, sh) = self.size;
+        let near = if crowded { NEAR_SMALL } else { u8::MAX };
+        let mut best: Option<(u64, MarkRect)> = None;
+        for y in (0..self.ny).step_by(2) {
+            let row = &self.cells[y * self.nx..(y + 1) * self.nx];
+            for x in (0..self.nx).step_by(2) {
+                if row[x] & near != 0 {
+                    continue;
+                }
+                let r = MarkRect {
+                    x_px: x as u32,
+                    y_px: y as u32,
+                    width_px: sw,
+                    height_px: sh,
+                };
+                if text.is_some_and(|t| t.hits(&r)) {
+                    continue;
+                }
+                let dx = i64::from(r.x_px + sw / 2) - i64::from(anchor.0);
+                let dy = i64::from(r.y_px + sh / 2) - i64::from(anchor.1);
+                let d = (dx * dx + dy * dy) as u64;
+                if best.is_none_or(|(bd, _)| d < bd) {
+                    best = Some((d, r));
+                }
+            }
+        }
+        best.map(|(_, r)| r)
+    }
+
     /// [`Clear::free`] for `r` (labels placed count unless `crowded`); None when `r` is not a
     /// position of this map (another size, or not inside the image).
     fn free(&self, r: &MarkRect, crowded: bool, text: Option<&KeepClear>) -> Option<bool> {
@@ -818,12 +855,6 @@ impl Placer<'_> {
             avoid: self.avoid,
             text: self.text,
         };
-        // no room anywhere: overlap another label rather than printed text or a small face
-        let crowded = Clear {
-            placed: None,
-            avoid: self.avoid,
-            text: self.text,
-        };
         if !self.fast {
             return self.plain(anchor, small_box, size, placed);
         }
@@ -850,8 +881,6 @@ impl Placer<'_> {
         let map = self.maps.iter().find(|m| m.size == size)?;
         let text = self.text;
         let free = |r: &MarkRect| map.free(r, false, text).unwrap_or_else(|| clear.free(r));
-        let free_crowded =
-            |r: &MarkRect| map.free(r, true, text).unwrap_or_else(|| crowded.free(r));
         let found = if map.open == 0 {
             None
         } else {
@@ -871,11 +900,11 @@ impl Placer<'_> {
                     Search::Nowhere | Search::GaveUp => None,
                 }
             };
-            ring.or_else(|| raster_search(anchor, size, dims, &free))
+            ring.or_else(|| map.raster(anchor, false, text))
         };
         found.map(|r| (r, false)).or_else(|| {
             (map.open_crowded > 0)
-                .then(|| raster_search(anchor, size, dims, &free_crowded))
+                .then(|| map.raster(anchor, true, text))
                 .flatten()
                 .map(|r| (r, true))
         })
@@ -896,6 +925,7 @@ impl Placer<'_> {
             avoid: self.avoid,
             text: self.text,
         };
+        // no room anywhere: overlap another label rather than printed text or a small face
         let crowded = Clear {
             placed: None,
             ..clear
