@@ -212,8 +212,8 @@ struct Loop<'a> {
 
 /// One image encoded this step.
 struct StepImage {
-    /// The pixels given to encode.
-    source: RgbImage,
+    /// The pixels given to encode (shared with the caller: not a copy).
+    source: Arc<RgbImage>,
     /// The pixels encoded, when they were downscaled from `source`.
     fitted: Option<RgbImage>,
     /// The encoded image.
@@ -519,13 +519,13 @@ impl<'a> Loop<'a> {
 
     /// An image as it is sent: fitted to `vlm.image_max_side_px`, encoded once in the sent
     /// format, and those same bytes written to the trace.
-    fn encode(&mut self, img: &RgbImage, rel_stem: &str) -> Result<ImagePart, Fatal> {
+    fn encode(&mut self, img: &Arc<RgbImage>, rel_stem: &str) -> Result<ImagePart, Fatal> {
         let max_side_px = self.spec.settings.vlm.image_max_side_px;
         self.encode_once(img, max_side_px, rel_stem)
     }
 
     /// An image encoded at its own size, written to the trace.
-    fn encode_as_is(&mut self, img: &RgbImage, rel_stem: &str) -> Result<ImagePart, Fatal> {
+    fn encode_as_is(&mut self, img: &Arc<RgbImage>, rel_stem: &str) -> Result<ImagePart, Fatal> {
         self.encode_once(img, 0, rel_stem)
     }
 
@@ -536,7 +536,7 @@ impl<'a> Loop<'a> {
     /// copied from.
     fn encode_once(
         &mut self,
-        img: &RgbImage,
+        img: &Arc<RgbImage>,
         max_side_px: u32,
         rel_stem: &str,
     ) -> Result<ImagePart, Fatal> {
@@ -545,8 +545,9 @@ impl<'a> Loop<'a> {
         let size = images::fitted_size(w, h, max_side_px);
         let known = self.step_images.iter().find(|si| {
             (si.part.width_px, si.part.height_px) == size
-                && si.source.dimensions() == img.dimensions()
-                && si.source.as_raw() == img.as_raw()
+                && (Arc::ptr_eq(&si.source, img)
+                    || (si.source.dimensions() == img.dimensions()
+                        && si.source.as_raw() == img.as_raw()))
         });
         let part = match known {
             Some(si) => ImagePart {
@@ -560,7 +561,7 @@ impl<'a> Loop<'a> {
                     .iter()
                     .filter_map(|si| {
                         let layout = si.layout.as_ref()?;
-                        let pixels = si.fitted.as_ref().unwrap_or(&si.source);
+                        let pixels = si.fitted.as_ref().unwrap_or(si.source.as_ref());
                         (pixels.dimensions() == size).then(|| jpeg::Base {
                             pixels,
                             bytes: si.part.data.as_slice(),
@@ -576,7 +577,7 @@ impl<'a> Loop<'a> {
                     Cow::Borrowed(_) => None,
                 };
                 self.step_images.push(StepImage {
-                    source: img.clone(),
+                    source: Arc::clone(img),
                     fitted,
                     part: part.clone(),
                     layout,

@@ -28,6 +28,7 @@ use bumble_perception::Perceived;
 use image::RgbImage;
 use serde_json::{Value, json};
 use std::collections::BTreeMap;
+use std::sync::Arc;
 use std::time::Instant;
 
 /// Observe's output: what the robot saw at this step.
@@ -36,8 +37,9 @@ pub(super) struct Seen {
     pub step: u32,
     /// The backend's observation (frame, robot state).
     pub obs: Observation,
-    /// The frame's RGB image (the base of every annotated image of the step).
-    pub raw: RgbImage,
+    /// The frame's RGB image (the base of every annotated image of the step), shared with the
+    /// step's encoded images.
+    pub raw: Arc<RgbImage>,
 }
 
 /// Perceive's output: the stage-1 segments (cached for generators that ask the same query),
@@ -186,7 +188,7 @@ impl<'a> Loop<'a> {
             .backend
             .observe()
             .map_err(|e| Fatal::new(e.to_string()))?;
-        let raw = images::frame_image(&obs.frame).map_err(Fatal::new)?;
+        let raw = Arc::new(images::frame_image(&obs.frame).map_err(Fatal::new)?);
         self.step_images.clear();
         // the frame as captured (full size: it is never sent, the trace keeps what was seen)
         let raw_part = self.encode_as_is(&raw, &format!("{}/observe", step_dir(step)))?;
@@ -271,17 +273,17 @@ impl<'a> Loop<'a> {
     ) -> Result<(ImagePart, Result<Selected<'a>, Stop>), Fatal> {
         let step = seen.step;
         let flags = self.spec.settings.flags;
-        let mut marked = seen.raw.clone();
-        if flags.set_of_marks {
+        let marked = if flags.set_of_marks {
+            let mut marked = RgbImage::clone(&seen.raw);
             let text = scene.cache.text_mask.clone().flatten();
             segments::draw_marks(&mut marked, scene.stage1(), STAGE1_QUERY, text.as_deref());
-        }
+            Arc::new(marked)
+        } else {
+            seen.raw.clone()
+        };
         let view = self.encode(&marked, &format!("{}/skill_selection", step_dir(step)))?;
         if flags.set_of_marks {
-            scene
-                .cache
-                .marked
-                .insert(STAGE1_QUERY.to_string(), std::sync::Arc::new(marked));
+            scene.cache.marked.insert(STAGE1_QUERY.to_string(), marked);
         }
         let scene: &Scene = scene;
         let perceived = scene.stage1();
