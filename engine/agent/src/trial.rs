@@ -556,7 +556,7 @@ impl<'a> Loop<'a> {
             },
             None => {
                 let fitted = images::fit(img, max_side_px).map_err(Fatal::new)?;
-                let base = self
+                let mut bases: Vec<jpeg::Base<'_>> = self
                     .step_images
                     .iter()
                     .filter_map(|si| {
@@ -568,7 +568,16 @@ impl<'a> Loop<'a> {
                             layout,
                         })
                     })
-                    .max_by_key(|b| jpeg::shared_bands(&fitted, b));
+                    .collect();
+                // scored only when there is a choice: the encode compares the bands itself
+                let base = if bases.len() > 1 {
+                    bases
+                        .iter()
+                        .copied()
+                        .max_by_key(|b| jpeg::shared_bands(&fitted, b))
+                } else {
+                    bases.pop()
+                };
                 let (part, layout) =
                     images::encode_reusing(&fitted, self.encoding, Some(rel.clone()), base)
                         .map_err(Fatal::new)?;
