@@ -122,10 +122,18 @@ pub fn fitted_size(w: u32, h: u32, max_side_px: u32) -> (u32, u32) {
 
 /// `img` at the size it is sent ([`fitted_size`]): borrowed when it already fits, otherwise
 /// downscaled with a triangle (area-weighted linear) filter — the filter the providers used —
-/// by `fast_image_resize` (fixed-point, SIMD: AVX2 / SSE4.1 / NEON chosen at run time; about a
-/// millisecond at 1280×720, where a scalar pass took several and the `image` crate's float
-/// resize tens).
+/// by `fast_image_resize` (fixed-point, SIMD: AVX2 / SSE4.1 / NEON chosen at run time), the
+/// output's rows cut into [`encode_threads`] parts resized in parallel (each part is the
+/// source cropped to its rows, and the filter still reads past the crop: the same bytes as
+/// one resize, tested).
 pub fn fit(img: &RgbImage, max_side_px: u32) -> Result<Cow<'_, RgbImage>, String> {
+    fit_on(img, max_side_px, encode_threads())
+}
+
+/// Output rows below which a resize is not worth a second thread.
+const MIN_ROWS_PER_RESIZE_PART: u32 = 128;
+
+fn fit_on(img: &RgbImage, max_side_px: u32, threads: usize) -> Result<Cow<'_, RgbImage>, String> {
     let (w, h) = img.dimensions();
     let (nw, nh) = fitted_size(w, h, max_side_px);
     if (nw, nh) == (w, h) {
@@ -136,13 +144,56 @@ pub fn fit(img: &RgbImage, max_side_px: u32) -> Result<Cow<'_, RgbImage>, String
     let src = fir::images::TypedImageRef::<fir::pixels::U8x3>::from_buffer(w, h, img.as_raw())
         .map_err(|e| cannot(&e))?;
     let mut out = vec![0u8; nw as usize * nh as usize * 3];
-    let mut dst = fir::images::TypedImage::<fir::pixels::U8x3>::from_buffer(nw, nh, &mut out)
-        .map_err(|e| cannot(&e))?;
-    let triangle = fir::ResizeOptions::new()
-        .resize_alg(fir::ResizeAlg::Convolution(fir::FilterType::Bilinear));
-    fir::Resizer::new()
-        .resize_typed(&src, &mut dst, &triangle)
-        .map_err(|e| cannot(&e))?;
+    let parts = (threads as u32).clamp(1, (nh / MIN_ROWS_PER_RESIZE_PART).max(1));
+    let rows_per_part = nh.div_ceil(parts);
+    let row_bytes = nw as usize * 3;
+    let resize_part = |first_row: u32, buf: &mut [u8]| -> Result<(), String> {
+        let rows = (buf.len() / row_bytes) as u32;
+        let mut dst = fir::images::TypedImage::<fir::pixels::U8x3>::from_buffer(nw, rows, buf)
+            .map_err(|e| cannot(&e))?;
+        let scale_y = f64::from(h) / f64::from(nh);
+        let mut triangle = fir::ResizeOptions::new()
+            .resize_alg(fir::ResizeAlg::Convolution(fir::FilterType::Bilinear));
+        if rows != nh {
+            // a part: the source rows its output rows sample
+            triangle = triangle.crop(
+                0.0,
+                f64::from(first_row) * scale_y,
+                f64::from(w),
+                f64::from(rows) * scale_y,
+            );
+        }
+        fir::Resizer::new()
+            .resize_typed(&src, &mut dst, &triangle)
+            .map_err(|e| cannot(&e))
+    };
+    let chunks: Vec<(u32, &mut [u8])> = out
+        .chunks_mut(rows_per_part as usize * row_bytes)
+        .enumerate()
+        .map(|(i, c)| (i as u32 * rows_per_part, c))
+        .collect();
+    if chunks.len() <= 1 {
+        for (first, buf) in chunks {
+            resize_part(first, buf)?;
+        }
+    } else {
+        std::thread::scope(|s| -> Result<(), String> {
+            let mut chunks = chunks.into_iter();
+            let own = chunks.next();
+            let handles: Vec<_> = chunks
+                .map(|(first, buf)| s.spawn(move || resize_part(first, buf)))
+                .collect();
+            if let Some((first, buf)) = own {
+                resize_part(first, buf)?;
+            }
+            for handle in handles {
+                handle
+                    .join()
+                    .unwrap_or_else(|_| Err("internal: a resize thread panicked".into()))?;
+            }
+            Ok(())
+        })?;
+    }
     RgbImage::from_raw(nw, nh, out)
         .map(Cow::Owned)
         .ok_or_else(|| cannot(&"the buffer does not match the size"))
@@ -197,6 +248,42 @@ mod tests {
         assert_eq!(fitted_size(640, 480, 1024), (640, 480));
         assert_eq!(fitted_size(4000, 3, 1000), (1000, 1));
         assert_eq!(fitted_size(1280, 720, 0), (1280, 720));
+    }
+
+    #[test]
+    fn a_resize_in_parallel_parts_is_the_one_resize_byte_for_byte() {
+        for (w, h, max_side) in [
+            (1280, 720, 1024),
+            (1920, 1080, 1024),
+            (4000, 3000, 1568),
+            (720, 1280, 1024),
+            (1001, 777, 1000),
+            (2000, 300, 1024),
+            (3000, 2999, 997),
+        ] {
+            let img = RgbImage::from_fn(w, h, |x, y| {
+                image::Rgb([
+                    (x * 7 + y) as u8,
+                    (x ^ y) as u8,
+                    ((x / 9 + y / 5) * 40) as u8,
+                ])
+            });
+            let one = fit_on(&img, max_side, 1).expect("fit").into_owned();
+            for threads in [2, 3, 4] {
+                let parts = fit_on(&img, max_side, threads).expect("fit").into_owned();
+                assert_eq!(parts.dimensions(), one.dimensions());
+                let first = parts
+                    .as_raw()
+                    .iter()
+                    .zip(one.as_raw())
+                    .position(|(a, b)| a != b);
+                assert_eq!(
+                    first.map(|i| i / (one.width() as usize * 3)),
+                    None,
+                    "{w}x{h} -> {max_side} on {threads} threads: first differing row"
+                );
+            }
+        }
     }
 
     #[test]
