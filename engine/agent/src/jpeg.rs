@@ -200,7 +200,8 @@ pub fn encode_with(
         })
         .collect();
     let runs = plan_runs(&dirty, threads.max(1));
-    let encoded_runs = encode_runs(backend, img, quality, &runs, threads.max(1), band_bytes)?;
+    let (encoded_runs, threads_used) =
+        encode_runs(backend, img, quality, &runs, threads.max(1), band_bytes)?;
 
     // the header: the base's (same size and quality), else the first run's with the full height
     let mut out = Vec::with_capacity(row_bytes * h as usize / 6);
@@ -250,7 +251,7 @@ pub fn encode_with(
         bands,
         encoded: runs.iter().map(|r| r.len()).sum(),
         runs: runs.len(),
-        threads: group_runs(&runs, threads.max(1)).len(),
+        threads: threads_used,
     };
     let layout = Layout {
         backend,
@@ -310,7 +311,7 @@ type EncodedRun = (Vec<u8>, Parsed);
 
 /// Encodes each run of bands as an image of its own rows (the rows are contiguous in the
 /// buffer: no copy), the runs spread over up to `threads` threads. The results keep the runs'
-/// order.
+/// order; with them, how many threads ran.
 fn encode_runs(
     backend: Backend,
     img: &RgbImage,
@@ -318,7 +319,7 @@ fn encode_runs(
     runs: &[Range<usize>],
     threads: usize,
     band_bytes: impl Fn(usize) -> Range<usize> + Sync,
-) -> Result<Vec<EncodedRun>, String> {
+) -> Result<(Vec<EncodedRun>, usize), String> {
     let (w, _) = img.dimensions();
     let one = |run: &Range<usize>| -> Result<EncodedRun, String> {
         let bytes = band_bytes(run.start).start..band_bytes(run.end - 1).end;
@@ -337,7 +338,10 @@ fn encode_runs(
     };
     let groups = group_runs(runs, threads);
     if groups.len() <= 1 {
-        return runs.iter().map(one).collect();
+        return Ok((
+            runs.iter().map(one).collect::<Result<_, _>>()?,
+            groups.len(),
+        ));
     }
     let encode_group = |group: &[Range<usize>]| -> Vec<Result<EncodedRun, String>> {
         group.iter().map(one).collect()
@@ -354,7 +358,7 @@ fn encode_runs(
                 Err(_) => out.push(Err("internal: a JPEG encoding thread panicked".into())),
             }
         }
-        out.into_iter().collect()
+        Ok((out.into_iter().collect::<Result<_, _>>()?, groups.len()))
     })
 }
 
@@ -386,8 +390,8 @@ fn encode_rows(rgb: &[u8], w: u32, h: u32, quality: u8) -> Result<Vec<u8>, Strin
     let mut enc = Encoder::new(&mut buf, quality);
     let samp = sampling(quality);
     enc.set_sampling_factor(samp);
-    let mcu_w = if quality < 90 { 16 } else { 8 };
-    let per_row = u16::try_from(w.div_ceil(mcu_w))
+    // the MCUs are square: as wide as a band is tall
+    let per_row = u16::try_from(w.div_ceil(band_rows(quality)))
         .map_err(|_| format!("cannot encode a {w}x{h} image as JPEG: too wide"))?;
     enc.set_restart_interval(per_row);
     enc.encode(rgb, w16, h16, ColorType::Rgb)

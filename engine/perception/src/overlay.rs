@@ -849,15 +849,15 @@ impl Placer<'_> {
         size: (u32, u32),
         placed: &Rects,
     ) -> Option<(MarkRect, bool)> {
+        if !self.fast {
+            return self.plain(anchor, small_box, size, placed);
+        }
         let dims = self.dims;
         let clear = Clear {
             placed: Some(placed),
             avoid: self.avoid,
             text: self.text,
         };
-        if !self.fast {
-            return self.plain(anchor, small_box, size, placed);
-        }
         let mut ring_done = false;
         if !self.maps.iter().any(|m| m.size == size) {
             match place(
