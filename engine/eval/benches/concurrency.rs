@@ -11,6 +11,10 @@
 //!   of `c` trials of uneven length the last wave's stragglers leave slots idle, so this one
 //!   stays below linear even with free CPU.
 //!
+//! Each line also gives the CPU time the process used per VLM call (all threads, from
+//! `/proc/self/stat`): the figure that decides how many trials two cores keep in flight, and
+//! one that varies less with the machine's load than the wall-clock ones.
+//!
 //! `cargo bench -p bumble-eval --bench concurrency` (env `BUMBLE_BENCH_LATENCY_MS`, default
 //! 200; `BUMBLE_BENCH_PAPER=0` skips the paper suite). Prints one line per measurement.
 
@@ -44,6 +48,18 @@ fn plan(b: &Bundle, suite: &str, seeds: Option<Vec<u64>>, concurrency: usize) ->
         variant_labels: b.variant_labels(),
         trials: expand(b, s, &over).expect("expand"),
     }
+}
+
+/// CPU seconds this process has used (user + system, all threads), from `/proc/self/stat`
+/// (None where it cannot be read).
+fn cpu_secs() -> Option<f64> {
+    let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
+    // fields after the command name (which is in parentheses and may hold spaces)
+    let rest = stat.rsplit_once(')')?.1;
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    let ticks = f.get(11)?.parse::<f64>().ok()? + f.get(12)?.parse::<f64>().ok()?;
+    // USER_HZ is 100 on Linux
+    Some(ticks / 100.0)
 }
 
 /// The decider, noting when each answer arrived.
@@ -105,9 +121,10 @@ fn main() {
             write_outputs: false,
             ..RunOptions::default()
         };
-        let t0 = Instant::now();
+        let (t0, cpu0) = (Instant::now(), cpu_secs());
         let out = bumble_eval::run(&b, &p, dir.path(), &opts).expect("run");
         let secs = t0.elapsed().as_secs_f64();
+        let cpu = cpu_secs().zip(cpu0).map(|(a, b)| a - b);
         let rate = n as f64 / secs;
         let calls: u64 = out.records.iter().map(|r| r.vlm_calls).sum();
         let last_start = starts
@@ -128,9 +145,14 @@ fn main() {
         let (b_sustained, b_rate) = *base.get_or_insert((sustained, rate));
         println!(
             "concurrency {c:>2}: sustained {sustained:.2} calls/s over {window:.1} s = {:.0} % of linear; \
-             makespan {n} trials, {calls} calls of {latency_ms} ms in {secs:.1} s → {rate:.3} trials/s = {:.0} % of linear",
+             makespan {n} trials, {calls} calls of {latency_ms} ms in {secs:.1} s → {rate:.3} trials/s = {:.0} % of linear; \
+             CPU {} ms per call",
             100.0 * sustained / (b_sustained * c as f64),
-            100.0 * rate / (b_rate * c as f64)
+            100.0 * rate / (b_rate * c as f64),
+            cpu.map_or("?".to_string(), |s| format!(
+                "{:.1}",
+                1000.0 * s / calls.max(1) as f64
+            ))
         );
     }
     if std::env::var("BUMBLE_BENCH_PAPER").as_deref() != Ok("0") {

@@ -818,9 +818,7 @@ impl Oracle {
     /// Pixels of `instance` a frame taken from `pose` on the robot's floor would show.
     fn pixels_from(sim: &mut Sim, pose: Pose2, instance: u32) -> usize {
         let floor = sim.robot.floor;
-        sim.instances_at(floor, pose)
-            .map(|ids| ids.iter().filter(|&&i| i == instance).count())
-            .unwrap_or(0)
+        sim.instance_pixels_at(floor, pose, instance).unwrap_or(0)
     }
 
     /// The viewpoints one step away: next to a visible object, a landmark of this floor, a base

@@ -644,36 +644,86 @@ fn span(
 
 type RasterFn = fn(&mut Buffers<'_>, [f64; 3], [f64; 3], [f64; 3], u32, [u8; 3]);
 
-/// Rasterises a triangle with perspective-correct depth: vertices are (u, v, 1/z).
-#[inline(never)]
-fn raster_triangle(
-    buf: &mut Buffers<'_>,
+/// A rectangle of frame pixels: columns `[x0, x1)`, rows `[y0, y1)`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Window {
+    x0: usize,
+    y0: usize,
+    x1: usize,
+    y1: usize,
+}
+
+impl Window {
+    fn full(w: usize, h: usize) -> Self {
+        Window {
+            x0: 0,
+            y0: 0,
+            x1: w,
+            y1: h,
+        }
+    }
+
+    fn width(&self) -> usize {
+        self.x1 - self.x0
+    }
+
+    fn pixels(&self) -> usize {
+        self.width() * (self.y1 - self.y0)
+    }
+
+    fn union(self, o: Window) -> Window {
+        Window {
+            x0: self.x0.min(o.x0),
+            y0: self.y0.min(o.y0),
+            x1: self.x1.max(o.x1),
+            y1: self.y1.max(o.y1),
+        }
+    }
+}
+
+/// The frame pixels triangle `a b c` (vertices (u, v, 1/z)) may cover in a `w × h` frame: its
+/// bounding box, clipped to the frame; None for a degenerate triangle or one off the frame.
+#[inline]
+fn triangle_bounds(w: usize, h: usize, a: [f64; 3], b: [f64; 3], c: [f64; 3]) -> Option<Window> {
+    let area = (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]);
+    if area.abs() < 1e-9 {
+        return None;
+    }
+    let x0 = a[0].min(b[0]).min(c[0]).floor().max(0.0) as usize;
+    let x1 = (a[0].max(b[0]).max(c[0]).ceil().min(w as f64)) as usize;
+    let y0 = a[1].min(b[1]).min(c[1]).floor().max(0.0) as usize;
+    let y1 = (a[1].max(b[1]).max(c[1]).ceil().min(h as f64)) as usize;
+    (x0 < x1 && y0 < y1).then_some(Window { x0, y0, x1, y1 })
+}
+
+/// Rasterises a triangle with perspective-correct depth (vertices (u, v, 1/z)) in a `w × h`
+/// frame, over the pixels of `win` only: `plot` gets each covered pixel's index in the window
+/// (row-major, `win.width()` a row) and its depth. A pixel is covered or not exactly as in a
+/// render of the whole frame: the window only skips pixels, it changes no test.
+#[inline(always)]
+fn raster_in(
+    w: usize,
+    h: usize,
+    win: Window,
     a: [f64; 3],
     b: [f64; 3],
     c: [f64; 3],
-    id: u32,
-    color: [u8; 3],
+    mut plot: impl FnMut(usize, f32),
 ) {
+    let Some(Window { x0, y0, x1, y1 }) = triangle_bounds(w, h, a, b, c) else {
+        return;
+    };
     let area = (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]);
-    if area.abs() < 1e-9 {
-        return;
-    }
-    let x0 = a[0].min(b[0]).min(c[0]).floor().max(0.0) as usize;
-    let x1 = (a[0].max(b[0]).max(c[0]).ceil().min(buf.w as f64)) as usize;
-    let y0 = a[1].min(b[1]).min(c[1]).floor().max(0.0) as usize;
-    let y1 = (a[1].max(b[1]).max(c[1]).ceil().min(buf.h as f64)) as usize;
-    if x0 >= x1 || y0 >= y1 {
-        return;
-    }
     let inv = 1.0 / area;
     // Bounds on the coordinates in the edge functions, for their rounding error (see `span`).
     let mag_x = a[0].abs().max(b[0].abs()).max(c[0].abs()).max(x1 as f64) + 1.0;
-    for y in y0..y1 {
+    let stride = win.width();
+    for y in y0.max(win.y0)..y1.min(win.y1) {
         let py = y as f64 + 0.5;
-        let row = y * buf.w;
+        let row = (y - win.y0) * stride;
         let mag_y = a[1].abs().max(b[1].abs()).max(c[1].abs()).max(py) + 1.0;
         let (xs, xe) = span(a, b, c, inv, py, mag_x * mag_y, x0, x1);
-        for x in xs..xe {
+        for x in xs.max(win.x0)..xe.min(win.x1) {
             let px = x as f64 + 0.5;
             let w0 = ((b[0] - px) * (c[1] - py) - (b[1] - py) * (c[0] - px)) * inv;
             let w1 = ((c[0] - px) * (a[1] - py) - (c[1] - py) * (a[0] - px)) * inv;
@@ -685,12 +735,79 @@ fn raster_triangle(
             if iz <= 0.0 {
                 continue;
             }
-            let z = (1.0 / iz) as f32;
-            let i = row + x;
-            if z < buf.depth[i] {
-                buf.depth[i] = z;
-                buf.inst[i] = id;
-                buf.rgb[i * 3..i * 3 + 3].copy_from_slice(&color);
+            plot(row + x - win.x0, (1.0 / iz) as f32);
+        }
+    }
+}
+
+/// Rasterises a triangle with perspective-correct depth: vertices are (u, v, 1/z).
+#[inline(never)]
+fn raster_triangle(
+    buf: &mut Buffers<'_>,
+    a: [f64; 3],
+    b: [f64; 3],
+    c: [f64; 3],
+    id: u32,
+    color: [u8; 3],
+) {
+    let (w, h) = (buf.w, buf.h);
+    raster_in(w, h, Window::full(w, h), a, b, c, |i, z| {
+        if z < buf.depth[i] {
+            buf.depth[i] = z;
+            buf.inst[i] = id;
+            buf.rgb[i * 3..i * 3 + 3].copy_from_slice(&color);
+        }
+    });
+}
+
+/// Calls `each(prim, a, b, c, colour)` for every triangle of the faces of `prims` the camera
+/// on a base at `base` sees the front of (clipped to the near plane, projected to (u, v, 1/z)),
+/// in drawing order. The colour is the face's shaded and fogged colour with `shade`, else black.
+fn for_each_triangle(
+    camera: &Camera,
+    base: Pose2,
+    prims: &[Prim],
+    shade: bool,
+    mut each: impl FnMut(&Prim, [f64; 3], [f64; 3], [f64; 3], [u8; 3]),
+) {
+    let k = camera.intrinsics;
+    let cam_map: Isometry3<f64> = camera.camera_in_map(base);
+    let map_to_cam = cam_map.inverse();
+    let cam_pos = Point3::from(cam_map.translation.vector);
+    let light = Vector3::new(0.35, 0.25, 1.0).normalize();
+    for prim in prims {
+        for face in faces_of(&prim.shape) {
+            let Some(&p0) = face.points.first() else {
+                continue;
+            };
+            if face.normal.dot(&(cam_pos - p0)) <= 0.0 {
+                continue;
+            }
+            let cam_pts: Vec<Point3<f64>> = face.points.iter().map(|p| map_to_cam * p).collect();
+            let clipped = clip_near(&cam_pts);
+            if clipped.len() < 3 {
+                continue;
+            }
+            let color = if shade {
+                let centroid = face
+                    .points
+                    .iter()
+                    .fold(Vector3::zeros(), |a, p| a + p.coords)
+                    / face.points.len() as f64;
+                let view = (cam_pos.coords - centroid).normalize();
+                let dist = (cam_pos.coords - centroid).norm();
+                let lambert = face.normal.dot(&light).max(0.0);
+                let f = (0.5 + 0.3 * lambert + 0.25 * face.normal.dot(&view).abs()) * fog(dist);
+                scale(prim.color, f)
+            } else {
+                [0, 0, 0]
+            };
+            let proj: Vec<[f64; 3]> = clipped
+                .iter()
+                .map(|p| [k.fx * p.x / p.z + k.cx, k.fy * p.y / p.z + k.cy, 1.0 / p.z])
+                .collect();
+            for i in 1..proj.len() - 1 {
+                each(prim, proj[0], proj[i], proj[i + 1], color);
             }
         }
     }
@@ -735,6 +852,62 @@ impl Renderer {
         self.render_with(camera, base, walls, prims, false).instance
     }
 
+    /// How many pixels of [`Renderer::render_instances`] would show `instance` (the same count),
+    /// rendering only the window its triangles can cover: the oracle asks this of many poses
+    /// it predicts from, for one thing each, and a thing is a small part of a frame. Walls,
+    /// floor, ceiling and other things are drawn over the window exactly as in the whole frame,
+    /// so whatever hides part of the thing hides the same pixels. Ids below
+    /// [`FIRST_DYNAMIC_INSTANCE`] (walls, floor, ceiling, which cover the frame) are counted on
+    /// a whole render.
+    pub fn count_instance(
+        &mut self,
+        camera: &Camera,
+        base: Pose2,
+        walls: &FloorRaster,
+        prims: &[Prim],
+        instance: u32,
+    ) -> usize {
+        if instance < FIRST_DYNAMIC_INSTANCE {
+            let ids = self.render_instances(camera, base, walls, prims);
+            return ids.iter().filter(|&&i| i == instance).count();
+        }
+        if self.cache.as_ref().is_none_or(|c| c.camera != *camera) {
+            self.cache = Some(shared_ray_cache(camera));
+        }
+        let Some(cache) = self.cache.clone() else {
+            return 0;
+        };
+        let k = camera.intrinsics;
+        let (w, h) = (k.width as usize, k.height as usize);
+        let mut tris: Vec<(u32, [[f64; 3]; 3])> = Vec::new();
+        let mut win: Option<Window> = None;
+        for_each_triangle(camera, base, prims, false, |prim, a, b, c, _| {
+            if prim.instance == instance
+                && let Some(t) = triangle_bounds(w, h, a, b, c)
+            {
+                win = Some(win.map_or(t, |u| u.union(t)));
+            }
+            tris.push((prim.instance, [a, b, c]));
+        });
+        let Some(win) = win else {
+            return 0;
+        };
+        let n = win.pixels();
+        let mut depth = vec![f32::INFINITY; n];
+        let mut inst = vec![INSTANCE_NONE; n];
+        let rays = cast_walls(&cache, base, walls, win);
+        for (id, [a, b, c]) in tris {
+            raster_in(w, h, win, a, b, c, |i, z| {
+                if z < depth[i] {
+                    depth[i] = z;
+                    inst[i] = id;
+                }
+            });
+        }
+        compose(&cache, &rays, base, win, &mut depth, &mut inst, None);
+        inst.iter().filter(|&&i| i == instance).count()
+    }
+
     /// [`Renderer::render`]; without `shade` the colour buffer stays black and markings are not
     /// drawn (instances and depth are the same).
     fn render_with(
@@ -765,7 +938,7 @@ impl Renderer {
                 );
                 None
             }
-            Some(cache) => Some(background(cache, base, walls, &mut depth, &mut inst)),
+            Some(cache) => Some(cast_walls(cache, base, walls, Window::full(w, h))),
             None => None,
         };
         #[cfg(test)]
@@ -788,54 +961,20 @@ impl Renderer {
                 inst: &mut inst,
                 text: &mut text_mask,
             };
-            let light = Vector3::new(0.35, 0.25, 1.0).normalize();
-            for prim in prims {
-                for face in faces_of(&prim.shape) {
-                    let Some(&p0) = face.points.first() else {
-                        continue;
-                    };
-                    if face.normal.dot(&(cam_pos - p0)) <= 0.0 {
-                        continue;
-                    }
-                    let cam_pts: Vec<Point3<f64>> =
-                        face.points.iter().map(|p| map_to_cam * p).collect();
-                    let clipped = clip_near(&cam_pts);
-                    if clipped.len() < 3 {
-                        continue;
-                    }
-                    let color = if shade {
-                        let centroid = face
-                            .points
-                            .iter()
-                            .fold(Vector3::zeros(), |a, p| a + p.coords)
-                            / face.points.len() as f64;
-                        let view = (cam_pos.coords - centroid).normalize();
-                        let dist = (cam_pos.coords - centroid).norm();
-                        let lambert = face.normal.dot(&light).max(0.0);
-                        let f =
-                            (0.5 + 0.3 * lambert + 0.25 * face.normal.dot(&view).abs()) * fog(dist);
-                        scale(prim.color, f)
-                    } else {
-                        [0, 0, 0]
-                    };
-                    let proj: Vec<[f64; 3]> = clipped
-                        .iter()
-                        .map(|p| [k.fx * p.x / p.z + k.cx, k.fy * p.y / p.z + k.cy, 1.0 / p.z])
-                        .collect();
-                    for i in 1..proj.len() - 1 {
-                        raster(
-                            &mut buf,
-                            proj[0],
-                            proj[i],
-                            proj[i + 1],
-                            prim.instance,
-                            color,
-                        );
-                    }
-                }
-            }
-            if shade && let (Some(cache), Some(rays)) = (cache.as_ref(), rays.as_ref()) {
-                shade_background(cache, rays, camera, base, buf.rgb, buf.depth);
+            for_each_triangle(camera, base, prims, shade, |prim, a, b, c, color| {
+                raster(&mut buf, a, b, c, prim.instance, color)
+            });
+            if let (Some(cache), Some(rays)) = (cache.as_ref(), rays.as_ref()) {
+                let rgb = shade.then_some(&mut *buf.rgb);
+                compose(
+                    cache,
+                    rays,
+                    base,
+                    Window::full(w, h),
+                    buf.depth,
+                    buf.inst,
+                    rgb,
+                );
             }
             for prim in prims.iter().filter(|_| shade) {
                 if let Some(marking) = &prim.marking
@@ -1101,23 +1240,39 @@ impl WallRays {
     }
 }
 
-/// Walls, floor and ceiling by per-bin ray casting: depth and instance ids (the colours come
-/// later, from [`shade_background`], for the pixels no thing covers).
-#[inline(never)]
-fn background(
-    cache: &RayCache,
-    base: Pose2,
-    walls: &FloorRaster,
-    depth: &mut [f32],
-    inst: &mut [u32],
-) -> WallRays {
+/// The rows of `win` as runs of frame pixel indices in a frame `frame_w` wide (the whole
+/// frame: one run).
+fn window_runs(win: Window, frame_w: usize, frame_h: usize) -> Vec<std::ops::Range<usize>> {
+    if win == Window::full(frame_w, frame_h) {
+        vec![0..win.pixels()]
+    } else {
+        (win.y0..win.y1)
+            .map(|y| y * frame_w + win.x0..y * frame_w + win.x1)
+            .collect()
+    }
+}
+
+/// Casts the walls of one frame from a base at `base`: per azimuth bin, the distance to the
+/// first wall. Only the bins the rays of `win`'s pixels fall in are cast (the others' walls are
+/// left at distance 0, and no pixel of the window reads them).
+fn cast_walls(cache: &RayCache, base: Pose2, walls: &FloorRaster, win: Window) -> WallRays {
     let bins = cache.bin_az.len();
+    let k = cache.camera.intrinsics;
+    let (fw, fh) = (k.width as usize, k.height as usize);
+    let cast = if win == Window::full(fw, fh) {
+        0..bins
+    } else {
+        let runs = window_runs(win, fw, fh);
+        let seen = runs.iter().flat_map(|r| &cache.pixel_bin[r.clone()]);
+        let (lo, hi) = seen.fold((u32::MAX, 0), |(lo, hi), &b| (lo.min(b), hi.max(b)));
+        lo as usize..(hi as usize + 1).min(bins).max(lo as usize)
+    };
     let mut rays = WallRays {
         dist: vec![0f32; bins],
         face: vec![0u8; bins],
         heading: vec![(0f32, 0f32); bins],
     };
-    for b in 0..bins {
+    for b in cast {
         let a = base.yaw_rad + cache.bin_az[b];
         let (s, c) = a.sin_cos();
         let (d, f) = walls.cast(base.x_m, base.y_m, c, s);
@@ -1125,81 +1280,181 @@ fn background(
         rays.face[b] = f;
         rays.heading[b] = (c as f32, s as f32);
     }
-    let pixels = cache
-        .pixel_plane
-        .iter()
-        .zip(&cache.pixel_bin)
-        .zip(&cache.pixel_h)
-        .zip(depth.iter_mut().zip(inst.iter_mut()));
-    for (((plane, &b), &hh), (depth, inst)) in pixels {
-        let tw = rays.wall_depth(b, hh);
-        let (t, id) = if tw <= plane.t_m {
-            (tw, INSTANCE_WALL)
-        } else if plane.floor {
-            (plane.t_m, INSTANCE_FLOOR)
-        } else {
-            (plane.t_m, INSTANCE_CEILING)
-        };
-        if t.is_finite() {
-            *depth = t;
-            *inst = id;
-        }
-    }
     rays
 }
 
-/// The colours of walls, floor and ceiling, for the pixels that still show them after the
-/// things were drawn (a thing's pixel took its own colour and never shows the background's).
-/// Floor and ceiling colours come shaded from the ray cache; walls are fogged by distance.
+/// Walls, floor and ceiling, composed under the things already drawn, in one pass over the
+/// pixels of `win` (`depth`, `inst` and `rgb` hold the window's pixels row by row): each
+/// pixel's ray meets the nearest of its bin's wall, the floor and the ceiling, and a thing
+/// drawn there stays only where it is nearer than that; elsewhere the pixel takes the
+/// background's depth and id and, with `rgb`, its colour (floor and ceiling shaded in the ray
+/// cache, walls fogged by distance). Exactly what drawing the background first and the things
+/// over it with the depth test gives: a thing's pixel is kept where its depth is below the
+/// background's, the nearest of the things (the first drawn, on a tie) either way.
+#[allow(clippy::too_many_arguments)]
 #[inline(never)]
-fn shade_background(
+fn compose(
     cache: &RayCache,
     rays: &WallRays,
-    camera: &Camera,
     base: Pose2,
-    rgb: &mut [u8],
-    depth: &[f32],
+    win: Window,
+    depth: &mut [f32],
+    inst: &mut [u32],
+    mut rgb: Option<&mut [u8]>,
 ) {
-    let czf = camera.mount.height_m as f32;
+    let k = cache.camera.intrinsics;
+    let (fw, fh) = (k.width as usize, k.height as usize);
+    let czf = cache.camera.mount.height_m as f32;
     let (bx, by) = (base.x_m as f32, base.y_m as f32);
-    let pixels = cache
-        .pixel_plane
-        .iter()
-        .zip(&cache.pixel_bin)
-        .zip(cache.pixel_h.iter().zip(&cache.pixel_dz))
-        .zip(rgb.chunks_exact_mut(3).zip(depth));
-    for (((plane, &b), (&hh, &dz)), (rgb, &depth)) in pixels {
-        let tw = rays.wall_depth(b, hh);
-        let wall = tw <= plane.t_m;
-        let t = if wall { tw } else { plane.t_m };
-        // a thing drawn here is nearer than the background (only things lower the depth)
-        let background_depth = if t.is_finite() { t } else { f32::INFINITY };
-        if depth < background_depth {
-            continue;
-        }
-        let b = b as usize;
-        let color = if wall {
-            let z = czf + tw * dz;
-            if z < 0.09 {
-                scale(SKIRTING_RGB, fog(f64::from(tw)))
-            } else {
-                let face = rays.face.get(b).copied().unwrap_or(0);
-                scale(
-                    WALL_RGB,
-                    FACE_TINT[usize::from(face & 3)] * fog(f64::from(tw)),
-                )
+    let lut = wall_lut();
+    let mut done = 0;
+    for run in window_runs(win, fw, fh) {
+        let n = run.len();
+        let pixels = cache.pixel_plane[run.clone()]
+            .iter()
+            .zip(&cache.pixel_bin[run.clone()])
+            .zip(cache.pixel_h[run.clone()].iter().zip(&cache.pixel_dz[run]))
+            .zip(
+                depth[done..done + n]
+                    .iter_mut()
+                    .zip(&mut inst[done..done + n]),
+            )
+            .enumerate();
+        for (j, (((plane, &b), (&hh, &dz)), (depth, inst))) in pixels {
+            let tw = rays.wall_depth(b, hh);
+            let wall = tw <= plane.t_m;
+            let t = if wall { tw } else { plane.t_m };
+            // a thing drawn here is nearer than the background (only things lower the depth)
+            let background_depth = if t.is_finite() { t } else { f32::INFINITY };
+            if *depth < background_depth {
+                continue;
             }
-        } else if plane.floor {
-            let (c, s) = rays.heading.get(b).copied().unwrap_or((0.0, 0.0));
-            let x = bx + plane.reach_m * c;
-            let y = by + plane.reach_m * s;
-            let tile = floor_i64(x / 0.6).wrapping_add(floor_i64(y / 0.6)) & 1;
-            plane.rgb[tile as usize]
-        } else {
-            plane.rgb[0]
-        };
-        rgb.copy_from_slice(&color);
+            if t.is_finite() {
+                *depth = t;
+                *inst = if wall {
+                    INSTANCE_WALL
+                } else if plane.floor {
+                    INSTANCE_FLOOR
+                } else {
+                    INSTANCE_CEILING
+                };
+            }
+            let Some(rgb) = rgb.as_deref_mut() else {
+                continue;
+            };
+            let b = b as usize;
+            let color = if wall {
+                let z = czf + tw * dz;
+                let paint = if z < 0.09 {
+                    SKIRTING_PAINT
+                } else {
+                    usize::from(rays.face.get(b).copied().unwrap_or(0) & 3)
+                };
+                lut.colour(paint, tw)
+            } else if plane.floor {
+                let (c, s) = rays.heading.get(b).copied().unwrap_or((0.0, 0.0));
+                let x = bx + plane.reach_m * c;
+                let y = by + plane.reach_m * s;
+                let tile = floor_i64(x / 0.6).wrapping_add(floor_i64(y / 0.6)) & 1;
+                plane.rgb[tile as usize]
+            } else {
+                plane.rgb[0]
+            };
+            let i = (done + j) * 3;
+            rgb[i..i + 3].copy_from_slice(&color);
+        }
+        done += n;
     }
+}
+
+/// The paint of the skirting board in [`WallLut`] (0–3 are the wall faces).
+const SKIRTING_PAINT: usize = 4;
+
+/// A wall pixel's colour at optical depth `t_m` in one of the five paints: a wall face's
+/// tinted colour, or the skirting board's; fogged by distance.
+fn wall_paint(paint: usize, t_m: f64) -> [u8; 3] {
+    if paint == SKIRTING_PAINT {
+        scale(SKIRTING_RGB, fog(t_m))
+    } else {
+        scale(WALL_RGB, FACE_TINT[paint & 3] * fog(t_m))
+    }
+}
+
+/// Wall colours by depth, so a frame needs no `exp` for most of its wall pixels: per bucket of
+/// optical depth (1 mm to [`WALL_LUT_FINE_M`], where fog changes fastest, then 1 cm to
+/// [`MAX_RAY_M`]) and paint, the colour when every depth in the bucket gives the same one, else
+/// nothing and the pixel is computed exactly. [`wall_paint`]
+/// only falls with depth (fog is monotone, and so is every rounding step), so equal colours at
+/// both ends of a bucket widened by 1 % (far more than the rounding of the bucket index) mean
+/// one colour throughout: the table gives exactly the colours [`wall_paint`] does.
+struct WallLut {
+    /// Per bucket: the colour of each paint, and which of them hold (bit `paint`).
+    buckets: Vec<([[u8; 3]; 5], u8)>,
+}
+
+/// Buckets per metre below [`WALL_LUT_FINE_M`], and beyond it.
+const WALL_LUT_FINE_PER_M: f32 = 1000.0;
+const WALL_LUT_PER_M: f32 = 100.0;
+/// Depth to which the table has fine buckets, metres.
+const WALL_LUT_FINE_M: f32 = 8.0;
+/// Bucket index of [`WALL_LUT_FINE_M`] in the coarse buckets' numbering, less the fine ones.
+const WALL_LUT_COARSE_OFFSET: usize =
+    ((WALL_LUT_FINE_PER_M - WALL_LUT_PER_M) * WALL_LUT_FINE_M) as usize;
+
+impl WallLut {
+    fn new() -> Self {
+        let fine = (WALL_LUT_FINE_M * WALL_LUT_FINE_PER_M) as usize;
+        let coarse = ((MAX_RAY_M as f32 - WALL_LUT_FINE_M) * WALL_LUT_PER_M) as usize;
+        let buckets = (0..fine + coarse)
+            .map(|k| {
+                // the bucket's depths, widened by 1 % of its width at each end
+                let (first, per_m) = if k < fine {
+                    (k as f64, f64::from(WALL_LUT_FINE_PER_M))
+                } else {
+                    (
+                        (k - WALL_LUT_COARSE_OFFSET) as f64,
+                        f64::from(WALL_LUT_PER_M),
+                    )
+                };
+                let lo = ((first - 0.01) / per_m).max(0.0);
+                let hi = (first + 1.01) / per_m;
+                let mut colours = [[0u8; 3]; 5];
+                let mut hold = 0u8;
+                for (p, c) in colours.iter_mut().enumerate() {
+                    let (a, b) = (wall_paint(p, lo), wall_paint(p, hi));
+                    if a == b {
+                        *c = a;
+                        hold |= 1 << p;
+                    }
+                }
+                (colours, hold)
+            })
+            .collect();
+        WallLut { buckets }
+    }
+
+    /// The bucket of a depth (`as` saturates: ∞ and depths past the table index past its end).
+    #[inline]
+    fn bucket(t_m: f32) -> usize {
+        if t_m < WALL_LUT_FINE_M {
+            (t_m * WALL_LUT_FINE_PER_M) as usize
+        } else {
+            ((t_m * WALL_LUT_PER_M) as usize).saturating_add(WALL_LUT_COARSE_OFFSET)
+        }
+    }
+
+    #[inline]
+    fn colour(&self, paint: usize, t_m: f32) -> [u8; 3] {
+        match self.buckets.get(Self::bucket(t_m)) {
+            Some((colours, hold)) if t_m >= 0.0 && hold & (1 << paint) != 0 => colours[paint],
+            _ => wall_paint(paint, f64::from(t_m)),
+        }
+    }
+}
+
+fn wall_lut() -> &'static WallLut {
+    static LUT: std::sync::OnceLock<WallLut> = std::sync::OnceLock::new();
+    LUT.get_or_init(WallLut::new)
 }
 
 #[cfg(test)]
@@ -1550,6 +1805,88 @@ mod tests {
         assert!(floor_px > 100_000, "{floor_px} floor pixels");
         assert!(ceiling_px > 10_000, "{ceiling_px} ceiling pixels");
         assert!(text_px > 100, "{text_px} text pixels");
+    }
+
+    #[test]
+    fn counts_a_things_pixels_over_its_window_as_a_whole_render_does() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        let mut r = Renderer::new();
+        let (mut seen, mut hidden_part, mut total_px) = (0, 0, 0);
+        for (tilt_deg, height_m) in [(20.0, 1.2), (0.0, 1.0), (-15.0, 0.6)] {
+            let cam = camera(tilt_deg, height_m);
+            for _ in 0..3 {
+                let floor = walls(&mut rng);
+                let prims = things(&mut rng);
+                for _ in 0..5 {
+                    let base = Pose2::new(
+                        rng.random_range(0.5..11.0),
+                        rng.random_range(0.5..9.5),
+                        rng.random_range(-3.2..3.2),
+                    );
+                    let ids = r.render_instances(&cam, base, &floor, &prims);
+                    // every thing, the walls' id (a lintel shares it) and an id nothing has
+                    let asked = prims.iter().map(|p| p.instance).chain([
+                        INSTANCE_WALL,
+                        INSTANCE_FLOOR,
+                        999,
+                    ]);
+                    for id in asked {
+                        let whole = ids.iter().filter(|&&i| i == id).count();
+                        let windowed = r.count_instance(&cam, base, &floor, &prims, id);
+                        assert_eq!(windowed, whole, "pixels of {id} from {base:?}");
+                        if id >= FIRST_DYNAMIC_INSTANCE && whole > 0 {
+                            seen += 1;
+                            total_px += whole;
+                            // in view but partly hidden: the window drew what hides it
+                            let alone: Vec<Prim> =
+                                prims.iter().filter(|p| p.instance == id).cloned().collect();
+                            if r.count_instance(&cam, base, &floor, &alone, id) > whole {
+                                hidden_part += 1;
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        assert!(seen > 100, "{seen} things in view");
+        assert!(
+            hidden_part > 20,
+            "{hidden_part} things partly hidden by others"
+        );
+        assert!(total_px > 50_000, "{total_px} pixels of things");
+    }
+
+    #[test]
+    fn wall_colours_from_the_table_are_the_computed_ones_at_every_depth() {
+        let lut = wall_lut();
+        let held: usize = lut
+            .buckets
+            .iter()
+            .map(|(_, h)| h.count_ones() as usize)
+            .sum();
+        // most buckets hold their colour (the table saves the exp), some fall back
+        assert!(held > lut.buckets.len() * 5 * 8 / 10, "{held} held");
+        assert!(held < lut.buckets.len() * 5, "every bucket held: {held}");
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(13);
+        // a dense sweep over the table's range and past it, every bucket edge and its
+        // neighbouring floats, random depths
+        let sweep = (0..700_000).map(|i| i as f32 * 1e-4);
+        let fine = (0..=8001).map(|k| k as f32 / WALL_LUT_FINE_PER_M);
+        let coarse = (800..=6001).map(|k| k as f32 / WALL_LUT_PER_M);
+        let edges = fine
+            .chain(coarse)
+            .flat_map(|e| [e.next_down(), e, e.next_up()]);
+        let random = (0..200_000).map(|_| rng.random_range(0.0f32..80.0));
+        let special = [0.0, f32::INFINITY, f32::MAX, 1e-30];
+        for t in sweep.chain(edges).chain(random).chain(special) {
+            for paint in 0..5 {
+                assert_eq!(
+                    lut.colour(paint, t),
+                    wall_paint(paint, f64::from(t)),
+                    "paint {paint} at {t:e} m"
+                );
+            }
+        }
     }
 
     #[test]

@@ -1031,6 +1031,25 @@ impl Sim {
         Ok(self.renderer.render_instances(&camera, pose, walls, &prims))
     }
 
+    /// How many pixels of `instance` a frame from `pose` on `floor` would show (the count of
+    /// [`Sim::instances_at`]), rendering only the part of the view the thing can cover.
+    pub fn instance_pixels_at(
+        &mut self,
+        floor: i32,
+        pose: Pose2,
+        instance: u32,
+    ) -> Result<usize, SimError> {
+        let prims = self.prims(floor, pose.position());
+        let camera = self.robot.camera;
+        let walls = self
+            .walls
+            .get(&floor)
+            .ok_or(SimError::UnknownFloor(floor))?;
+        Ok(self
+            .renderer
+            .count_instance(&camera, pose, walls, &prims, instance))
+    }
+
     /// The frame kept under `seq`.
     pub fn stored_frame(&self, seq: u64) -> Option<&StoredFrame> {
         self.frames.iter().find(|f| f.seq == seq)

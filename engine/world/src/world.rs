@@ -8,7 +8,7 @@
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use std::sync::{Arc, Mutex};
+use std::sync::{Arc, Mutex, OnceLock};
 
 use bumble_bundle::model::Building;
 use bumble_geom::{
@@ -162,7 +162,9 @@ pub struct BuildingWorld {
     pub(crate) planner: Mutex<Planner>,
     /// The landmarks generator's lettered tile grid per floor, built once (see
     /// [`BuildingWorld::landmark_grid`]).
-    pub(crate) landmark_grids: Mutex<BTreeMap<i32, Arc<RgbImage>>>,
+    /// One cell per floor: trials asking at the same moment (all of an evaluation's trials
+    /// start together) wait for the first one's build instead of each building the same grid.
+    pub(crate) landmark_grids: Mutex<BTreeMap<i32, Arc<OnceLock<Arc<RgbImage>>>>>,
 }
 
 impl BuildingWorld {
@@ -442,20 +444,14 @@ impl BuildingWorld {
     /// any trial sharing this world get the same pixels without that work. The goal images are
     /// read once per world: a file changed after that is not seen until the world is rebuilt.
     pub fn landmark_grid(&self, floor: i32, make: impl FnOnce() -> RgbImage) -> Arc<RgbImage> {
-        let cached = self
-            .landmark_grids
-            .lock()
-            .ok()
-            .and_then(|m| m.get(&floor).cloned());
-        if let Some(grid) = cached {
-            return grid;
-        }
-        // built outside the lock: two trials racing build the same pixels, the first one is kept
-        let grid = Arc::new(make());
-        match self.landmark_grids.lock() {
-            Ok(mut m) => m.entry(floor).or_insert(grid).clone(),
-            Err(_) => grid,
-        }
+        let cell = match self.landmark_grids.lock() {
+            Ok(mut m) => m.entry(floor).or_default().clone(),
+            // a trial panicked while holding the map: build without the cache
+            Err(_) => return Arc::new(make()),
+        };
+        // built outside the map's lock (other floors are not held up); callers racing for this
+        // floor block until the first build is done and share its pixels
+        cell.get_or_init(|| Arc::new(make())).clone()
     }
 
     /// The landmark of `floor` closest (straight line) to a point; ties go to the one listed

@@ -226,3 +226,31 @@ fn route_report_prints_every_leg() {
     );
     assert_eq!(text.lines().count(), 5, "{text}");
 }
+
+#[test]
+fn a_landmark_grid_asked_for_by_many_trials_at_once_is_built_once_per_floor() {
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    let w = building("b1");
+    let builds = AtomicUsize::new(0);
+    let grids: Vec<_> = std::thread::scope(|s| {
+        let handles: Vec<_> = (0..16)
+            .map(|i| {
+                let (w, builds) = (&w, &builds);
+                s.spawn(move || {
+                    w.landmark_grid(i % 2, || {
+                        builds.fetch_add(1, Ordering::SeqCst);
+                        // slow enough that every thread asks while the first build runs
+                        std::thread::sleep(std::time::Duration::from_millis(100));
+                        image::RgbImage::from_pixel(4, 4, image::Rgb([i as u8 % 2, 0, 0]))
+                    })
+                })
+            })
+            .collect();
+        handles.into_iter().map(|h| h.join().unwrap()).collect()
+    });
+    assert_eq!(builds.load(Ordering::SeqCst), 2, "one build per floor");
+    for (i, g) in grids.iter().enumerate() {
+        assert_eq!(g.get_pixel(0, 0)[0], i as u8 % 2, "floor {}'s grid", i % 2);
+        assert!(std::sync::Arc::ptr_eq(g, &grids[i % 2]), "shared pixels");
+    }
+}
