@@ -793,8 +793,31 @@ pub fn approach_pose(
         / foot.len() as f64;
     let (lo, hi) = crate::shape::bounds_of(&foot);
     let res = grid.resolution_m();
-    let mut planner = Planner::new();
-    planner.set_overlays(map, overlays);
+    // one planner per thread: its overlay rasters outlive the call (see `Planner::rasterise`)
+    thread_local! {
+        static PLANNER: std::cell::RefCell<Planner> = std::cell::RefCell::new(Planner::new());
+    }
+    PLANNER
+        .with_borrow_mut(|planner| {
+            planner.set_overlays(map, overlays);
+            approach_cell(map, planner, &foot, lo, hi, robot, max_standoff_m)
+        })
+        .map(|p| Pose2::new(p.x, p.y, (c.y - p.y).atan2(c.x - p.x)))
+}
+
+/// [`approach_pose`]'s search, with `planner` holding the overlays: the centre of the chosen
+/// cell.
+fn approach_cell(
+    map: &InflatedMap,
+    planner: &Planner,
+    foot: &[Point2<f64>],
+    lo: Point2<f64>,
+    hi: Point2<f64>,
+    robot: Point2<f64>,
+    max_standoff_m: f64,
+) -> Option<Point2<f64>> {
+    let grid = map.grid();
+    let res = grid.resolution_m();
     let reach = max_standoff_m + res;
     let corners = [
         (lo.x - reach, lo.y - reach),
@@ -843,6 +866,5 @@ pub fn approach_pose(
                 .then(a.2.cmp(&b.2))
         });
     let (_, _, cell) = best?;
-    let p = grid.cell_to_world(cell);
-    Some(Pose2::new(p.x, p.y, (c.y - p.y).atan2(c.x - p.x)))
+    Some(grid.cell_to_world(cell))
 }

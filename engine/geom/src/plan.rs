@@ -456,6 +456,7 @@ impl FastDiv {
     }
 }
 
+#[derive(Clone)]
 struct Raster {
     x0: u32,
     y0: u32,
@@ -484,7 +485,23 @@ pub struct Planner {
     // union bounding box of rasters: x0, y0, x1 (excl), y1 (excl)
     ubox: (u32, u32, u32, u32),
     expanded: usize,
+    /// Overlays rasterised before, newest last: a raster depends only on the overlay, the grid's
+    /// geometry and the margin, so an overlay that stays put (furniture, a closed door) is
+    /// rasterised once, not once a query.
+    raster_memo: std::collections::VecDeque<(RasterKey, Overlay, Raster)>,
 }
+
+/// What besides the overlay a raster depends on: the grid's size, resolution and origin, and
+/// the margin (as bits, so equal means bit-for-bit equal).
+#[derive(Clone, Copy, PartialEq, Eq)]
+struct RasterKey {
+    width: u32,
+    height: u32,
+    bits: [u64; 5],
+}
+
+/// Rasters kept by one planner (a few floors' furniture, doors and objects).
+const RASTER_MEMO_LEN: usize = 512;
 
 impl fmt::Debug for Planner {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
@@ -666,63 +683,100 @@ impl Planner {
         // Half a cell more than the radius so that a zero-width segment always blocks an
         // 8-connected chain of cells (which, with no corner cutting, is a wall).
         let margin = map.radius_m + 0.5 * res;
+        let o = grid.origin();
+        let key = RasterKey {
+            width: grid.width(),
+            height: grid.height(),
+            bits: [res, o.x_m, o.y_m, o.yaw_rad, margin].map(f64::to_bits),
+        };
         for o in overlays {
-            let mut r = Raster {
-                x0: 0,
-                y0: 0,
-                w: 0,
-                h: 0,
-                bits: BitSet::default(),
-            };
-            if o.is_valid() && grid.width() > 0 && grid.height() > 0 {
-                let (lo, hi) = o.bounds();
-                // bounding box of the inflated shape in grid coordinates (handles origin yaw)
-                let corners = [
-                    (lo.x - margin, lo.y - margin),
-                    (hi.x + margin, lo.y - margin),
-                    (lo.x - margin, hi.y + margin),
-                    (hi.x + margin, hi.y + margin),
-                ];
-                let (mut gx0, mut gy0, mut gx1, mut gy1) = (
-                    f64::INFINITY,
-                    f64::INFINITY,
-                    f64::NEG_INFINITY,
-                    f64::NEG_INFINITY,
-                );
-                for (x, y) in corners {
-                    let (gx, gy) = grid.world_to_grid(x, y);
-                    gx0 = gx0.min(gx);
-                    gy0 = gy0.min(gy);
-                    gx1 = gx1.max(gx);
-                    gy1 = gy1.max(gy);
-                }
-                let clamp = |v: f64, hi: u32| v.floor().clamp(0.0, f64::from(hi)) as u32;
-                let (x0, y0) = (clamp(gx0, grid.width()), clamp(gy0, grid.height()));
-                let (x1, y1) = (
-                    clamp(gx1 + 1.0, grid.width()),
-                    clamp(gy1 + 1.0, grid.height()),
-                );
-                if x1 > x0 && y1 > y0 {
-                    r = Raster {
-                        x0,
-                        y0,
-                        w: x1 - x0,
-                        h: y1 - y0,
-                        bits: BitSet::new(((x1 - x0) * (y1 - y0)) as usize),
-                    };
-                    for y in y0..y1 {
-                        for x in x0..x1 {
-                            if o.distance_m(grid.cell_to_world(Cell { x, y })) <= margin {
-                                r.bits.set(((y - y0) * r.w + (x - x0)) as usize);
-                            }
-                        }
+            let known = self
+                .raster_memo
+                .iter()
+                .rev()
+                .find(|(k, m, _)| *k == key && m == o)
+                .map(|(_, _, r)| r.clone());
+            let r = match known {
+                Some(r) => r,
+                None => {
+                    let r = Self::raster(grid, margin, o);
+                    if self.raster_memo.len() >= RASTER_MEMO_LEN {
+                        self.raster_memo.pop_front();
                     }
-                    let u = &mut self.ubox;
-                    *u = (u.0.min(x0), u.1.min(y0), u.2.max(x1), u.3.max(y1));
+                    self.raster_memo.push_back((key, o.clone(), r.clone()));
+                    r
                 }
+            };
+            if r.w > 0 && r.h > 0 {
+                let u = &mut self.ubox;
+                *u = (
+                    u.0.min(r.x0),
+                    u.1.min(r.y0),
+                    u.2.max(r.x0 + r.w),
+                    u.3.max(r.y0 + r.h),
+                );
             }
             self.rasters.push(r);
         }
+    }
+
+    /// The cells of `grid` whose centres lie within `margin` of an overlay (empty for an invalid
+    /// overlay or one off the grid).
+    fn raster(grid: &OccupancyGrid, margin: f64, o: &Overlay) -> Raster {
+        let mut r = Raster {
+            x0: 0,
+            y0: 0,
+            w: 0,
+            h: 0,
+            bits: BitSet::default(),
+        };
+        if !(o.is_valid() && grid.width() > 0 && grid.height() > 0) {
+            return r;
+        }
+        let (lo, hi) = o.bounds();
+        // bounding box of the inflated shape in grid coordinates (handles origin yaw)
+        let corners = [
+            (lo.x - margin, lo.y - margin),
+            (hi.x + margin, lo.y - margin),
+            (lo.x - margin, hi.y + margin),
+            (hi.x + margin, hi.y + margin),
+        ];
+        let (mut gx0, mut gy0, mut gx1, mut gy1) = (
+            f64::INFINITY,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NEG_INFINITY,
+        );
+        for (x, y) in corners {
+            let (gx, gy) = grid.world_to_grid(x, y);
+            gx0 = gx0.min(gx);
+            gy0 = gy0.min(gy);
+            gx1 = gx1.max(gx);
+            gy1 = gy1.max(gy);
+        }
+        let clamp = |v: f64, hi: u32| v.floor().clamp(0.0, f64::from(hi)) as u32;
+        let (x0, y0) = (clamp(gx0, grid.width()), clamp(gy0, grid.height()));
+        let (x1, y1) = (
+            clamp(gx1 + 1.0, grid.width()),
+            clamp(gy1 + 1.0, grid.height()),
+        );
+        if x1 > x0 && y1 > y0 {
+            r = Raster {
+                x0,
+                y0,
+                w: x1 - x0,
+                h: y1 - y0,
+                bits: BitSet::new(((x1 - x0) * (y1 - y0)) as usize),
+            };
+            for y in y0..y1 {
+                for x in x0..x1 {
+                    if o.distance_m(grid.cell_to_world(Cell { x, y })) <= margin {
+                        r.bits.set(((y - y0) * r.w + (x - x0)) as usize);
+                    }
+                }
+            }
+        }
+        r
     }
 
     /// Resets the nodes the last search touched (all of them when that is cheaper) and makes room.

@@ -394,3 +394,99 @@ fn willow_floor_far_apart_path() {
         Err(e) => assert_eq!(dijkstra(&m, a, b), None, "{e}"),
     }
 }
+
+/// The planner keeps the rasters of overlays it saw before; a planner that has served many
+/// queries (the same overlays again, the same overlay moved, maps that differ only in origin,
+/// resolution or inflation) plans exactly as a new one.
+#[test]
+fn a_planner_reused_across_overlays_and_maps_plans_as_a_new_one() {
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(21);
+    let (w, h) = (24u32, 18u32);
+    let data: Vec<i8> = (0..w * h)
+        .map(|_| {
+            if rng.random::<f64>() < 0.12 {
+                OCCUPIED
+            } else {
+                FREE
+            }
+        })
+        .collect();
+    // same cells, different geometry: each must get its own rasters
+    let maps: Vec<InflatedMap> = [
+        (0.5, Pose2::new(0.0, 0.0, 0.0), 0.0),
+        (0.5, Pose2::new(0.25, 0.0, 0.0), 0.0),
+        (0.4, Pose2::new(0.0, 0.0, 0.0), 0.0),
+        (0.5, Pose2::new(0.0, 0.0, 0.3), 0.0),
+        (0.5, Pose2::new(0.0, 0.0, 0.0), 0.3),
+    ]
+    .iter()
+    .map(|&(res, origin, radius)| {
+        let g = OccupancyGrid::new(w, h, res, origin, data.clone()).expect("grid");
+        InflatedMap::new(&g, radius).expect("inflate")
+    })
+    .collect();
+    let at = |rng: &mut rand_chacha::ChaCha8Rng| {
+        Point2::new(rng.random_range(0.0..11.0), rng.random_range(0.0..8.0))
+    };
+    let mut pool: Vec<Overlay> = (0..12)
+        .map(|k| match k % 3 {
+            0 => Overlay::disc(
+                format!("disc_{k}"),
+                at(&mut rng),
+                rng.random_range(0.1..1.2),
+            ),
+            1 => Overlay::segment(format!("door_{k}"), at(&mut rng), at(&mut rng)),
+            _ => {
+                let c = at(&mut rng);
+                Overlay::polygon(
+                    format!("box_{k}"),
+                    vec![c, c + nalgebra_v(1.0, 0.0), c + nalgebra_v(1.0, 1.5)],
+                )
+            }
+        })
+        .collect();
+    let mut reused = Planner::new();
+    let (mut found, mut blocked) = (0, 0);
+    for q in 0..400 {
+        if q % 5 == 0 {
+            // move one overlay, keeping its id
+            let i = rng.random_range(0..pool.len());
+            if let Some(Overlay { shape, .. }) = pool.get_mut(i)
+                && let bumble_geom::OverlayShape::Disc { center, .. } = shape
+            {
+                *center = at(&mut rng);
+            }
+        }
+        let m = &maps[rng.random_range(0..maps.len())];
+        let n = rng.random_range(1..9);
+        let overlays: Vec<Overlay> = (0..n)
+            .map(|_| pool[rng.random_range(0..pool.len())].clone())
+            .collect();
+        let (s, t) = (at(&mut rng), at(&mut rng));
+        let fresh = Planner::new().plan(m, &overlays, s, t);
+        let again = reused.plan(m, &overlays, s, t);
+        match (&fresh, &again) {
+            (Ok(a), Ok(b)) => {
+                assert_eq!(a.cells, b.cells, "query {q}");
+                found += 1;
+            }
+            (a, b) => {
+                assert_eq!(a, b, "query {q}");
+                blocked += usize::from(matches!(a, Err(PlanError::Blocked { .. })));
+            }
+        }
+        let cell = m.grid().world_to_cell(s.x, s.y);
+        if let Some(c) = cell {
+            assert_eq!(
+                Planner::new().is_blocked(m, &overlays, c),
+                reused.is_blocked(m, &overlays, c),
+                "query {q}: blocked at {c:?}"
+            );
+        }
+    }
+    assert!(
+        found > 50 && blocked > 10,
+        "{found} paths, {blocked} blocked"
+    );
+}

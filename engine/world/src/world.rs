@@ -165,7 +165,26 @@ pub struct BuildingWorld {
     /// One cell per floor: trials asking at the same moment (all of an evaluation's trials
     /// start together) wait for the first one's build instead of each building the same grid.
     pub(crate) landmark_grids: Mutex<BTreeMap<i32, Arc<OnceLock<Arc<RgbImage>>>>>,
+    /// The latest plans, newest last (see [`BuildingWorld::plan`]).
+    pub(crate) plans: Mutex<std::collections::VecDeque<PlanMemo>>,
+    /// Searches run (not answered from `plans`), for the tests.
+    #[cfg(test)]
+    pub(crate) searches: std::sync::atomic::AtomicUsize,
 }
+
+/// One plan and what it was asked with (positions as bits: equal means bit-for-bit equal).
+#[derive(Debug)]
+pub(crate) struct PlanMemo {
+    floor: i32,
+    simplified: bool,
+    from_to: [u64; 4],
+    overlays: Vec<Overlay>,
+    result: Result<GeomPath, PlanError>,
+}
+
+/// Plans a world keeps: enough for every trial in flight to find the plan it asked for a
+/// moment ago.
+const PLAN_MEMO_LEN: usize = 64;
 
 impl BuildingWorld {
     /// Builds the world of a loaded (validated) building: loads every floor map relative to the
@@ -396,6 +415,9 @@ impl BuildingWorld {
             graph,
             planner: Mutex::new(planner),
             landmark_grids: Mutex::new(BTreeMap::new()),
+            plans: Mutex::new(std::collections::VecDeque::new()),
+            #[cfg(test)]
+            searches: std::sync::atomic::AtomicUsize::new(0),
         })
     }
 
@@ -487,6 +509,10 @@ impl BuildingWorld {
 
     /// Plans on a floor's inflated map with `overlays` closed (geom's A*; the path is not
     /// simplified). An unknown floor is reported as the start lying outside the map.
+    ///
+    /// The world keeps its latest plans: the same question again (the oracle predicting a
+    /// drive, then the primitive driving it; trials of one evaluation at the same point) gets
+    /// the same answer without a search. The maps never change, so an answer never goes stale.
     pub fn plan(
         &self,
         floor: i32,
@@ -494,7 +520,7 @@ impl BuildingWorld {
         to: Pose2,
         overlays: &[Overlay],
     ) -> Result<GeomPath, PlanError> {
-        self.with_planner(floor, from, |planner, inflated| {
+        self.memo_plan(floor, false, from, to, overlays, |planner, inflated| {
             planner.plan(inflated, overlays, from.position(), to.position())
         })
     }
@@ -507,9 +533,50 @@ impl BuildingWorld {
         to: Pose2,
         overlays: &[Overlay],
     ) -> Result<GeomPath, PlanError> {
-        self.with_planner(floor, from, |planner, inflated| {
+        self.memo_plan(floor, true, from, to, overlays, |planner, inflated| {
             plan_simplified(planner, inflated, overlays, from, to)
         })
+    }
+
+    /// A kept plan for these inputs, else `search`'s (kept).
+    fn memo_plan(
+        &self,
+        floor: i32,
+        simplified: bool,
+        from: Pose2,
+        to: Pose2,
+        overlays: &[Overlay],
+        search: impl FnOnce(&mut Planner, &InflatedMap) -> Result<GeomPath, PlanError>,
+    ) -> Result<GeomPath, PlanError> {
+        let from_to = [from.x_m, from.y_m, to.x_m, to.y_m].map(f64::to_bits);
+        let same = |m: &PlanMemo| {
+            m.floor == floor
+                && m.simplified == simplified
+                && m.from_to == from_to
+                && m.overlays == overlays
+        };
+        if let Ok(plans) = self.plans.lock()
+            && let Some(m) = plans.iter().rev().find(|m| same(m))
+        {
+            return m.result.clone();
+        }
+        #[cfg(test)]
+        self.searches
+            .fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+        let result = self.with_planner(floor, from, search);
+        if let Ok(mut plans) = self.plans.lock() {
+            if plans.len() >= PLAN_MEMO_LEN {
+                plans.pop_front();
+            }
+            plans.push_back(PlanMemo {
+                floor,
+                simplified,
+                from_to,
+                overlays: overlays.to_vec(),
+                result: result.clone(),
+            });
+        }
+        result
     }
 
     /// Whether the robot's centre may not stand at `(x_m, y_m)` on a floor: off the map, blocked
@@ -584,5 +651,59 @@ fn describe_plan_error(err: &PlanError, from: &str, to: &str) -> String {
         }
         PlanError::NoPath => "the map blocks every walking path between them".to_string(),
         _ => err.to_string(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::sync::atomic::Ordering;
+
+    #[test]
+    fn a_plan_asked_again_is_the_kept_one_and_other_inputs_search_again() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../buildings.d/b1");
+        let w = match BuildingWorld::load_dir(&dir, 0.3) {
+            Ok(w) => w,
+            Err(e) => panic!("b1: {e}"),
+        };
+        let first_floor = w.floors().next().map(|f| f.id).unwrap();
+        let ls = w.landmarks_on_floor(first_floor);
+        let (f, a, b, c) = (ls[0].floor, ls[0].pose, ls[1].pose, ls[2].pose);
+        let door = Overlay::disc("chair", b.position(), 0.4);
+        let searched = || w.searches.load(Ordering::SeqCst);
+        let n0 = searched();
+        // each distinct question searches once, whatever was asked in between
+        let questions = [
+            (a, b, vec![]),
+            (a, c, vec![]),
+            (a, b, vec![door.clone()]),
+            (b, c, vec![door.clone()]),
+        ];
+        let first: Vec<_> = questions
+            .iter()
+            .map(|(s, t, o)| w.plan(f, *s, *t, o))
+            .collect();
+        assert_eq!(searched() - n0, questions.len());
+        assert!(first[0].is_ok() && first[2].is_err(), "{:?}", first[2]);
+        for (q, r) in questions.iter().zip(&first).rev() {
+            assert_eq!(&w.plan(f, q.0, q.1, &q.2), r);
+        }
+        assert_eq!(searched() - n0, questions.len(), "asked again: no search");
+        // the simplified plan is its own question, and so is a start moved by a millimetre
+        let simple = w.plan_simplified(f, a, b, &[]);
+        let moved = w.plan(f, Pose2::new(a.x_m + 0.001, a.y_m, a.yaw_rad), b, &[]);
+        assert_eq!(searched() - n0, questions.len() + 2);
+        let (simple, raw) = (simple.unwrap(), first[0].clone().unwrap());
+        assert!(simple.points.len() <= raw.points.len());
+        // the same cells (a millimetre is within one), searched all the same
+        assert_eq!(moved.unwrap().cells, raw.cells);
+        // the memo is bounded: after many other questions the first is searched again
+        for i in 0..PLAN_MEMO_LEN {
+            let t = Pose2::new(c.x_m + 0.001 * i as f64, c.y_m, 0.0);
+            let _ = w.plan(f, a, t, &[]);
+        }
+        let before = searched();
+        assert_eq!(w.plan(f, a, b, &[]), first[0]);
+        assert_eq!(searched(), before + 1);
     }
 }
