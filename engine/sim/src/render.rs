@@ -8,9 +8,12 @@
 //! ray meets them, and their fogged colour there, are precomputed per camera with the bins; a
 //! frame only casts its walls. Then furniture, objects, doors, elevator doors and buttons are
 //! z-buffered convex polygons (boxes and cylinders, each triangle tested only over the columns
-//! of each row it can cover), walls, floor and ceiling are coloured where no thing covers them,
+//! of each row it can cover); one pass then composes walls, floor and ceiling under them (a
+//! thing's pixel stays where it is nearer than the background, else the pixel takes the
+//! background's depth, id and colour; wall fog comes from a table of exact colours by depth),
 //! and printed labels ("DIET COLA", "ELEVATOR", floor numbers, ▲/▼) are drawn on the things'
-//! front faces where they are large enough to read.
+//! front faces where they are large enough to read. [`Renderer::count_instance`] draws only the
+//! window one thing can cover, for questions about a single thing.
 
 use ab_glyph::{Font, FontRef, PxScale, ScaleFont, point};
 use bumble_geom::{Camera, OccupancyGrid, Pose2};
