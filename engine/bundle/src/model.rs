@@ -512,6 +512,19 @@ pub struct Parameter {
     pub prompt: Option<Spanned<String>>,
 }
 
+/// The perception query of a `segments` parameter that names none.
+pub const DEFAULT_SEGMENTS_QUERY: &str = "all objects";
+
+impl Parameter {
+    /// The perception query a `segments` parameter segments the frame with: its `query`, else
+    /// [`DEFAULT_SEGMENTS_QUERY`].
+    pub fn segments_query(&self) -> String {
+        self.query
+            .clone()
+            .unwrap_or_else(|| DEFAULT_SEGMENTS_QUERY.to_string())
+    }
+}
+
 /// A mark at a fixed position in the image (OpenDoor's left/right).
 #[derive(Debug, Clone, Deserialize, JsonSchema, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]

@@ -479,9 +479,13 @@ fn trial(
     } else if spec_str.trim().starts_with("noisy:") {
         // the oracle answering a wrong valid option with probability P (as in `bumble eval`)
         match bumble_eval::decider::DeciderSpec::parse(&spec_str).map_err(|e| anyhow::anyhow!(e))? {
-            bumble_eval::decider::DeciderSpec::Noisy { p, seed } => Arc::new(
-                bumble_eval::decider::Noisy::new(Arc::new(oracle), p, seed ^ r.seed),
-            ),
+            bumble_eval::decider::DeciderSpec::Noisy { p, seed } => {
+                Arc::new(bumble_eval::decider::Noisy::new(
+                    Arc::new(oracle.offering_wrong_words()),
+                    p,
+                    seed ^ r.seed,
+                ))
+            }
             _ => anyhow::bail!("VLM spec `{spec_str}`: write noisy:P[:SEED]"),
         }
     } else {

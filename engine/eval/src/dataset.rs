@@ -520,7 +520,7 @@ async fn probed_decider(
     Ok(match spec {
         DeciderSpec::Oracle => Arc::new(oracle()),
         DeciderSpec::Noisy { p, seed } => Arc::new(Noisy::new(
-            Arc::new(oracle()),
+            Arc::new(oracle().offering_wrong_words()),
             *p,
             seed ^ crate::decider::stable_hash(&plan.id),
         )),

@@ -112,7 +112,9 @@ pub fn stable_hash(s: &str) -> u64 {
     })
 }
 
-/// The oracle with noise: with probability `p` a uniformly chosen wrong valid option.
+/// The oracle with noise: with probability `p` a uniformly chosen wrong valid option. For a
+/// free-text question (`no_som`) the valid options are words that name something else in view,
+/// which the oracle offers when built with `Oracle::offering_wrong_words`.
 pub struct Noisy {
     inner: Arc<dyn VlmProvider>,
     p: f64,
@@ -146,7 +148,18 @@ impl VlmProvider for Noisy {
             return Ok(resp);
         };
         let right = chosen(&request.query, &resp);
-        let wrong: Vec<String> = options(&request.query)
+        let opts = options(&request.query);
+        // a free-text question (`no_som`) has no options: the oracle offers words that name
+        // other things in view (`Oracle::offering_wrong_words`)
+        let opts = if opts.is_empty() {
+            resp.meta
+                .get(bumble_sim::oracle::META_WRONG_WORDS)
+                .and_then(|w| serde_json::from_str::<Vec<String>>(w).ok())
+                .unwrap_or_default()
+        } else {
+            opts
+        };
+        let wrong: Vec<String> = opts
             .into_iter()
             .filter(|o| Some(o) != right.as_ref())
             .collect();
@@ -205,9 +218,6 @@ impl VlmProvider for Delayed {
         Ok(r)
     }
 }
-
-/// The phrase the oracle's reasoning carries when no candidate shows what it means to act on.
-pub const ORACLE_NO_MATCH: &str = "none of the candidates matches";
 
 /// One question of a trial, as the shadow oracle labelled it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -364,25 +374,16 @@ impl VlmProvider for Shadow {
         };
         let actual = self.inner.complete(request).await;
         let opts = options(q);
+        // the oracle says in its meta when nothing in view is what it means to act on
+        let found = |r: &VlmResponse| {
+            r.meta
+                .get(bumble_sim::oracle::META_FOUND)
+                .map(String::as_str)
+                != Some("false")
+        };
         let (expected, expected_found) = match (&expected, &actual) {
-            (Some(Ok(r)), _) => (
-                chosen(q, r),
-                !r.json
-                    .as_ref()
-                    .and_then(|j| j.get("reasoning"))
-                    .and_then(Value::as_str)
-                    .is_some_and(|t| t.contains(ORACLE_NO_MATCH)),
-            ),
-            (Some(Err(_)), _) => (None, true),
-            (None, Ok(r)) => (
-                chosen(q, r),
-                !r.json
-                    .as_ref()
-                    .and_then(|j| j.get("reasoning"))
-                    .and_then(Value::as_str)
-                    .is_some_and(|t| t.contains(ORACLE_NO_MATCH)),
-            ),
-            (None, Err(_)) => (None, true),
+            (Some(Ok(r)), _) | (None, Ok(r)) => (chosen(q, r), found(r)),
+            (Some(Err(_)), _) | (None, Err(_)) => (None, true),
         };
         let actual_choice = actual.as_ref().ok().and_then(|r| chosen(q, r));
         let valid = actual_choice.as_ref().is_some_and(|a| opts.contains(a));

@@ -510,7 +510,7 @@ pub async fn deciders(
         },
         DeciderSpec::Noisy { p, seed } => Deciders {
             decider: Arc::new(Noisy::new(
-                Arc::new(set_oracle),
+                Arc::new(set_oracle.offering_wrong_words()),
                 *p,
                 seed ^ stable_hash(&plan.id),
             )),

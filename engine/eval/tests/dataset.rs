@@ -350,4 +350,44 @@ fn no_som_on_the_dataset_is_graded_by_the_segment_the_words_resolve_to() {
     assert_eq!(a.diverged, 0);
     assert_eq!(a.n, params);
     assert_eq!(a.correct, params - named.len() as u64, "{a:?}");
+
+    // `noisy:1` errs on free text too: its words name something else in view (a valid mark,
+    // not the right one) wherever something else is in view
+    let s = bumble_eval::dataset::evaluate(
+        &b,
+        &ds_dir,
+        "noisy:1.0:5",
+        &["no_som".to_string()],
+        &tmp.path().join("noisy"),
+        None,
+        &mut log,
+    )
+    .expect("evaluate");
+    assert_eq!(s.parameters_overall["no_som"].diverged, 0);
+    let answers = std::fs::read_to_string(tmp.path().join("noisy/answers.jsonl")).expect("answers");
+    let answers: Vec<bumble_eval::dataset::Answer> = answers
+        .lines()
+        .map(|l| serde_json::from_str(l).expect("answer"))
+        .collect();
+    let mut elsewhere = 0;
+    for i in &named {
+        let a = answers
+            .iter()
+            .find(|a| a.item == i.id && a.variant == "no_som")
+            .expect("no_som answer");
+        assert!(!a.correct, "noisy:1 never names the right thing: {a:?}");
+        if i.segments.len() > 1 {
+            let Some(mark) = a.answer.as_deref() else {
+                let segs: Vec<_> = i.segments.iter().map(|m| &m.id).collect();
+                panic!(
+                    "the words resolve to no mark: {a:?}, item {} {segs:?}",
+                    i.id
+                );
+            };
+            assert!(i.options.iter().any(|o| o == mark), "{a:?}");
+            assert_ne!(mark, i.correct, "{a:?}");
+            elsewhere += 1;
+        }
+    }
+    assert!(elsewhere >= 1, "an item with more than one thing in view");
 }

@@ -792,7 +792,6 @@ pub fn approach_pose(
         .fold(nalgebra::Vector2::zeros(), |a, p| a + p.coords)
         / foot.len() as f64;
     let (lo, hi) = crate::shape::bounds_of(&foot);
-    let res = grid.resolution_m();
     // one planner per thread: its overlay rasters outlive the call (see `Planner::rasterise`)
     thread_local! {
         static PLANNER: std::cell::RefCell<Planner> = std::cell::RefCell::new(Planner::new());

@@ -15,7 +15,7 @@ use crate::world::{ButtonKind, Sim, Thing};
 use bumble_bundle::Bundle;
 use bumble_bundle::model::{ObjectFilter, Predicate};
 use bumble_core::vlm::{CandidateInfo, Query, Usage, VlmRequest};
-use bumble_core::{FailureKind, Side, VlmError, VlmProvider, VlmResponse};
+use bumble_core::{FailureKind, Frame, Side, VlmError, VlmProvider, VlmResponse};
 use bumble_geom::collision::{footprint_collision, sweep_push};
 use bumble_geom::plan::PlanError;
 use bumble_geom::{Footprint, Overlay, Pose2, PushOutcome};
@@ -46,6 +46,8 @@ struct SkillInfo {
     move_directions: Vec<String>,
     /// The executor's argument templates.
     args: BTreeMap<String, String>,
+    /// The perception query of each `segments` parameter.
+    queries: BTreeMap<String, String>,
 }
 
 /// What the oracle means to do this step.
@@ -112,7 +114,16 @@ pub struct Oracle {
     skills: Vec<SkillInfo>,
     predicate: Option<Predicate>,
     memo: Mutex<Memo>,
+    /// Whether free-text answers carry wrong words too (see [`Oracle::offering_wrong_words`]).
+    wrong_words: bool,
 }
+
+/// Response meta key: `false` when the oracle found nothing in view to answer with (no candidate
+/// shows what it means to act on, or no words name it), so its answer is a stand-in.
+pub const META_FOUND: &str = "oracle_found";
+/// Response meta key: a JSON array of wrong but valid free-text answers (words that name
+/// something else in view), with [`Oracle::offering_wrong_words`].
+pub const META_WRONG_WORDS: &str = "oracle_wrong_words";
 
 fn skill_infos(bundle: &Bundle) -> Vec<SkillInfo> {
     bundle
@@ -149,6 +160,12 @@ fn skill_infos(bundle: &Bundle) -> Vec<SkillInfo> {
                     .args
                     .iter()
                     .map(|(k, v)| (k.clone(), v.value.clone()))
+                    .collect(),
+                queries: s
+                    .parameters
+                    .iter()
+                    .filter(|(_, p)| p.generator.value == "segments")
+                    .map(|(name, p)| (name.clone(), p.segments_query()))
                     .collect(),
                 move_step_m: offsets.and_then(|p| p.step_m).unwrap_or(0.3),
                 move_directions: offsets
@@ -333,7 +350,18 @@ impl Oracle {
             skills: skill_infos(bundle),
             predicate,
             memo: Mutex::new(Memo::default()),
+            wrong_words: false,
         }
+    }
+
+    /// Free-text answers (`no_som`) also carry, in the response meta under
+    /// [`META_WRONG_WORDS`], words that name other things in view: the wrong valid options a
+    /// decider that errs on purpose (`noisy:P`) chooses among. Resolving them costs a
+    /// perception query each, so only such deciders ask for them.
+    #[must_use]
+    pub fn offering_wrong_words(mut self) -> Self {
+        self.wrong_words = true;
+        self
     }
 
     /// The oracle's itinerary between two landmarks: the route of the building's world, legs
@@ -1643,10 +1671,10 @@ impl Oracle {
     /// ([`bumble_perception::resolve`], the same code on the same frame) picks that thing
     /// alone. Otherwise the first words that resolve to it, else the most specific words.
     /// The reasoning says what was checked.
-    fn words_answer(sim: &Sim, intent: &Intent) -> Option<(String, String)> {
-        let instance = Self::intended_instance(sim, intent)?;
-        let frame = sim.latest_frame()?.frame.clone();
-        let seq = frame.seq;
+    /// The words that may name a thing, plainest first: its category phrase, then with its
+    /// colour, its printed label and its other attributes (buttons and doors: what they are).
+    /// None for furniture and fixtures, which no skill acts on by name.
+    fn plain_words(sim: &Sim, instance: u32) -> Option<Vec<String>> {
         let mut options: Vec<String> = Vec::new();
         match sim.thing(instance)? {
             Thing::Object(i) => {
@@ -1695,31 +1723,81 @@ impl Oracle {
             Thing::Door(_) => options.push("door".into()),
             Thing::Furniture(_) | Thing::Fixture => return None,
         };
-        // what the loop resolves `words` to: (the thing, whether the words alone name it, the
-        // segments perception found, the thing's segment)
-        let resolved = |words: &str| -> Option<(u32, bool, usize, Option<Perceived>)> {
-            let d = Description::parse(words);
-            let found = sim.segments_with_instances(seq, &d.noun_phrase).ok()?;
-            let ids: Vec<u32> = found.iter().map(|(id, _)| *id).collect();
-            let segments = found.into_iter().map(|(_, s)| s).collect();
-            let perceived = postprocess_on(&frame, segments, None);
-            let r = resolve(&perceived, &d.qualifiers, frame.width, frame.height)?;
-            let picked = ids[r.index];
-            let alone = if d.qualifiers.is_empty() {
-                let kind = QueryKind::of(&d.noun_phrase);
-                let share = |id: u32| sim.match_share(id, &kind).unwrap_or(0.0);
-                ids.iter()
-                    .filter(|&&id| id != picked)
-                    .all(|&id| share(id) < share(picked))
-            } else {
-                r.fitting == 1 && r.unmet.is_empty()
-            };
-            let mine = ids
-                .iter()
-                .position(|&id| id == instance)
-                .map(|i| perceived[i].clone());
-            Some((picked, alone, ids.len(), mine))
+        Some(options)
+    }
+
+    /// What the loop resolves `words` to in `frame`: (the thing picked, whether the words alone
+    /// name it, the segments perception found, `instance`'s segment among them).
+    fn resolve_words(
+        sim: &Sim,
+        frame: &Frame,
+        instance: u32,
+        words: &str,
+    ) -> Option<(u32, bool, usize, Option<Perceived>)> {
+        let d = Description::parse(words);
+        let found = sim
+            .segments_with_instances(frame.seq, &d.noun_phrase)
+            .ok()?;
+        let ids: Vec<u32> = found.iter().map(|(id, _)| *id).collect();
+        let segments = found.into_iter().map(|(_, s)| s).collect();
+        let perceived = postprocess_on(frame, segments, None);
+        let r = resolve(&perceived, &d.qualifiers, frame.width, frame.height)?;
+        let picked = ids[r.index];
+        let alone = if d.qualifiers.is_empty() {
+            let kind = QueryKind::of(&d.noun_phrase);
+            let share = |id: u32| sim.match_share(id, &kind).unwrap_or(0.0);
+            ids.iter()
+                .filter(|&&id| id != picked)
+                .all(|&id| share(id) < share(picked))
+        } else {
+            r.fitting == 1 && r.unmet.is_empty()
         };
+        let mine = ids
+            .iter()
+            .position(|&id| id == instance)
+            .map(|i| perceived[i].clone());
+        Some((picked, alone, ids.len(), mine))
+    }
+
+    /// Wrong but valid free-text answers (`no_som`), for a decider that errs on purpose
+    /// (`noisy:P`): per other thing among the segments of the parameter's perception `query`
+    /// in the latest frame (the things the loop would mark), the plainest words that resolve
+    /// to that thing, so each names something in view that is not the intended thing. In
+    /// instance order.
+    fn wrong_words(sim: &Sim, intent: &Intent, query: &str) -> Vec<String> {
+        let (Some(intended), Some(stored)) =
+            (Self::intended_instance(sim, intent), sim.latest_frame())
+        else {
+            return Vec::new();
+        };
+        let frame = stored.frame.clone();
+        let Ok(segments) = sim.segments_with_instances(frame.seq, query) else {
+            return Vec::new();
+        };
+        let ids: BTreeSet<u32> = segments.iter().map(|(id, _)| *id).collect();
+        let mut out: Vec<String> = Vec::new();
+        for id in ids {
+            if id == intended {
+                continue;
+            }
+            let words = Self::plain_words(sim, id).unwrap_or_default();
+            let named = words.into_iter().find(|w| {
+                Self::resolve_words(sim, &frame, id, w).is_some_and(|(picked, ..)| picked == id)
+            });
+            if let Some(w) = named
+                && !out.contains(&w)
+            {
+                out.push(w);
+            }
+        }
+        out
+    }
+
+    fn words_answer(sim: &Sim, intent: &Intent) -> Option<(String, String)> {
+        let instance = Self::intended_instance(sim, intent)?;
+        let frame = sim.latest_frame()?.frame.clone();
+        let mut options = Self::plain_words(sim, instance)?;
+        let resolved = |words: &str| Self::resolve_words(sim, &frame, instance, words);
         let mut first_ranked: Option<String> = None;
         let mut qualified: Vec<String> = Vec::new();
         for words in &options {
@@ -1784,10 +1862,12 @@ impl Oracle {
     fn parameter(
         &self,
         sim: &mut Sim,
+        skill: &str,
         parameter: &str,
         generator: &str,
         candidates: &[CandidateInfo],
-    ) -> Value {
+    ) -> (Value, BTreeMap<String, String>) {
+        let mut meta = BTreeMap::new();
         let mut memo = self
             .memo
             .lock()
@@ -1801,18 +1881,32 @@ impl Oracle {
             // no Set-of-Mark: the answer names the thing in words, which perception resolves
             let (words, why) = match Self::words_answer(sim, &intent) {
                 Some((w, why)) => (w, why),
-                None => (
-                    String::new(),
-                    "nothing in view is what the oracle meant to act on".into(),
-                ),
+                None => {
+                    meta.insert(META_FOUND.into(), "false".into());
+                    (
+                        String::new(),
+                        "nothing in view is what the oracle meant to act on".into(),
+                    )
+                }
             };
+            if self.wrong_words {
+                let query = self
+                    .skills
+                    .iter()
+                    .find(|k| k.name == skill)
+                    .and_then(|k| k.queries.get(parameter).cloned());
+                let wrong = query
+                    .map(|q| Self::wrong_words(sim, &intent, &q))
+                    .unwrap_or_default();
+                meta.insert(META_WRONG_WORDS.into(), json!(wrong).to_string());
+            }
             let mut out = serde_json::Map::new();
             out.insert(
                 "reasoning".into(),
                 Value::String(format!("[privileged oracle] {why}")),
             );
             out.insert(parameter.to_string(), Value::String(words));
-            return Value::Object(out);
+            return (Value::Object(out), meta);
         }
         let (pick, why) = match &intent {
             Intent::SetState { skill, key, value } => {
@@ -1833,6 +1927,7 @@ impl Oracle {
                 {
                     memo.stuck.insert(*instance);
                 }
+                meta.insert(META_FOUND.into(), "false".into());
                 (
                     candidates.first().map(|c| c.id.clone()).unwrap_or_default(),
                     format!(
@@ -1844,7 +1939,7 @@ impl Oracle {
         let mut out = serde_json::Map::new();
         out.insert("reasoning".into(), Value::String(reasoning));
         out.insert(parameter.to_string(), Value::String(id));
-        Value::Object(out)
+        (Value::Object(out), meta)
     }
 }
 
@@ -1865,19 +1960,23 @@ impl VlmProvider for Oracle {
         {
             return Err(VlmError::Config(cannot_plan(instruction)));
         }
-        let answer = {
+        let (answer, mut meta) = {
             let mut sim = self.handle.lock();
             match &request.query {
-                Query::SkillSelection { skills, .. } => self.skill_selection(&mut sim, skills),
+                Query::SkillSelection { skills, .. } => {
+                    (self.skill_selection(&mut sim, skills), BTreeMap::new())
+                }
                 Query::Parameter {
+                    skill,
                     parameter,
                     generator,
                     candidates,
                     ..
-                } => self.parameter(&mut sim, parameter, generator, candidates),
-                Query::Lesson => {
-                    json!({"lesson": "[privileged oracle] the oracle draws no lessons; it reads ground truth"})
-                }
+                } => self.parameter(&mut sim, skill, parameter, generator, candidates),
+                Query::Lesson => (
+                    json!({"lesson": "[privileged oracle] the oracle draws no lessons; it reads ground truth"}),
+                    BTreeMap::new(),
+                ),
                 Query::Other => {
                     return Err(VlmError::Config(
                         "the oracle answers only skill-selection, parameter and lesson questions"
@@ -1887,7 +1986,6 @@ impl VlmProvider for Oracle {
             }
         };
         let text = answer.to_string();
-        let mut meta = BTreeMap::new();
         meta.insert("privileged".to_string(), "true".to_string());
         Ok(VlmResponse {
             text,

@@ -1247,7 +1247,7 @@ impl WallRays {
 /// frame: one run).
 fn window_runs(win: Window, frame_w: usize, frame_h: usize) -> Vec<std::ops::Range<usize>> {
     if win == Window::full(frame_w, frame_h) {
-        vec![0..win.pixels()]
+        std::iter::once(0..win.pixels()).collect()
     } else {
         (win.y0..win.y1)
             .map(|y| y * frame_w + win.x0..y * frame_w + win.x1)

@@ -260,3 +260,118 @@ fn the_oracle_reports_an_object_beyond_reach_from_everywhere_instead_of_oscillat
     assert!(ok, "{log:#?}");
     assert!(log.len() <= 8, "{log:#?}");
 }
+
+/// The oracle says in its response meta when no candidate shows what it means to act on (its
+/// answer is then a stand-in: a perception miss for the failure analysis), and, built to offer
+/// them, gives free-text questions (`no_som`) wrong words: each names another thing among the
+/// parameter's segments, never the intended one.
+#[test]
+fn the_oracle_flags_stand_in_answers_and_offers_wrong_words_on_request() {
+    use bumble_core::vlm::{CandidateInfo, Query};
+    use bumble_core::{Perception, RobotBackend};
+    let bundle = shipped_bundle();
+    let task = "b1_diet_soda";
+    let (_, t) = bundle.task(task).expect("task");
+    let instruction = t.instructions[0].clone();
+    let build = || {
+        let mut set =
+            bumble_sim::SimSet::for_task(&bundle, task, 1, Default::default()).expect("sim");
+        set.oracle = bumble_sim::Oracle::new(set.handle.clone(), &bundle, Some(t.success.clone()))
+            .offering_wrong_words();
+        set
+    };
+    // the first step that names an object among segments
+    let (log, ok) = driver::run(&bundle, &mut build(), &instruction, 40);
+    assert!(ok, "{log:?}");
+    let (at, skill, param) = log
+        .iter()
+        .enumerate()
+        .find_map(|(i, s)| {
+            let sk = bundle.skill(&s.skill)?;
+            let (name, p) = sk
+                .parameters
+                .iter()
+                .find(|(_, p)| p.generator.value == "segments")?;
+            Some((i, sk, (name.clone(), p.segments_query())))
+        })
+        .expect("a step with a segments parameter");
+    let mut set = build();
+    driver::run(&bundle, &mut set, &instruction, at as u32);
+    let step = at as u32 + 1;
+    let obs = set.backend.observe().expect("observe");
+    let skills: Vec<String> = bundle.skills.iter().map(|s| s.name.value.clone()).collect();
+    let chose = driver::ask_full(
+        &set.oracle,
+        Query::SkillSelection {
+            instruction: instruction.clone(),
+            skills,
+            step,
+        },
+    );
+    assert_eq!(
+        chose.json.as_ref().and_then(|j| j["skill_name"].as_str()),
+        Some(skill.name.value.as_str())
+    );
+    let question = |candidates: Vec<CandidateInfo>| Query::Parameter {
+        instruction: instruction.clone(),
+        subtask: String::new(),
+        skill: skill.name.value.clone(),
+        parameter: param.0.clone(),
+        generator: "segments".into(),
+        candidates,
+        step,
+    };
+    // free text: the right words, and wrong words that name other segments of the query
+    let free = driver::ask_full(&set.oracle, question(Vec::new()));
+    let right = free.json.as_ref().expect("json")[&param.0]
+        .as_str()
+        .expect("words")
+        .to_string();
+    assert!(!right.is_empty());
+    assert_ne!(
+        free.meta
+            .get(bumble_sim::oracle::META_FOUND)
+            .map(String::as_str),
+        Some("false")
+    );
+    let wrong: Vec<String> = serde_json::from_str(
+        free.meta
+            .get(bumble_sim::oracle::META_WRONG_WORDS)
+            .expect("wrong words offered"),
+    )
+    .expect("a JSON array");
+    let segments = set
+        .perception
+        .segments(&obs.frame, &param.1)
+        .expect("segments");
+    assert!(segments.len() > 1, "other things in view: {segments:?}");
+    assert!(!wrong.is_empty(), "wrong words for the other segments");
+    assert!(!wrong.contains(&right), "{right} among {wrong:?}");
+    // a candidate that shows nothing the oracle means: a stand-in answer, flagged
+    let bogus = CandidateInfo {
+        id: "1".into(),
+        explanation: String::new(),
+        payload: serde_json::json!({"frame_seq": obs.frame.seq, "segment": 1, "bbox": [0, 0, 2, 2], "pixel": [1, 1], "centroid_map": [-50.0, -50.0, 0.0], "distance_m": 60.0, "label": "nothing"}),
+    };
+    let stand_in = driver::ask_full(&set.oracle, question(vec![bogus]));
+    assert_eq!(
+        stand_in
+            .meta
+            .get(bumble_sim::oracle::META_FOUND)
+            .map(String::as_str),
+        Some("false"),
+        "{stand_in:?}"
+    );
+    // without the offer, no wrong words (they cost a perception query each)
+    let plain = bumble_sim::Oracle::new(set.handle.clone(), &bundle, Some(t.success.clone()));
+    let _ = driver::ask_full(
+        &plain,
+        Query::SkillSelection {
+            instruction: instruction.clone(),
+            skills: bundle.skills.iter().map(|s| s.name.value.clone()).collect(),
+            step,
+        },
+    );
+    let free = driver::ask_full(&plain, question(Vec::new()));
+    assert!(!free.meta.contains_key(bumble_sim::oracle::META_WRONG_WORDS));
+}

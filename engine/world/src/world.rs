@@ -655,6 +655,7 @@ fn describe_plan_error(err: &PlanError, from: &str, to: &str) -> String {
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used, clippy::panic)]
 mod tests {
     use super::*;
     use std::sync::atomic::Ordering;

@@ -34,10 +34,7 @@ pub fn mark_beside(p: &Perceived, query: &str) -> bool {
 
 /// The query of a `segments` parameter (`all objects` when absent).
 pub fn query_of(param: &Parameter) -> String {
-    param
-        .query
-        .clone()
-        .unwrap_or_else(|| "all objects".to_string())
+    param.segments_query()
 }
 
 /// Perceives `query` in this step's frame once; later calls reuse the result. Button queries

@@ -33,6 +33,11 @@ fn block_on<F: std::future::Future>(f: F) -> F::Output {
 }
 
 fn ask(oracle: &dyn VlmProvider, query: Query) -> Value {
+    ask_full(oracle, query).json.expect("json")
+}
+
+/// The oracle's whole response to `query` (its meta included).
+pub fn ask_full(oracle: &dyn VlmProvider, query: Query) -> bumble_core::VlmResponse {
     let req = VlmRequest {
         messages: vec![],
         schema: json!({}),
@@ -42,10 +47,7 @@ fn ask(oracle: &dyn VlmProvider, query: Query) -> Value {
         seed: None,
         query,
     };
-    block_on(oracle.complete(&req))
-        .expect("oracle answers")
-        .json
-        .expect("json")
+    block_on(oracle.complete(&req)).expect("oracle answers")
 }
 
 fn target_of(obs: &Observation, seg: &Segment) -> Target {
