@@ -208,4 +208,14 @@ fn map_generate_reports_every_layout_problem_like_lint() {
         String::from_utf8_lossy(&out.stderr)
     );
     assert!(String::from_utf8_lossy(&out.stdout).contains("floor2.yaml"));
+    // `-q` keeps stdout quiet (the maps are written all the same)
+    std::fs::remove_file(dir.path().join("buildings.d/tb/maps/floor2.yaml")).expect("rm");
+    let out = bumble()
+        .args(["-q", "map", "--generate", "--building", "tb", "--bundle"])
+        .arg(dir.path())
+        .output()
+        .expect("map --generate -q");
+    assert_eq!(out.status.code(), Some(0));
+    assert_eq!(String::from_utf8_lossy(&out.stdout), "", "quiet");
+    assert!(dir.path().join("buildings.d/tb/maps/floor2.yaml").exists());
 }

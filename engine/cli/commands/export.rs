@@ -13,13 +13,13 @@ pub fn mcap(trace: &Path, out: &Path, format: Format) -> anyhow::Result<ExitCode
         })
     })?;
     for w in &e.warnings {
-        eprintln!("warning: {w}");
+        crate::term::err(&format!("warning: {w}"));
     }
     match format {
-        Format::Json => println!("{}", serde_json::to_string_pretty(&e)?),
+        Format::Json => crate::term::raw(&serde_json::to_string_pretty(&e)?),
         Format::Human => {
             let total: u64 = e.messages.values().sum();
-            println!(
+            crate::term::out(&format!(
                 "wrote {}: {total} messages over {:.1} s from {} journal lines{}",
                 e.out.display(),
                 e.duration_ms as f64 / 1000.0,
@@ -29,11 +29,13 @@ pub fn mcap(trace: &Path, out: &Path, format: Format) -> anyhow::Result<ExitCode
                 } else {
                     " (partial trace: see the warnings above)"
                 }
-            );
+            ));
             for (topic, n) in &e.messages {
-                println!("  {topic:<40} {n}");
+                crate::term::out(&format!("  {topic:<40} {n}"));
             }
-            println!("open it in Foxglove (File → Open local file) to play the trial back");
+            crate::term::out(&format!(
+                "open it in Foxglove (File → Open local file) to play the trial back"
+            ));
         }
     }
     Ok(ExitCode::from(exit::SUCCESS))

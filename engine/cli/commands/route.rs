@@ -117,7 +117,9 @@ pub fn generate(bundle: &Path, building: &str) -> anyhow::Result<ExitCode> {
                 "{}",
                 bumble_bundle::diag::render_human(&diagnostics, &sources)
             );
-            eprintln!("error: `{shown}` is not a valid layout; no map was written");
+            crate::term::err(&format!(
+                "error: `{shown}` is not a valid layout; no map was written"
+            ));
             return Ok(ExitCode::from(1));
         }
         Err(e) => {
@@ -128,7 +130,7 @@ pub fn generate(bundle: &Path, building: &str) -> anyhow::Result<ExitCode> {
     let written = bumble_world::layout::write_maps(&layout, &dir)
         .with_context(|| format!("generating maps of `{}`", dir.display()))?;
     for p in written {
-        println!("wrote {}", p.display());
+        crate::term::out(&format!("wrote {}", p.display()));
     }
     Ok(ExitCode::SUCCESS)
 }

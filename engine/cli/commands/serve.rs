@@ -74,9 +74,9 @@ pub fn serve(a: ServeArgs) -> anyhow::Result<ExitCode> {
         let seg: bumble_ros::gsam_server::Segmenter = Arc::new(Mutex::new(set.perception.clone()));
         let bound = bumble_ros::gsam_server::start(sock, published.clone(), seg)
             .map_err(|e| anyhow::anyhow!(e))?;
-        println!(
+        crate::term::out(&format!(
             "grounded-sam endpoint: http://{bound} (ground-truth segments of the last published frame)"
-        );
+        ));
     }
     let settings = bundle.manifest.ros2.clone();
     let serve_opts = bumble_ros::serve::ServeOptions {
@@ -125,12 +125,12 @@ pub fn serve(a: ServeArgs) -> anyhow::Result<ExitCode> {
         bumble_bundle::ros2::Distro::Jazzy => "jazzy",
         bumble_bundle::ros2::Distro::Humble => "humble",
     };
-    println!(
+    crate::term::out(&format!(
         "serving {building} (task {}, seed {seed}) as a ROS 2 {distro} robot (ros2.distro) on ROS_DOMAIN_ID={domain}; Ctrl-C stops",
         a.task_id.as_deref().unwrap_or("none")
-    );
+    ));
     let n = bumble_ros::serve::serve(&mut robot, &serve_opts, published, stop)
         .map_err(|e| anyhow::anyhow!("{e}"))?;
-    println!("served {n} goal(s)");
+    crate::term::out(&format!("served {n} goal(s)"));
     Ok(ExitCode::SUCCESS)
 }
