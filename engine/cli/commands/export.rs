@@ -33,9 +33,7 @@ pub fn mcap(trace: &Path, out: &Path, format: Format) -> anyhow::Result<ExitCode
             for (topic, n) in &e.messages {
                 crate::term::out(&format!("  {topic:<40} {n}"));
             }
-            crate::term::out(&format!(
-                "open it in Foxglove (File → Open local file) to play the trial back"
-            ));
+            crate::term::out("open it in Foxglove (File → Open local file) to play the trial back");
         }
     }
     Ok(ExitCode::from(exit::SUCCESS))
