@@ -156,3 +156,37 @@ fn tasks_lists_every_building() {
         .expect("chairs task in b1");
     assert_eq!(chairs["instructions"].as_array().map(Vec::len), Some(3));
 }
+
+/// Output that cannot be written is an error, never silent: to a full disk (`/dev/full`) the
+/// command says so on stderr and exits 3; to a reader that closed the pipe (`| head`), quietly
+/// and with the command's own code.
+#[test]
+fn output_that_cannot_be_written_is_an_error_and_a_closed_pipe_is_not() {
+    let args = [
+        "route",
+        "--building",
+        "b1",
+        "--from",
+        "reception_1",
+        "--to",
+        "kitchen_2",
+    ];
+    if let Ok(full) = std::fs::OpenOptions::new().write(true).open("/dev/full") {
+        let out = bumble().args(args).stdout(full).output().expect("run");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(3), "{err}");
+        assert!(err.contains("writing to stdout failed"), "{err}");
+        assert!(!err.contains("panicked"), "{err}");
+    }
+    let mut child = bumble()
+        .args(args)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("run");
+    drop(child.stdout.take());
+    let out = child.wait_with_output().expect("wait");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(0), "{err}");
+    assert_eq!(err, "", "a closed pipe is no error");
+}

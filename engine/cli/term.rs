@@ -1,7 +1,8 @@
 //! Everything the binary prints goes through here: secrets are redacted, control characters
 //! are escaped (an instruction or a VLM subtask cannot move the cursor or recolour the
 //! terminal), a closed pipe (`bumble tasks | head`) silences further output instead of
-//! panicking, `--format json` sends the human text to stderr, and the progress spinner is
+//! panicking, any other failure to write stdout (a full disk) is reported once and makes the
+//! exit code 3 (see [`stdout_failed`]), `--format json` sends the human text to stderr, and the progress spinner is
 //! cleared before a line is written over it.
 
 use std::io::{IsTerminal as _, Write as _};
@@ -11,8 +12,32 @@ use std::time::{Duration, Instant};
 
 /// Human text goes to stderr (stdout carries one JSON document).
 static HUMAN_TO_STDERR: AtomicBool = AtomicBool::new(false);
-/// stdout was closed by its reader: stop writing to it.
+/// stdout was closed by its reader, or writing it failed: stop writing to it.
 static STDOUT_CLOSED: AtomicBool = AtomicBool::new(false);
+/// Writing stdout failed other than by its reader closing it (the output is incomplete).
+static STDOUT_FAILED: std::sync::OnceLock<String> = std::sync::OnceLock::new();
+
+/// Why writing stdout failed, when it did for another reason than its reader closing it (a
+/// full disk, an I/O error): the command's output is incomplete, and the process exits 3.
+pub fn stdout_failed() -> Option<&'static str> {
+    STDOUT_FAILED.get().map(String::as_str)
+}
+
+/// Records a failed write to stdout: a closed pipe ends the output quietly, anything else is
+/// reported on stderr (once) and remembered for the exit code.
+pub(crate) fn stdout_error(e: &std::io::Error) {
+    STDOUT_CLOSED.store(true, Ordering::Relaxed);
+    if e.kind() == std::io::ErrorKind::BrokenPipe {
+        return;
+    }
+    if STDOUT_FAILED.set(e.to_string()).is_ok() {
+        let mut err = std::io::stderr().lock();
+        let _ = writeln!(
+            err,
+            "error: writing to stdout failed ({e}): the output is incomplete"
+        );
+    }
+}
 /// 0 quiet, 1 normal, 2+ verbose.
 static VERBOSITY: AtomicU8 = AtomicU8::new(1);
 /// The spinner line is on the terminal now.
@@ -99,10 +124,8 @@ fn write_stdout(text: &str) {
         clear_spinner(&mut e);
     }
     let mut o = std::io::stdout().lock();
-    if let Err(e) = writeln!(o, "{text}").and_then(|()| o.flush())
-        && e.kind() == std::io::ErrorKind::BrokenPipe
-    {
-        STDOUT_CLOSED.store(true, Ordering::Relaxed);
+    if let Err(e) = writeln!(o, "{text}").and_then(|()| o.flush()) {
+        stdout_error(&e);
     }
 }
 
