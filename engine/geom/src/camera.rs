@@ -817,26 +817,7 @@ fn approach_cell(
 ) -> Option<Point2<f64>> {
     let grid = map.grid();
     let res = grid.resolution_m();
-    let reach = max_standoff_m + res;
-    let corners = [
-        (lo.x - reach, lo.y - reach),
-        (hi.x + reach, lo.y - reach),
-        (lo.x - reach, hi.y + reach),
-        (hi.x + reach, hi.y + reach),
-    ];
-    let (mut gx0, mut gy0, mut gx1, mut gy1) = (
-        f64::INFINITY,
-        f64::INFINITY,
-        f64::NEG_INFINITY,
-        f64::NEG_INFINITY,
-    );
-    for (x, y) in corners {
-        let (gx, gy) = grid.world_to_grid(x, y);
-        gx0 = gx0.min(gx);
-        gy0 = gy0.min(gy);
-        gx1 = gx1.max(gx);
-        gy1 = gy1.max(gy);
-    }
+    let (gx0, gy0, gx1, gy1) = grid.grid_box(lo, hi, max_standoff_m + res);
     let clamp = |v: f64, hi: u32| v.floor().clamp(0.0, f64::from(hi)) as u32;
     let mut candidates: Vec<(f64, f64, Cell)> = Vec::new();
     for y in clamp(gy0, grid.height())..clamp(gy1 + 1.0, grid.height()) {

@@ -123,20 +123,7 @@ fn overlay_shape(ov: &Overlay, o: Point2<f64>) -> Option<(SharedShape, PPose)> {
 
 /// Non-free cells (including off-grid ones) whose squares overlap the map-frame box `lo..hi`.
 fn cells_in(grid: &OccupancyGrid, lo: Point2<f64>, hi: Point2<f64>) -> Result<Vec<(i64, i64)>> {
-    let corners = [(lo.x, lo.y), (hi.x, lo.y), (lo.x, hi.y), (hi.x, hi.y)];
-    let (mut gx0, mut gy0, mut gx1, mut gy1) = (
-        f64::INFINITY,
-        f64::INFINITY,
-        f64::NEG_INFINITY,
-        f64::NEG_INFINITY,
-    );
-    for (x, y) in corners {
-        let (gx, gy) = grid.world_to_grid(x, y);
-        gx0 = gx0.min(gx);
-        gy0 = gy0.min(gy);
-        gx1 = gx1.max(gx);
-        gy1 = gy1.max(gy);
-    }
+    let (gx0, gy0, gx1, gy1) = grid.grid_box(lo, hi, 0.0);
     let (x0, y0, x1, y1) = (
         gx0.floor() as i64 - 1,
         gy0.floor() as i64 - 1,

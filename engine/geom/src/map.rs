@@ -507,6 +507,34 @@ impl OccupancyGrid {
         (lx / self.resolution_m, ly / self.resolution_m)
     }
 
+    /// The map-frame box `lo..hi` widened by `margin_m` on every side, as the bounding box of
+    /// its corners in grid-local continuous coordinates `(gx0, gy0, gx1, gy1)` (handles the
+    /// origin's yaw; not clamped to the grid).
+    pub(crate) fn grid_box(
+        &self,
+        lo: Point2<f64>,
+        hi: Point2<f64>,
+        margin_m: f64,
+    ) -> (f64, f64, f64, f64) {
+        let corners = [
+            (lo.x - margin_m, lo.y - margin_m),
+            (hi.x + margin_m, lo.y - margin_m),
+            (lo.x - margin_m, hi.y + margin_m),
+            (hi.x + margin_m, hi.y + margin_m),
+        ];
+        let mut b = (
+            f64::INFINITY,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NEG_INFINITY,
+        );
+        for (x, y) in corners {
+            let (gx, gy) = self.world_to_grid(x, y);
+            b = (b.0.min(gx), b.1.min(gy), b.2.max(gx), b.3.max(gy));
+        }
+        b
+    }
+
     /// Grid-local continuous coordinates in cells to a map-frame point.
     pub(crate) fn grid_to_world(&self, gx: f64, gy: f64) -> Point2<f64> {
         let lx = gx * self.resolution_m;

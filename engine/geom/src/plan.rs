@@ -734,26 +734,8 @@ impl Planner {
             return r;
         }
         let (lo, hi) = o.bounds();
-        // bounding box of the inflated shape in grid coordinates (handles origin yaw)
-        let corners = [
-            (lo.x - margin, lo.y - margin),
-            (hi.x + margin, lo.y - margin),
-            (lo.x - margin, hi.y + margin),
-            (hi.x + margin, hi.y + margin),
-        ];
-        let (mut gx0, mut gy0, mut gx1, mut gy1) = (
-            f64::INFINITY,
-            f64::INFINITY,
-            f64::NEG_INFINITY,
-            f64::NEG_INFINITY,
-        );
-        for (x, y) in corners {
-            let (gx, gy) = grid.world_to_grid(x, y);
-            gx0 = gx0.min(gx);
-            gy0 = gy0.min(gy);
-            gx1 = gx1.max(gx);
-            gy1 = gy1.max(gy);
-        }
+        // bounding box of the inflated shape in grid coordinates
+        let (gx0, gy0, gx1, gy1) = grid.grid_box(lo, hi, margin);
         let clamp = |v: f64, hi: u32| v.floor().clamp(0.0, f64::from(hi)) as u32;
         let (x0, y0) = (clamp(gx0, grid.width()), clamp(gy0, grid.height()));
         let (x1, y1) = (

@@ -1761,48 +1761,54 @@ mod tests {
         assert_eq!(a.texts, b.texts, "texts of {what}");
     }
 
-    #[test]
-    fn renders_the_same_frames_as_the_unoptimised_renderer() {
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
-        let (mut fast, mut slow) = (Renderer::new(), Renderer::new());
-        slow.reference = true;
-        let (mut things_px, mut floor_px, mut ceiling_px, mut text_px) = (0, 0, 0, 0);
-        // looking down, level (rays that meet neither floor nor ceiling) and up
+    /// Random views: per camera (looking down, level — rays that meet neither floor nor
+    /// ceiling — and up), `floors` random floors with random things, `views` random base poses
+    /// on each; `f` gets the camera, the floor, the things, the pose and a description.
+    fn each_random_view(
+        seed: u64,
+        floors: usize,
+        views: usize,
+        mut f: impl FnMut(&Camera, &FloorRaster, &[Prim], Pose2, &str),
+    ) {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
         for (tilt_deg, height_m) in [(20.0, 1.2), (0.0, 1.0), (-15.0, 0.6)] {
             let cam = camera(tilt_deg, height_m);
-            for _ in 0..4 {
+            for _ in 0..floors {
                 let floor = walls(&mut rng);
                 let prims = things(&mut rng);
-                for _ in 0..6 {
+                for _ in 0..views {
                     let base = Pose2::new(
                         rng.random_range(0.5..11.0),
                         rng.random_range(0.5..9.5),
                         rng.random_range(-3.2..3.2),
                     );
                     let what = format!("the view from {base:?}, tilt {tilt_deg}°");
-                    let a = fast.render(&cam, base, &floor, &prims);
-                    let b = slow.render(&cam, base, &floor, &prims);
-                    same(&a, &b, &what);
-                    assert_eq!(
-                        fast.render_instances(&cam, base, &floor, &prims),
-                        b.instance,
-                        "instance-only render of {what}"
-                    );
-                    things_px += a
-                        .instance
-                        .iter()
-                        .filter(|&&i| i >= FIRST_DYNAMIC_INSTANCE)
-                        .count();
-                    floor_px += a.instance.iter().filter(|&&i| i == INSTANCE_FLOOR).count();
-                    ceiling_px += a
-                        .instance
-                        .iter()
-                        .filter(|&&i| i == INSTANCE_CEILING)
-                        .count();
-                    text_px += a.text_mask.iter().filter(|&&t| t).count();
+                    f(&cam, &floor, &prims, base, &what);
                 }
             }
         }
+    }
+
+    #[test]
+    fn renders_the_same_frames_as_the_unoptimised_renderer() {
+        let (mut fast, mut slow) = (Renderer::new(), Renderer::new());
+        slow.reference = true;
+        let (mut things_px, mut floor_px, mut ceiling_px, mut text_px) = (0, 0, 0, 0);
+        each_random_view(7, 4, 6, |cam, floor, prims, base, what| {
+            let a = fast.render(cam, base, floor, prims);
+            let b = slow.render(cam, base, floor, prims);
+            same(&a, &b, what);
+            assert_eq!(
+                fast.render_instances(cam, base, floor, prims),
+                b.instance,
+                "instance-only render of {what}"
+            );
+            let count = |f: &dyn Fn(u32) -> bool| a.instance.iter().filter(|&&i| f(i)).count();
+            things_px += count(&|i| i >= FIRST_DYNAMIC_INSTANCE);
+            floor_px += count(&|i| i == INSTANCE_FLOOR);
+            ceiling_px += count(&|i| i == INSTANCE_CEILING);
+            text_px += a.text_mask.iter().filter(|&&t| t).count();
+        });
         // the views really show things, floor, ceiling and printed text
         assert!(things_px > 100_000, "{things_px} pixels of things");
         assert!(floor_px > 100_000, "{floor_px} floor pixels");
@@ -1812,45 +1818,32 @@ mod tests {
 
     #[test]
     fn counts_a_things_pixels_over_its_window_as_a_whole_render_does() {
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
         let mut r = Renderer::new();
         let (mut seen, mut hidden_part, mut total_px) = (0, 0, 0);
-        for (tilt_deg, height_m) in [(20.0, 1.2), (0.0, 1.0), (-15.0, 0.6)] {
-            let cam = camera(tilt_deg, height_m);
-            for _ in 0..3 {
-                let floor = walls(&mut rng);
-                let prims = things(&mut rng);
-                for _ in 0..5 {
-                    let base = Pose2::new(
-                        rng.random_range(0.5..11.0),
-                        rng.random_range(0.5..9.5),
-                        rng.random_range(-3.2..3.2),
-                    );
-                    let ids = r.render_instances(&cam, base, &floor, &prims);
-                    // every thing, the walls' id (a lintel shares it) and an id nothing has
-                    let asked = prims.iter().map(|p| p.instance).chain([
-                        INSTANCE_WALL,
-                        INSTANCE_FLOOR,
-                        999,
-                    ]);
-                    for id in asked {
-                        let whole = ids.iter().filter(|&&i| i == id).count();
-                        let windowed = r.count_instance(&cam, base, &floor, &prims, id);
-                        assert_eq!(windowed, whole, "pixels of {id} from {base:?}");
-                        if id >= FIRST_DYNAMIC_INSTANCE && whole > 0 {
-                            seen += 1;
-                            total_px += whole;
-                            // in view but partly hidden: the window drew what hides it
-                            let alone: Vec<Prim> =
-                                prims.iter().filter(|p| p.instance == id).cloned().collect();
-                            if r.count_instance(&cam, base, &floor, &alone, id) > whole {
-                                hidden_part += 1;
-                            }
-                        }
+        each_random_view(11, 3, 5, |cam, floor, prims, base, what| {
+            let ids = r.render_instances(cam, base, floor, prims);
+            // every thing, the walls' id (a lintel shares it) and an id nothing has
+            let asked =
+                prims
+                    .iter()
+                    .map(|p| p.instance)
+                    .chain([INSTANCE_WALL, INSTANCE_FLOOR, 999]);
+            for id in asked {
+                let whole = ids.iter().filter(|&&i| i == id).count();
+                let windowed = r.count_instance(cam, base, floor, prims, id);
+                assert_eq!(windowed, whole, "pixels of {id} in {what}");
+                if id >= FIRST_DYNAMIC_INSTANCE && whole > 0 {
+                    seen += 1;
+                    total_px += whole;
+                    // in view but partly hidden: the window drew what hides it
+                    let alone: Vec<Prim> =
+                        prims.iter().filter(|p| p.instance == id).cloned().collect();
+                    if r.count_instance(cam, base, floor, &alone, id) > whole {
+                        hidden_part += 1;
                     }
                 }
             }
-        }
+        });
         assert!(seen > 100, "{seen} things in view");
         assert!(
             hidden_part > 20,

@@ -1010,25 +1010,17 @@ impl Sim {
 
     /// Renders the view from a base pose on a floor (no faults applied).
     pub fn render_at(&mut self, floor: i32, pose: Pose2) -> Result<RenderOutput, SimError> {
-        let prims = self.prims(floor, pose.position());
-        let camera = self.robot.camera;
-        let walls = self
-            .walls
-            .get(&floor)
-            .ok_or(SimError::UnknownFloor(floor))?;
-        Ok(self.renderer.render(&camera, pose, walls, &prims))
+        self.with_view(floor, pose, |r, camera, walls, prims| {
+            r.render(camera, pose, walls, prims)
+        })
     }
 
     /// The instance buffer of [`Sim::render_at`] (the same ids), without shading: what a view
     /// from there would show, for predictions.
     pub fn instances_at(&mut self, floor: i32, pose: Pose2) -> Result<Vec<u32>, SimError> {
-        let prims = self.prims(floor, pose.position());
-        let camera = self.robot.camera;
-        let walls = self
-            .walls
-            .get(&floor)
-            .ok_or(SimError::UnknownFloor(floor))?;
-        Ok(self.renderer.render_instances(&camera, pose, walls, &prims))
+        self.with_view(floor, pose, |r, camera, walls, prims| {
+            r.render_instances(camera, pose, walls, prims)
+        })
     }
 
     /// How many pixels of `instance` a frame from `pose` on `floor` would show (the count of
@@ -1039,15 +1031,26 @@ impl Sim {
         pose: Pose2,
         instance: u32,
     ) -> Result<usize, SimError> {
+        self.with_view(floor, pose, |r, camera, walls, prims| {
+            r.count_instance(camera, pose, walls, prims, instance)
+        })
+    }
+
+    /// Runs `f` with the renderer and what a view from `pose` on `floor` draws: the robot's
+    /// camera, the floor's walls and the things seen from there.
+    fn with_view<T>(
+        &mut self,
+        floor: i32,
+        pose: Pose2,
+        f: impl FnOnce(&mut Renderer, &Camera, &FloorRaster, &[Prim]) -> T,
+    ) -> Result<T, SimError> {
         let prims = self.prims(floor, pose.position());
         let camera = self.robot.camera;
         let walls = self
             .walls
             .get(&floor)
             .ok_or(SimError::UnknownFloor(floor))?;
-        Ok(self
-            .renderer
-            .count_instance(&camera, pose, walls, &prims, instance))
+        Ok(f(&mut self.renderer, &camera, walls, &prims))
     }
 
     /// The frame kept under `seq`.
