@@ -79,6 +79,9 @@ fn resume_after_kill_9_runs_no_trial_twice_and_misses_none() {
             "oracle",
             "--concurrency",
             "2",
+            // enough trials that a kill after the first few is mid-suite however fast they run
+            "--seeds",
+            "1..20",
             "--out",
         ])
         .arg(&out)
@@ -86,6 +89,8 @@ fn resume_after_kill_9_runs_no_trial_twice_and_misses_none() {
         .stderr(Stdio::null())
         .spawn()
         .expect("spawn");
+    // the smoke suite's rows (2 tasks) × variants (bumble, come) × 20 seeds
+    let total = 80;
     let t0 = Instant::now();
     while result_lines(&out).len() < 2 {
         assert!(
@@ -95,14 +100,14 @@ fn resume_after_kill_9_runs_no_trial_twice_and_misses_none() {
         if let Ok(Some(status)) = child.try_wait() {
             panic!("bumble eval ended before it was killed: {status}");
         }
-        std::thread::sleep(Duration::from_millis(100));
+        std::thread::sleep(Duration::from_millis(10));
     }
     child.kill().expect("SIGKILL"); // std sends SIGKILL on Unix
     let _ = child.wait();
     let before = result_lines(&out);
     assert!(
-        (2..8).contains(&before.len()),
-        "killed mid-suite: {} of 8 finished",
+        (2..total).contains(&before.len()),
+        "killed mid-suite: {} of {total} finished",
         before.len()
     );
     // the trials in flight at the kill left partial trace folders (when the kill came after
@@ -121,7 +126,7 @@ fn resume_after_kill_9_runs_no_trial_twice_and_misses_none() {
     let text = String::from_utf8_lossy(&resumed.stdout);
     assert_eq!(resumed.status.code(), Some(0), "{text}");
     let after = result_lines(&out);
-    assert_eq!(after.len(), 8, "{after:?}");
+    assert_eq!(after.len(), total, "{after:?}");
     assert_eq!(
         &after[..before.len()],
         &before[..],
@@ -130,7 +135,7 @@ fn resume_after_kill_9_runs_no_trial_twice_and_misses_none() {
     let mut ids: Vec<String> = after.iter().map(|l| id_of(l)).collect();
     ids.sort();
     ids.dedup();
-    assert_eq!(ids.len(), 8, "no trial twice, none missing");
+    assert_eq!(ids.len(), total, "no trial twice, none missing");
     // each trace folder holds exactly one trial (the killed partial ones were cleared)
     for id in &ids {
         let journal = std::fs::read_to_string(out.join("trials").join(id).join("journal.jsonl"))
@@ -143,7 +148,7 @@ fn resume_after_kill_9_runs_no_trial_twice_and_misses_none() {
     }
     assert!(out.join("report.html").is_file() && out.join("table.md").is_file());
     assert!(
-        text.contains(&format!("8 trials ({} done before)", before.len())),
+        text.contains(&format!("{total} trials ({} done before)", before.len())),
         "{text}"
     );
 }

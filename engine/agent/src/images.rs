@@ -139,6 +139,13 @@ fn fit_on(img: &RgbImage, max_side_px: u32, threads: usize) -> Result<Cow<'_, Rg
     if (nw, nh) == (w, h) {
         return Ok(Cow::Borrowed(img));
     }
+    resize_on(img, nw, nh, threads).map(Cow::Owned)
+}
+
+/// `img` resized to exactly `nw × nh` with [`fit`]'s filter (in row parts on at most `threads`
+/// threads; the same bytes on any number).
+pub fn resize_on(img: &RgbImage, nw: u32, nh: u32, threads: usize) -> Result<RgbImage, String> {
+    let (w, h) = img.dimensions();
     let cannot =
         |e: &dyn std::fmt::Display| format!("cannot resize a {w}x{h} image to {nw}x{nh}: {e}");
     let src = fir::images::TypedImageRef::<fir::pixels::U8x3>::from_buffer(w, h, img.as_raw())
@@ -194,9 +201,7 @@ fn fit_on(img: &RgbImage, max_side_px: u32, threads: usize) -> Result<Cow<'_, Rg
             Ok(())
         })?;
     }
-    RgbImage::from_raw(nw, nh, out)
-        .map(Cow::Owned)
-        .ok_or_else(|| cannot(&"the buffer does not match the size"))
+    RgbImage::from_raw(nw, nh, out).ok_or_else(|| cannot(&"the buffer does not match the size"))
 }
 
 /// The frame's RGB buffer as an image; an error when the buffer does not match the size.

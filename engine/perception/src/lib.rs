@@ -13,6 +13,6 @@ pub use describe::{Description, Qualifier, Resolution, resolve, size_word, view_
 pub use gsam::{GsamClient, GsamOptions};
 pub use overlay::{
     ArrowStyle, MarkOptions, MarkRect, MarkRequest, PlacedMark, TextGuard, draw_arrow,
-    draw_segment_marks, draw_segment_marks_clear_of, fixed_mark, letters, tile_grid,
+    draw_segment_marks, draw_segment_marks_clear_of, fixed_mark, letters, tile_fit_size, tile_grid,
 };
 pub use post::{Ground, Perceived, postprocess, postprocess_on};

@@ -1390,10 +1390,22 @@ pub fn fixed_mark(img: &mut RgbImage, x_frac: f64, y_frac: f64, label: &str) -> 
     rect
 }
 
+/// The size a `w × h` tile takes in [`tile_grid`]'s box of `tile_size` (at least 8 × 8): scaled
+/// to fit, aspect kept.
+pub fn tile_fit_size(w: u32, h: u32, tile_size: (u32, u32)) -> (u32, u32) {
+    let (tw, th) = (tile_size.0.max(8), tile_size.1.max(8));
+    let s = (f64::from(tw) / f64::from(w.max(1))).min(f64::from(th) / f64::from(h.max(1)));
+    (
+        ((f64::from(w) * s).round() as u32).clamp(1, tw),
+        ((f64::from(h) * s).round() as u32).clamp(1, th),
+    )
+}
+
 /// A grid of labelled tiles (the lettered landmark goal images): `cols` per row, each image
 /// scaled to fit `tile_size` (width, height) keeping its aspect, its label in a caption strip
 /// *above* the picture, so no label ever hides part of a landmark view (which may show printed
 /// signs). An empty list gives one blank tile.
+/// A tile already at its [`tile_fit_size`] is placed as it is.
 pub fn tile_grid(tiles: &[(String, RgbImage)], cols: u32, tile_size: (u32, u32)) -> RgbImage {
     let gap = 6u32;
     let (tw, th) = (tile_size.0.max(8), tile_size.1.max(8));
@@ -1420,17 +1432,22 @@ pub fn tile_grid(tiles: &[(String, RgbImage)], cols: u32, tile_size: (u32, u32))
         );
         let py = cy + strip_h;
         if tile.width() > 0 && tile.height() > 0 {
-            let s = (f64::from(tw) / f64::from(tile.width()))
-                .min(f64::from(th) / f64::from(tile.height()));
-            let (sw, sh) = (
-                ((f64::from(tile.width()) * s).round() as u32).clamp(1, tw),
-                ((f64::from(tile.height()) * s).round() as u32).clamp(1, th),
-            );
-            let scaled =
-                image::imageops::resize(tile, sw, sh, image::imageops::FilterType::Triangle);
+            let (sw, sh) = tile_fit_size(tile.width(), tile.height(), (tw, th));
+            // a tile already scaled to its box (the landmarks generator does that, faster) is
+            // placed as it is
+            let scaled = if tile.dimensions() == (sw, sh) {
+                std::borrow::Cow::Borrowed(tile)
+            } else {
+                std::borrow::Cow::Owned(image::imageops::resize(
+                    tile,
+                    sw,
+                    sh,
+                    image::imageops::FilterType::Triangle,
+                ))
+            };
             image::imageops::replace(
                 &mut out,
-                &scaled,
+                &*scaled,
                 i64::from(cx + (tw - sw) / 2),
                 i64::from(py + (th - sh) / 2),
             );

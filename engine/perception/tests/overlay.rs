@@ -414,3 +414,37 @@ fn tile_letters_never_cover_the_landmark_picture() {
         }
     }
 }
+
+/// A tile already at its fitted size (the landmarks generator scales goal images itself) is
+/// placed pixel for pixel; another size is scaled to it.
+#[test]
+fn a_tile_at_its_fitted_size_is_placed_as_it_is() {
+    let size = bumble_perception::tile_fit_size(640, 480, (120, 90));
+    assert_eq!(size, (120, 90));
+    assert_eq!(
+        bumble_perception::tile_fit_size(480, 480, (120, 90)),
+        (90, 90)
+    );
+    let pattern = RgbImage::from_fn(size.0, size.1, |x, y| {
+        Rgb([(x * 2) as u8, (y * 2) as u8, ((x ^ y) * 3) as u8])
+    });
+    let grid = tile_grid(&[(letters(0), pattern.clone())], 1, (120, 90));
+    let r = bumble_perception::overlay::tile_picture_rect(0, 1, (120, 90));
+    for y in 0..size.1 {
+        for x in 0..size.0 {
+            assert_eq!(
+                grid.get_pixel(r.x_px + x, r.y_px + y),
+                pattern.get_pixel(x, y),
+                "({x}, {y})"
+            );
+        }
+    }
+    // twice the size: scaled down to fit the same rect (a smooth gradient stays close)
+    let big = RgbImage::from_fn(240, 180, |x, y| Rgb([x as u8, y as u8, 0]));
+    let grid = tile_grid(&[(letters(0), big)], 1, (120, 90));
+    let p = grid.get_pixel(r.x_px + 60, r.y_px + 45);
+    assert!(
+        (i32::from(p[0]) - 120).abs() <= 2 && (i32::from(p[1]) - 90).abs() <= 2,
+        "{p:?}"
+    );
+}
