@@ -855,6 +855,18 @@ impl Renderer {
         self.render_with(camera, base, walls, prims, false).instance
     }
 
+    /// The ray cache of `camera` (this renderer's, else the process's shared one).
+    fn ray_cache(&mut self, camera: &Camera) -> Arc<RayCache> {
+        match &self.cache {
+            Some(c) if c.camera == *camera => c.clone(),
+            _ => {
+                let c = shared_ray_cache(camera);
+                self.cache = Some(c.clone());
+                c
+            }
+        }
+    }
+
     /// How many pixels of [`Renderer::render_instances`] would show `instance` (the same count),
     /// rendering only the window its triangles can cover: the oracle asks this of many poses
     /// it predicts from, for one thing each, and a thing is a small part of a frame. Walls,
@@ -874,12 +886,7 @@ impl Renderer {
             let ids = self.render_instances(camera, base, walls, prims);
             return ids.iter().filter(|&&i| i == instance).count();
         }
-        if self.cache.as_ref().is_none_or(|c| c.camera != *camera) {
-            self.cache = Some(shared_ray_cache(camera));
-        }
-        let Some(cache) = self.cache.clone() else {
-            return 0;
-        };
+        let cache = self.ray_cache(camera);
         let k = camera.intrinsics;
         let (w, h) = (k.width as usize, k.height as usize);
         let mut tris: Vec<(u32, [[f64; 3]; 3])> = Vec::new();
@@ -921,9 +928,7 @@ impl Renderer {
         prims: &[Prim],
         shade: bool,
     ) -> RenderOutput {
-        if self.cache.as_ref().is_none_or(|c| c.camera != *camera) {
-            self.cache = Some(shared_ray_cache(camera));
-        }
+        let cache = self.ray_cache(camera);
         let k = camera.intrinsics;
         let (w, h) = (k.width as usize, k.height as usize);
         let n = w * h;
@@ -932,18 +937,18 @@ impl Renderer {
         let mut inst = vec![INSTANCE_NONE; n];
         let mut text_mask = vec![false; n];
         let mut texts = Vec::new();
-        let cache = self.cache.clone();
-        let rays = match cache.as_ref() {
-            #[cfg(test)]
-            Some(cache) if self.reference => {
-                tests::reference_background(
-                    cache, camera, base, walls, &mut rgb, &mut depth, &mut inst, shade,
-                );
-                None
-            }
-            Some(cache) => Some(cast_walls(cache, base, walls, Window::full(w, h))),
-            None => None,
+        // the reference renderer (tests) draws its background first and composes nothing
+        #[cfg(test)]
+        let rays = if self.reference {
+            tests::reference_background(
+                &cache, camera, base, walls, &mut rgb, &mut depth, &mut inst, shade,
+            );
+            None
+        } else {
+            Some(cast_walls(&cache, base, walls, Window::full(w, h)))
         };
+        #[cfg(not(test))]
+        let rays = Some(cast_walls(&cache, base, walls, Window::full(w, h)));
         #[cfg(test)]
         let raster: RasterFn = if self.reference {
             tests::reference_raster_triangle
@@ -967,10 +972,10 @@ impl Renderer {
             for_each_triangle(camera, base, prims, shade, |prim, a, b, c, color| {
                 raster(&mut buf, a, b, c, prim.instance, color)
             });
-            if let (Some(cache), Some(rays)) = (cache.as_ref(), rays.as_ref()) {
+            if let Some(rays) = rays.as_ref() {
                 let rgb = shade.then_some(&mut *buf.rgb);
                 compose(
-                    cache,
+                    &cache,
                     rays,
                     base,
                     Window::full(w, h),
@@ -1294,7 +1299,6 @@ fn cast_walls(cache: &RayCache, base: Pose2, walls: &FloorRaster, win: Window) -
 /// cache, walls fogged by distance). Exactly what drawing the background first and the things
 /// over it with the depth test gives: a thing's pixel is kept where its depth is below the
 /// background's, the nearest of the things (the first drawn, on a tie) either way.
-#[allow(clippy::too_many_arguments)]
 #[inline(never)]
 fn compose(
     cache: &RayCache,

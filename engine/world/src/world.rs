@@ -670,15 +670,15 @@ mod tests {
         let first_floor = w.floors().next().map(|f| f.id).unwrap();
         let ls = w.landmarks_on_floor(first_floor);
         let (f, a, b, c) = (ls[0].floor, ls[0].pose, ls[1].pose, ls[2].pose);
-        let door = Overlay::disc("chair", b.position(), 0.4);
+        let chair = Overlay::disc("chair", b.position(), 0.4);
         let searched = || w.searches.load(Ordering::SeqCst);
         let n0 = searched();
         // each distinct question searches once, whatever was asked in between
         let questions = [
             (a, b, vec![]),
             (a, c, vec![]),
-            (a, b, vec![door.clone()]),
-            (b, c, vec![door.clone()]),
+            (a, b, vec![chair.clone()]),
+            (b, c, vec![chair.clone()]),
         ];
         let first: Vec<_> = questions
             .iter()

@@ -76,7 +76,7 @@ fn goal_tiles(paths: &[&std::path::Path]) -> Vec<RgbImage> {
         // on failure tile_grid scales the image itself
         crate::images::resize_on(&img, w, h, 1).unwrap_or(img)
     };
-    let threads = crate::images::encode_threads().max(1);
+    let threads = crate::images::encode_threads();
     let per_thread = paths.len().div_ceil(threads).max(1);
     std::thread::scope(|s| {
         let handles: Vec<_> = paths
