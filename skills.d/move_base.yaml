@@ -12,6 +12,7 @@ parameters:
     step_m: 0.3
     directions: [forward, backward, left, right]
     description: Where the base ends up; each arrow ends at the pose after the move.
+    description_text_only: Where the base ends up after the move.
 executor:
   primitive: move_base_relative
   args:

@@ -4,8 +4,8 @@ name: pick_up_object
 arguments: object_of_interest
 description: >-
   pick_up_object skill moves its arms to pick up object_of_interest. The pick_up_object skill
-  can only pick up objects within arm reach and does not control the robot base. The robot
-  cannot pick up heavy objects like chairs, tables, etc.
+  can only pick up objects within arm reach (0.7 m from the base) and does not control the
+  robot base. The robot cannot pick up heavy objects like chairs, tables, etc.
 parameters:
   object_of_interest:
     generator: segments

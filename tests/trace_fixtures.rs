@@ -48,7 +48,20 @@ fn outcomes(dir: &Path) -> Vec<Value> {
         })
         .map(|mut v| {
             if let Some(o) = v.as_object_mut() {
-                for k in ["t_ms", "ms", "image", "usage"] {
+                // words, not behaviour: since perception parity (issue 22) options say what
+                // Grounded-SAM would (`object 2`, not `soda can 2 … reads "COKE ZERO"`), the
+                // oracle's subtasks name no label, and `perceive` lines carry the OCR stage's
+                // readings (`ocr`); the decisions, calls and outcomes are compared as recorded
+                for k in [
+                    "t_ms",
+                    "ms",
+                    "image",
+                    "usage",
+                    "ocr",
+                    "explanation",
+                    "subtask",
+                    "reasoning",
+                ] {
                     o.remove(k);
                 }
             }

@@ -2,9 +2,39 @@
 name: b1
 description: "Three-floor office building: one east-west corridor per floor, reception, lounge and shower room on the ground floor, kitchen on every floor, art studio on floor 3"
 floors:
-  - { id: 1, name: Ground floor, map: maps/floor1.yaml }
-  - { id: 2, name: Second floor, map: maps/floor2.yaml }
-  - { id: 3, name: Third floor, map: maps/floor3.yaml }
+  - id: 1
+    name: Ground floor
+    description: "The entrance level, with the reception"
+    map: maps/floor1.yaml
+    rooms:
+      - { name: reception, description: "front desk" }
+      - { name: lounge, description: "sofa and coffee table" }
+      - { name: shower room, description: "shelf of towels and toiletries, and a bench" }
+      - { name: storage, description: "tall shelves" }
+      - { name: kitchen, description: "counter and dining table" }
+      - { name: office, description: "desks" }
+  - id: 2
+    name: Second floor
+    description: "Meeting rooms and offices"
+    map: maps/floor2.yaml
+    rooms:
+      - { name: break room, description: "sofa and coffee table" }
+      - { name: office, description: "desks" }
+      - { name: conference room, description: "meeting table" }
+      - { name: kitchen, description: "counter and dining table" }
+      - { name: lounge, description: "sofa and coffee table" }
+      - { name: storage, description: "tall shelves" }
+  - id: 3
+    name: Third floor
+    description: "Offices, the art studio and the print room"
+    map: maps/floor3.yaml
+    rooms:
+      - { name: art studio, description: "work desk" }
+      - { name: office, description: "desks" }
+      - { name: print room, description: "desk by the printers" }
+      - { name: kitchen, description: "counter and dining table" }
+      - { name: lounge, description: "sofa and coffee table" }
+      - { name: storage, description: "tall shelves" }
 landmarks:
   - { id: corridor_w_1, floor: 1, pose: [7.5, 8.2, 0.0], image: landmarks/corridor_w_1.png, room: corridor }
   - { id: corridor_m_1, floor: 1, pose: [15.0, 8.2, 0.0], image: landmarks/corridor_m_1.png, room: corridor }

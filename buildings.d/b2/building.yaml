@@ -2,8 +2,29 @@
 name: b2
 description: "Two-floor lab building: an east-west hall with a north wing, reception and cafe kitchen downstairs, shower room upstairs"
 floors:
-  - { id: 1, name: Lobby level, map: maps/floor1.yaml }
-  - { id: 2, name: Upper level, map: maps/floor2.yaml }
+  - id: 1
+    name: Lobby level
+    description: "The entrance level, with the reception and the cafe kitchen"
+    map: maps/floor1.yaml
+    rooms:
+      - { name: reception, description: "front desk" }
+      - { name: kitchen, description: "counter and dining table" }
+      - { name: lounge, description: "sofa and coffee table" }
+      - { name: storage, description: "tall shelves" }
+      - { name: copy room, description: "desk by the copiers" }
+      - { name: office, description: "desks" }
+      - { name: mail room, description: "shelf of mail" }
+  - id: 2
+    name: Upper level
+    description: "Offices and the shower room"
+    map: maps/floor2.yaml
+    rooms:
+      - { name: office, description: "desks" }
+      - { name: kitchen, description: "counter and dining table" }
+      - { name: lounge, description: "sofa and coffee table" }
+      - { name: shower room, description: "shelf of towels and toiletries, and a bench" }
+      - { name: storage, description: "tall shelves" }
+      - { name: supply room, description: "shelf of supplies" }
 landmarks:
   - { id: hall_w_1, floor: 1, pose: [5.0, 12.0, 0.0], image: landmarks/hall_w_1.png, room: corridor }
   - { id: hall_c_1, floor: 1, pose: [13.0, 12.0, 0.0], image: landmarks/hall_c_1.png, room: corridor }

@@ -2,8 +2,27 @@
 name: b3
 description: "Two-floor teaching building: one north-south corridor, a main elevator at the south end and a freight elevator at the north end"
 floors:
-  - { id: 1, name: Ground floor, map: maps/floor1.yaml }
-  - { id: 2, name: First floor, map: maps/floor2.yaml }
+  - id: 1
+    name: Ground floor
+    description: "The entrance level, with the reception and the workshop"
+    map: maps/floor1.yaml
+    rooms:
+      - { name: reception, description: "front desk" }
+      - { name: lounge, description: "sofa and coffee table" }
+      - { name: office, description: "desks" }
+      - { name: workshop, description: "shelves of tools" }
+      - { name: kitchen, description: "counter and dining table" }
+      - { name: storage, description: "tall shelves" }
+  - id: 2
+    name: First floor
+    description: "Offices, the lab and the archive"
+    map: maps/floor2.yaml
+    rooms:
+      - { name: break room, description: "sofa and coffee table" }
+      - { name: office, description: "desks" }
+      - { name: archive, description: "shelves of files" }
+      - { name: kitchen, description: "counter and dining table" }
+      - { name: lab, description: "lab desk" }
 landmarks:
   - { id: corridor_s_1, floor: 1, pose: [12.0, 5.0, 1.571], image: landmarks/corridor_s_1.png, room: corridor }
   - { id: corridor_m_1, floor: 1, pose: [12.0, 14.5, -1.571], image: landmarks/corridor_m_1.png, room: corridor }

@@ -11,7 +11,9 @@
 use bumble_agent::generators::segments;
 use bumble_agent::images::{self, Encoding};
 use bumble_agent::memory::{ShortTermMemory, StepRecord};
-use bumble_agent::prompt::{CommonCtx, MarkCtx, PoseCtx, Prompts, RobotCtx, SkillCtx, Stage1Ctx};
+use bumble_agent::prompt::{
+    BuildingCtx, CommonCtx, MarkCtx, PoseCtx, Prompts, RobotCtx, SkillCtx, Stage1Ctx,
+};
 use bumble_core::vlm::{Message, Part, Query, Role, VlmRequest};
 use bumble_core::{Frame, Segment};
 use bumble_geom::mask::PixelBox;
@@ -102,7 +104,6 @@ fn segments25() -> Vec<Segment> {
                 bbox: b,
                 mask: Arc::new(Mask::from_box(W, H, b)),
                 tags: vec![],
-                text: None,
             }
         })
         .collect()
@@ -161,6 +162,12 @@ fn ctx(
                         yaw_rad: 0.5,
                     },
                     holding: false,
+                    in_elevator: None,
+                },
+                building: BuildingCtx {
+                    name: "b".into(),
+                    description: None,
+                    floors: vec![],
                 },
                 chain_of_thought: true,
                 images: true,
@@ -178,6 +185,7 @@ fn ctx(
                     id: segments::mark_id(i),
                     distance_m: p.distance_m,
                     label: p.segment.label.clone(),
+                    text: None,
                 })
                 .collect(),
             history: view.items,

@@ -5,6 +5,7 @@
 use crate::generators::{Binding, Candidate};
 use bumble_bundle::model::Guards;
 use bumble_bundle::spec::SkillSpec;
+use bumble_core::FailureKind;
 use std::collections::BTreeMap;
 
 fn has_guards(g: &Guards) -> bool {
@@ -14,8 +15,31 @@ fn has_guards(g: &Guards) -> bool {
         || !g.require_tags.is_empty()
 }
 
+/// Why a guard stopped a call.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Veto {
+    /// In words, for short-term memory and the journal.
+    pub reason: String,
+    /// How the outcome is recorded: [`FailureKind::DepthInvalid`] when the target's depth was
+    /// invalid (a reach guard cannot tell how far it is: the paper's NaN-depth failure),
+    /// otherwise [`FailureKind::Vetoed`].
+    pub kind: FailureKind,
+}
+
 /// Why the call must not run, or None when the guards allow it.
-pub fn veto(skill: &SkillSpec, chosen: &BTreeMap<String, Candidate>) -> Option<String> {
+pub fn veto(skill: &SkillSpec, chosen: &BTreeMap<String, Candidate>) -> Option<Veto> {
+    veto_reason(skill, chosen).map(|(reason, depth)| Veto {
+        reason,
+        kind: if depth {
+            FailureKind::DepthInvalid
+        } else {
+            FailureKind::Vetoed
+        },
+    })
+}
+
+/// The veto's words, and whether it is for invalid depth.
+fn veto_reason(skill: &SkillSpec, chosen: &BTreeMap<String, Candidate>) -> Option<(String, bool)> {
     let g = &skill.guards;
     if !has_guards(g) {
         return None;
@@ -30,13 +54,19 @@ pub fn veto(skill: &SkillSpec, chosen: &BTreeMap<String, Candidate>) -> Option<S
     if let Some(max) = g.max_distance_m {
         match target.distance_m {
             None => {
-                return Some(format!(
-                    "{what}: the target's distance is unknown (no valid depth); the guard allows at most {max:.2} m"
+                return Some((
+                    format!(
+                        "{what}: the target's distance is unknown (no valid depth); the guard allows at most {max:.2} m"
+                    ),
+                    true,
                 ));
             }
             Some(d) if d > max => {
-                return Some(format!(
-                    "{what}: the target is {d:.2} m away, farther than the {max:.2} m the guard allows"
+                return Some((
+                    format!(
+                        "{what}: the target is {d:.2} m away, farther than the {max:.2} m the guard allows"
+                    ),
+                    false,
                 ));
             }
             _ => {}
@@ -45,18 +75,23 @@ pub fn veto(skill: &SkillSpec, chosen: &BTreeMap<String, Candidate>) -> Option<S
     if let (Some(min), Some(d)) = (g.min_distance_m, target.distance_m)
         && d < min
     {
-        return Some(format!(
-            "{what}: the target is {d:.2} m away, nearer than the {min:.2} m the guard requires"
+        return Some((
+            format!(
+                "{what}: the target is {d:.2} m away, nearer than the {min:.2} m the guard requires"
+            ),
+            false,
         ));
     }
     if let Some(t) = g.forbid_tags.iter().find(|t| tags.contains(t)) {
-        return Some(format!(
-            "{what}: the target is tagged `{t}`, which this skill must not act on"
+        return Some((
+            format!("{what}: the target is tagged `{t}`, which this skill must not act on"),
+            false,
         ));
     }
     if let Some(t) = g.require_tags.iter().find(|t| !tags.contains(t)) {
-        return Some(format!(
-            "{what}: the target is not tagged `{t}`, which this skill requires"
+        return Some((
+            format!("{what}: the target is not tagged `{t}`, which this skill requires"),
+            false,
         ));
     }
     None

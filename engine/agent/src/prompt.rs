@@ -7,7 +7,7 @@ use crate::memory::HistoryItem;
 use bumble_bundle::Bundle;
 use bumble_bundle::spec::{GeneratorSpec, ParamSpec, SkillSpec};
 use bumble_core::RobotState;
-use minijinja::{Environment, UndefinedBehavior, Value};
+use minijinja::{Environment, Value};
 use serde::Serialize;
 use std::collections::BTreeMap;
 
@@ -32,16 +32,7 @@ impl Prompts {
     pub fn from_templates(
         templates: impl IntoIterator<Item = (String, String)>,
     ) -> Result<Prompts, String> {
-        let mut env = Environment::new();
-        env.set_undefined_behavior(UndefinedBehavior::Strict);
-        let syntax = minijinja::syntax::SyntaxConfig::builder()
-            .trim_blocks(true)
-            .lstrip_blocks(true)
-            .keep_trailing_newline(true)
-            .build()
-            .map_err(|e| format!("internal: template syntax: {e}"))?;
-        env.set_syntax(syntax);
-        env.set_auto_escape_callback(|_| minijinja::AutoEscape::None);
+        let mut env: Environment<'static> = bumble_bundle::registry::prompt_env()?;
         for (name, source) in templates {
             env.add_template_owned(name.clone(), source)
                 .map_err(|e| format!("prompts.d/{name}: {e:#}"))?;
@@ -113,6 +104,8 @@ pub struct RobotCtx {
     pub pose: PoseCtx,
     /// Whether the gripper holds something.
     pub holding: bool,
+    /// The elevator the robot is inside (it boarded with a call and has not left), if any.
+    pub in_elevator: Option<String>,
 }
 
 fn round(v: f64, digits: i32) -> f64 {
@@ -134,6 +127,98 @@ impl RobotCtx {
                 yaw_rad: round(s.pose.yaw_rad, 3),
             },
             holding: s.holding,
+            in_elevator: s.in_elevator.clone(),
+        }
+    }
+}
+
+/// A room in the building directory.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RoomCtx {
+    /// Its name (`kitchen`).
+    pub name: String,
+    /// What is in it, if building.yaml says.
+    pub description: Option<String>,
+}
+
+/// A floor in the building directory.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FloorCtx {
+    /// Floor number.
+    pub id: i32,
+    /// Its name, if any.
+    pub name: Option<String>,
+    /// What is on it, if building.yaml says.
+    pub description: Option<String>,
+    /// Its rooms: those building.yaml lists for it, then the other rooms its landmarks name,
+    /// each once, in file order.
+    pub rooms: Vec<RoomCtx>,
+}
+
+/// `building`: the building directory — what a person would tell a robot about the building
+/// before it starts (from building.yaml): the same for every step of a trial.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct BuildingCtx {
+    /// The building's name.
+    pub name: String,
+    /// What it is, if building.yaml says.
+    pub description: Option<String>,
+    /// Its floors, in building.yaml order.
+    pub floors: Vec<FloorCtx>,
+}
+
+impl BuildingCtx {
+    /// The directory of building `name` of `bundle` (only its name when the bundle has no such
+    /// building).
+    pub fn from_bundle(bundle: &Bundle, name: &str) -> BuildingCtx {
+        let Ok(b) = bundle.building(name) else {
+            return BuildingCtx {
+                name: name.to_string(),
+                description: None,
+                floors: Vec::new(),
+            };
+        };
+        let c = &b.config;
+        let tidy = |s: &Option<String>| {
+            s.as_deref()
+                .map(str::trim)
+                .filter(|s| !s.is_empty())
+                .map(str::to_string)
+        };
+        let floors = c
+            .floors
+            .iter()
+            .map(|f| {
+                let mut rooms: Vec<RoomCtx> = f
+                    .rooms
+                    .iter()
+                    .map(|r| RoomCtx {
+                        name: r.name.value.trim().to_string(),
+                        description: tidy(&r.description),
+                    })
+                    .collect();
+                for l in c.landmarks.iter().filter(|l| l.floor.value == f.id.value) {
+                    if let Some(room) = l.room.as_deref().map(str::trim).filter(|r| !r.is_empty())
+                        && !rooms.iter().any(|r| r.name == room)
+                    {
+                        rooms.push(RoomCtx {
+                            name: room.to_string(),
+                            description: None,
+                        });
+                    }
+                }
+                FloorCtx {
+                    id: f.id.value,
+                    name: tidy(&f.name),
+                    description: tidy(&f.description),
+                    rooms,
+                }
+            })
+            .collect();
+        BuildingCtx {
+            name: c.name.value.clone(),
+            description: tidy(&c.description),
+            floors,
         }
     }
 }
@@ -173,6 +258,8 @@ pub struct CommonCtx {
     pub instruction: String,
     /// Robot state.
     pub robot: RobotCtx,
+    /// The building directory (the same for the whole trial).
+    pub building: BuildingCtx,
     /// Ask for reasoning first.
     pub chain_of_thought: bool,
     /// Images are attached.
@@ -201,12 +288,20 @@ pub struct SkillCtx {
 }
 
 impl SkillCtx {
-    /// From a skill.
-    pub fn from_skill(s: &SkillSpec) -> SkillCtx {
+    /// From a skill, in the wording for a model with images or (`images` false) without.
+    pub fn from_skill(s: &SkillSpec, images: bool) -> SkillCtx {
         SkillCtx {
             name: s.name.clone(),
-            arguments: s.arguments.clone(),
-            description: s.description.clone(),
+            arguments: if images {
+                s.arguments.clone()
+            } else {
+                s.arguments_text_only.clone()
+            },
+            description: if images {
+                s.description.clone()
+            } else {
+                s.description_text_only.clone()
+            },
         }
     }
 }
@@ -218,8 +313,10 @@ pub struct MarkCtx {
     pub id: String,
     /// Distance to the robot; none = unknown (no valid depth).
     pub distance_m: Option<f64>,
-    /// The perception label (the query phrase).
+    /// What the segment is, from the perception label (the query phrase's noun: `object`).
     pub label: String,
+    /// What the OCR stage read on it (none: nothing, or the stage is off).
+    pub text: Option<String>,
 }
 
 /// Stage 1's context (`Stage::SkillSelection.context()`).
@@ -254,12 +351,17 @@ pub struct ParamInfoCtx {
 }
 
 impl ParamInfoCtx {
-    /// From a skill parameter.
-    pub fn from_param(name: &str, p: &ParamSpec) -> ParamInfoCtx {
+    /// From a skill parameter, in the wording for a model with images or (`images` false)
+    /// without.
+    pub fn from_param(name: &str, p: &ParamSpec, images: bool) -> ParamInfoCtx {
         ParamInfoCtx {
             name: name.to_string(),
             generator: p.kind().name().to_string(),
-            description: p.description.clone(),
+            description: if images {
+                p.description.clone()
+            } else {
+                p.description_text_only.clone()
+            },
             of: match &p.generator {
                 GeneratorSpec::PushDirections { of, .. } => Some(of.clone()),
                 _ => None,
@@ -319,6 +421,12 @@ mod tests {
                     yaw_rad: 0.0,
                 },
                 holding: false,
+                in_elevator: None,
+            },
+            building: BuildingCtx {
+                name: "b".into(),
+                description: None,
+                floors: vec![],
             },
             chain_of_thought: true,
             images: true,

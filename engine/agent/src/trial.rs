@@ -212,6 +212,8 @@ struct Loop<'a> {
     /// only in places (the frame with marks) re-encodes only the JPEG bands that differ.
     step_images: Vec<StepImage>,
     skill_names: Vec<String>,
+    /// The building directory every prompt shows (built once: it never changes in a trial).
+    building: crate::prompt::BuildingCtx,
     last_subtask: String,
     /// The last step's failure and how many steps in a row failed that way.
     repeat: Option<(String, u32)>,
@@ -441,6 +443,7 @@ impl<'a> Loop<'a> {
             encoding,
             step_images: Vec::new(),
             skill_names: bundle.skills.iter().map(|s| s.name.clone()).collect(),
+            building: crate::prompt::BuildingCtx::from_bundle(bundle, &spec.building),
             last_subtask: String::new(),
             repeat: None,
             repeating: None,
@@ -519,6 +522,7 @@ impl<'a> Loop<'a> {
         CommonCtx {
             instruction: self.spec.instruction.clone(),
             robot: robot_ctx(obs),
+            building: self.building.clone(),
             chain_of_thought: f.chain_of_thought,
             images: f.images,
             set_of_marks: f.set_of_marks,

@@ -277,7 +277,7 @@ async fn unknown_distance_is_said_and_vetoed_by_a_reach_guard() {
     let run = run(&bundle, &spec, &mut backend, &mut perception, vlm.clone()).await;
     let reqs = vlm.requests();
     assert!(
-        user_text(&reqs[0]).contains("mark 1 (objects): distance unknown"),
+        user_text(&reqs[0]).contains("mark 1 (object): distance unknown"),
         "{}",
         user_text(&reqs[0])
     );
@@ -294,6 +294,11 @@ async fn unknown_distance_is_said_and_vetoed_by_a_reach_guard() {
     assert_eq!(
         lines(&run.journal, "perceive")[0]["segments"][0]["distance_m"],
         json!(null)
+    );
+    // recorded as the paper's NaN-depth failure, not as a plain veto
+    assert_eq!(
+        run.events[0].failure,
+        Some(bumble_core::FailureKind::DepthInvalid)
     );
 }
 

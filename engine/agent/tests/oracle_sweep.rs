@@ -1,14 +1,16 @@
 //! The oracle sweep through the real loop: shipped tasks × agent variants (`bumble`, `come`,
 //! `inner_monologue`, `no_cot`, `no_som`) × instruction variants × seeds, each trial judged by
-//! the simulator. Every stage image of every trial is checked against the simulator's text
-//! mask (where the renderer printed labels, digits and arrows): **0 mark pixels on text
-//! pixels**, where a mark pixel is one the overlay changed (the stage image differs from the
-//! raw camera frame of that step). CI runs a subset; the full sweep is `#[ignore]`d.
+//! the simulator. The trials run with the OCR stage on (the simulator's OCR engine; the oracle
+//! decides the same either way, it reads no prompt), and every stage image of every trial is
+//! checked against the boxes of the text it read (the labels and digits legible in the frame):
+//! **0 mark pixels on legible text**, where a mark pixel is one the overlay changed (the stage
+//! image differs from the raw camera frame of that step). CI runs a subset; the full sweep is
+//! `#[ignore]`d.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use bumble_agent::{Settings, TrialSpec, run_trial};
 use bumble_bundle::Bundle;
-use bumble_core::{Frame, Perception, PerceptionError, Segment};
+use bumble_core::{Frame, Perception, PerceptionError, Segment, TextReading};
 use bumble_geom::Mask;
 use bumble_memory::LongTermMemory;
 use bumble_sim::{SimOptions, SimPerception, SimSet};
@@ -28,8 +30,8 @@ fn shipped() -> Bundle {
     }
 }
 
-/// The simulator's perception, remembering the text mask of every frame it is asked about (the
-/// ground truth the test compares stage images with).
+/// The simulator's perception with its OCR stage, remembering the boxes of the text it read in
+/// every frame it is asked about (what the test compares stage images with).
 struct Recording {
     inner: SimPerception,
     masks: Arc<Mutex<BTreeMap<u64, Mask>>>,
@@ -43,7 +45,13 @@ type SegmentLog = Arc<Mutex<BTreeMap<(u64, String), Vec<Mask>>>>;
 impl Recording {
     fn remember(&mut self, frame: &Frame) {
         let known = self.masks.lock().unwrap().contains_key(&frame.seq);
-        if !known && let Ok(Some(m)) = self.inner.text_mask(frame) {
+        if !known && let Ok(Some(texts)) = self.inner.read_text(frame) {
+            let m = bumble_agent::generators::segments::mask_of_texts(
+                &texts,
+                frame.width,
+                frame.height,
+            )
+            .unwrap_or_else(|| Mask::new(frame.width, frame.height));
             self.masks.lock().unwrap().insert(frame.seq, m);
         }
     }
@@ -64,9 +72,9 @@ impl Perception for Recording {
         }
         Ok(segs)
     }
-    fn text_mask(&mut self, frame: &Frame) -> Result<Option<Mask>, PerceptionError> {
+    fn read_text(&mut self, frame: &Frame) -> Result<Option<Vec<TextReading>>, PerceptionError> {
         self.remember(frame);
-        self.inner.text_mask(frame)
+        self.inner.read_text(frame)
     }
 }
 
@@ -161,7 +169,7 @@ async fn trial(
     } = SimSet::for_task(bundle, task_id, seed, SimOptions::default()).expect("sim");
     let masks = Arc::new(Mutex::new(BTreeMap::new()));
     let mut perception = Recording {
-        inner: perception,
+        inner: perception.with_ocr(true),
         masks: masks.clone(),
         segments: None,
     };
@@ -316,7 +324,7 @@ async fn write_som_fixture() {
     let masks = Arc::new(Mutex::new(BTreeMap::new()));
     let segs = Arc::new(Mutex::new(BTreeMap::new()));
     let mut perception = Recording {
-        inner: perception,
+        inner: perception.with_ocr(true),
         masks: masks.clone(),
         segments: Some(segs.clone()),
     };

@@ -1,7 +1,9 @@
 //! Golden prompts from the real simulator: what a text-only model (`inner_monologue`) and a
-//! model with marks (`bumble`) are told about the scene at the elevator panel and at the can
-//! — category phrase, printed text when legible, colour, position, size, distance — as
-//! reviewed snapshots. The trial is the oracle's, so the steps are the ones a solved trial has.
+//! model with marks (`bumble`) are told about the scene at the elevator panel and at the can —
+//! what a robot's perception knows: the query's noun, colour, position, size, distance, and,
+//! with the OCR stage on, the text legible in the frame — as reviewed snapshots. The trial is
+//! the oracle's, so the steps are the ones a solved trial has. And no prompt of the default
+//! bundle carries what only the simulator knows: a printed label, an id, a tag.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use bumble_agent::{Settings, TrialSpec, run_trial};
@@ -20,22 +22,53 @@ fn shipped() -> Bundle {
     }
 }
 
-async fn run(bundle: &Bundle, variant: &str, out: &Path) {
-    run_task(bundle, "b1_diet_soda", 1, variant, out).await;
+async fn run(bundle: &Bundle, variant: &str, out: &Path, ocr: bool) {
+    run_task_with(
+        bundle,
+        "b1_diet_soda",
+        1,
+        variant,
+        out,
+        ocr,
+        SimOptions::default(),
+    )
+    .await;
 }
 
-/// The oracle's trial of `task_id` (first instruction) with `seed` under `variant`; it must
-/// succeed.
 async fn run_task(bundle: &Bundle, task_id: &str, seed: u64, variant: &str, out: &Path) {
+    run_task_with(
+        bundle,
+        task_id,
+        seed,
+        variant,
+        out,
+        false,
+        SimOptions::default(),
+    )
+    .await;
+}
+
+/// The oracle's trial of `task_id` (first instruction) with `seed` under `variant`, the OCR
+/// stage on or off; it must succeed. The simulator's objects (for the leak check).
+async fn run_task_with(
+    bundle: &Bundle,
+    task_id: &str,
+    seed: u64,
+    variant: &str,
+    out: &Path,
+    ocr: bool,
+    options: SimOptions,
+) -> Vec<bumble_sim::world::SimObject> {
     let (bb, task) = bundle.task(task_id).unwrap();
     let world = BuildingWorld::from_bundle(bb, bundle.manifest.robot.footprint_radius_m).unwrap();
     let SimSet {
         mut backend,
-        mut perception,
+        perception,
         mut judge,
         oracle,
-        ..
-    } = SimSet::for_task(bundle, task_id, seed, SimOptions::default()).unwrap();
+        handle,
+    } = SimSet::for_task(bundle, task_id, seed, options).unwrap();
+    let mut perception = perception.with_ocr(ocr);
     let spec = TrialSpec {
         instruction: task.instructions[0].clone(),
         task_id: Some(task_id.into()),
@@ -60,6 +93,7 @@ async fn run_task(bundle: &Bundle, task_id: &str, seed: u64, variant: &str, out:
     )
     .await;
     assert_eq!(r.success, Some(true), "{task_id} {variant}: {}", r.reason);
+    handle.lock().objects.clone()
 }
 
 /// The prompt file of the first step whose decision was `skill`, for `param` (None: stage 1).
@@ -93,21 +127,109 @@ fn scene_part(text: &str) -> String {
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn scene_descriptions_name_category_text_colour_position_size_distance() {
+async fn scene_descriptions_say_what_perception_knows_and_ocr_reads_legible_text() {
     let bundle = shipped();
     let tmp = tempfile::tempdir().unwrap();
-    for variant in ["inner_monologue", "bumble"] {
-        let out = tmp.path().join(variant);
-        run(&bundle, variant, &out).await;
+    for (variant, ocr) in [
+        ("inner_monologue", false),
+        ("bumble", false),
+        ("inner_monologue", true),
+    ] {
+        let out = tmp.path().join(format!("{variant}{ocr}"));
+        run(&bundle, variant, &out, ocr).await;
         for (skill, param) in [
             ("use_elevator", Some("button")),
             ("pick_up_object", Some("object_of_interest")),
             ("pick_up_object", None),
         ] {
-            let name = format!("{variant}__{skill}__{}", param.unwrap_or("stage1"));
+            let name = format!(
+                "{variant}{}__{skill}__{}",
+                if ocr { "_ocr" } else { "" },
+                param.unwrap_or("stage1")
+            );
             insta::assert_snapshot!(name, prompt_of(&out, skill, param));
         }
     }
+}
+
+/// Every prompt file of a trace, concatenated.
+fn all_prompts(out: &Path) -> String {
+    let mut text = String::new();
+    let mut dirs: Vec<PathBuf> = std::fs::read_dir(out.join("steps"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    dirs.sort();
+    for d in dirs {
+        for e in std::fs::read_dir(d).unwrap() {
+            let p = e.unwrap().path();
+            if p.extension().is_some_and(|x| x == "txt") {
+                text.push_str(&std::fs::read_to_string(p).unwrap());
+            }
+        }
+    }
+    text
+}
+
+/// The default bundle (OCR off) tells the model nothing only the simulator knows: no printed
+/// label of any object in the scene (many distractors, so there are many), no object id (of
+/// the ids that are not plain words), no tag, in any prompt of any variant.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn no_prompt_of_the_default_bundle_carries_simulator_ground_truth() {
+    let bundle = shipped();
+    let tmp = tempfile::tempdir().unwrap();
+    let mut checked = 0;
+    for (task, variant) in [
+        ("b1_diet_soda", "bumble"),
+        ("b1_diet_soda", "inner_monologue"),
+        ("b1_diet_soda", "no_som"),
+        ("b2_marker_grass", "inner_monologue"),
+        ("b1_chairs", "bumble"),
+    ] {
+        let out = tmp.path().join(format!("{task}-{variant}"));
+        let objects = run_task_with(
+            &bundle,
+            task,
+            1,
+            variant,
+            &out,
+            false,
+            SimOptions {
+                clutter: Some(bumble_sim::Clutter::Many),
+                ..SimOptions::default()
+            },
+        )
+        .await;
+        let prompts = all_prompts(&out).to_lowercase();
+        for o in &objects {
+            // an id that is a plain word (`towel`) is a word of the building directory too
+            let mut secrets: Vec<String> = Vec::new();
+            if o.id.contains(|c: char| c == '_' || c.is_ascii_digit()) {
+                secrets.push(o.id.to_lowercase());
+            }
+            secrets.extend(o.label.iter().map(|l| format!("\"{}\"", l.to_lowercase())));
+            secrets.extend(
+                o.label
+                    .iter()
+                    .map(|l| format!("reads {}", l.to_lowercase())),
+            );
+            for s in secrets {
+                assert!(
+                    !prompts.contains(&s),
+                    "{task} {variant}: a prompt says `{s}` ({})",
+                    o.id
+                );
+            }
+            checked += 1;
+        }
+        for word in ["tagged", "fragile", "wet_floor_sign", "reads \""] {
+            assert!(
+                !prompts.contains(word),
+                "{task} {variant}: a prompt says `{word}`"
+            );
+        }
+    }
+    assert!(checked > 100, "{checked} objects checked");
 }
 
 /// `no_som` at the reception's four identical chairs (`b1_chairs`, seed 2: the trial that

@@ -250,6 +250,10 @@ pub mod codes {
         LANDMARK_IMAGE_MISSING = "W010";
         /// An elevator stop without its `cab` pose or `door` point: a placeholder (`bumble building init` writes one per floor) that nothing can ride to until it is filled in.
         ELEVATOR_PLACEHOLDER = "W011";
+        /// A variant that sends no images (`images: false`) would be told about images: a skill's text-only wording or a template it renders mentions an image, a picture, a photo, an arrow or an attachment (lint renders each such template with a sample context of the variant).
+        TEXT_ONLY_MENTIONS_IMAGE = "W012";
+        /// A skill's description states a distance (`2-3 m away`) that is none of its limits: its guards' distances, its generators' steps, the robot's arm reach (`pick`) or push range (`push`).
+        SKILL_LIMIT_MISMATCH = "W013";
         /// Checks that could not run (a floor whose map did not load: the positions on it).
         CHECKS_SKIPPED = "N001";
     }

@@ -34,6 +34,9 @@ pub struct Manifest {
     /// The robot's body: footprint, reach, push range, camera.
     #[serde(default)]
     pub robot: RobotSettings,
+    /// Perception stages beside the segmenter (the OCR stage).
+    #[serde(default)]
+    pub perception: PerceptionSettings,
     /// Named overlays chosen with `--variant` (the paper's ablations).
     #[serde(default)]
     pub variants: BTreeMap<String, Variant>,
@@ -96,6 +99,72 @@ impl Default for RunDefaults {
             max_steps: Self::max_steps(),
             seed: Self::seed(),
             variant: Self::variant(),
+        }
+    }
+}
+
+/// Perception stages beside the segmenter (`perception:` in bumble.yaml).
+#[derive(Debug, Clone, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct PerceptionSettings {
+    /// The OCR stage, which reads printed text in the frame for the prompts: `off` (the
+    /// default: the model reads text in the image itself, if it can), `sim` (the simulator's
+    /// OCR engine, which reads the text rendered at a legible size; robot `sim` only) or the
+    /// URL of an OCR server (`http://127.0.0.1:8766`, docs/ocr-protocol.md; `bumble sim serve
+    /// --gsam ADDR` answers it too).
+    #[serde(default = "PerceptionSettings::ocr")]
+    pub ocr: String,
+    /// Readings an OCR server scores below this are dropped.
+    #[serde(default = "PerceptionSettings::ocr_min_score")]
+    pub ocr_min_score: f64,
+}
+
+impl PerceptionSettings {
+    fn ocr() -> String {
+        "off".into()
+    }
+    fn ocr_min_score() -> f64 {
+        0.5
+    }
+
+    /// Where the OCR stage reads from, or why the setting is not one.
+    pub fn ocr_source(&self) -> Result<OcrSource, String> {
+        OcrSource::parse(&self.ocr)
+    }
+}
+
+impl Default for PerceptionSettings {
+    fn default() -> Self {
+        PerceptionSettings {
+            ocr: Self::ocr(),
+            ocr_min_score: Self::ocr_min_score(),
+        }
+    }
+}
+
+/// Where the OCR stage reads from (`perception.ocr`).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum OcrSource {
+    /// No OCR stage.
+    Off,
+    /// The simulator's OCR engine.
+    Sim,
+    /// An OCR server at this base URL.
+    Http(String),
+}
+
+impl OcrSource {
+    /// Parses `off`, `sim` or an `http(s)://` URL.
+    pub fn parse(s: &str) -> Result<OcrSource, String> {
+        match s.trim() {
+            "off" | "" => Ok(OcrSource::Off),
+            "sim" => Ok(OcrSource::Sim),
+            url if url.starts_with("http://") || url.starts_with("https://") => {
+                Ok(OcrSource::Http(url.to_string()))
+            }
+            other => Err(format!(
+                "perception.ocr `{other}` is none of `off`, `sim` or an http(s):// URL of an OCR server"
+            )),
         }
     }
 }
@@ -492,6 +561,23 @@ pub struct Skill {
     #[serde(default)]
     #[schemars(with = "Option<String>")]
     pub prompt: Option<Spanned<String>>,
+    /// The wording a variant without images (`inner_monologue`) shows instead, where the
+    /// arguments or the description speak of images ("Selected landmark image"); what it
+    /// leaves out is the same for both.
+    #[serde(default)]
+    pub text_only: Option<TextOnly>,
+}
+
+/// A skill's wording for a model that sees no images.
+#[derive(Debug, Clone, Deserialize, JsonSchema, Default)]
+#[serde(deny_unknown_fields)]
+pub struct TextOnly {
+    /// The arguments line.
+    #[serde(default)]
+    pub arguments: Option<String>,
+    /// The description.
+    #[serde(default)]
+    pub description: Option<String>,
 }
 
 /// One parameter of a skill. The generator decides which of the options apply; the linter checks
@@ -523,6 +609,9 @@ pub struct Parameter {
     /// What the parameter means, shown in the parameter prompt.
     #[serde(default)]
     pub description: Option<String>,
+    /// What the parameter means to a model that sees no images (default: `description`).
+    #[serde(default)]
+    pub description_text_only: Option<String>,
     /// Prompt template for this parameter (relative to `prompts.d/`).
     #[serde(default)]
     #[schemars(with = "Option<String>")]
@@ -626,9 +715,30 @@ pub struct Floor {
     /// A human name.
     #[serde(default)]
     pub name: Option<String>,
+    /// What is on this floor, for the model's building directory (`Offices, the kitchen and
+    /// the print room`).
+    #[serde(default)]
+    pub description: Option<String>,
+    /// The rooms of this floor the model may be told about, each with an optional
+    /// description; rooms named by the floor's landmarks (`room:`) are in the directory
+    /// whether listed here or not.
+    #[serde(default)]
+    pub rooms: Vec<Room>,
     /// Path of the map_server YAML, relative to the building folder.
     #[schemars(with = "String")]
     pub map: Spanned<String>,
+}
+
+/// A room of a floor, as the building directory describes it.
+#[derive(Debug, Clone, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct Room {
+    /// The room's name, as landmarks name it in `room:` (`kitchen`).
+    #[schemars(with = "String")]
+    pub name: Spanned<String>,
+    /// What is in it (`coffee machine, fridge and a table; drinks are kept here`).
+    #[serde(default)]
+    pub description: Option<String>,
 }
 
 /// A landmark: a pose on a floor with a goal image.

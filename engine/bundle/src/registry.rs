@@ -491,6 +491,22 @@ pub fn template_env<'s>() -> minijinja::Environment<'s> {
     env
 }
 
+/// [`template_env`] as prompts are rendered with it: blocks trimmed (`trim_blocks`,
+/// `lstrip_blocks`), the trailing newline kept, nothing escaped. The loop renders every
+/// prompt in it, and lint renders sample prompts in it.
+pub fn prompt_env<'s>() -> Result<minijinja::Environment<'s>, String> {
+    let mut env = template_env();
+    let syntax = minijinja::syntax::SyntaxConfig::builder()
+        .trim_blocks(true)
+        .lstrip_blocks(true)
+        .keep_trailing_newline(true)
+        .build()
+        .map_err(|e| format!("internal: template syntax: {e}"))?;
+    env.set_syntax(syntax);
+    env.set_auto_escape_callback(|_| minijinja::AutoEscape::None);
+    Ok(env)
+}
+
 /// The primitive of that name.
 pub fn primitive(name: &str) -> Option<&'static PrimitiveInfo> {
     PrimitiveKind::from_name(name).map(PrimitiveKind::info)
@@ -514,6 +530,7 @@ const ROBOT_FIELDS: &[&str] = &[
     "nearest_landmark",
     "pose",
     "holding",
+    "in_elevator",
 ];
 
 /// The prompt stages, each with the variables its template receives.
@@ -560,7 +577,7 @@ pub const SYSTEM_TEMPLATE: &str = "system.j2";
 /// `cache_control` breakpoint, OpenAI and Gemini cache the shared prefix by themselves).
 pub const CACHE_BREAK: &str = "\u{1}bumble:cache-break\u{1}";
 
-const COMMON: [ContextVar; 9] = [
+const COMMON: [ContextVar; 10] = [
     ContextVar {
         name: "instruction",
         doc: "the user's instruction",
@@ -570,6 +587,11 @@ const COMMON: [ContextVar; 9] = [
         name: "robot",
         doc: "robot state",
         fields: ROBOT_FIELDS,
+    },
+    ContextVar {
+        name: "building",
+        doc: "the building directory from building.yaml, the same for the whole trial: {name, description (none = not given), floors: list of {id, name, description, rooms: list of {name, description}}}",
+        fields: &["name", "description", "floors"],
     },
     ContextVar {
         name: "chain_of_thought",
@@ -619,6 +641,7 @@ pub const STAGE1_CONTEXT: &[ContextVar] = &[
     COMMON[6],
     COMMON[7],
     COMMON[8],
+    COMMON[9],
     ContextVar {
         name: "skills",
         doc: "skill catalogue: list of {name, arguments, description}",
@@ -626,7 +649,7 @@ pub const STAGE1_CONTEXT: &[ContextVar] = &[
     },
     ContextVar {
         name: "marks",
-        doc: "marked segments: list of {id, distance_m (none = unknown), label}",
+        doc: "marked segments: list of {id, distance_m (none = unknown), label (the noun of the query phrase perception matched: `object`), text (what the OCR stage read on it; none: nothing, or the stage is off)}",
         fields: &[],
     },
     ContextVar {
@@ -657,6 +680,7 @@ pub const PARAM_CONTEXT: &[ContextVar] = &[
     COMMON[6],
     COMMON[7],
     COMMON[8],
+    COMMON[9],
     ContextVar {
         name: "subtask",
         doc: "the subtask predicted in stage 1",

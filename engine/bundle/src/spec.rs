@@ -160,6 +160,9 @@ pub struct ParamSpec {
     pub generator: GeneratorSpec,
     /// What the parameter means, shown in the parameter prompt.
     pub description: Option<String>,
+    /// What it means to a model that sees no images (`description_text_only`, else
+    /// `description`).
+    pub description_text_only: Option<String>,
     /// The prompt template asking for it (relative to `prompts.d/`): the parameter's `prompt`,
     /// else the skill's, else the generator's default.
     pub template: String,
@@ -361,6 +364,12 @@ pub struct SkillSpec {
     pub arguments: String,
     /// The description shown for skill selection.
     pub description: String,
+    /// The arguments line for a model that sees no images (`text_only.arguments`, else
+    /// `arguments`).
+    pub arguments_text_only: String,
+    /// The description for a model that sees no images (`text_only.description`, else
+    /// `description`).
+    pub description_text_only: String,
     /// Parameters in the order they are asked for.
     pub parameters: IndexMap<String, ParamSpec>,
     /// Guards, with `target` resolved: `guards.target`, else the first `segments` parameter.
@@ -395,6 +404,11 @@ impl SkillSpec {
                 ParamSpec {
                     generator,
                     description: p.description.as_ref().map(|d| d.trim().to_string()),
+                    description_text_only: p
+                        .description_text_only
+                        .as_ref()
+                        .or(p.description.as_ref())
+                        .map(|d| d.trim().to_string()),
                     template,
                 },
             );
@@ -410,6 +424,20 @@ impl SkillSpec {
             name: skill.name.value.clone(),
             arguments: skill.arguments.trim().to_string(),
             description: skill.description.trim().to_string(),
+            arguments_text_only: skill
+                .text_only
+                .as_ref()
+                .and_then(|t| t.arguments.as_deref())
+                .unwrap_or(&skill.arguments)
+                .trim()
+                .to_string(),
+            description_text_only: skill
+                .text_only
+                .as_ref()
+                .and_then(|t| t.description.as_deref())
+                .unwrap_or(&skill.description)
+                .trim()
+                .to_string(),
             executor: PrimitiveSpec::from_model(skill)?,
             parameters,
             guards,

@@ -5,6 +5,7 @@ pub mod eval;
 pub mod export;
 pub mod lint;
 pub mod memory;
+pub mod ocr;
 pub mod route;
 pub mod run;
 pub mod run_ros2;

@@ -459,7 +459,7 @@ fn trial(
         perception: sim_perception,
         mut judge,
         oracle,
-        ..
+        handle: sim_handle,
     } = set;
 
     let runtime = tokio::runtime::Builder::new_multi_thread()
@@ -504,20 +504,25 @@ fn trial(
         .perception
         .clone()
         .unwrap_or_else(|| d.perception.clone());
-    let mut gsam;
-    let mut sim_p = sim_perception;
-    let perception: &mut dyn Perception = if perception_str == "sim" {
-        &mut sim_p
+    let perception: Box<dyn Perception> = if perception_str == "sim" {
+        Box::new(sim_perception)
     } else if let Some(url) = perception_str.strip_prefix("gsam@") {
-        gsam = bumble_perception::gsam::GsamClient::new(
-            url,
-            bumble_perception::gsam::GsamOptions::default(),
+        Box::new(
+            bumble_perception::gsam::GsamClient::new(
+                url,
+                bumble_perception::gsam::GsamOptions::default(),
+            )
+            .map_err(|e| anyhow::anyhow!("{e}"))?,
         )
-        .map_err(|e| anyhow::anyhow!("{e}"))?;
-        &mut gsam
     } else {
         anyhow::bail!("unknown perception `{perception_str}`: use `sim` or `gsam@URL`");
     };
+    let mut perception = super::ocr::attach(
+        bundle,
+        perception,
+        Some(&sim_handle),
+        perception_str == "sim",
+    )?;
     let ltm = bumble_memory::LongTermMemory::from_bundle(bundle);
     let spec = TrialSpec {
         instruction: r.instruction.clone(),
@@ -566,7 +571,7 @@ fn trial(
             &world,
             &spec,
             backend_dyn,
-            perception,
+            &mut *perception,
             vlm.clone(),
             judge_dyn,
             &ltm,

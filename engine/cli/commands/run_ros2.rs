@@ -46,11 +46,12 @@ pub(crate) fn trial(
             "--robot ros2 needs --perception gsam@URL (`{perception_str}` is the simulator's ground truth)"
         );
     };
-    let mut gsam = bumble_perception::gsam::GsamClient::new(
+    let gsam = bumble_perception::gsam::GsamClient::new(
         url,
         bumble_perception::gsam::GsamOptions::default(),
     )
     .map_err(|e| anyhow::anyhow!("{e}"))?;
+    let mut gsam = super::ocr::attach(bundle, Box::new(gsam), None, false)?;
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
         .enable_all()
@@ -105,7 +106,7 @@ pub(crate) fn trial(
             &world,
             &tspec,
             backend_dyn,
-            &mut gsam,
+            &mut *gsam,
             vlm.clone(),
             judge_dyn,
             &ltm,

@@ -71,11 +71,13 @@ pub fn serve(a: ServeArgs) -> anyhow::Result<ExitCode> {
         let sock: std::net::SocketAddr = addr
             .parse()
             .with_context(|| format!("--gsam `{addr}` is not HOST:PORT (e.g. 127.0.0.1:8765)"))?;
-        let seg: bumble_ros::gsam_server::Segmenter = Arc::new(Mutex::new(set.perception.clone()));
+        // segments and the OCR engine's readings (`/read`), whatever the bundle's own stage
+        let seg: bumble_ros::gsam_server::Segmenter =
+            Arc::new(Mutex::new(set.perception.clone().with_ocr(true)));
         let bound = bumble_ros::gsam_server::start(sock, published.clone(), seg)
             .map_err(|e| anyhow::anyhow!(e))?;
         crate::term::out(&format!(
-            "grounded-sam endpoint: http://{bound} (ground-truth segments of the last published frame)"
+            "grounded-sam endpoint: http://{bound} (ground-truth segments of the last published frame; OCR at /read)"
         ));
     }
     let settings = bundle.manifest.ros2.clone();

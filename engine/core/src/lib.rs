@@ -9,7 +9,7 @@ pub mod robot;
 pub mod secrets;
 pub mod vlm;
 
-pub use perception::{Perception, PerceptionError, Segment};
+pub use perception::{Perception, PerceptionError, Segment, TextReader, TextReading};
 pub use robot::{
     BackendError, ButtonAction, FailureKind, Frame, Judgement, Observation, Outcome, PrimitiveCall,
     RobotBackend, RobotState, Side, SuccessJudge, Target,

@@ -389,6 +389,7 @@ pub fn build(
     dir: &Path,
     progress: &mut dyn FnMut(&str),
 ) -> Result<Dataset, String> {
+    crate::runner::check_ocr(bundle)?;
     std::fs::create_dir_all(dir.join("trials"))
         .map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
     let worlds = worlds(bundle)?;

@@ -175,6 +175,7 @@ pub fn run(
     opts: &RunOptions,
 ) -> Result<EvalOutcome, EvalError> {
     let spec = DeciderSpec::parse(&plan.vlm).map_err(EvalError::Input)?;
+    check_ocr(bundle).map_err(EvalError::Input)?;
     std::fs::create_dir_all(dir.join("trials")).map_err(|e| io_err("cannot create", dir, e))?;
     // what is done already; a cut-off last line is dropped and the file rewritten clean
     let (done, bad) = results::read(dir).map_err(|e| io_err("cannot read results in", dir, e))?;
@@ -552,6 +553,18 @@ pub async fn deciders(
             shadow: Some(second()),
         },
     })
+}
+
+/// Evaluations run on the simulator's own perception: its OCR stage is the simulator's OCR
+/// engine (`perception.ocr: sim`) or none, never a server's.
+pub(crate) fn check_ocr(bundle: &Bundle) -> Result<(), String> {
+    match bundle.manifest.perception.ocr_source() {
+        Ok(bumble_bundle::model::OcrSource::Http(url)) => Err(format!(
+            "bumble.yaml: perception.ocr `{url}`: evaluations run on the simulator's own              perception; set `ocr: sim` (the simulator's OCR engine) or `ocr: off`"
+        )),
+        Ok(_) => Ok(()),
+        Err(e) => Err(format!("bumble.yaml: {e}")),
+    }
 }
 
 /// The simulator's faces a trial runs on, and the robot's latest observation (what

@@ -165,7 +165,8 @@ impl FreeText {
         let query = param.generator.segments_query().ok_or_else(|| {
             format!("parameter `{parameter}` of `{skill}` is not a `segments` parameter")
         })?;
-        let perceived = segments::perceive(&mut ctx, query)?.to_vec();
+        segments::perceive(&mut ctx, query)?;
+        let perceived = ctx.step.perceived.get(query).cloned().unwrap_or_default();
         let marks: Vec<MarkedSegment> = perceived
             .iter()
             .enumerate()

@@ -29,7 +29,6 @@ fn segments() -> Vec<Segment> {
                 bbox: b,
                 mask: Arc::new(Mask::from_box(W, H, b)),
                 tags: Vec::new(),
-                text: None,
             }
         })
         .collect()

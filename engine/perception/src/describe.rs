@@ -49,6 +49,12 @@ fn vertical(fy: f64) -> Option<Qualifier> {
 /// Where a segment is in the view: `upper left`, `centre`, `lower right`.
 pub fn view_position(p: &Perceived, width_px: u32, height_px: u32) -> String {
     let (fx, fy) = centre_fraction(p, width_px, height_px);
+    position_words(fx, fy)
+}
+
+/// Where a point is in the view, from its position as fractions of the width and height:
+/// `upper left`, `centre`, `lower right` (the words of [`view_position`]).
+pub fn position_words(fx: f64, fy: f64) -> String {
     let h = match horizontal(fx) {
         Qualifier::Left => "left",
         Qualifier::Right => "right",
@@ -464,7 +470,6 @@ mod tests {
                 },
                 mask: Arc::new(Mask::new(W, H)),
                 tags: Vec::new(),
-                text: None,
             },
             valid_points: 1,
             invalid_points: 0,

@@ -6,14 +6,8 @@
 //! [`RequestBuilder`] makes the bodies for the client and for [`DryRun`] (the step benchmark),
 //! which serialises them as the client does and answers from memory.
 //!
-//! [`Perception`] is a synchronous trait but reqwest here is async. The client owns one helper
-//! thread with its own current-thread tokio runtime and reqwest client; calls are handed to it
-//! over a channel and the caller blocks on the reply. That works the same from a plain thread,
-//! from a current-thread runtime (whose only thread would deadlock on a nested `block_on`) and
-//! from a multi-thread runtime, where the wait is wrapped in `tokio::task::block_in_place` so the
-//! runtime moves its other tasks off the blocked worker. One long-lived runtime also keeps
-//! reqwest's connection pool valid across calls (connections die with the runtime that made
-//! them).
+//! The transport (a helper thread with its own runtime, so the synchronous [`Perception`] works
+//! from any thread or runtime) is [`crate::http`]'s, shared with the OCR client.
 
 use base64::Engine as _;
 use bumble_core::vlm::{ImageMime, ImagePart};
@@ -21,9 +15,7 @@ use bumble_core::{Frame, Perception, PerceptionError, Segment};
 use bumble_geom::Mask;
 use bumble_geom::mask::PixelBox;
 use serde::{Deserialize, Serialize};
-use std::sync::mpsc;
 use std::sync::{Arc, Weak};
-use std::time::Duration;
 
 /// Settings of a [`GsamClient`].
 #[derive(Debug, Clone, PartialEq)]
@@ -187,6 +179,22 @@ impl RequestBuilder {
 
     /// The body asking `query` of `frame`.
     pub fn body(&mut self, frame: &Frame, query: &str) -> Result<SegmentRequest, PerceptionError> {
+        let (png, jpeg) = self.image_fields(frame)?;
+        Ok(SegmentRequest {
+            image_png_base64: png,
+            image_jpeg_base64: jpeg,
+            query: query.to_string(),
+            box_threshold: self.box_threshold,
+            text_threshold: self.text_threshold,
+        })
+    }
+
+    /// The frame as a request's `image_png_base64` / `image_jpeg_base64` (exactly one is
+    /// set): the offered bytes, else a PNG encoded here; base64-encoded once per frame.
+    pub fn image_fields(
+        &mut self,
+        frame: &Frame,
+    ) -> Result<(Option<String>, Option<String>), PerceptionError> {
         let image = match &self.last {
             Some((rgb, image)) if same_buffer(rgb, frame) => image.clone(),
             _ => {
@@ -206,33 +214,24 @@ impl RequestBuilder {
                 image
             }
         };
-        let (png, jpeg) = match image.mime {
+        Ok(match image.mime {
             ImageMime::Png => (Some(image.base64), None),
             ImageMime::Jpeg => (None, Some(image.base64)),
-        };
-        Ok(SegmentRequest {
-            image_png_base64: png,
-            image_jpeg_base64: jpeg,
-            query: query.to_string(),
-            box_threshold: self.box_threshold,
-            text_threshold: self.text_threshold,
         })
     }
 }
 
-type Reply = Result<SegmentResponse, String>;
-
-struct Job {
-    body: SegmentRequest,
-    reply: mpsc::Sender<Reply>,
+impl crate::http::WireError for SegmentResponse {
+    fn error(&self) -> Option<&str> {
+        self.error.as_deref()
+    }
 }
 
 /// A Grounded-SAM server reached over HTTP.
 pub struct GsamClient {
     base_url: String,
     options: GsamOptions,
-    jobs: Option<mpsc::Sender<Job>>,
-    worker: Option<std::thread::JoinHandle<()>>,
+    worker: crate::http::Worker<SegmentRequest, SegmentResponse>,
     requests: RequestBuilder,
 }
 
@@ -253,53 +252,19 @@ impl GsamClient {
     /// A client for the server at `base_url` (`http://127.0.0.1:8000`; a trailing `/` is fine).
     /// Fails on a URL that is not http(s), bad timeouts, or when the helper thread cannot start.
     pub fn new(base_url: &str, options: GsamOptions) -> Result<GsamClient, PerceptionError> {
-        let base_url = base_url.trim_end_matches('/').to_string();
-        let parsed = reqwest::Url::parse(&base_url)
-            .map_err(|e| err(&base_url, format!("not a URL: {e}")))?;
-        if !matches!(parsed.scheme(), "http" | "https") {
-            return Err(err(
-                &base_url,
-                format!("scheme must be http or https, not `{}`", parsed.scheme()),
-            ));
-        }
-        let secs = |v: f64, what: &str| -> Result<Duration, PerceptionError> {
-            if v.is_finite() && v > 0.0 && v < 1e6 {
-                Ok(Duration::from_secs_f64(v))
-            } else {
-                Err(err(
-                    &base_url,
-                    format!("{what} must be a positive number of seconds, got {v}"),
-                ))
-            }
-        };
-        let connect = secs(options.connect_timeout_secs, "connect timeout")?;
-        let request = secs(options.request_timeout_secs, "request timeout")?;
-        let http = reqwest::Client::builder()
-            .connect_timeout(connect)
-            .timeout(request)
-            .build()
-            .map_err(|e| err(&base_url, format!("cannot build the HTTP client: {e}")))?;
-        let rt = tokio::runtime::Builder::new_current_thread()
-            .enable_all()
-            .build()
-            .map_err(|e| err(&base_url, format!("cannot start the client runtime: {e}")))?;
-        let (tx, rx) = mpsc::channel::<Job>();
-        let url = format!("{base_url}/segment");
-        let worker = std::thread::Builder::new()
-            .name("gsam-client".into())
-            .spawn(move || {
-                while let Ok(job) = rx.recv() {
-                    let answer = rt.block_on(post(&http, &url, &job.body));
-                    let _ = job.reply.send(answer);
-                }
-            })
-            .map_err(|e| err(&base_url, format!("cannot start the client thread: {e}")))?;
+        let base_url = crate::http::base_url(base_url).map_err(|(u, m)| err(&u, m))?;
+        let worker = crate::http::Worker::start(
+            format!("{base_url}/segment"),
+            options.connect_timeout_secs,
+            options.request_timeout_secs,
+            "gsam-client",
+        )
+        .map_err(|m| err(&base_url, m))?;
         Ok(GsamClient {
             base_url,
             requests: RequestBuilder::new(&options),
             options,
-            jobs: Some(tx),
-            worker: Some(worker),
+            worker,
         })
     }
 
@@ -309,73 +274,7 @@ impl GsamClient {
     }
 
     fn call(&self, body: SegmentRequest) -> Result<SegmentResponse, PerceptionError> {
-        let jobs = self
-            .jobs
-            .as_ref()
-            .ok_or_else(|| err(&self.base_url, "client is shut down"))?;
-        let (tx, rx) = mpsc::channel();
-        jobs.send(Job { body, reply: tx })
-            .map_err(|_| err(&self.base_url, "client thread has stopped"))?;
-        // reqwest enforces the request timeout; this bound only guards against a stuck thread
-        let limit = Duration::from_secs_f64(
-            self.options.request_timeout_secs + self.options.connect_timeout_secs + 5.0,
-        );
-        let wait = || rx.recv_timeout(limit);
-        let got = match tokio::runtime::Handle::try_current() {
-            Ok(h) if h.runtime_flavor() == tokio::runtime::RuntimeFlavor::MultiThread => {
-                tokio::task::block_in_place(wait)
-            }
-            _ => wait(),
-        };
-        match got {
-            Ok(r) => r.map_err(|m| err(&self.base_url, m)),
-            Err(_) => Err(err(
-                &self.base_url,
-                format!("no answer within {:.0} s", limit.as_secs_f64()),
-            )),
-        }
-    }
-}
-
-impl Drop for GsamClient {
-    fn drop(&mut self) {
-        self.jobs = None; // closes the channel: the worker's loop ends
-        if let Some(w) = self.worker.take() {
-            let _ = w.join();
-        }
-    }
-}
-
-async fn post(http: &reqwest::Client, url: &str, body: &SegmentRequest) -> Reply {
-    let resp = http.post(url).json(body).send().await.map_err(|e| {
-        if e.is_timeout() {
-            format!("timed out: {e}")
-        } else if e.is_connect() {
-            format!("cannot connect (is the server running?): {e}")
-        } else {
-            format!("request failed: {e}")
-        }
-    })?;
-    let status = resp.status();
-    let bytes = resp
-        .bytes()
-        .await
-        .map_err(|e| format!("reading the response failed: {e}"))?;
-    let parsed: Result<SegmentResponse, _> = serde_json::from_slice(&bytes);
-    if !status.is_success() {
-        let detail = match parsed {
-            Ok(SegmentResponse { error: Some(m), .. }) => m,
-            _ => String::from_utf8_lossy(&bytes[..bytes.len().min(300)]).into_owned(),
-        };
-        return Err(format!("server error (HTTP {}): {detail}", status.as_u16()));
-    }
-    match parsed {
-        Ok(SegmentResponse { error: Some(m), .. }) => Err(format!("server error: {m}")),
-        Ok(r) => Ok(r),
-        Err(e) => Err(format!(
-            "response is not the documented JSON ({e}): {}",
-            String::from_utf8_lossy(&bytes[..bytes.len().min(200)])
-        )),
+        self.worker.call(body).map_err(|m| err(&self.base_url, m))
     }
 }
 
@@ -513,7 +412,6 @@ fn to_segment(s: WireSegment, width: u32, height: u32, i: usize) -> Result<Segme
         bbox,
         mask: Arc::new(mask),
         tags: Vec::new(),
-        text: None,
     })
 }
 

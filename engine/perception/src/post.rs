@@ -85,7 +85,6 @@ impl Perceived {
             "centroid_map": self.centroid_map,
             "distance_m": self.distance_m,
             "label": self.segment.label,
-            "text": self.segment.text,
             "colour": self.colour,
         })
     }
@@ -655,7 +654,6 @@ mod tests {
             }),
             mask: Arc::new(mask),
             tags: vec!["fragile".into()],
-            text: None,
         }
     }
 

@@ -41,7 +41,6 @@ fn segment(mask: Mask, tags: &[&str]) -> Segment {
         bbox,
         mask: Arc::new(mask),
         tags: tags.iter().map(|s| s.to_string()).collect(),
-        text: None,
     }
 }
 

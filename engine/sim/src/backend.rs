@@ -5,7 +5,7 @@ use crate::SimHandle;
 use bumble_bundle::model::Predicate;
 use bumble_core::{
     BackendError, Frame, Judgement, Observation, Outcome, Perception, PerceptionError,
-    PrimitiveCall, RobotBackend, Segment, SuccessJudge,
+    PrimitiveCall, RobotBackend, Segment, SuccessJudge, TextReader, TextReading,
 };
 
 /// The simulated robot.
@@ -64,16 +64,25 @@ impl RobotBackend for SimBackend {
     }
 }
 
-/// Ground-truth perception of a shared simulator.
+/// Ground-truth perception of a shared simulator: Grounded-SAM's answers
+/// ([`crate::Sim::segments`]) and, when the OCR stage is on, the simulator's OCR engine
+/// ([`crate::Sim::read_text`]).
 #[derive(Debug, Clone)]
 pub struct SimPerception {
     handle: SimHandle,
+    ocr: bool,
 }
 
 impl SimPerception {
-    /// Perception of a shared simulator.
+    /// Perception of a shared simulator, without the OCR stage.
     pub fn new(handle: SimHandle) -> Self {
-        SimPerception { handle }
+        SimPerception { handle, ocr: false }
+    }
+
+    /// The same with the OCR stage on (`perception.ocr: sim`) or off.
+    pub fn with_ocr(mut self, on: bool) -> Self {
+        self.ocr = on;
+        self
     }
 }
 
@@ -86,8 +95,35 @@ impl Perception for SimPerception {
         self.handle.lock().segments(frame, query)
     }
 
-    fn text_mask(&mut self, frame: &Frame) -> Result<Option<bumble_geom::Mask>, PerceptionError> {
-        self.handle.lock().text_mask(frame).map(Some)
+    fn read_text(&mut self, frame: &Frame) -> Result<Option<Vec<TextReading>>, PerceptionError> {
+        if !self.ocr {
+            return Ok(None);
+        }
+        self.handle.lock().read_text(frame).map(Some)
+    }
+}
+
+/// The simulator's OCR engine on its own ([`crate::Sim::read_text`]), for a perception that is
+/// not the simulator's (Grounded-SAM on the simulator's frames).
+#[derive(Debug, Clone)]
+pub struct SimOcr {
+    handle: SimHandle,
+}
+
+impl SimOcr {
+    /// The OCR engine of a shared simulator.
+    pub fn new(handle: SimHandle) -> Self {
+        SimOcr { handle }
+    }
+}
+
+impl TextReader for SimOcr {
+    fn label(&self) -> String {
+        "sim ocr".into()
+    }
+
+    fn read(&mut self, frame: &Frame) -> Result<Vec<TextReading>, PerceptionError> {
+        self.handle.lock().read_text(frame)
     }
 }
 

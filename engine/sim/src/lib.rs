@@ -23,7 +23,7 @@ pub mod render;
 pub mod views;
 pub mod world;
 
-pub use backend::{SimBackend, SimJudge, SimPerception};
+pub use backend::{SimBackend, SimJudge, SimOcr, SimPerception};
 pub use oracle::Oracle;
 pub use views::{render_landmark_images, render_view};
 pub use world::Sim;
@@ -186,9 +186,14 @@ fn assemble(
     predicate: Option<bumble_bundle::model::Predicate>,
 ) -> SimSet {
     let handle = SimHandle::new(sim);
+    // the simulator's OCR engine when the bundle turns the stage on (`perception.ocr: sim`)
+    let ocr = matches!(
+        bundle.manifest.perception.ocr_source(),
+        Ok(bumble_bundle::model::OcrSource::Sim)
+    );
     SimSet {
         backend: SimBackend::new(handle.clone()),
-        perception: SimPerception::new(handle.clone()),
+        perception: SimPerception::new(handle.clone()).with_ocr(ocr),
         judge: SimJudge::new(handle.clone(), predicate.clone()),
         oracle: Oracle::new(handle.clone(), bundle, predicate),
         handle,

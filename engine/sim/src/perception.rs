@@ -1,22 +1,22 @@
-//! Ground-truth perception: the segments Grounded-SAM would return for the queries skills use
-//! (`all objects`, `buttons`, `door`), with masks taken from the instance buffer of the frame.
-//! A segment's label is the phrase an open-vocabulary detector would return for it: the
-//! object's category phrase (`soda can`) for `all objects` (as Grounded-SAM queried with the
-//! category vocabulary returns the phrase that matched), `button` / `door` for those queries,
-//! the query's own phrase for a free-text query (which matches objects, buttons and doors by
-//! their words and ranks them by the share of the query's words they carry). Its text is the
-//! printed text the renderer drew on it when that is large enough to read, and its tags are
-//! only the safety tags a detector would also report; no id or hidden attribute leaks to the
-//! decider.
+//! Ground-truth perception: the segments Grounded-SAM would return for a query, with masks
+//! taken from the instance buffer of the frame — and nothing Grounded-SAM would not return.
+//! A query is split into phrases at `.` as Grounding DINO's prompt is (`button . door`); each
+//! segment is labelled with the phrase it matched, as written in the query (`all objects`,
+//! `buttons`, `the silver can`), never with the thing's category, printed text, tags or id.
+//! The fixed phrases (`all objects`, `buttons`, `door`) match every object, button or door;
+//! any other phrase matches things by their words (category, label, attributes; a button's
+//! printed text and what it does) and ranks them by the share of the phrase's words they carry
+//! — the simulator's stand-in for a detector's grounding, which it uses only to choose and
+//! score segments.
+//!
+//! Printed text reaches the decider only through the OCR stage ([`Sim::read_text`], the
+//! simulator's OCR engine), which reads what the renderer printed at a legible size.
 
 use crate::world::{ButtonKind, Sim, Thing};
-use bumble_core::{Frame, PerceptionError, Segment};
+use bumble_core::{Frame, PerceptionError, Segment, TextReading};
 use bumble_geom::Mask;
 use std::collections::{BTreeMap, BTreeSet};
 use std::sync::Arc;
-
-/// Safety tags perception reports (guards veto on them).
-pub const SAFETY_TAGS: &[&str] = &["fragile", "person", "wet_floor_sign"];
 
 /// What a query asks for.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -70,14 +70,16 @@ fn singular(w: &str) -> String {
     }
 }
 
-/// The label a segment gets: the query without a leading article or `all`.
-pub fn query_label(query: &str) -> String {
-    let q = query.trim().to_lowercase();
-    let q = q
-        .strip_prefix("all ")
-        .or_else(|| q.strip_prefix("the "))
-        .unwrap_or(&q);
-    q.to_string()
+/// The phrases of a query, as Grounding DINO's prompt splits it: the parts between dots,
+/// trimmed, empty ones dropped (`button . door .` → `button`, `door`). A query with no phrase
+/// is one empty phrase (it matches nothing).
+pub fn phrases(query: &str) -> Vec<&str> {
+    let out: Vec<&str> = query
+        .split('.')
+        .map(str::trim)
+        .filter(|p| !p.is_empty())
+        .collect();
+    if out.is_empty() { vec![""] } else { out }
 }
 
 /// Minimum pixels for a segment to be reported.
@@ -150,6 +152,21 @@ impl Sim {
         }
     }
 
+    /// How well the thing under `instance` answers `query` (each of its phrases): the best
+    /// phrase (its index among [`phrases`]) and [`Sim::match_share`] for it. None: no phrase
+    /// matches it. A fixed phrase (`buttons`) beats a free-text one of the same share.
+    pub fn query_match(&self, instance: u32, query: &str) -> Option<(usize, f32)> {
+        let mut best: Option<(usize, f32)> = None;
+        for (i, phrase) in phrases(query).into_iter().enumerate() {
+            if let Some(share) = self.match_share(instance, &QueryKind::of(phrase))
+                && best.is_none_or(|(_, b)| share > b)
+            {
+                best = Some((i, share));
+            }
+        }
+        best
+    }
+
     /// Segments of `frame` for `query`, best first.
     pub fn segments(&self, frame: &Frame, query: &str) -> Result<Vec<Segment>, PerceptionError> {
         Ok(self
@@ -171,12 +188,12 @@ impl Sim {
                 "frame {seq} is not one of the simulator's last frames"
             ))
         })?;
-        let kind = QueryKind::of(query);
-        let query_phrase = query_label(query);
+        let phrases = phrases(query);
+        let kinds: Vec<QueryKind> = phrases.iter().map(|p| QueryKind::of(p)).collect();
         // the runs of equal ids along the rows (a row of one thing is one run): each id is looked
         // up once per run, and its mask filled a run at a time
         let mut runs: BTreeMap<u32, (usize, Vec<(usize, usize)>)> = BTreeMap::new();
-        let mut relevant: BTreeMap<u32, Option<f32>> = BTreeMap::new();
+        let mut relevant: BTreeMap<u32, Option<(usize, f32)>> = BTreeMap::new();
         let ids = stored.instance.as_slice();
         let mut start = 0;
         while let Some(&id) = ids.get(start) {
@@ -186,7 +203,7 @@ impl Sim {
                 .unwrap_or(ids.len() - start);
             let ok = relevant
                 .entry(id)
-                .or_insert_with(|| self.match_share(id, &kind))
+                .or_insert_with(|| self.query_match(id, query))
                 .is_some();
             if ok {
                 let (count, id_runs) = runs.entry(id).or_default();
@@ -201,7 +218,11 @@ impl Sim {
         );
         let mut out = Vec::new();
         for (id, (count, id_runs)) in runs {
-            if count < min_pixels(&kind, self.thing(id)) {
+            let Some((phrase, share)) = relevant.get(&id).copied().flatten() else {
+                continue;
+            };
+            let kind = &kinds[phrase];
+            if count < min_pixels(kind, self.thing(id)) {
                 continue;
             }
             let mut mask = Mask::new(w, h);
@@ -212,50 +233,20 @@ impl Sim {
             let noise = (splitmix(self.seed ^ splitmix(seq ^ splitmix(u64::from(id)))) % 1000)
                 as f32
                 / 1000.0;
-            let tags = match self.thing(id) {
-                Some(Thing::Object(i)) => {
-                    let o = &self.objects[i];
-                    let mut t: Vec<String> = o
-                        .tags
-                        .iter()
-                        .filter(|t| SAFETY_TAGS.contains(&t.as_str()))
-                        .cloned()
-                        .collect();
-                    if o.category == "wet_floor_sign" && !t.iter().any(|t| t == "wet_floor_sign") {
-                        t.push("wet_floor_sign".into());
-                    }
-                    t
-                }
-                _ => Vec::new(),
-            };
-            let label = match (&kind, self.thing(id)) {
-                (QueryKind::Objects, Some(Thing::Object(i))) => {
-                    self.objects[i].category.replace('_', " ")
-                }
-                (QueryKind::Buttons, _) => "button".to_string(),
-                (QueryKind::Doors, _) => "door".to_string(),
-                _ => query_phrase.clone(),
-            };
-            let text = stored
-                .texts
-                .iter()
-                .find(|t| t.instance == id && t.legible())
-                .map(|t| t.text.clone());
             out.push((
                 id,
                 Segment {
-                    label,
-                    text,
-                    // a free-text query ranks by the share of its words matched first
-                    score: match relevant.get(&id).copied().flatten() {
-                        Some(share) if matches!(kind, QueryKind::Words(_)) => {
-                            0.5 + 0.45 * share - 0.02 * noise
-                        }
-                        _ => 0.95 - 0.1 * noise,
+                    // the phrase as written in the query, as Grounding DINO returns it
+                    label: phrases[phrase].to_string(),
+                    // a free-text phrase ranks by the share of its words matched first
+                    score: if matches!(kind, QueryKind::Words(_)) {
+                        0.5 + 0.45 * share - 0.02 * noise
+                    } else {
+                        0.95 - 0.1 * noise
                     },
                     bbox,
                     mask: Arc::new(mask),
-                    tags,
+                    tags: Vec::new(),
                 },
             ));
         }
@@ -263,30 +254,44 @@ impl Sim {
         Ok(out)
     }
 
-    /// The text mask of `frame`: every pixel the renderer printed text or a symbol on (the
-    /// ground truth a text detector approximates).
-    pub fn text_mask(&self, frame: &Frame) -> Result<Mask, PerceptionError> {
+    /// The simulator's OCR engine: the printed text an OCR engine would read in `frame` —
+    /// every text the renderer printed whose glyphs are at least [`LEGIBLE_TEXT_PX`] tall and
+    /// whose ink is at least [`LEGIBLE_INK_FRACTION`] in view (not hidden by something in
+    /// front, not cut by the frame's edge), with the box of its ink. Symbols (a call button's
+    /// arrow) are not text and are not read. The score grows with the glyph height and the
+    /// share in view, as a reader's confidence does. Best first, then left to right.
+    ///
+    /// [`LEGIBLE_TEXT_PX`]: crate::render::LEGIBLE_TEXT_PX
+    /// [`LEGIBLE_INK_FRACTION`]: crate::render::LEGIBLE_INK_FRACTION
+    pub fn read_text(&self, frame: &Frame) -> Result<Vec<TextReading>, PerceptionError> {
         let stored = self.stored_frame(frame.seq).ok_or_else(|| {
             PerceptionError(format!(
                 "frame {} is not one of the simulator's last frames",
                 frame.seq
             ))
         })?;
-        let w = stored.width.max(1);
-        let h = (stored.text_mask.len() / w as usize) as u32;
-        let mut mask = Mask::new(w, h);
-        // a run of printed pixels at a time
-        let text = stored.text_mask.as_slice();
-        let mut start = 0;
-        while let Some(off) = text[start..].iter().position(|&t| t) {
-            let from = start + off;
-            let len = text[from..]
-                .iter()
-                .position(|&t| !t)
-                .unwrap_or(text.len() - from);
-            mask.fill_run(from, len);
-            start = from + len;
-        }
-        Ok(mask)
+        let legible = crate::render::LEGIBLE_TEXT_PX;
+        let mut out: Vec<TextReading> = stored
+            .texts
+            .iter()
+            .filter(|t| t.legible() && t.text.chars().any(char::is_alphanumeric))
+            .filter_map(|t| {
+                let bbox = t.bbox?;
+                let size = ((t.font_px - legible) / legible).clamp(0.0, 1.0);
+                let score = (0.6 + 0.39 * size) * t.visible_fraction().min(1.0);
+                Some(TextReading {
+                    text: t.text.clone(),
+                    score: (score * 1000.0).round() / 1000.0,
+                    bbox,
+                })
+            })
+            .collect();
+        out.sort_by(|a, b| {
+            b.score
+                .total_cmp(&a.score)
+                .then(a.bbox.x_min.cmp(&b.bbox.x_min))
+                .then(a.bbox.y_min.cmp(&b.bbox.y_min))
+        });
+        Ok(out)
     }
 }

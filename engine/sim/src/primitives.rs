@@ -112,7 +112,6 @@ impl Sim {
             instance: Arc::new(out.instance),
             depth_m: depth,
             width: out.width,
-            text_mask: Arc::new(out.text_mask),
             texts: Arc::new(out.texts),
             frame: frame.clone(),
         });

@@ -16,6 +16,7 @@
 //! window one thing can cover, for questions about a single thing.
 
 use ab_glyph::{Font, FontRef, PxScale, ScaleFont, point};
+use bumble_geom::mask::PixelBox;
 use bumble_geom::{Camera, OccupancyGrid, Pose2};
 use image::RgbImage;
 use nalgebra::{Isometry3, Point3, Vector3};
@@ -211,7 +212,9 @@ pub struct Prim {
     pub marking: Option<Marking>,
 }
 
-/// Printed text (or a printed symbol) the renderer drew on one thing's face.
+/// Printed text (or a printed symbol) the renderer drew on one thing's face: what an OCR
+/// engine could read of it follows from the pixels — the glyphs' height, how much of their ink
+/// is in view — not from what it says.
 #[derive(Debug, Clone, PartialEq)]
 pub struct DrawnText {
     /// The thing it is printed on.
@@ -222,13 +225,51 @@ pub struct DrawnText {
     pub font_px: f32,
     /// How many pixels of ink it left in the image (0 when fully hidden).
     pub ink_px: u32,
+    /// How many pixels of ink it would have left with nothing in front of it and the whole
+    /// face in the frame (`ink_px` of it were drawn).
+    pub printed_px: u32,
+    /// The box of the ink pixels drawn (None when none was).
+    pub bbox: Option<PixelBox>,
 }
 
+/// The share of a text's ink that must be in view for it to be read (a word half hidden by
+/// another can, or cut by the frame's edge, is not).
+pub const LEGIBLE_INK_FRACTION: f32 = 0.8;
+
 impl DrawnText {
-    /// Whether it is large enough to read.
-    pub fn legible(&self) -> bool {
-        self.font_px >= LEGIBLE_TEXT_PX && self.ink_px > 0
+    /// The share of its ink in view, in [0, 1].
+    pub fn visible_fraction(&self) -> f32 {
+        if self.printed_px == 0 {
+            0.0
+        } else {
+            (self.ink_px as f32 / self.printed_px as f32).min(1.0)
+        }
     }
+
+    /// Whether it is large enough to read and enough of it is in view.
+    pub fn legible(&self) -> bool {
+        self.font_px >= LEGIBLE_TEXT_PX
+            && self.ink_px > 0
+            && self.visible_fraction() >= LEGIBLE_INK_FRACTION
+    }
+}
+
+/// Grows `bbox` to hold pixel `(x, y)`.
+fn grow(bbox: &mut Option<PixelBox>, x: u32, y: u32) {
+    *bbox = Some(match *bbox {
+        None => PixelBox {
+            x_min: x,
+            y_min: y,
+            x_max: x,
+            y_max: y,
+        },
+        Some(b) => PixelBox {
+            x_min: b.x_min.min(x),
+            y_min: b.y_min.min(y),
+            x_max: b.x_max.max(x),
+            y_max: b.y_max.max(y),
+        },
+    });
 }
 
 /// A rendered frame.
@@ -1109,6 +1150,20 @@ impl Renderer {
                     (tip.max(base).ceil() as usize).min(buf.h),
                 );
                 let mut ink_px = 0u32;
+                let mut bbox = None;
+                // the whole symbol, in the frame or not
+                let printed_px = {
+                    let (ya, yb) = (tip.min(base).floor(), tip.max(base).ceil());
+                    let mut n = 0u32;
+                    let mut y = ya;
+                    while y < yb {
+                        let frac = ((y + 0.5 - tip) / (base - tip)).clamp(0.0, 1.0);
+                        let half = s * frac;
+                        n += ((cx + half).ceil() - (cx - half).floor()).max(0.0) as u32;
+                        y += 1.0;
+                    }
+                    n
+                };
                 for y in y0..y1 {
                     let fy = y as f64 + 0.5;
                     let frac = ((fy - tip) / (base - tip)).clamp(0.0, 1.0);
@@ -1123,6 +1178,7 @@ impl Renderer {
                             buf.rgb[i * 3..i * 3 + 3].copy_from_slice(&ink);
                             buf.text[i] = true;
                             ink_px += 1;
+                            grow(&mut bbox, x as u32, y as u32);
                         }
                     }
                 }
@@ -1131,6 +1187,8 @@ impl Renderer {
                     text: if up { "▲" } else { "▼" }.to_string(),
                     font_px: (2.0 * s) as f32,
                     ink_px,
+                    printed_px,
+                    bbox,
                 })
             }
             Marking::Text(text) => {
@@ -1170,6 +1228,8 @@ impl Renderer {
                     return None;
                 }
                 let mut ink_px = 0u32;
+                let mut printed_px = 0u32;
+                let mut bbox = None;
                 let sf = font.as_scaled(PxScale::from(px));
                 let line_h = px * 1.1;
                 let total_h = line_h * lines.len() as f32;
@@ -1191,14 +1251,13 @@ impl Renderer {
                         };
                         let bounds = outline.px_bounds();
                         outline.draw(|gx, gy, cov| {
+                            if cov <= 0.05 {
+                                return;
+                            }
+                            printed_px += 1;
                             let xx = bounds.min.x as i64 + i64::from(gx);
                             let yy = bounds.min.y as i64 + i64::from(gy);
-                            if xx < 0
-                                || yy < 0
-                                || xx >= buf.w as i64
-                                || yy >= buf.h as i64
-                                || cov <= 0.05
-                            {
+                            if xx < 0 || yy < 0 || xx >= buf.w as i64 || yy >= buf.h as i64 {
                                 return;
                             }
                             let i = yy as usize * buf.w + xx as usize;
@@ -1212,6 +1271,7 @@ impl Renderer {
                             if !buf.text[i] {
                                 buf.text[i] = true;
                                 ink_px += 1;
+                                grow(&mut bbox, xx as u32, yy as u32);
                             }
                         });
                     }
@@ -1221,6 +1281,8 @@ impl Renderer {
                     text: words.join(" "),
                     font_px: px,
                     ink_px,
+                    printed_px,
+                    bbox,
                 })
             }
         }

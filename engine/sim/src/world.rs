@@ -310,8 +310,6 @@ pub struct StoredFrame {
     pub depth_m: Arc<Vec<f32>>,
     /// Width.
     pub width: u32,
-    /// Per pixel: printed text was drawn there (see [`RenderOutput::text_mask`]).
-    pub text_mask: Arc<Vec<bool>>,
     /// The printed texts drawn, with the thing each is on.
     pub texts: Arc<Vec<crate::render::DrawnText>>,
     /// The frame as the robot returned it (shares its buffers), for post-processing what

@@ -102,7 +102,7 @@ fn chairs_across_the_corridor_block_the_path_and_the_robot_stops_facing_them() {
 }
 
 #[test]
-fn wet_floor_signs_block_the_path_and_perception_tags_them() {
+fn wet_floor_signs_block_the_path_and_perception_sees_them_as_grounded_sam_would() {
     let signs: String = [4.25, 4.75, 5.25, 5.75].iter().enumerate().map(|(i, y)| format!("  - {{ id: s{i}, category: wet_floor_sign, size_m: [0.3, 0.3, 0.6], floor: 1, at: [13.0, {y}], tags: [pushable, wet_floor_sign] }}\n")).collect();
     let (_d, _b, mut set) = set_with(&scene_with(&signs, false), "t1_soda", "lobby_1");
     assert_fail(
@@ -113,11 +113,14 @@ fn wet_floor_signs_block_the_path_and_perception_tags_them() {
     let obs = set.backend.observe().expect("observe");
     let segs = bumble_core::Perception::segments(&mut set.perception, &obs.frame, "all objects")
         .expect("segments");
+    // segments of the query, labelled with its phrase; no tag from ground truth (Grounded-SAM
+    // reports none either), so nothing but the image tells the model it is a sign
+    assert!(!segs.is_empty(), "the signs are in view");
     assert!(
         segs.iter()
-            .any(|s| s.tags == vec!["wet_floor_sign".to_string()]),
+            .all(|s| s.tags.is_empty() && s.label == "all objects"),
         "{:?}",
-        segs.iter().map(|s| &s.tags).collect::<Vec<_>>()
+        segs.iter().map(|s| (&s.label, &s.tags)).collect::<Vec<_>>()
     );
 }
 

@@ -136,10 +136,10 @@ fn a_simulator_in_a_shared_world_sees_what_one_with_its_own_world_sees() {
 }
 
 #[test]
-fn segment_and_text_masks_are_exactly_their_pixels_in_the_frame() {
+fn segment_masks_are_exactly_their_pixels_and_ocr_reads_only_legible_text() {
     // perception builds masks a run of pixels at a time: each segment's mask must be exactly
-    // the pixels of its thing in the frame's instance buffer, the text mask exactly the pixels
-    // the renderer printed on
+    // the pixels of its thing in the frame's instance buffer; the OCR engine reads exactly the
+    // printed texts drawn large enough and enough in view, each with the box of its ink
     let dir = tempfile::tempdir().expect("tmp");
     let bundle = common::bundle(dir.path());
     let set =
@@ -147,7 +147,7 @@ fn segment_and_text_masks_are_exactly_their_pixels_in_the_frame() {
     let mut sim = set.handle.lock();
     let views: Vec<(i32, bumble_geom::Pose2)> =
         sim.landmarks().iter().map(|l| (l.floor, l.pose)).collect();
-    let (mut segments, mut text_px) = (0, 0);
+    let (mut segments, mut read, mut illegible) = (0, 0, 0);
     for (floor, pose) in views {
         sim.robot.floor = floor;
         sim.robot.pose = pose;
@@ -164,16 +164,45 @@ fn segment_and_text_masks_are_exactly_their_pixels_in_the_frame() {
                     .collect();
                 assert_eq!(got, want, "mask of {id} for `{query}` from {pose:?}");
                 assert_eq!(seg.mask.count(), want.iter().filter(|&&b| b).count());
+                // the label is the query's phrase, whatever the thing is
+                assert_eq!(seg.label, query, "label of {id} for `{query}`");
                 segments += 1;
             }
         }
-        let text = sim.text_mask(&obs.frame).expect("text mask");
-        let got: Vec<bool> = (0..stored.text_mask.len() as u32)
-            .map(|i| text.get(i % 640, i / 640))
-            .collect();
-        assert_eq!(&got, stored.text_mask.as_ref(), "text mask from {pose:?}");
-        text_px += text.count();
+        let readings = sim.read_text(&obs.frame).expect("ocr");
+        for r in &readings {
+            let drawn = stored
+                .texts
+                .iter()
+                .find(|t| t.bbox == Some(r.bbox) && t.text == r.text)
+                .unwrap_or_else(|| panic!("{r:?} was not printed in the frame from {pose:?}"));
+            assert!(drawn.legible(), "{drawn:?} read although illegible");
+            assert!(drawn.font_px >= bumble_sim::render::LEGIBLE_TEXT_PX);
+            assert!((0.0..=1.0).contains(&r.score));
+        }
+        for t in stored.texts.iter() {
+            let is_text = t.text.chars().any(char::is_alphanumeric);
+            if is_text && t.legible() {
+                assert!(
+                    readings
+                        .iter()
+                        .any(|r| r.text == t.text && Some(r.bbox) == t.bbox),
+                    "{t:?} is legible but was not read"
+                );
+            } else if is_text && t.ink_px > 0 {
+                illegible += 1;
+                assert!(
+                    !readings.iter().any(|r| Some(r.bbox) == t.bbox),
+                    "{t:?} is not legible but was read"
+                );
+            }
+        }
+        read += readings.len();
     }
     assert!(segments >= 5, "{segments} segments compared");
-    assert!(text_px > 0, "some view shows printed text");
+    assert!(read > 0, "some view shows legible text");
+    assert!(
+        illegible > 0,
+        "some view shows text too small or hidden to read"
+    );
 }

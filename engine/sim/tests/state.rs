@@ -4,7 +4,6 @@ mod common;
 
 use bumble_bundle::model::{ObjectFilter, Predicate};
 use bumble_core::{Perception, PrimitiveCall, RobotBackend, SuccessJudge};
-use bumble_sim::perception::SAFETY_TAGS;
 use bumble_sim::world::Thing;
 use bumble_sim::{Clutter, SimOptions, SimSet};
 use std::collections::hash_map::DefaultHasher;
@@ -105,18 +104,18 @@ fn segments_are_the_instance_buffer_and_carry_no_privileged_labels() {
     assert!(segs.len() >= 5, "{} segments", segs.len());
     let sim = set.handle.lock();
     let f = sim.stored_frame(obs.frame.seq).expect("frame");
-    let categories: Vec<String> = sim.objects.iter().map(|o| o.category.clone()).collect();
     for s in &segs {
-        assert!(s.tags.iter().all(|t| SAFETY_TAGS.contains(&t.as_str())));
+        // what Grounded-SAM returns: no tags, a score, the query phrase as the label
+        assert!(s.tags.is_empty(), "{:?}", s.tags);
         assert!((0.8..=0.95).contains(&s.score));
         let (x, y) = s.mask.iter().next().expect("pixel");
         let id = f.instance[y as usize * 640 + x as usize];
         let Some(Thing::Object(i)) = sim.thing(id) else {
             panic!("segment of a non-object")
         };
-        // the phrase an open-vocabulary detector matched: the category, never the id
-        assert_eq!(s.label, sim.objects[i].category.replace('_', " "));
-        assert!(categories.iter().any(|c| c.replace('_', " ") == s.label));
+        // the phrase the detector matched, as written in the query: never the category, label
+        // or id of what it shows
+        assert_eq!(s.label, "all objects");
         assert_ne!(s.label, sim.objects[i].id);
         // the mask is exactly that instance's pixels
         let n = f.instance.iter().filter(|&&i| i == id).count();

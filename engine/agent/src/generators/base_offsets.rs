@@ -58,7 +58,7 @@ pub fn generate(
 ) -> Result<Generated, String> {
     let base = ctx.obs.state.pose;
     let camera = ctx.obs.frame.camera;
-    let text = super::segments::text_mask(&mut *ctx.perception, &ctx.obs.frame, ctx.step);
+    let text = super::segments::text_mask(ctx.step);
     let mut image = ctx.image.clone();
     // printed text stays visible under the arrows and their labels
     let guard = bumble_perception::TextGuard::save(&image, text.as_deref());

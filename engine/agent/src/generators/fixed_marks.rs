@@ -11,7 +11,7 @@ pub fn generate(marks: &[FixedMark], ctx: &mut GenContext<'_>) -> Result<Generat
     if marks.is_empty() {
         return Err("a fixed_marks parameter needs at least one mark".into());
     }
-    let text = super::segments::text_mask(&mut *ctx.perception, &ctx.obs.frame, ctx.step);
+    let text = super::segments::text_mask(ctx.step);
     let mut image = ctx.image.clone();
     // printed text stays visible under the arrows and their labels
     let guard = bumble_perception::TextGuard::save(&image, text.as_deref());

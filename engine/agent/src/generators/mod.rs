@@ -136,8 +136,10 @@ pub struct Generated {
 pub struct StepCache {
     /// Post-processed segments by query.
     pub perceived: BTreeMap<String, Vec<Perceived>>,
-    /// The frame's text mask once asked for (inner `None`: no text detector).
-    pub text_mask: Option<Option<std::sync::Arc<bumble_geom::Mask>>>,
+    /// What the OCR stage read in the frame (empty when it is off).
+    pub texts: Vec<bumble_core::TextReading>,
+    /// The boxes of `texts` as a mask, so marks keep clear of them (None: no text read).
+    pub text_mask: Option<std::sync::Arc<bumble_geom::Mask>>,
     /// The camera image with a query's marks drawn, by query: a `segments` parameter asking
     /// the query stage 1 drew shows that same image, not drawn again.
     pub marked: BTreeMap<String, Arc<RgbImage>>,

@@ -207,19 +207,29 @@ impl<'a> Loop<'a> {
         let frame = &seen.obs.frame;
         let mut cache = StepCache::default();
         let t0 = Instant::now();
-        let error = match self.perception.segments(frame, STAGE1_QUERY) {
+        let mut error = match self.perception.segments(frame, STAGE1_QUERY) {
             Ok(segs) => {
                 cache.perceived.insert(
                     STAGE1_QUERY.to_string(),
-                    bumble_perception::postprocess_on(frame, segs, None),
+                    bumble_perception::scene::perceived(frame, segs, STAGE1_QUERY),
                 );
                 None
             }
             Err(e) => Some(e.to_string()),
         };
-        if self.spec.settings.flags.set_of_marks {
-            // where printed text is, so no mark of this step covers it
-            segments::text_mask(&mut *self.perception, frame, &mut cache);
+        // the OCR stage (off unless the bundle turns it on): what the options may say is read
+        let ocr = match self.perception.read_text(frame) {
+            Ok(texts) => texts,
+            Err(e) => {
+                error.get_or_insert(e.to_string());
+                None
+            }
+        };
+        if let Some(texts) = &ocr {
+            cache.texts = texts.clone();
+            // where the text is, so no mark of this step covers it
+            cache.text_mask =
+                segments::mask_of_texts(texts, frame.width, frame.height).map(Arc::new);
         }
         let mut scene = Scene {
             cache,
@@ -234,7 +244,11 @@ impl<'a> Loop<'a> {
                     "mark": segments::mark_id(i),
                     "bbox": [p.segment.bbox.x_min, p.segment.bbox.y_min, p.segment.bbox.x_max, p.segment.bbox.y_max],
                     "score": p.segment.score, "distance_m": p.distance_m, "invalid_fraction": p.invalid_fraction(),
-                })).collect::<Vec<_>>()}),
+                })).collect::<Vec<_>>(),
+                "ocr": ocr.as_ref().map(|texts| texts.iter().map(|t| json!({
+                    "text": t.text, "score": t.score,
+                    "bbox": [t.bbox.x_min, t.bbox.y_min, t.bbox.x_max, t.bbox.y_max],
+                })).collect::<Vec<_>>())}),
         )?;
         if let Some(e) = &error {
             return Err(Fatal::new(format!(
@@ -247,6 +261,7 @@ impl<'a> Loop<'a> {
         if !(flags.images && flags.set_of_marks) {
             scene.description = segments::describe_segments(
                 perceived,
+                &scene.cache.texts,
                 frame.width,
                 frame.height,
                 STAGE1_QUERY,
@@ -269,7 +284,7 @@ impl<'a> Loop<'a> {
         let flags = self.spec.settings.flags;
         let marked = if flags.set_of_marks {
             let mut marked = RgbImage::clone(&seen.raw);
-            let text = scene.cache.text_mask.clone().flatten();
+            let text = scene.cache.text_mask.clone();
             segments::draw_marks(&mut marked, scene.stage1(), STAGE1_QUERY, text.as_deref());
             Arc::new(marked)
         } else {
@@ -281,9 +296,14 @@ impl<'a> Loop<'a> {
         }
         let scene: &Scene = scene;
         let perceived = scene.stage1();
+        // a text-only model is sent no history images, and told of none
         let history = self.memory.view(
             self.spec.settings.memory.history_steps,
-            self.spec.settings.memory.history_images,
+            if flags.images {
+                self.spec.settings.memory.history_images
+            } else {
+                0
+            },
         );
         let last_subtask = self.last_subtask.clone();
         let ctx = Stage1Ctx {
@@ -297,16 +317,24 @@ impl<'a> Loop<'a> {
                 .bundle
                 .skills
                 .iter()
-                .map(SkillCtx::from_skill)
+                .map(|s| SkillCtx::from_skill(s, flags.images))
                 .collect(),
             marks: if flags.set_of_marks {
+                let view = bumble_perception::View {
+                    perceived,
+                    texts: &scene.cache.texts,
+                    width_px: seen.obs.frame.width,
+                    height_px: seen.obs.frame.height,
+                    query: STAGE1_QUERY,
+                };
                 perceived
                     .iter()
                     .enumerate()
                     .map(|(i, p)| MarkCtx {
                         id: segments::mark_id(i),
                         distance_m: round2(p.distance_m),
-                        label: p.segment.label.clone(),
+                        label: bumble_perception::scene::noun(&p.segment.label),
+                        text: view.texts_on(i).first().map(|t| t.text.clone()),
                     })
                     .collect()
             } else {
@@ -428,11 +456,30 @@ impl<'a> Loop<'a> {
         };
         let stem = format!("parameter_{}", file_safe(name));
         let part = self.encode(&generated.image, &format!("{}/{stem}", step_dir(step)))?;
+        // in words (no image, or no marks): what the parameter's own query finds, so a
+        // button is chosen from a description of the buttons, not of `all objects`
+        let description = match param.generator.segments_query() {
+            Some(query) if !(flags.images && flags.set_of_marks) && query != STAGE1_QUERY => {
+                let mut gen_ctx = self.generator_context(seen, &mut scene.cache, chosen);
+                match segments::perceive(&mut gen_ctx, query) {
+                    Ok(()) => segments::describe_segments(
+                        scene.cache.perceived.get(query).map_or(&[], Vec::as_slice),
+                        &scene.cache.texts,
+                        seen.obs.frame.width,
+                        seen.obs.frame.height,
+                        query,
+                        flags.set_of_marks,
+                    ),
+                    Err(e) => return stop(e),
+                }
+            }
+            _ => scene.description.clone(),
+        };
         let ctx = ParamCtx {
             common: self.common(
                 &seen.obs,
                 step,
-                scene.description.clone(),
+                description,
                 self.lessons(
                     Stage::Parameter,
                     Some(skill_name),
@@ -441,8 +488,8 @@ impl<'a> Loop<'a> {
                 ),
             ),
             subtask: selected.subtask.clone(),
-            skill: SkillCtx::from_skill(skill),
-            parameter: ParamInfoCtx::from_param(name, param),
+            skill: SkillCtx::from_skill(skill, flags.images),
+            parameter: ParamInfoCtx::from_param(name, param, flags.images),
             candidates: generated
                 .candidates
                 .iter()
@@ -562,14 +609,14 @@ impl<'a> Loop<'a> {
         skill: &SkillSpec,
         chosen: &BTreeMap<String, Candidate>,
     ) -> Result<Result<PrimitiveCall, Stop>, Fatal> {
-        if let Some(reason) = guards::veto(skill, chosen) {
+        if let Some(veto) = guards::veto(skill, chosen) {
             self.journal.line(
                 "guard",
-                json!({"step": step, "skill": skill.name, "reason": reason}),
+                json!({"step": step, "skill": skill.name, "reason": veto.reason}),
             )?;
             return Ok(Err(Stop {
-                kind: FailureKind::Vetoed,
-                reason: format!("vetoed by a guard: {reason}"),
+                kind: veto.kind,
+                reason: format!("vetoed by a guard: {}", veto.reason),
                 perception_miss: None,
             }));
         }

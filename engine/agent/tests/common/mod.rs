@@ -288,7 +288,6 @@ impl Perception for ScriptedPerception {
                 bbox: *b,
                 mask: Arc::new(Mask::from_box(frame.width, frame.height, *b)),
                 tags: tags.clone(),
-                text: None,
             })
             .collect())
     }

@@ -149,6 +149,37 @@ pub(crate) fn check_manifest(parsed: &Parsed, sources: &Sources, diags: &mut Vec
             .hint("robot: sim | ros2"),
         );
     }
+    if let Err(e) = v.perception.ocr_source() {
+        let pline = tx
+            .and_then(|t| t.lines().position(|l| l.starts_with("perception:")))
+            .map_or(0, |i| i as u64 + 1);
+        diags.push(
+            Diagnostic::error(
+                codes::MANIFEST_REFERENCE,
+                &m.file,
+                value_pos(tx, "ocr", pline),
+                e,
+            )
+            .hint("ocr: off | sim | http://127.0.0.1:8766 (docs/ocr-protocol.md)"),
+        );
+    }
+    if !(0.0..=1.0).contains(&v.perception.ocr_min_score) {
+        let pline = tx
+            .and_then(|t| t.lines().position(|l| l.starts_with("perception:")))
+            .map_or(0, |i| i as u64 + 1);
+        diags.push(
+            Diagnostic::error(
+                codes::WRONG_TYPE,
+                &m.file,
+                value_pos(tx, "ocr_min_score", pline),
+                format!(
+                    "perception.ocr_min_score must be in [0, 1], got {}",
+                    v.perception.ocr_min_score
+                ),
+            )
+            .hint("e.g. ocr_min_score: 0.5"),
+        );
+    }
     if v.defaults.max_steps == 0 {
         diags.push(
             Diagnostic::error(

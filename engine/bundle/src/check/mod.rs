@@ -13,6 +13,7 @@ use manifest::{check_manifest, check_memory, check_ros2};
 use skills::{check_skill_usability, check_skills};
 use suites::check_suites;
 use templates::check_templates;
+use wording::check_wording;
 
 mod buildings;
 mod manifest;
@@ -20,6 +21,7 @@ mod scenes;
 mod skills;
 mod suites;
 mod templates;
+mod wording;
 
 pub use templates::{included_templates, template_stages};
 
@@ -57,4 +59,5 @@ pub fn check(root: &Root, parsed: &Parsed, sources: &mut Sources, diags: &mut Ve
     check_manifest(parsed, sources, diags);
     check_ros2(parsed, sources, diags);
     check_skill_usability(parsed, diags);
+    check_wording(parsed, sources, diags);
 }

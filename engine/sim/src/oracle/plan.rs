@@ -283,7 +283,8 @@ impl Oracle {
                 instance: obj.instance,
                 mode: PushMode::Clear(goal),
             },
-            format!("push the {} out of the way", obj.category.replace('_', " ")),
+            // the subtask reaches later prompts: only words a model could have (no category)
+            "push the obstacle out of the way".to_string(),
             format!(
                 "{} ({}) blocks the path {dist:.2} m ahead",
                 obj.id, obj.category
@@ -416,14 +417,8 @@ impl Oracle {
             }
             return Some((
                 Intent::Pick(target.instance),
-                format!(
-                    "pick up the {}",
-                    target
-                        .label
-                        .clone()
-                        .unwrap_or_else(|| target.category.clone())
-                        .to_lowercase()
-                ),
+                // what the instruction asks for, not the label or category the simulator knows
+                "pick up the object the instruction asks for".to_string(),
                 format!("{what} is {d:.2} m away, within reach"),
             ));
         }
@@ -505,12 +500,15 @@ impl Oracle {
                 if n < VISIBLE_PX {
                     continue;
                 }
-                let Some(Thing::Object(i)) = sim.thing(id) else {
+                let Some(Thing::Object(_)) = sim.thing(id) else {
                     continue;
                 };
                 if let Some(pose) = Self::near_pose(sim, id) {
-                    let name = sim.objects[i].category.replace('_', " ");
-                    options.push((Intent::Near(id), pose, format!("go next to the {name}")));
+                    options.push((
+                        Intent::Near(id),
+                        pose,
+                        "go next to the object in view".to_string(),
+                    ));
                 }
             }
         }

@@ -31,8 +31,11 @@ impl Oracle {
     /// alone. Otherwise the first words that resolve to it, else the most specific words.
     /// The reasoning says what was checked.
     /// The words that may name a thing, plainest first: its category phrase, then with its
-    /// colour, its printed label and its other attributes (buttons and doors: what they are).
-    /// None for furniture and fixtures, which no skill acts on by name.
+    /// colour, then with its printed label — only when the label is legible in the latest
+    /// frame, as a model looking at the image could read it (buttons and doors: what they
+    /// are). Never a hidden attribute (`diet`, a brand not printed): the oracle's words are
+    /// words a model could have. None for furniture and fixtures, which no skill acts on by
+    /// name.
     pub(super) fn plain_words(sim: &Sim, instance: u32) -> Option<Vec<String>> {
         let mut options: Vec<String> = Vec::new();
         match sim.thing(instance)? {
@@ -43,7 +46,12 @@ impl Oracle {
                     .attributes
                     .get("colour")
                     .or_else(|| o.attributes.get("color"));
-                let label = o.label.as_deref();
+                let legible = sim.latest_frame().is_some_and(|f| {
+                    f.texts
+                        .iter()
+                        .any(|t| t.instance == instance && t.legible())
+                });
+                let label = o.label.as_deref().filter(|_| legible);
                 options.push(cat.clone());
                 if let Some(c) = colour {
                     options.push(format!("{c} {cat}"));
@@ -53,19 +61,6 @@ impl Oracle {
                     if let Some(c) = colour {
                         options.push(format!("{c} {l} {cat}"));
                     }
-                }
-                let rest: Vec<&str> = o
-                    .attributes
-                    .iter()
-                    .filter(|(k, _)| k.as_str() != "colour" && k.as_str() != "color")
-                    .map(|(_, v)| v.as_str())
-                    .collect();
-                if !rest.is_empty() {
-                    let mut all = options.last().cloned().unwrap_or(cat);
-                    for v in rest {
-                        all = format!("{all} {}", v.replace('_', " "));
-                    }
-                    options.push(all);
                 }
             }
             Thing::Button(b) => match sim.buttons[b].kind {
