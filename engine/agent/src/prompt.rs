@@ -362,9 +362,14 @@ impl ParamInfoCtx {
             } else {
                 p.description_text_only.clone()
             },
+            // no catch-all: a new generator that refers to another parameter says so here
             of: match &p.generator {
                 GeneratorSpec::PushDirections { of, .. } => Some(of.clone()),
-                _ => None,
+                GeneratorSpec::Landmarks
+                | GeneratorSpec::Segments { .. }
+                | GeneratorSpec::BaseOffsets { .. }
+                | GeneratorSpec::FixedMarks { .. }
+                | GeneratorSpec::Floors => None,
             },
         }
     }

@@ -1,15 +1,19 @@
 //! One module per command; `dispatch` routes a parsed command to it.
 
 pub mod building;
+pub mod console;
 pub mod eval;
+#[cfg(feature = "mcap")]
 pub mod export;
 pub mod lint;
 pub mod memory;
 pub mod ocr;
+pub mod robots;
 pub mod route;
 pub mod run;
-pub mod run_ros2;
+pub mod run_args;
 pub mod schema;
+#[cfg(feature = "serve")]
 pub mod serve;
 pub mod sim;
 pub mod tasks;
@@ -46,11 +50,21 @@ pub fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
         } => route::route(&bundle, &building, &from, &to, format),
         Command::Run(f) if f.resume.is_some() => {
             let f = *f;
+            let op = console::OperatorFlags {
+                ui: f.ui,
+                ui_token: f.ui_token,
+                confirm: f.confirm,
+            };
             let dir = f.resume.unwrap_or_default();
-            run::resume(&dir, f.vlm, f.format)
+            run::resume(&dir, f.vlm, f.format, op)
         }
         Command::Run(f) => {
             let f = *f;
+            let op = console::OperatorFlags {
+                ui: f.ui,
+                ui_token: f.ui_token,
+                confirm: f.confirm,
+            };
             run::run_cli(
                 run::RunArgs {
                     bundle: f.bundle,
@@ -72,6 +86,7 @@ pub fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
                     start: f.start,
                 },
                 f.format,
+                op,
             )
         }
         Command::Replay {
@@ -81,6 +96,13 @@ pub fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
             format,
         } => run::replay(&dir, out, bundle, format),
         Command::Report { dir } => run::report(&dir),
+        Command::View {
+            dir,
+            ui,
+            ui_token,
+            bundle,
+            vlm,
+        } => console::view(&dir, &ui, ui_token, bundle, vlm),
         Command::Sim(SimCommand::View {
             bundle,
             building,
@@ -100,6 +122,7 @@ pub fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
             depth.as_deref(),
             instances.as_deref(),
         ),
+        #[cfg(feature = "serve")]
         Command::Sim(SimCommand::Serve {
             bundle,
             ros2,
@@ -123,6 +146,10 @@ pub fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
             rate_hz,
             max_secs,
         }),
+        #[cfg(not(feature = "serve"))]
+        Command::Sim(SimCommand::Serve { .. }) => {
+            Err(missing_feature("serve", "`bumble sim serve`"))
+        }
         Command::Sim(SimCommand::RenderLandmarks { bundle, building }) => {
             sim::render_landmarks(&bundle, &building)
         }
@@ -151,8 +178,13 @@ pub fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
             out: f.out,
             format: f.format,
         }),
+        #[cfg(feature = "mcap")]
         Command::Export(ExportCommand::Mcap { trace, out, format }) => {
             export::mcap(&trace, &out, format)
+        }
+        #[cfg(not(feature = "mcap"))]
+        Command::Export(ExportCommand::Mcap { .. }) => {
+            Err(missing_feature("mcap", "`bumble export mcap`"))
         }
         Command::Dataset(DatasetCommand::Build {
             bundle,
@@ -181,6 +213,16 @@ pub fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
             }
         }
     }
+}
+
+/// The usage error (exit 2) of a command or option this bumble was built without: `what`
+/// needs the cargo feature `feature` (on by default).
+pub fn missing_feature(feature: &str, what: &str) -> anyhow::Error {
+    anyhow::anyhow!(
+        "{what} needs the cargo feature `{feature}`, which this bumble was built without: \
+         rebuild with it (`cargo build --features {feature}`, or `cargo install` without \
+         --no-default-features: every feature is on by default)"
+    )
 }
 
 /// Errors about positions and images: what `bumble map` shows and `bumble sim

@@ -20,7 +20,7 @@ pub mod plan;
 pub mod pose;
 pub mod shape;
 
-pub use camera::{BackProjection, Camera, DepthView, HeadMount, Intrinsics, PixelPoint};
+pub use camera::{BackProjection, Camera, DepthView, HeadMount, Intrinsics, Mount, PixelPoint};
 pub use collision::{Collision, Obstacle, PushOutcome};
 pub use error::{Error, ErrorKind, MapProblem, Result};
 pub use free_space::{Basins, FreeSpace, Geodesic, Regions, Saddle, Skeleton};

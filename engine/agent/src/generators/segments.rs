@@ -117,6 +117,21 @@ fn payload(view: &View<'_>, i: usize, frame_seq: u64) -> serde_json::Value {
     payload
 }
 
+/// A segment candidate's mark is the object itself: its bounding box in the frame (the image
+/// the marks are drawn on).
+fn mark_object(c: &mut Candidate, p: &Perceived, frame_px: (u32, u32)) {
+    let b = &p.segment.bbox;
+    c.mark_at(
+        [
+            f64::from(b.x_min),
+            f64::from(b.y_min),
+            f64::from(b.x_max) + 1.0,
+            f64::from(b.y_max) + 1.0,
+        ],
+        frame_px,
+    );
+}
+
 /// Draws the marks of `perceived` (segments of `query`) on `img`, keeping clear of `text`.
 pub fn draw_marks(
     img: &mut image::RgbImage,
@@ -164,7 +179,11 @@ pub fn generate(query: &str, ctx: &mut GenContext<'_>) -> Result<Generated, Stri
         .options()
         .into_iter()
         .enumerate()
-        .map(|(i, (id, explanation))| candidate(&view, i, seq, id, explanation))
+        .map(|(i, (id, explanation))| {
+            let mut c = candidate(&view, i, seq, id, explanation);
+            mark_object(&mut c, &view.perceived[i], (w, h));
+            c
+        })
         .collect();
     let image = match drawn {
         Some(image) => image,
@@ -233,13 +252,9 @@ pub fn resolve_description(
         }
         format!("{e}; picked the {what}")
     };
-    Ok(candidate(
-        &view,
-        picked.index,
-        seq,
-        text.to_string(),
-        explanation,
-    ))
+    let mut c = candidate(&view, picked.index, seq, text.to_string(), explanation);
+    mark_object(&mut c, &view.perceived[picked.index], (w, h));
+    Ok(c)
 }
 
 /// A language description of the segments of `query` in a frame, with what the OCR stage read

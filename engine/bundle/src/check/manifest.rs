@@ -138,7 +138,7 @@ pub(crate) fn check_manifest(parsed: &Parsed, sources: &Sources, diags: &mut Vec
             )),
         );
     }
-    if v.defaults.robot != "sim" && v.defaults.robot != "ros2" {
+    if crate::backends::backend(&v.defaults.robot).is_none() {
         diags.push(
             Diagnostic::error(
                 codes::MANIFEST_REFERENCE,
@@ -146,7 +146,11 @@ pub(crate) fn check_manifest(parsed: &Parsed, sources: &Sources, diags: &mut Vec
                 value_pos(tx, "robot", dline),
                 format!("defaults.robot `{}` is not a backend", v.defaults.robot),
             )
-            .hint("robot: sim | ros2"),
+            .hint(known_hint(
+                &v.defaults.robot,
+                "robot backends",
+                &crate::backends::names(),
+            )),
         );
     }
     if let Err(e) = v.perception.ocr_source() {

@@ -17,7 +17,7 @@ use bumble_perception::Perceived;
 use bumble_perception::gsam::{GsamClient, GsamOptions};
 use bumble_perception::ocr::{OcrClient, OcrOptions};
 use bumble_perception::scene::{View, perceived};
-use bumble_ros::serve::Published;
+use bumble_ros_sim::serve::Published;
 use bumble_sim::{Clutter, SimOptions, SimPerception, SimSet};
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -171,8 +171,8 @@ async fn trial(
     .expect("sim");
     let inner = perception.with_ocr(true);
     let published = Arc::new(Mutex::new(Published::default()));
-    let segmenter: bumble_ros::gsam_server::Segmenter = Arc::new(Mutex::new(inner.clone()));
-    let addr = bumble_ros::gsam_server::start(
+    let segmenter: bumble_ros_sim::gsam_server::Segmenter = Arc::new(Mutex::new(inner.clone()));
+    let addr = bumble_ros_sim::gsam_server::start(
         "127.0.0.1:0".parse().unwrap(),
         published.clone(),
         segmenter,
