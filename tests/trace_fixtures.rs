@@ -4,6 +4,9 @@
 //! "The same" is every robot state observed, every perceived segment, every executed call with
 //! its outcome and details (path lengths, distances), and the end; timings are left out.
 //!
+//! (`b2_spill-s4-faults` was recorded again when NaN depth became per object: its faults are
+//! the simulator's, not the decisions'.)
+//!
 //! To record a new fixture: `bumble run --task-id ID --seed N --out DIR`, then keep `DIR/run.json`
 //! (with `"bundle": "."` and `"out": null`) and `DIR/journal.jsonl`.
 

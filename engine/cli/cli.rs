@@ -341,10 +341,12 @@ pub struct RunFlags {
     /// Variant from bumble.yaml: bumble, come, inner_monologue, no_cot, no_som.
     #[arg(long)]
     pub variant: Option<String>,
-    /// Distractor clutter: few (5–10) or many (20–25).
+    /// Distractor clutter: none, few (5–10) or many (20–25), placed where the task's objects
+    /// are (on their furniture and the furniture near them).
     #[arg(long)]
     pub clutter: Option<String>,
-    /// Probability that a depth frame has a NaN region (sensor fault).
+    /// Probability that an object's depth is invalid (NaN) in a frame, drawn per object and
+    /// frame (sensor fault: the chosen object's depth is invalid with this probability).
     #[arg(long)]
     pub nan_depth_prob: Option<f64>,
     /// Probability that a navigation fails with a lidar dropout (sensor fault).

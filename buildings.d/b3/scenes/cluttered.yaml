@@ -108,6 +108,14 @@ random:
       - { id: marker_orange, category: marker, label: CRAYOLA ORANGE, shape: cylinder, size_m: [0.02, 0.02, 0.14], color: "#ff8c00", attributes: { colour: orange, brand: crayola }, tags: [graspable] }
       - { id: marker_purple, category: marker, label: CRAYOLA PURPLE, shape: cylinder, size_m: [0.02, 0.02, 0.14], color: "#7b2fbe", attributes: { colour: purple, brand: crayola }, tags: [graspable] }
       - { id: marker_yellow, category: marker, label: SHARPIE YELLOW, shape: cylinder, size_m: [0.02, 0.02, 0.14], color: "#ffd700", attributes: { colour: yellow, brand: sharpie }, tags: [graspable] }
+    clutter_pool:
+      # the paper's clutter categories the everyday pool lacks, drawn only at a clutter level
+      - { id: paper_cup, category: cup, shape: cylinder, size_m: [0.08, 0.08, 0.1], color: white, tags: [graspable] }
+      - { id: coffee_cup, category: cup, label: CAFE, shape: cylinder, size_m: [0.09, 0.09, 0.12], color: "#6f4e37", tags: [graspable] }
+      - { id: tissue_box, category: box, label: TISSUES, shape: box, size_m: [0.22, 0.12, 0.09], color: "#7fb3d5", tags: [graspable] }
+      - { id: small_box, category: box, shape: box, size_m: [0.16, 0.12, 0.1], color: "#b08850", tags: [graspable] }
+      - { id: reserved_sign, category: sign, label: RESERVED, shape: box, size_m: [0.16, 0.05, 0.1], color: white, tags: [graspable] }
+      - { id: wet_paint_sign, category: sign, label: WET PAINT, shape: box, size_m: [0.16, 0.05, 0.1], color: yellow, tags: [graspable] }
     slots:
       - { on: counter_kitchen_1 }
       - { on: table_kitchen_1 }

@@ -969,6 +969,11 @@ pub struct RandomPlacement {
     /// Candidate objects (templates: the id gets a numeric suffix).
     #[serde(default)]
     pub pool: Vec<ObjectSpec>,
+    /// `role: distractors`: more candidates for a clutter level only (`--clutter few|many`),
+    /// the paper's clutter categories the everyday pool lacks (cups, boxes, signs); a level
+    /// draws from `pool` and these together.
+    #[serde(default)]
+    pub clutter_pool: Vec<ObjectSpec>,
     /// Places to put them: furniture ids or floor points.
     #[serde(default)]
     pub slots: Vec<Slot>,
@@ -1009,7 +1014,7 @@ pub struct ElevatorPanel {
 #[derive(Debug, Clone, Default, Deserialize, JsonSchema, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct Faults {
-    /// Probability that a rectangular region of the depth image is NaN.
+    /// Probability that an object's depth is invalid (NaN) in a frame, drawn per object and frame.
     #[serde(default)]
     pub nan_depth_prob: f64,
     /// Probability that a navigation fails with a lidar dropout.

@@ -85,6 +85,8 @@ pub enum InstructionPolicy {
 )]
 #[serde(rename_all = "snake_case")]
 pub enum ClutterLevel {
+    /// No distractors.
+    None,
     /// 5–10 distractors.
     Few,
     /// 20–25 distractors.
@@ -95,6 +97,7 @@ impl ClutterLevel {
     /// The name used on the command line and in tables.
     pub fn as_str(self) -> &'static str {
         match self {
+            ClutterLevel::None => "none",
             ClutterLevel::Few => "few",
             ClutterLevel::Many => "many",
         }
@@ -108,7 +111,7 @@ pub struct Perturbations {
     /// Distractor count override.
     #[serde(default)]
     pub clutter: Option<ClutterLevel>,
-    /// Probability of a NaN region per depth frame (sensor fault).
+    /// Probability that an object's depth is invalid (NaN) in a frame, per object and frame (sensor fault).
     #[serde(default)]
     pub nan_depth_prob: Option<f64>,
     /// Probability of a lidar dropout per navigation (sensor fault).

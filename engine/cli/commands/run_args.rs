@@ -34,9 +34,9 @@ pub struct RunArgs {
     pub out: Option<PathBuf>,
     /// Variant (ablation) name.
     pub variant: Option<String>,
-    /// Clutter knob: few | many.
+    /// Clutter knob: none | few | many (distractors where the task's objects are).
     pub clutter: Option<String>,
-    /// Probability of a NaN region in a depth frame.
+    /// Probability that an object's depth is invalid in a frame (per object and frame).
     pub nan_depth_prob: Option<f64>,
     /// Probability of a lidar dropout per navigation.
     pub lidar_dropout_prob: Option<f64>,

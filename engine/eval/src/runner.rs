@@ -399,6 +399,7 @@ fn worker(
 pub(crate) fn sim_options(p: &TrialPlan) -> bumble_sim::SimOptions {
     bumble_sim::SimOptions {
         clutter: p.perturbations.clutter.map(|c| match c {
+            ClutterLevel::None => bumble_sim::Clutter::None,
             ClutterLevel::Few => bumble_sim::Clutter::Few,
             ClutterLevel::Many => bumble_sim::Clutter::Many,
         }),
@@ -406,6 +407,7 @@ pub(crate) fn sim_options(p: &TrialPlan) -> bumble_sim::SimOptions {
         lidar_dropout_prob: p.perturbations.lidar_dropout_prob,
         start_landmark: None,
         random_obstacles: p.perturbations.random_obstacles.unwrap_or(true),
+        focus: Vec::new(),
     }
 }
 

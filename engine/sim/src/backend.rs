@@ -35,8 +35,9 @@ impl RobotBackend for SimBackend {
             .filter(|o| o.role == "distractors")
             .count();
         let clutter = match sim.clutter {
-            Some(crate::Clutter::Few) => "few (5–10 distractors)",
-            Some(crate::Clutter::Many) => "many (20–25 distractors)",
+            Some(crate::Clutter::None) => "none",
+            Some(crate::Clutter::Few) => "few (5–10 distractors, where the task's objects are)",
+            Some(crate::Clutter::Many) => "many (20–25 distractors, where the task's objects are)",
             None => "the scene's own count",
         };
         let mut out = std::collections::BTreeMap::new();
@@ -47,6 +48,13 @@ impl RobotBackend for SimBackend {
         out.insert(
             "nan_depth_prob".to_string(),
             serde_json::Value::from(sim.nan_depth_prob),
+        );
+        out.insert(
+            "nan_depth".to_string(),
+            serde_json::Value::from(
+                "each object's depth is invalid (NaN) in a frame with probability nan_depth_prob, \
+                 drawn anew for every observation",
+            ),
         );
         out.insert(
             "lidar_dropout_prob".to_string(),

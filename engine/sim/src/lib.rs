@@ -73,22 +73,48 @@ pub enum SimError {
 }
 
 /// How many distractors to place (the paper's clutter levels), overriding the scene's count.
+/// At a level, the distractors go where the task's objects are (on the furniture they stand
+/// on and the furniture near them, [`SimOptions::focus`]), so the decisions about those objects
+/// see them; the rest of the scene is the scene's own, the same at every level.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Clutter {
+    /// No distractors.
+    None,
     /// 5–10 distractors.
     Few,
     /// 20–25 distractors.
     Many,
 }
 
+impl Clutter {
+    /// How many distractors the level places, `[min, max]`.
+    pub fn range(self) -> (u32, u32) {
+        match self {
+            Clutter::None => (0, 0),
+            Clutter::Few => (5, 10),
+            Clutter::Many => (20, 25),
+        }
+    }
+
+    /// The level's name.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Clutter::None => "none",
+            Clutter::Few => "few",
+            Clutter::Many => "many",
+        }
+    }
+}
+
 impl std::str::FromStr for Clutter {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, Self::Err> {
         match s {
+            "none" => Ok(Clutter::None),
             "few" => Ok(Clutter::Few),
             "many" => Ok(Clutter::Many),
             other => Err(format!(
-                "clutter `{other}`: use `few` (5–10 distractors) or `many` (20–25)"
+                "clutter `{other}`: use `none`, `few` (5–10 distractors) or `many` (20–25)"
             )),
         }
     }
@@ -107,6 +133,10 @@ pub struct SimOptions {
     pub start_landmark: Option<String>,
     /// Place the scene's random obstacles and close its random doors (`false` for landmark images).
     pub random_obstacles: bool,
+    /// The objects the task is about (its success predicate's filters): a clutter level puts
+    /// its distractors where they are. Empty: anywhere the scene's distractor slots allow.
+    /// [`SimSet::for_task_in`] fills it from the task.
+    pub focus: Vec<bumble_bundle::model::ObjectFilter>,
 }
 
 impl Default for SimOptions {
@@ -117,6 +147,7 @@ impl Default for SimOptions {
             lidar_dropout_prob: None,
             start_landmark: None,
             random_obstacles: true,
+            focus: Vec::new(),
         }
     }
 }
@@ -238,7 +269,31 @@ impl SimSet {
                 world.name()
             )));
         }
+        let mut options = options;
+        if options.focus.is_empty() {
+            options.focus = filters_of(&task.success);
+        }
         let sim = Sim::in_world(bundle, world, &task.scene.value, seed, &options)?;
         Ok(assemble(bundle, sim, Some(task.success.clone())))
+    }
+}
+
+/// The object filters a predicate is about (the task's objects), in order.
+pub fn filters_of(p: &bumble_bundle::model::Predicate) -> Vec<bumble_bundle::model::ObjectFilter> {
+    use bumble_bundle::model::Predicate;
+    match p {
+        Predicate::Holding(f)
+        | Predicate::ObjectsNear { filter: f, .. }
+        | Predicate::Aligned { filter: f, .. } => vec![f.clone()],
+        Predicate::RobotAt { .. } | Predicate::State { .. } => Vec::new(),
+        Predicate::AllOf(ps) | Predicate::AnyOf(ps) => {
+            let mut out: Vec<bumble_bundle::model::ObjectFilter> = Vec::new();
+            for f in ps.iter().flat_map(filters_of) {
+                if !out.contains(&f) {
+                    out.push(f);
+                }
+            }
+            out
+        }
     }
 }

@@ -15,6 +15,7 @@ use bumble_geom::plan::PlanError;
 use bumble_geom::{Footprint, Obstacle, Overlay, OverlayShape, Pose2, PushOutcome};
 use nalgebra::{Point2, Point3, Vector2};
 use rand::Rng;
+use std::collections::BTreeSet;
 use std::sync::Arc;
 
 /// How far from a blocking obstacle the robot stops (so the next frame shows it).
@@ -79,17 +80,24 @@ impl Sim {
             .render_at(floor, pose)
             .map_err(|e| BackendError(e.to_string()))?;
         let mut depth = out.depth_m;
-        let (w, h) = (out.width as usize, out.height as usize);
-        // Always draw, so the fault stream does not depend on the probability.
-        let draw: f64 = self.fault_rng.random();
-        let rw = self.fault_rng.random_range(0.25..0.5) * w as f64;
-        let rh = self.fault_rng.random_range(0.25..0.5) * h as f64;
-        let rx = self.fault_rng.random_range(0.0..1.0) * (w as f64 - rw);
-        let ry = self.fault_rng.random_range(0.0..1.0) * (h as f64 - rh);
-        if draw < self.nan_depth_prob {
-            for y in ry as usize..(ry + rh) as usize {
-                for x in rx as usize..(rx + rw) as usize {
-                    depth[y * w + x] = f32::NAN;
+        // The paper's NaN-depth failure: a depth camera loses an object's surface (shiny cans,
+        // dark or thin things) from one viewpoint and not the next. Each object's depth is
+        // invalid in this frame with probability nan_depth_prob, so whichever object a decision
+        // chooses has invalid depth with that probability. One draw per object of the scene,
+        // in scene order, in every frame: the fault stream does not depend on the probability
+        // or on what is in view.
+        let nan: BTreeSet<u32> = self
+            .objects
+            .iter()
+            .map(|o| o.instance)
+            .collect::<Vec<_>>()
+            .into_iter()
+            .filter(|_| self.fault_rng.random::<f64>() < self.nan_depth_prob)
+            .collect();
+        if !nan.is_empty() {
+            for (d, id) in depth.iter_mut().zip(out.instance.iter()) {
+                if nan.contains(id) {
+                    *d = f32::NAN;
                 }
             }
         }

@@ -57,6 +57,7 @@ pub fn render_landmark_images(bundle: &Bundle, building: &str) -> Result<Vec<Pat
     let scene = default_scene(bundle, building)?;
     let options = SimOptions {
         random_obstacles: false,
+        focus: Vec::new(),
         ..SimOptions::default()
     };
     let mut sim = Sim::new(

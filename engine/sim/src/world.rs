@@ -16,7 +16,7 @@ use bumble_world::{BuildingWorld, Floor, LandmarkNode};
 use nalgebra::{Point2, Point3, Vector2};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use std::collections::{BTreeMap, VecDeque};
+use std::collections::{BTreeMap, BTreeSet, VecDeque};
 use std::sync::Arc;
 
 /// How many recent frames keep their instance and depth buffers (targets name their frame).
@@ -559,12 +559,10 @@ impl Sim {
             if is_obstacle && !options.random_obstacles {
                 continue;
             }
+            // the scene's own count, whatever the clutter level: the rest of the scene comes out
+            // the same at every level (a level re-places the distractors afterwards)
             let [lo, hi] = placement.count;
-            let (lo, hi) = match (role, options.clutter) {
-                ("distractors" | "distractor", Some(Clutter::Few)) => (5, 10),
-                ("distractors" | "distractor", Some(Clutter::Many)) => (20, 25),
-                _ => (lo.min(hi), hi.max(lo)),
-            };
+            let (lo, hi) = (lo.min(hi), hi.max(lo));
             let count = rng.random_range(lo..=hi) as usize;
             if matches!(role, "door" | "doors") {
                 let mut pool: Vec<&String> = placement.doors.iter().collect();
@@ -631,7 +629,8 @@ impl Sim {
                             arm_can_reach(fl, &furniture, p, robot_cfg.arm_reach_m)
                         })
                     };
-                    let Some(pose) = spot_on_top(f, &obj, &objects, &reachable, &mut rng) else {
+                    let Some(pose) = spot_on_top(f, &obj, &objects, &reachable, &mut rng, 40)
+                    else {
                         continue;
                     };
                     obj.floor = f.floor;
@@ -643,6 +642,21 @@ impl Sim {
                 }
                 objects.push(obj);
             }
+        }
+        if let Some(level) = options.clutter {
+            place_clutter(
+                level,
+                scene,
+                &options.focus,
+                &furniture,
+                &mut objects,
+                &|f: &SimFurniture, p: Point2<f64>| {
+                    world
+                        .floor(f.floor)
+                        .is_some_and(|fl| arm_can_reach(fl, &furniture, p, robot_cfg.arm_reach_m))
+                },
+                seed,
+            )?;
         }
         for o in objects.iter_mut() {
             o.instance = ids.next();
@@ -1063,6 +1077,166 @@ impl Sim {
     }
 }
 
+/// How far (metres, furniture centre to object) furniture counts as near one of the task's
+/// objects: the room it is in, about.
+pub const CLUTTER_FOCUS_RADIUS_M: f64 = 4.0;
+/// How much likelier a distractor goes on the furniture a task's object stands on than on
+/// other furniture near it (the pick decision looks at that furniture).
+pub const CLUTTER_ON_TARGETS_WEIGHT: f64 = 8.0;
+/// Beside a task's object: within this many metres of it along its furniture, about what the
+/// head camera shows around it from where the robot picks it.
+pub const CLUTTER_BESIDE_M: f64 = 0.6;
+/// Distractors in a row that fit nowhere before a clutter level stops placing (the surfaces
+/// near the task's objects are full).
+const CLUTTER_MISSES: u32 = 12;
+
+/// Whether a placement role is the distractors'.
+fn is_distractors(role: &str) -> bool {
+    matches!(role, "distractors" | "distractor")
+}
+
+/// A clutter level's distractors (see [`Clutter`]): the scene's distractors are replaced by
+/// `level`'s count of objects drawn from its distractor pools (and their `clutter_pool`s: the
+/// paper's clutter categories a scene keeps apart from its everyday pool), placed on the
+/// furniture the task's objects (`focus`) stand on — three times as likely as any other — and
+/// on the surfaces within [`CLUTTER_FOCUS_RADIUS_M`] of them; without such furniture, on the
+/// scene's distractor slots. From its own random stream, so the rest of the scene is the same
+/// at every level. Fewer are placed only when the surfaces are full.
+fn place_clutter(
+    level: Clutter,
+    scene: &Scene,
+    focus: &[bumble_bundle::model::ObjectFilter],
+    furniture: &[SimFurniture],
+    objects: &mut Vec<SimObject>,
+    reachable: &dyn Fn(&SimFurniture, Point2<f64>) -> bool,
+    seed: u64,
+) -> Result<(), SimError> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0xc1a5_5e1f_0cc0_5eed);
+    objects.retain(|o| !is_distractors(&o.role));
+    let placements: Vec<_> = scene
+        .random
+        .iter()
+        .filter(|p| is_distractors(&p.role))
+        .collect();
+    let pool: Vec<&ObjectSpec> = placements
+        .iter()
+        .flat_map(|p| p.pool.iter().chain(p.clutter_pool.iter()))
+        .collect();
+    if pool.is_empty() {
+        return Ok(());
+    }
+    let slot_names: BTreeSet<&str> = scene
+        .random
+        .iter()
+        .flat_map(|p| p.slots.iter().filter_map(|s| s.on.as_deref()))
+        .collect();
+    let surface = |f: &SimFurniture| {
+        slot_names.contains(f.id.as_str())
+            || matches!(f.kind.as_str(), "table" | "counter" | "desk" | "shelf")
+    };
+    let targets: Vec<&SimObject> = objects
+        .iter()
+        .filter(|o| focus.iter().any(|f| crate::judge::matches(f, o)))
+        .collect();
+    // (furniture, weight, where along it a task's object stands: spots are drawn near it)
+    let mut weights: Vec<(usize, f64, Option<f64>)> = Vec::new();
+    for (i, f) in furniture.iter().enumerate().filter(|(_, f)| surface(f)) {
+        let mut w: f64 = 0.0;
+        let mut along = None;
+        for t in targets.iter().filter(|t| t.floor == f.floor) {
+            if t.on.as_deref() == Some(f.id.as_str()) {
+                w = w.max(CLUTTER_ON_TARGETS_WEIGHT);
+                let local = Pose2::new(f.center[0], f.center[1], f.yaw_rad)
+                    .inverse_transform_point(t.pose.position());
+                along.get_or_insert(local.x);
+            } else if (Point2::new(f.center[0], f.center[1]) - t.pose.position()).norm()
+                <= CLUTTER_FOCUS_RADIUS_M
+            {
+                w = w.max(1.0);
+            }
+        }
+        if w > 0.0 {
+            weights.push((i, w, along));
+        }
+    }
+    if weights.is_empty() {
+        // no task objects (or none near a surface): the scene's own distractor slots
+        weights = furniture
+            .iter()
+            .enumerate()
+            .filter(|(_, f)| {
+                placements.iter().any(|p| {
+                    p.slots
+                        .iter()
+                        .any(|s| s.on.as_deref() == Some(f.id.as_str()))
+                })
+            })
+            .map(|(i, _)| (i, 1.0, None))
+            .collect();
+    }
+    if weights.is_empty() {
+        return Ok(());
+    }
+    let (lo, hi) = level.range();
+    let count = rng.random_range(lo..=hi);
+    let mut suffix: BTreeMap<String, u32> = BTreeMap::new();
+    let mut misses = 0;
+    let mut placed_n = 0;
+    while placed_n < count {
+        let spec = pool[rng.random_range(0..pool.len())];
+        let base = spec.id.value.clone();
+        let n = suffix.entry(base.clone()).or_insert(0);
+        *n += 1;
+        let mut obj = blank_object(spec, "distractors")?;
+        obj.id = format!("{base}_{n}");
+        // one surface by weight first, then the others heaviest first
+        let total: f64 = weights.iter().map(|(_, w, _)| w).sum();
+        let mut pick = rng.random_range(0.0..total);
+        let first = weights
+            .iter()
+            .position(|(_, w, _)| {
+                pick -= w;
+                pick < 0.0
+            })
+            .unwrap_or(0);
+        let mut order: Vec<usize> = (0..weights.len()).filter(|&k| k != first).collect();
+        order.sort_by(|&a, &b| weights[b].1.total_cmp(&weights[a].1).then(a.cmp(&b)));
+        order.insert(0, first);
+        let mut placed = false;
+        for k in order {
+            let f = &furniture[weights[k].0];
+            let reach = |p: Point2<f64>| reachable(f, p);
+            // beside the task's object first (what the camera sees when the robot picks it),
+            // then anywhere on the surface
+            let near = weights[k].2.and_then(|x| {
+                spot_on_top_near(f, &obj, objects, &reach, &mut rng, 200, Some(x), None)
+            });
+            if let Some(pose) = near
+                .or_else(|| spot_on_top_near(f, &obj, objects, &reach, &mut rng, 200, None, None))
+            {
+                obj.floor = f.floor;
+                obj.pose = pose;
+                obj.base_z_m = f.size_m[2];
+                obj.on = Some(f.id.clone());
+                placed = true;
+                break;
+            }
+        }
+        if placed {
+            objects.push(obj);
+            placed_n += 1;
+            misses = 0;
+        } else {
+            // no room for this one: a smaller one may still fit, until the surfaces are full
+            misses += 1;
+            if misses >= CLUTTER_MISSES {
+                break;
+            }
+        }
+    }
+    Ok(())
+}
+
 fn place_fixed(
     spec: &ObjectSpec,
     furniture: &[SimFurniture],
@@ -1166,22 +1340,48 @@ fn spot_on_top(
     placed: &[SimObject],
     reachable: &dyn Fn(Point2<f64>) -> bool,
     rng: &mut ChaCha8Rng,
+    tries: usize,
+) -> Option<Pose2> {
+    spot_on_top_near(f, obj, placed, reachable, rng, tries, None, Some(0.22))
+}
+
+/// [`spot_on_top`], within [`CLUTTER_BESIDE_M`] of `along` (metres along the furniture's
+/// long side from its centre) when given, and within `band` of a long edge when given (else
+/// anywhere on the top the arm reaches).
+#[allow(clippy::too_many_arguments)]
+fn spot_on_top_near(
+    f: &SimFurniture,
+    obj: &SimObject,
+    placed: &[SimObject],
+    reachable: &dyn Fn(Point2<f64>) -> bool,
+    rng: &mut ChaCha8Rng,
+    tries: usize,
+    along: Option<f64>,
+    band: Option<f64>,
 ) -> Option<Pose2> {
     let r = obj.size_m[0].max(obj.size_m[1]) / 2.0;
     let (hx, hy) = (f.size_m[0] / 2.0 - r - 0.03, f.size_m[1] / 2.0 - r - 0.03);
     if hx < 0.0 || hy < 0.0 {
         return None;
     }
-    let band = 0.22;
+    let (x_lo, x_hi) = match along {
+        Some(x) => (
+            (x - CLUTTER_BESIDE_M).max(-hx),
+            (x + CLUTTER_BESIDE_M).min(hx),
+        ),
+        None => (-hx, hx),
+    };
+    if x_lo > x_hi {
+        return None;
+    }
     let frame = Pose2::new(f.center[0], f.center[1], f.yaw_rad);
-    for _ in 0..40 {
-        let lx = rng.random_range(-hx..=hx);
+    for _ in 0..tries {
+        let lx = rng.random_range(x_lo..=x_hi);
         let ly = rng.random_range(-hy..=hy);
         // keep within `band` of the nearest long edge
-        let ly = if hy > band {
-            ly.signum() * (hy - (hy - ly.abs()).min(band))
-        } else {
-            ly
+        let ly = match band {
+            Some(band) if hy > band => ly.signum() * (hy - (hy - ly.abs()).min(band)),
+            _ => ly,
         };
         let p = frame.transform_point(Point2::new(lx, ly));
         let clear = placed

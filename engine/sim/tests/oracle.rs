@@ -178,6 +178,7 @@ fn oracle_rides_the_elevator_of_the_world_route() {
             let options = bumble_sim::SimOptions {
                 start_landmark: Some(a.clone()),
                 random_obstacles: false,
+                focus: Vec::new(),
                 ..Default::default()
             };
             let mut set = bumble_sim::build(&bundle, "b3", "default", 1, options).expect("sim");

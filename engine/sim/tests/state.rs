@@ -82,6 +82,114 @@ fn clutter_knob_sets_the_distractor_count() {
 }
 
 #[test]
+fn a_clutter_level_puts_its_distractors_where_the_tasks_objects_are_and_changes_nothing_else() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let bundle = common::bundle(dir.path());
+    let scene_of = |level: Option<Clutter>, seed: u64| {
+        let set = SimSet::for_task(
+            &bundle,
+            "t1_soda",
+            seed,
+            SimOptions {
+                clutter: level,
+                ..SimOptions::default()
+            },
+        )
+        .expect("sim");
+        let sim = set.handle.lock();
+        let others: Vec<String> = sim
+            .objects
+            .iter()
+            .filter(|o| o.role != "distractors")
+            .map(|o| format!("{} {:.6} {:.6}", o.id, o.pose.x_m, o.pose.y_m))
+            .collect();
+        let distractors: Vec<(String, Option<String>)> = sim
+            .objects
+            .iter()
+            .filter(|o| o.role == "distractors")
+            .map(|o| (o.id.clone(), o.on.clone()))
+            .collect();
+        let targets: Vec<Option<String>> = sim
+            .objects
+            .iter()
+            .filter(|o| {
+                o.category == "soda_can"
+                    && o.attributes.get("diet").map(String::as_str) == Some("true")
+            })
+            .map(|o| o.on.clone())
+            .collect();
+        let doors: Vec<bool> = sim.doors.iter().map(|d| d.closed).collect();
+        (others, distractors, targets, doors, sim.robot.pose)
+    };
+    for seed in 1..=3 {
+        let default = scene_of(None, seed);
+        for level in [Clutter::None, Clutter::Few, Clutter::Many] {
+            let got = scene_of(Some(level), seed);
+            // every other object, door and the start are the scene's own at every level
+            assert_eq!(got.0, default.0, "{level:?} seed {seed}");
+            assert_eq!(got.3, default.3, "{level:?} seed {seed}");
+            assert_eq!(got.4, default.4, "{level:?} seed {seed}");
+            let (lo, hi) = level.range();
+            let n = got.1.len() as u32;
+            assert!(n <= hi, "{level:?} seed {seed}: {n}");
+            // the fixture's one kitchen table is small: it may fill before the level's count
+            assert!(n >= lo.min(5), "{level:?} seed {seed}: {n}");
+            // on the furniture the task's diet sodas stand on (the only surface near them)
+            for (id, on) in &got.1 {
+                assert!(
+                    got.2.contains(on),
+                    "{level:?} seed {seed}: {id} on {on:?}, the targets on {:?}",
+                    got.2
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn nan_depth_makes_each_objects_depth_invalid_with_its_probability_in_every_frame() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let bundle = common::bundle(dir.path());
+    for (p, lo, hi) in [(0.0, 0.0, 0.0), (0.5, 0.3, 0.7), (1.0, 1.0, 1.0)] {
+        let mut set = SimSet::for_task(
+            &bundle,
+            "t1_soda",
+            1,
+            SimOptions {
+                start_landmark: Some("kitchen_1".into()),
+                nan_depth_prob: Some(p),
+                ..SimOptions::default()
+            },
+        )
+        .expect("sim");
+        let (mut seen, mut invalid) = (0usize, 0usize);
+        for _ in 0..12 {
+            let obs = set.backend.observe().expect("observe");
+            let segs = set
+                .perception
+                .segments(&obs.frame, "all objects")
+                .expect("segments");
+            for p in bumble_perception::postprocess(&obs.frame, segs, None) {
+                seen += 1;
+                // an object's depth is all there or all gone, never a patch of the frame
+                assert!(
+                    p.invalid_fraction() == 0.0 || p.invalid_fraction() == 1.0,
+                    "{}",
+                    p.invalid_fraction()
+                );
+                invalid += usize::from(p.distance_m.is_none());
+            }
+        }
+        assert!(seen >= 12, "objects in view: {seen}");
+        let share = invalid as f64 / seen as f64;
+        assert!(
+            (lo..=hi).contains(&share),
+            "p {p}: {invalid}/{seen} invalid"
+        );
+    }
+}
+
+#[test]
 fn segments_are_the_instance_buffer_and_carry_no_privileged_labels() {
     let dir = tempfile::tempdir().expect("tmp");
     let bundle = common::bundle(dir.path());

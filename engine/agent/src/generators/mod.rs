@@ -98,14 +98,15 @@ pub struct Candidate {
 
 impl Candidate {
     /// What the id stands for in a few words, when the id alone does not say: the landmark's
-    /// name (`kitchen_3`), an object's label and distance (`soda can "DIET COLA", 0.64 m`);
+    /// name (`kitchen_3`), an object's noun, OCR text and distance (`object "DIET COLA", 0.64 m`);
     /// `None` for ids that are their own meaning (directions, floors, `left`).
     pub fn meaning(&self) -> Option<String> {
         if let Some(l) = self.payload.get("landmark").and_then(Value::as_str) {
             return (l != self.id).then(|| l.to_string());
         }
         let label = self.payload.get("label").and_then(Value::as_str)?;
-        let mut m = label.to_string();
+        // the noun of the query phrase the detector matched (`all objects` → `object`)
+        let mut m = bumble_perception::scene::noun(label);
         if let Some(t) = self.payload.get("text").and_then(Value::as_str) {
             m.push_str(&format!(" \"{t}\""));
         }
