@@ -255,6 +255,8 @@ pub mod codes {
         TEXT_ONLY_MENTIONS_IMAGE = "W012";
         /// A skill's description states a distance (`2-3 m away`) that is none of its limits: its guards' distances, its generators' steps, the robot's arm reach (`pick`) or push range (`push`).
         SKILL_LIMIT_MISMATCH = "W013";
+        /// A floor's `rooms:` entry (the building directory) that no landmark of the floor is in (`room:`): the model is told of a room it cannot be taken to.
+        ROOM_WITHOUT_LANDMARK = "W014";
         /// Checks that could not run (a floor whose map did not load: the positions on it).
         CHECKS_SKIPPED = "N001";
     }

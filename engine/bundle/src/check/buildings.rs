@@ -47,6 +47,52 @@ pub(crate) fn resolve(
     }
 }
 
+/// A floor's `rooms:` (the building directory): each named once, and each a room a landmark of
+/// the floor is in (`room:`), or the model is told of a room it cannot be taken to.
+fn check_rooms(
+    bld: &crate::model::Building,
+    f: &crate::model::Floor,
+    file: &str,
+    diags: &mut Vec<Diagnostic>,
+) {
+    let mut rooms = Unique::new(
+        codes::DUPLICATE_ID,
+        format!("floor {}: room", f.id.value),
+        "each room once per floor (its description says what is in it)",
+    );
+    let named: BTreeSet<&str> = bld
+        .landmarks
+        .iter()
+        .filter(|l| l.floor.value == f.id.value)
+        .filter_map(|l| l.room.as_deref().map(str::trim))
+        .collect();
+    for r in &f.rooms {
+        let name = r.name.value.trim();
+        if let Some(d) = rooms.see(name, file, pos(&r.name)) {
+            diags.push(d);
+            continue;
+        }
+        if !named.contains(name) {
+            let known: Vec<&str> = named.iter().copied().collect();
+            diags.push(
+                Diagnostic::warning(
+                    codes::ROOM_WITHOUT_LANDMARK,
+                    file,
+                    pos(&r.name),
+                    format!(
+                        "room `{name}` of floor {} is in no landmark's `room:` on that floor",
+                        f.id.value
+                    ),
+                )
+                .hint(format!(
+                    "the model is told of a room it cannot be taken to; {}",
+                    crate::diag::known_hint(name, "rooms of the floor's landmarks", &known)
+                )),
+            );
+        }
+    }
+}
+
 pub(crate) fn check_building(
     root: &Root,
     bf: &BuildingFiles,
@@ -91,6 +137,7 @@ pub(crate) fn check_building(
             );
         }
         floors.insert(f.id.value, grid);
+        check_rooms(bld, f, file, diags);
     }
 
     let mut elevators: BTreeMap<&str, BTreeSet<i32>> = BTreeMap::new();
