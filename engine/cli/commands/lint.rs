@@ -8,7 +8,7 @@ use std::process::ExitCode;
 /// when `bundle` is no folder at all — the report still says why, in the chosen format.
 pub fn run(bundle: &Path, format: Format) -> anyhow::Result<ExitCode> {
     let not_a_folder = !bundle.is_dir();
-    let report = bumble_bundle::lint(bundle);
+    let report = bumble_bundle::lint_with(bundle, &super::lint_options());
     match format {
         Format::Human => {
             if report.diagnostics.is_empty() {

@@ -5,6 +5,7 @@ pub mod console;
 pub mod eval;
 #[cfg(feature = "mcap")]
 pub mod export;
+pub mod landmarks;
 pub mod lint;
 pub mod memory;
 pub mod ocr;
@@ -35,6 +36,7 @@ pub fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
             format,
         ),
         Command::Building(c) => building::run(c),
+        Command::Landmarks(c) => landmarks::run(c),
         Command::Schema { kind, write } => schema::run(kind.as_deref(), write.as_deref()),
         Command::Tasks {
             bundle,
@@ -60,34 +62,36 @@ pub fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
         }
         Command::Run(f) => {
             let f = *f;
+            let dry_run = f.dry_run;
             let op = console::OperatorFlags {
                 ui: f.ui,
                 ui_token: f.ui_token,
                 confirm: f.confirm,
             };
-            run::run_cli(
-                run::RunArgs {
-                    bundle: f.bundle,
-                    building: f.building,
-                    task: f.task,
-                    task_id: f.task_id,
-                    variant_index: f.variant_index,
-                    scene: f.scene,
-                    robot: f.robot,
-                    vlm: f.vlm,
-                    perception: f.perception,
-                    seed: f.seed,
-                    max_steps: f.max_steps,
-                    out: f.out,
-                    variant: f.variant,
-                    clutter: f.clutter,
-                    nan_depth_prob: f.nan_depth_prob,
-                    lidar_dropout_prob: f.lidar_dropout_prob,
-                    start: f.start,
-                },
-                f.format,
-                op,
-            )
+            let args = run::RunArgs {
+                bundle: f.bundle,
+                building: f.building,
+                task: f.task,
+                task_id: f.task_id,
+                variant_index: f.variant_index,
+                scene: f.scene,
+                robot: f.robot,
+                vlm: f.vlm,
+                perception: f.perception,
+                seed: f.seed,
+                max_steps: f.max_steps,
+                out: f.out,
+                variant: f.variant,
+                clutter: f.clutter,
+                nan_depth_prob: f.nan_depth_prob,
+                lidar_dropout_prob: f.lidar_dropout_prob,
+                start: f.start,
+            };
+            if dry_run {
+                run::dry_run(args, f.format)
+            } else {
+                run::run_cli(args, f.format, op)
+            }
         }
         Command::Replay {
             dir,
@@ -134,6 +138,7 @@ pub fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
             gsam,
             rate_hz,
             max_secs,
+            no_obstacles,
         }) => serve::serve(serve::ServeArgs {
             bundle,
             building,
@@ -145,6 +150,7 @@ pub fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
             gsam,
             rate_hz,
             max_secs,
+            no_obstacles,
         }),
         #[cfg(not(feature = "serve"))]
         Command::Sim(SimCommand::Serve { .. }) => {
@@ -176,6 +182,9 @@ pub fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
             seeds: f.seeds,
             concurrency: f.concurrency.unwrap_or(0),
             out: f.out,
+            batch: f.batch,
+            batch_poll_secs: f.batch_poll_secs,
+            dry_run: f.dry_run,
             format: f.format,
         }),
         #[cfg(feature = "mcap")]
@@ -192,9 +201,14 @@ pub fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
             seeds,
             out,
         }) => eval::dataset_build(&bundle, &suite, seeds.as_deref(), &out),
-        Command::Memory(MemoryCommand::Collect(f)) => {
-            eval::memory_collect(&f.bundle, &f.dataset, &f.vlm, f.per_skill, &f.variant)
-        }
+        Command::Memory(MemoryCommand::Collect(f)) => eval::memory_collect(
+            &f.bundle,
+            &f.dataset,
+            &f.vlm,
+            f.per_skill,
+            &f.variant,
+            f.batch.then_some(f.batch_poll_secs),
+        ),
         Command::Map {
             bundle,
             building,
@@ -238,6 +252,15 @@ pub const POSITION_CODES: &[&str] = &[
     bumble_bundle::diag::codes::SCENE_INVALID,
 ];
 
+/// What lint checks against that bumble-bundle cannot see: the VLM providers bumble-vlm
+/// registers (its `DIALECTS`, the one list), so `defaults.vlm: opnai:gpt-4o` is an error.
+pub fn lint_options() -> bumble_bundle::LintOptions<'static> {
+    static NAMES: std::sync::OnceLock<Vec<&'static str>> = std::sync::OnceLock::new();
+    bumble_bundle::LintOptions {
+        providers: NAMES.get_or_init(bumble_vlm::providers::names),
+    }
+}
+
 /// Loads a bundle for a command on one building that helps fix some errors (`what` names the
 /// command): errors elsewhere, or with a code in `tolerated`, are reported as a warning and
 /// the command runs; other errors in the building's files stop it like [`load_bundle`].
@@ -271,7 +294,7 @@ pub fn load_bundle_for(
 
 /// Loads a bundle or turns its lint report into an error that says what to fix.
 pub fn load_bundle(dir: &std::path::Path) -> anyhow::Result<bumble_bundle::Bundle> {
-    bumble_bundle::Bundle::load(dir).map_err(|report| {
+    bumble_bundle::Bundle::load_with(dir, &lint_options()).map_err(|report| {
         anyhow::anyhow!(
             "the bundle at `{}` has errors; fix them first (`bumble lint {}`):\n\n{}",
             dir.display(),

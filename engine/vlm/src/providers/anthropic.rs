@@ -2,9 +2,9 @@
 //! the answer schema as a tool that `tool_choice` forces (its input is the answer).
 
 use crate::dialect::{
-    BatchApi, BatchState, BatchStatus, BatchTransport, Dialect, Endpoint, Failure, LineResult,
-    Prepared, PreparedMessage, PreparedPart, Reading, Stop, count, json_body, ok_body, or_none,
-    reported_or_unknown,
+    BatchApi, BatchLimits, BatchState, BatchStatus, BatchTransport, Dialect, Endpoint, Failure,
+    LineResult, Prepared, PreparedMessage, PreparedPart, Reading, Stop, count, json_body, ok_body,
+    or_none, reported_or_unknown,
 };
 use crate::json::excerpt;
 use bumble_core::vlm::{Role, Usage};
@@ -246,6 +246,14 @@ fn parse_json(what: &str, body: &str) -> Result<Value, String> {
 /// `expired`).
 #[async_trait::async_trait]
 impl BatchApi for Anthropic {
+    fn limits(&self) -> BatchLimits {
+        // 100,000 requests or 256 MB per message batch
+        BatchLimits {
+            max_lines: 100_000,
+            max_bytes: 240_000_000,
+        }
+    }
+
     async fn submit(
         &self,
         t: &dyn BatchTransport,
@@ -323,6 +331,7 @@ impl BatchApi for Anthropic {
         t: &dyn BatchTransport,
         endpoint: &Endpoint,
         id: &str,
+        _custom_ids: &[String],
     ) -> Result<BTreeMap<String, LineResult>, String> {
         let batch = parse_json(
             "the message batch",
@@ -368,25 +377,33 @@ mod server {
     use bumble_core::vlm::{Message, Part, Query, Role, VlmRequest, VlmResponse};
     use serde_json::{Value, json};
 
+    /// A message's content; a block with a `cache_control` breakpoint is followed by a
+    /// [`Part::CacheBreak`] (the end of the prefix the cache holds).
     fn anthropic_content(content: Option<&Value>) -> Result<Vec<Part>, String> {
         match content {
             Some(Value::String(s)) => Ok(vec![Part::Text { text: s.clone() }]),
-            Some(Value::Array(blocks)) => blocks
-                .iter()
-                .map(|b| match b.get("type").and_then(Value::as_str) {
-                    Some("text") => Ok(Part::Text {
-                        text: b.get("text").and_then(Value::as_str).unwrap_or("").into(),
-                    }),
-                    Some("image") => {
-                        let data = b
-                            .pointer("/source/data")
-                            .and_then(Value::as_str)
-                            .ok_or("an image block has no source.data")?;
-                        image_from_base64(data).map(Part::Image)
+            Some(Value::Array(blocks)) => {
+                let mut parts = Vec::new();
+                for b in blocks {
+                    parts.push(match b.get("type").and_then(Value::as_str) {
+                        Some("text") => Part::Text {
+                            text: b.get("text").and_then(Value::as_str).unwrap_or("").into(),
+                        },
+                        Some("image") => {
+                            let data = b
+                                .pointer("/source/data")
+                                .and_then(Value::as_str)
+                                .ok_or("an image block has no source.data")?;
+                            Part::Image(image_from_base64(data)?)
+                        }
+                        other => return Err(format!("unknown content block {other:?}")),
+                    });
+                    if b.get("cache_control").is_some() {
+                        parts.push(Part::CacheBreak);
                     }
-                    other => Err(format!("unknown content block {other:?}")),
-                })
-                .collect(),
+                }
+                Ok(parts)
+            }
             _ => Err("a message has no content".into()),
         }
     }
@@ -479,9 +496,11 @@ mod server {
                 "stop_reason": stop,
                 "stop_sequence": Value::Null,
                 // `input_tokens` counts only what was neither read from nor written to the cache.
-                "usage": {"input_tokens": u.input_tokens.saturating_sub(u.cached_input_tokens),
+                "usage": {"input_tokens": u.input_tokens
+                        .saturating_sub(u.cached_input_tokens)
+                        .saturating_sub(u.cache_write_input_tokens),
                     "output_tokens": u.output_tokens,
-                    "cache_creation_input_tokens": 0,
+                    "cache_creation_input_tokens": u.cache_write_input_tokens,
                     "cache_read_input_tokens": u.cached_input_tokens}
             })
         }
