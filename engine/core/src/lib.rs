@@ -4,6 +4,7 @@
 //! Data flows one way: the backend produces observations, perception turns frames into
 //! segments, the decision loop asks a provider and sends primitive calls back to the backend.
 
+pub mod approach;
 pub mod perception;
 pub mod robot;
 pub mod secrets;

@@ -10,6 +10,7 @@
 //! (x right, y down, z forward).
 #![deny(missing_docs)]
 
+pub mod approach;
 pub mod camera;
 pub mod collision;
 pub mod error;
@@ -18,8 +19,10 @@ pub mod map;
 pub mod mask;
 pub mod plan;
 pub mod pose;
+pub mod seen;
 pub mod shape;
 
+pub use approach::{approach_pose, approach_poses};
 pub use camera::{BackProjection, Camera, DepthView, HeadMount, Intrinsics, Mount, PixelPoint};
 pub use collision::{Collision, Obstacle, PushOutcome};
 pub use error::{Error, ErrorKind, MapProblem, Result};
@@ -27,6 +30,7 @@ pub use free_space::{Basins, FreeSpace, Geodesic, Regions, Saddle, Skeleton};
 pub use map::{Cell, MapInfo, MapMode, OccupancyGrid};
 pub use mask::{Mask, PixelBox};
 pub use nalgebra;
-pub use plan::{Endpoint, InflatedMap, Path, PlanError, Planner, approach_pose, reachable_within};
+pub use plan::{Endpoint, InflatedMap, Path, PlanError, Planner, reachable_within};
 pub use pose::Pose2;
+pub use seen::SeenObstacles;
 pub use shape::{Footprint, Overlay, OverlayShape};

@@ -17,11 +17,10 @@
 
 use std::fmt;
 
-use nalgebra::{Point2, Point3};
+use nalgebra::Point2;
 
 use crate::error::{Error, Result};
 use crate::map::{Cell, OccupancyGrid};
-use crate::pose::Pose2;
 use crate::shape::Overlay;
 
 /// A fixed-size bitset.
@@ -969,105 +968,6 @@ fn make_path(grid: &OccupancyGrid, cells: Vec<Cell>) -> Path {
         points,
         length_m,
     }
-}
-
-/// The free ground pose next to an object, facing it: among the cells the robot may stand on
-/// (`map` inflated by the robot radius, plus `overlays`) whose centre lies in the ring between the
-/// robot radius ([`InflatedMap::radius_m`], so the robot does not overlap the object) and
-/// `max_standoff_m` from the object's footprint (its map-frame points projected to the floor), the one closest to the
-/// footprint, ties within one cell broken by closeness to `robot` (the approach side). The yaw
-/// faces the footprint's centroid. None when no such cell exists or the input is empty/non-finite.
-pub fn approach_pose(
-    map: &InflatedMap,
-    overlays: &[Overlay],
-    object_points_map: &[Point3<f64>],
-    robot: Point2<f64>,
-    max_standoff_m: f64,
-) -> Option<Pose2> {
-    let grid = map.grid();
-    if !(max_standoff_m.is_finite() && max_standoff_m > 0.0)
-        || grid.width() == 0
-        || grid.height() == 0
-    {
-        return None;
-    }
-    // footprint as a deduplicated set of grid cells (points off the grid are kept as points)
-    let mut foot: Vec<Point2<f64>> = Vec::new();
-    let mut seen = std::collections::HashSet::new();
-    for p in object_points_map
-        .iter()
-        .filter(|p| p.x.is_finite() && p.y.is_finite())
-    {
-        let key = grid.world_to_cell(p.x, p.y).map(|c| (c.x, c.y));
-        match key {
-            Some(k) if !seen.insert(k) => {}
-            Some(k) => foot.push(grid.cell_to_world(Cell { x: k.0, y: k.1 })),
-            None => foot.push(Point2::new(p.x, p.y)),
-        }
-    }
-    if foot.is_empty() {
-        return None;
-    }
-    let c = foot
-        .iter()
-        .fold(nalgebra::Vector2::zeros(), |a, p| a + p.coords)
-        / foot.len() as f64;
-    let (lo, hi) = crate::shape::bounds_of(&foot);
-    // one planner per thread: its overlay rasters outlive the call (see `Planner::rasterise`)
-    thread_local! {
-        static PLANNER: std::cell::RefCell<Planner> = std::cell::RefCell::new(Planner::new());
-    }
-    PLANNER
-        .with_borrow_mut(|planner| {
-            planner.set_overlays(map, overlays);
-            approach_cell(map, planner, &foot, lo, hi, robot, max_standoff_m)
-        })
-        .map(|p| Pose2::new(p.x, p.y, (c.y - p.y).atan2(c.x - p.x)))
-}
-
-/// [`approach_pose`]'s search, with `planner` holding the overlays: the centre of the chosen
-/// cell.
-fn approach_cell(
-    map: &InflatedMap,
-    planner: &Planner,
-    foot: &[Point2<f64>],
-    lo: Point2<f64>,
-    hi: Point2<f64>,
-    robot: Point2<f64>,
-    max_standoff_m: f64,
-) -> Option<Point2<f64>> {
-    let grid = map.grid();
-    let res = grid.resolution_m();
-    let (gx0, gy0, gx1, gy1) = grid.grid_box(lo, hi, max_standoff_m + res);
-    let clamp = |v: f64, hi: u32| v.floor().clamp(0.0, f64::from(hi)) as u32;
-    let mut candidates: Vec<(f64, f64, Cell)> = Vec::new();
-    for y in clamp(gy0, grid.height())..clamp(gy1 + 1.0, grid.height()) {
-        for x in clamp(gx0, grid.width())..clamp(gx1 + 1.0, grid.width()) {
-            let cell = Cell { x, y };
-            let p = grid.cell_to_world(cell);
-            let d = foot
-                .iter()
-                .map(|f| (p - f).norm())
-                .fold(f64::INFINITY, f64::min);
-            if d > max_standoff_m || d < map.radius_m() || planner.blocked_with_overlays(map, cell)
-            {
-                continue;
-            }
-            let dr = (p - robot).norm();
-            candidates.push((d, if dr.is_finite() { dr } else { 0.0 }, cell));
-        }
-    }
-    let d_min = candidates.iter().map(|c| c.0).fold(f64::INFINITY, f64::min);
-    let best = candidates
-        .into_iter()
-        .filter(|c| c.0 <= d_min + res)
-        .min_by(|a, b| {
-            a.1.total_cmp(&b.1)
-                .then(a.0.total_cmp(&b.0))
-                .then(a.2.cmp(&b.2))
-        });
-    let (_, _, cell) = best?;
-    Some(grid.cell_to_world(cell))
 }
 
 #[cfg(test)]

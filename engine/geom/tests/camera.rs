@@ -1,8 +1,8 @@
 //! Camera geometry tests: frames, projection round trips, masks, back-projection, approach poses.
+use bumble_geom::approach::approach_pose;
 use bumble_geom::map::{FREE, OCCUPIED};
 use bumble_geom::mask::PixelBox;
 use bumble_geom::nalgebra::{Point2, Point3};
-use bumble_geom::plan::approach_pose;
 use bumble_geom::{
     Camera, HeadMount, InflatedMap, Intrinsics, Mask, OccupancyGrid, Overlay, Pose2,
 };

@@ -422,7 +422,7 @@ fn nearest_ground(g: Ground<'_>, points_map: &[Point3<f64>], base: Pose2) -> Opt
     if points_map.is_empty() {
         return None;
     }
-    bumble_geom::plan::approach_pose(
+    bumble_geom::approach::approach_pose(
         g.map,
         g.overlays,
         points_map,

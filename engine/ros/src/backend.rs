@@ -545,7 +545,7 @@ impl RosBackend {
                         format!("no map of floor {}", self.floor),
                     );
                 };
-                let Some(goal) = bumble_geom::plan::approach_pose(
+                let Some(goal) = bumble_geom::approach::approach_pose(
                     &fl.inflated,
                     &[],
                     &points,

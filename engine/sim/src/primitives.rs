@@ -433,43 +433,69 @@ impl Sim {
         }
     }
 
+    /// Near the target, as a robot does it: the target's points come from its mask over the
+    /// depth of the frame it was seen in (not the thing's true outline), the approach pose is
+    /// chosen on the floor map plus the costmap ([`Sim::costmap`], what `sim serve --ros2`
+    /// publishes), and when navigation rejects a goal without moving (no path to it) the
+    /// next-best pose is tried — the ROS 2 backend's `navigate_near` step for step.
     fn navigate_near(&mut self, target: &Target) -> Outcome {
         if let Some(o) = self.not_in_cab() {
             return o;
         }
-        let r = match self.resolve(target) {
-            Ok(r) => r,
-            Err(o) => return o,
+        // what is under the mask does not matter (a robot navigates near whatever it sees)
+        let Some(stored) = self.stored_frame(target.frame_seq) else {
+            return Outcome::fail(
+                FailureKind::InvalidCall,
+                format!(
+                    "the target comes from frame {}, which is no longer available; observe again",
+                    target.frame_seq
+                ),
+            );
         };
-        let points = self.thing_points(r.thing);
-        if points.is_empty() {
-            return Outcome::fail(FailureKind::NoPath, "cannot find free ground next to that");
-        }
         let floor = self.robot.floor;
+        if stored.floor != floor {
+            return Outcome::fail(
+                FailureKind::InvalidCall,
+                "the target was seen on another floor",
+            );
+        }
+        let frame = stored.frame.clone();
         let world = Arc::clone(&self.world);
         let Some(fl) = world.floor(floor) else {
             return Outcome::fail(FailureKind::Backend, format!("floor {floor} has no map"));
         };
-        let overlays = self.overlays(floor, None);
-        let Some(goal) = bumble_geom::plan::approach_pose(
-            &fl.inflated,
-            &overlays,
-            &points,
-            self.robot.pose.position(),
-            1.0,
-        ) else {
-            return Outcome::fail(
-                FailureKind::NoPath,
-                "there is no free ground next to the object",
-            );
+        let Some(costmap) = self.costmap(floor) else {
+            return Outcome::fail(FailureKind::Backend, format!("floor {floor} has no map"));
         };
+        let goals =
+            match bumble_core::approach::seen_obstacles(&fl.inflated, &costmap).and_then(|seen| {
+                bumble_core::approach::goals(&frame, &target.mask, &fl.inflated, &seen)
+            }) {
+                Ok(g) => g,
+                Err(o) => return o,
+            };
         if self.fault_rng.random::<f64>() < self.lidar_dropout_prob {
             return Outcome::fail(
                 FailureKind::SensorFault,
                 "lidar dropout: the robot lost localisation and stopped",
             );
         }
-        self.drive_to(goal)
+        let mut tried = Vec::new();
+        for goal in &goals {
+            let before = self.robot.pose;
+            let o = self.drive_to(*goal);
+            let moved_m = (self.robot.pose.position() - before.position()).norm();
+            tried.push(*goal);
+            if !bumble_core::approach::try_next(&o, moved_m) {
+                return bumble_core::approach::annotate(o, &tried, self.robot.pose);
+            }
+        }
+        // every goal was rejected: the last refusal, with what was tried
+        let o = Outcome::fail(
+            FailureKind::NoPath,
+            "navigation found no path to any free pose next to the object",
+        );
+        bumble_core::approach::annotate(o, &tried, self.robot.pose)
     }
 
     fn move_base(&mut self, direction: &str, dx_m: f64, dy_m: f64) -> Outcome {

@@ -932,6 +932,22 @@ impl Sim {
         self.world.nearest_landmark(floor, p.x, p.y)
     }
 
+    /// What a robot's costmap holds on `floor` (Nav2's global costmap with a static and an
+    /// obstacle layer): the floor map's walls and every overlay of [`Self::overlays`] —
+    /// furniture, objects on the floor, closed doors, the elevator doors — as lethal cells on
+    /// the floor map's grid split [`COSTMAP_SPLIT`] times finer. `navigate_near` chooses its approach on it in process, and `sim
+    /// serve --ros2` publishes it as `/global_costmap/costmap`, so the robot backend chooses
+    /// the same pose from it. None for a floor without a map.
+    pub fn costmap(&self, floor: i32) -> Option<OccupancyGrid> {
+        let fl = self.floor(floor)?;
+        bumble_geom::SeenObstacles::grid_of_overlays(
+            &fl.grid,
+            COSTMAP_SPLIT,
+            &self.overlays(floor, None),
+        )
+        .ok()
+    }
+
     /// Overlays on a floor for planning: furniture, objects on the floor, closed doors and the
     /// elevator doors (the cab is boarded with the buttons, never driven into). `except` is left out.
     pub fn overlays(&self, floor: i32, except: Option<&str>) -> Vec<Overlay> {
@@ -1076,6 +1092,11 @@ impl Sim {
         self.frames.back()
     }
 }
+
+/// The costmap's cells per floor-map cell along each axis (2: a 5 cm map gives a 2.5 cm
+/// costmap, as Nav2 setups for manipulation use; each halving of the cell brings the approach
+/// pose about a centimetre closer to furniture, within the arm's reach of a table's edge).
+pub const COSTMAP_SPLIT: u32 = 2;
 
 /// How far (metres, furniture centre to object) furniture counts as near one of the task's
 /// objects: the room it is in, about.

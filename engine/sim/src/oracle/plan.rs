@@ -12,7 +12,7 @@ use bumble_bundle::spec::{Direction, PrimitiveSpec};
 use bumble_core::FailureKind;
 use bumble_geom::collision::footprint_collision;
 use bumble_geom::plan::PlanError;
-use bumble_geom::{Footprint, Overlay, Pose2};
+use bumble_geom::{Footprint, Mask, Overlay, Pose2, SeenObstacles};
 use bumble_world::{LandmarkNode, Leg};
 use nalgebra::{Point2, Vector2};
 use std::collections::BTreeMap;
@@ -457,21 +457,45 @@ impl Oracle {
         None
     }
 
-    /// Where `navigate_near` would take the robot for a thing (the primitive's own approach).
-    pub(super) fn near_pose(sim: &Sim, instance: u32) -> Option<Pose2> {
+    /// Where `navigate_near` would take the robot for a thing: the primitive's own first goal,
+    /// from the thing's pixels in the latest frame (its segment) and the costmap `seen`; for a
+    /// pose the robot is only imagined at (no frame from there), from the thing's outline.
+    pub(super) fn near_pose(sim: &Sim, seen: &SeenObstacles, instance: u32) -> Option<Pose2> {
         let fl = sim.floor(sim.robot.floor)?;
-        let points = sim.thing_points(sim.thing(instance)?);
-        if points.is_empty() {
-            return None;
+        let Some(stored) = sim
+            .latest_frame()
+            .filter(|f| f.floor == sim.robot.floor && same_pose(f.base_pose, sim.robot.pose))
+        else {
+            let points = sim.thing_points(sim.thing(instance)?);
+            return bumble_geom::approach_poses(
+                &fl.inflated,
+                Some(seen),
+                &[],
+                &points,
+                sim.robot.pose.position(),
+                bumble_core::approach::MAX_STANDOFF_M,
+                1,
+            )
+            .into_iter()
+            .next();
+        };
+        let (w, h) = (
+            stored.width,
+            (stored.instance.len() / stored.width.max(1) as usize) as u32,
+        );
+        let mut mask = Mask::new(w, h);
+        for (i, _) in stored
+            .instance
+            .iter()
+            .enumerate()
+            .filter(|(_, id)| **id == instance)
+        {
+            mask.fill_run(i, 1);
         }
-        let overlays = sim.overlays(sim.robot.floor, None);
-        bumble_geom::plan::approach_pose(
-            &fl.inflated,
-            &overlays,
-            &points,
-            sim.robot.pose.position(),
-            1.0,
-        )
+        bumble_core::approach::goals(&stored.frame, &mask, &fl.inflated, seen)
+            .ok()?
+            .into_iter()
+            .next()
     }
 
     /// Pixels of `instance` a frame taken from `pose` on the robot's floor would show.
@@ -495,7 +519,11 @@ impl Oracle {
         let floor = sim.robot.floor;
         let here = sim.robot.pose;
         let mut options: Vec<(Intent, Pose2, String)> = Vec::new();
-        if self.skill_for(&Intent::Near(0)).is_some() {
+        let seen = sim
+            .floor(floor)
+            .zip(sim.costmap(floor))
+            .and_then(|(fl, grid)| bumble_core::approach::seen_obstacles(&fl.inflated, &grid).ok());
+        if let (Some(seen), true) = (&seen, self.skill_for(&Intent::Near(0)).is_some()) {
             for (&id, &n) in counts {
                 if n < VISIBLE_PX {
                     continue;
@@ -503,7 +531,7 @@ impl Oracle {
                 let Some(Thing::Object(_)) = sim.thing(id) else {
                     continue;
                 };
-                if let Some(pose) = Self::near_pose(sim, id) {
+                if let Some(pose) = Self::near_pose(sim, seen, id) {
                     options.push((
                         Intent::Near(id),
                         pose,
