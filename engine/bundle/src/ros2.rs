@@ -91,6 +91,23 @@ pub enum NavigateNearMode {
     Action,
 }
 
+/// Where `navigate_near` (in `nav2` mode) learns the obstacles its floor map lacks — furniture,
+/// objects on the floor, a closed door — so the approach pose is not inside one.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum ObstacleSource {
+    /// The costmap on `topics.costmap` when the robot publishes one, else the depth frame.
+    #[default]
+    Auto,
+    /// Only the costmap (`nav_msgs/OccupancyGrid`; lethal cells, 100, are obstacles); without
+    /// one `navigate_near` fails and says so.
+    Costmap,
+    /// A local grid from the depth frame the target was seen in.
+    Depth,
+    /// The floor map alone (a robot whose map already holds its furniture).
+    None,
+}
+
 /// The kind of ROS endpoint a primitive is bound to.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
 #[serde(rename_all = "snake_case")]
@@ -205,6 +222,9 @@ pub struct Topics {
     pub cmd_vel: String,
     /// The simulator's task verdict (`std_msgs/String`, JSON), latched.
     pub task_outcome: String,
+    /// Nav2's global costmap (`nav_msgs/OccupancyGrid`, transient-local), the obstacles
+    /// `navigate_near` keeps clear of (`obstacles:`).
+    pub costmap: String,
 }
 
 impl Default for Topics {
@@ -220,6 +240,7 @@ impl Default for Topics {
             map: "/map".into(),
             cmd_vel: "/cmd_vel".into(),
             task_outcome: "/bumble/task_outcome".into(),
+            costmap: "/global_costmap/costmap".into(),
         }
     }
 }
@@ -363,6 +384,8 @@ pub struct Ros2Settings {
     pub move_speed_mps: f64,
     /// How `navigate_near` picks its goal.
     pub navigate_near: NavigateNearMode,
+    /// Where `navigate_near: nav2` learns the obstacles the floor map lacks.
+    pub obstacles: ObstacleSource,
     /// Per floor number, the map sent to `LoadMap` after an elevator ride (default: the
     /// building's map YAML path as the bundle names it).
     pub floors: BTreeMap<i32, FloorMap>,
@@ -389,6 +412,7 @@ impl Default for Ros2Settings {
             move_base: MoveBaseMode::default(),
             move_speed_mps: 0.2,
             navigate_near: NavigateNearMode::default(),
+            obstacles: ObstacleSource::default(),
             floors: BTreeMap::new(),
             bindings: BTreeMap::new(),
         }
@@ -480,6 +504,7 @@ within: Vec::new(),
         ("map", &t.map),
         ("cmd_vel", &t.cmd_vel),
         ("task_outcome", &t.task_outcome),
+        ("costmap", &t.costmap),
     ] {
         name(key, "topic", v, &mut out);
     }

@@ -15,14 +15,14 @@ pub const MAX_STANDOFF_M: f64 = 1.0;
 pub const STILL_M: f64 = 0.01;
 
 /// The goals for a target seen in `frame` under `mask`: approach poses on `map` (the floor map
-/// inflated by the robot radius) with `seen` (the obstacles the robot sees, inflated by the same
-/// radius: [`seen_obstacles`]) blocking as well, best first. A failed outcome when the mask has no valid depth (the paper's
+/// inflated by the robot radius) with `seen` (the obstacles the robot sees beyond the map:
+/// [`seen_obstacles`]; none for a map that holds them all) blocking as well, best first. A failed outcome when the mask has no valid depth (the paper's
 /// NaN-depth failure) or there is no free ground next to it.
 pub fn goals(
     frame: &Frame,
     mask: &Mask,
     map: &InflatedMap,
-    seen: &SeenObstacles,
+    seen: Option<&SeenObstacles>,
 ) -> Result<Vec<Pose2>, Outcome> {
     let bp = frame
         .camera
@@ -45,7 +45,7 @@ pub fn goals(
     }
     let goals = approach_poses(
         map,
-        Some(seen),
+        seen,
         &[],
         &bp.points_map,
         frame.base_pose.position(),

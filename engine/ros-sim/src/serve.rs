@@ -1,6 +1,7 @@
 //! `bumble sim serve --ros2`: the built-in simulator as a ROS 2 robot. It publishes the head
 //! camera (`rgb8`), aligned depth (`32FC1`), camera_info, TF (`map → odom → base_link` on
 //! `/tf`, `base_link → camera` on `/tf_static`) and `/amcl_pose`; serves Nav2's
+//! `/global_costmap/costmap` (the true obstacles, as Nav2's costmap with an obstacle layer),
 //! `/navigate_to_pose`, `/drive_on_heading`, `/backup`, `/spin`, the map server's `load_map`
 //! (the loaded floor's map on `/map`, see [`bumble_ros::peer::MapServer`]), and the `bumble_interfaces` actions;
 //! and latches the task verdict on
@@ -77,6 +78,9 @@ pub trait SimRobot: Send {
     fn floor_map(&self, floor: i32) -> Option<(std::path::PathBuf, OccupancyGridMsg)>;
     /// The map YAML paths of every floor.
     fn floor_maps(&self) -> Vec<(i32, std::path::PathBuf)>;
+    /// What a Nav2 global costmap (static and obstacle layers) holds on the robot's floor
+    /// now: the floor map's walls and the true obstacles ([`bumble_sim::Sim::costmap`]).
+    fn costmap(&mut self) -> Option<bumble_geom::OccupancyGrid>;
 }
 
 /// The simulator, its judge and its building, as a [`SimRobot`].
@@ -131,6 +135,11 @@ impl SimRobot for SimAdapter {
             .floors()
             .map(|f| (f.id, f.map_path.clone()))
             .collect()
+    }
+
+    fn costmap(&mut self) -> Option<bumble_geom::OccupancyGrid> {
+        let s = self.handle.lock();
+        s.costmap(s.robot.floor)
     }
 }
 
@@ -274,6 +283,15 @@ pub fn serve(
         "String",
         &link::latched(1),
     )?;
+    // Nav2's global costmap: transient-local, published when it changes and once a second
+    // (Nav2's publish_frequency), as a robot with an obstacle layer does
+    let costmap: Publisher<OccupancyGridMsg> = sensors::publisher(
+        &mut link,
+        &t.costmap,
+        "nav_msgs",
+        "OccupancyGrid",
+        &link::latched(1),
+    )?;
     let initial_pose = sensors::subscribe::<PoseWithCovarianceStamped>(
         &mut link,
         &t.initial_pose,
@@ -391,14 +409,33 @@ pub fn serve(
             data: serde_json::to_string(&o).unwrap_or_default(),
         });
     };
+    // after every goal (what it changed is in the next costmap) and once a second
+    let mut costmap_at: Option<Instant> = None;
+    let map_frame = frames.map.clone();
+    let mut publish_costmap = move |robot: &mut dyn SimRobot, after_goal: bool| {
+        if !after_goal && costmap_at.is_some_and(|t| t.elapsed() < Duration::from_secs(1)) {
+            return;
+        }
+        costmap_at = Some(Instant::now());
+        let Some(g) = robot.costmap() else {
+            return;
+        };
+        let mut m = grid_msg(&g);
+        m.header.frame_id = map_frame.clone();
+        if let Err(e) = costmap.publish(m) {
+            tracing::warn!("costmap: {e}");
+        }
+    };
     render(robot)?;
     publish_outcome(robot);
+    publish_costmap(robot, true);
     let mut next_pub = Instant::now();
     while !stop.load(Ordering::Relaxed) {
         let now = Instant::now();
         let mut worked = false;
         if now >= next_pub {
             next_pub = now + period;
+            publish_costmap(robot, false);
             let stamp = Time::now();
             let (pose, _floor) = robot.pose();
             let p = published
@@ -476,6 +513,7 @@ pub fn serve(
             if let Err(e) = render(robot) {
                 tracing::warn!("render after {}: {e}", call.name());
             }
+            publish_costmap(robot, true);
             publish_outcome(robot);
             next_pub = Instant::now();
             o

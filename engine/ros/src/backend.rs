@@ -13,13 +13,14 @@ use crate::nav2;
 use crate::sensors::{self, FrameError, SensorThread};
 use bumble_bundle::registry::PrimitiveKind;
 use bumble_bundle::ros2::{
-    Distro, EndpointKind, MoveBaseMode, NavigateNearMode, Ros2Settings, interface_action,
+    Distro, EndpointKind, MoveBaseMode, NavigateNearMode, ObstacleSource, Ros2Settings,
+    interface_action,
 };
 use bumble_core::{
     BackendError, FailureKind, Frame, Observation, Outcome, PrimitiveCall, RobotBackend,
     RobotState, Target,
 };
-use bumble_geom::Pose2;
+use bumble_geom::{OccupancyGrid, Pose2, SeenObstacles};
 use bumble_world::BuildingWorld;
 use ros2_client::action::ActionClient;
 use ros2_client::action_msgs::GoalStatusEnum;
@@ -102,6 +103,15 @@ pub struct RosBackend {
     map_sub: Subscription<OccupancyGridMsg>,
     /// `map_load_time` of the newest map seen on `/map`.
     last_map_load: Option<Time>,
+    /// The robot's costmap (`topics.costmap`, transient-local), for `navigate_near`.
+    costmap_sub: Subscription<OccupancyGridMsg>,
+    /// The newest costmap received on this floor: its stamp and grid.
+    costmap: Option<(Time, Arc<OccupancyGrid>)>,
+    /// When the primitive before the current one was sent: a costmap older than that may not
+    /// show what it changed.
+    previous_call: Option<Time>,
+    /// When the current primitive was sent.
+    this_call: Option<Time>,
     initial_pose: Publisher<PoseWithCovarianceStamped>,
     endpoints: BTreeMap<PrimitiveKind, Endpoint>,
     seq: u64,
@@ -176,10 +186,22 @@ impl RosBackend {
             &link::latched(1),
         )
         .map_err(le)?;
+        let costmap_sub = sensors::subscribe(
+            &mut link,
+            &s.topics.costmap,
+            "nav_msgs",
+            "OccupancyGrid",
+            &link::latched(1),
+        )
+        .map_err(le)?;
         Ok(RosBackend {
             link,
             map_sub,
             last_map_load: None,
+            costmap_sub,
+            costmap: None,
+            previous_call: None,
+            this_call: None,
             world,
             floor: opts.start_floor,
             holding: false,
@@ -456,20 +478,20 @@ impl RosBackend {
             GoalStatusEnum::Succeeded => Outcome::ok(),
             GoalStatusEnum::Aborted => match &result {
                 Some(r) => {
+                    // the robot's own words, as the model would read them from any robot (the
+                    // simulator says in process what it says here); the code goes to the journal
                     let (kind, code_name) = nav2::failure_of(r.error_code);
-                    Outcome::fail(
-                        kind,
+                    let reason = if r.error_msg.trim().is_empty() {
                         format!(
-                            "Nav2 aborted the goal: {} ({code_name}, code {})",
-                            if r.error_msg.is_empty() {
-                                "no message"
-                            } else {
-                                &r.error_msg
-                            },
+                            "Nav2 aborted the goal ({code_name}, code {})",
                             r.error_code
-                        ),
-                    )
-                    .with("nav2_error_code", r.error_code)
+                        )
+                    } else {
+                        r.error_msg.clone()
+                    };
+                    Outcome::fail(kind, reason)
+                        .with("nav2_error_code", r.error_code)
+                        .with("nav2_error", code_name)
                 }
                 None => Outcome::fail(
                     FailureKind::Backend,
@@ -497,7 +519,104 @@ impl RosBackend {
         if let Some(l) = landmark {
             out = out.with("landmark", l);
         }
+        if !out.success {
+            // where the robot ended up: TF stamped after the goal ended, else the newest
+            let end = Time::now();
+            let deadline = Instant::now() + secs(self.s.tf_timeout_secs.max(0.5));
+            let pose = loop {
+                let g = self.sensors.lock();
+                if let Some(p) = g.base_pose_since(&self.s, end) {
+                    break Some(p);
+                }
+                if Instant::now() >= deadline {
+                    break g.base_pose(&self.s).ok();
+                }
+                drop(g);
+                std::thread::sleep(Duration::from_millis(10));
+            };
+            if let Some(p) = pose {
+                out = out.with("ended_at", bumble_core::approach::pose_detail(p));
+            }
+        }
         out
+    }
+
+    /// The obstacles the robot sees for `navigate_near` (`ros2.obstacles`): the newest costmap
+    /// stamped after the previous primitive was sent (waiting up to `timeouts.service_secs` for
+    /// one; with `auto`, no costmap at all means the depth frame), or a grid from the target's
+    /// depth frame. With the source's name for the journal.
+    fn seen_grid(
+        &mut self,
+        frame: &Frame,
+        floor_grid: &OccupancyGrid,
+    ) -> Result<(Option<Arc<OccupancyGrid>>, &'static str), Outcome> {
+        let depth = |frame: &Frame| {
+            SeenObstacles::grid_from_depth(
+                floor_grid,
+                &frame.camera,
+                frame.base_pose,
+                &frame.depth_m,
+                2,
+            )
+            .map(|g| (Some(Arc::new(g)), "depth"))
+            .map_err(|e| {
+                Outcome::fail(
+                    FailureKind::SensorFault,
+                    format!("obstacles from the depth frame: {e}"),
+                )
+            })
+        };
+        match self.s.obstacles {
+            ObstacleSource::None => return Ok((None, "none")),
+            ObstacleSource::Depth => return depth(frame),
+            ObstacleSource::Auto | ObstacleSource::Costmap => {}
+        }
+        let since = self.previous_call;
+        let fresh = |t: &Time| since.is_none_or(|s| t.as_nanos() >= s.as_nanos());
+        let wait = secs(self.s.timeouts.service_secs);
+        let end = Instant::now() + wait;
+        loop {
+            while let Ok(Some((m, _))) = self.costmap_sub.take() {
+                match convert::grid_of_msg(&m) {
+                    Ok(g) => self.costmap = Some((m.header.stamp, Arc::new(g))),
+                    Err(e) => tracing::warn!("costmap on {}: {e}", self.s.topics.costmap),
+                }
+            }
+            match &self.costmap {
+                Some((t, g)) if fresh(t) => return Ok((Some(Arc::clone(g)), "costmap")),
+                None if self.s.obstacles == ObstacleSource::Auto
+                    && self
+                        .link
+                        .remote_writers(&link::dds_topic(&self.s.topics.costmap))
+                        == 0 =>
+                {
+                    return depth(frame);
+                }
+                _ => {}
+            }
+            if Instant::now() >= end {
+                return match (&self.costmap, self.s.obstacles) {
+                    (Some((_, g)), _) => {
+                        tracing::warn!(
+                            "no costmap on {} newer than the last primitive within {:.1} s: using the newest",
+                            self.s.topics.costmap,
+                            wait.as_secs_f64()
+                        );
+                        Ok((Some(Arc::clone(g)), "costmap (stale)"))
+                    }
+                    (None, ObstacleSource::Auto) => depth(frame),
+                    (None, _) => Err(Outcome::fail(
+                        FailureKind::SensorFault,
+                        format!(
+                            "no costmap on {} within {:.1} s (ros2.obstacles: costmap): is Nav2's global costmap publishing? `ros2.obstacles: depth` uses the depth frame instead",
+                            self.s.topics.costmap,
+                            wait.as_secs_f64()
+                        ),
+                    )),
+                };
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        }
     }
 
     fn navigate_near(&mut self, target: &Target) -> Outcome {
@@ -522,44 +641,69 @@ impl RosBackend {
                 self.motion_end = Some(Time::now());
                 out
             }
-            NavigateNearMode::Nav2 => {
-                let Some((_, frame)) = self.stamp_of(target.frame_seq) else {
-                    return Outcome::fail(FailureKind::InvalidCall, "the target's frame is gone");
-                };
-                let points =
-                    match frame
-                        .camera
-                        .back_project(frame.base_pose, &frame.depth_m, &target.mask)
-                    {
-                        Ok(bp) => bp.points_map,
-                        Err(e) => {
-                            return Outcome::fail(
-                                FailureKind::InvalidCall,
-                                format!("back-projecting the target: {e}"),
-                            );
-                        }
-                    };
-                let Some(fl) = self.world.floor(self.floor) else {
-                    return Outcome::fail(
-                        FailureKind::Backend,
-                        format!("no map of floor {}", self.floor),
-                    );
-                };
-                let Some(goal) = bumble_geom::approach::approach_pose(
-                    &fl.inflated,
-                    &[],
-                    &points,
-                    frame.base_pose.position(),
-                    1.0,
-                ) else {
-                    return Outcome::fail(
-                        FailureKind::NoPath,
-                        "there is no free ground next to the object on the map",
-                    );
-                };
-                self.navigate(goal, None)
+            NavigateNearMode::Nav2 => self.navigate_near_nav2(target),
+        }
+    }
+
+    /// `navigate_near: nav2`: the approach poses of the target on the floor map plus the
+    /// obstacles the robot sees, sent to Nav2 in turn while it rejects them without moving —
+    /// the simulator's own `navigate_near` step for step (`bumble_core::approach`).
+    fn navigate_near_nav2(&mut self, target: &Target) -> Outcome {
+        let Some((_, frame)) = self.stamp_of(target.frame_seq) else {
+            return Outcome::fail(
+                FailureKind::InvalidCall,
+                format!(
+                    "the target comes from frame {}, which is no longer available; observe again",
+                    target.frame_seq
+                ),
+            );
+        };
+        let frame = frame.clone();
+        let world = Arc::clone(&self.world);
+        let Some(fl) = world.floor(self.floor) else {
+            return Outcome::fail(
+                FailureKind::Backend,
+                format!("no map of floor {}", self.floor),
+            );
+        };
+        let (grid, source) = match self.seen_grid(&frame, &fl.grid) {
+            Ok(x) => x,
+            Err(o) => return o,
+        };
+        let seen = match grid
+            .as_deref()
+            .map(|g| bumble_core::approach::seen_obstacles(&fl.inflated, g))
+            .transpose()
+        {
+            Ok(s) => s,
+            Err(o) => return o,
+        };
+        let goals =
+            match bumble_core::approach::goals(&frame, &target.mask, &fl.inflated, seen.as_ref()) {
+                Ok(g) => g,
+                Err(o) => return o.with("obstacles", source),
+            };
+        let mut tried = Vec::new();
+        let mut here = frame.base_pose;
+        for goal in &goals {
+            let before = self.sensors.lock().base_pose(&self.s).unwrap_or(here);
+            let o = self.navigate(*goal, None);
+            tried.push(*goal);
+            here = o
+                .details
+                .get("ended_at")
+                .and_then(|v| serde_json::from_value::<[f64; 3]>(v.clone()).ok())
+                .map_or(*goal, |[x, y, yaw]| Pose2::new(x, y, yaw));
+            let moved_m = (here.position() - before.position()).norm();
+            if !bumble_core::approach::try_next(&o, moved_m) {
+                return bumble_core::approach::annotate(o, &tried, here).with("obstacles", source);
             }
         }
+        let o = Outcome::fail(
+            FailureKind::NoPath,
+            "navigation found no path to any free pose next to the object",
+        );
+        bumble_core::approach::annotate(o, &tried, here).with("obstacles", source)
     }
 
     fn manip_call<G: Message + Clone + 'static>(
@@ -1331,6 +1475,7 @@ impl RobotBackend for RosBackend {
     }
 
     fn execute(&mut self, call: &PrimitiveCall) -> Outcome {
+        self.previous_call = self.this_call.replace(Time::now());
         match call {
             PrimitiveCall::NavigateToPose {
                 landmark,
@@ -1377,6 +1522,8 @@ impl RobotBackend for RosBackend {
                                 match self.change_floor(f, elevator.as_deref()) {
                                     Ok(d) => {
                                         self.floor = f;
+                                        // the last floor's costmap: wait for this floor's
+                                        self.costmap = None;
                                         for (k, v) in d {
                                             out.details.insert(k, v);
                                         }

@@ -234,6 +234,26 @@ pub fn isometry(t: &Transform) -> Isometry3<f64> {
     )
 }
 
+/// A `nav_msgs/OccupancyGrid` (a map or a costmap) as a grid. The resolution travels as a
+/// float32: it is read back as the shortest decimal that float prints as (0.025, not
+/// 0.02500000037252903), so a grid sent by bumble is the grid it was, cell for cell.
+pub fn grid_of_msg(m: &crate::msg::OccupancyGridMsg) -> Result<bumble_geom::OccupancyGrid, String> {
+    let res: f64 = m
+        .info
+        .resolution
+        .to_string()
+        .parse()
+        .map_err(|e| format!("{e}"))?;
+    bumble_geom::OccupancyGrid::new(
+        m.info.width,
+        m.info.height,
+        res,
+        m.info.origin.to_pose2(),
+        m.data.clone(),
+    )
+    .map_err(|e| e.to_string())
+}
+
 /// An isometry as a transform message.
 pub fn transform(iso: &Isometry3<f64>) -> Transform {
     let q = iso.rotation;

@@ -225,6 +225,15 @@ impl Sensors {
         self.base_pose(s)
     }
 
+    /// The base pose in `map` from transforms all stamped at or after `since` (what the robot
+    /// did before `since` is in it); None while TF is older.
+    pub fn base_pose_since(&self, s: &Ros2Settings, since: Time) -> Option<Pose2> {
+        match self.tf.base_pose(&s.frames.map, &s.frames.base) {
+            Ok((p, Some(oldest))) if oldest.as_nanos() >= since.as_nanos() => Some(p),
+            _ => None,
+        }
+    }
+
     /// The base pose in `map`: TF, else the latest `/amcl_pose`.
     pub fn base_pose(&self, s: &Ros2Settings) -> Result<Pose2, FrameError> {
         match self.tf.base_pose(&s.frames.map, &s.frames.base) {

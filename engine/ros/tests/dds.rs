@@ -488,8 +488,11 @@ fn an_aborted_goal_maps_its_nav2_error_code() {
     let o = b.execute(&nav_call());
     assert!(!o.success);
     assert_eq!(o.failure, Some(FailureKind::PathBlocked));
-    let r = o.reason.unwrap_or_default();
-    assert!(r.contains("NO_VALID_PATH") && r.contains("208"), "{r}");
+    // the robot's message is the reason (what the model reads); the code is journaled
+    assert_eq!(o.reason.as_deref(), Some("no valid path found"), "{o:?}");
+    assert_eq!(o.details["nav2_error"], "NO_VALID_PATH", "{o:?}");
+    assert_eq!(o.details["nav2_error_code"], 208, "{o:?}");
+    assert!(o.details.contains_key("ended_at"), "{o:?}");
     let goals = got.lock().expect("lock");
     assert_eq!(goals.len(), 1);
     let g = &goals[0].pose;

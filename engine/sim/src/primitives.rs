@@ -324,7 +324,21 @@ impl Sim {
 
     /// Plans to `goal` with the floor's overlays; when an overlay blocks the way, drives along
     /// the static path to about a metre before it and turns to face it, like a local planner.
+    /// Drives to `goal` as Nav2 would; a failure says where the robot ended up (`ended_at`), as
+    /// the ROS 2 backend's does.
     fn drive_to(&mut self, goal: Pose2) -> Outcome {
+        let o = self.drive_to_inner(goal);
+        if o.success {
+            o
+        } else {
+            o.with(
+                "ended_at",
+                bumble_core::approach::pose_detail(self.robot.pose),
+            )
+        }
+    }
+
+    fn drive_to_inner(&mut self, goal: Pose2) -> Outcome {
         let floor = self.robot.floor;
         let world = Arc::clone(&self.world);
         let Some(fl) = world.floor(floor) else {
@@ -469,7 +483,7 @@ impl Sim {
         };
         let goals =
             match bumble_core::approach::seen_obstacles(&fl.inflated, &costmap).and_then(|seen| {
-                bumble_core::approach::goals(&frame, &target.mask, &fl.inflated, &seen)
+                bumble_core::approach::goals(&frame, &target.mask, &fl.inflated, Some(&seen))
             }) {
                 Ok(g) => g,
                 Err(o) => return o,

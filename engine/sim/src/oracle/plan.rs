@@ -492,7 +492,7 @@ impl Oracle {
         {
             mask.fill_run(i, 1);
         }
-        bumble_core::approach::goals(&stored.frame, &mask, &fl.inflated, seen)
+        bumble_core::approach::goals(&stored.frame, &mask, &fl.inflated, Some(seen))
             .ok()?
             .into_iter()
             .next()
