@@ -629,6 +629,18 @@ impl Parameter {
             .clone()
             .unwrap_or_else(|| DEFAULT_SEGMENTS_QUERY.to_string())
     }
+
+    /// Each generator option and whether this parameter gives it (lint and the typed spec
+    /// compare them with the generator's options).
+    pub fn options_given(&self) -> [(&'static str, bool); 5] {
+        [
+            ("query", self.query.is_some()),
+            ("of", self.of.is_some()),
+            ("step_m", self.step_m.is_some()),
+            ("directions", self.directions.is_some()),
+            ("marks", self.marks.is_some()),
+        ]
+    }
 }
 
 /// A mark at a fixed position in the image (OpenDoor's left/right).

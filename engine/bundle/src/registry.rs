@@ -53,6 +53,14 @@ pub const CANDIDATE_FIELDS: &[Field] = &[
 ];
 
 impl GeneratorInfo {
+    /// Whether it needs or allows option `opt` (`None`: it does not take it).
+    pub fn need(&self, opt: &str) -> Option<Need> {
+        self.options
+            .iter()
+            .find(|(o, _)| *o == opt)
+            .map(|(_, n)| *n)
+    }
+
     /// Whether `{{ p.name }}` is defined for a candidate of this generator.
     pub fn has_field(&self, name: &str) -> bool {
         self.fields
@@ -630,18 +638,25 @@ const COMMON: [ContextVar; 10] = [
     },
 ];
 
+/// `COMMON` followed by a stage's own variables (`N` is `COMMON.len()` more than `B`; a wrong
+/// `N` fails the build).
+const fn with_common<const B: usize, const N: usize>(own: [ContextVar; B]) -> [ContextVar; N] {
+    assert!(N == COMMON.len() + B, "N must be COMMON.len() + B");
+    let mut out = [COMMON[0]; N];
+    let mut i = 0;
+    while i < N {
+        out[i] = if i < COMMON.len() {
+            COMMON[i]
+        } else {
+            own[i - COMMON.len()]
+        };
+        i += 1;
+    }
+    out
+}
+
 /// Stage 1's variables.
-pub const STAGE1_CONTEXT: &[ContextVar] = &[
-    COMMON[0],
-    COMMON[1],
-    COMMON[2],
-    COMMON[3],
-    COMMON[4],
-    COMMON[5],
-    COMMON[6],
-    COMMON[7],
-    COMMON[8],
-    COMMON[9],
+pub const STAGE1_CONTEXT: &[ContextVar] = &with_common::<5, { COMMON.len() + 5 }>([
     ContextVar {
         name: "skills",
         doc: "skill catalogue: list of {name, arguments, description}",
@@ -667,20 +682,10 @@ pub const STAGE1_CONTEXT: &[ContextVar] = &[
         doc: "the step budget",
         fields: &[],
     },
-];
+]);
 
 /// Stage 2's variables.
-pub const PARAM_CONTEXT: &[ContextVar] = &[
-    COMMON[0],
-    COMMON[1],
-    COMMON[2],
-    COMMON[3],
-    COMMON[4],
-    COMMON[5],
-    COMMON[6],
-    COMMON[7],
-    COMMON[8],
-    COMMON[9],
+pub const PARAM_CONTEXT: &[ContextVar] = &with_common::<5, { COMMON.len() + 5 }>([
     ContextVar {
         name: "subtask",
         doc: "the subtask predicted in stage 1",
@@ -706,7 +711,7 @@ pub const PARAM_CONTEXT: &[ContextVar] = &[
         doc: "earlier parameters of this call: name → explanation",
         fields: &[],
     },
-];
+]);
 
 /// The lesson stage's variables.
 pub const LESSON_CONTEXT: &[ContextVar] = &[

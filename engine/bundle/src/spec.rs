@@ -89,19 +89,8 @@ impl GeneratorSpec {
         let kind =
             GeneratorKind::from_name(name).ok_or_else(|| format!("unknown generator `{name}`"))?;
         let info = kind.info();
-        let given: [(&str, bool); 5] = [
-            ("query", p.query.is_some()),
-            ("of", p.of.is_some()),
-            ("step_m", p.step_m.is_some()),
-            ("directions", p.directions.is_some()),
-            ("marks", p.marks.is_some()),
-        ];
-        for (opt, present) in given {
-            let need = info
-                .options
-                .iter()
-                .find(|(o, _)| *o == opt)
-                .map(|(_, n)| *n);
+        for (opt, present) in p.options_given() {
+            let need = info.need(opt);
             match (need, present) {
                 (Some(registry::Need::Required), false) => {
                     return Err(format!("generator `{name}` needs `{opt}`"));

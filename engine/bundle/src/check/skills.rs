@@ -123,19 +123,8 @@ fn check_skill(
             ));
             continue;
         };
-        let given: [(&str, bool); 5] = [
-            ("query", param.query.is_some()),
-            ("of", param.of.is_some()),
-            ("step_m", param.step_m.is_some()),
-            ("directions", param.directions.is_some()),
-            ("marks", param.marks.is_some()),
-        ];
-        for (opt, present) in given {
-            let need = info
-                .options
-                .iter()
-                .find(|(o, _)| *o == opt)
-                .map(|(_, n)| *n);
+        for (opt, present) in param.options_given() {
+            let need = info.need(opt);
             match (need, present) {
                 (Some(Need::Required), false) => diags.push(
                     Diagnostic::error(
