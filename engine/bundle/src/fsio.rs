@@ -183,9 +183,10 @@ pub fn read_text(root: &Root, rel: &Path) -> Result<String, Diagnostic> {
     })
 }
 
-/// Lists the entries of a bundle folder (sorted), with diagnostics for entries that cannot be
-/// read. Returns relative paths.
-pub fn list_dir(root: &Root, rel: &Path, diags: &mut Vec<Diagnostic>) -> Vec<PathBuf> {
+/// Lists the entries of a bundle folder (sorted) but the hidden ones (a name starting with
+/// `.`), with diagnostics for entries that cannot be read. Returns relative paths, each with
+/// its file name.
+pub fn list_dir(root: &Root, rel: &Path, diags: &mut Vec<Diagnostic>) -> Vec<(PathBuf, String)> {
     let shown = Root::display(rel);
     let abs = match root.contain(rel) {
         Ok(a) => a,
@@ -206,9 +207,13 @@ pub fn list_dir(root: &Root, rel: &Path, diags: &mut Vec<Diagnostic>) -> Vec<Pat
             return Vec::new();
         }
     };
-    let mut out: Vec<PathBuf> = rd
+    let mut out: Vec<(PathBuf, String)> = rd
         .filter_map(|e| e.ok())
-        .map(|e| rel.join(e.file_name()))
+        .map(|e| {
+            let name = e.file_name().to_string_lossy().into_owned();
+            (rel.join(e.file_name()), name)
+        })
+        .filter(|(_, name)| !name.starts_with('.'))
         .collect();
     out.sort();
     out

@@ -101,14 +101,7 @@ fn yaml_files_beside(
     diags: &mut Vec<Diagnostic>,
 ) -> Vec<PathBuf> {
     let mut out = Vec::new();
-    for p in fsio::list_dir(root, rel, diags) {
-        let name = p
-            .file_name()
-            .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_default();
-        if name.starts_with('.') {
-            continue;
-        }
+    for (p, name) in fsio::list_dir(root, rel, diags) {
         if is_yaml(&p) {
             out.push(p);
         } else if !name.ends_with(".md")
@@ -124,6 +117,17 @@ fn yaml_files_beside(
         }
     }
     out
+}
+
+/// The error for a folder every bundle has, missing from this one.
+fn missing_folder(name: &str, hint: &str) -> Diagnostic {
+    Diagnostic::error(
+        codes::UNREADABLE,
+        name,
+        Pos::FILE,
+        format!("the bundle has no `{name}/` folder"),
+    )
+    .hint(hint)
 }
 
 /// Phase 1: parse the whole bundle.
@@ -143,15 +147,10 @@ pub fn parse_bundle(root: &Root, sources: &mut Sources, diags: &mut Vec<Diagnost
             }
         }
     } else {
-        diags.push(
-            Diagnostic::error(
-                codes::UNREADABLE,
-                "skills.d",
-                Pos::FILE,
-                "the bundle has no `skills.d/` folder",
-            )
-            .hint("a bundle needs skills.d/, prompts.d/ and buildings.d/ (see README)"),
-        );
+        diags.push(missing_folder(
+            "skills.d",
+            "a bundle needs skills.d/, prompts.d/ and buildings.d/ (see README)",
+        ));
     }
 
     let prompts_rel = Path::new("prompts.d");
@@ -166,27 +165,15 @@ pub fn parse_bundle(root: &Root, sources: &mut Sources, diags: &mut Vec<Diagnost
             0,
         );
     } else {
-        diags.push(
-            Diagnostic::error(
-                codes::UNREADABLE,
-                "prompts.d",
-                Pos::FILE,
-                "the bundle has no `prompts.d/` folder",
-            )
-            .hint("a bundle needs prompts.d/ with stage1.j2 and the parameter templates"),
-        );
+        diags.push(missing_folder(
+            "prompts.d",
+            "a bundle needs prompts.d/ with stage1.j2 and the parameter templates",
+        ));
     }
 
     let buildings_rel = Path::new("buildings.d");
     if fsio::exists(root, buildings_rel) {
-        for dir in fsio::list_dir(root, buildings_rel, diags) {
-            let folder = dir
-                .file_name()
-                .map(|n| n.to_string_lossy().into_owned())
-                .unwrap_or_default();
-            if folder.starts_with('.') {
-                continue;
-            }
+        for (dir, folder) in fsio::list_dir(root, buildings_rel, diags) {
             if !fsio::is_dir(root, &dir) {
                 if let Err(m) = root.contain(&dir) {
                     diags.push(fsio::contain_error(&Root::display(&dir), &m));
@@ -261,15 +248,10 @@ pub fn parse_bundle(root: &Root, sources: &mut Sources, diags: &mut Vec<Diagnost
             parsed.buildings.push(bf);
         }
     } else {
-        diags.push(
-            Diagnostic::error(
-                codes::UNREADABLE,
-                "buildings.d",
-                Pos::FILE,
-                "the bundle has no `buildings.d/` folder",
-            )
-            .hint("a bundle needs buildings.d/<name>/building.yaml for at least one building"),
-        );
+        diags.push(missing_folder(
+            "buildings.d",
+            "a bundle needs buildings.d/<name>/building.yaml for at least one building",
+        ));
     }
 
     let memory_dir = parsed
@@ -335,14 +317,7 @@ fn collect_templates(
         );
         return;
     }
-    for p in fsio::list_dir(root, rel, diags) {
-        let name = p
-            .file_name()
-            .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_default();
-        if name.starts_with('.') {
-            continue;
-        }
+    for (p, name) in fsio::list_dir(root, rel, diags) {
         if fsio::is_dir(root, &p) {
             collect_templates(root, base, &p, out, sources, diags, depth + 1);
         } else if name.ends_with(".j2") {
