@@ -6,7 +6,7 @@
 //!
 //! Each check runs only on floors whose map loaded; `check` notes the others as skipped.
 
-use crate::diag::{Diagnostic, codes};
+use crate::diag::{Diagnostic, Pos, codes};
 use crate::diag::{pos, unknown, value_pos, word_pos};
 use crate::load::FromFile;
 use crate::model::{Building, RobotSettings, Scene};
@@ -188,44 +188,39 @@ pub(crate) fn check_space(
                 .cab
                 .as_ref()
                 .map(|c| (c, sp.cell(c.value[0], c.value[1])));
+            // the cab or the door point (`part`) at `[x, y]`, where the robot cannot be
+            let lies = |part: &str, at: Pos, [x, y]: [f64; 2], cell: Cell, hint: &str| {
+                let message = format!(
+                    "elevator `{}` {part} on floor {} at ({x}, {y}) lies {}",
+                    el.id.value,
+                    st.floor.value,
+                    describe(cell, radius)
+                );
+                Diagnostic::error(codes::ELEVATOR_POSE, file, at, message).hint(hint)
+            };
             if let Some((at, cell)) = cab
                 && cell != Cell::Fits
             {
                 let [cx, cy, _] = at.value;
-                diags.push(
-                    Diagnostic::error(
-                        codes::ELEVATOR_POSE,
-                        file,
-                        pos(at),
-                        format!(
-                            "elevator `{}` cab on floor {} at ({cx}, {cy}) lies {}",
-                            el.id.value,
-                            st.floor.value,
-                            describe(cell, radius)
-                        ),
-                    )
-                    .hint("the cab pose is where the robot stands inside the elevator: put it in the cab's free space"),
-                );
+                diags.push(lies(
+                    "cab",
+                    pos(at),
+                    [cx, cy],
+                    cell,
+                    "the cab pose is where the robot stands inside the elevator: put it in the cab's free space",
+                ));
             }
             if let Some([dx, dy]) = st.door {
                 let door = sp.cell(dx, dy);
                 if matches!(door, Cell::Occupied | Cell::Unknown | Cell::Outside) {
-                    diags.push(
-                        Diagnostic::error(
-                            codes::ELEVATOR_POSE,
-                            file,
-                            value_pos(text, "door", st.floor.referenced.line()),
-                            format!(
-                                "elevator `{}` door on floor {} at ({dx}, {dy}) lies {}",
-                                el.id.value,
-                                st.floor.value,
-                                describe(door, radius)
-                            ),
-                        )
-                        .hint(
-                            "the door point is the middle of the elevator's doorway, in free space",
-                        ),
-                    );
+                    let at = value_pos(text, "door", st.floor.referenced.line());
+                    diags.push(lies(
+                        "door",
+                        at,
+                        [dx, dy],
+                        door,
+                        "the door point is the middle of the elevator's doorway, in free space",
+                    ));
                 }
             }
             let Some((at, Cell::Fits)) = cab else {
@@ -314,33 +309,25 @@ fn check_scene_space(
         let mid = sp.cell(mx, my);
         let near_wall = |x: f64, y: f64| wall_within(sp.grid, x, y, 0.3);
         let at = value_pos(text, "from", d.id.referenced.line());
-        if matches!(mid, Cell::Occupied | Cell::Unknown | Cell::Outside) {
-            diags.push(
-                Diagnostic::error(
-                    codes::DOOR_PLACEMENT,
-                    file,
-                    at,
-                    format!(
-                        "door `{}`: its middle ({mx:.2}, {my:.2}) lies {} on floor {}",
-                        d.id.value,
-                        describe(mid, 0.0),
-                        d.floor.value
-                    ),
-                )
-                .hint("a door spans a wall opening: `from` and `to` are the two jambs"),
-            );
+        let misplaced = if matches!(mid, Cell::Occupied | Cell::Unknown | Cell::Outside) {
+            Some(format!(
+                "door `{}`: its middle ({mx:.2}, {my:.2}) lies {} on floor {}",
+                d.id.value,
+                describe(mid, 0.0),
+                d.floor.value
+            ))
         } else if !near_wall(ax, ay) && !near_wall(bx, by) {
+            Some(format!(
+                "door `{}` on floor {} is not in a wall opening: no wall within 0.3 m of either end",
+                d.id.value, d.floor.value
+            ))
+        } else {
+            None
+        };
+        if let Some(message) = misplaced {
             diags.push(
-                Diagnostic::error(
-                    codes::DOOR_PLACEMENT,
-                    file,
-                    at,
-                    format!(
-                        "door `{}` on floor {} is not in a wall opening: no wall within 0.3 m of either end",
-                        d.id.value, d.floor.value
-                    ),
-                )
-                .hint("a door spans a wall opening: `from` and `to` are the two jambs"),
+                Diagnostic::error(codes::DOOR_PLACEMENT, file, at, message)
+                    .hint("a door spans a wall opening: `from` and `to` are the two jambs"),
             );
         }
     }

@@ -5,61 +5,52 @@
 //! a run: the loop shows a grey tile for a missing image and rides no placeholder elevator, and
 //! a placeholder stop keeps lint from calling its floor unreachable (E051) until it is filled.
 
-use crate::diag::{Diagnostic, codes, pos};
+use crate::diag::{Diagnostic, Pos, codes, pos};
 use crate::fsio::{self, Root};
 use crate::model::{Building, Landmark};
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
 
+/// What W008 tells a building without a description.
+const DESCRIPTION_HINT: &str =
+    "add `description:` with a sentence on what the building is (an office floor, a lab, a depot)";
+/// What W008 tells a floor without a name.
+const FLOOR_NAME_HINT: &str = "add `name:` (ground, first, basement…): the prompts name the robot's floor by it and the floors generator offers it";
+/// What W009 tells a landmark without a room.
+const ROOM_HINT: &str = "add `room:` (kitchen, corridor, office…): the model reads it beside the landmark's image when it picks where to go";
+
+/// Whether a text a person writes is missing or blank.
+fn blank(text: Option<&str>) -> bool {
+    text.is_none_or(|t| t.trim().is_empty())
+}
+
 /// W008: a building without a description, floors without a name (the prompts call a floor by
 /// it: "on floor 2 (first)", and the floors generator offers it by name).
 pub(crate) fn check_descriptions(file: &str, bld: &Building, diags: &mut Vec<Diagnostic>) {
-    if bld
-        .description
-        .as_deref()
-        .is_none_or(|d| d.trim().is_empty())
-    {
-        diags.push(
-            Diagnostic::warning(
-                codes::DESCRIPTION_MISSING,
-                file,
-                pos(&bld.name),
-                format!("building `{}` has no description", bld.name.value),
-            )
-            .hint("add `description:` with a sentence on what the building is (an office floor, a lab, a depot)"),
-        );
+    let mut unwritten: Vec<(Pos, String, &str)> = Vec::new();
+    if blank(bld.description.as_deref()) {
+        let message = format!("building `{}` has no description", bld.name.value);
+        unwritten.push((pos(&bld.name), message, DESCRIPTION_HINT));
     }
-    for f in &bld.floors {
-        if f.name.as_deref().is_none_or(|n| n.trim().is_empty()) {
-            diags.push(
-                Diagnostic::warning(
-                    codes::DESCRIPTION_MISSING,
-                    file,
-                    pos(&f.id),
-                    format!("floor {} has no name", f.id.value),
-                )
-                .hint("add `name:` (ground, first, basement…): the prompts name the robot's floor by it and the floors generator offers it"),
-            );
-        }
+    for f in bld.floors.iter().filter(|f| blank(f.name.as_deref())) {
+        let message = format!("floor {} has no name", f.id.value);
+        unwritten.push((pos(&f.id), message, FLOOR_NAME_HINT));
+    }
+    for (at, message, hint) in unwritten {
+        diags.push(Diagnostic::warning(codes::DESCRIPTION_MISSING, file, at, message).hint(hint));
     }
 }
 
 /// W009: a landmark that names no room and stands at no elevator: the model choosing where to
 /// go reads only its id beside its image.
 pub(crate) fn check_landmark_rooms(file: &str, bld: &Building, diags: &mut Vec<Diagnostic>) {
-    for l in &bld.landmarks {
-        let room = l.room.as_deref().is_some_and(|r| !r.trim().is_empty());
-        if !room && l.elevator.is_none() {
-            diags.push(
-                Diagnostic::warning(
-                    codes::LANDMARK_ROOM_MISSING,
-                    file,
-                    pos(&l.id),
-                    format!("landmark `{}` names no room", l.id.value),
-                )
-                .hint("add `room:` (kitchen, corridor, office…): the model reads it beside the landmark's image when it picks where to go"),
-            );
-        }
+    let roomless = |l: &&Landmark| l.elevator.is_none() && blank(l.room.as_deref());
+    for l in bld.landmarks.iter().filter(roomless) {
+        let message = format!("landmark `{}` names no room", l.id.value);
+        let at = pos(&l.id);
+        diags.push(
+            Diagnostic::warning(codes::LANDMARK_ROOM_MISSING, file, at, message).hint(ROOM_HINT),
+        );
     }
 }
 

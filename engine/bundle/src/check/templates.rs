@@ -61,19 +61,15 @@ fn check_filters_and_tests(
     for t in &names.tests {
         if !tmpl::test_exists(&t.name) && seen.insert(("t", t.name.clone())) {
             ok = false;
+            let message = format!(
+                "template uses test `is {}`, which the engine does not have",
+                t.name
+            );
             // Python's `None` is Jinja's `none`
             if matches!(t.name.as_str(), "null" | "None" | "nil") {
                 diags.push(
-                    Diagnostic::error(
-                        codes::TEMPLATE_NAME,
-                        file,
-                        place(t),
-                        format!(
-                            "template uses test `is {}`, which the engine does not have",
-                            t.name
-                        ),
-                    )
-                    .hint("write `is none` (a missing value is `none` in templates)"),
+                    Diagnostic::error(codes::TEMPLATE_NAME, file, place(t), message)
+                        .hint("write `is none` (a missing value is `none` in templates)"),
                 );
                 continue;
             }
@@ -81,10 +77,7 @@ fn check_filters_and_tests(
                 codes::TEMPLATE_NAME,
                 file,
                 place(t),
-                format!(
-                    "template uses test `is {}`, which the engine does not have",
-                    t.name
-                ),
+                message,
                 &t.name,
                 "tests",
                 &tmpl::known_tests(),
