@@ -5,7 +5,6 @@
 //! means what it meant, plus the one change.
 
 use crate::model::Building;
-use std::fmt::Write as _;
 
 /// A landmark to add to a building.yaml.
 #[derive(Debug, Clone, PartialEq)]
@@ -174,38 +173,41 @@ fn scalar(s: &str) -> String {
     }
 }
 
-fn flow_entry(indent: &str, l: &NewLandmark) -> String {
-    let mut s = format!(
-        "{indent}- {{ id: {}, floor: {}, pose: [{}, {}, {}], image: {}",
-        l.id,
-        l.floor,
+/// The landmark's keys and their YAML values, in the order they are written.
+fn entry_fields(l: &NewLandmark) -> Vec<(&'static str, String)> {
+    let pose = format!(
+        "[{}, {}, {}]",
         num(l.pose[0]),
         num(l.pose[1]),
-        num(l.pose[2]),
-        scalar(&l.image)
+        num(l.pose[2])
     );
+    let mut fields = vec![
+        ("id", l.id.clone()),
+        ("floor", l.floor.to_string()),
+        ("pose", pose),
+        ("image", scalar(&l.image)),
+    ];
     if let Some(r) = &l.room {
-        let _ = write!(s, ", room: {}", scalar(r));
+        fields.push(("room", scalar(r)));
     }
-    s.push_str(" }");
-    s
+    fields
+}
+
+/// The fields joined by `separator`, each `key: value`.
+fn joined_fields(l: &NewLandmark, separator: &str) -> String {
+    let fields: Vec<String> = entry_fields(l)
+        .into_iter()
+        .map(|(k, v)| format!("{k}: {v}"))
+        .collect();
+    fields.join(separator)
+}
+
+fn flow_entry(indent: &str, l: &NewLandmark) -> String {
+    format!("{indent}- {{ {} }}", joined_fields(l, ", "))
 }
 
 fn block_entry(indent: &str, l: &NewLandmark) -> String {
-    let inner = format!("{indent}  ");
-    let mut s = format!(
-        "{indent}- id: {}\n{inner}floor: {}\n{inner}pose: [{}, {}, {}]\n{inner}image: {}",
-        l.id,
-        l.floor,
-        num(l.pose[0]),
-        num(l.pose[1]),
-        num(l.pose[2]),
-        scalar(&l.image)
-    );
-    if let Some(r) = &l.room {
-        let _ = write!(s, "\n{inner}room: {}", scalar(r));
-    }
-    s
+    format!("{indent}- {}", joined_fields(l, &format!("\n{indent}  ")))
 }
 
 #[cfg(test)]
