@@ -6,7 +6,6 @@
 
 use bumble_bundle::Bundle;
 use bumble_core::VlmProvider;
-use bumble_core::vlm::{VlmError, VlmRequest, VlmResponse};
 use bumble_memory::add::{AddOptions, add_from_trace_with};
 use bumble_vlm::Ledger;
 use serde::Deserialize;
@@ -47,33 +46,6 @@ impl std::fmt::Debug for LessonWriter {
     }
 }
 
-/// Counts every answer of the wrapped provider in a ledger.
-struct Counted {
-    inner: Arc<dyn VlmProvider>,
-    ledger: Arc<Ledger>,
-}
-
-#[async_trait::async_trait]
-impl VlmProvider for Counted {
-    fn label(&self) -> String {
-        self.inner.label()
-    }
-    fn privileged(&self) -> bool {
-        self.inner.privileged()
-    }
-    async fn complete(&self, request: &VlmRequest) -> Result<VlmResponse, VlmError> {
-        let r = self.inner.complete(request).await;
-        match &r {
-            Ok(resp) => self.ledger.record(resp),
-            Err(VlmError::BadResponse { model, usage, .. }) => {
-                self.ledger.record_failure(model, usage)
-            }
-            Err(_) => {}
-        }
-        r
-    }
-}
-
 /// Writes the entry; `Err((status, message))` for a request that cannot be honoured.
 pub async fn flag(
     bundle: &Bundle,
@@ -98,7 +70,7 @@ pub async fn flag(
                 ),
             ));
         }
-        (None, Some(w)) => Some(Arc::new(Counted {
+        (None, Some(w)) => Some(Arc::new(bumble_vlm::Metered {
             inner: Arc::clone(&w.vlm),
             ledger: Arc::clone(&w.ledger),
         })),

@@ -361,7 +361,7 @@ pub fn collect(
     let written = rt.block_on(async {
         let probed = answers(bundle, &ds, run, out, opts, &ledger, progress).await?;
         let asker = sync_provider(bundle, &run.vlm)?;
-        let asker: Arc<dyn VlmProvider> = Arc::new(crate::dataset::Metered {
+        let asker: Arc<dyn VlmProvider> = Arc::new(bumble_vlm::Metered {
             inner: asker,
             ledger: ledger.clone(),
         });

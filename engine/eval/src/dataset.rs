@@ -586,7 +586,7 @@ pub(crate) async fn probe_variant(
         let (mut sim, oracle, handle) = open_sim(bundle, world, plan)?;
         let mut probed = probed_decider(bundle, spec, plan, &handle, &settings, &ctx, hook).await?;
         if let Some(l) = ledger {
-            probed = Arc::new(Metered {
+            probed = Arc::new(bumble_vlm::Metered {
                 inner: probed,
                 ledger: l.clone(),
             });
@@ -893,30 +893,6 @@ pub(crate) fn write_outputs(
     )?;
     w("table.md", table_md(&s))?;
     Ok(s)
-}
-
-/// Counts every call of a decider in a ledger.
-pub(crate) struct Metered {
-    pub(crate) inner: Arc<dyn VlmProvider>,
-    pub(crate) ledger: Arc<Ledger>,
-}
-
-#[async_trait::async_trait]
-impl VlmProvider for Metered {
-    fn label(&self) -> String {
-        self.inner.label()
-    }
-    fn privileged(&self) -> bool {
-        self.inner.privileged()
-    }
-    async fn complete(&self, request: &VlmRequest) -> Result<VlmResponse, VlmError> {
-        let r = self.inner.complete(request).await;
-        match &r {
-            Ok(response) => self.ledger.record(response),
-            Err(e) => self.ledger.record_error(e),
-        }
-        r
-    }
 }
 
 /// The lesson a template writes when the VLM draws none.

@@ -6,7 +6,7 @@
 //! written to the journal and the report.
 
 use bumble_bundle::model::Price;
-use bumble_core::vlm::{Usage, VlmError, VlmResponse};
+use bumble_core::vlm::{Usage, VlmError, VlmProvider, VlmRequest, VlmResponse};
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::fmt;
@@ -400,6 +400,32 @@ impl fmt::Display for LedgerSummary {
             line(f, row)?;
         }
         Ok(())
+    }
+}
+
+/// A provider whose every answer, and whatever a failed call billed, goes to a ledger.
+pub struct Metered {
+    /// The provider asked.
+    pub inner: std::sync::Arc<dyn VlmProvider>,
+    /// Where its calls are counted.
+    pub ledger: std::sync::Arc<Ledger>,
+}
+
+#[async_trait::async_trait]
+impl VlmProvider for Metered {
+    fn label(&self) -> String {
+        self.inner.label()
+    }
+    fn privileged(&self) -> bool {
+        self.inner.privileged()
+    }
+    async fn complete(&self, request: &VlmRequest) -> Result<VlmResponse, VlmError> {
+        let r = self.inner.complete(request).await;
+        match &r {
+            Ok(response) => self.ledger.record(response),
+            Err(e) => self.ledger.record_error(e),
+        }
+        r
     }
 }
 

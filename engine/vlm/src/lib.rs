@@ -45,7 +45,7 @@ pub use context::{
 };
 pub use dry_run::DryRun;
 pub use json::extract_json;
-pub use ledger::{Ledger, LedgerSummary, ModelSummary, cost_usd, price_of};
+pub use ledger::{Ledger, LedgerSummary, Metered, ModelSummary, cost_usd, price_of};
 pub use providers::to_gemini_schema;
 pub use replay::{ReplayProvider, ResumeProvider};
 pub use spec::VlmSpec;
