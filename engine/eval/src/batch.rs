@@ -410,6 +410,36 @@ where
     })
 }
 
+/// The dataset's questions of `variant` asked through `spec`, each trial's decider made by
+/// `make` from the trial's id (pass 1 collects the requests, pass 3 answers them).
+async fn probe_with<F>(
+    bundle: &Bundle,
+    ds: &Dataset,
+    spec: &VlmSpec,
+    variant: &str,
+    scratch: &Path,
+    make: F,
+    progress: &mut dyn FnMut(&str),
+) -> Result<Vec<Probed>, BatchError>
+where
+    F: Fn(String) -> Arc<dyn VlmProvider> + Send + Sync + 'static,
+{
+    let hook = hook_with(make);
+    let dspec = DeciderSpec::Provider(spec.clone());
+    probe_variant(
+        bundle,
+        ds,
+        &dspec,
+        variant,
+        scratch,
+        Some(&hook),
+        None,
+        progress,
+    )
+    .await
+    .map_err(BatchError::Input)
+}
+
 /// The three passes (module docs); the probes of pass 3, one per trial and variant.
 async fn answers(
     bundle: &Bundle,
@@ -463,25 +493,13 @@ async fn answers(
                 asked: Mutex::new(Vec::new()),
             });
             let c2 = c.clone();
-            let hook = hook_with(move |trial| {
+            let collect = move |trial: String| -> Arc<dyn VlmProvider> {
                 Arc::new(CollectFor {
                     trial,
                     c: c2.clone(),
                 })
-            });
-            let dspec = DeciderSpec::Provider(spec.clone());
-            probe_variant(
-                bundle,
-                ds,
-                &dspec,
-                variant,
-                &scratch,
-                Some(&hook),
-                None,
-                &mut |_| {},
-            )
-            .await
-            .map_err(BatchError::Input)?;
+            };
+            probe_with(bundle, ds, &spec, variant, &scratch, collect, &mut |_| {}).await?;
             let asked = std::mem::take(
                 &mut *c
                     .asked
@@ -659,25 +677,13 @@ async fn answers(
             missing: AtomicU64::new(0),
         });
         let av2 = av.clone();
-        let hook = hook_with(move |trial| {
+        let answer = move |trial: String| -> Arc<dyn VlmProvider> {
             Arc::new(AnswersFor {
                 trial,
                 a: av2.clone(),
             })
-        });
-        let dspec = DeciderSpec::Provider(spec.clone());
-        let probed = probe_variant(
-            bundle,
-            ds,
-            &dspec,
-            variant,
-            &scratch,
-            Some(&hook),
-            None,
-            progress,
-        )
-        .await
-        .map_err(BatchError::Input)?;
+        };
+        let probed = probe_with(bundle, ds, &spec, variant, &scratch, answer, progress).await?;
         let (changed, retried, missing) = (
             av.changed.load(Ordering::Relaxed),
             av.retried.load(Ordering::Relaxed),
