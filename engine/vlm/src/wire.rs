@@ -29,10 +29,10 @@ const ORDER_MARKER: &str = "\u{0}bumble_property_order";
 /// intermediate `String` or `Value`.
 const IMAGE_MARKER: &str = "\u{0}bumble_image:";
 
-/// Keywords OpenAI's strict structured outputs accept (its "supported schemas" list: types,
-/// `enum`, `const`, `anyOf`, `$ref`/`$defs`, string `pattern` and `format`, numeric bounds
-/// and `multipleOf`, array `minItems`/`maxItems`). String lengths are not among them.
-const OPENAI: &[&str] = &[
+/// The structure keywords both OpenAI's strict structured outputs and Anthropic's strict tool
+/// schemas accept: structure, `enum`/`const`, `anyOf`, `$ref`/`$defs`, string `pattern` and
+/// `format`.
+const STRUCTURE: &[&str] = &[
     "type",
     "description",
     "title",
@@ -48,6 +48,11 @@ const OPENAI: &[&str] = &[
     "definitions",
     "pattern",
     "format",
+];
+
+/// What OpenAI accepts besides [`STRUCTURE`] (its "supported schemas" list: numeric bounds
+/// and `multipleOf`, array `minItems`/`maxItems`). String lengths are not among them.
+const OPENAI: &[&str] = &[
     "minimum",
     "maximum",
     "exclusiveMinimum",
@@ -57,28 +62,9 @@ const OPENAI: &[&str] = &[
     "maxItems",
 ];
 
-/// Keywords Anthropic's strict tool schemas accept: structure, `enum`/`const`, `anyOf`/`allOf`,
-/// `$ref`/`$defs`, `format`, `pattern`, `default`; numeric, string-length and array bounds
-/// are rejected.
-const ANTHROPIC: &[&str] = &[
-    "type",
-    "description",
-    "title",
-    "properties",
-    "required",
-    "additionalProperties",
-    "items",
-    "enum",
-    "const",
-    "anyOf",
-    "allOf",
-    "$ref",
-    "$defs",
-    "definitions",
-    "format",
-    "pattern",
-    "default",
-];
+/// What Anthropic accepts besides [`STRUCTURE`]: `allOf` and `default`; numeric,
+/// string-length and array bounds are rejected.
+const ANTHROPIC: &[&str] = &["allOf", "default"];
 
 /// Keys whose value is a map of sub-schemas by name (its keys are names, not keywords).
 const SCHEMA_MAPS: &[&str] = &["properties", "$defs", "definitions"];
@@ -96,7 +82,10 @@ pub(crate) fn anthropic_schema(schema: &Value) -> Value {
     keep_only(schema, ANTHROPIC)
 }
 
-fn keep_only(node: &Value, allowed: &[&str]) -> Value {
+/// `node` with only the [`STRUCTURE`] keywords and `extra` (a provider's own), in every
+/// sub-schema.
+fn keep_only(node: &Value, extra: &[&str]) -> Value {
+    let allowed_key = |k: &str| STRUCTURE.contains(&k) || extra.contains(&k);
     let Value::Object(o) = node else {
         return node.clone();
     };
@@ -104,13 +93,13 @@ fn keep_only(node: &Value, allowed: &[&str]) -> Value {
     for (k, v) in o {
         if k == PROPERTY_ORDERING {
             out.insert(ORDER_MARKER.into(), v.clone());
-        } else if !allowed.contains(&k.as_str()) {
+        } else if !allowed_key(k) {
             continue;
         } else if SCHEMA_MAPS.contains(&k.as_str()) {
             let map = match v {
                 Value::Object(m) => Value::Object(
                     m.iter()
-                        .map(|(name, s)| (name.clone(), keep_only(s, allowed)))
+                        .map(|(name, s)| (name.clone(), keep_only(s, extra)))
                         .collect(),
                 ),
                 other => other.clone(),
@@ -119,9 +108,9 @@ fn keep_only(node: &Value, allowed: &[&str]) -> Value {
         } else if SCHEMA_VALUES.contains(&k.as_str()) {
             let sub = match v {
                 Value::Array(items) => {
-                    Value::Array(items.iter().map(|s| keep_only(s, allowed)).collect())
+                    Value::Array(items.iter().map(|s| keep_only(s, extra)).collect())
                 }
-                Value::Object(_) => keep_only(v, allowed),
+                Value::Object(_) => keep_only(v, extra),
                 other => other.clone(),
             };
             out.insert(k.clone(), sub);
