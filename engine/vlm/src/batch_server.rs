@@ -90,6 +90,35 @@ impl ServerState {
             self.counter.fetch_add(1, Ordering::Relaxed) + 1
         )
     }
+
+    /// Records a submitted batch of `lines` for `provider` (whose synchronous route is
+    /// `route`); its new id, `prefix` and a number.
+    fn submit(
+        &self,
+        prefix: &str,
+        provider: &'static str,
+        route: &str,
+        lines: Vec<(String, Value)>,
+    ) -> String {
+        let id = self.next(prefix);
+        self.log.submissions.fetch_add(1, Ordering::Relaxed);
+        self.log
+            .lines
+            .fetch_add(lines.len() as u64, Ordering::Relaxed);
+        if let Ok(mut b) = self.batches.lock() {
+            b.insert(
+                id.clone(),
+                Batch {
+                    provider,
+                    route: route.into(),
+                    lines,
+                    polls: 0,
+                    results: None,
+                },
+            );
+        }
+        id
+    }
 }
 
 /// Serves the fake OpenAI and Anthropic batch APIs on `127.0.0.1:<free port>`.
@@ -97,12 +126,7 @@ pub async fn serve_batches(
     answer: Arc<dyn VlmProvider>,
     faults: BatchFaults,
 ) -> (SocketAddr, Arc<BatchLog>, JoinHandle<()>) {
-    #[allow(clippy::expect_used)]
-    let listener = tokio::net::TcpListener::bind(("127.0.0.1", 0))
-        .await
-        .expect("bind 127.0.0.1:0");
-    #[allow(clippy::expect_used)]
-    let addr = listener.local_addr().expect("local address");
+    let (listener, addr) = crate::serving::loopback_listener().await;
     let log = Arc::new(BatchLog::default());
     let state = Arc::new(ServerState {
         addr,
@@ -127,11 +151,7 @@ pub async fn serve_batches(
         .route("/v1/messages", post(anthropic_sync))
         .route("/v1beta/batches/{id}", get(gemini_batch))
         .with_state(state);
-    let task = tokio::spawn(async move {
-        if let Err(e) = axum::serve(listener, app).await {
-            tracing::warn!("batch test server stopped: {e}");
-        }
-    });
+    let task = crate::serving::spawn_server(listener, app, "batch test server");
     (addr, log, task)
 }
 
@@ -233,24 +253,7 @@ async fn openai_create(State(state): State<Arc<ServerState>>, body: Bytes) -> Re
         }
         lines.push((id.to_string(), body.clone()));
     }
-    let id = state.next("batch_");
-    state.log.submissions.fetch_add(1, Ordering::Relaxed);
-    state
-        .log
-        .lines
-        .fetch_add(lines.len() as u64, Ordering::Relaxed);
-    if let Ok(mut b) = state.batches.lock() {
-        b.insert(
-            id.clone(),
-            Batch {
-                provider: "openai",
-                route: "/v1/chat/completions".into(),
-                lines,
-                polls: 0,
-                results: None,
-            },
-        );
-    }
+    let id = state.submit("batch_", "openai", "/v1/chat/completions", lines);
     openai_batch(State(state), Path(id)).await
 }
 
@@ -401,24 +404,7 @@ async fn anthropic_create(State(state): State<Arc<ServerState>>, body: Bytes) ->
         };
         lines.push((id.to_string(), params.clone()));
     }
-    let id = state.next("msgbatch_");
-    state.log.submissions.fetch_add(1, Ordering::Relaxed);
-    state
-        .log
-        .lines
-        .fetch_add(lines.len() as u64, Ordering::Relaxed);
-    if let Ok(mut b) = state.batches.lock() {
-        b.insert(
-            id.clone(),
-            Batch {
-                provider: "anthropic",
-                route: "/v1/messages".into(),
-                lines,
-                polls: 0,
-                results: None,
-            },
-        );
-    }
+    let id = state.submit("msgbatch_", "anthropic", "/v1/messages", lines);
     anthropic_batch(State(state), Path(id)).await
 }
 

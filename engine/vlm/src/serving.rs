@@ -67,3 +67,30 @@ pub(crate) fn max_tokens(v: Option<&Value>) -> u32 {
     v.and_then(Value::as_u64)
         .map_or(1024, |v| v.min(u64::from(u32::MAX)) as u32)
 }
+
+/// A listener on `127.0.0.1:<free port>` and its address, for the local test servers.
+/// Binding the loopback interface cannot fail for lack of a free port in practice; if it
+/// does, there is nothing a test could do but stop.
+pub(crate) async fn loopback_listener() -> (tokio::net::TcpListener, std::net::SocketAddr) {
+    #[allow(clippy::expect_used)]
+    let listener = tokio::net::TcpListener::bind(("127.0.0.1", 0))
+        .await
+        .expect("bind 127.0.0.1:0");
+    #[allow(clippy::expect_used)]
+    let addr = listener.local_addr().expect("local address");
+    (listener, addr)
+}
+
+/// Serves `app` on `listener` in a task (abort it to stop the server); `what` names the
+/// server in the warning when it stops by itself.
+pub(crate) fn spawn_server(
+    listener: tokio::net::TcpListener,
+    app: axum::Router,
+    what: &'static str,
+) -> tokio::task::JoinHandle<()> {
+    tokio::spawn(async move {
+        if let Err(e) = axum::serve(listener, app).await {
+            tracing::warn!("{what} stopped: {e}");
+        }
+    })
+}

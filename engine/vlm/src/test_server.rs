@@ -58,19 +58,8 @@ pub async fn serve(answer: Arc<dyn VlmProvider>) -> (SocketAddr, JoinHandle<()>)
         }
     }
     let app = app.with_state(state);
-    // Binding the loopback interface cannot fail for lack of a free port in practice; if it
-    // does, there is nothing a test could do but stop.
-    #[allow(clippy::expect_used)]
-    let listener = tokio::net::TcpListener::bind(("127.0.0.1", 0))
-        .await
-        .expect("bind 127.0.0.1:0");
-    #[allow(clippy::expect_used)]
-    let addr = listener.local_addr().expect("local address");
-    let task = tokio::spawn(async move {
-        if let Err(e) = axum::serve(listener, app).await {
-            tracing::warn!("test server stopped: {e}");
-        }
-    });
+    let (listener, addr) = crate::serving::loopback_listener().await;
+    let task = crate::serving::spawn_server(listener, app, "test server");
     (addr, task)
 }
 
