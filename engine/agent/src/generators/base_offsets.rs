@@ -14,7 +14,6 @@ use bumble_geom::nalgebra::{Point2, Point3};
 use bumble_geom::{Footprint, Pose2};
 use bumble_perception::{ArrowStyle, draw_arrow};
 use serde_json::json;
-use std::sync::Arc;
 
 /// The arrow origin, as fractions of the image size.
 pub const ORIGIN_FRAC: (f32, f32) = (0.5, 0.78);
@@ -83,11 +82,7 @@ pub fn generate(
             origin,
             to,
             Some(&direction),
-            if feasible {
-                ArrowStyle::Feasible
-            } else {
-                ArrowStyle::Infeasible
-            },
+            ArrowStyle::of(feasible),
         );
         let mut explanation = format!("move the base {step_m:.2} m {direction}");
         if let Some(b) = &blocked {
@@ -111,11 +106,5 @@ pub fn generate(
         }
         candidates.push(c);
     }
-    guard.restore(&mut image);
-    Ok(Generated {
-        candidates,
-        image: Arc::new(image),
-        free_text: false,
-        image_static: false,
-    })
+    Ok(Generated::drawn(candidates, image, &guard))
 }

@@ -4,7 +4,6 @@ use super::{Binding, Candidate, GenContext, Generated};
 use bumble_bundle::model::FixedMark;
 use bumble_perception::fixed_mark;
 use serde_json::json;
-use std::sync::Arc;
 
 /// Runs the generator.
 pub fn generate(marks: &[FixedMark], ctx: &mut GenContext<'_>) -> Result<Generated, String> {
@@ -32,11 +31,5 @@ pub fn generate(marks: &[FixedMark], ctx: &mut GenContext<'_>) -> Result<Generat
             c
         })
         .collect();
-    guard.restore(&mut image);
-    Ok(Generated {
-        candidates,
-        image: Arc::new(image),
-        free_text: false,
-        image_static: false,
-    })
+    Ok(Generated::drawn(candidates, image, &guard))
 }

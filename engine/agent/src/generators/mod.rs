@@ -169,6 +169,24 @@ pub struct Generated {
     pub image_static: bool,
 }
 
+impl Generated {
+    /// Candidates drawn on `image`, a copy of the frame: `guard` puts the printed text it
+    /// saved back over the drawing, so it stays readable.
+    pub fn drawn(
+        candidates: Vec<Candidate>,
+        mut image: RgbImage,
+        guard: &bumble_perception::TextGuard,
+    ) -> Self {
+        guard.restore(&mut image);
+        Self {
+            candidates,
+            image: Arc::new(image),
+            free_text: false,
+            image_static: false,
+        }
+    }
+}
+
 /// Perception results of one step, by query, so stage 1 and every `segments` parameter with
 /// the same query see the same segments and mark ids.
 #[derive(Debug, Default)]

@@ -9,7 +9,6 @@ use bumble_bundle::spec::Direction;
 use bumble_geom::nalgebra::Point3;
 use bumble_perception::{ArrowStyle, draw_arrow};
 use serde_json::json;
-use std::sync::Arc;
 
 /// Runs the generator.
 pub fn generate(
@@ -71,17 +70,7 @@ pub fn generate(
         });
         let mut label = None;
         if let (Some(a), Some(b)) = (from, project(end[0], end[1])) {
-            label = draw_arrow(
-                &mut image,
-                a,
-                b,
-                Some(&direction),
-                if feasible {
-                    ArrowStyle::Feasible
-                } else {
-                    ArrowStyle::Infeasible
-                },
-            );
+            label = draw_arrow(&mut image, a, b, Some(&direction), ArrowStyle::of(feasible));
         }
         let mut explanation = format!("push object {of_id} {step_m:.2} m {direction}");
         if !feasible {
@@ -105,11 +94,5 @@ pub fn generate(
         }
         candidates.push(c);
     }
-    guard.restore(&mut image);
-    Ok(Generated {
-        candidates,
-        image: Arc::new(image),
-        free_text: false,
-        image_static: false,
-    })
+    Ok(Generated::drawn(candidates, image, &guard))
 }

@@ -17,6 +17,17 @@ pub enum ArrowStyle {
     Infeasible,
 }
 
+impl ArrowStyle {
+    /// The style for an end pose that is (`true`) or is not reachable.
+    pub fn of(feasible: bool) -> Self {
+        if feasible {
+            ArrowStyle::Feasible
+        } else {
+            ArrowStyle::Infeasible
+        }
+    }
+}
+
 const ARROW_COLOUR: Rgb<u8> = Rgb([255, 210, 0]);
 const INFEASIBLE_COLOUR: Rgb<u8> = Rgb([150, 150, 150]);
 const CROSS_COLOUR: Rgb<u8> = Rgb([230, 20, 20]);
