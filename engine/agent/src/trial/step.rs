@@ -129,6 +129,22 @@ pub(super) struct Decided<'a> {
     pub chosen: BTreeMap<String, Candidate>,
 }
 
+/// The id of each parameter's chosen candidate (the call's `params` in the journal).
+fn chosen_ids(chosen: &BTreeMap<String, Candidate>) -> BTreeMap<String, String> {
+    chosen
+        .iter()
+        .map(|(k, c)| (k.clone(), c.id.clone()))
+        .collect()
+}
+
+/// What each chosen candidate means, for the parameters whose candidate says.
+fn chosen_meanings(chosen: &BTreeMap<String, Candidate>) -> BTreeMap<String, String> {
+    chosen
+        .iter()
+        .filter_map(|(k, c)| c.meaning().map(|m| (k.clone(), m)))
+        .collect()
+}
+
 impl<'a> Loop<'a> {
     /// Runs one step through every phase; a [`Stop`] in any phase goes straight to `remember`.
     pub(super) async fn step(
@@ -650,14 +666,7 @@ impl<'a> Loop<'a> {
         if !operator.reviews(step) {
             return Ok(Ok(()));
         }
-        let params: BTreeMap<String, String> = chosen
-            .iter()
-            .map(|(k, c)| (k.clone(), c.id.clone()))
-            .collect();
-        let meanings: BTreeMap<String, String> = chosen
-            .iter()
-            .filter_map(|(k, c)| c.meaning().map(|m| (k.clone(), m)))
-            .collect();
+        let (params, meanings) = (chosen_ids(chosen), chosen_meanings(chosen));
         self.journal.line(
             "confirm",
             json!({"step": step, "skill": skill.name, "params": params, "meanings": meanings,
@@ -736,14 +745,7 @@ impl<'a> Loop<'a> {
             skill,
             chosen,
         } = decided;
-        let params: BTreeMap<String, String> = chosen
-            .iter()
-            .map(|(k, c)| (k.clone(), c.id.clone()))
-            .collect();
-        let meanings: BTreeMap<String, String> = chosen
-            .iter()
-            .filter_map(|(k, c)| c.meaning().map(|m| (k.clone(), m)))
-            .collect();
+        let (params, meanings) = (chosen_ids(&chosen), chosen_meanings(&chosen));
         self.journal.line(
             "execute",
             json!({"step": step, "skill": skill.map(|s| s.name.clone()),
