@@ -237,6 +237,21 @@ fn fill_template(
             f => c.payload.get(f).map(value_text),
         }
     };
+    map_expressions(tmpl, |expr| {
+        if expr == parameter {
+            field(generator.info().display).or_else(|| Some(c.id.clone()))
+        } else {
+            expr.strip_prefix(parameter)
+                .and_then(|r| r.strip_prefix('.'))
+                .and_then(field)
+        }
+    })
+}
+
+/// `tmpl` with each `{{ … }}` replaced by what `f` makes of the expression inside (trimmed);
+/// where `f` gives nothing the expression stays as written. An unclosed `{{` ends the
+/// replacing.
+fn map_expressions(tmpl: &str, mut f: impl FnMut(&str) -> Option<String>) -> String {
     let mut out = String::new();
     let mut rest = tmpl;
     while let Some(start) = rest.find("{{") {
@@ -245,14 +260,7 @@ fn fill_template(
         };
         out.push_str(&rest[..start]);
         let whole = &rest[start..start + len + 2];
-        let expr = whole[2..whole.len() - 2].trim();
-        let filled = if expr == parameter {
-            field(generator.info().display).or_else(|| Some(c.id.clone()))
-        } else {
-            expr.strip_prefix(parameter)
-                .and_then(|r| r.strip_prefix('.'))
-                .and_then(field)
-        };
+        let filled = f(whole[2..whole.len() - 2].trim());
         out.push_str(filled.as_deref().unwrap_or(whole));
         rest = &rest[start + len + 2..];
     }
@@ -263,18 +271,9 @@ fn fill_template(
 /// A template with every remaining `{{ … }}` turned into `\u{0}` (a wildcard for
 /// [`glob_match`]), trimmed as the executor trims rendered text.
 fn blanked(tmpl: &str) -> String {
-    let mut out = String::new();
-    let mut rest = tmpl;
-    while let Some(start) = rest.find("{{") {
-        let Some(len) = rest[start..].find("}}") else {
-            break;
-        };
-        out.push_str(&rest[..start]);
-        out.push('\u{0}');
-        rest = &rest[start + len + 2..];
-    }
-    out.push_str(rest);
-    out.trim().to_string()
+    map_expressions(tmpl, |_| Some("\u{0}".to_string()))
+        .trim()
+        .to_string()
 }
 
 /// Whether `text` can be what `pattern` renders to, `\u{0}` standing for any text.

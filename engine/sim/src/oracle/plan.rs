@@ -12,7 +12,7 @@ use bumble_bundle::spec::{Direction, PrimitiveSpec};
 use bumble_core::FailureKind;
 use bumble_geom::collision::footprint_collision;
 use bumble_geom::plan::PlanError;
-use bumble_geom::{Footprint, Overlay, Pose2};
+use bumble_geom::{Footprint, OccupancyGrid, Overlay, Pose2};
 use bumble_world::{LandmarkNode, Leg};
 use nalgebra::{Point2, Vector2};
 use std::collections::BTreeMap;
@@ -614,18 +614,7 @@ impl Oracle {
         let foot = Footprint::Circle {
             radius_m: sim.robot.footprint_radius_m,
         };
-        [0.5, 1.0].iter().all(|f| {
-            let q = sim.robot.pose.position() + delta * *f;
-            matches!(
-                footprint_collision(
-                    &fl.grid,
-                    &overlays,
-                    &foot,
-                    Pose2::new(q.x, q.y, sim.robot.pose.yaw_rad)
-                ),
-                Ok(None)
-            )
-        })
+        free_along(sim, &fl.grid, &overlays, &foot, delta)
     }
 
     /// The best feasible base move of the move skill toward an object (or, with `any`, any
@@ -675,19 +664,7 @@ impl Oracle {
         for name in preference.into_iter().filter(|d| offered.contains(d)) {
             let v = direction_vector(name, sim.robot.pose.yaw_rad);
             let p = sim.robot.pose.position() + v * step_m;
-            let free = [0.5, 1.0].iter().all(|f| {
-                let q = sim.robot.pose.position() + v * (step_m * f);
-                matches!(
-                    footprint_collision(
-                        &fl.grid,
-                        &overlays,
-                        &foot,
-                        Pose2::new(q.x, q.y, sim.robot.pose.yaw_rad)
-                    ),
-                    Ok(None)
-                )
-            });
-            if !free {
+            if !free_along(sim, &fl.grid, &overlays, &foot, v * step_m) {
                 continue;
             }
             let d = match sim.thing(instance) {
@@ -714,4 +691,27 @@ impl Oracle {
         }
         best
     }
+}
+
+/// Whether the robot's footprint, its pose moved by `delta` (map frame), is free of `grid`
+/// and `overlays` halfway and at the end.
+fn free_along(
+    sim: &Sim,
+    grid: &OccupancyGrid,
+    overlays: &[Overlay],
+    foot: &Footprint,
+    delta: Vector2<f64>,
+) -> bool {
+    [0.5, 1.0].iter().all(|f| {
+        let q = sim.robot.pose.position() + delta * *f;
+        matches!(
+            footprint_collision(
+                grid,
+                overlays,
+                foot,
+                Pose2::new(q.x, q.y, sim.robot.pose.yaw_rad)
+            ),
+            Ok(None)
+        )
+    })
 }

@@ -20,6 +20,35 @@ pub(super) struct Resolved {
     mine: Option<Perceived>,
 }
 
+impl Resolved {
+    /// `words` and why, when they pick `instance` alone (`verb` the intended thing among the
+    /// found segments, those `kind` segments); words that pick it, but not alone, become
+    /// `first_ranked` when none did before.
+    fn answer(
+        &self,
+        words: &str,
+        instance: u32,
+        verb: &str,
+        kind: &str,
+        first_ranked: &mut Option<String>,
+    ) -> Option<(String, String)> {
+        if self.picked != instance {
+            return None;
+        }
+        if self.alone {
+            let n = self.found;
+            return Some((
+                words.to_string(),
+                format!(
+                    "`{words}` {verb} the intended thing alone among {n} {kind}segment(s) in view"
+                ),
+            ));
+        }
+        first_ranked.get_or_insert_with(|| words.to_string());
+        None
+    }
+}
+
 impl Oracle {
     /// Words for the intended thing (`no_som`), the simplest that name it: its category phrase,
     /// then with its colour, its printed label and its other attributes, until the simulator's
@@ -160,27 +189,13 @@ impl Oracle {
         let mut first_ranked: Option<String> = None;
         let mut qualified: Vec<String> = Vec::new();
         for words in &options {
-            let Some(Resolved {
-                picked,
-                alone,
-                found: n,
-                mine,
-            }) = resolved(words)
-            else {
+            let Some(r) = resolved(words) else {
                 continue;
             };
-            if picked == instance && alone {
-                return Some((
-                    words.clone(),
-                    format!(
-                        "`{words}` finds the intended thing alone among {n} segment(s) in view"
-                    ),
-                ));
+            if let Some(answer) = r.answer(words, instance, "finds", "", &mut first_ranked) {
+                return Some(answer);
             }
-            if picked == instance {
-                first_ranked.get_or_insert_with(|| words.clone());
-            }
-            if let Some(p) = mine {
+            if let Some(p) = r.mine {
                 let pos = view_position(&p, frame.width, frame.height);
                 qualified.extend([
                     format!("nearest {words}"),
@@ -195,25 +210,11 @@ impl Oracle {
             }
         }
         for words in &qualified {
-            let Some(Resolved {
-                picked,
-                alone,
-                found: n,
-                ..
-            }) = resolved(words)
-            else {
+            let Some(r) = resolved(words) else {
                 continue;
             };
-            if picked == instance && alone {
-                return Some((
-                    words.clone(),
-                    format!(
-                        "`{words}` picks the intended thing alone among {n} alike segment(s) in view"
-                    ),
-                ));
-            }
-            if picked == instance {
-                first_ranked.get_or_insert_with(|| words.clone());
+            if let Some(answer) = r.answer(words, instance, "picks", "alike ", &mut first_ranked) {
+                return Some(answer);
             }
         }
         match first_ranked {
