@@ -376,19 +376,31 @@ enum Search {
     GaveUp,
 }
 
+/// The label a search places: the anchor of its segment, the segment's box when it is small
+/// (the label then goes beside it), and the label's size.
+#[derive(Debug, Clone, Copy)]
+struct Want {
+    anchor: (u32, u32),
+    small_box: Option<MarkRect>,
+    size: (u32, u32),
+}
+
 /// Finds a free place for a label of `size`, trying centres best first: for an ordinary segment
 /// its anchor and then rings around it; for a small one the eight places beside its box first.
 /// Rings are generated lazily, so an uncrowded mark costs one or two tests. `free` is the test
 /// ([`Clear::free`] or its [`Blocked`] map); after `budget` tries the search gives up.
 fn place(
-    anchor: (u32, u32),
-    small_box: Option<MarkRect>,
-    size: (u32, u32),
+    want: Want,
     img: (u32, u32),
     free: &dyn Fn(&MarkRect) -> bool,
     rings: &mut Rings,
     budget: usize,
 ) -> Search {
+    let Want {
+        anchor,
+        small_box,
+        size,
+    } = want;
     let tries = std::cell::Cell::new(0usize);
     let try_at = |cx: f64, cy: f64| {
         tries.set(tries.get() + 1);
@@ -460,17 +472,11 @@ struct Placer<'a> {
 }
 
 impl Placer<'_> {
-    /// Where the label of `size` for a segment anchored at `anchor` goes, and whether it had to
+    /// Where the label `want` of a segment goes, and whether it had to
     /// overlap another label (same result whether `fast` or not).
-    fn find(
-        &mut self,
-        anchor: (u32, u32),
-        small_box: Option<MarkRect>,
-        size: (u32, u32),
-        placed: &Rects,
-    ) -> Option<(MarkRect, bool)> {
+    fn find(&mut self, want: Want, placed: &Rects) -> Option<(MarkRect, bool)> {
         if !self.fast {
-            return self.plain(anchor, small_box, size, placed);
+            return self.plain(want, placed);
         }
         let dims = self.dims;
         let clear = Clear {
@@ -479,26 +485,18 @@ impl Placer<'_> {
             text: self.text,
         };
         let mut ring_done = false;
-        if !self.maps.iter().any(|m| m.size == size) {
-            match place(
-                anchor,
-                small_box,
-                size,
-                dims,
-                &|r| clear.free(r),
-                &mut self.rings,
-                PLAIN_TRIES,
-            ) {
+        if !self.maps.iter().any(|m| m.size == want.size) {
+            match place(want, dims, &|r| clear.free(r), &mut self.rings, PLAIN_TRIES) {
                 Search::Found(r) => return Some((r, false)),
                 Search::Nowhere => ring_done = true,
                 Search::GaveUp => {}
             }
-            match Blocked::new(size, dims, self.avoid, placed) {
+            match Blocked::new(want.size, dims, self.avoid, placed) {
                 Some(map) => self.maps.push(map),
-                None => return self.plain(anchor, small_box, size, placed),
+                None => return self.plain(want, placed),
             }
         }
-        let map = self.maps.iter().find(|m| m.size == size)?;
+        let map = self.maps.iter().find(|m| m.size == want.size)?;
         let text = self.text;
         let free = |r: &MarkRect| map.free(r, false, text).unwrap_or_else(|| clear.free(r));
         let found = if map.open == 0 {
@@ -507,24 +505,16 @@ impl Placer<'_> {
             let ring = if ring_done {
                 None
             } else {
-                match place(
-                    anchor,
-                    small_box,
-                    size,
-                    dims,
-                    &free,
-                    &mut self.rings,
-                    usize::MAX,
-                ) {
+                match place(want, dims, &free, &mut self.rings, usize::MAX) {
                     Search::Found(r) => Some(r),
                     Search::Nowhere | Search::GaveUp => None,
                 }
             };
-            ring.or_else(|| map.raster(anchor, false, text))
+            ring.or_else(|| map.raster(want.anchor, false, text))
         };
         found.map(|r| (r, false)).or_else(|| {
             (map.open_crowded > 0)
-                .then(|| map.raster(anchor, true, text))
+                .then(|| map.raster(want.anchor, true, text))
                 .flatten()
                 .map(|r| (r, true))
         })
@@ -532,13 +522,7 @@ impl Placer<'_> {
 
     /// [`Placer::find`] with the plain tests only: every position tested against the
     /// rectangles themselves.
-    fn plain(
-        &mut self,
-        anchor: (u32, u32),
-        small_box: Option<MarkRect>,
-        size: (u32, u32),
-        placed: &Rects,
-    ) -> Option<(MarkRect, bool)> {
+    fn plain(&mut self, want: Want, placed: &Rects) -> Option<(MarkRect, bool)> {
         let dims = self.dims;
         let clear = Clear {
             placed: Some(placed),
@@ -550,22 +534,16 @@ impl Placer<'_> {
             placed: None,
             ..clear
         };
-        let ring = place(
-            anchor,
-            small_box,
-            size,
-            dims,
-            &|r| clear.free(r),
-            &mut self.rings,
-            usize::MAX,
-        );
+        let ring = place(want, dims, &|r| clear.free(r), &mut self.rings, usize::MAX);
         let ring = match ring {
             Search::Found(r) => Some(r),
             Search::Nowhere | Search::GaveUp => None,
         };
-        ring.or_else(|| raster_search(anchor, size, dims, &|r| clear.free(r)))
+        ring.or_else(|| raster_search(want.anchor, want.size, dims, &|r| clear.free(r)))
             .map(|r| (r, false))
-            .or_else(|| raster_search(anchor, size, dims, &|r| crowded.free(r)).map(|r| (r, true)))
+            .or_else(|| {
+                raster_search(want.anchor, want.size, dims, &|r| crowded.free(r)).map(|r| (r, true))
+            })
     }
 
     /// Records a placed label in the maps.
@@ -682,7 +660,14 @@ fn draw_marks_inner(
         let small_box = if m.small { info.bbox } else { None };
         let fits = size.0 <= dims.0 && size.1 <= dims.1;
         let found = if fits {
-            placer.find(info.anchor, small_box, size, &placed_rects)
+            placer.find(
+                Want {
+                    anchor: info.anchor,
+                    small_box,
+                    size,
+                },
+                &placed_rects,
+            )
         } else {
             None
         };
