@@ -91,6 +91,19 @@ pub struct PixelBox {
     pub y_max: u32,
 }
 
+impl PixelBox {
+    /// `[x_min, y_min, x_max, y_max]` as numbers: the box as the Grounded-SAM and OCR
+    /// protocols write it.
+    pub fn corners(&self) -> [f64; 4] {
+        [
+            f64::from(self.x_min),
+            f64::from(self.y_min),
+            f64::from(self.x_max),
+            f64::from(self.y_max),
+        ]
+    }
+}
+
 impl Mask {
     /// An empty mask.
     pub fn new(width: u32, height: u32) -> Self {

@@ -150,12 +150,7 @@ pub fn to_response(readings: &[TextReading]) -> ReadResponse {
             .map(|t| WireText {
                 text: t.text.clone(),
                 score: f64::from(t.score),
-                bbox: [
-                    f64::from(t.bbox.x_min),
-                    f64::from(t.bbox.y_min),
-                    f64::from(t.bbox.x_max),
-                    f64::from(t.bbox.y_max),
-                ],
+                bbox: t.bbox.corners(),
             })
             .collect(),
         error: None,

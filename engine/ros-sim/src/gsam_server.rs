@@ -68,16 +68,21 @@ pub fn start(
     Ok(bound)
 }
 
+/// The frame the simulator published last, if any.
+fn last_frame(published: &Mutex<Published>) -> Option<bumble_core::Frame> {
+    published
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
+        .frame
+        .clone()
+}
+
 fn segment(
     published: &Arc<Mutex<Published>>,
     segmenter: &Segmenter,
     req: &SegmentRequest,
 ) -> SegmentResponse {
-    let frame = published
-        .lock()
-        .unwrap_or_else(std::sync::PoisonError::into_inner)
-        .frame
-        .clone();
+    let frame = last_frame(published);
     let Some(frame) = frame else {
         return SegmentResponse {
             segments: vec![],
@@ -94,12 +99,7 @@ fn segment(
                 .map(|s| WireSegment {
                     label: s.label,
                     score: f64::from(s.score),
-                    bbox: [
-                        f64::from(s.bbox.x_min),
-                        f64::from(s.bbox.y_min),
-                        f64::from(s.bbox.x_max),
-                        f64::from(s.bbox.y_max),
-                    ],
+                    bbox: s.bbox.corners(),
                     mask_rle: Some(encode_rle(&s.mask)),
                 })
                 .collect(),
@@ -132,11 +132,7 @@ fn read(
     if let Err(e) = req.image() {
         return fail(StatusCode::BAD_REQUEST, e);
     }
-    let frame = published
-        .lock()
-        .unwrap_or_else(std::sync::PoisonError::into_inner)
-        .frame
-        .clone();
+    let frame = last_frame(published);
     let Some(frame) = frame else {
         return fail(
             StatusCode::INTERNAL_SERVER_ERROR,
