@@ -9,6 +9,21 @@ use bumble_geom::{Camera, Mask, Pose2};
 use nalgebra::{Isometry3, Quaternion as NQuat, Translation3, UnitQuaternion};
 use std::collections::BTreeMap;
 
+/// An error unless `img`'s step and data hold its rows of `bytes_per_px`-byte pixels (`what`
+/// names the image: `colour`, `depth`).
+fn holds_pixels(img: &Image, what: &str, bytes_per_px: usize) -> Result<(), String> {
+    let (w, h, step) = (img.width as usize, img.height as usize, img.step as usize);
+    if step < w * bytes_per_px || img.data.len() < step * h {
+        return Err(format!(
+            "{what} image {w}x{h} {}: step {} and {} data bytes do not hold the pixels",
+            img.encoding,
+            img.step,
+            img.data.len()
+        ));
+    }
+    Ok(())
+}
+
 /// Colour pixels as RGB8, row-major, top row first.
 ///
 /// One allocation, one pass: each encoding has its own loop over exact-size rows and pixels
@@ -28,14 +43,7 @@ pub fn color_to_rgb(img: &Image) -> Result<Vec<u8>, String> {
         }
     };
     let step = img.step as usize;
-    if step < w * channels || img.data.len() < step * h {
-        return Err(format!(
-            "colour image {w}x{h} {}: step {} and {} data bytes do not hold the pixels",
-            img.encoding,
-            img.step,
-            img.data.len()
-        ));
-    }
+    holds_pixels(img, "colour", channels)?;
     let mut out = vec![0u8; w * h * 3];
     if w == 0 || h == 0 {
         return Ok(out);
@@ -87,14 +95,7 @@ pub fn depth_to_m(img: &Image) -> Result<Vec<f32>, String> {
             ));
         }
     };
-    if step < w * bytes || img.data.len() < step * h {
-        return Err(format!(
-            "depth image {w}x{h} {}: step {} and {} data bytes do not hold the pixels",
-            img.encoding,
-            img.step,
-            img.data.len()
-        ));
-    }
+    holds_pixels(img, "depth", bytes)?;
     let mut out = vec![0f32; w * h];
     if w == 0 || h == 0 {
         return Ok(out);
@@ -148,6 +149,12 @@ fn metres(m: f32) -> f32 {
 
 /// An RGB8 buffer as a `rgb8` image.
 pub fn rgb_image(rgb: &[u8], width: u32, height: u32, stamp: Time, frame: &str) -> Image {
+    image(rgb.to_vec(), (width, height, 3), "rgb8", stamp, frame)
+}
+
+/// An image of `size` (width, height, bytes per pixel) in `encoding`, rows packed.
+fn image(data: Vec<u8>, size: (u32, u32, u32), encoding: &str, stamp: Time, frame: &str) -> Image {
+    let (width, height, bytes_per_px) = size;
     Image {
         header: crate::msg::Header {
             stamp,
@@ -155,10 +162,10 @@ pub fn rgb_image(rgb: &[u8], width: u32, height: u32, stamp: Time, frame: &str) 
         },
         height,
         width,
-        encoding: "rgb8".into(),
+        encoding: encoding.into(),
         is_bigendian: 0,
-        step: width * 3,
-        data: rgb.to_vec(),
+        step: width * bytes_per_px,
+        data,
     }
 }
 
@@ -168,18 +175,7 @@ pub fn depth_image(depth_m: &[f32], width: u32, height: u32, stamp: Time, frame:
     for d in depth_m {
         data.extend_from_slice(&d.to_le_bytes());
     }
-    Image {
-        header: crate::msg::Header {
-            stamp,
-            frame_id: frame.into(),
-        },
-        height,
-        width,
-        encoding: "32FC1".into(),
-        is_bigendian: 0,
-        step: width * 4,
-        data,
-    }
+    image(data, (width, height, 4), "32FC1", stamp, frame)
 }
 
 /// Intrinsics from `CameraInfo.k`.

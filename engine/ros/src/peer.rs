@@ -88,31 +88,17 @@ where
             worked = true;
             let goal_id = goal_req.goal_id;
             let stamp = ros2_client::builtin_interfaces::Time::now();
-            let Some((status, result, feedback)) = exec(goal_req.goal) else {
-                sent(
-                    &self.name,
-                    "send_goal_response",
-                    self.server.send_goal_response(
-                        req,
-                        SendGoalResponse {
-                            accepted: false,
-                            stamp,
-                        },
-                    ),
-                );
-                continue;
-            };
+            let executed = exec(goal_req.goal);
+            let accepted = executed.is_some();
             sent(
                 &self.name,
                 "send_goal_response",
-                self.server.send_goal_response(
-                    req,
-                    SendGoalResponse {
-                        accepted: true,
-                        stamp,
-                    },
-                ),
+                self.server
+                    .send_goal_response(req, SendGoalResponse { accepted, stamp }),
             );
+            let Some((status, result, feedback)) = executed else {
+                continue;
+            };
             let info = GoalInfo { goal_id, stamp };
             if let Some(f) = feedback {
                 sent(
