@@ -60,23 +60,34 @@ int32 sec
 uint32 nanosec
 ";
 
-const POSE_DEFS: &str =
-    "================================================================================
-MSG: geometry_msgs/Pose
-geometry_msgs/Point position
-geometry_msgs/Quaternion orientation
-================================================================================
-MSG: geometry_msgs/Point
-float64 x
+/// The fields of `geometry_msgs/Point` and `geometry_msgs/Vector3`.
+const XYZ: &str = "float64 x
 float64 y
 float64 z
-================================================================================
+";
+
+/// `geometry_msgs/Quaternion`, as an MCAP `ros2msg` dependency.
+const QUATERNION_DEF: &str =
+    "================================================================================
 MSG: geometry_msgs/Quaternion
 float64 x
 float64 y
 float64 z
 float64 w
 ";
+
+/// `geometry_msgs/Pose` and what it is made of, as MCAP `ros2msg` dependencies.
+fn pose_defs() -> String {
+    format!(
+        "================================================================================
+MSG: geometry_msgs/Pose
+geometry_msgs/Point position
+geometry_msgs/Quaternion orientation
+================================================================================
+MSG: geometry_msgs/Point
+{XYZ}{QUATERNION_DEF}"
+    )
+}
 
 fn compressed_image_schema() -> String {
     format!("std_msgs/Header header\nstring format\nuint8[] data\n{HEADER_DEFS}")
@@ -96,21 +107,15 @@ geometry_msgs/Vector3 translation
 geometry_msgs/Quaternion rotation
 ================================================================================
 MSG: geometry_msgs/Vector3
-float64 x
-float64 y
-float64 z
-================================================================================
-MSG: geometry_msgs/Quaternion
-float64 x
-float64 y
-float64 z
-float64 w
-{HEADER_DEFS}"
+{XYZ}{QUATERNION_DEF}{HEADER_DEFS}"
     )
 }
 
 fn pose_stamped_schema() -> String {
-    format!("std_msgs/Header header\ngeometry_msgs/Pose pose\n{POSE_DEFS}{HEADER_DEFS}")
+    format!(
+        "std_msgs/Header header\ngeometry_msgs/Pose pose\n{}{HEADER_DEFS}",
+        pose_defs()
+    )
 }
 
 /// A ROS 2 message as an MCAP `cdr` payload: the 4-byte encapsulation header (CDR, little
@@ -304,51 +309,29 @@ pub fn export(trace: &Path, out: &Path) -> Result<Export, ExportError> {
         .create(BufWriter::new(file))
         .map_err(merr)?;
 
-    let s_img = w
-        .add_schema(
-            "sensor_msgs/msg/CompressedImage",
-            "ros2msg",
-            compressed_image_schema().as_bytes(),
-        )
-        .map_err(merr)?;
-    let s_tf = w
-        .add_schema("tf2_msgs/msg/TFMessage", "ros2msg", tf_schema().as_bytes())
-        .map_err(merr)?;
-    let s_pose = w
-        .add_schema(
-            "geometry_msgs/msg/PoseStamped",
-            "ros2msg",
-            pose_stamped_schema().as_bytes(),
-        )
-        .map_err(merr)?;
-    let s_decision = w
-        .add_schema(
-            "bumble.Decision",
-            "jsonschema",
-            &json_schema("bumble.Decision", &["type", "t_ms", "step"]),
-        )
-        .map_err(merr)?;
-    let s_outcome = w
-        .add_schema(
-            "bumble.Outcome",
-            "jsonschema",
-            &json_schema("bumble.Outcome", &["type", "t_ms", "success"]),
-        )
-        .map_err(merr)?;
-    let s_end = w
-        .add_schema(
-            "bumble.End",
-            "jsonschema",
-            &json_schema("bumble.End", &["type", "t_ms", "success"]),
-        )
-        .map_err(merr)?;
-    let s_line = w
-        .add_schema(
-            "bumble.JournalLine",
-            "jsonschema",
-            &json_schema("bumble.JournalLine", &["type", "t_ms"]),
-        )
-        .map_err(merr)?;
+    let ros2msg = |w: &mut mcap::Writer<_>, name: &str, text: String| {
+        w.add_schema(name, "ros2msg", text.as_bytes()).map_err(merr)
+    };
+    let s_img = ros2msg(
+        &mut w,
+        "sensor_msgs/msg/CompressedImage",
+        compressed_image_schema(),
+    )?;
+    let s_tf = ros2msg(&mut w, "tf2_msgs/msg/TFMessage", tf_schema())?;
+    let s_pose = ros2msg(
+        &mut w,
+        "geometry_msgs/msg/PoseStamped",
+        pose_stamped_schema(),
+    )?;
+    // JSON messages: the schema names the message and the keys it always has
+    let jsonschema = |w: &mut mcap::Writer<_>, name: &str, required: &[&str]| {
+        w.add_schema(name, "jsonschema", &json_schema(name, required))
+            .map_err(merr)
+    };
+    let s_decision = jsonschema(&mut w, "bumble.Decision", &["type", "t_ms", "step"])?;
+    let s_outcome = jsonschema(&mut w, "bumble.Outcome", &["type", "t_ms", "success"])?;
+    let s_end = jsonschema(&mut w, "bumble.End", &["type", "t_ms", "success"])?;
+    let s_line = jsonschema(&mut w, "bumble.JournalLine", &["type", "t_ms"])?;
     let none = BTreeMap::new();
     let mut topics = BTreeMap::new();
     let mut chan = |w: &mut mcap::Writer<_>, schema: u16, topic: &str, enc: &str| {
