@@ -95,6 +95,19 @@ fn cell_colour(v: i8) -> Rgb<u8> {
     }
 }
 
+/// A path of map points (metres) drawn as thick lines between consecutive points.
+fn polyline(img: &mut RgbImage, view: &View, path: &[[f64; 2]], width_px: i32, c: Rgb<u8>) {
+    for pair in path.windows(2) {
+        thick_line(
+            img,
+            view.px(pair[0][0], pair[0][1]),
+            view.px(pair[1][0], pair[1][1]),
+            width_px,
+            c,
+        );
+    }
+}
+
 fn thick_line(img: &mut RgbImage, a: (f32, f32), b: (f32, f32), width_px: i32, c: Rgb<u8>) {
     let (dx, dy) = (b.0 - a.0, b.1 - a.1);
     let n = dx.abs().max(dy.abs()).ceil().max(1.0) as i32;
@@ -203,15 +216,7 @@ pub fn render_map_with_transform(
             continue;
         }
         // the way the robot drives it, so an edge never seems to cross a wall
-        for pair in path.windows(2) {
-            thick_line(
-                &mut img,
-                view.px(pair[0][0], pair[0][1]),
-                view.px(pair[1][0], pair[1][1]),
-                2,
-                EDGE_COLOUR,
-            );
-        }
+        polyline(&mut img, &view, path, 2, EDGE_COLOUR);
     }
     // the route
     if let Some(r) = route {
@@ -223,15 +228,7 @@ pub fn render_map_with_transform(
                 if *lf != floor {
                     continue;
                 }
-                for pair in path.windows(2) {
-                    thick_line(
-                        &mut img,
-                        view.px(pair[0][0], pair[0][1]),
-                        view.px(pair[1][0], pair[1][1]),
-                        5,
-                        ROUTE_COLOUR,
-                    );
-                }
+                polyline(&mut img, &view, path, 5, ROUTE_COLOUR);
             }
         }
     }
