@@ -208,44 +208,11 @@ pub fn eval(args: EvalArgs) -> anyhow::Result<ExitCode> {
             if let Err(e) = DeciderSpec::parse(&vlm) {
                 return input_error(e);
             }
-            if args.dry_run {
-                let variants = over
-                    .variants
-                    .clone()
-                    .unwrap_or_else(|| suite.variants.iter().map(|v| v.value.clone()).collect());
-                let plan = EvalPlan {
-                    suite: suite_name,
-                    bundle: args.bundle.clone(),
-                    vlm,
-                    concurrency: if args.concurrency == 0 {
-                        4
-                    } else {
-                        args.concurrency
-                    },
-                    max_infrastructure_fraction: 1.0,
-                    rows: Vec::new(),
-                    variants,
-                    variant_labels: bundle.variant_labels(),
-                    trials,
-                };
-                return dry_run_suite(&bundle, &plan, args.format == Format::Json);
-            }
-            let dir = args.out.clone().unwrap_or_else(|| fresh_out(&suite_name));
-            if dir.join("plan.json").exists() || dir.join("results.jsonl").exists() {
-                return input_error(format!(
-                    "`{}` already holds an evaluation; continue it with `bumble eval --resume {}` or choose another --out",
-                    dir.display(),
-                    dir.display()
-                ));
-            }
-            if let Err(e) = std::fs::create_dir_all(&dir) {
-                return input_error(format!("cannot create `{}`: {e}", dir.display()));
-            }
             let variants = over
                 .variants
                 .clone()
                 .unwrap_or_else(|| suite.variants.iter().map(|v| v.value.clone()).collect());
-            let plan = EvalPlan {
+            let mut plan = EvalPlan {
                 suite: suite_name,
                 bundle: args.bundle.clone(),
                 vlm,
@@ -264,6 +231,23 @@ pub fn eval(args: EvalArgs) -> anyhow::Result<ExitCode> {
                 variant_labels: bundle.variant_labels(),
                 trials,
             };
+            if args.dry_run {
+                // A dry run prices the trials: it has no rows and stops at no infrastructure share.
+                plan.max_infrastructure_fraction = 1.0;
+                plan.rows = Vec::new();
+                return dry_run_suite(&bundle, &plan, args.format == Format::Json);
+            }
+            let dir = args.out.clone().unwrap_or_else(|| fresh_out(&plan.suite));
+            if dir.join("plan.json").exists() || dir.join("results.jsonl").exists() {
+                return input_error(format!(
+                    "`{}` already holds an evaluation; continue it with `bumble eval --resume {}` or choose another --out",
+                    dir.display(),
+                    dir.display()
+                ));
+            }
+            if let Err(e) = std::fs::create_dir_all(&dir) {
+                return input_error(format!("cannot create `{}`: {e}", dir.display()));
+            }
             if let Err(e) = plan.write(&dir) {
                 return input_error(e);
             }

@@ -92,17 +92,9 @@ fn capture_cmd(f: &CaptureFlags) -> anyhow::Result<ExitCode> {
         "landmarks capture",
     )?;
     let bb = bundle.building(&f.building)?;
-    let ids: Vec<&str> = bb
-        .config
-        .landmarks
-        .iter()
-        .map(|l| l.id.value.as_str())
-        .collect();
+    let ids = super::landmark_ids(bb);
     let unknown = |what: &str, id: &str| {
-        let hint = match bumble_bundle::diag::suggest(id, ids.iter().copied()) {
-            Some(s) => format!("did you mean `{s}`?"),
-            None => format!("its landmarks: {}", ids.join(", ")),
-        };
+        let hint = super::landmark_hint(&ids, id);
         anyhow::anyhow!(
             "{what} `{id}` is not a landmark of building `{}`; {hint}",
             f.building
@@ -293,11 +285,7 @@ fn capture_cmd(f: &CaptureFlags) -> anyhow::Result<ExitCode> {
     }
     match &sum.stopped {
         Some(Stop::Cancelled) => {
-            let code = if SIGNAL.load(Ordering::Relaxed) == 15 {
-                exit::TERMINATED
-            } else {
-                exit::INTERRUPTED
-            };
+            let code = super::signals::exit_code(SIGNAL.load(Ordering::Relaxed));
             term::err(
                 "interrupted: the robot's goal was cancelled; the images taken are kept — run the same command again to go on",
             );
@@ -489,34 +477,10 @@ fn stop_on_signals(cancelled: Arc<std::sync::atomic::AtomicBool>) {
             return;
         };
         rt.block_on(async move {
-            #[cfg(unix)]
-            let mut term_signal =
-                tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()).ok();
-            loop {
-                #[cfg(unix)]
-                let which: u8 = tokio::select! {
-                    r = tokio::signal::ctrl_c() => if r.is_ok() { 2 } else { return },
-                    Some(()) = async {
-                        match term_signal.as_mut() {
-                            Some(s) => s.recv().await,
-                            None => std::future::pending().await,
-                        }
-                    } => 15,
-                };
-                #[cfg(not(unix))]
-                let which: u8 = if tokio::signal::ctrl_c().await.is_ok() {
-                    2
-                } else {
-                    return;
-                };
-                let code = if which == 15 {
-                    exit::TERMINATED
-                } else {
-                    exit::INTERRUPTED
-                };
+            let mut signals = super::signals::Signals::listen();
+            while let Some(which) = signals.next().await {
                 if cancelled.swap(true, Ordering::Relaxed) {
-                    term::err("second signal: exiting now");
-                    std::process::exit(i32::from(code));
+                    super::signals::exit_now(which);
                 }
                 SIGNAL.store(which, Ordering::Relaxed);
                 term::err("stopping: cancelling the robot's goal (a second Ctrl-C exits at once)");

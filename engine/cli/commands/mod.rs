@@ -16,6 +16,7 @@ pub mod run_args;
 pub mod schema;
 #[cfg(feature = "serve")]
 pub mod serve;
+mod signals;
 pub mod sim;
 pub mod tasks;
 
@@ -302,4 +303,22 @@ pub fn load_bundle(dir: &std::path::Path) -> anyhow::Result<bumble_bundle::Bundl
             report.human()
         )
     })
+}
+
+/// The ids of a building's landmarks, in file order.
+pub(crate) fn landmark_ids(bb: &bumble_bundle::BuildingBundle) -> Vec<&str> {
+    bb.config
+        .landmarks
+        .iter()
+        .map(|l| l.id.value.as_str())
+        .collect()
+}
+
+/// The hint for `id`, which is none of the landmarks `ids`: a close name, else the whole list
+/// (a robot's user must find where it stands).
+pub(crate) fn landmark_hint(ids: &[&str], id: &str) -> String {
+    match bumble_bundle::diag::suggest(id, ids.iter().copied()) {
+        Some(s) => format!("did you mean `{s}`?"),
+        None => format!("its landmarks: {}", ids.join(", ")),
+    }
 }

@@ -95,17 +95,7 @@ fn resolve(bundle: &Bundle, args: &RunArgs) -> anyhow::Result<Resolved> {
         && let Some(bb) = bundle.buildings.get(&building)
         && !bb.config.landmarks.iter().any(|l| &l.id.value == start)
     {
-        let ids: Vec<&str> = bb
-            .config
-            .landmarks
-            .iter()
-            .map(|l| l.id.value.as_str())
-            .collect();
-        // a close name, else the whole list: a robot's user must find where it stands
-        let hint = match bumble_bundle::diag::suggest(start, ids.iter().copied()) {
-            Some(s) => format!("did you mean `{s}`?"),
-            None => format!("its landmarks: {}", ids.join(", ")),
-        };
+        let hint = super::landmark_hint(&super::landmark_ids(bb), start);
         anyhow::bail!("--start `{start}` is not a landmark of building `{building}`; {hint}");
     }
     let seed = args.seed.unwrap_or(d.seed);
@@ -185,10 +175,7 @@ static SIGNAL: AtomicU8 = AtomicU8::new(0);
 pub fn exit_code(result: &TrialResult) -> u8 {
     use bumble_agent::EndReason;
     match (&result.end, result.success) {
-        (EndReason::Cancelled, _) => match SIGNAL.load(Ordering::Relaxed) {
-            15 => exit::TERMINATED,
-            _ => exit::INTERRUPTED,
-        },
+        (EndReason::Cancelled, _) => super::signals::exit_code(SIGNAL.load(Ordering::Relaxed)),
         (EndReason::Error(_), _) => exit::INFRASTRUCTURE,
         (_, Some(true)) => exit::SUCCESS,
         (_, Some(false)) => exit::FAILED,
@@ -700,42 +687,12 @@ fn trial(
 /// writes the report, then the process exits 130 / 143. A second signal exits at once.
 fn cancel_on_signals(cancel: bumble_vlm::Cancel) -> tokio::task::JoinHandle<()> {
     tokio::spawn(async move {
-        #[cfg(unix)]
-        let mut term_signal =
-            match tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) {
-                Ok(s) => Some(s),
-                Err(e) => {
-                    tracing::warn!("cannot listen for SIGTERM: {e}");
-                    None
-                }
-            };
+        let mut signals = super::signals::Signals::listen();
         let mut count = 0u8;
-        loop {
-            #[cfg(unix)]
-            let which = tokio::select! {
-                r = tokio::signal::ctrl_c() => if r.is_ok() { 2 } else { return },
-                Some(()) = async {
-                    match term_signal.as_mut() {
-                        Some(s) => s.recv().await,
-                        None => std::future::pending().await,
-                    }
-                } => 15,
-            };
-            #[cfg(not(unix))]
-            let which = if tokio::signal::ctrl_c().await.is_ok() {
-                2
-            } else {
-                return;
-            };
+        while let Some(which) = signals.next().await {
             count += 1;
-            let code = if which == 15 {
-                exit::TERMINATED
-            } else {
-                exit::INTERRUPTED
-            };
             if count > 1 {
-                term::err("second signal: exiting now");
-                std::process::exit(i32::from(code));
+                super::signals::exit_now(which);
             }
             SIGNAL.store(which, Ordering::Relaxed);
             let why = if which == 15 {
