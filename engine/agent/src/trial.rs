@@ -27,7 +27,7 @@ use bumble_core::vlm::{
     ImagePart, Message, Part, Query, Role, VlmError, VlmProvider, VlmRequest, VlmResponse,
 };
 use bumble_core::{FailureKind, Judgement, Observation, Perception, RobotBackend, SuccessJudge};
-use bumble_memory::LongTermMemory;
+use bumble_memory::{LongTermMemory, Lookup};
 use bumble_vlm::{Cancel, Ledger, LedgerSummary};
 use bumble_world::BuildingWorld;
 use image::RgbImage;
@@ -567,11 +567,13 @@ impl<'a> Loop<'a> {
         }
         self.ltm
             .retrieve(
-                stage.as_str(),
-                skill,
-                parameter,
-                &self.spec.instruction,
-                subtask,
+                &Lookup {
+                    stage: stage.as_str(),
+                    skill,
+                    parameter,
+                    instruction: &self.spec.instruction,
+                    subtask,
+                },
                 self.spec.settings.memory.top_k,
             )
             .into_iter()

@@ -2,7 +2,7 @@
 #![allow(missing_docs)] // criterion's generated functions
 
 use bumble_bundle::model::MemoryEntry;
-use bumble_memory::LongTermMemory;
+use bumble_memory::{LongTermMemory, Lookup};
 use criterion::{Criterion, criterion_group, criterion_main};
 use rand::{Rng, SeedableRng};
 use std::hint::black_box;
@@ -65,11 +65,13 @@ fn bench(c: &mut Criterion) {
     c.bench_function("retrieve_100k_skill_param_k5", |b| {
         b.iter(|| {
             black_box(m.retrieve(
-                "parameter",
-                Some("pick_up_object"),
-                Some("object"),
-                "bring me a diet soda from the kitchen",
-                "pick up the silver can",
+                &Lookup {
+                    stage: "parameter",
+                    skill: Some("pick_up_object"),
+                    parameter: Some("object"),
+                    instruction: "bring me a diet soda from the kitchen",
+                    subtask: "pick up the silver can",
+                },
                 5,
             ))
         })
@@ -77,11 +79,13 @@ fn bench(c: &mut Criterion) {
     c.bench_function("retrieve_100k_stage_only_k5", |b| {
         b.iter(|| {
             black_box(m.retrieve(
-                "skill_selection",
-                None,
-                None,
-                "bring me a diet soda from the kitchen",
-                "go to the kitchen",
+                &Lookup {
+                    stage: "skill_selection",
+                    skill: None,
+                    parameter: None,
+                    instruction: "bring me a diet soda from the kitchen",
+                    subtask: "go to the kitchen",
+                },
                 5,
             ))
         })

@@ -9,7 +9,7 @@ pub mod report;
 pub mod trace;
 
 pub use add::{AddOptions, add_from_trace, add_from_trace_with};
-pub use memory::{Hit, LongTermMemory};
+pub use memory::{Hit, LongTermMemory, Lookup};
 pub use report::write_report;
 pub use trace::{Journal, JournalLine, read_journal};
 

@@ -35,6 +35,22 @@ pub fn tokenize(text: &str) -> impl Iterator<Item = String> + '_ {
 /// token → postings `(entry, BM25 term weight without idf)`.
 type Postings = HashMap<String, Vec<(u32, f32)>>;
 
+/// What entries are looked up for: the `stage` (and `skill`, `parameter` when given) they
+/// must be of, and the current `instruction` and `subtask` they are ranked by.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Lookup<'a> {
+    /// `skill_selection`, `parameter` or `lesson`.
+    pub stage: &'a str,
+    /// Only entries of this skill, when given.
+    pub skill: Option<&'a str>,
+    /// Only entries of this parameter, when given.
+    pub parameter: Option<&'a str>,
+    /// The user's instruction.
+    pub instruction: &'a str,
+    /// The current subtask.
+    pub subtask: &'a str,
+}
+
 /// One retrieval result.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Hit<'a> {
@@ -174,33 +190,23 @@ impl LongTermMemory {
         &self.entries
     }
 
-    /// The top `k` entries of `stage` (and `skill`, `parameter` when given) for the current
-    /// `instruction` and `subtask`, best first.
-    pub fn retrieve(
-        &self,
-        stage: &str,
-        skill: Option<&str>,
-        parameter: Option<&str>,
-        instruction: &str,
-        subtask: &str,
-        k: usize,
-    ) -> Vec<&MemoryEntry> {
-        self.retrieve_hits(stage, skill, parameter, instruction, subtask, k)
+    /// The top `k` entries for `q`, best first.
+    pub fn retrieve(&self, q: &Lookup<'_>, k: usize) -> Vec<&MemoryEntry> {
+        self.retrieve_hits(q, k)
             .into_iter()
             .map(|h| h.entry)
             .collect()
     }
 
     /// [`retrieve`](Self::retrieve) with scores and folders.
-    pub fn retrieve_hits(
-        &self,
-        stage: &str,
-        skill: Option<&str>,
-        parameter: Option<&str>,
-        instruction: &str,
-        subtask: &str,
-        k: usize,
-    ) -> Vec<Hit<'_>> {
+    pub fn retrieve_hits(&self, q: &Lookup<'_>, k: usize) -> Vec<Hit<'_>> {
+        let Lookup {
+            stage,
+            skill,
+            parameter,
+            instruction,
+            subtask,
+        } = *q;
         if k == 0 {
             return Vec::new();
         }

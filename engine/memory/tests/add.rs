@@ -8,7 +8,7 @@ use bumble_bundle::model::{Manifest, MemoryEntry};
 use bumble_core::VlmProvider;
 use bumble_core::vlm::{Part, Query, VlmError, VlmRequest, VlmResponse};
 use bumble_memory::add::{AddOptions, add_from_trace, add_from_trace_with, extract_lesson};
-use bumble_memory::{LongTermMemory, MemoryError};
+use bumble_memory::{LongTermMemory, Lookup, MemoryError};
 use std::collections::BTreeMap;
 use std::path::Path;
 use std::sync::{Arc, Mutex};
@@ -147,11 +147,13 @@ async fn given_lesson_writes_a_parameter_entry_with_its_image() {
     let entries: Vec<MemoryEntry> = [&p, &p2, &p3].iter().map(|p| read_entry(p)).collect();
     let m = LongTermMemory::from_entries(entries);
     let hits = m.retrieve(
-        "parameter",
-        Some("pick_up_object"),
-        Some("object"),
-        "bring me a diet soda",
-        "pick up the silver can",
+        &Lookup {
+            stage: "parameter",
+            skill: Some("pick_up_object"),
+            parameter: Some("object"),
+            instruction: "bring me a diet soda",
+            subtask: "pick up the silver can",
+        },
         1,
     );
     assert_eq!(hits[0].lesson, "the diet soda is the silver can");

@@ -1,7 +1,7 @@
 //! Long-term memory ranking: similar entries first, filters hold, k respected, deterministic.
 
 use bumble_bundle::model::MemoryEntry;
-use bumble_memory::LongTermMemory;
+use bumble_memory::{LongTermMemory, Lookup};
 
 fn entry(
     stage: &str,
@@ -81,11 +81,13 @@ fn store() -> LongTermMemory {
 fn the_more_similar_entry_ranks_first() {
     let m = store();
     let hits = m.retrieve(
-        "parameter",
-        Some("pick_up_object"),
-        Some("object"),
-        "bring me a diet coke",
-        "pick up the diet can",
+        &Lookup {
+            stage: "parameter",
+            skill: Some("pick_up_object"),
+            parameter: Some("object"),
+            instruction: "bring me a diet coke",
+            subtask: "pick up the diet can",
+        },
         3,
     );
     assert_eq!(hits.len(), 3);
@@ -99,11 +101,13 @@ fn the_more_similar_entry_ranks_first() {
         "equal text: file order breaks the tie"
     );
     let hits = m.retrieve(
-        "parameter",
-        Some("pick_up_object"),
-        None,
-        "I want an apple",
-        "pick up the apple",
+        &Lookup {
+            stage: "parameter",
+            skill: Some("pick_up_object"),
+            parameter: None,
+            instruction: "I want an apple",
+            subtask: "pick up the apple",
+        },
         1,
     );
     assert_eq!(hits[0].lesson, "apples are in the bowl, not on the shelf");
@@ -113,35 +117,67 @@ fn the_more_similar_entry_ranks_first() {
 fn filters_hold() {
     let m = store();
     for h in m.retrieve(
-        "parameter",
-        Some("pick_up_object"),
-        Some("object"),
-        "clear the hallway box",
-        "push",
+        &Lookup {
+            stage: "parameter",
+            skill: Some("pick_up_object"),
+            parameter: Some("object"),
+            instruction: "clear the hallway box",
+            subtask: "push",
+        },
         10,
     ) {
         assert_eq!(h.skill.as_deref(), Some("pick_up_object"));
     }
     let s1 = m.retrieve(
-        "skill_selection",
-        None,
-        None,
-        "bring me a diet soda",
-        "",
+        &Lookup {
+            stage: "skill_selection",
+            skill: None,
+            parameter: None,
+            instruction: "bring me a diet soda",
+            subtask: "",
+        },
         10,
     );
     assert_eq!(s1.len(), 1);
     assert_eq!(s1[0].stage, "skill_selection");
     assert!(
-        m.retrieve("parameter", Some("open_door"), None, "open the door", "", 5)
-            .is_empty(),
+        m.retrieve(
+            &Lookup {
+                stage: "parameter",
+                skill: Some("open_door"),
+                parameter: None,
+                instruction: "open the door",
+                subtask: ""
+            },
+            5
+        )
+        .is_empty(),
         "no entry of that skill"
     );
     assert!(
-        m.retrieve("lesson", None, None, "x", "", 5).is_empty(),
+        m.retrieve(
+            &Lookup {
+                stage: "lesson",
+                skill: None,
+                parameter: None,
+                instruction: "x",
+                subtask: ""
+            },
+            5
+        )
+        .is_empty(),
         "unknown stage"
     );
-    let dir = m.retrieve("parameter", None, Some("direction"), "anything", "", 5);
+    let dir = m.retrieve(
+        &Lookup {
+            stage: "parameter",
+            skill: None,
+            parameter: Some("direction"),
+            instruction: "anything",
+            subtask: "",
+        },
+        5,
+    );
     assert_eq!(dir.len(), 1);
     assert_eq!(dir[0].parameter.as_deref(), Some("direction"));
 }
@@ -150,23 +186,59 @@ fn filters_hold() {
 fn k_is_respected_and_unmatched_entries_fill_in_file_order() {
     let m = store();
     assert!(
-        m.retrieve("parameter", None, None, "diet soda", "", 0)
-            .is_empty()
+        m.retrieve(
+            &Lookup {
+                stage: "parameter",
+                skill: None,
+                parameter: None,
+                instruction: "diet soda",
+                subtask: ""
+            },
+            0
+        )
+        .is_empty()
     );
     assert_eq!(
-        m.retrieve("parameter", None, None, "diet soda", "", 2)
-            .len(),
+        m.retrieve(
+            &Lookup {
+                stage: "parameter",
+                skill: None,
+                parameter: None,
+                instruction: "diet soda",
+                subtask: ""
+            },
+            2
+        )
+        .len(),
         2
     );
     // no shared word: the filtered entries still come, in file order
-    let hits = m.retrieve_hits("parameter", Some("pick_up_object"), None, "zzz", "qqq", 10);
+    let hits = m.retrieve_hits(
+        &Lookup {
+            stage: "parameter",
+            skill: Some("pick_up_object"),
+            parameter: None,
+            instruction: "zzz",
+            subtask: "qqq",
+        },
+        10,
+    );
     assert_eq!(
         hits.iter().map(|h| h.index).collect::<Vec<_>>(),
         vec![0, 1, 4, 5]
     );
     assert!(hits.iter().all(|h| h.score == 0.0));
     // scored entries come before unscored ones
-    let hits = m.retrieve_hits("parameter", None, None, "remote", "", 5);
+    let hits = m.retrieve_hits(
+        &Lookup {
+            stage: "parameter",
+            skill: None,
+            parameter: None,
+            instruction: "remote",
+            subtask: "",
+        },
+        5,
+    );
     assert_eq!(hits[0].index, 4);
     assert!(hits[0].score > 0.0 && hits[1].score == 0.0);
 }
@@ -177,11 +249,13 @@ fn retrieval_is_deterministic_and_case_insensitive() {
     let b = store();
     let q = |m: &LongTermMemory| {
         m.retrieve_hits(
-            "parameter",
-            None,
-            None,
-            "Bring me a DIET soda!",
-            "pick up the can",
+            &Lookup {
+                stage: "parameter",
+                skill: None,
+                parameter: None,
+                instruction: "Bring me a DIET soda!",
+                subtask: "pick up the can",
+            },
             4,
         )
         .iter()
@@ -193,7 +267,16 @@ fn retrieval_is_deterministic_and_case_insensitive() {
     assert_eq!(q(&a)[0].0, 0);
     assert!(
         LongTermMemory::from_entries(Vec::new())
-            .retrieve("parameter", None, None, "x", "y", 3)
+            .retrieve(
+                &Lookup {
+                    stage: "parameter",
+                    skill: None,
+                    parameter: None,
+                    instruction: "x",
+                    subtask: "y"
+                },
+                3
+            )
             .is_empty()
     );
 }
