@@ -21,7 +21,7 @@
 #![allow(clippy::unwrap_used, clippy::expect_used, missing_docs)] // bench setup
 
 use async_trait::async_trait;
-use bumble_agent::{Settings, Stepper, TrialSpec};
+use bumble_agent::{Settings, Stepper, TrialParts, TrialSpec};
 use bumble_bundle::Bundle;
 use bumble_core::vlm::{Query, Usage, VlmError, VlmProvider, VlmRequest, VlmResponse};
 use bumble_core::{BackendError, Observation, Outcome, PrimitiveCall, RobotBackend};
@@ -234,15 +234,15 @@ fn measure(
         )
         .expect("dry run"),
     );
-    let mut stepper = Stepper::start(
+    let mut stepper = Stepper::start(TrialParts {
         bundle,
         world,
-        &spec,
-        &mut camera,
-        &mut perception,
-        vlm.clone(),
+        spec: &spec,
+        backend: &mut camera,
+        perception: &mut perception,
+        vlm: vlm.clone(),
         ltm,
-    )
+    })
     .expect("stepper");
     let mut step = || {
         let t0 = Instant::now();

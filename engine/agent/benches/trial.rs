@@ -3,7 +3,7 @@
 //! report.html). Aim: under 1 s.
 #![allow(missing_docs, clippy::unwrap_used, clippy::expect_used)] // criterion macros; bench setup
 
-use bumble_agent::{Settings, TrialSpec, run_trial};
+use bumble_agent::{Settings, TrialParts, TrialSpec, run_trial};
 use bumble_bundle::Bundle;
 use bumble_memory::LongTermMemory;
 use bumble_sim::{SimOptions, SimSet};
@@ -50,15 +50,18 @@ fn bench(c: &mut Criterion) {
                 cancel: bumble_vlm::Cancel::new(),
             };
             let r = rt.block_on(run_trial(
-                &bundle,
-                &world,
-                &spec,
-                &mut backend,
-                &mut perception,
-                Arc::new(oracle),
+                TrialParts {
+                    bundle: &bundle,
+                    world: &world,
+                    spec: &spec,
+                    backend: &mut backend,
+                    perception: &mut perception,
+                    vlm: Arc::new(oracle),
+                    ltm: &ltm,
+                },
                 Some(&mut judge),
-                &ltm,
                 &mut |_| {},
+                None,
             ));
             assert_eq!(r.success, Some(true), "{}", r.reason);
         })

@@ -30,6 +30,4 @@ pub mod trial;
 pub use journal::{compare_decisions, compare_decisions_prefix};
 pub use operator::{Operator, Recorded, Review, Ruling, Verdict};
 pub use settings::Settings;
-pub use trial::{
-    EndReason, StepEvent, Stepper, TrialResult, TrialSpec, run_trial, run_trial_operated,
-};
+pub use trial::{EndReason, StepEvent, Stepper, TrialParts, TrialResult, TrialSpec, run_trial};

@@ -194,14 +194,28 @@ enum Asked {
     Invalid(String),
 }
 
+/// What a trial runs on: the bundle and its building, the trial's own spec, the robot,
+/// perception, the decider and long-term memory.
+pub struct TrialParts<'a> {
+    /// The bundle (skills, prompts, settings).
+    pub bundle: &'a Bundle,
+    /// The building of the trial, at run time.
+    pub world: &'a BuildingWorld,
+    /// The trial: instruction, budget, settings, trace folder.
+    pub spec: &'a TrialSpec,
+    /// The robot.
+    pub backend: &'a mut dyn RobotBackend,
+    /// The robot's perception.
+    pub perception: &'a mut dyn Perception,
+    /// The decider (a VLM provider or the oracle).
+    pub vlm: Arc<dyn VlmProvider>,
+    /// The lessons the prompts may show.
+    pub ltm: &'a LongTermMemory,
+}
+
 struct Loop<'a> {
-    bundle: &'a Bundle,
-    world: &'a BuildingWorld,
-    spec: &'a TrialSpec,
-    backend: &'a mut dyn RobotBackend,
-    perception: &'a mut dyn Perception,
-    vlm: Arc<dyn VlmProvider>,
-    ltm: &'a LongTermMemory,
+    /// What the trial runs on.
+    on: TrialParts<'a>,
     prompts: Prompts,
     journal: Journal,
     ledger: Ledger,
@@ -243,42 +257,17 @@ enum StepEnd {
     Done,
 }
 
-/// Runs one trial and writes its trace folder (journal, prompts, images, `report.html`).
+/// Runs one trial and writes its trace folder (journal, prompts, images, `report.html`);
+/// `operator`, when given, approves or vetoes each call before it runs ([`crate::operator`];
+/// `bumble run --confirm`, the console, a resumed trial's recorded verdicts).
 /// Never panics on bad input: every problem ends up in the result and the journal.
-#[allow(clippy::too_many_arguments)]
-pub async fn run_trial(
-    bundle: &Bundle,
-    world: &BuildingWorld,
-    spec: &TrialSpec,
-    backend: &mut dyn RobotBackend,
-    perception: &mut dyn Perception,
-    vlm: Arc<dyn VlmProvider>,
+pub async fn run_trial<'a>(
+    parts: TrialParts<'a>,
     judge: Option<&mut dyn SuccessJudge>,
-    ltm: &LongTermMemory,
     events: &mut dyn FnMut(&StepEvent),
+    operator: Option<&'a mut dyn Operator>,
 ) -> TrialResult {
-    run_trial_operated(
-        bundle, world, spec, backend, perception, vlm, judge, ltm, events, None,
-    )
-    .await
-}
-
-/// [`run_trial`] with an operator who approves or vetoes each call before it runs
-/// ([`crate::operator`]; `bumble run --confirm`, the console, a resumed trial's recorded
-/// verdicts).
-#[allow(clippy::too_many_arguments)]
-pub async fn run_trial_operated(
-    bundle: &Bundle,
-    world: &BuildingWorld,
-    spec: &TrialSpec,
-    backend: &mut dyn RobotBackend,
-    perception: &mut dyn Perception,
-    vlm: Arc<dyn VlmProvider>,
-    judge: Option<&mut dyn SuccessJudge>,
-    ltm: &LongTermMemory,
-    events: &mut dyn FnMut(&StepEvent),
-    operator: Option<&mut dyn Operator>,
-) -> TrialResult {
+    let spec = parts.spec;
     let started = Instant::now();
     let ledger = Ledger::new(spec.settings.vlm.prices.clone());
     let failed = |msg: String, ledger: &Ledger| TrialResult {
@@ -292,14 +281,7 @@ pub async fn run_trial_operated(
         report: None,
         warnings: Vec::new(),
     };
-    // a reborrow, so the operator may live longer than the trial's other references
-    let operator: Option<&mut dyn Operator> = match operator {
-        Some(o) => Some(&mut *o),
-        None => None,
-    };
-    let mut lp = match Loop::open(
-        bundle, world, spec, backend, perception, vlm, ltm, ledger, operator,
-    ) {
+    let mut lp = match Loop::open(parts, ledger, operator) {
         Ok(lp) => lp,
         Err((msg, ledger)) => return failed(msg, &ledger),
     };
@@ -402,21 +384,9 @@ pub struct Stepper<'a> {
 
 impl<'a> Stepper<'a> {
     /// Opens the trace folder and writes the `start` line, as [`run_trial`] does.
-    #[allow(clippy::too_many_arguments)]
-    pub fn start(
-        bundle: &'a Bundle,
-        world: &'a BuildingWorld,
-        spec: &'a TrialSpec,
-        backend: &'a mut dyn RobotBackend,
-        perception: &'a mut dyn Perception,
-        vlm: Arc<dyn VlmProvider>,
-        ltm: &'a LongTermMemory,
-    ) -> Result<Stepper<'a>, String> {
-        let ledger = Ledger::new(spec.settings.vlm.prices.clone());
-        let lp = Loop::open(
-            bundle, world, spec, backend, perception, vlm, ltm, ledger, None,
-        )
-        .map_err(|(msg, _)| msg)?;
+    pub fn start(parts: TrialParts<'a>) -> Result<Stepper<'a>, String> {
+        let ledger = Ledger::new(parts.spec.settings.vlm.prices.clone());
+        let lp = Loop::open(parts, ledger, None).map_err(|(msg, _)| msg)?;
         Ok(Stepper { lp, next: 1 })
     }
 
@@ -448,18 +418,12 @@ fn round2(v: Option<f64>) -> Option<f64> {
 
 impl<'a> Loop<'a> {
     /// The trace folder, prompts and encoding of a trial, its `start` line written.
-    #[allow(clippy::too_many_arguments)]
     fn open(
-        bundle: &'a Bundle,
-        world: &'a BuildingWorld,
-        spec: &'a TrialSpec,
-        backend: &'a mut dyn RobotBackend,
-        perception: &'a mut dyn Perception,
-        vlm: Arc<dyn VlmProvider>,
-        ltm: &'a LongTermMemory,
+        on: TrialParts<'a>,
         ledger: Ledger,
         operator: Option<&'a mut dyn Operator>,
     ) -> Result<Loop<'a>, (String, Ledger)> {
+        let (bundle, spec) = (on.bundle, on.spec);
         let journal = match Journal::create(&spec.out_dir) {
             Ok(j) => j,
             Err(e) => return Err((format!("cannot create the trace folder: {e}"), ledger)),
@@ -473,13 +437,7 @@ impl<'a> Loop<'a> {
             Err(e) => return Err((e, ledger)),
         };
         let mut lp = Loop {
-            bundle,
-            world,
-            spec,
-            backend,
-            perception,
-            vlm,
-            ltm,
+            on,
             prompts,
             journal,
             ledger,
@@ -501,16 +459,16 @@ impl<'a> Loop<'a> {
     }
 
     fn start_line(&mut self) -> Result<(), JournalError> {
-        let s = &self.spec.settings;
+        let s = &self.on.spec.settings;
         self.journal.line(
             "start",
             json!({
-                "task": self.spec.task_id.clone().unwrap_or_else(|| self.spec.instruction.clone()),
-                "task_id": self.spec.task_id,
-                "instruction": self.spec.instruction,
-                "building": self.spec.building,
-                "scene": self.spec.scene,
-                "seed": self.spec.seed,
+                "task": self.on.spec.task_id.clone().unwrap_or_else(|| self.on.spec.instruction.clone()),
+                "task_id": self.on.spec.task_id,
+                "instruction": self.on.spec.instruction,
+                "building": self.on.spec.building,
+                "scene": self.on.spec.scene,
+                "seed": self.on.spec.seed,
                 "variant": s.variant,
                 "settings": {
                     "long_term_memory": s.flags.long_term_memory,
@@ -521,12 +479,12 @@ impl<'a> Loop<'a> {
                     "history_steps": s.memory.history_steps,
                     "max_attempts": s.vlm.max_attempts,
                 },
-                "vlm": self.vlm.label(),
-                "privileged": self.vlm.privileged(),
-                "robot": self.backend.label(),
-                "robot_settings": self.backend.settings(),
-                "perception": self.perception.label(),
-                "max_steps": self.spec.max_steps,
+                "vlm": self.on.vlm.label(),
+                "privileged": self.on.vlm.privileged(),
+                "robot": self.on.backend.label(),
+                "robot_settings": self.on.backend.settings(),
+                "perception": self.on.perception.label(),
+                "max_steps": self.on.spec.max_steps,
                 "bumble_version": env!("CARGO_PKG_VERSION"),
                 "journal_format": crate::journal::JOURNAL_FORMAT,
             }),
@@ -541,12 +499,12 @@ impl<'a> Loop<'a> {
         if !self.maps.insert(floor) {
             return Ok(());
         }
-        let Some(pic) = self.world.map_picture(floor) else {
+        let Some(pic) = self.on.world.map_picture(floor) else {
             return Ok(());
         };
         let rel = format!("maps/floor_{floor}.png");
         let rel = self.journal.file(&rel, &pic.png)?;
-        let name = self.world.floor(floor).and_then(|f| f.name.clone());
+        let name = self.on.world.floor(floor).and_then(|f| f.name.clone());
         self.journal.line(
             "map",
             json!({"floor": floor, "name": name, "image": rel,
@@ -562,19 +520,20 @@ impl<'a> Loop<'a> {
         parameter: Option<&str>,
         subtask: &str,
     ) -> Vec<LessonCtx> {
-        if !self.spec.settings.flags.long_term_memory {
+        if !self.on.spec.settings.flags.long_term_memory {
             return Vec::new();
         }
-        self.ltm
+        self.on
+            .ltm
             .retrieve(
                 &Lookup {
                     stage: stage.as_str(),
                     skill,
                     parameter,
-                    instruction: &self.spec.instruction,
+                    instruction: &self.on.spec.instruction,
                     subtask,
                 },
-                self.spec.settings.memory.top_k,
+                self.on.spec.settings.memory.top_k,
             )
             .into_iter()
             .map(LessonCtx::from_entry)
@@ -588,9 +547,9 @@ impl<'a> Loop<'a> {
         scene_description: String,
         lessons: Vec<LessonCtx>,
     ) -> CommonCtx {
-        let f = self.spec.settings.flags;
+        let f = self.on.spec.settings.flags;
         CommonCtx {
-            instruction: self.spec.instruction.clone(),
+            instruction: self.on.spec.instruction.clone(),
             robot: robot_ctx(obs),
             building: self.building.clone(),
             chain_of_thought: f.chain_of_thought,
@@ -606,7 +565,7 @@ impl<'a> Loop<'a> {
     /// An image as it is sent: fitted to `vlm.image_max_side_px`, encoded once in the sent
     /// format, and those same bytes written to the trace.
     fn encode(&mut self, img: &Arc<RgbImage>, rel_stem: &str) -> Result<ImagePart, Fatal> {
-        let max_side_px = self.spec.settings.vlm.image_max_side_px;
+        let max_side_px = self.on.spec.settings.vlm.image_max_side_px;
         self.encode_once(img, max_side_px, rel_stem)
     }
 
@@ -697,7 +656,7 @@ impl<'a> Loop<'a> {
         images_static: bool,
     ) -> Vec<Message> {
         let mut image_parts = Vec::new();
-        if self.spec.settings.flags.images {
+        if self.on.spec.settings.flags.images {
             for (caption, img) in images {
                 image_parts.push(Part::Text {
                     text: format!("[{caption}]"),
@@ -757,7 +716,7 @@ impl<'a> Loop<'a> {
         spec: &AnswerSpec,
         query: Query,
     ) -> Result<Asked, Fatal> {
-        let v = &self.spec.settings.vlm;
+        let v = &self.on.spec.settings.vlm;
         let max_attempts = v.max_attempts.max(1);
         let mut last_error = String::new();
         for attempt in 1..=max_attempts {
@@ -770,12 +729,12 @@ impl<'a> Loop<'a> {
                 seed: v.seed,
                 query: query.clone(),
             };
-            if self.spec.cancel.is_cancelled() {
-                return Err(Fatal::cancelled(&self.spec.cancel));
+            if self.on.spec.cancel.is_cancelled() {
+                return Err(Fatal::cancelled(&self.on.spec.cancel));
             }
             let result: Result<VlmResponse, VlmError> = tokio::select! {
-                r = self.vlm.complete(&request) => r,
-                () = self.spec.cancel.cancelled() => Err(VlmError::Cancelled),
+                r = self.on.vlm.complete(&request) => r,
+                () = self.on.spec.cancel.cancelled() => Err(VlmError::Cancelled),
             };
             let response = match result {
                 Ok(r) => r,
@@ -789,18 +748,18 @@ impl<'a> Loop<'a> {
                     // retried) is counted, whatever happens next.
                     self.ledger.record_error(&e);
                     return match e {
-                        VlmError::Cancelled => Err(Fatal::cancelled(&self.spec.cancel)),
+                        VlmError::Cancelled => Err(Fatal::cancelled(&self.on.spec.cancel)),
                         // A complete answer that cannot be used (cut off at max_tokens,
                         // refused, withheld, past the context window): asking the same again
                         // gets the same bill, so the question ends here, a recorded failure
                         // naming the reason.
                         VlmError::BadResponse { message, .. } => Ok(Asked::Invalid(format!(
                             "the VLM {} gave no usable answer: {message}",
-                            self.vlm.label()
+                            self.on.vlm.label()
                         ))),
                         e => Err(Fatal::new(format!(
                             "the VLM {} failed: {e}",
-                            self.vlm.label()
+                            self.on.vlm.label()
                         ))),
                     };
                 }

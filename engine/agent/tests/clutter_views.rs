@@ -7,7 +7,7 @@
 //! minutes): `cargo test --workspace --test clutter_views -- --ignored --nocapture`.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-use bumble_agent::{Settings, TrialSpec, run_trial};
+use bumble_agent::{Settings, TrialParts, TrialSpec, run_trial};
 use bumble_bundle::Bundle;
 use bumble_memory::LongTermMemory;
 use bumble_sim::{Clutter, SimOptions, SimSet};
@@ -65,15 +65,18 @@ async fn trial(
         cancel: bumble_vlm::Cancel::new(),
     };
     let r = run_trial(
-        bundle,
-        &world,
-        &spec,
-        &mut backend,
-        &mut perception,
-        Arc::new(oracle),
+        TrialParts {
+            bundle,
+            world: &world,
+            spec: &spec,
+            backend: &mut backend,
+            perception: &mut perception,
+            vlm: Arc::new(oracle),
+            ltm: &LongTermMemory::from_bundle(bundle),
+        },
         Some(&mut judge),
-        &LongTermMemory::from_bundle(bundle),
         &mut |_| {},
+        None,
     )
     .await;
     let lines: Vec<serde_json::Value> = std::fs::read_to_string(out.join("journal.jsonl"))

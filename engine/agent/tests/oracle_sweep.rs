@@ -8,7 +8,7 @@
 //! `#[ignore]`d.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-use bumble_agent::{Settings, TrialSpec, run_trial};
+use bumble_agent::{Settings, TrialParts, TrialSpec, run_trial};
 use bumble_bundle::Bundle;
 use bumble_core::{Frame, Perception, PerceptionError, Segment, TextReading};
 use bumble_geom::Mask;
@@ -186,15 +186,18 @@ async fn trial(
     };
     let ltm = LongTermMemory::from_bundle(bundle);
     let result = run_trial(
-        bundle,
-        &world,
-        &spec,
-        &mut backend,
-        &mut perception,
-        Arc::new(oracle),
+        TrialParts {
+            bundle,
+            world: &world,
+            spec: &spec,
+            backend: &mut backend,
+            perception: &mut perception,
+            vlm: Arc::new(oracle),
+            ltm: &ltm,
+        },
         Some(&mut judge),
-        &ltm,
         &mut |_| {},
+        None,
     )
     .await;
     let what = format!("{task_id} i{instruction} {variant} seed {seed}");
@@ -340,15 +343,18 @@ async fn write_som_fixture() {
         cancel: bumble_vlm::Cancel::new(),
     };
     run_trial(
-        &bundle,
-        &world,
-        &spec,
-        &mut backend,
-        &mut perception,
-        Arc::new(oracle),
+        TrialParts {
+            bundle: &bundle,
+            world: &world,
+            spec: &spec,
+            backend: &mut backend,
+            perception: &mut perception,
+            vlm: Arc::new(oracle),
+            ltm: &LongTermMemory::from_bundle(&bundle),
+        },
         Some(&mut judge),
-        &LongTermMemory::from_bundle(&bundle),
         &mut |_| {},
+        None,
     )
     .await;
     let dest = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../perception/tests/fixtures/som");

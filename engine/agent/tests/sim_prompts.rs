@@ -6,7 +6,7 @@
 //! bundle carries what only the simulator knows: a printed label, an id, a tag.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-use bumble_agent::{Settings, TrialSpec, run_trial};
+use bumble_agent::{Settings, TrialParts, TrialSpec, run_trial};
 use bumble_bundle::Bundle;
 use bumble_memory::LongTermMemory;
 use bumble_sim::{SimOptions, SimSet};
@@ -81,15 +81,18 @@ async fn run_task_with(
         cancel: bumble_vlm::Cancel::new(),
     };
     let r = run_trial(
-        bundle,
-        &world,
-        &spec,
-        &mut backend,
-        &mut perception,
-        Arc::new(oracle),
+        TrialParts {
+            bundle,
+            world: &world,
+            spec: &spec,
+            backend: &mut backend,
+            perception: &mut perception,
+            vlm: Arc::new(oracle),
+            ltm: &LongTermMemory::from_bundle(bundle),
+        },
         Some(&mut judge),
-        &LongTermMemory::from_bundle(bundle),
         &mut |_| {},
+        None,
     )
     .await;
     assert_eq!(r.success, Some(true), "{task_id} {variant}: {}", r.reason);

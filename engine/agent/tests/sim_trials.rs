@@ -3,7 +3,7 @@
 //! replay of the first trace that must make identical decisions.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-use bumble_agent::{EndReason, Settings, TrialSpec, compare_decisions, run_trial};
+use bumble_agent::{EndReason, Settings, TrialParts, TrialSpec, compare_decisions, run_trial};
 use bumble_bundle::Bundle;
 use bumble_memory::LongTermMemory;
 use bumble_sim::{SimOptions, SimSet};
@@ -48,20 +48,23 @@ async fn trial(
     let vlm: Arc<dyn bumble_core::vlm::VlmProvider> = vlm.unwrap_or_else(|| Arc::new(oracle));
     let mut trace = Vec::new();
     let result = run_trial(
-        bundle,
-        &world,
-        &spec,
-        &mut backend,
-        &mut perception,
-        vlm,
+        TrialParts {
+            bundle,
+            world: &world,
+            spec: &spec,
+            backend: &mut backend,
+            perception: &mut perception,
+            vlm,
+            ltm: &ltm,
+        },
         Some(&mut judge),
-        &ltm,
         &mut |e| {
             trace.push(format!(
                 "{} {:?} {:?} {:?} -> {} {:?}",
                 e.step, e.subtask, e.skill, e.params, e.success, e.reason
             ))
         },
+        None,
     )
     .await;
     println!("{task_id}: {:?}\n{}", result.end, trace.join("\n"));

@@ -661,15 +661,17 @@ fn trial(
     let spinner = term::Spinner::start();
     let result = runtime.block_on(async {
         let _signals = cancel_on_signals(cancel.clone());
-        bumble_agent::run_trial_operated(
-            bundle,
-            &world,
-            &spec,
-            backend,
-            &mut *perception,
-            vlm.clone(),
+        bumble_agent::run_trial(
+            bumble_agent::TrialParts {
+                bundle,
+                world: &world,
+                spec: &spec,
+                backend,
+                perception: &mut *perception,
+                vlm: vlm.clone(),
+                ltm: &ltm,
+            },
             judge,
-            &ltm,
             &mut print_step,
             match operator.as_mut() {
                 Some(o) => Some(o.as_mut()),

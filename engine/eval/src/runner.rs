@@ -659,15 +659,18 @@ pub(crate) async fn run_in_sim(
     let mut backend = Watched::new(&mut sim.backend, sim.seen.clone());
     let judge: &mut dyn SuccessJudge = &mut sim.judge;
     bumble_agent::run_trial(
-        bundle,
-        world,
-        spec,
-        &mut backend,
-        &mut sim.perception,
-        vlm,
+        bumble_agent::TrialParts {
+            bundle,
+            world,
+            spec,
+            backend: &mut backend,
+            perception: &mut sim.perception,
+            vlm,
+            ltm: &ltm,
+        },
         Some(judge),
-        &ltm,
         events,
+        None,
     )
     .await
 }

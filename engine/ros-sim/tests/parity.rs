@@ -9,7 +9,7 @@
 //! words the model reads. No DDS: only HTTP on loopback.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-use bumble_agent::{Settings, TrialSpec, run_trial};
+use bumble_agent::{Settings, TrialParts, TrialSpec, run_trial};
 use bumble_bundle::Bundle;
 use bumble_core::{Frame, Perception, PerceptionError, Segment, TextReader, TextReading};
 use bumble_memory::LongTermMemory;
@@ -200,15 +200,18 @@ async fn trial(
         cancel: bumble_vlm::Cancel::new(),
     };
     let result = run_trial(
-        bundle,
-        &world,
-        &spec,
-        &mut backend,
-        &mut perception,
-        Arc::new(oracle),
+        TrialParts {
+            bundle,
+            world: &world,
+            spec: &spec,
+            backend: &mut backend,
+            perception: &mut perception,
+            vlm: Arc::new(oracle),
+            ltm: &LongTermMemory::from_bundle(bundle),
+        },
         Some(&mut judge),
-        &LongTermMemory::from_bundle(bundle),
         &mut |_| {},
+        None,
     )
     .await;
     assert_eq!(

@@ -208,6 +208,7 @@ impl<'a> Loop<'a> {
     /// Journal: `observe`.
     fn observe(&mut self, step: u32) -> Result<Seen, Fatal> {
         let obs = self
+            .on
             .backend
             .observe()
             .map_err(|e| Fatal::new(e.to_string()))?;
@@ -217,7 +218,7 @@ impl<'a> Loop<'a> {
         // the frame as captured (full size: it is never sent, the trace keeps what was seen)
         let raw_part = self.encode_as_is(&raw, &format!("{}/observe", step_dir(step)))?;
         // perception sends these bytes (a Grounded-SAM request) rather than encoding the frame again
-        self.perception.frame_encoded(&obs.frame, &raw_part);
+        self.on.perception.frame_encoded(&obs.frame, &raw_part);
         self.journal.line(
             "observe",
             json!({"step": step, "frame_seq": obs.frame.seq, "image": raw_part.trace_path, "robot": obs.state}),
@@ -232,7 +233,7 @@ impl<'a> Loop<'a> {
         let frame = &seen.obs.frame;
         let mut cache = StepCache::default();
         let t0 = Instant::now();
-        let mut error = match self.perception.segments(frame, STAGE1_QUERY) {
+        let mut error = match self.on.perception.segments(frame, STAGE1_QUERY) {
             Ok(segs) => {
                 cache.perceived.insert(
                     STAGE1_QUERY.to_string(),
@@ -243,7 +244,7 @@ impl<'a> Loop<'a> {
             Err(e) => Some(e.to_string()),
         };
         // the OCR stage (off unless the bundle turns it on): what the options may say is read
-        let ocr = match self.perception.read_text(frame) {
+        let ocr = match self.on.perception.read_text(frame) {
             Ok(texts) => texts,
             Err(e) => {
                 error.get_or_insert(e.to_string());
@@ -282,7 +283,7 @@ impl<'a> Loop<'a> {
             )));
         }
         // in words when the model has no image, or no marks to answer with
-        let flags = self.spec.settings.flags;
+        let flags = self.on.spec.settings.flags;
         if !(flags.images && flags.set_of_marks) {
             scene.description = segments::describe_segments(
                 perceived,
@@ -306,7 +307,7 @@ impl<'a> Loop<'a> {
         scene: &mut Scene,
     ) -> Result<(ImagePart, Result<Selected<'a>, Stop>), Fatal> {
         let step = seen.step;
-        let flags = self.spec.settings.flags;
+        let flags = self.on.spec.settings.flags;
         let marked = if flags.set_of_marks {
             let mut marked = RgbImage::clone(&seen.raw);
             let text = scene.cache.text_mask.clone();
@@ -323,9 +324,9 @@ impl<'a> Loop<'a> {
         let perceived = scene.stage1();
         // a text-only model is sent no history images, and told of none
         let history = self.memory.view(
-            self.spec.settings.memory.history_steps,
+            self.on.spec.settings.memory.history_steps,
             if flags.images {
-                self.spec.settings.memory.history_images
+                self.on.spec.settings.memory.history_images
             } else {
                 0
             },
@@ -339,6 +340,7 @@ impl<'a> Loop<'a> {
                 self.lessons(Stage::SkillSelection, None, None, &last_subtask),
             ),
             skills: self
+                .on
                 .bundle
                 .skills
                 .iter()
@@ -367,7 +369,7 @@ impl<'a> Loop<'a> {
             },
             history: history.items,
             history_omitted: history.omitted,
-            max_steps: self.spec.max_steps,
+            max_steps: self.on.spec.max_steps,
         };
         let system = self
             .prompts
@@ -393,7 +395,7 @@ impl<'a> Loop<'a> {
         let spec =
             AnswerSpec::stage1(&self.skill_names, flags.chain_of_thought).map_err(Fatal::new)?;
         let query = Query::SkillSelection {
-            instruction: self.spec.instruction.clone(),
+            instruction: self.on.spec.instruction.clone(),
             skills: self.skill_names.clone(),
             step,
         };
@@ -413,7 +415,7 @@ impl<'a> Loop<'a> {
             "decision",
             json!({"step": step, "subtask": subtask, "skill": skill_name, "reasoning": answer.get("reasoning")}),
         )?;
-        let bundle: &'a bumble_bundle::Bundle = self.bundle;
+        let bundle: &'a bumble_bundle::Bundle = self.on.bundle;
         let Some(skill) = bundle.skill(&skill_name) else {
             // The schema's enum makes this unreachable with a valid answer.
             return Err(Fatal::new(format!(
@@ -431,11 +433,11 @@ impl<'a> Loop<'a> {
         chosen: &'s BTreeMap<String, Candidate>,
     ) -> GenContext<'s> {
         GenContext {
-            world: self.world,
+            world: self.on.world,
             obs: &seen.obs,
             image: &seen.raw,
-            perception: &mut *self.perception,
-            settings: &self.spec.settings,
+            perception: &mut *self.on.perception,
+            settings: &self.on.spec.settings,
             chosen,
             step: cache,
         }
@@ -455,7 +457,7 @@ impl<'a> Loop<'a> {
         chosen: &BTreeMap<String, Candidate>,
     ) -> Result<Result<Candidate, Stop>, Fatal> {
         let step = seen.step;
-        let flags = self.spec.settings.flags;
+        let flags = self.on.spec.settings.flags;
         let skill = selected.skill;
         let skill_name = &skill.name;
         let stop = |e: String| Ok(Err(Stop::invalid(format!("parameter `{name}`: {e}"))));
@@ -550,7 +552,7 @@ impl<'a> Loop<'a> {
         )
         .map_err(Fatal::new)?;
         let query = Query::Parameter {
-            instruction: self.spec.instruction.clone(),
+            instruction: self.on.spec.instruction.clone(),
             subtask: selected.subtask.clone(),
             skill: skill_name.clone(),
             parameter: name.clone(),
@@ -679,7 +681,7 @@ impl<'a> Loop<'a> {
             meanings: &meanings,
             call,
         };
-        let cancel = &self.spec.cancel;
+        let cancel = &self.on.spec.cancel;
         let ruling = tokio::select! {
             r = operator.review(&review) => r,
             () = cancel.cancelled() => return Err(Fatal::cancelled(cancel)),
@@ -709,7 +711,7 @@ impl<'a> Loop<'a> {
     /// Execute: the backend runs the primitive; its outcome and how long it took.
     fn execute(&mut self, call: &PrimitiveCall) -> (Outcome, u64) {
         let t0 = Instant::now();
-        let outcome = self.backend.execute(call);
+        let outcome = self.on.backend.execute(call);
         (outcome, t0.elapsed().as_millis() as u64)
     }
 
@@ -804,7 +806,7 @@ impl<'a> Loop<'a> {
             _ => 1,
         };
         self.repeat = Some((key, count));
-        let limit = self.spec.settings.vlm.repeat_failure_limit;
+        let limit = self.on.spec.settings.vlm.repeat_failure_limit;
         if limit > 0 && count >= limit {
             self.repeating = Some(format!(
                 "repeating failure: {count} steps in a row failed the same way ({} {}: {})",

@@ -4,7 +4,7 @@
 #![allow(dead_code, clippy::unwrap_used, clippy::expect_used)]
 
 use async_trait::async_trait;
-use bumble_agent::{Settings, StepEvent, TrialResult, TrialSpec, run_trial};
+use bumble_agent::{Settings, StepEvent, TrialParts, TrialResult, TrialSpec, run_trial};
 use bumble_bundle::Bundle;
 use bumble_core::vlm::{Part, Query, VlmError, VlmProvider, VlmRequest, VlmResponse};
 use bumble_core::{
@@ -384,15 +384,18 @@ pub async fn run(
     let ltm = LongTermMemory::from_bundle(bundle);
     let mut events = Vec::new();
     let result = run_trial(
-        bundle,
-        &world,
-        spec,
-        backend,
-        perception,
-        vlm,
+        TrialParts {
+            bundle,
+            world: &world,
+            spec,
+            backend,
+            perception,
+            vlm,
+            ltm: &ltm,
+        },
         None,
-        &ltm,
         &mut |e| events.push(e.clone()),
+        None,
     )
     .await;
     let journal = journal(&spec.out_dir);
