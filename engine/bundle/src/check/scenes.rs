@@ -19,6 +19,43 @@ pub(crate) fn floor_hint(floors: &BTreeMap<i32, Option<OccupancyGrid>>) -> Strin
     )
 }
 
+/// A field of a scene whose value is one of a few words.
+struct Choice {
+    field: &'static str,
+    words: &'static [&'static str],
+    hint: &'static str,
+}
+
+/// The arm that pushes a door open.
+const OPENS_WITH: Choice = Choice {
+    field: "opens_with",
+    words: &["left", "right"],
+    hint: "which arm pushes it open",
+};
+
+/// An object's shape.
+const SHAPE: Choice = Choice {
+    field: "shape",
+    words: &["box", "cylinder"],
+    hint: "shape: box | cylinder",
+};
+
+impl Choice {
+    /// The error when `thing`'s value (at `at`) is none of the words.
+    fn check(&self, file: &str, at: Pos, thing: &str, value: &str) -> Option<Diagnostic> {
+        if self.words.contains(&value) {
+            return None;
+        }
+        let words: Vec<String> = self.words.iter().map(|w| format!("`{w}`")).collect();
+        let message = format!(
+            "{thing}: {} must be {}, not `{value}`",
+            self.field,
+            words.join(" or ")
+        );
+        Some(Diagnostic::error(codes::WRONG_TYPE, file, at, message).hint(self.hint))
+    }
+}
+
 pub(crate) fn check_scene(
     s: &FromFile<crate::model::Scene>,
     floors: &BTreeMap<i32, Option<OccupancyGrid>>,
@@ -86,37 +123,13 @@ pub(crate) fn check_scene(
                 .hint(floor_hint(floors)),
             );
         }
-        if d.opens_with != "left" && d.opens_with != "right" {
-            diags.push(
-                Diagnostic::error(
-                    codes::WRONG_TYPE,
-                    file,
-                    pos(&d.id),
-                    format!(
-                        "door `{}`: opens_with must be `left` or `right`, not `{}`",
-                        d.id.value, d.opens_with
-                    ),
-                )
-                .hint("which arm pushes it open"),
-            );
-        }
+        let door = format!("door `{}`", d.id.value);
+        diags.extend(OPENS_WITH.check(file, pos(&d.id), &door, &d.opens_with));
     }
     let mut objects = BTreeSet::new();
     let check_object = |o: &crate::model::ObjectSpec, diags: &mut Vec<Diagnostic>| {
-        if o.shape != "box" && o.shape != "cylinder" {
-            diags.push(
-                Diagnostic::error(
-                    codes::WRONG_TYPE,
-                    file,
-                    pos(&o.id),
-                    format!(
-                        "object `{}`: shape must be `box` or `cylinder`, not `{}`",
-                        o.id.value, o.shape
-                    ),
-                )
-                .hint("shape: box | cylinder"),
-            );
-        }
+        let object = format!("object `{}`", o.id.value);
+        diags.extend(SHAPE.check(file, pos(&o.id), &object, &o.shape));
         if o.size_m.iter().any(|v| !(v.is_finite() && *v > 0.0)) {
             diags.push(
                 Diagnostic::error(
