@@ -6,7 +6,7 @@
 //! headers, multipart upload) and the client the evaluation drives: submit, poll, read.
 
 use crate::context::{ProviderContext, build_http};
-use crate::dialect::{BatchApi, BatchTransport};
+use crate::dialect::{BatchApi, BatchTransport, Upload};
 use crate::http::HttpProvider;
 use crate::spec::VlmSpec;
 use async_trait::async_trait;
@@ -258,13 +258,12 @@ impl BatchTransport for Transport<'_> {
         self.send(request).await
     }
 
-    async fn post_file(
-        &self,
-        url: &str,
-        fields: &[(&str, &str)],
-        file_name: &str,
-        file: Vec<u8>,
-    ) -> Result<(u16, String), String> {
+    async fn post_file(&self, url: &str, form: Upload<'_>) -> Result<(u16, String), String> {
+        let Upload {
+            fields,
+            file_name,
+            file,
+        } = form;
         // multipart/form-data written by hand (RFC 7578): the fields, then the file part.
         let boundary = format!("bumble-{:016x}", rand::random::<u64>());
         let mut body = Vec::with_capacity(file.len() + 512);

@@ -402,19 +402,23 @@ pub struct BatchLimits {
 /// synchronously, or its error text.
 pub(crate) type LineResult = Result<String, String>;
 
+/// A multipart form: its fields, then one file part.
+pub(crate) struct Upload<'a> {
+    /// `(name, value)` of each field.
+    pub fields: &'a [(&'a str, &'a str)],
+    /// The file part's file name.
+    pub file_name: &'a str,
+    /// The file's bytes.
+    pub file: Vec<u8>,
+}
+
 /// The HTTP calls a batch API needs, done by `batch.rs` with the provider's key and headers.
 #[async_trait::async_trait]
 pub(crate) trait BatchTransport: Send + Sync {
     /// POSTs a JSON body to `url`; the status and body of the answer.
     async fn post_json(&self, url: &str, body: Vec<u8>) -> Result<(u16, String), String>;
-    /// POSTs a multipart form (`fields`, then one file part) to `url`.
-    async fn post_file(
-        &self,
-        url: &str,
-        fields: &[(&str, &str)],
-        file_name: &str,
-        file: Vec<u8>,
-    ) -> Result<(u16, String), String>;
+    /// POSTs a multipart form to `url`.
+    async fn post_file(&self, url: &str, form: Upload<'_>) -> Result<(u16, String), String>;
     /// GETs `url`.
     async fn get(&self, url: &str) -> Result<(u16, String), String>;
 }

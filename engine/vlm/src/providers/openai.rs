@@ -3,7 +3,7 @@
 
 use crate::dialect::{
     BatchApi, BatchLimits, BatchState, BatchStatus, BatchTransport, Dialect, Endpoint, Failure,
-    LineResult, Prepared, PreparedPart, Reading, Stop, count, json_body, ok_body, or_none,
+    LineResult, Prepared, PreparedPart, Reading, Stop, Upload, count, json_body, ok_body, or_none,
     reported_or_unknown, static_prefix,
 };
 use crate::json::excerpt;
@@ -361,9 +361,11 @@ impl BatchApi for OpenAi {
             "uploading the batch file",
             t.post_file(
                 &format!("{root}/files"),
-                &[("purpose", "batch")],
-                "bumble-batch.jsonl",
-                file,
+                Upload {
+                    fields: &[("purpose", "batch")],
+                    file_name: "bumble-batch.jsonl",
+                    file,
+                },
             )
             .await?,
         )?;
