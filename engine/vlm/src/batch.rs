@@ -6,7 +6,7 @@
 //! headers, multipart upload) and the client the evaluation drives: submit, poll, read.
 
 use crate::context::{ProviderContext, build_http};
-use crate::dialect::{BatchApi, BatchTransport, Upload};
+use crate::dialect::{BatchApi, BatchTransport, Remote, Submitted, Upload};
 use crate::http::HttpProvider;
 use crate::spec::VlmSpec;
 use async_trait::async_trait;
@@ -40,6 +40,14 @@ impl std::fmt::Debug for BatchClient {
 }
 
 impl BatchClient {
+    /// Where this client's batch calls go, made through `t`.
+    fn remote<'a>(&'a self, t: &'a Transport<'_>) -> Remote<'a> {
+        Remote {
+            t,
+            endpoint: &self.http.endpoint,
+        }
+    }
+
     /// The batch API of the HTTP provider `spec` names; an error when that provider has none
     /// bumble speaks (or the spec is not an HTTP provider).
     pub fn new(
@@ -127,7 +135,7 @@ impl BatchClient {
         }
         let t = Transport { http: &self.http };
         self.api
-            .submit(&t, &self.http.endpoint, &lines)
+            .submit(self.remote(&t), &lines)
             .await
             .map_err(|e| self.error(e))
     }
@@ -136,7 +144,7 @@ impl BatchClient {
     pub async fn poll(&self, id: &str) -> Result<BatchStatus, VlmError> {
         let t = Transport { http: &self.http };
         self.api
-            .poll(&t, &self.http.endpoint, id)
+            .poll(self.remote(&t), id)
             .await
             .map_err(|e| self.error(e))
     }
@@ -167,7 +175,13 @@ impl BatchClient {
         ids.sort();
         let lines = self
             .api
-            .results(&t, &self.http.endpoint, id, &ids)
+            .results(
+                self.remote(&t),
+                Submitted {
+                    id,
+                    custom_ids: &ids,
+                },
+            )
             .await
             .map_err(|e| self.error(e))?;
         let mode = self.http.mode();

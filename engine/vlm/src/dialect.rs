@@ -433,26 +433,37 @@ pub(crate) trait BatchApi: Send + Sync {
     /// Submits `(custom_id, request body)` lines; the batch id.
     async fn submit(
         &self,
-        t: &dyn BatchTransport,
-        endpoint: &Endpoint,
+        at: Remote<'_>,
         lines: &[(String, bytes::Bytes)],
     ) -> Result<String, String>;
-    /// The batch's status.
-    async fn poll(
-        &self,
-        t: &dyn BatchTransport,
-        endpoint: &Endpoint,
-        id: &str,
-    ) -> Result<BatchStatus, String>;
-    /// Every line's result that exists, by custom id; `custom_ids` are the batch's lines in
-    /// the order they were submitted (for an API that may answer by position only).
+    /// The status of batch `id`.
+    async fn poll(&self, at: Remote<'_>, id: &str) -> Result<BatchStatus, String>;
+    /// Every line's result that exists, by custom id.
     async fn results(
         &self,
-        t: &dyn BatchTransport,
-        endpoint: &Endpoint,
-        id: &str,
-        custom_ids: &[String],
+        at: Remote<'_>,
+        batch: Submitted<'_>,
     ) -> Result<BTreeMap<String, LineResult>, String>;
+}
+
+/// Where a batch API's calls go: the transport (with the provider's key and headers) and
+/// the synchronous endpoint the batch stands in for.
+#[derive(Clone, Copy)]
+pub(crate) struct Remote<'a> {
+    /// The HTTP calls.
+    pub t: &'a dyn BatchTransport,
+    /// The endpoint the lines would have been POSTed to one by one.
+    pub endpoint: &'a Endpoint,
+}
+
+/// A batch the provider holds: its id, and its lines' custom ids in the order they were
+/// submitted (for an API that may answer by position only).
+#[derive(Clone, Copy)]
+pub(crate) struct Submitted<'a> {
+    /// The provider's batch id.
+    pub id: &'a str,
+    /// The lines' custom ids.
+    pub custom_ids: &'a [String],
 }
 
 /// `(status, body)` as `Ok(body)` for a 2xx, else an error naming the status and text.

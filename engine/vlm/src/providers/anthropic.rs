@@ -2,9 +2,9 @@
 //! the answer schema as a tool that `tool_choice` forces (its input is the answer).
 
 use crate::dialect::{
-    BatchApi, BatchLimits, BatchState, BatchStatus, BatchTransport, Dialect, Endpoint, Failure,
-    LineResult, Prepared, PreparedMessage, PreparedPart, Reading, Stop, count, json_body, ok_body,
-    or_none, reported_or_unknown,
+    BatchApi, BatchLimits, BatchState, BatchStatus, Dialect, Endpoint, Failure, LineResult,
+    Prepared, PreparedMessage, PreparedPart, Reading, Remote, Stop, Submitted, count, json_body,
+    ok_body, or_none, reported_or_unknown,
 };
 use crate::json::excerpt;
 use bumble_core::vlm::{Role, Usage};
@@ -256,10 +256,10 @@ impl BatchApi for Anthropic {
 
     async fn submit(
         &self,
-        t: &dyn BatchTransport,
-        endpoint: &Endpoint,
+        at: Remote<'_>,
         lines: &[(String, bytes::Bytes)],
     ) -> Result<String, String> {
+        let Remote { t, endpoint } = at;
         let mut body = b"{\"requests\":[".to_vec();
         for (i, (id, params)) in lines.iter().enumerate() {
             if i > 0 {
@@ -284,12 +284,8 @@ impl BatchApi for Anthropic {
             .ok_or_else(|| "the created batch has no id".to_string())
     }
 
-    async fn poll(
-        &self,
-        t: &dyn BatchTransport,
-        endpoint: &Endpoint,
-        id: &str,
-    ) -> Result<BatchStatus, String> {
+    async fn poll(&self, at: Remote<'_>, id: &str) -> Result<BatchStatus, String> {
+        let Remote { t, endpoint } = at;
         let body = ok_body(
             "polling the message batch",
             t.get(&format!("{}/batches/{id}", endpoint.url)).await?,
@@ -328,11 +324,11 @@ impl BatchApi for Anthropic {
 
     async fn results(
         &self,
-        t: &dyn BatchTransport,
-        endpoint: &Endpoint,
-        id: &str,
-        _custom_ids: &[String],
+        at: Remote<'_>,
+        batch: Submitted<'_>,
     ) -> Result<BTreeMap<String, LineResult>, String> {
+        let Remote { t, endpoint } = at;
+        let Submitted { id, .. } = batch;
         let batch = parse_json(
             "the message batch",
             &ok_body(

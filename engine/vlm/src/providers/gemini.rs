@@ -2,9 +2,9 @@
 //! schema as `responseSchema` in Gemini's OpenAPI subset.
 
 use crate::dialect::{
-    BatchApi, BatchLimits, BatchState, BatchStatus, BatchTransport, Dialect, Endpoint, Failure,
-    LineResult, Prepared, PreparedMessage, PreparedPart, Reading, Stop, count, json_body, ok_body,
-    reported_or_unknown,
+    BatchApi, BatchLimits, BatchState, BatchStatus, Dialect, Endpoint, Failure, LineResult,
+    Prepared, PreparedMessage, PreparedPart, Reading, Remote, Stop, Submitted, count, json_body,
+    ok_body, reported_or_unknown,
 };
 use bumble_core::vlm::{Role, Usage};
 use serde_json::{Map, Value, json};
@@ -554,10 +554,10 @@ impl BatchApi for Gemini {
 
     async fn submit(
         &self,
-        t: &dyn BatchTransport,
-        endpoint: &Endpoint,
+        at: Remote<'_>,
         lines: &[(String, bytes::Bytes)],
     ) -> Result<String, String> {
+        let Remote { t, endpoint } = at;
         let url = endpoint
             .url
             .strip_suffix(":generateContent")
@@ -586,12 +586,8 @@ impl BatchApi for Gemini {
             .ok_or_else(|| "the created batch operation has no name".to_string())
     }
 
-    async fn poll(
-        &self,
-        t: &dyn BatchTransport,
-        endpoint: &Endpoint,
-        id: &str,
-    ) -> Result<BatchStatus, String> {
+    async fn poll(&self, at: Remote<'_>, id: &str) -> Result<BatchStatus, String> {
+        let Remote { t, endpoint } = at;
         let body = ok_body(
             "polling the batch",
             t.get(&format!("{}/{id}", api_root(endpoint))).await?,
@@ -626,11 +622,11 @@ impl BatchApi for Gemini {
 
     async fn results(
         &self,
-        t: &dyn BatchTransport,
-        endpoint: &Endpoint,
-        id: &str,
-        custom_ids: &[String],
+        at: Remote<'_>,
+        batch: Submitted<'_>,
     ) -> Result<BTreeMap<String, LineResult>, String> {
+        let Remote { t, endpoint } = at;
+        let Submitted { id, custom_ids } = batch;
         let body = ok_body(
             "reading the batch",
             t.get(&format!("{}/{id}", api_root(endpoint))).await?,

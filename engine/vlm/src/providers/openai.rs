@@ -2,9 +2,9 @@
 //! (vLLM, Ollama, llama.cpp server, LM Studio, OpenRouter, Gemini's OpenAI endpoint).
 
 use crate::dialect::{
-    BatchApi, BatchLimits, BatchState, BatchStatus, BatchTransport, Dialect, Endpoint, Failure,
-    LineResult, Prepared, PreparedPart, Reading, Stop, Upload, count, json_body, ok_body, or_none,
-    reported_or_unknown, static_prefix,
+    BatchApi, BatchLimits, BatchState, BatchStatus, Dialect, Endpoint, Failure, LineResult,
+    Prepared, PreparedPart, Reading, Remote, Stop, Submitted, Upload, count, json_body, ok_body,
+    or_none, reported_or_unknown, static_prefix,
 };
 use crate::json::excerpt;
 use bumble_core::vlm::{Role, Usage};
@@ -340,10 +340,10 @@ impl BatchApi for OpenAi {
 
     async fn submit(
         &self,
-        t: &dyn BatchTransport,
-        endpoint: &Endpoint,
+        at: Remote<'_>,
         lines: &[(String, bytes::Bytes)],
     ) -> Result<String, String> {
+        let Remote { t, endpoint } = at;
         let url = line_url(endpoint);
         let mut file = Vec::new();
         for (id, body) in lines {
@@ -387,12 +387,8 @@ impl BatchApi for OpenAi {
             .ok_or_else(|| "the created batch has no id".to_string())
     }
 
-    async fn poll(
-        &self,
-        t: &dyn BatchTransport,
-        endpoint: &Endpoint,
-        id: &str,
-    ) -> Result<BatchStatus, String> {
+    async fn poll(&self, at: Remote<'_>, id: &str) -> Result<BatchStatus, String> {
+        let Remote { t, endpoint } = at;
         let body = ok_body(
             "polling the batch",
             t.get(&format!("{}/batches/{id}", api_root(endpoint)))
@@ -427,11 +423,11 @@ impl BatchApi for OpenAi {
 
     async fn results(
         &self,
-        t: &dyn BatchTransport,
-        endpoint: &Endpoint,
-        id: &str,
-        _custom_ids: &[String],
+        at: Remote<'_>,
+        batch: Submitted<'_>,
     ) -> Result<BTreeMap<String, LineResult>, String> {
+        let Remote { t, endpoint } = at;
+        let Submitted { id, .. } = batch;
         let root = api_root(endpoint);
         let batch = parse_json(
             "the batch",
