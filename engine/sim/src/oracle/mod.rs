@@ -19,9 +19,10 @@ use crate::world::Sim;
 use bumble_bundle::Bundle;
 use bumble_bundle::model::Predicate;
 use bumble_bundle::spec::{Direction, GeneratorKind, GeneratorSpec, PrimitiveSpec, SkillSpec};
+use bumble_core::Frame;
 use bumble_core::vlm::{CandidateInfo, Query, Usage, VlmRequest};
 use bumble_core::{ButtonAction, Side, VlmError, VlmProvider, VlmResponse};
-use bumble_geom::Pose2;
+use bumble_geom::{Mask, Pose2};
 use bumble_world::{LandmarkNode, Route, RouteError};
 use nalgebra::{Point2, Vector2};
 use serde_json::{Value, json};
@@ -182,6 +183,60 @@ fn room_landmark(sim: &Sim, floor: i32, p: Point2<f64>) -> Option<&LandmarkNode>
         .filter(|l| clear(l.pose.position()))
         .min_by(by_distance)
         .or_else(|| on_floor().min_by(by_distance))
+}
+
+/// A frame the oracle predicts from, with its instance buffer: what perception would segment
+/// there and what `navigate_near` and the push generator would read.
+#[derive(Clone, Copy)]
+struct View<'a> {
+    frame: &'a Frame,
+    instance: &'a [u32],
+}
+
+impl View<'_> {
+    /// The latest frame, if it was taken on the robot's floor.
+    fn latest(sim: &Sim) -> Option<View<'_>> {
+        sim.latest_frame()
+            .filter(|f| f.floor == sim.robot.floor)
+            .map(|f| View {
+                frame: &f.frame,
+                instance: &f.instance,
+            })
+    }
+
+    /// The mask of `instance`'s pixels (what a perfect segmenter returns for it).
+    fn mask(&self, instance: u32) -> Mask {
+        let h = (self.instance.len() / self.frame.width.max(1) as usize) as u32;
+        let mut mask = Mask::new(self.frame.width, h);
+        let mut i = 0;
+        while i < self.instance.len() {
+            let run = self.instance[i..]
+                .iter()
+                .position(|&id| id != self.instance[i])
+                .unwrap_or(self.instance.len() - i);
+            if self.instance[i] == instance {
+                mask.fill_run(i, run);
+            }
+            i += run;
+        }
+        mask
+    }
+
+    /// The centroid (map frame) of `instance`'s points with valid depth, as perception reports
+    /// it; None when none are in view.
+    fn centroid(&self, instance: u32) -> Option<Point2<f64>> {
+        let c = self
+            .frame
+            .camera
+            .back_project(
+                self.frame.base_pose,
+                &self.frame.depth_m,
+                &self.mask(instance),
+            )
+            .ok()?
+            .centroid_map()?;
+        Some(Point2::new(c.x, c.y))
+    }
 }
 
 fn visible_counts(sim: &Sim) -> BTreeMap<u32, usize> {

@@ -2,13 +2,14 @@
 //! planning rows of chairs (`aligned`, `objects_near`).
 
 use super::{
-    Intent, Memo, Oracle, PushMode, Row, VISIBLE_PX, direction_vector, pixel_counts, same_pose,
-    visible_counts, wrap_angle,
+    Intent, Memo, Oracle, PushMode, Row, VISIBLE_PX, View, direction_vector, pixel_counts,
+    same_pose, visible_counts, wrap_angle,
 };
 use crate::judge::matches;
 use crate::primitives::PushEnd;
 use crate::world::{Sim, Thing};
 use bumble_bundle::model::{ObjectFilter, Predicate};
+use bumble_bundle::spec::Direction;
 use bumble_geom::Pose2;
 use bumble_geom::plan::PlanError;
 use nalgebra::{Point2, Vector2};
@@ -173,13 +174,40 @@ impl Oracle {
         )
     }
 
-    /// The gain (metres toward the row) of the best push of `instance` by a robot at `pose`.
+    /// The map direction the push generator calls `forward` for `instance` and a robot at
+    /// `pose`: from the base to the centroid of the thing's points in `view` when that is a frame
+    /// taken from `pose` showing it (what perception reports, so the directions are the
+    /// candidates' own), else to the thing's centre.
+    fn push_forward(
+        sim: &Sim,
+        pose: Pose2,
+        instance: u32,
+        view: Option<View<'_>>,
+    ) -> Option<Vector2<f64>> {
+        let Some(Thing::Object(i)) = sim.thing(instance) else {
+            return None;
+        };
+        let at = view
+            .filter(|v| v.frame.base_pose == pose)
+            .and_then(|v| v.centroid(instance))
+            .unwrap_or_else(|| sim.objects[i].pose.position());
+        let to = at - pose.position();
+        Some(if to.norm() > 1e-6 {
+            to.normalize()
+        } else {
+            direction_vector(Direction::Forward, pose.yaw_rad)
+        })
+    }
+
+    /// The gain (metres toward the row) of the best push of `instance` by a robot at `pose`,
+    /// in the directions the push generator offers there (`view`: see [`Self::push_forward`]).
     pub(super) fn row_push_from(
         &self,
         sim: &Sim,
         pose: Pose2,
         instance: u32,
         row: &Row,
+        view: Option<View<'_>>,
     ) -> Option<f64> {
         let (step_m, directions) = self.push_options()?;
         let Some(Thing::Object(i)) = sim.thing(instance) else {
@@ -188,9 +216,11 @@ impl Oracle {
         if sim.objects[i].distance_from(pose.position()) > sim.robot.push_range_m {
             return None;
         }
+        let forward = Self::push_forward(sim, pose, instance, view)?;
+        let axis = forward.y.atan2(forward.x);
         directions
             .iter()
-            .map(|&d| direction_vector(d, pose.yaw_rad))
+            .map(|&d| direction_vector(d, axis))
             .filter_map(|v| {
                 self.push_score(
                     sim,
@@ -221,7 +251,9 @@ impl Oracle {
             if bearing.abs() > half_fov + 0.05 {
                 continue;
             }
-            if self.row_push_from(sim, pose, *instance, row).is_some()
+            if self
+                .row_push_from(sim, pose, *instance, row, None)
+                .is_some()
                 && Self::pixels_from(sim, pose, *instance) >= VISIBLE_PX + 10
             {
                 return Some(id.clone());
@@ -277,7 +309,11 @@ impl Oracle {
         let here = sim.robot.pose;
         for o in &off_row {
             let visible = counts.get(&o.0).copied().unwrap_or(0) >= VISIBLE_PX;
-            if visible && self.row_push_from(sim, here, o.0, &row).is_some() {
+            if visible
+                && self
+                    .row_push_from(sim, here, o.0, &row, View::latest(sim))
+                    .is_some()
+            {
                 let off = row.normal.dot(&o.2.coords) - row.offset_m;
                 return Some((
                     Intent::Push {

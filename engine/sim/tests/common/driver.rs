@@ -174,9 +174,18 @@ pub fn run(
                         panic!("push_directions before its object")
                     };
                     let c = t.centroid_map.unwrap_or([0.0, 0.0, 0.0]);
+                    // as the generator does: `forward` along the line from the base to the
+                    // object's centroid, the others turned from it
+                    let base = obs.frame.base_pose;
+                    let (dx, dy) = (c[0] - base.x_m, c[1] - base.y_m);
+                    let axis = if dx.hypot(dy) > 1e-6 {
+                        dy.atan2(dx)
+                    } else {
+                        base.yaw_rad
+                    };
                     for dir in directions {
                         let d = dir.name().to_string();
-                        let a = obs.state.pose.yaw_rad + dir_offset(&d);
+                        let a = axis + dir_offset(&d);
                         let v = [a.cos(), a.sin()];
                         cands.push(CandidateInfo { id: d.clone(), explanation: String::new(), payload: json!({"direction": d, "direction_map": v, "distance_m": step_m, "end_xy": [c[0] + v[0] * step_m, c[1] + v[1] * step_m], "of": params.get(of)}) });
                     }
