@@ -13,7 +13,7 @@ use bumble_core::{
 use bumble_geom::collision::{footprint_collision, sweep_push};
 use bumble_geom::plan::PlanError;
 use bumble_geom::{Footprint, Obstacle, Overlay, OverlayShape, Pose2, PushOutcome};
-use nalgebra::{Point2, Point3, Vector2};
+use nalgebra::{Point2, Vector2};
 use rand::Rng;
 use std::collections::BTreeSet;
 use std::sync::Arc;
@@ -413,24 +413,6 @@ impl Sim {
             "path blocked by an obstacle"
         };
         Outcome::fail(FailureKind::PathBlocked, reason).with("travelled_m", round3(travelled))
-    }
-
-    /// The floor points of a thing (its footprint outline), for approach poses.
-    pub(crate) fn thing_points(&self, thing: Thing) -> Vec<Point3<f64>> {
-        match thing {
-            Thing::Object(i) => self.objects[i].overlay().shape_points(),
-            Thing::Furniture(i) => self.furniture[i].overlay().shape_points(),
-            Thing::Door(i) => vec![
-                Point3::new(self.doors[i].a.x, self.doors[i].a.y, 0.0),
-                Point3::new(self.doors[i].b.x, self.doors[i].b.y, 0.0),
-            ],
-            Thing::Button(i) => vec![Point3::new(
-                self.buttons[i].center.x,
-                self.buttons[i].center.y,
-                0.0,
-            )],
-            Thing::Fixture => Vec::new(),
-        }
     }
 
     /// Near the target, as a robot does it: the target's points come from its mask over the
@@ -879,35 +861,6 @@ impl Sim {
                 FailureKind::NoButton,
                 "that is a call button outside the cab, not a floor button",
             ),
-        }
-    }
-}
-
-/// The points of an overlay's shape on the floor (z = 0), for approach poses.
-trait ShapePoints {
-    fn shape_points(&self) -> Vec<Point3<f64>>;
-}
-
-impl ShapePoints for Overlay {
-    fn shape_points(&self) -> Vec<Point3<f64>> {
-        match &self.shape {
-            OverlayShape::Disc { center, radius_m } => (0..16)
-                .map(|i| {
-                    let a = f64::from(i) * std::f64::consts::TAU / 16.0;
-                    Point3::new(
-                        center.x + radius_m * a.cos(),
-                        center.y + radius_m * a.sin(),
-                        0.0,
-                    )
-                })
-                .collect(),
-            OverlayShape::Polygon { vertices } => vertices
-                .iter()
-                .map(|p| Point3::new(p.x, p.y, 0.0))
-                .collect(),
-            OverlayShape::Segment { a, b } => {
-                vec![Point3::new(a.x, a.y, 0.0), Point3::new(b.x, b.y, 0.0)]
-            }
         }
     }
 }

@@ -895,7 +895,21 @@ impl Renderer {
         walls: &FloorRaster,
         prims: &[Prim],
     ) -> Vec<u32> {
-        self.render_with(camera, base, walls, prims, false).instance
+        self.render_unshaded(camera, base, walls, prims).instance
+    }
+
+    /// [`Renderer::render`] without shading, fog, printed markings or the text mask: the same
+    /// instance and depth buffers pixel for pixel, the colour buffer black. For predicting what
+    /// the robot would do with a frame from there (its depth is what `navigate_near` reads), at
+    /// the cost of [`Renderer::render_instances`].
+    pub fn render_unshaded(
+        &mut self,
+        camera: &Camera,
+        base: Pose2,
+        walls: &FloorRaster,
+        prims: &[Prim],
+    ) -> RenderOutput {
+        self.render_with(camera, base, walls, prims, false)
     }
 
     /// The ray cache of `camera` (this renderer's, else the process's shared one).

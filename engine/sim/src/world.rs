@@ -1052,6 +1052,30 @@ impl Sim {
         })
     }
 
+    /// The frame a robot at `pose` on `floor` would take (instances and depth as
+    /// [`Sim::observe`] has them before the depth fault, colour left black) and its instance
+    /// buffer: what the robot would see and act on from there, for predictions.
+    pub fn unshaded_frame_at(
+        &mut self,
+        floor: i32,
+        pose: Pose2,
+    ) -> Result<(Frame, Vec<u32>), SimError> {
+        let camera = self.robot.camera;
+        let out = self.with_view(floor, pose, |r, camera, walls, prims| {
+            r.render_unshaded(camera, pose, walls, prims)
+        })?;
+        let frame = Frame {
+            seq: 0,
+            width: out.width,
+            height: out.height,
+            rgb: Arc::new(out.rgb),
+            depth_m: Arc::new(out.depth_m),
+            camera,
+            base_pose: pose,
+        };
+        Ok((frame, out.instance))
+    }
+
     /// How many pixels of `instance` a frame from `pose` on `floor` would show (the count of
     /// [`Sim::instances_at`]), rendering only the part of the view the thing can cover.
     pub fn instance_pixels_at(

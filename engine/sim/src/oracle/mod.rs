@@ -185,8 +185,9 @@ fn room_landmark(sim: &Sim, floor: i32, p: Point2<f64>) -> Option<&LandmarkNode>
         .or_else(|| on_floor().min_by(by_distance))
 }
 
-/// A frame the oracle predicts from, with its instance buffer: what perception would segment
-/// there and what `navigate_near` and the push generator would read.
+/// A frame the oracle predicts from — the latest one, or one rendered where the robot is only
+/// imagined ([`Sim::unshaded_frame_at`]) — with its instance buffer: what perception would
+/// segment there and what `navigate_near` and the push generator would read.
 #[derive(Clone, Copy)]
 struct View<'a> {
     frame: &'a Frame,

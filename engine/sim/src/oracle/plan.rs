@@ -2,8 +2,8 @@
 //! what blocks the way, where to look from, and which base move helps.
 
 use super::{
-    CLEAR_RANGE_M, Intent, Memo, Oracle, PushMode, VISIBLE_PX, blanked, direction_vector,
-    glob_match, room_landmark, same_pose, visible_counts, wrap_angle,
+    CLEAR_RANGE_M, Intent, Memo, Oracle, PushMode, VISIBLE_PX, View, blanked, direction_vector,
+    glob_match, pixel_counts, room_landmark, same_pose, visible_counts, wrap_angle,
 };
 use crate::judge::{self, matches};
 use crate::world::{ButtonKind, Sim, Thing};
@@ -12,10 +12,9 @@ use bumble_bundle::spec::{Direction, PrimitiveSpec};
 use bumble_core::FailureKind;
 use bumble_geom::collision::footprint_collision;
 use bumble_geom::plan::PlanError;
-use bumble_geom::{Footprint, Mask, Overlay, Pose2, SeenObstacles};
+use bumble_geom::{Footprint, Overlay, Pose2, SeenObstacles};
 use bumble_world::{LandmarkNode, Leg};
 use nalgebra::{Point2, Vector2};
-use std::collections::BTreeMap;
 
 impl Oracle {
     /// The next intent, a subtask and the reasoning.
@@ -457,42 +456,18 @@ impl Oracle {
         None
     }
 
-    /// Where `navigate_near` would take the robot for a thing: the primitive's own first goal,
-    /// from the thing's pixels in the latest frame (its segment) and the costmap `seen`; for a
-    /// pose the robot is only imagined at (no frame from there), from the thing's outline.
-    pub(super) fn near_pose(sim: &Sim, seen: &SeenObstacles, instance: u32) -> Option<Pose2> {
+    /// Where `navigate_near` would take the robot for a thing it chose in `view`: the
+    /// primitive's own first goal, from the thing's pixels there (its segment) over the view's
+    /// depth and the costmap `seen`. Exact for the latest frame, and for a pose the robot is
+    /// only imagined at when `view` is rendered there.
+    pub(super) fn near_pose(
+        sim: &Sim,
+        seen: &SeenObstacles,
+        view: View<'_>,
+        instance: u32,
+    ) -> Option<Pose2> {
         let fl = sim.floor(sim.robot.floor)?;
-        let Some(stored) = sim
-            .latest_frame()
-            .filter(|f| f.floor == sim.robot.floor && same_pose(f.base_pose, sim.robot.pose))
-        else {
-            let points = sim.thing_points(sim.thing(instance)?);
-            return bumble_geom::approach_poses(
-                &fl.inflated,
-                Some(seen),
-                &[],
-                &points,
-                sim.robot.pose.position(),
-                bumble_core::approach::MAX_STANDOFF_M,
-                1,
-            )
-            .into_iter()
-            .next();
-        };
-        let (w, h) = (
-            stored.width,
-            (stored.instance.len() / stored.width.max(1) as usize) as u32,
-        );
-        let mut mask = Mask::new(w, h);
-        for (i, _) in stored
-            .instance
-            .iter()
-            .enumerate()
-            .filter(|(_, id)| **id == instance)
-        {
-            mask.fill_run(i, 1);
-        }
-        bumble_core::approach::goals(&stored.frame, &mask, &fl.inflated, seen)
+        bumble_core::approach::goals(view.frame, &view.mask(instance), &fl.inflated, seen)
             .ok()?
             .into_iter()
             .next()
@@ -507,14 +482,15 @@ impl Oracle {
     /// The viewpoints one step away: next to a visible object, a landmark of this floor, a base
     /// move (each with the pose it leads to).
     pub(super) fn view_options(&self, sim: &Sim) -> Vec<(Intent, Pose2, String)> {
-        self.view_options_with(sim, &visible_counts(sim))
+        self.view_options_with(sim, View::latest(sim))
     }
 
-    /// [`Self::view_options`] for the robot's pose with these instance pixel counts in view.
+    /// [`Self::view_options`] for the robot's pose with `view` the frame taken there (None:
+    /// nothing in view).
     pub(super) fn view_options_with(
         &self,
         sim: &Sim,
-        counts: &BTreeMap<u32, usize>,
+        view: Option<View<'_>>,
     ) -> Vec<(Intent, Pose2, String)> {
         let floor = sim.robot.floor;
         let here = sim.robot.pose;
@@ -523,15 +499,17 @@ impl Oracle {
             .floor(floor)
             .zip(sim.costmap(floor))
             .and_then(|(fl, grid)| bumble_core::approach::seen_obstacles(&fl.inflated, &grid).ok());
-        if let (Some(seen), true) = (&seen, self.skill_for(&Intent::Near(0)).is_some()) {
-            for (&id, &n) in counts {
+        if let (Some(seen), Some(view), true) =
+            (&seen, view, self.skill_for(&Intent::Near(0)).is_some())
+        {
+            for (&id, &n) in &pixel_counts(view.instance) {
                 if n < VISIBLE_PX {
                     continue;
                 }
                 let Some(Thing::Object(_)) = sim.thing(id) else {
                     continue;
                 };
-                if let Some(pose) = Self::near_pose(sim, seen, id) {
+                if let Some(pose) = Self::near_pose(sim, seen, view, id) {
                     options.push((
                         Intent::Near(id),
                         pose,

@@ -353,11 +353,18 @@ impl Oracle {
             // one more hop: the options from there (the robot put there for the prediction)
             let saved = sim.robot.pose;
             sim.robot.pose = *pose;
-            let counts_there: BTreeMap<u32, usize> = match sim.instances_at(floor, *pose) {
-                Ok(ids) => pixel_counts(&ids),
-                Err(_) => BTreeMap::new(),
-            };
-            let second = self.view_options_with(sim, &counts_there);
+            // what the robot would see there: the frame `navigate_near` would read from
+            let there = sim.unshaded_frame_at(floor, *pose).ok();
+            let counts_there: BTreeMap<u32, usize> = there
+                .as_ref()
+                .map(|(_, ids)| pixel_counts(ids))
+                .unwrap_or_default();
+            let second = self.view_options_with(
+                sim,
+                there
+                    .as_ref()
+                    .map(|(frame, instance)| View { frame, instance }),
+            );
             let mut hop: Option<(f64, String)> = None;
             for (_, p2, _) in &second {
                 if same_pose(*p2, *pose) || same_pose(*p2, here) {
