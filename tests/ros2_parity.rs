@@ -364,7 +364,13 @@ fn prompts_agree_within_five_centimetres_and_differ_beyond() {
     assert!(prompt_difference(a, &a.replace("object 3", "object 4")).is_some());
     assert!(prompt_difference(a, &format!("{a} more")).is_some());
     assert_eq!(prompt_difference("x=-0.02 m", "x=0.01 m"), None);
-    assert_eq!(prompt_difference("heading 3.142 rad", "heading -3.141 rad"), None);
+    assert_eq!(
+        prompt_difference("heading 3.142 rad", "heading -3.141 rad"),
+        None
+    );
     assert!(prompt_difference("heading 3.142 rad", "heading 0.3 rad").is_some());
-    assert!(prompt_difference("x=3.142 m", "x=-3.141 m").is_some(), "metres do not wrap");
+    assert!(
+        prompt_difference("x=3.142 m", "x=-3.141 m").is_some(),
+        "metres do not wrap"
+    );
 }

@@ -5,7 +5,10 @@
 //! its outcome and details (path lengths, distances), and the end; timings are left out.
 //!
 //! (`b2_spill-s4-faults` was recorded again when NaN depth became per object: its faults are
-//! the simulator's, not the decisions'.)
+//! the simulator's, not the decisions'. All were recorded again when `navigate_near` began to
+//! approach as a robot does — from the target's mask and depth and a costmap of the obstacles
+//! — and failed navigations began to journal `ended_at`: the approach poses moved by
+//! centimetres, the decisions and outcomes are the same skills.)
 //!
 //! To record a new fixture: `bumble run --task-id ID --seed N --out DIR`, then keep `DIR/run.json`
 //! (with `"bundle": "."` and `"out": null`) and `DIR/journal.jsonl`.

@@ -8,23 +8,7 @@ use bumble_core::Judgement;
 /// Whether an object matches a filter: category, id (exact or a pool prefix `diet_cola` of
 /// `diet_cola_2`), attributes and tags.
 pub fn matches(filter: &ObjectFilter, o: &SimObject) -> bool {
-    if filter.category.as_ref().is_some_and(|c| c != &o.category) {
-        return false;
-    }
-    if let Some(id) = &filter.object {
-        let prefix = o.id.strip_prefix(id.as_str()).is_some_and(|rest| {
-            rest.is_empty()
-                || (rest.starts_with('_') && rest[1..].chars().all(|c| c.is_ascii_digit()))
-        });
-        if !prefix {
-            return false;
-        }
-    }
-    filter
-        .attributes
-        .iter()
-        .all(|(k, v)| o.attributes.get(k) == Some(v))
-        && filter.tags.iter().all(|t| o.has_tag(t))
+    o.matches(filter)
 }
 
 fn describe(o: &SimObject) -> String {

@@ -15,10 +15,12 @@
 
 pub mod backend;
 pub mod color;
+mod floor_raster;
 pub mod judge;
 pub mod oracle;
 pub mod perception;
 mod primitives;
+mod prims;
 pub mod render;
 pub mod views;
 pub mod world;

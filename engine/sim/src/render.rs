@@ -17,10 +17,13 @@
 
 use ab_glyph::{Font, FontRef, PxScale, ScaleFont, point};
 use bumble_geom::mask::PixelBox;
-use bumble_geom::{Camera, OccupancyGrid, Pose2};
+use bumble_geom::{Camera, Pose2};
 use image::RgbImage;
 use nalgebra::{Isometry3, Point3, Vector3};
 use std::sync::{Arc, Mutex};
+
+pub use crate::floor_raster::FloorRaster;
+use crate::floor_raster::MAX_RAY_M;
 
 /// Instance id of pixels that show nothing (never written by the renderer itself).
 pub const INSTANCE_NONE: u32 = 0;
@@ -36,130 +39,11 @@ pub const FIRST_DYNAMIC_INSTANCE: u32 = 16;
 pub const WALL_HEIGHT_M: f64 = 2.5;
 
 const NEAR_M: f64 = 0.05;
-const MAX_RAY_M: f64 = 60.0;
 /// Labels smaller than this (font height in pixels) are not drawn.
 const MIN_TEXT_PX: f32 = 8.0;
 /// Printed text at least this tall (font height in pixels) is legible: a reader (OCR, a
 /// captioner, a VLM) can make it out.
 pub const LEGIBLE_TEXT_PX: f32 = 11.0;
-
-/// The walls of one floor in a form the ray caster reads quickly: free cells as booleans, with a
-/// border of wall cells around the grid (outside the grid is wall to the caster), so a ray's
-/// walk needs no bounds test per cell.
-#[derive(Debug, Clone)]
-pub struct FloorRaster {
-    width: i64,
-    height: i64,
-    res_m: f64,
-    origin: Pose2,
-    /// `origin.yaw_rad`'s cosine and sine.
-    origin_cs: (f64, f64),
-    /// `(width + 2) × (height + 2)` cells, row-major: the grid's cells at `(x + 1, y + 1)`, the
-    /// border not free.
-    free: Vec<bool>,
-}
-
-impl FloorRaster {
-    /// From an occupancy grid: every cell that is not free is a wall.
-    pub fn new(grid: &OccupancyGrid) -> Self {
-        let (w, h) = (grid.width() as usize, grid.height() as usize);
-        let mut free = vec![false; (w + 2) * (h + 2)];
-        if w > 0 {
-            for (y, row) in grid.data().chunks_exact(w).take(h).enumerate() {
-                let out = &mut free[(y + 1) * (w + 2) + 1..(y + 1) * (w + 2) + 1 + w];
-                for (f, v) in out.iter_mut().zip(row) {
-                    *f = (0..=25).contains(v);
-                }
-            }
-        }
-        let origin = grid.origin();
-        FloorRaster {
-            width: w as i64,
-            height: h as i64,
-            res_m: grid.resolution_m(),
-            origin,
-            origin_cs: (origin.yaw_rad.cos(), origin.yaw_rad.sin()),
-            free,
-        }
-    }
-
-    /// Whether grid cell `(x, y)` is free (outside the grid is not).
-    fn is_free(&self, x: i64, y: i64) -> bool {
-        x >= 0
-            && y >= 0
-            && x < self.width
-            && y < self.height
-            && self.free[((y + 1) * (self.width + 2) + x + 1) as usize]
-    }
-
-    /// Horizontal distance from `(x_m, y_m)` along map-frame heading `(c, s)` to the first wall,
-    /// and which face was hit (0: -x face, 1: +x face, 2: -y face, 3: +y face, grid-local).
-    #[inline(never)]
-    fn cast(&self, x_m: f64, y_m: f64, c: f64, s: f64) -> (f64, u8) {
-        let (oc, os) = self.origin_cs;
-        let (dx, dy) = (x_m - self.origin.x_m, y_m - self.origin.y_m);
-        let px = (oc * dx + os * dy) / self.res_m;
-        let py = (-os * dx + oc * dy) / self.res_m;
-        let rx = oc * c + os * s;
-        let ry = -os * c + oc * s;
-        let ix = px.floor() as i64;
-        let iy = py.floor() as i64;
-        if !self.is_free(ix, iy) {
-            return (0.0, 0);
-        }
-        let step_x: i64 = if rx > 0.0 { 1 } else { -1 };
-        let step_y: i64 = if ry > 0.0 { 1 } else { -1 };
-        let t_dx = if rx.abs() > 1e-12 {
-            1.0 / rx.abs()
-        } else {
-            f64::INFINITY
-        };
-        let t_dy = if ry.abs() > 1e-12 {
-            1.0 / ry.abs()
-        } else {
-            f64::INFINITY
-        };
-        let mut t_mx = if rx > 0.0 {
-            (ix as f64 + 1.0 - px) * t_dx
-        } else {
-            (px - ix as f64) * t_dx
-        };
-        let mut t_my = if ry > 0.0 {
-            (iy as f64 + 1.0 - py) * t_dy
-        } else {
-            (py - iy as f64) * t_dy
-        };
-        let max_t = MAX_RAY_M / self.res_m;
-        // the walk in padded cells: it stops at the first cell that is not free, the border at
-        // the latest, so it never leaves the padded grid
-        let stride = self.width + 2;
-        let mut at = (iy + 1) * stride + ix + 1;
-        let (dx_at, dy_at) = (step_x, step_y * stride);
-        let (face_x, face_y) = (
-            if step_x > 0 { 0 } else { 1 },
-            if step_y > 0 { 2 } else { 3 },
-        );
-        loop {
-            let (t, face) = if t_mx < t_my {
-                at += dx_at;
-                let t = t_mx;
-                t_mx += t_dx;
-                (t, face_x)
-            } else {
-                at += dy_at;
-                let t = t_my;
-                t_my += t_dy;
-                (t, face_y)
-            };
-            if t > max_t {
-                return (MAX_RAY_M, face);
-            }
-            if !self.free.get(at as usize).copied().unwrap_or(false) {
-                return (t * self.res_m, face);
-            }
-        }
-    }
-}
 
 /// The geometry of a renderable thing, in the map frame (z up from the floor).
 #[derive(Debug, Clone, PartialEq)]
@@ -895,7 +779,21 @@ impl Renderer {
         walls: &FloorRaster,
         prims: &[Prim],
     ) -> Vec<u32> {
-        self.render_with(camera, base, walls, prims, false).instance
+        self.render_unshaded(camera, base, walls, prims).instance
+    }
+
+    /// [`Renderer::render`] without shading, fog, printed markings or the text mask: the same
+    /// instance and depth buffers pixel for pixel, the colour buffer black. For predicting what
+    /// the robot would do with a frame from there (its depth is what `navigate_near` reads), at
+    /// the cost of [`Renderer::render_instances`].
+    pub fn render_unshaded(
+        &mut self,
+        camera: &Camera,
+        base: Pose2,
+        walls: &FloorRaster,
+        prims: &[Prim],
+    ) -> RenderOutput {
+        self.render_with(camera, base, walls, prims, false)
     }
 
     /// The ray cache of `camera` (this renderer's, else the process's shared one).
@@ -1535,6 +1433,7 @@ mod tests {
     //! rasteriser): the same pixels, depths, ids, text mask and texts, compared, over many
     //! random views of a random building.
     use super::*;
+    use bumble_geom::OccupancyGrid;
     use bumble_geom::camera::{HeadMount, Intrinsics};
     use rand::{Rng, SeedableRng};
 

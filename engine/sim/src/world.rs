@@ -9,7 +9,7 @@ use crate::render::{
 };
 use crate::{Clutter, SimError, SimOptions};
 use bumble_bundle::Bundle;
-use bumble_bundle::model::{ObjectSpec, Scene};
+use bumble_bundle::model::{ObjectFilter, ObjectSpec, Scene};
 use bumble_core::{Frame, Side};
 use bumble_geom::{Camera, Footprint, HeadMount, Intrinsics, OccupancyGrid, Overlay, Pose2};
 use bumble_world::{BuildingWorld, Floor, LandmarkNode};
@@ -67,6 +67,32 @@ pub struct SimObject {
 }
 
 impl SimObject {
+    /// Whether the object is one `filter` describes (category, id or `id_N`, attributes, tags):
+    /// what a task's predicate and the clutter's focus select.
+    pub fn matches(&self, filter: &ObjectFilter) -> bool {
+        if filter
+            .category
+            .as_ref()
+            .is_some_and(|c| c != &self.category)
+        {
+            return false;
+        }
+        if let Some(id) = &filter.object {
+            let prefix = self.id.strip_prefix(id.as_str()).is_some_and(|rest| {
+                rest.is_empty()
+                    || (rest.starts_with('_') && rest[1..].chars().all(|c| c.is_ascii_digit()))
+            });
+            if !prefix {
+                return false;
+            }
+        }
+        filter
+            .attributes
+            .iter()
+            .all(|(k, v)| self.attributes.get(k) == Some(v))
+            && filter.tags.iter().all(|t| self.has_tag(t))
+    }
+
     /// Whether it has the tag.
     pub fn has_tag(&self, tag: &str) -> bool {
         self.tags.iter().any(|t| t == tag)
@@ -986,17 +1012,17 @@ impl Sim {
     pub fn prims(&self, floor: i32, viewer: Point2<f64>) -> Vec<Prim> {
         let mut out = Vec::new();
         for f in self.furniture.iter().filter(|f| f.floor == floor) {
-            furniture_prims(f, &mut out);
+            f.prims(&mut out);
         }
         for o in self.objects.iter().filter(|o| o.floor == floor && !o.held) {
-            object_prims(o, &mut out);
+            o.prims(&mut out);
         }
         for d in self.doors.iter().filter(|d| d.floor == floor) {
-            door_prims(d, viewer, &mut out);
+            d.prims(viewer, &mut out);
         }
         for e in &self.elevators {
             if let Some(s) = e.stops.get(&floor) {
-                elevator_prims(s, &mut out);
+                s.prims(&mut out);
             }
         }
         for p in self.plates.iter().filter(|p| p.floor == floor) {
@@ -1050,6 +1076,30 @@ impl Sim {
         self.with_view(floor, pose, |r, camera, walls, prims| {
             r.render_instances(camera, pose, walls, prims)
         })
+    }
+
+    /// The frame a robot at `pose` on `floor` would take (instances and depth as
+    /// [`Sim::observe`] has them before the depth fault, colour left black) and its instance
+    /// buffer: what the robot would see and act on from there, for predictions.
+    pub fn unshaded_frame_at(
+        &mut self,
+        floor: i32,
+        pose: Pose2,
+    ) -> Result<(Frame, Vec<u32>), SimError> {
+        let camera = self.robot.camera;
+        let out = self.with_view(floor, pose, |r, camera, walls, prims| {
+            r.render_unshaded(camera, pose, walls, prims)
+        })?;
+        let frame = Frame {
+            seq: 0,
+            width: out.width,
+            height: out.height,
+            rgb: Arc::new(out.rgb),
+            depth_m: Arc::new(out.depth_m),
+            camera,
+            base_pose: pose,
+        };
+        Ok((frame, out.instance))
     }
 
     /// How many pixels of `instance` a frame from `pose` on `floor` would show (the count of
@@ -1157,7 +1207,7 @@ fn place_clutter(
     };
     let targets: Vec<&SimObject> = objects
         .iter()
-        .filter(|o| focus.iter().any(|f| crate::judge::matches(f, o)))
+        .filter(|o| focus.iter().any(|f| o.matches(f)))
         .collect();
     // (furniture, weight, where along it a task's object stands: spots are drawn near it)
     let mut weights: Vec<(usize, f64, Option<f64>)> = Vec::new();
@@ -1417,244 +1467,4 @@ fn spot_on_top_near(
         }
     }
     None
-}
-
-fn furniture_prims(f: &SimFurniture, out: &mut Vec<Prim>) {
-    let [w, d, h] = f.size_m;
-    if f.kind == "table" || f.kind == "desk" {
-        let top = 0.04_f64.min(h);
-        out.push(Prim {
-            instance: f.instance,
-            shape: PrimShape::Box {
-                center: f.center,
-                yaw_rad: f.yaw_rad,
-                size_m: [w, d, top],
-                z0_m: h - top,
-            },
-            color: f.color,
-            marking: None,
-        });
-        let frame = Pose2::new(f.center[0], f.center[1], f.yaw_rad);
-        for (sx, sy) in [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)] {
-            let p =
-                frame.transform_point(Point2::new(sx * (w / 2.0 - 0.05), sy * (d / 2.0 - 0.05)));
-            out.push(Prim {
-                instance: f.instance,
-                shape: PrimShape::Box {
-                    center: [p.x, p.y],
-                    yaw_rad: f.yaw_rad,
-                    size_m: [0.05, 0.05, h - top],
-                    z0_m: 0.0,
-                },
-                color: scale(f.color, 0.7),
-                marking: None,
-            });
-        }
-    } else {
-        out.push(Prim {
-            instance: f.instance,
-            shape: PrimShape::Box {
-                center: f.center,
-                yaw_rad: f.yaw_rad,
-                size_m: f.size_m,
-                z0_m: 0.0,
-            },
-            color: f.color,
-            marking: None,
-        });
-    }
-}
-
-fn scale(c: [u8; 3], k: f64) -> [u8; 3] {
-    [
-        (f64::from(c[0]) * k) as u8,
-        (f64::from(c[1]) * k) as u8,
-        (f64::from(c[2]) * k) as u8,
-    ]
-}
-
-fn object_prims(o: &SimObject, out: &mut Vec<Prim>) {
-    let [w, d, h] = o.size_m;
-    let c = [o.pose.x_m, o.pose.y_m];
-    let marking = o.label.clone().map(Marking::Text);
-    if o.category == "chair" && h > 0.3 {
-        let frame = o.pose;
-        let seat_z = (h * 0.5).min(0.48);
-        out.push(Prim {
-            instance: o.instance,
-            shape: PrimShape::Box {
-                center: c,
-                yaw_rad: o.pose.yaw_rad,
-                size_m: [w, d, 0.06],
-                z0_m: seat_z - 0.06,
-            },
-            color: o.color,
-            marking: None,
-        });
-        for (sx, sy) in [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)] {
-            let p =
-                frame.transform_point(Point2::new(sx * (w / 2.0 - 0.03), sy * (d / 2.0 - 0.03)));
-            out.push(Prim {
-                instance: o.instance,
-                shape: PrimShape::Box {
-                    center: [p.x, p.y],
-                    yaw_rad: o.pose.yaw_rad,
-                    size_m: [0.04, 0.04, seat_z - 0.06],
-                    z0_m: 0.0,
-                },
-                color: [60, 60, 60],
-                marking: None,
-            });
-        }
-        let back = frame.transform_point(Point2::new(-w / 2.0 + 0.03, 0.0));
-        out.push(Prim {
-            instance: o.instance,
-            shape: PrimShape::Box {
-                center: [back.x, back.y],
-                yaw_rad: o.pose.yaw_rad,
-                size_m: [0.05, d, h - seat_z],
-                z0_m: seat_z,
-            },
-            color: scale(o.color, 0.85),
-            marking: None,
-        });
-        return;
-    }
-    let shape = match o.shape {
-        ShapeKind::Box => PrimShape::Box {
-            center: c,
-            yaw_rad: o.pose.yaw_rad,
-            size_m: [w, d, h],
-            z0_m: o.base_z_m,
-        },
-        ShapeKind::Cylinder => PrimShape::Cylinder {
-            center: c,
-            radius_m: w / 2.0,
-            z0_m: o.base_z_m,
-            height_m: h,
-        },
-    };
-    out.push(Prim {
-        instance: o.instance,
-        shape,
-        color: o.color,
-        marking,
-    });
-    if o.category == "marker" && o.shape == ShapeKind::Cylinder {
-        // a cap in the ink's colour on a white barrel reads as a marker
-        out.push(Prim {
-            instance: o.instance,
-            shape: PrimShape::Cylinder {
-                center: c,
-                radius_m: w / 2.0 + 0.002,
-                z0_m: o.base_z_m + h * 0.72,
-                height_m: h * 0.28,
-            },
-            color: scale(o.color, 0.8),
-            marking: None,
-        });
-    }
-}
-
-fn door_prims(d: &SimDoor, viewer: Point2<f64>, out: &mut Vec<Prim>) {
-    let wood = [150, 100, 60];
-    let (a, b) = match d.open_leaf {
-        Some((h, e)) if !d.closed => (h, e),
-        _ => (d.a, d.b),
-    };
-    let v = b - a;
-    let len = v.norm();
-    if len < 1e-3 {
-        return;
-    }
-    let yaw = v.y.atan2(v.x);
-    let mid = nalgebra::center(&a, &b);
-    out.push(Prim {
-        instance: d.instance,
-        shape: PrimShape::Box {
-            center: [mid.x, mid.y],
-            yaw_rad: yaw,
-            size_m: [len, 0.045, 2.05],
-            z0_m: 0.0,
-        },
-        color: wood,
-        marking: None,
-    });
-    // lintel over the opening (the map is free there, the wall above the door is not)
-    let dm = nalgebra::center(&d.a, &d.b);
-    let dv = d.b - d.a;
-    out.push(Prim {
-        instance: crate::render::INSTANCE_WALL,
-        shape: PrimShape::Box {
-            center: [dm.x, dm.y],
-            yaw_rad: dv.y.atan2(dv.x),
-            size_m: [dv.norm(), 0.1, 2.5 - 2.1],
-            z0_m: 2.1,
-        },
-        color: [220, 215, 200],
-        marking: None,
-    });
-    if d.closed {
-        // the push plate sits on the side the correct arm pushes, seen from the viewer
-        let (side_end, _) = d.end_on_side(viewer, d.opens_with);
-        let p = side_end + (mid - side_end).normalize() * 0.12;
-        let n = Vector2::new(-v.y, v.x).normalize();
-        let towards = if n.dot(&(viewer - mid)) > 0.0 { n } else { -n };
-        let h = p + towards * 0.04;
-        out.push(Prim {
-            instance: d.instance,
-            shape: PrimShape::Box {
-                center: [h.x, h.y],
-                yaw_rad: yaw,
-                size_m: [0.05, 0.05, 0.3],
-                z0_m: 0.9,
-            },
-            color: [200, 200, 205],
-            marking: None,
-        });
-    }
-}
-
-fn elevator_prims(s: &SimStop, out: &mut Vec<Prim>) {
-    let across = Vector2::new(-s.normal.y, s.normal.x);
-    let yaw = across.y.atan2(across.x);
-    let hw = s.half_width_m;
-    for sign in [-1.0, 1.0] {
-        let c = s.door + across * (sign * (hw / 2.0 + 0.005));
-        out.push(Prim {
-            instance: s.door_instance,
-            shape: PrimShape::Box {
-                center: [c.x, c.y],
-                yaw_rad: yaw,
-                size_m: [hw - 0.01, 0.06, 2.1],
-                z0_m: 0.0,
-            },
-            color: [182, 188, 196],
-            marking: None,
-        });
-    }
-    out.push(Prim {
-        instance: crate::render::INSTANCE_WALL,
-        shape: PrimShape::Box {
-            center: [s.door.x, s.door.y],
-            yaw_rad: yaw,
-            size_m: [2.0 * hw, 0.1, 0.4],
-            z0_m: 2.1,
-        },
-        color: [220, 215, 200],
-        marking: None,
-    });
-    // the sign sits on the doors at camera height: a head tilted down never sees above them
-    let sign = s.door + s.normal * 0.045;
-    out.push(Prim {
-        instance: s.sign_instance,
-        shape: PrimShape::Box {
-            center: [sign.x, sign.y],
-            yaw_rad: yaw,
-            size_m: [(2.0 * hw).min(1.0) * 0.9, 0.02, 0.16],
-            z0_m: 1.12,
-        },
-        color: [25, 45, 110],
-        marking: Some(Marking::Text("ELEVATOR".into())),
-    });
 }

@@ -199,17 +199,41 @@ fn pick_fails_on_nan_depth() {
         1,
         SimOptions {
             start_landmark: Some("kitchen_1".into()),
-            nan_depth_prob: Some(1.0),
+            nan_depth_prob: Some(0.5),
             ..SimOptions::default()
         },
     )
     .expect("sim");
-    let t = soda_target(&mut set).expect("can");
-    assert!(
-        set.backend
-            .execute(&PrimitiveCall::NavigateNear { target: t })
-            .success
-    );
+    // navigate_near needs the target's depth, as on a robot: refused where it is all NaN, done
+    // from a frame where it is valid
+    let (mut refused, mut near) = (false, false);
+    for _ in 0..200 {
+        let Some(t) = soda_target(&mut set) else {
+            continue;
+        };
+        if t.valid_points == 0 && !refused {
+            let o = set
+                .backend
+                .execute(&PrimitiveCall::NavigateNear { target: t });
+            assert_fail(
+                &o,
+                FailureKind::DepthInvalid,
+                "depth under the target is invalid",
+            );
+            assert_eq!(o.details["depth_invalid"], true, "{o:?}");
+            refused = true;
+        } else if t.valid_points > 0 && !near {
+            let o = set
+                .backend
+                .execute(&PrimitiveCall::NavigateNear { target: t });
+            assert!(o.success, "{o:?}");
+            near = true;
+        }
+        if refused && near {
+            break;
+        }
+    }
+    assert!(refused && near, "refused {refused}, near {near}");
     for _ in 0..200 {
         let Some(t) = soda_target(&mut set) else {
             continue;
