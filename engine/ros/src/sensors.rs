@@ -51,6 +51,18 @@ pub enum FrameError {
     TfPending(String),
 }
 
+impl std::fmt::Display for FrameError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            FrameError::Missing(topic) => write!(f, "nothing received on {topic}"),
+            FrameError::Bad(m)
+            | FrameError::Stale(m)
+            | FrameError::Tf(m)
+            | FrameError::TfPending(m) => f.write_str(m),
+        }
+    }
+}
+
 impl Sensors {
     fn push(q: &mut VecDeque<Image>, img: Image) {
         q.push_back(img);

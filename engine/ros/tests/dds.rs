@@ -492,7 +492,8 @@ fn an_aborted_goal_maps_its_nav2_error_code() {
     assert_eq!(o.reason.as_deref(), Some("no valid path found"), "{o:?}");
     assert_eq!(o.details["nav2_error"], "NO_VALID_PATH", "{o:?}");
     assert_eq!(o.details["nav2_error_code"], 208, "{o:?}");
-    assert!(o.details.contains_key("ended_at"), "{o:?}");
+    // this fake robot publishes no TF: where it ended up is unknown, and the journal says why
+    assert!(o.details.contains_key("ended_at_unknown"), "{o:?}");
     let goals = got.lock().expect("lock");
     assert_eq!(goals.len(), 1);
     let g = &goals[0].pose;

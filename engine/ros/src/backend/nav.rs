@@ -118,17 +118,19 @@ impl RosBackend {
             let pose = loop {
                 let g = self.sensors.lock();
                 if let Some(p) = g.base_pose_since(&self.s, end) {
-                    break Some(p);
+                    break Ok(p);
                 }
                 if Instant::now() >= deadline {
-                    break g.base_pose(&self.s).ok();
+                    break g.base_pose(&self.s).map_err(|e| e.to_string());
                 }
                 drop(g);
                 std::thread::sleep(Duration::from_millis(10));
             };
-            if let Some(p) = pose {
-                out = out.with("ended_at", bumble_core::approach::pose_detail(p));
-            }
+            // where the robot is not known (no TF, no AMCL pose), the journal says why
+            out = match pose {
+                Ok(p) => out.with("ended_at", bumble_core::approach::pose_detail(p)),
+                Err(why) => out.with("ended_at_unknown", why),
+            };
         }
         out
     }
