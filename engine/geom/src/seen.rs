@@ -29,12 +29,9 @@ pub const DEPTH_OBSTACLE_MAX_RANGE_M: f64 = 6.0;
 /// origin need not be the floor map's).
 #[derive(Debug, Clone)]
 pub struct SeenObstacles {
-    grid: OccupancyGrid,
-    /// Lethal cells, row-major.
-    lethal: Vec<bool>,
+    /// The lethal cells (the floor map's walls left out) inflated by the clearance.
+    inflated: InflatedMap,
     obstacle_cells: usize,
-    /// Cell offsets within the clearance, nearest first.
-    offsets: Vec<(i32, i32)>,
     clearance_m: f64,
 }
 
@@ -61,12 +58,12 @@ impl SeenObstacles {
         // static layer): the inflated map keeps the robot from it already, at its own margin
         let walls = map.grid();
         let w = grid.width() as usize;
-        let lethal: Vec<bool> = grid
+        let data: Vec<i8> = grid
             .data()
             .iter()
             .enumerate()
             .map(|(i, &v)| {
-                v >= OCCUPIED && {
+                let lethal = v >= OCCUPIED && {
                     let c = crate::map::Cell {
                         x: (i % w.max(1)) as u32,
                         y: (i / w.max(1)) as u32,
@@ -75,22 +72,17 @@ impl SeenObstacles {
                     walls
                         .world_to_cell(p.x, p.y)
                         .is_none_or(|m| walls.is_free(m))
-                }
+                };
+                if lethal { OCCUPIED } else { 0 }
             })
             .collect();
-        let obstacle_cells = lethal.iter().filter(|&&l| l).count();
-        let r = r_cells.floor() as i32;
-        let lim = r_cells * r_cells + 1e-9;
-        let mut offsets: Vec<(i32, i32)> = (-r..=r)
-            .flat_map(|dy| (-r..=r).map(move |dx| (dx, dy)))
-            .filter(|&(dx, dy)| f64::from(dx * dx + dy * dy) <= lim)
-            .collect();
-        offsets.sort_by_key(|&(dx, dy)| (dx * dx + dy * dy, dy, dx));
+        let obstacle_cells = data.iter().filter(|&&v| v == OCCUPIED).count();
+        let only = OccupancyGrid::new(grid.width(), grid.height(), res, grid.origin(), data)?;
+        // blocked where a lethal cell's centre is within the clearance: one distance transform
+        // when the grid changes, one lookup per pose asked
         Ok(SeenObstacles {
-            grid: grid.clone(),
-            lethal,
+            inflated: InflatedMap::new(&only, clearance_m)?,
             obstacle_cells,
-            offsets,
             clearance_m,
         })
     }
@@ -190,17 +182,10 @@ impl SeenObstacles {
     /// Whether the robot centre may not stand at `p` (map frame) for these obstacles; a point
     /// off this grid is not blocked by it (the floor map decides there).
     pub fn blocks(&self, p: Point2<f64>) -> bool {
-        let Some(c) = self.grid.world_to_cell(p.x, p.y) else {
-            return false;
-        };
-        let (w, h) = (i64::from(self.grid.width()), i64::from(self.grid.height()));
-        self.offsets.iter().any(|&(dx, dy)| {
-            let (x, y) = (
-                i64::from(c.x) + i64::from(dx),
-                i64::from(c.y) + i64::from(dy),
-            );
-            (0..w).contains(&x) && (0..h).contains(&y) && self.lethal[(y * w + x) as usize]
-        })
+        self.inflated
+            .grid()
+            .world_to_cell(p.x, p.y)
+            .is_some_and(|c| self.inflated.is_blocked(c))
     }
 
     /// Lethal cells of the grid this was built from that are not the floor map's walls.

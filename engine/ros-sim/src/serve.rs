@@ -80,7 +80,7 @@ pub trait SimRobot: Send {
     fn floor_maps(&self) -> Vec<(i32, std::path::PathBuf)>;
     /// What a Nav2 global costmap (static and obstacle layers) holds on the robot's floor
     /// now: the floor map's walls and the true obstacles ([`bumble_sim::Sim::costmap`]).
-    fn costmap(&mut self) -> Option<bumble_geom::OccupancyGrid>;
+    fn costmap(&mut self) -> Option<std::sync::Arc<bumble_geom::OccupancyGrid>>;
 }
 
 /// The simulator, its judge and its building, as a [`SimRobot`].
@@ -137,7 +137,7 @@ impl SimRobot for SimAdapter {
             .collect()
     }
 
-    fn costmap(&mut self) -> Option<bumble_geom::OccupancyGrid> {
+    fn costmap(&mut self) -> Option<std::sync::Arc<bumble_geom::OccupancyGrid>> {
         let s = self.handle.lock();
         s.costmap(s.robot.floor)
     }

@@ -460,13 +460,14 @@ impl Sim {
         let Some(fl) = world.floor(floor) else {
             return Outcome::fail(FailureKind::Backend, format!("floor {floor} has no map"));
         };
-        let Some(costmap) = self.costmap(floor) else {
-            return Outcome::fail(FailureKind::Backend, format!("floor {floor} has no map"));
+        let Some(seen) = self.seen_obstacles(floor) else {
+            return Outcome::fail(
+                FailureKind::Backend,
+                format!("floor {floor} has no costmap"),
+            );
         };
         let goals =
-            match bumble_core::approach::seen_obstacles(&fl.inflated, &costmap).and_then(|seen| {
-                bumble_core::approach::goals(&frame, &target.mask, &fl.inflated, Some(&seen))
-            }) {
+            match bumble_core::approach::goals(&frame, &target.mask, &fl.inflated, Some(&seen)) {
                 Ok(g) => g,
                 Err(o) => return o,
             };

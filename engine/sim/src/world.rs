@@ -390,6 +390,19 @@ pub struct Sim {
     pub(crate) next_seq: u64,
     pub(crate) fault_rng: ChaCha8Rng,
     pub(crate) renderer: Renderer,
+    /// The last costmap drawn and its obstacles, for the overlays it was drawn from: the oracle
+    /// asks every step, the primitive and `sim serve` after every goal, and between two changes
+    /// of the scene it is the same.
+    pub(crate) costmap_memo: std::sync::Mutex<Option<CostmapMemo>>,
+}
+
+/// A costmap drawn for one floor's overlays.
+#[derive(Debug)]
+pub(crate) struct CostmapMemo {
+    floor: i32,
+    overlays: Vec<Overlay>,
+    grid: Arc<OccupancyGrid>,
+    seen: Arc<bumble_geom::SeenObstacles>,
 }
 
 fn pt(a: [f64; 2]) -> Point2<f64> {
@@ -916,6 +929,7 @@ impl Sim {
             next_seq: 1,
             fault_rng: ChaCha8Rng::seed_from_u64(seed ^ 0x5eed_fa17_0bad_cafe),
             renderer: Renderer::new(),
+            costmap_memo: std::sync::Mutex::new(None),
         })
     }
 
@@ -961,17 +975,46 @@ impl Sim {
     /// What a robot's costmap holds on `floor` (Nav2's global costmap with a static and an
     /// obstacle layer): the floor map's walls and every overlay of [`Self::overlays`] —
     /// furniture, objects on the floor, closed doors, the elevator doors — as lethal cells on
-    /// the floor map's grid split [`COSTMAP_SPLIT`] times finer. `navigate_near` chooses its approach on it in process, and `sim
-    /// serve --ros2` publishes it as `/global_costmap/costmap`, so the robot backend chooses
+    /// the floor map's grid split [`COSTMAP_SPLIT`] times finer. `navigate_near` chooses its
+    /// approach on it in process, and `sim serve --ros2` publishes it as `/global_costmap/costmap`, so the robot backend chooses
     /// the same pose from it. None for a floor without a map.
-    pub fn costmap(&self, floor: i32) -> Option<OccupancyGrid> {
+    pub fn costmap(&self, floor: i32) -> Option<Arc<OccupancyGrid>> {
+        self.costmap_entry(floor).map(|(g, _)| g)
+    }
+
+    /// [`Self::costmap`]'s obstacles as `navigate_near` keeps clear of them (inflated for the
+    /// floor's map).
+    pub fn seen_obstacles(&self, floor: i32) -> Option<Arc<bumble_geom::SeenObstacles>> {
+        self.costmap_entry(floor).map(|(_, s)| s)
+    }
+
+    fn costmap_entry(
+        &self,
+        floor: i32,
+    ) -> Option<(Arc<OccupancyGrid>, Arc<bumble_geom::SeenObstacles>)> {
         let fl = self.floor(floor)?;
-        bumble_geom::SeenObstacles::grid_of_overlays(
-            &fl.grid,
-            COSTMAP_SPLIT,
-            &self.overlays(floor, None),
-        )
-        .ok()
+        let overlays = self.overlays(floor, None);
+        let mut memo = self
+            .costmap_memo
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
+        if let Some(m) = memo
+            .as_ref()
+            .filter(|m| m.floor == floor && m.overlays == overlays)
+        {
+            return Some((Arc::clone(&m.grid), Arc::clone(&m.seen)));
+        }
+        let grid = bumble_geom::SeenObstacles::grid_of_overlays(&fl.grid, COSTMAP_SPLIT, &overlays)
+            .ok()?;
+        let seen = bumble_geom::SeenObstacles::new(&grid, &fl.inflated).ok()?;
+        let (grid, seen) = (Arc::new(grid), Arc::new(seen));
+        *memo = Some(CostmapMemo {
+            floor,
+            overlays,
+            grid: Arc::clone(&grid),
+            seen: Arc::clone(&seen),
+        });
+        Some((grid, seen))
     }
 
     /// Overlays on a floor for planning: furniture, objects on the floor, closed doors and the

@@ -495,13 +495,13 @@ impl Oracle {
         let floor = sim.robot.floor;
         let here = sim.robot.pose;
         let mut options: Vec<(Intent, Pose2, String)> = Vec::new();
-        let seen = sim
-            .floor(floor)
-            .zip(sim.costmap(floor))
-            .and_then(|(fl, grid)| bumble_core::approach::seen_obstacles(&fl.inflated, &grid).ok());
-        if let (Some(seen), Some(view), true) =
-            (&seen, view, self.skill_for(&Intent::Near(0)).is_some())
-        {
+        let near = self.skill_for(&Intent::Near(0)).is_some();
+        let seen = if near && view.is_some() {
+            sim.seen_obstacles(floor)
+        } else {
+            None
+        };
+        if let (Some(seen), Some(view), true) = (&seen, view, near) {
             for (&id, &n) in &pixel_counts(view.instance) {
                 if n < VISIBLE_PX {
                     continue;
