@@ -266,28 +266,33 @@ fn trial(tmp: &Path, task: &str, seed: u64, domain: u16) -> Row {
     row(divergence(&oracle, &ros))
 }
 
-fn sweep(tasks: &[String], seeds: &[u64]) {
+/// `domains` is the first of the 100 DDS domains the trials use in turn: the two tests of this
+/// file may run at once (20… and 200…) and must not hear each other's robots.
+fn sweep(tasks: &[String], seeds: &[u64], domains: u16) {
     if let Err(why) = bumble_ros::net::private_namespace() {
         eprintln!("{why}");
         return;
     }
     let tmp = tempfile::tempdir().expect("tmp");
     let mut rows = Vec::new();
-    for (i, task) in tasks.iter().enumerate() {
-        for &seed in seeds {
-            let domain = 60 + ((i * seeds.len()) as u16 + seed as u16) % 100;
-            let r = trial(tmp.path(), task, seed, domain);
-            eprintln!(
-                "{:<26} seed {}  {:>3} steps  {:>3} prompts  {:>6.1} s  {}",
-                r.task,
-                r.seed,
-                r.steps,
-                r.prompts,
-                r.secs,
-                r.divergence.as_deref().unwrap_or("same")
-            );
-            rows.push(r);
-        }
+    let pairs = tasks
+        .iter()
+        .flat_map(|t| seeds.iter().map(move |&s| (t, s)));
+    for (k, (task, seed)) in pairs.enumerate() {
+        // trials run one after another (each server is gone before the next starts), so
+        // the domains may come round again
+        let domain = domains + (k % 100) as u16;
+        let r = trial(tmp.path(), task, seed, domain);
+        eprintln!(
+            "{:<26} seed {}  {:>3} steps  {:>3} prompts  {:>6.1} s  {}",
+            r.task,
+            r.seed,
+            r.steps,
+            r.prompts,
+            r.secs,
+            r.divergence.as_deref().unwrap_or("same")
+        );
+        rows.push(r);
     }
     let diverged: Vec<&Row> = rows.iter().filter(|r| r.divergence.is_some()).collect();
     let report = format!(
@@ -332,6 +337,7 @@ fn one_task_per_building() {
             "b3_diet_soda".to_string(),
         ],
         &[1],
+        200,
     );
 }
 
@@ -347,7 +353,7 @@ fn full_sweep() {
         .ok()
         .and_then(|s| s.parse().ok())
         .unwrap_or(3);
-    sweep(&tasks, &(1..=n).collect::<Vec<_>>());
+    sweep(&tasks, &(1..=n).collect::<Vec<_>>(), 20);
 }
 
 #[test]
