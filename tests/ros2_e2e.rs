@@ -9,6 +9,8 @@
 
 mod common;
 
+use common::{Server, free_port};
+
 use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
@@ -17,22 +19,6 @@ fn bumble() -> Command {
     let mut c = Command::new(env!("CARGO_BIN_EXE_bumble"));
     c.current_dir(env!("CARGO_MANIFEST_DIR"));
     c
-}
-
-fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .and_then(|l| l.local_addr())
-        .map(|a| a.port())
-        .expect("a free port")
-}
-
-struct Server(std::process::Child);
-
-impl Drop for Server {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
 }
 
 #[test]

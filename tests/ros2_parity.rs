@@ -14,29 +14,13 @@
 
 mod common;
 
-use common::bumble;
+use common::{Server, bumble, free_port};
 use std::path::{Path, PathBuf};
 use std::process::Stdio;
 use std::time::{Duration, Instant};
 
 /// How far two numbers of the same prompt may differ (metres, or radians).
 const NUMBER_TOLERANCE: f64 = 0.05;
-
-fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .and_then(|l| l.local_addr())
-        .map(|a| a.port())
-        .expect("a free port")
-}
-
-struct Server(std::process::Child);
-
-impl Drop for Server {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
 
 /// One trial's verdict.
 struct Row {

@@ -1,10 +1,29 @@
 //! What the end-to-end tests of the binary share: the binary run from the repository root,
-//! the repository root (the shipped bundle), a trace's journal, a folder copy, and painting
-//! cells of a map free (a doorway a SLAM run saw closed).
+//! the repository root (the shipped bundle), a trace's journal, a folder copy, painting cells
+//! of a map free (a doorway a SLAM run saw closed), a free loopback port and a server process
+//! killed when the test ends.
 #![allow(dead_code)]
 
 use std::path::Path;
 use std::process::Command;
+
+/// A TCP port free on 127.0.0.1 now.
+pub fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .and_then(|l| l.local_addr())
+        .map(|a| a.port())
+        .expect("a free port")
+}
+
+/// A child process (`bumble sim serve`, …) killed and reaped when dropped, pass or fail.
+pub struct Server(pub std::process::Child);
+
+impl Drop for Server {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
 
 /// The `bumble` binary, run from the repository root (the shipped bundle).
 pub fn bumble() -> Command {
