@@ -7,22 +7,13 @@
 //! minutes): `cargo test --workspace --test clutter_views -- --ignored --nocapture`.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-use bumble_agent::{Settings, TrialParts, TrialSpec, run_trial};
-use bumble_bundle::Bundle;
-use bumble_memory::LongTermMemory;
-use bumble_sim::{Clutter, SimOptions, SimSet};
-use bumble_world::BuildingWorld;
-use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
-use std::sync::Arc;
+mod common;
 
-fn shipped() -> Bundle {
-    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..");
-    match Bundle::load(&root) {
-        Ok(b) => b,
-        Err(r) => panic!("the shipped bundle does not load:\n{}", r.human()),
-    }
-}
+use bumble_bundle::Bundle;
+use bumble_sim::{Clutter, SimOptions};
+use common::shipped;
+use std::collections::BTreeMap;
+use std::path::Path;
 
 /// The skills whose object decision the paper's clutter is about.
 const DECISIONS: [&str; 2] = ["pick_up_object", "push_object_on_ground"];
@@ -35,50 +26,12 @@ async fn trial(
     level: Clutter,
     out: &Path,
 ) -> (bool, Vec<usize>) {
-    let (bb, task) = bundle.task(task_id).unwrap();
-    let world = BuildingWorld::from_bundle(bb, bundle.manifest.robot.footprint_radius_m).unwrap();
-    let SimSet {
-        mut backend,
-        mut perception,
-        mut judge,
-        oracle,
-        ..
-    } = SimSet::for_task(
-        bundle,
-        task_id,
-        seed,
-        SimOptions {
-            clutter: Some(level),
-            ..SimOptions::default()
-        },
-    )
-    .unwrap();
-    let spec = TrialSpec {
-        instruction: task.instructions[0].clone(),
-        task_id: Some(task_id.into()),
-        building: bb.config.name.value.clone(),
-        scene: task.scene.value.clone(),
-        seed,
-        settings: Settings::resolve(bundle, "bumble").unwrap(),
-        max_steps: task.max_steps.unwrap_or(bundle.manifest.defaults.max_steps),
-        out_dir: out.to_path_buf(),
-        cancel: bumble_vlm::Cancel::new(),
+    let options = SimOptions {
+        clutter: Some(level),
+        ..SimOptions::default()
     };
-    let r = run_trial(
-        TrialParts {
-            bundle,
-            world: &world,
-            spec: &spec,
-            backend: &mut backend,
-            perception: &mut perception,
-            vlm: Arc::new(oracle),
-            ltm: &LongTermMemory::from_bundle(bundle),
-        },
-        Some(&mut judge),
-        &mut |_| {},
-        None,
-    )
-    .await;
+    let (r, _) =
+        common::oracle_trial(bundle, task_id, seed, "bumble", None, false, options, out).await;
     let lines: Vec<serde_json::Value> = std::fs::read_to_string(out.join("journal.jsonl"))
         .unwrap()
         .lines()
@@ -137,8 +90,16 @@ async fn segments_per_decision_view_at_each_clutter_level() {
                 let (ok, v) = trial(&bundle, task, seed, level, &out).await;
                 trials += 1;
                 solved += usize::from(ok);
+                if !ok {
+                    eprintln!(
+                        "not solved: {task} seed {seed} at clutter {level:?} ({})",
+                        out.display()
+                    );
+                }
                 views.extend(v);
-                std::fs::remove_dir_all(&out).ok();
+                if ok {
+                    std::fs::remove_dir_all(&out).ok();
+                }
             }
             views_all.extend(views.iter().copied());
             if let Some(m) = median(&mut views) {

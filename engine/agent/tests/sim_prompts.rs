@@ -6,21 +6,12 @@
 //! bundle carries what only the simulator knows: a printed label, an id, a tag.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-use bumble_agent::{Settings, TrialParts, TrialSpec, run_trial};
-use bumble_bundle::Bundle;
-use bumble_memory::LongTermMemory;
-use bumble_sim::{SimOptions, SimSet};
-use bumble_world::BuildingWorld;
-use std::path::{Path, PathBuf};
-use std::sync::Arc;
+mod common;
 
-fn shipped() -> Bundle {
-    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..");
-    match Bundle::load(&root) {
-        Ok(b) => b,
-        Err(r) => panic!("{}", r.human()),
-    }
-}
+use bumble_bundle::Bundle;
+use bumble_sim::SimOptions;
+use common::shipped;
+use std::path::{Path, PathBuf};
 
 async fn run(bundle: &Bundle, variant: &str, out: &Path, ocr: bool) {
     run_task_with(
@@ -59,42 +50,8 @@ async fn run_task_with(
     ocr: bool,
     options: SimOptions,
 ) -> Vec<bumble_sim::world::SimObject> {
-    let (bb, task) = bundle.task(task_id).unwrap();
-    let world = BuildingWorld::from_bundle(bb, bundle.manifest.robot.footprint_radius_m).unwrap();
-    let SimSet {
-        mut backend,
-        perception,
-        mut judge,
-        oracle,
-        handle,
-    } = SimSet::for_task(bundle, task_id, seed, options).unwrap();
-    let mut perception = perception.with_ocr(ocr);
-    let spec = TrialSpec {
-        instruction: task.instructions[0].clone(),
-        task_id: Some(task_id.into()),
-        building: bb.config.name.value.clone(),
-        scene: task.scene.value.clone(),
-        seed,
-        settings: Settings::resolve(bundle, variant).unwrap(),
-        max_steps: 40,
-        out_dir: out.to_path_buf(),
-        cancel: bumble_vlm::Cancel::new(),
-    };
-    let r = run_trial(
-        TrialParts {
-            bundle,
-            world: &world,
-            spec: &spec,
-            backend: &mut backend,
-            perception: &mut perception,
-            vlm: Arc::new(oracle),
-            ltm: &LongTermMemory::from_bundle(bundle),
-        },
-        Some(&mut judge),
-        &mut |_| {},
-        None,
-    )
-    .await;
+    let (r, handle) =
+        common::oracle_trial(bundle, task_id, seed, variant, Some(40), ocr, options, out).await;
     assert_eq!(r.success, Some(true), "{task_id} {variant}: {}", r.reason);
     handle.lock().objects.clone()
 }

@@ -367,6 +367,62 @@ pub fn spec(bundle: &Bundle, dir: &Path, variant: &str, max_steps: u32) -> Trial
     }
 }
 
+/// The oracle's trial of `task_id` (first instruction, `seed`) on the simulator of `options`
+/// under `variant`, written to `out`, with the simulator's OCR stage on or off and the task's
+/// step budget unless `max_steps` says otherwise: its result and the simulator (for what a test
+/// checks of it afterwards).
+#[allow(clippy::too_many_arguments)]
+pub async fn oracle_trial(
+    bundle: &Bundle,
+    task_id: &str,
+    seed: u64,
+    variant: &str,
+    max_steps: Option<u32>,
+    ocr: bool,
+    options: bumble_sim::SimOptions,
+    out: &Path,
+) -> (TrialResult, bumble_sim::SimHandle) {
+    let (bb, task) = bundle.task(task_id).unwrap();
+    let world = BuildingWorld::from_bundle(bb, bundle.manifest.robot.footprint_radius_m).unwrap();
+    let bumble_sim::SimSet {
+        mut backend,
+        perception,
+        mut judge,
+        oracle,
+        handle,
+    } = bumble_sim::SimSet::for_task(bundle, task_id, seed, options).unwrap();
+    let mut perception = perception.with_ocr(ocr);
+    let spec = TrialSpec {
+        instruction: task.instructions[0].clone(),
+        task_id: Some(task_id.into()),
+        building: bb.config.name.value.clone(),
+        scene: task.scene.value.clone(),
+        seed,
+        settings: Settings::resolve(bundle, variant).unwrap(),
+        max_steps: max_steps
+            .or(task.max_steps)
+            .unwrap_or(bundle.manifest.defaults.max_steps),
+        out_dir: out.to_path_buf(),
+        cancel: bumble_vlm::Cancel::new(),
+    };
+    let result = run_trial(
+        TrialParts {
+            bundle,
+            world: &world,
+            spec: &spec,
+            backend: &mut backend,
+            perception: &mut perception,
+            vlm: Arc::new(oracle),
+            ltm: &LongTermMemory::from_bundle(bundle),
+        },
+        Some(&mut judge),
+        &mut |_| {},
+        None,
+    )
+    .await;
+    (result, handle)
+}
+
 pub struct Run {
     pub result: TrialResult,
     pub events: Vec<StepEvent>,
