@@ -9,7 +9,7 @@
 
 mod common;
 
-use common::{Server, free_port};
+use common::Server;
 
 use std::path::Path;
 use std::process::{Command, Stdio};
@@ -66,37 +66,9 @@ fn replayed_oracle_trial_over_dds_rides_the_elevator_and_succeeds() {
         "the trace does not ride the elevator"
     );
 
-    let port = free_port();
     let domain = "42";
-    let log = std::fs::File::create(tmp.path().join("serve.log")).expect("log");
-    let server = Server(
-        bumble()
-            .args([
-                "sim",
-                "serve",
-                "--ros2",
-                "--gsam",
-                &format!("127.0.0.1:{port}"),
-                "--max-secs",
-                "600",
-            ])
-            .args(task)
-            .env("ROS_DOMAIN_ID", domain)
-            .stdout(log.try_clone().expect("log"))
-            .stderr(log)
-            .spawn()
-            .expect("sim serve"),
-    );
-    // the GSAM endpoint is up once the server has built its simulator
-    let end = Instant::now() + Duration::from_secs(120);
-    while std::net::TcpStream::connect(("127.0.0.1", port)).is_err() {
-        assert!(
-            Instant::now() < end,
-            "sim serve did not start: {}",
-            read(&tmp.path().join("serve.log"))
-        );
-        std::thread::sleep(Duration::from_millis(100));
-    }
+    let (server, port) = common::serve_ros2(&task, 42, &tmp.path().join("serve.log"))
+        .unwrap_or_else(|e| panic!("{e}"));
     let ros = tmp.path().join("ros");
     let out = bumble()
         .args(["run", "--robot", "ros2", "--out"])

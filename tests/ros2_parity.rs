@@ -14,10 +14,10 @@
 
 mod common;
 
-use common::{Server, bumble, free_port};
+use common::bumble;
 use std::path::{Path, PathBuf};
 use std::process::Stdio;
-use std::time::{Duration, Instant};
+use std::time::Instant;
 
 /// How far two numbers of the same prompt may differ (metres, or radians).
 const NUMBER_TOLERANCE: f64 = 0.05;
@@ -153,10 +153,6 @@ fn divergence(in_process: &Path, over_ros: &Path) -> Option<String> {
     (a.len() != b.len()).then(|| format!("{} prompts in process, {} over ROS 2", a.len(), b.len()))
 }
 
-fn read(p: &Path) -> String {
-    std::fs::read_to_string(p).unwrap_or_default()
-}
-
 /// One task and seed both ways.
 fn trial(tmp: &Path, task: &str, seed: u64, domain: u16) -> Row {
     let started = Instant::now();
@@ -194,37 +190,10 @@ fn trial(tmp: &Path, task: &str, seed: u64, domain: u16) -> Row {
     else {
         return row(Some("the in-process trial has no first observation".into()));
     };
-    let port = free_port();
-    let log_path = dir.join("serve.log");
-    let log = std::fs::File::create(&log_path).expect("log");
-    let server = Server(
-        bumble()
-            .args([
-                "sim",
-                "serve",
-                "--ros2",
-                "--gsam",
-                &format!("127.0.0.1:{port}"),
-                "--max-secs",
-                "900",
-            ])
-            .args(args)
-            .env("ROS_DOMAIN_ID", domain.to_string())
-            .stdout(log.try_clone().expect("log"))
-            .stderr(log)
-            .spawn()
-            .expect("sim serve"),
-    );
-    let end = Instant::now() + Duration::from_secs(120);
-    while std::net::TcpStream::connect(("127.0.0.1", port)).is_err() {
-        if Instant::now() >= end {
-            return row(Some(format!(
-                "sim serve did not start: {}",
-                read(&log_path)
-            )));
-        }
-        std::thread::sleep(Duration::from_millis(100));
-    }
+    let (server, port) = match common::serve_ros2(&args, domain, &dir.join("serve.log")) {
+        Ok(x) => x,
+        Err(e) => return row(Some(e)),
+    };
     let out = bumble()
         .args(["run", "--robot", "ros2", "--out"])
         .arg(&ros)

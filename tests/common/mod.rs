@@ -25,6 +25,42 @@ impl Drop for Server {
     }
 }
 
+/// `bumble sim serve --ros2 --gsam 127.0.0.1:PORT` of `task_args` on DDS domain `domain`, its
+/// output in `log`, once its Grounded-SAM endpoint answers (the simulator is built): the server
+/// and its endpoint's port. Err with the log when it does not start within 120 s.
+pub fn serve_ros2(task_args: &[&str], domain: u16, log: &Path) -> Result<(Server, u16), String> {
+    let port = free_port();
+    let file = std::fs::File::create(log).expect("log");
+    let server = Server(
+        bumble()
+            .args([
+                "sim",
+                "serve",
+                "--ros2",
+                "--gsam",
+                &format!("127.0.0.1:{port}"),
+            ])
+            .args(["--max-secs", "900"])
+            .args(task_args)
+            .env("ROS_DOMAIN_ID", domain.to_string())
+            .stdout(file.try_clone().expect("log"))
+            .stderr(file)
+            .spawn()
+            .expect("sim serve"),
+    );
+    let end = std::time::Instant::now() + std::time::Duration::from_secs(120);
+    while std::net::TcpStream::connect(("127.0.0.1", port)).is_err() {
+        if std::time::Instant::now() >= end {
+            return Err(format!(
+                "sim serve did not start: {}",
+                std::fs::read_to_string(log).unwrap_or_default()
+            ));
+        }
+        std::thread::sleep(std::time::Duration::from_millis(100));
+    }
+    Ok((server, port))
+}
+
 /// The `bumble` binary, run from the repository root (the shipped bundle).
 pub fn bumble() -> Command {
     let mut c = Command::new(env!("CARGO_BIN_EXE_bumble"));
